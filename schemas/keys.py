@@ -1,0 +1,127 @@
+"""Key expressions of the tosmnav bus, under a configurable namespace (default `tosm`).
+
+The table in schemas/README.md is generated from `Keys.table()`; a test keeps them equal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+__all__ = ["Keys", "KeyInfo", "valid_chunk", "DEFAULT_NAMESPACE"]
+
+DEFAULT_NAMESPACE = "tosm"
+_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def valid_chunk(name: str) -> bool:
+    """A name usable as one key-expression chunk (no wildcards, slashes or `@`)."""
+    return bool(_CHUNK.match(name))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class KeyInfo:
+    key: str
+    kind: str  # put | sub | queryable | liveliness
+    payload: str
+    encoding: str
+    declared_by: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Keys:
+    namespace: str = DEFAULT_NAMESPACE
+
+    def __post_init__(self) -> None:
+        parts = self.namespace.split("/")
+        if not self.namespace or not all(valid_chunk(p) for p in parts):
+            raise ValueError(f"namespace {self.namespace!r} must be '/'-separated chunks of [A-Za-z0-9_.-]")
+
+    def _k(self, *chunks: str) -> str:
+        return "/".join((self.namespace, *chunks))
+
+    # knowledge
+    @property
+    def sparql(self) -> str:
+        return self._k("knowledge", "sparql")
+
+    @property
+    def sparql_update(self) -> str:
+        return self._k("knowledge", "sparql-update")
+
+    @property
+    def update(self) -> str:
+        return self._k("knowledge", "update")
+
+    @property
+    def events(self) -> str:
+        return self._k("knowledge", "events")
+
+    def ondemand(self, robot: str) -> str:
+        return self._k("knowledge", "ondemand", robot)
+
+    # planner
+    @property
+    def plan(self) -> str:
+        return self._k("planner", "plan")
+
+    def intent(self, robot: str) -> str:
+        return self._k("planner", "intent", robot)
+
+    # robots
+    def robot(self, robot: str, leaf: str) -> str:
+        return self._k("robot", robot, leaf)
+
+    # perception
+    def door(self, door: str) -> str:
+        return self._k("perception", "door", door)
+
+    def objects(self, robot: str) -> str:
+        return self._k("perception", "objects", robot)
+
+    # plumbing
+    def alive(self, service: str, instance: str) -> str:
+        return self._k("alive", service, instance)
+
+    @property
+    def alive_all(self) -> str:
+        return self._k("alive", "**")
+
+    def tap(self, direction: str, key: str) -> str:
+        """Where an adapter re-publishes a query or reply it handled, for the recorder."""
+        rest = key[len(self.namespace) + 1:] if key.startswith(self.namespace + "/") else key
+        return self._k("_tap", direction, rest)
+
+    @property
+    def all(self) -> str:
+        return self._k("**")
+
+    def table(self) -> tuple[KeyInfo, ...]:
+        ns = self.namespace
+        mp = "application/msgpack"
+        return (
+            KeyInfo(key=f"{ns}/knowledge/sparql", kind="queryable", payload="SPARQL 1.1 query (UTF-8 text)",
+                    encoding="request text/plain or application/sparql-query; reply application/sparql-results+json "
+                             "(SELECT/ASK) or application/n-triples (CONSTRUCT/DESCRIBE)",
+                    declared_by="knowledge"),
+            KeyInfo(key=f"{ns}/knowledge/sparql-update", kind="queryable",
+                    payload="SPARQL 1.1 Update (UTF-8 text) -> tosm.UpdateAck",
+                    encoding="application/sparql-update; reply " + mp, declared_by="knowledge (admin only)"),
+            KeyInfo(key=f"{ns}/knowledge/update", kind="queryable", payload="tosm.MapUpdate -> tosm.UpdateAck",
+                    encoding=mp, declared_by="knowledge"),
+            KeyInfo(key=f"{ns}/knowledge/ondemand/<robot>", kind="queryable",
+                    payload="(empty or tosm.OnDemandRequest) -> tosm.OnDemandDatabase", encoding=mp,
+                    declared_by="knowledge"),
+            KeyInfo(key=f"{ns}/knowledge/events", kind="put", payload="tosm.MapChanged", encoding=mp,
+                    declared_by="knowledge"),
+            KeyInfo(key=f"{ns}/planner/plan", kind="queryable", payload="tosm.PlanRequest -> tosm.PlanReply",
+                    encoding=mp, declared_by="planner"),
+            KeyInfo(key=f"{ns}/planner/intent/<robot>", kind="put", payload="tosm.BehaviorSequence",
+                    encoding=mp, declared_by="planner"),
+            KeyInfo(key=f"{ns}/alive/<service>/<instance>", kind="liveliness", payload="(token, no payload)",
+                    encoding="-", declared_by="every service"),
+            KeyInfo(key=f"{ns}/_tap/query/<key>", kind="put", payload="tosm.QueryTap", encoding=mp,
+                    declared_by="every queryable adapter"),
+            KeyInfo(key=f"{ns}/_tap/reply/<key>", kind="put", payload="tosm.ReplyTap", encoding=mp,
+                    declared_by="every queryable adapter"),
+        )

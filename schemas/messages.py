@@ -1,0 +1,274 @@
+"""Every message type of the tosmnav bus.
+
+Frozen, keyword-only dataclasses; enums for every mode field; tuples, never lists, so values are
+hashable and immutable. Names of individuals are TOSM local names (`corridor11`), never full IRIs.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from .base import Message, message, record
+from .errors import ErrorCode
+
+__all__ = [
+    "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ActionStep", "BehaviorPlan",
+    "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "ChangeKind", "MapChange",
+    "MapUpdate", "UpdateAck", "MapChanged", "BehaviorSequence", "QueryTap", "ReplyTap",
+    "ServiceInfo",
+]
+
+
+@message("tosm.ErrorReply")
+class ErrorReply(Message):
+    """The payload of every `reply_err`: a code a program can switch on, a message a person can act on."""
+
+    code: ErrorCode
+    message: str
+    key: str = ""
+
+
+# --------------------------------------------------------------------------------------- planning
+
+
+class TaskKind(enum.StrEnum):
+    GUIDANCE = "guidance"
+    DELIVERY = "delivery"
+    SURVEILLANCE = "surveillance"
+    PATROL = "patrol"
+
+
+class PlanStatus(enum.StrEnum):
+    SOLVED_OPTIMAL = "solved_optimal"
+    SOLVED_SATISFICING = "solved_satisficing"  # a plan with a known lower bound (patrols)
+    UNSOLVABLE = "unsolvable"  # proven: no plan exists; `reason` says which places cut the robot off
+    REFUSED = "refused"  # the request asks for something the robot may not do
+    ERROR = "error"
+
+
+@message("tosm.PlanRequest")
+class PlanRequest(Message):
+    """A task for one robot. Which place fields matter depends on `task`:
+
+    guidance: goal. delivery: stuff, goal, optional pickup (where the stuff is; default: with the
+    robot). surveillance: places (in order), return_home. patrol: region (or places), return_home.
+    `start` overrides the robot's isLocatedAt; `assigned_at` (hours of the day) sets assignedTaskAt.
+    """
+
+    robot: str
+    task: TaskKind
+    goal: str | None = None
+    stuff: str | None = None
+    pickup: str | None = None
+    places: tuple[str, ...] = ()
+    region: str | None = None
+    return_home: bool = False
+    start: str | None = None
+    assigned_at: float | None = None
+    backend: str = "tosm"
+    blocked: tuple[str, ...] = ()  # extra places to avoid (a re-plan's knowledge)
+    cut: tuple[tuple[str, str], ...] = ()  # isConnectedTo pairs removed for this request
+    request_id: str = ""
+
+
+@record
+class ActionStep:
+    """One action of a behavior, with the navigation parameters of its place."""
+
+    name: str
+    args: tuple[str, ...] = ()
+    sensor: str | None = None
+    max_speed: float | None = None
+    inflation: float | None = None
+
+
+@record
+class BehaviorPlan:
+    behavior: tuple[str, ...]
+    start: float
+    duration: float
+    actions: tuple[ActionStep, ...] = ()
+
+
+@message("tosm.PlanReply", volatile=("timings_ms",))
+class PlanReply(Message):
+    status: PlanStatus
+    robot: str
+    task: TaskKind
+    behaviors: tuple[tuple[str, ...], ...] = ()
+    duration: float = 0.0
+    lower_bound: float | None = None
+    timings_ms: dict[str, float] | None = None
+    reason: str = ""
+    backend: str = "tosm"
+    revision: int = 0  # knowledge revision the plan was made from
+    plan: tuple[BehaviorPlan, ...] = ()
+    pddl_valid: bool = False
+    request_id: str = ""
+
+
+@message("tosm.BehaviorSequence")
+class BehaviorSequence(Message):
+    """A robot's current intent, published by the planner on every plan and re-plan."""
+
+    robot: str
+    revision: int
+    status: PlanStatus
+    behaviors: tuple[tuple[str, ...], ...] = ()
+    duration: float = 0.0
+    reason: str = ""
+    task: TaskKind | None = None
+
+
+# ------------------------------------------------------------------------------- on-demand database
+
+
+@record
+class PlaceInfo:
+    name: str
+    classes: tuple[str, ...]  # most specific asserted classes, local names
+    is_leaf: bool
+    inside: tuple[str, ...] = ()  # direct (asserted) parents
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    floor: int | None = None
+    boundary: tuple[tuple[float, float], ...] = ()
+    entrance_size: float | None = None
+    available_start: float | None = None
+    available_end: float | None = None
+    can_be_opened_by_robot: bool | None = None
+    blocked: bool = False
+
+
+@record
+class ObjectInfo:
+    name: str
+    classes: tuple[str, ...]
+    inside: str | None = None  # the leaf place it is inside of
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    material: str | None = None
+    sensing: str | None = None  # ultrasonic | depth, implied by material
+    state: str | None = None  # doors: open | closed | ajar | unknown
+
+
+@message("tosm.OnDemandRequest")
+class OnDemandRequest(Message):
+    robot: str
+    assigned_at: float | None = None
+
+
+@message("tosm.OnDemandDatabase")
+class OnDemandDatabase(Message):
+    """What one robot needs to plan (the paper's section 5.2, Table 5)."""
+
+    robot: str
+    robot_classes: tuple[str, ...]
+    revision: int
+    velocity: float
+    footprint: float | None = None
+    has_manipulator: bool = False
+    assigned_at: float | None = None
+    located_at: str | None = None
+    can_working_at_asserted: tuple[str, ...] = ()
+    can_working_at: tuple[str, ...] = ()  # inferred leaf places (Rule 1)
+    can_not_go_through: tuple[str, ...] = ()
+    can_not_rotate_in_place: tuple[str, ...] = ()
+    places: tuple[PlaceInfo, ...] = ()
+    objects: tuple[ObjectInfo, ...] = ()
+    connections: tuple[tuple[str, str], ...] = ()  # isConnectedTo, each unordered pair once, sorted
+    relationships: int = 0  # total relationship assertions (Table 5's "Total")
+
+
+# ------------------------------------------------------------------------------- map maintenance
+
+
+class ChangeKind(enum.StrEnum):
+    OBJECT_ADDED = "object_added"  # subject, object_class, place (optional: derived from position), x, y, z
+    OBJECT_MOVED = "object_moved"  # subject, x, y, z (place re-derived or given)
+    OBJECT_REIDENTIFIED = "object_reidentified"  # subject -> new_name
+    OBJECT_REMOVED = "object_removed"  # subject
+    DOOR_STATE = "door_state"  # subject (door), state, confidence
+    PLACE_BLOCKED = "place_blocked"  # subject (leaf place)
+    PLACE_CLEARED = "place_cleared"
+    ROBOT_LOCATED = "robot_located"  # subject (robot), place
+    TASK_ASSIGNED = "task_assigned"  # subject (robot), value (hours of the day)
+    CONNECTION_REMOVED = "connection_removed"  # subject, place
+    CONNECTION_ADDED = "connection_added"  # subject, place
+
+
+@record
+class MapChange:
+    kind: ChangeKind
+    subject: str
+    place: str | None = None
+    object_class: str | None = None
+    x: float | None = None
+    y: float | None = None
+    z: float | None = None
+    state: str | None = None
+    confidence: float | None = None
+    value: float | None = None
+    new_name: str | None = None
+
+
+@message("tosm.MapUpdate")
+class MapUpdate(Message):
+    """A batch of changes applied atomically: all or none."""
+
+    changes: tuple[MapChange, ...]
+    source: str = ""
+    request_id: str = ""
+
+
+@message("tosm.UpdateAck")
+class UpdateAck(Message):
+    revision: int
+    applied: int
+    inferred_added: int = 0
+    inferred_removed: int = 0
+    request_id: str = ""
+
+
+@message("tosm.MapChanged")
+class MapChanged(Message):
+    """Announced after every applied update, so that planners know their data is stale."""
+
+    revision: int
+    changes: tuple[MapChange, ...] = ()
+    source: str = ""
+
+
+# ---------------------------------------------------------------------------------- bus plumbing
+
+
+@message("tosm.QueryTap")
+class QueryTap(Message):
+    """A query as a queryable received it (subscribers cannot see queries, so adapters tap them)."""
+
+    qid: str
+    key: str
+    parameters: str = ""
+    payload: bytes = b""
+    encoding: str = ""
+    service: str = ""
+
+
+@message("tosm.ReplyTap")
+class ReplyTap(Message):
+    qid: str
+    key: str
+    ok: bool
+    payload: bytes = b""
+    encoding: str = ""
+    service: str = ""
+
+
+@message("tosm.ServiceInfo")
+class ServiceInfo(Message):
+    service: str
+    instance: str
+    site: str = ""
+    version: str = ""
