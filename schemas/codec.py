@@ -39,7 +39,7 @@ def unpack(data: bytes) -> Any:
         raise DecodeError("empty payload: expected a msgpack map")
     try:
         return msgpack.unpackb(data, raw=False, strict_map_key=True)
-    except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as exc:
+    except (msgpack.UnpackException, ValueError, TypeError, OverflowError) as exc:
         raise DecodeError(f"not a msgpack value: {type(exc).__name__}: {exc}") from None
 
 

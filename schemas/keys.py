@@ -83,6 +83,9 @@ class Keys:
     def alive(self, service: str, instance: str) -> str:
         return self._k("alive", service, instance)
 
+    def info(self, service: str, instance: str) -> str:
+        return self._k("info", service, instance)
+
     @property
     def alive_all(self) -> str:
         return self._k("alive", "**")
@@ -120,6 +123,8 @@ class Keys:
                     encoding=mp, declared_by="planner"),
             KeyInfo(key=f"{ns}/alive/<service>/<instance>", kind="liveliness", payload="(token, no payload)",
                     encoding="-", declared_by="every service"),
+            KeyInfo(key=f"{ns}/info/<service>/<instance>", kind="queryable", payload="-> tosm.ServiceInfo",
+                    encoding=mp, declared_by="every service"),
             KeyInfo(key=f"{ns}/_tap/query/<key>", kind="put", payload="tosm.QueryTap", encoding=mp,
                     declared_by="every queryable adapter"),
             KeyInfo(key=f"{ns}/_tap/reply/<key>", kind="put", payload="tosm.ReplyTap", encoding=mp,

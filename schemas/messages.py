@@ -272,3 +272,4 @@ class ServiceInfo(Message):
     instance: str
     site: str = ""
     version: str = ""
+    revision: int = 0

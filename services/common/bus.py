@@ -1,0 +1,126 @@
+"""Thin Zenoh helpers shared by every adapter: queryables that always answer, taps, publishing.
+
+A handler is a plain function `Request -> Reply` (no zenoh types), so cores and replay can call it
+without a bus. `serve()` turns it into a queryable that answers every query exactly once — with the
+handler's reply, or with a typed error reply when the handler raises — and taps the query and the
+reply onto `<ns>/_tap/...` so that a recorder sees them (subscribers cannot see queries).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import threading
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+from schemas import ErrorCode, ErrorReply, Keys, QueryTap, ReplyTap, TosmError, encode
+from schemas.codec import MSGPACK
+
+from .logs import get_logger, kv
+
+__all__ = ["Request", "Reply", "Handler", "serve", "error_reply", "msgpack_encoding", "Publisher"]
+
+log = get_logger("bus")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Request:
+    key: str
+    payload: bytes = b""
+    encoding: str = ""
+    parameters: str = ""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Reply:
+    ok: bool
+    payload: bytes
+    encoding: str
+    key: str | None = None  # reply key; default: the queryable's key
+
+
+Handler = Callable[[Request], Reply]
+
+
+def msgpack_encoding(type_name: str) -> str:
+    return f"{MSGPACK};{type_name}"
+
+
+def error_reply(code: ErrorCode, message: str, key: str = "") -> Reply:
+    return Reply(ok=False, payload=encode(ErrorReply(code=code, message=message, key=key)),
+                 encoding=msgpack_encoding(ErrorReply.TYPE))
+
+
+def call(handler: Handler, request: Request) -> Reply:
+    """Run a handler; exceptions become typed error replies (the service never dies of a request)."""
+    try:
+        return handler(request)
+    except TosmError as exc:
+        return error_reply(exc.code, exc.message, request.key)
+    except Exception as exc:  # noqa: BLE001 - the boundary: log it, answer, keep serving
+        log.error("handler failed", extra=kv(key=request.key, error=repr(exc), tb=traceback.format_exc()))
+        return error_reply(ErrorCode.INTERNAL, f"internal error while handling {request.key}: {exc!r}", request.key)
+
+
+class _Counter:
+    def __init__(self) -> None:
+        self._it = itertools.count(1)
+        self._lock = threading.Lock()
+
+    def next(self) -> int:
+        with self._lock:
+            return next(self._it)
+
+
+def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str, instance: str,
+          complete: bool = True) -> Any:
+    """Declare a queryable on `key` that answers with `handler` and taps its traffic."""
+    import zenoh
+
+    counter = _Counter()
+
+    def on_query(query: Any) -> None:
+        qid = f"{instance}-{counter.next()}"
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        enc = str(query.encoding) if query.encoding is not None else ""
+        qkey = str(query.key_expr)
+        if "*" in qkey or "$" in qkey:  # a wildcard query: answer on our own (concrete) key if we have one
+            qkey = key if "*" not in key else qkey
+        req = Request(key=qkey, payload=payload, encoding=enc, parameters=str(query.parameters))
+        _put(session, keys.tap("query", qkey), encode(QueryTap(qid=qid, key=qkey, parameters=req.parameters, payload=payload,
+                                             encoding=enc, service=service)), QueryTap.TYPE)
+        reply = call(handler, req)
+        try:
+            if reply.ok:
+                query.reply(reply.key or qkey, reply.payload, encoding=zenoh.Encoding(reply.encoding))
+            else:
+                query.reply_err(reply.payload, encoding=zenoh.Encoding(reply.encoding))
+        except zenoh.ZError as exc:
+            log.warning("could not send reply", extra=kv(key=qkey, error=str(exc)))
+        _put(session, keys.tap("reply", qkey), encode(ReplyTap(qid=qid, key=qkey, ok=reply.ok, payload=reply.payload,
+                                             encoding=reply.encoding, service=service)), ReplyTap.TYPE)
+
+    return session.declare_queryable(key, on_query, complete=complete)
+
+
+def _put(session: Any, key: str, payload: bytes, type_name: str) -> None:
+    import zenoh
+
+    try:
+        session.put(key, payload, encoding=zenoh.Encoding(msgpack_encoding(type_name)),
+                    congestion_control=zenoh.CongestionControl.BLOCK)
+    except zenoh.ZError as exc:
+        log.warning("tap put failed", extra=kv(key=key, error=str(exc)))
+
+
+class Publisher:
+    """Puts messages with their schema in the encoding and BLOCK congestion control (state that
+    tests and robots depend on must not be dropped)."""
+
+    def __init__(self, session: Any) -> None:
+        self._session = session
+
+    def put(self, key: str, msg: Any) -> None:
+        _put(self._session, key, encode(msg), msg.TYPE)

@@ -1,0 +1,94 @@
+"""The one Zenoh config builder of tosmnav.
+
+Layers, later wins: built-in defaults -> a config file (JSON5, e.g. from deploy/) -> flags (mode,
+listen, connect) -> `--cfg KEY:VALUE` overrides (VALUE is JSON5). Multicast scouting is off unless a
+layer turns it on: tests, CI and loopback sites never put traffic on the host's network.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["ZenohSettings", "ConfigError", "parse_override", "build_config"]
+
+
+class ConfigError(ValueError):
+    """A configuration a person must fix; the message says what and where."""
+
+
+MODES = ("peer", "client", "router")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ZenohSettings:
+    mode: str = "peer"
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    config_file: Path | None = None
+    overrides: tuple[tuple[str, str], ...] = ()  # (key path, JSON5 value)
+    multicast: bool = False
+    lease_ms: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ConfigError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
+        for ep in (*self.listen, *self.connect):
+            if "/" not in ep:
+                raise ConfigError(f"endpoint {ep!r} must look like tcp/127.0.0.1:7447")
+
+    def with_(self, **changes: Any) -> ZenohSettings:
+        return dataclasses.replace(self, **changes)
+
+    def entries(self) -> list[tuple[str, str]]:
+        """The (key path, JSON5 value) pairs this layer inserts, in order."""
+        out: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
+        out.append(("scouting/multicast/enabled", json.dumps(self.multicast)))
+        if self.listen:
+            out.append(("listen/endpoints", json.dumps(list(self.listen))))
+        if self.connect:
+            out.append(("connect/endpoints", json.dumps(list(self.connect))))
+        if self.lease_ms is not None:
+            out.append(("transport/link/tx/lease", json.dumps(self.lease_ms)))
+        out.extend(self.overrides)
+        return out
+
+
+def parse_override(text: str) -> tuple[str, str]:
+    """`KEY:VALUE` (as zenoh's own examples take it) -> (key, JSON5 value)."""
+    key, sep, value = text.partition(":")
+    if not sep or not key or not value:
+        raise ConfigError(f"--cfg {text!r}: expected KEY:VALUE, e.g. transport/link/tx/lease:2000")
+    return key.strip(), value.strip()
+
+
+def build_config(settings: ZenohSettings) -> Any:
+    """A `zenoh.Config` for these settings (the only place that turns settings into zenoh's type)."""
+    import zenoh
+
+    if settings.config_file is not None:
+        path = Path(settings.config_file)
+        if not path.is_file():
+            raise ConfigError(f"zenoh config file {path} does not exist")
+        try:
+            conf = zenoh.Config.from_file(str(path))
+        except zenoh.ZError as exc:
+            raise ConfigError(f"zenoh config file {path}: {exc}") from None
+        # A file that says nothing about multicast keeps ours off.
+        file_text = path.read_text()
+        entries = settings.entries()
+        if "multicast" in file_text:
+            entries = [e for e in entries if e[0] != "scouting/multicast/enabled"]
+        if '"mode"' in file_text or "mode:" in file_text:
+            entries = [e for e in entries if e[0] != "mode" or settings.mode != "peer"]
+    else:
+        conf = zenoh.Config()
+        entries = settings.entries()
+    for key, value in entries:
+        try:
+            conf.insert_json5(key, value)
+        except zenoh.ZError as exc:
+            raise ConfigError(f"zenoh config {key}={value}: {exc}") from None
+    return conf

@@ -1,0 +1,160 @@
+"""The knowledge core: site + rules -> materialised map, SPARQL, typed updates, on-demand databases.
+
+No bus here. The adapter calls the handlers in `handlers.py`, which call this; replay checks call
+the same. State changes only through `apply()`, which is atomic: validate, reason, check consistency,
+commit to the store in one transaction, then update the in-memory index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections.abc import Iterable
+from pathlib import Path
+
+from schemas import ChangeKind, ErrorCode, MapChange, MapChanged, MapUpdate, OnDemandDatabase, TosmError, UpdateAck
+
+from . import vocab as v
+from .facts import FactIndex
+from .ondemand import build_ondemand
+from .reasoner import Reasoner
+from .store import QueryResult, TripleStore
+from .terms import Triple
+from .updates import UpdateError, plan_changes
+
+__all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH"]
+
+TBOX_PATH = Path(__file__).parent / "ontology" / "tosm.ttl"
+
+
+def tbox_turtle() -> str:
+    return TBOX_PATH.read_text(encoding="utf-8")
+
+
+class KnowledgeCore:
+    def __init__(self, site_turtle: str, *, site_name: str = "", store_path: Path | None = None,
+                 tbox: str | None = None) -> None:
+        self._lock = threading.RLock()
+        self.store = TripleStore(store_path)
+        self.site_name = site_name
+        if self.store.is_initialised():
+            stored = self.store.site()
+            if site_name and stored and stored != site_name:
+                raise TosmError(f"store {store_path} holds site {stored!r}, not {site_name!r}; "
+                                "use another --store or the same --site", ErrorCode.BAD_REQUEST)
+            self.site_name = stored or site_name
+            tbox_triples = list(self.store.triples(v.G_TBOX))
+            asserted = list(self.store.triples(v.G_ASSERTED))
+            self.revision = self.store.revision() or 0
+            fresh = False
+        else:
+            self.store.load_turtle(tbox if tbox is not None else tbox_turtle(), v.G_TBOX)
+            self.store.load_turtle(site_turtle, v.G_ASSERTED)
+            tbox_triples = list(self.store.triples(v.G_TBOX))
+            asserted = list(self.store.triples(v.G_ASSERTED))
+            self.revision = 0
+            fresh = True
+        self._tbox = frozenset(tbox_triples)
+        self.reasoner = Reasoner([*tbox_triples, *asserted])
+        inferred = self.reasoner.inferred()
+        if fresh:
+            self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True)
+        else:
+            stored_inf = set(self.store.triples(v.G_INFERRED))
+            if stored_inf != set(inferred):
+                self.store.commit(revision=self.revision, inferred_add=inferred, replace_inferred=True)
+        self.store.flush()
+        self.facts = FactIndex([*tbox_triples, *asserted], inferred)
+        self._ondemand_cache: dict[str, OnDemandDatabase] = {}
+
+    # ------------------------------------------------------------------ queries
+    def query(self, text: str, accept: str = "") -> QueryResult:
+        with self._lock:
+            return self.store.query(text, accept=accept)
+
+    def ondemand(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
+        """The robot's on-demand database; `assigned_at` first records the task time (Rules 2–3)."""
+        with self._lock:
+            if assigned_at is not None:
+                current = self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT)
+                if current != assigned_at:
+                    self.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.TASK_ASSIGNED, subject=robot,
+                                                            value=assigned_at),), source="planner"))
+            cached = self._ondemand_cache.get(robot)
+            if cached is not None and cached.revision == self.revision:
+                return cached
+            db = build_ondemand(self.facts, robot, self.revision)
+            self._ondemand_cache[robot] = db
+            return db
+
+    def robots(self) -> list[str]:
+        return sorted(v.local(r) for r in self.facts.instances(v.ROBOT))
+
+    # ------------------------------------------------------------------ updates
+    def apply(self, update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
+        with self._lock:
+            if not update.changes:
+                raise UpdateError("a map update needs at least one change")
+            if len(update.changes) > 10_000:
+                raise UpdateError(f"{len(update.changes)} changes in one update; the limit is 10000",
+                                  ErrorCode.TOO_LARGE)
+            cs = plan_changes(self.facts, update.changes)
+            add = [t for t in cs.add if not self.facts.is_asserted(t)]
+            remove = [t for t in cs.remove if self.facts.is_asserted(t)]
+            return self._commit(add, remove, update)
+
+    def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
+        delta = self.reasoner.apply(add=add, remove=remove)
+        if delta.conflicts:
+            raise UpdateError("the update would make the map inconsistent: "
+                              + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
+        revision = self.revision + 1
+        try:
+            self.store.commit(revision=revision, asserted_add=add, asserted_remove=remove,
+                              inferred_add=delta.added, inferred_remove=delta.removed)
+        except Exception:
+            # The store refused: undo the reasoner so memory and disk agree.
+            self.reasoner.apply(add=remove, remove=add)
+            raise
+        self.revision = revision
+        self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
+        self._ondemand_cache.clear()
+        ack = UpdateAck(revision=revision, applied=len(update.changes), inferred_added=len(delta.added),
+                        inferred_removed=len(delta.removed), request_id=update.request_id)
+        return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
+
+    def sparql_update(self, text: str) -> tuple[UpdateAck, MapChanged]:
+        """An administrator's SPARQL Update on the asserted graph, run on a scratch copy first so the
+        rules and consistency checks see its effect before anything is committed."""
+        import pyoxigraph as ox
+
+        with self._lock:
+            from .store import _py, _term  # terms cross to pyoxigraph only through store.py helpers
+
+            scratch = ox.Store()
+            before = set(self.reasoner.asserted() - self._tbox)
+            scratch.extend(ox.Quad(_term(s), _term(p), _term(o), ox.DefaultGraph())  # type: ignore[arg-type]
+                           for s, p, o in before)
+            try:
+                scratch.update(text)
+            except SyntaxError as exc:
+                raise UpdateError(f"invalid SPARQL update: {exc}", ErrorCode.INVALID_SPARQL) from None
+            after: set[Triple] = set()
+            for q in scratch.quads_for_pattern(None, None, None, ox.DefaultGraph()):
+                s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
+                assert isinstance(s_, str) and isinstance(p_, str)
+                after.add((s_, p_, o_))
+            add, remove = sorted(after - before, key=repr), sorted(before - after, key=repr)
+            if not add and not remove:
+                return UpdateAck(revision=self.revision, applied=0), MapChanged(revision=self.revision)
+            ack, event = self._commit(add, remove, MapUpdate(changes=(), source="sparql-update"))
+            return dataclasses.replace(ack, applied=len(add) + len(remove)), event
+
+    def inferred(self) -> frozenset[Triple]:
+        return self.reasoner.inferred()
+
+    def asserted(self) -> frozenset[Triple]:
+        return self.reasoner.asserted()
+
+    def triples_of(self, graph: str) -> Iterable[Triple]:
+        return self.store.triples(graph)

@@ -1,0 +1,138 @@
+"""The per-robot on-demand database (the paper's section 5.2, Table 5). Pure: reads a FactIndex.
+
+Which individuals belong to a robot's database (the definition behind Table 5's counts, see
+services/knowledge/data/README.md): its working leaf places (every canWorkingAt after inference
+that is a leaf place), the places those are inside of, and the objects inside any of them.
+"""
+
+from __future__ import annotations
+
+from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmError
+
+from . import vocab as v
+from .facts import FactIndex
+from .geometry import parse_wkt_polygon
+from .terms import lit
+
+__all__ = ["build_ondemand", "UnknownRobot", "robot_scope"]
+
+
+class UnknownRobot(TosmError):
+    code = ErrorCode.UNKNOWN_ROBOT
+
+
+_SENSING = {"glass": "ultrasonic", "wood": "depth", "steel": "depth"}
+
+
+def _most_specific(facts: FactIndex, classes: set[str]) -> tuple[str, ...]:
+    supers: set[str] = set()
+    for c in classes:
+        stack = list(facts.iris(c, v.RDFS_SUBCLASSOF))
+        while stack:
+            s = stack.pop()
+            if s not in supers:
+                supers.add(s)
+                stack.extend(facts.iris(s, v.RDFS_SUBCLASSOF))
+    out = sorted(v.local(c) for c in classes if c not in supers and c.startswith(v.NS))
+    return tuple(out)
+
+
+def _float(facts: FactIndex, s: str, p: str) -> float | None:
+    val = facts.value(s, p)
+    return float(val) if isinstance(val, int | float) and not isinstance(val, bool) else None
+
+
+def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[str]]:
+    """(working leaf places, all places of the database, objects of the database) of a robot."""
+    r = v.iri(robot)
+    leaves = {p for p in facts.iris(r, v.CAN_WORKING_AT) if facts.value(p, v.IS_LEAF_PLACE) is True}
+    places = set(leaves)
+    for p in leaves:
+        places |= facts.iris(p, v.IS_INSIDE_OF)
+    objects = {o for o in facts.instances(v.OBJECT) if facts.iris(o, v.IS_INSIDE_OF) & places}
+    return leaves, places, objects
+
+
+def build_ondemand(facts: FactIndex, robot: str, revision: int) -> OnDemandDatabase:
+    r = v.iri(robot)
+    if not facts.has_type(r, v.ROBOT):
+        known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
+        raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
+    leaves, places, objects = robot_scope(facts, robot)
+    leaf_true = lit(True)
+    place_infos = []
+    for p in sorted(places):
+        boundary: tuple[tuple[float, float], ...] = ()
+        b = facts.value(p, v.BOUNDARY)
+        if isinstance(b, str):
+            try:
+                boundary = parse_wkt_polygon(b)
+            except ValueError:
+                boundary = ()
+        floor = facts.value(p, v.FLOOR_LEVEL)
+        opened = facts.value(p, v.CAN_BE_OPENED_BY_ROBOT)
+        place_infos.append(PlaceInfo(
+            name=v.local(p),
+            classes=_most_specific(facts, facts.types(p)),
+            is_leaf=leaf_true in facts.objects(p, v.IS_LEAF_PLACE),
+            inside=tuple(sorted(v.local(x) for x in facts.asserted_objects(p, v.IS_INSIDE_OF) if isinstance(x, str))),
+            x=_float(facts, p, v.POSITION_X), y=_float(facts, p, v.POSITION_Y), z=_float(facts, p, v.POSITION_Z),
+            floor=floor if isinstance(floor, int) and not isinstance(floor, bool) else None,
+            boundary=boundary,
+            entrance_size=_float(facts, p, v.ENTRANCE_SIZE),
+            available_start=_float(facts, p, v.AVAILABLE_START_TIME),
+            available_end=_float(facts, p, v.AVAILABLE_END_TIME),
+            can_be_opened_by_robot=opened if isinstance(opened, bool) else None,
+            blocked=facts.value(p, v.IS_BLOCKED) is True,
+        ))
+    object_infos = []
+    for o in sorted(objects):
+        material = facts.value(o, v.MATERIAL)
+        sensing = facts.value(o, v.SENSING)
+        state = facts.value(o, v.DOOR_STATE)
+        inside = sorted(x for x in facts.asserted_objects(o, v.IS_INSIDE_OF) if isinstance(x, str))
+        object_infos.append(ObjectInfo(
+            name=v.local(o), classes=_most_specific(facts, facts.types(o)),
+            inside=v.local(inside[0]) if inside else None,
+            x=_float(facts, o, v.POSITION_X), y=_float(facts, o, v.POSITION_Y), z=_float(facts, o, v.POSITION_Z),
+            material=material if isinstance(material, str) else None,
+            sensing=sensing if isinstance(sensing, str) else (_SENSING.get(material) if isinstance(material, str) else None),
+            state=state if isinstance(state, str) else None,
+        ))
+    connections = set()
+    for p in places:
+        for q in facts.iris(p, v.IS_CONNECTED_TO):
+            if q in places and q != p:
+                a, b = sorted((v.local(p), v.local(q)))
+                connections.add((a, b))
+    asserted_work = sorted(v.local(x) for x in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(x, str))
+    cngt = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_GO_THROUGH) if x in leaves)
+    cnrip = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_ROTATE_IN_PLACE))
+    located = sorted(v.local(x) for x in facts.iris(r, v.IS_LOCATED_AT))
+    velocity = _float(facts, r, v.VELOCITY)
+    manip = facts.value(r, v.HAS_MANIPULATOR)
+    members = places | objects
+    rel = 0
+    for s in members | {r}:
+        for p, objs in facts.predicates(s).items():
+            if p == v.RDF_TYPE:
+                continue
+            rel += sum(1 for o in objs if isinstance(o, str) and (o in members or o == r))
+    return OnDemandDatabase(
+        robot=robot,
+        robot_classes=_most_specific(facts, facts.types(r)),
+        revision=revision,
+        velocity=velocity if velocity is not None else 0.5,
+        footprint=_float(facts, r, v.FOOTPRINT_SIZE),
+        has_manipulator=manip is True,
+        assigned_at=_float(facts, r, v.ASSIGNED_TASK_AT),
+        located_at=located[0] if located else None,
+        can_working_at_asserted=tuple(asserted_work),
+        can_working_at=tuple(sorted(v.local(x) for x in leaves)),
+        can_not_go_through=tuple(cngt),
+        can_not_rotate_in_place=tuple(cnrip),
+        places=tuple(place_infos),
+        objects=tuple(object_infos),
+        connections=tuple(sorted(connections)),
+        relationships=rel,
+    )

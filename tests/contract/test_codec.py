@@ -1,0 +1,96 @@
+"""The wire format: round trips, clear errors for bad bytes, every message type."""
+
+from __future__ import annotations
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from schemas import (REGISTRY, DecodeError, ErrorCode, MapChange, MapUpdate, PlanReply, PlanRequest, PlanStatus,
+                     TaskKind, decode, decode_any, encode)
+from schemas.codec import MAX_PAYLOAD
+from tests.contract.samples import SAMPLES, strategy_for
+
+
+def test_every_registered_message_has_a_sample() -> None:
+    assert set(REGISTRY) == {type(m).TYPE for m in SAMPLES}
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).TYPE)
+def test_sample_round_trips(msg: object) -> None:
+    data = encode(msg)  # type: ignore[arg-type]
+    assert decode(data, type(msg)) == msg  # type: ignore[arg-type]
+    assert decode_any(data) == msg
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(sorted(REGISTRY)).flatmap(lambda name: strategy_for(REGISTRY[name])))
+def test_any_message_round_trips(msg: object) -> None:
+    assert decode(encode(msg), type(msg)) == msg  # type: ignore[arg-type]
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(max_size=256))
+def test_arbitrary_bytes_give_a_decode_error(data: bytes) -> None:
+    try:
+        decode(data, PlanRequest)
+    except DecodeError as exc:
+        assert exc.code in {ErrorCode.DECODE_ERROR, ErrorCode.BAD_REQUEST, ErrorCode.WRONG_TYPE,
+                            ErrorCode.WRONG_VERSION}
+        assert exc.message
+    else:  # only a valid PlanRequest may decode
+        pytest.fail(f"{data!r} decoded as a PlanRequest")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from(["robot", "task", "goal", "places", "_type", "_v", "x"]),
+                       st.one_of(st.none(), st.integers(-(2**63), 2**64 - 1), st.text(max_size=5), st.lists(st.integers(-(2**63), 2**63), max_size=3),
+                                 st.booleans(), st.floats(allow_nan=True))))
+def test_wrong_shapes_give_a_decode_error(raw: dict) -> None:
+    data = msgpack.packb(raw)
+    try:
+        msg = decode(data, PlanRequest)
+    except DecodeError as exc:
+        assert exc.message
+    else:
+        assert isinstance(msg.robot, str) and isinstance(msg.task, TaskKind)
+
+
+def test_plain_map_without_tag_is_accepted() -> None:
+    msg = decode(msgpack.packb({"robot": "kirobot1", "task": "guidance", "goal": "corridor11"}), PlanRequest)
+    assert msg == PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, goal="corridor11")
+
+
+@pytest.mark.parametrize(("raw", "code", "words"), [
+    ({"_type": "tosm.PlanReply", "robot": "r", "task": "guidance"}, ErrorCode.WRONG_TYPE, "tosm.PlanReply"),
+    ({"_type": "tosm.PlanRequest", "_v": 99, "robot": "r", "task": "guidance"}, ErrorCode.WRONG_VERSION, "99"),
+    ({"robot": "r"}, ErrorCode.BAD_REQUEST, "missing required field 'task'"),
+    ({"robot": "r", "task": "fly"}, ErrorCode.BAD_REQUEST, "'fly' is not one of"),
+    ({"robot": 3, "task": "patrol"}, ErrorCode.BAD_REQUEST, "robot: expected a string"),
+    ({"robot": "r", "task": "patrol", "places": "abc"}, ErrorCode.BAD_REQUEST, "places: expected a list"),
+    ({"robot": "r", "task": "patrol", "assigned_at": float("nan")}, ErrorCode.BAD_REQUEST, "finite"),
+    ({"robot": "r", "task": "patrol", "colour": "red"}, ErrorCode.BAD_REQUEST, "unknown field(s) colour"),
+])
+def test_bad_requests_name_the_problem(raw: dict, code: ErrorCode, words: str) -> None:
+    with pytest.raises(DecodeError) as info:
+        decode(msgpack.packb(raw), PlanRequest)
+    assert info.value.code is code
+    assert words in info.value.message
+
+
+def test_empty_and_oversized_payloads() -> None:
+    with pytest.raises(DecodeError, match="empty payload"):
+        decode(b"", PlanRequest)
+    with pytest.raises(DecodeError) as info:
+        decode(b"\x00" * (MAX_PAYLOAD + 1), PlanRequest)
+    assert info.value.code is ErrorCode.TOO_LARGE
+
+
+def test_nested_records_and_enums_decode_to_their_types() -> None:
+    upd = MapUpdate(changes=(MapChange(kind="door_state", subject="d1", state="closed"),))  # type: ignore[arg-type]
+    back = decode(encode(upd), MapUpdate)
+    assert type(back.changes[0]) is MapChange and back.changes[0].kind.value == "door_state"
+    reply = PlanReply(status=PlanStatus.SOLVED_OPTIMAL, robot="r", task=TaskKind.GUIDANCE,
+                      behaviors=(("goto_place", "r", "a", "b"),), timings_ms={"planning": 1.5})
+    assert decode(encode(reply), PlanReply).behaviors == (("goto_place", "r", "a", "b"),)

@@ -1,0 +1,167 @@
+"""`tosmnav replay --check`: feed a recording's requests to fresh pure cores, compare the replies.
+
+The knowledge core is rebuilt from the site the recorded knowledge service announced (its
+ServiceInfo reply), every recorded request is handled again in the order the services answered
+them, and each reply must equal the recorded one exactly — except the fields a message type
+declares volatile (wall-clock timings), which are masked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from schemas import REGISTRY, DecodeError, Keys, QueryTap, ReplyTap, ServiceInfo, decode
+from schemas.codec import unpack
+from services.common.bus import Reply, Request, call
+from services.common.replay import read_metadata, read_recording
+
+__all__ = ["Difference", "CheckResult", "check_recording", "keymatch"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Difference:
+    key: str
+    qid: str
+    detail: str
+
+    def __str__(self) -> str:
+        return f"{self.key} (query {self.qid}): {self.detail}"
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckResult:
+    checked: int
+    differences: tuple[Difference, ...]
+    skipped: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return not self.differences and self.checked > 0
+
+
+def keymatch(pattern: str, key: str) -> bool:
+    """Zenoh-style match of a concrete key against a pattern with `*` chunks and a final `**`."""
+    p, k = pattern.split("/"), key.split("/")
+    if p and p[-1] == "**":
+        return len(k) >= len(p) - 1 and all(a == "*" or a == b for a, b in zip(p[:-1], k, strict=False))
+    return len(p) == len(k) and all(a == "*" or a == b for a, b in zip(p, k, strict=True))
+
+
+def _plain(data: bytes, encoding: str) -> Any:
+    mime = encoding.partition(";")[0]
+    if mime == "application/msgpack":
+        value = unpack(data)
+        if isinstance(value, dict) and isinstance(value.get("_type"), str):
+            cls = REGISTRY.get(value["_type"])
+            if cls is not None:
+                for f in cls.VOLATILE:
+                    if f in value:
+                        value[f] = "<volatile>"
+        return value
+    if "json" in mime:
+        return json.loads(data)
+    return data
+
+
+def _diff(a: Any, b: Any, path: str = "$") -> str | None:
+    if type(a) is not type(b) and not (isinstance(a, int | float) and isinstance(b, int | float)):
+        return f"{path}: recorded {a!r:.200} but replay gave {b!r:.200}"
+    if isinstance(a, dict):
+        for k in sorted(set(a) | set(b), key=str):
+            if k not in a:
+                return f"{path}.{k}: absent in the recording, replay gave {b[k]!r:.200}"
+            if k not in b:
+                return f"{path}.{k}: recorded {a[k]!r:.200}, absent in replay"
+            d = _diff(a[k], b[k], f"{path}.{k}")
+            if d:
+                return d
+        return None
+    if isinstance(a, list):
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
+            d = _diff(x, y, f"{path}[{i}]")
+            if d:
+                return d
+        if len(a) != len(b):
+            return f"{path}: recorded {len(a)} items, replay gave {len(b)}"
+        return None
+    return None if a == b else f"{path}: recorded {a!r:.200} but replay gave {b!r:.200}"
+
+
+def compare(recorded: Reply, replayed: Reply) -> str | None:
+    if recorded.ok != replayed.ok:
+        return (f"recorded {'a reply' if recorded.ok else 'an error'}, replay gave "
+                f"{'a reply' if replayed.ok else 'an error'}: {replayed.payload[:200]!r}")
+    if recorded.encoding != replayed.encoding:
+        return f"encoding: recorded {recorded.encoding!r}, replay gave {replayed.encoding!r}"
+    try:
+        return _diff(_plain(recorded.payload, recorded.encoding), _plain(replayed.payload, replayed.encoding))
+    except (DecodeError, ValueError) as exc:
+        return None if recorded.payload == replayed.payload else f"payloads differ and do not decode: {exc}"
+
+
+def _routes(keys: Keys, site: str) -> dict[str, Callable[[Request], Reply]]:
+    from services.knowledge.core import KnowledgeCore
+    from services.knowledge.handlers import KnowledgeHandlers
+    from services.knowledge.sites import resolve_site
+
+    resolved = resolve_site(site)
+    core = KnowledgeCore(resolved.turtle, site_name=site)
+    routes = dict(KnowledgeHandlers(core, keys).routes())
+    try:
+        from services.planner.handlers import PlannerHandlers
+    except ImportError:
+        return routes
+    routes.update(PlannerHandlers.local(core, keys).routes())
+    return routes
+
+
+def check_recording(path: Path | str, *, routes_factory: Callable[[Keys, str], dict[str, Callable[[Request], Reply]]]
+                    = _routes) -> CheckResult:
+    meta = read_metadata(path)
+    keys = Keys(meta.get("namespace", "tosm"))
+    queries: dict[tuple[str, str], QueryTap] = {}
+    replies: list[ReplyTap] = []
+    for r in read_recording(path):
+        if r.topic.startswith(f"{keys.namespace}/_tap/query/"):
+            q = decode(r.data, QueryTap)
+            queries[(q.service, q.qid)] = q
+        elif r.topic.startswith(f"{keys.namespace}/_tap/reply/"):
+            replies.append(decode(r.data, ReplyTap))
+    info_prefix = f"{keys.namespace}/info/"
+    site = ""
+    for rep in replies:
+        if rep.key.startswith(info_prefix + "knowledge/") and rep.ok:
+            si = decode(rep.payload, ServiceInfo)
+            if si.revision != 0:
+                return CheckResult(0, (Difference(rep.key, rep.qid, f"the recording starts at knowledge revision "
+                                       f"{si.revision}, not 0: record from the services' start to check it"),))
+            site = si.site
+            break
+    if not site:
+        return CheckResult(0, (Difference("-", "-", "the recording holds no knowledge ServiceInfo; start the "
+                                          "recorder before the requests (tosmnav record asks for it)"),))
+    routes = routes_factory(keys, site)
+    diffs: list[Difference] = []
+    skipped: list[str] = []
+    checked = 0
+    for rep in replies:
+        if rep.key.startswith(info_prefix):
+            continue
+        q = queries.get((rep.service, rep.qid))
+        if q is None:
+            diffs.append(Difference(rep.key, rep.qid, "reply without its query in the recording"))
+            continue
+        handler = next((h for pat, h in routes.items() if keymatch(pat, rep.key) or pat == rep.key), None)
+        if handler is None:
+            skipped.append(rep.key)
+            continue
+        got = call(handler, Request(key=q.key, payload=q.payload, encoding=q.encoding, parameters=q.parameters))
+        checked += 1
+        d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got)
+        if d:
+            diffs.append(Difference(rep.key, rep.qid, d))
+    return CheckResult(checked, tuple(diffs), tuple(sorted(set(skipped))))
