@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, TypeVar, dataclass_transform
 
 __all__ = ["Message", "message", "REGISTRY"]
 
@@ -25,6 +25,7 @@ class Message:
     VOLATILE: ClassVar[frozenset[str]] = frozenset()
 
 
+@dataclass_transform(kw_only_default=True, frozen_default=True)
 def message(type_name: str, version: int = 1, volatile: tuple[str, ...] = ()) -> Callable[[type[T]], type[T]]:
     """Class decorator: make a frozen keyword-only dataclass and register it under its tag."""
 
@@ -41,6 +42,7 @@ def message(type_name: str, version: int = 1, volatile: tuple[str, ...] = ()) ->
     return wrap
 
 
+@dataclass_transform(kw_only_default=True, frozen_default=True)
 def record(cls: type[T]) -> type[T]:
     """A nested record (no tag of its own): frozen keyword-only dataclass."""
     return dataclasses.dataclass(frozen=True, kw_only=True)(cls)

@@ -1,0 +1,147 @@
+"""The planner's pure core: PlanRequest -> PlanReply. No I/O but `emit_pddl`, which writes files.
+
+    core = PlannerCore(ondemand=lambda robot, assigned_at: db, clock=time.perf_counter)
+    reply = core.plan(request)
+
+`plan` never raises for a bad request: it answers with a status and a reason. A `TosmError`
+raised by `ondemand` becomes REFUSED when the code says the robot or a name is unknown
+(UNKNOWN_ROBOT, UNKNOWN_INDIVIDUAL, NOT_FOUND) and ERROR otherwise, with the error's message.
+Every plan is checked by `validate.validate_plan` against the generated problem before it
+leaves (`pddl_valid`); a plan that fails is answered with ERROR and the validator's reason.
+Replies depend only on the request and the database (the RNG is seeded), except `timings_ms`
+= {"query", "problem", "planning", "validation"} in milliseconds from the injected clock.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from schemas.errors import ErrorCode, TosmError
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus
+
+from . import engine
+from .backends import Backend, BackendResult, PlanningTask, get_backend
+from .behaviors import plan_behaviors
+from .errors import BackendUnavailable, BadRequest, PlannerError
+from .model import PlanningModel, build_model, explain_no_route
+from .names import NameMap
+from .pddl import PddlProblem, build_problem, domain_text, load_domain, name_map, problem_text, write_problem
+from .tasks import Refusal, TaskSpec, resolve_task
+from .validate import validate_plan
+
+__all__ = ["PlannerCore", "Prepared"]
+
+OnDemand = Callable[[str, float | None], OnDemandDatabase]
+_UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT_FOUND)
+
+
+@dataclass(frozen=True)
+class Prepared:
+    db: OnDemandDatabase
+    model: PlanningModel
+    spec: TaskSpec
+    problem: PddlProblem
+    names: NameMap
+
+
+@dataclass
+class PlannerCore:
+    ondemand: OnDemand
+    clock: Callable[[], float] = time.perf_counter  # only for timings_ms (volatile)
+    seed: int = 0
+    timeout: float = 10.0  # external back-ends, seconds
+    exact_limit: int = 13  # patrols up to this many places are solved exactly
+    _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
+
+    def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:
+        """The database, model, task and problem of a request, or why there is none."""
+        if db is None:
+            try:
+                db = self.ondemand(request.robot, request.assigned_at)
+            except TosmError as e:
+                return Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+        if db.robot != request.robot:
+            return Refusal(PlanStatus.ERROR, f"the on-demand database is for {db.robot}, not {request.robot}")
+        if not db.velocity or db.velocity <= 0:
+            return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
+        model = build_model(db, request)
+        spec = resolve_task(model, db, request)
+        if isinstance(spec, Refusal):
+            return spec
+        problem = build_problem(model, spec)
+        return Prepared(db=db, model=model, spec=spec, problem=problem, names=name_map(problem))
+
+    def _backend(self, name: str) -> Backend:
+        if name not in self._backends:
+            self._backends[name] = get_backend(name)
+        return self._backends[name]
+
+    def plan(self, request: PlanRequest) -> PlanReply:
+        t0 = self.clock()
+        try:
+            db: OnDemandDatabase | None = self.ondemand(request.robot, request.assigned_at)
+            refusal = None
+        except TosmError as e:
+            db, refusal = None, Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+        t1 = self.clock()
+        times = {"query": (t1 - t0) * 1e3, "problem": 0.0, "planning": 0.0, "validation": 0.0}
+        base: dict[str, Any] = {"robot": request.robot, "task": request.task, "backend": request.backend,
+                "request_id": request.request_id, "timings_ms": times}
+        prep = refusal or self.prepare(request, db)
+        if isinstance(prep, Refusal):
+            times["problem"] = (self.clock() - t1) * 1e3
+            return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0, **base)
+        base["revision"] = prep.db.revision
+        try:
+            backend = self._backend(request.backend)
+        except BackendUnavailable as e:
+            return PlanReply(status=PlanStatus.REFUSED, reason=e.message, **base)
+        task = PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
+                            domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
+                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit)
+        t2 = self.clock()
+        times["problem"] = (t2 - t1) * 1e3
+        try:
+            result = backend.solve(task)
+        except PlannerError as e:
+            result = BackendResult(status=PlanStatus.ERROR, reason=e.message)
+        t3 = self.clock()
+        times["planning"] = (t3 - t2) * 1e3
+        if result.status is PlanStatus.UNSOLVABLE:
+            leg = result.unreachable or engine.solve(prep.spec, prep.problem, task.domain,
+                                                     random.Random(self.seed), 0).unreachable
+            reason = explain_no_route(prep.model, *leg) if leg else result.reason
+            return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, **base)
+        if result.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+            return PlanReply(status=result.status, reason=result.reason, **base)
+        report = validate_plan(prep.problem, result.behaviors, times=result.times, durations=result.durations,
+                               domain=task.domain, tolerance=1e-6 if result.durations is None else 2e-3)
+        times["validation"] = (self.clock() - t3) * 1e3
+        if not report.valid:
+            step = f"step {report.failed_step + 1}: " if report.failed_step is not None else ""
+            return PlanReply(status=PlanStatus.ERROR, behaviors=result.behaviors,
+                             reason=f"the {backend.name} plan fails validation: {step}{report.reason}", **base)
+        plan = plan_behaviors(prep.model, result.behaviors, report.durations, result.times)
+        lb = result.lower_bound
+        return PlanReply(status=result.status, behaviors=result.behaviors, duration=round(report.duration, 6),
+                         lower_bound=round(lb, 6) if lb is not None else None, reason=result.reason,
+                         plan=plan, pddl_valid=True, **base)
+
+    def emit_pddl(self, request: PlanRequest, directory: str | Path) -> tuple[Path, Path]:
+        """Write domain.pddl and <robot>-<task>.pddl into `directory`; BadRequest if refused."""
+        prep = self.prepare(request)
+        if isinstance(prep, Refusal):
+            raise BadRequest(prep.reason)
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        dom = out / "domain.pddl"
+        prob = out / f"{NameMap.build([prep.problem.name]).pddl(prep.problem.name)}.pddl"
+        dom.write_text(domain_text(), encoding="utf-8")
+        with prob.open("w", encoding="utf-8") as f:
+            write_problem(prep.problem, prep.names, f)
+        return dom, prob

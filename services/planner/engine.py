@@ -1,0 +1,134 @@
+"""Our task planner ("tosm"): optimal plans on the behavior graph of the generated problem.
+
+- guidance: Dijkstra start -> goal (optimal);
+- delivery: shortest(start -> pickup) + get_stuff + shortest(pickup -> goal) + give_stuff
+  (optimal: the two legs are independent);
+- surveillance: chained shortest paths, inspect_place at each place in order, then home if asked
+  (optimal for a fixed order);
+- patrol: a tour over the shortest-path metric closure of the start and the places to check
+  (`tsp.solve_tour`: exact up to `exact_limit` places, else heuristic with a 1-tree lower
+  bound); `check` at the first arrival at each place.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+from schemas.messages import PlanStatus, TaskKind
+
+from .graph import BehaviorGraph, Edge
+from .pddl import Domain, PddlProblem
+from .tasks import TaskSpec
+from .tsp import solve_tour
+
+__all__ = ["EngineResult", "solve"]
+
+
+@dataclass(frozen=True)
+class EngineResult:
+    status: PlanStatus
+    behaviors: tuple[tuple[str, ...], ...] = ()
+    cost: float = 0.0
+    lower_bound: float | None = None
+    unreachable: tuple[str, str] | None = None  # the leg that has no route
+    note: str = ""
+
+
+def _fixed(domain: Domain, action: str) -> float:
+    d = domain.actions[action].fixed_duration()
+    assert d is not None, f"{action} must have a fixed duration in domain.pddl"
+    return d
+
+
+def solve(spec: TaskSpec, problem: PddlProblem, domain: Domain, rng: random.Random,
+          exact_limit: int = 13) -> EngineResult:
+    g = BehaviorGraph.from_problem(problem, domain)
+    r = spec.robot
+    out: list[tuple[str, ...]] = []
+    cost = 0.0
+
+    def leg(a: str, b: str) -> bool:
+        nonlocal cost
+        if a == b:
+            return True
+        found = g.path(a, b)
+        if found is None:
+            return False
+        c, edges = found
+        cost += c
+        out.extend(e.behavior for e in edges)
+        return True
+
+    def act(name: str, *args: str) -> None:
+        nonlocal cost
+        cost += _fixed(domain, name)
+        out.append((name, r, *args))
+
+    if spec.kind is TaskKind.GUIDANCE:
+        assert spec.goal is not None
+        if not leg(spec.start, spec.goal):
+            return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(spec.start, spec.goal))
+    elif spec.kind is TaskKind.DELIVERY:
+        assert spec.goal and spec.pickup and spec.stuff
+        for a, b, action in ((spec.start, spec.pickup, "get_stuff"), (spec.pickup, spec.goal, "give_stuff")):
+            if not leg(a, b):
+                return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(a, b))
+            act(action, spec.stuff)
+    elif spec.kind is TaskKind.SURVEILLANCE:
+        here = spec.start
+        for p in spec.places:
+            if not leg(here, p):
+                return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(here, p))
+            act("inspect_place", p)
+            here = p
+        if spec.return_home and not leg(here, spec.start):
+            return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(here, spec.start))
+    else:
+        return _patrol(spec, g, domain, rng, exact_limit)
+    return EngineResult(PlanStatus.SOLVED_OPTIMAL, tuple(out), round(cost, 9), round(cost, 9), note=spec.note)
+
+
+def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
+    nodes = [spec.start] + [p for p in spec.places if p != spec.start]
+    checks = set(spec.places)
+    n = len(nodes)
+    mat = [[0.0] * n for _ in range(n)]
+    paths: dict[tuple[int, int], list[Edge]] = {}
+    for i, a in enumerate(nodes):
+        dist, pred = g.dijkstra(a, nodes)
+        for j, b in enumerate(nodes):
+            if b not in dist:
+                return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(a, b))
+            mat[i][j] = dist[b]
+            if i != j:
+                paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
+    # symmetrise exact ties of floating sums (costs are symmetric by construction)
+    for i in range(n):
+        for j in range(i + 1, n):
+            mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
+    tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
+    r = spec.robot
+    check = _fixed(domain, "check")
+    out: list[tuple[str, ...]] = []
+    cost = 0.0
+    order = list(tour.order) + ([0] if spec.return_home and n > 1 else [])
+    if spec.start in checks:
+        out.append(("check", r, spec.start))
+        cost += check
+    for i, j in zip(order, order[1:], strict=False):
+        for e in paths[(i, j)]:
+            out.append(e.behavior)
+            cost += e.cost
+        if nodes[j] in checks and j != 0:
+            out.append(("check", r, nodes[j]))
+            cost += check
+    extra = check * len(checks)
+    lb = tour.lower_bound + extra
+    status = PlanStatus.SOLVED_OPTIMAL if tour.optimal else PlanStatus.SOLVED_SATISFICING
+    gap = (cost - lb) / lb * 100.0 if lb > 0 else 0.0
+    note = spec.note
+    if not tour.optimal:
+        note = "; ".join(x for x in (note, f"heuristic patrol order of {len(checks)} places, within "
+                                     f"{gap:.1f} % of the 1-tree lower bound") if x)
+    return EngineResult(status, tuple(out), round(cost, 9), round(min(lb, cost), 9), note=note)

@@ -1,0 +1,117 @@
+"""The behavior graph of a problem, and Dijkstra over it.
+
+Nodes are the problem's `leafplace` objects; an edge is one movement behavior whose cost is the
+duration the domain gives it, computed with the same arithmetic as the PDDL expressions:
+- `goto_place r a b` when a isConnectedTo b: distance(a, b) / velocity;
+- `goto_place_through_doorway r a b dw` when a-dw-b: (distance(a, dw) + distance(dw, b)) / velocity;
+- `move_floor_using_elevator r a b dwa dwb ev` when a-dwa-ev-dwb-b (dwa != dwb): the domain's 60 s.
+Between two nodes only the cheapest behavior is kept (ties: the smaller behavior tuple), and
+Dijkstra breaks ties by node name, so paths are deterministic.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from .pddl import Domain, PddlProblem
+
+__all__ = ["Edge", "BehaviorGraph"]
+
+
+@dataclass(frozen=True)
+class Edge:
+    to: str
+    cost: float
+    behavior: tuple[str, ...]
+
+
+class BehaviorGraph:
+    def __init__(self, adj: dict[str, list[Edge]]) -> None:
+        self.adj = adj
+
+    @staticmethod
+    def from_problem(problem: PddlProblem, domain: Domain) -> BehaviorGraph:
+        kind = problem.objects
+        (robot,) = problem.objects_of("robot")
+        v = problem.fluents[("velocity", robot)]
+        dist = problem.fluents
+        nbrs: dict[str, list[str]] = {}
+        for fact in problem.init:
+            if fact[0] == "isConnectedTo":
+                nbrs.setdefault(fact[1], []).append(fact[2])
+        for lst in nbrs.values():
+            lst.sort()
+        elevator = domain.actions["move_floor_using_elevator"].fixed_duration()
+        best: dict[str, dict[str, Edge]] = {}
+
+        def offer(a: str, e: Edge) -> None:
+            row = best.setdefault(a, {})
+            old = row.get(e.to)
+            if old is None or (e.cost, e.behavior) < (old.cost, old.behavior):
+                row[e.to] = e
+
+        for a in problem.objects_of("leafplace"):
+            best.setdefault(a, {})
+            for b in nbrs.get(a, ()):
+                kb = kind.get(b)
+                if kb == "leafplace" and ("distance", a, b) in dist:
+                    offer(a, Edge(b, dist[("distance", a, b)] / v, ("goto_place", robot, a, b)))
+                elif kb == "doorway":
+                    for c in nbrs.get(b, ()):
+                        if c != a and kind.get(c) == "leafplace" and ("distance", a, b) in dist \
+                                and ("distance", b, c) in dist:
+                            cost = (dist[("distance", a, b)] + dist[("distance", b, c)]) / v
+                            offer(a, Edge(c, cost, ("goto_place_through_doorway", robot, a, c, b)))
+                        elif kind.get(c) == "elevator" and elevator is not None:
+                            for dwb in nbrs.get(c, ()):
+                                if dwb == b or kind.get(dwb) != "doorway":
+                                    continue
+                                for t in nbrs.get(dwb, ()):
+                                    if t != a and kind.get(t) == "leafplace":
+                                        offer(a, Edge(t, elevator, ("move_floor_using_elevator", robot, a, t,
+                                                                    b, dwb, c)))
+        return BehaviorGraph({a: sorted(row.values(), key=lambda e: e.to) for a, row in best.items()})
+
+    def dijkstra(self, source: str, targets: Iterable[str] | None = None
+                 ) -> tuple[dict[str, float], dict[str, tuple[str, Edge]]]:
+        """Costs and predecessor edges from `source`; stops once every target is settled."""
+        want = set(targets) if targets is not None else None
+        dist = {source: 0.0}
+        pred: dict[str, tuple[str, Edge]] = {}
+        done: set[str] = set()
+        heap = [(0.0, source)]
+        while heap:
+            d, u = heapq.heappop(heap)
+            if u in done:
+                continue
+            done.add(u)
+            if want is not None:
+                want.discard(u)
+                if not want:
+                    break
+            for e in self.adj.get(u, ()):
+                nd = d + e.cost
+                if e.to not in dist or nd < dist[e.to]:
+                    dist[e.to] = nd
+                    pred[e.to] = (u, e)
+                    heapq.heappush(heap, (nd, e.to))
+        return {k: v for k, v in dist.items() if k in done}, pred
+
+    @staticmethod
+    def walk(pred: dict[str, tuple[str, Edge]], source: str, target: str) -> list[Edge]:
+        out: list[Edge] = []
+        n = target
+        while n != source:
+            prev, e = pred[n]
+            out.append(e)
+            n = prev
+        out.reverse()
+        return out
+
+    def path(self, source: str, target: str) -> tuple[float, list[Edge]] | None:
+        dist, pred = self.dijkstra(source, [target])
+        if target not in dist:
+            return None
+        return dist[target], self.walk(pred, source, target)

@@ -1,0 +1,117 @@
+"""Re-planning after a failure reported by the behavior or action planner (paper, section 5.3.1).
+
+`apply_failure` turns (request, current place, failure, behaviors done) into the next request:
+start = current place; for `blocked`, the isConnectedTo pair between the current place and the
+blocked one is cut when they are directly connected (as the paper does for road3), otherwise the
+place is marked blocked; for `door_closed` the doorway holding the door is marked blocked; for
+`elevator_unavailable` the elevator is. Work already done is dropped from the task (a stuff
+already picked up travels with the robot; inspected or checked places are not visited again).
+`replan_until_done` repeats plan -> execute -> apply_failure until a plan runs through, no
+plan exists, or `max_rounds` is reached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
+
+from .errors import BadRequest
+from .model import build_model, pair
+from .tasks import inside_region
+from .taxonomy import is_a
+
+__all__ = ["FailureKind", "Failure", "apply_failure", "Execution", "ReplanResult", "replan_until_done"]
+
+
+class FailureKind(enum.StrEnum):
+    BLOCKED = "blocked"
+    DOOR_CLOSED = "door_closed"
+    ELEVATOR_UNAVAILABLE = "elevator_unavailable"
+
+
+@dataclass(frozen=True)
+class Failure:
+    kind: FailureKind
+    subject: str  # the blocked place, the closed door (or its doorway), the elevator
+
+
+def _doorway_of(db: OnDemandDatabase, door: str) -> str:
+    for o in db.objects:
+        if o.name == door and o.inside is not None:
+            return o.inside
+    if any(p.name == door and is_a(p.classes, "Doorway") for p in db.places):
+        return door
+    raise BadRequest(f"door {door} is neither a door inside a doorway nor a doorway of {db.robot}'s map")
+
+
+def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, failure: Failure,
+                  done: Sequence[Sequence[str]] = ()) -> PlanRequest:
+    """The request to plan next, from where the robot is, without what failed."""
+    blocked, cut = list(request.blocked), [pair(*c) for c in request.cut]
+    if failure.kind is FailureKind.BLOCKED:
+        if pair(current, failure.subject) in {pair(a, b) for a, b in db.connections}:
+            cut.append(pair(current, failure.subject))
+        else:
+            blocked.append(failure.subject)
+    elif failure.kind is FailureKind.DOOR_CLOSED:
+        blocked.append(_doorway_of(db, failure.subject))
+    else:
+        blocked.append(failure.subject)
+    changes: dict[str, object] = {"start": current, "blocked": tuple(sorted(set(blocked))),
+                                  "cut": tuple(sorted(set(cut)))}
+    names = {b[0] for b in done}
+    if request.task is TaskKind.DELIVERY and "get_stuff" in names:
+        changes["pickup"] = None  # the stuff is with the robot
+    if request.task is TaskKind.SURVEILLANCE:
+        seen = {b[2] for b in done if b[0] == "inspect_place"}
+        changes["places"] = tuple(p for p in request.places if p not in seen)
+    if request.task is TaskKind.PATROL:
+        seen = {b[2] for b in done if b[0] == "check"}
+        todo = request.places
+        if not todo and request.region is not None and seen:  # continue a region patrol by name
+            model = build_model(db, dataclasses.replace(request, **changes))  # type: ignore[type-var]
+            todo = tuple(n for n in inside_region(model, request.region) if model.is_node(n))
+        if request.places or seen:
+            changes["places"] = tuple(p for p in todo if p not in seen)
+    new = dataclasses.replace(request, **changes)  # type: ignore[type-var]
+    return new
+
+
+@dataclass(frozen=True)
+class Execution:
+    """What executing a plan did: the behaviors done, and the failure that stopped it (if any)."""
+
+    done: tuple[tuple[str, ...], ...]
+    current: str
+    failure: Failure | None = None
+
+
+@dataclass(frozen=True)
+class ReplanResult:
+    replies: tuple[PlanReply, ...]
+    requests: tuple[PlanRequest, ...]
+    completed: bool  # the last plan ran through
+    reason: str = ""
+
+
+def replan_until_done(plan: Callable[[PlanRequest], PlanReply], db: Callable[[], OnDemandDatabase],
+                      request: PlanRequest, execute: Callable[[PlanReply], Execution],
+                      max_rounds: int = 10) -> ReplanResult:
+    replies: list[PlanReply] = []
+    requests = [request]
+    done: list[tuple[str, ...]] = []
+    for _ in range(max_rounds):
+        reply = plan(requests[-1])
+        replies.append(reply)
+        if reply.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+            return ReplanResult(tuple(replies), tuple(requests), False, reply.reason)
+        run = execute(reply)
+        done += run.done
+        if run.failure is None:
+            return ReplanResult(tuple(replies), tuple(requests), True)
+        requests.append(apply_failure(db(), requests[-1], run.current, run.failure, done))
+    return ReplanResult(tuple(replies), tuple(requests), False, f"gave up after {max_rounds} re-plans")

@@ -1,0 +1,128 @@
+"""Turn a `PlanRequest` into a checked task specification, or a refusal with a reason.
+
+`start` overrides the robot's isLocatedAt. Delivery picks the stuff up at `pickup`, or where the
+robot starts when no pickup is given. Surveillance inspects `places` in the given order (a place
+listed twice is refused). Patrol checks every planning node inside `region` (isInsideOf ancestry
+over `PlaceInfo.inside`; the region itself if it is a node) or the listed `places`; places of
+the region the robot may not use are skipped and named in the note.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
+
+from .model import PlanningModel
+from .taxonomy import is_a
+
+__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region"]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    kind: TaskKind
+    robot: str
+    start: str
+    goal: str | None = None
+    stuff: str | None = None
+    pickup: str | None = None
+    places: tuple[str, ...] = ()  # surveillance: in order; patrol: sorted
+    return_home: bool = False
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Refusal:
+    status: PlanStatus
+    reason: str
+
+
+def inside_region(model: PlanningModel, region: str) -> list[str]:
+    """Every leaf place whose isInsideOf ancestry reaches `region` (or `region` itself), sorted."""
+    memo: dict[str, bool] = {}
+
+    def under(n: str, depth: int = 0) -> bool:
+        if n == region:
+            return True
+        if n in memo or depth > 64:
+            return memo.get(n, False)
+        info = model.places.get(n)
+        memo[n] = bool(info) and any(under(p, depth + 1) for p in info.inside)  # type: ignore[union-attr]
+        return memo[n]
+
+    return sorted(n for n, p in model.places.items() if p.is_leaf and under(n))
+
+
+def _check_place(model: PlanningModel, name: str, role: str) -> Refusal | None:
+    r = model.robot
+    info = model.places.get(name)
+    if info is None:
+        return Refusal(PlanStatus.REFUSED, f"{role} {name} is not a place in {r}'s on-demand database")
+    if not info.is_leaf:
+        return Refusal(PlanStatus.REFUSED, f"{role} {name} is not a leaf place; name a place inside it")
+    for cls in ("Doorway", "Elevator"):
+        if is_a(info.classes, cls):
+            return Refusal(PlanStatus.REFUSED, f"{role} {name} is a {cls.lower()}; {r} cannot stop there")
+    if name in model.blocked:
+        return Refusal(PlanStatus.UNSOLVABLE, f"{role} {name} is blocked")
+    if name in model.restricted:
+        return Refusal(PlanStatus.REFUSED, f"{r} cannot work at {role} {name}: {model.restricted[name]}")
+    return None
+
+
+def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -> TaskSpec | Refusal:
+    start = req.start or db.located_at
+    if start is None:
+        return Refusal(PlanStatus.REFUSED, f"where {req.robot} is is unknown: give `start`")
+    bad = _check_place(model, start, "start")
+    if bad:
+        return bad
+    kind = req.task
+    if kind is TaskKind.GUIDANCE or kind is TaskKind.DELIVERY:
+        if req.goal is None:
+            return Refusal(PlanStatus.REFUSED, f"a {kind.value} task needs a goal")
+        if kind is TaskKind.DELIVERY and not req.stuff:
+            return Refusal(PlanStatus.REFUSED, "a delivery task needs the stuff to deliver")
+        pickup = req.pickup if kind is TaskKind.DELIVERY else None
+        for name, role in ((req.goal, "goal"), (pickup, "pickup")):
+            if name is not None and (bad := _check_place(model, name, role)):
+                return bad
+        if kind is TaskKind.GUIDANCE:
+            return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal)
+        return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff,
+                        pickup=pickup or start)
+    if kind is TaskKind.SURVEILLANCE:
+        if not req.places:
+            return Refusal(PlanStatus.REFUSED, "a surveillance task needs places to inspect")
+        twice = sorted({p for p in req.places if req.places.count(p) > 1})
+        if twice:
+            return Refusal(PlanStatus.REFUSED, f"places listed twice: {', '.join(twice)}; list each once")
+        for p in req.places:
+            if bad := _check_place(model, p, "place"):
+                return bad
+        return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(req.places),
+                        return_home=req.return_home)
+    # patrol
+    note = ""
+    if req.places:
+        for p in req.places:
+            if bad := _check_place(model, p, "place"):
+                return bad
+        todo = sorted(set(req.places))
+    elif req.region is not None:
+        if req.region not in model.places:
+            return Refusal(PlanStatus.REFUSED, f"region {req.region} is not a place in {req.robot}'s on-demand database")
+        leaves = inside_region(model, req.region)
+        todo = [n for n in leaves if model.is_node(n)]
+        skipped = [n for n in leaves if n in model.restricted and not any(
+            is_a(model.places[n].classes, c) for c in ("Doorway", "Elevator"))]
+        if skipped:
+            note = f"skipped {len(skipped)} places of {req.region} {req.robot} cannot use: " + ", ".join(skipped[:8]) \
+                + (", ..." if len(skipped) > 8 else "")
+        if not todo:
+            return Refusal(PlanStatus.REFUSED, f"no place inside {req.region} that {req.robot} can check")
+    else:
+        return Refusal(PlanStatus.REFUSED, "a patrol task needs a region or places")
+    return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(todo), return_home=req.return_home,
+                    note=note)

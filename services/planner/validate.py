@@ -1,0 +1,216 @@
+"""Check a plan against the PDDL semantics of the generated problem, in pure Python.
+
+Each step instantiates its action schema from `domain.pddl` with the step's arguments (arity and
+types checked), evaluates the duration from the problem's numeric fluents, and runs as two
+happenings: at its start the `at start` conditions are checked and the `at start` effects applied,
+at its end the `at end` conditions and effects; after every happening the `over all` conditions
+of every running action must hold. Effects of a happening are computed in the state before it
+(deletes first, then adds), conditional effects included. At equal times ends come before starts.
+A plan given without times runs its steps back to back. Finally the goal must hold.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from .pddl import ActionSchema, Domain, PddlProblem, load_domain
+from .sexpr import SExpr
+
+__all__ = ["ValidationReport", "validate_plan", "PlanInvalid"]
+
+Atom = tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    valid: bool
+    reason: str = ""
+    duration: float = 0.0  # makespan
+    failed_step: int | None = None
+    durations: tuple[float, ...] = ()
+
+
+class PlanInvalid(Exception):
+    """Internal: carries the failing step out of the simulation (never leaves this module)."""
+
+    def __init__(self, step: int | None, reason: str) -> None:
+        super().__init__(reason)
+        self.step, self.reason = step, reason
+
+
+class _World:
+    def __init__(self, domain: Domain, problem: PddlProblem) -> None:
+        self.domain, self.problem = domain, problem
+        self.of_type: dict[str, list[str]] = {}
+        for obj, t in sorted(problem.objects.items()):
+            for cand in {*domain.parents, *domain.parents.values(), t, "object"}:
+                if domain.subtype(t, cand):
+                    self.of_type.setdefault(cand, []).append(obj)
+
+    def term(self, x: SExpr, b: Mapping[str, str]) -> str:
+        if not isinstance(x, str):
+            raise PlanInvalid(None, f"unsupported term {x!r}")
+        return b[x] if x.startswith("?") else x
+
+    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom]) -> bool:
+        if not isinstance(f, list) or not f:
+            raise PlanInvalid(None, f"unsupported formula {f!r}")
+        head = f[0].lower() if isinstance(f[0], str) else ""
+        if head == "and":
+            return all(self.holds(g, b, state) for g in f[1:])
+        if head == "or":
+            return any(self.holds(g, b, state) for g in f[1:])
+        if head == "not":
+            return not self.holds(f[1], b, state)
+        if head == "imply":
+            return not self.holds(f[1], b, state) or self.holds(f[2], b, state)
+        if head in ("exists", "forall"):
+            test = any if head == "exists" else all
+            return test(self.holds(f[2], {**b, **nb}, state) for nb in self.bindings(f[1]))
+        if head == "=":
+            return self.term(f[1], b) == self.term(f[2], b)
+        return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
+
+    def bindings(self, typed: SExpr) -> list[dict[str, str]]:
+        from .pddl import _typed_list  # the domain reader's own typed-list parser
+
+        assert isinstance(typed, list)
+        vars_ = _typed_list(typed)
+        pools = [self.of_type.get(t, []) for _, t in vars_]
+        return [dict(zip([v for v, _ in vars_], combo, strict=True)) for combo in itertools.product(*pools)]
+
+    def value(self, e: SExpr, b: Mapping[str, str]) -> float:
+        if isinstance(e, str):
+            try:
+                return float(e)
+            except ValueError:
+                raise PlanInvalid(None, f"unsupported number {e!r}") from None
+        op = e[0]
+        if op in ("+", "*") or (op == "-" and len(e) == 3) or op == "/":
+            vals = [self.value(x, b) for x in e[1:]]
+            if op == "+":
+                return sum(vals)
+            if op == "*":
+                out = 1.0
+                for v in vals:
+                    out *= v
+                return out
+            if op == "-":
+                return vals[0] - vals[1]
+            if vals[1] == 0:
+                raise PlanInvalid(None, "division by zero in a duration")
+            return vals[0] / vals[1]
+        if op == "-":
+            return -self.value(e[1], b)
+        key = (str(op), *(self.term(x, b) for x in e[1:]))
+        if key not in self.problem.fluents:
+            raise PlanInvalid(None, f"({' '.join(key)}) is undefined")
+        return self.problem.fluents[key]
+
+    def effects(self, e: SExpr, b: Mapping[str, str], when: str, state: set[Atom],
+                timed: str | None, adds: set[Atom], dels: set[Atom]) -> None:
+        assert isinstance(e, list) and e
+        head = e[0].lower() if isinstance(e[0], str) else ""
+        if head == "and":
+            for g in e[1:]:
+                self.effects(g, b, when, state, timed, adds, dels)
+        elif head == "at" and len(e) == 3:
+            if str(e[1]).lower() == when:
+                self.effects(e[2], b, when, state, when, adds, dels)
+        elif head == "forall":
+            for nb in self.bindings(e[1]):
+                self.effects(e[2], {**b, **nb}, when, state, timed, adds, dels)
+        elif head == "when":
+            cond = e[1]
+            if isinstance(cond, list) and cond[:1] == ["at"]:
+                if str(cond[1]).lower() != when:
+                    return
+                cond = cond[2]
+            if self.holds(cond, b, state):
+                self.effects(e[2], b, when, state, timed, adds, dels)
+        elif timed == when:
+            if head == "not":
+                dels.add((str(e[1][0]), *(self.term(x, b) for x in e[1][1:])))
+            else:
+                adds.add((str(e[0]), *(self.term(x, b) for x in e[1:])))
+
+
+def _bind(world: _World, schema: ActionSchema, args: Sequence[str]) -> dict[str, str]:
+    if len(args) != len(schema.params):
+        raise PlanInvalid(None, f"{schema.name} takes {len(schema.params)} arguments, got {len(args)}")
+    out = {}
+    for (var, t), a in zip(schema.params, args, strict=True):
+        if a not in world.problem.objects:
+            raise PlanInvalid(None, f"{a} is not an object of the problem")
+        if not world.domain.subtype(world.problem.objects[a], t):
+            raise PlanInvalid(None, f"{a} is a {world.problem.objects[a]}, not a {t}")
+        out[var] = a
+    return out
+
+
+def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
+                  times: Sequence[float] | None = None, durations: Sequence[float] | None = None,
+                  domain: Domain | None = None, tolerance: float = 1e-6) -> ValidationReport:
+    """Simulate `behaviors` ((action, *args) each) from the problem's init; check the goal."""
+    domain = domain or load_domain()
+    world = _World(domain, problem)
+    state: set[Atom] = set(problem.init)
+    step_durs: list[float] = []
+    try:
+        binds = []
+        for i, beh in enumerate(behaviors):
+            schema = domain.actions.get(beh[0]) if beh else None
+            if schema is None:
+                raise PlanInvalid(i, f"unknown action {beh[0] if beh else '(empty)'}")
+            try:
+                b = _bind(world, schema, beh[1:])
+                d = world.value(schema.duration, b)
+            except PlanInvalid as e:
+                raise PlanInvalid(i, e.reason) from None
+            if durations is not None and abs(durations[i] - d) > tolerance:
+                raise PlanInvalid(i, f"duration {durations[i]} but the domain gives {d}")
+            binds.append((schema, b))
+            step_durs.append(d)
+        starts: list[float] = []
+        t = 0.0
+        for i, d in enumerate(step_durs):
+            starts.append(times[i] if times is not None else t)
+            t = starts[-1] + d
+        events = sorted([(starts[i] + step_durs[i], 0, i) for i in range(len(binds))]
+                        + [(starts[i], 1, i) for i in range(len(binds))])
+        running: set[int] = set()
+        for _, is_start, i in events:
+            schema, b = binds[i]
+            when = "start" if is_start else "end"
+            if is_start:
+                running.add(i)
+            else:
+                running.discard(i)
+            for w, cond in schema.conditions:
+                if w == when and not world.holds(cond, b, state):
+                    raise PlanInvalid(i, f"at {when} of {_show(behaviors[i])}: {_show(cond)} does not hold")
+            adds: set[Atom] = set()
+            dels: set[Atom] = set()
+            world.effects(schema.effect, b, when, state, None, adds, dels)
+            state -= dels
+            state |= adds
+            for j in sorted(running):
+                sj, bj = binds[j]
+                for w, cond in sj.conditions:
+                    if w == "all" and not world.holds(cond, bj, state):
+                        raise PlanInvalid(j, f"over all of {_show(behaviors[j])}: {_show(cond)} does not hold")
+        missing = [g for g in problem.goal if g not in state]
+        if missing:
+            raise PlanInvalid(None, "goal not reached: " + ", ".join(_show(list(g)) for g in missing))
+    except PlanInvalid as e:
+        return ValidationReport(valid=False, reason=e.reason, failed_step=e.step, durations=tuple(step_durs))
+    makespan = max((s + d for s, d in zip(starts, step_durs, strict=True)), default=0.0)
+    return ValidationReport(valid=True, duration=makespan, durations=tuple(step_durs))
+
+
+def _show(x: SExpr | Sequence[str]) -> str:
+    if isinstance(x, str):
+        return x
+    return "(" + " ".join(_show(y) for y in x) + ")"
