@@ -113,16 +113,21 @@ class SiteProcesses:
                 raise TosmError(f"{name} exited with code {proc.returncode}", ErrorCode.UNAVAILABLE)
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:
+        """SIGINT the services, then the router they talk through; SIGKILL what does not exit."""
         codes: dict[str, int] = {}
-        for _name, proc in reversed(self.procs):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for name, proc in reversed(self.procs):
-            try:
-                codes[name] = proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                codes[name] = proc.wait()
+        services = [(n, p) for n, p in self.procs if n != "router"]
+        routers = [(n, p) for n, p in self.procs if n == "router"]
+        for group in (services, routers):
+            for _name, proc in group:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+            for name, proc in group:
+                try:
+                    codes[name] = proc.wait(timeout)
+                except subprocess.TimeoutExpired:
+                    log.warning("did not stop on SIGINT; killing", extra=kv(service=name, pid=proc.pid))
+                    proc.kill()
+                    codes[name] = proc.wait()
         return codes
 
     def __enter__(self) -> SiteProcesses:
@@ -171,7 +176,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     site = SiteProcesses(endpoint, services, site=args.site, store=args.store, namespace=args.namespace)
     site.start()
     try:
-        with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
+        with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
             wait_for_services(session, keys, services, 60.0, site.check_alive)
         print(f"tosmnav site up on {endpoint}: {', '.join(services)} (Ctrl-C stops)", flush=True)
         while not stop.wait(0.5):

@@ -109,7 +109,7 @@ def run_demo(out: Path, *, port: int = 0) -> int:
         procs.start()
         rec_path = out / f"demo-{ns}.mcap"
         try:
-            with open_session(ZenohSettings(mode="client", connect=(endpoint,))) as session:
+            with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
                 wait_for_services(session, keys, ["knowledge", "planner"], 120.0, procs.check_alive)
                 rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
                 try:

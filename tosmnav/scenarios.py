@@ -82,6 +82,10 @@ SCENARIOS: tuple[Scenario, ...] = (
              request=_req(robot="smartcookie1", task=TaskKind.PATROL, region="outdoor1", start="road1",
                           return_home=True),
              paper_behaviors=53, paper_duration=626.0, paper_ms=(122.0, 184.0, 1120.0)),
+    Scenario(name="skku-coffee", title="SKKU: kirobot2 brings coffee1 from cafe1 to corridor717 (5.4)", site="skku",
+             request=_req(robot="kirobot2", task=TaskKind.DELIVERY, stuff="coffee1", pickup="cafe1",
+                          goal="corridor717", start="corridor717"),
+             paper_behaviors=14, paper_duration=412.0, paper_ms=(232.0, 368.0, 73.0)),
 )
 
 

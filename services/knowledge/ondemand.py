@@ -1,8 +1,7 @@
 """The per-robot on-demand database (the paper's section 5.2, Table 5). Pure: reads a FactIndex.
 
-Which individuals belong to a robot's database (the definition behind Table 5's counts, see
-services/knowledge/data/README.md): its working leaf places (every canWorkingAt after inference
-that is a leaf place), the places those are inside of, and the objects inside any of them.
+Which individuals belong to a robot's database is the definition behind Table 5's counts (see
+`robot_scope` and services/knowledge/data/README.md).
 """
 
 from __future__ import annotations
@@ -43,13 +42,23 @@ def _float(facts: FactIndex, s: str, p: str) -> float | None:
 
 
 def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[str]]:
-    """(working leaf places, all places of the database, objects of the database) of a robot."""
+    """(working leaf places, all places of the database, objects of the database) of a robot.
+
+    The same definition as Table 5's counts (sitegen/counts.py): the area is the places the robot
+    is asserted to work at and every place inside them; the database's places are the area plus
+    the place on the far side of each of its doorways; its objects are those inside the area.
+    """
     r = v.iri(robot)
     leaves = {p for p in facts.iris(r, v.CAN_WORKING_AT) if facts.value(p, v.IS_LEAF_PLACE) is True}
-    places = set(leaves)
-    for p in leaves:
-        places |= facts.iris(p, v.IS_INSIDE_OF)
-    objects = {o for o in facts.instances(v.OBJECT) if facts.iris(o, v.IS_INSIDE_OF) & places}
+    asserted = {p for p in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(p, str)}
+    area = set(asserted)
+    for a in asserted:
+        area |= facts.subjects(v.IS_INSIDE_OF, a) & facts.instances(v.PLACE)
+    places = set(area)
+    for dw in leaves:
+        if facts.has_type(dw, v.DOORWAY):
+            places |= {q for q in facts.iris(dw, v.IS_CONNECTED_TO) if facts.has_type(q, v.PLACE)}
+    objects = {o for o in facts.instances(v.OBJECT) if facts.iris(o, v.IS_INSIDE_OF) & area}
     return leaves, places, objects
 
 

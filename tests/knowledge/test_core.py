@@ -75,16 +75,19 @@ def _door(state: str) -> MapUpdate:
 
 
 def test_door_closed_then_reopened_leaves_inferences_as_before(core: KnowledgeCore) -> None:
+    door = v.iri("automaticdoor121")
+    (initial,) = [t[2].lexical for t in core.asserted() if t[0] == door and t[1] == v.DOOR_STATE]  # type: ignore[union-attr]
+    other = "open" if initial != "open" else "closed"
     before_inf, before_asr = core.inferred(), core.asserted()
-    core.apply(_door("closed"))
-    core.apply(_door("open"))
-    core.apply(_door("closed"))
-    core.apply(_door("open"))
+    for state in (other, initial, other, initial):
+        core.apply(_door(state))
+        now = {t[2].lexical for t in core.inferred() | core.asserted()  # type: ignore[union-attr]
+               if t[0] == door and t[1] in (v.DOOR_STATE, v.IMPLICIT_MODEL)
+               and t[2].lexical in ("open", "closed", "ajar", "unknown")}  # type: ignore[union-attr]
+        assert now == {state}, "the old state's inferences (its super-property values) must go"
     assert core.inferred() == before_inf
+    assert core.asserted() == before_asr
     assert core.revision == 4
-    orig = {t for t in before_asr if t[1] == v.DOOR_STATE and t[0] == v.iri("automaticdoor121")}
-    now = {t for t in core.asserted() if t[1] == v.DOOR_STATE and t[0] == v.iri("automaticdoor121")}
-    assert len(now) == 1 and (orig == now or next(iter(now))[2].lexical == "open")
 
 
 def test_assigned_time_closes_the_lobby_door_and_reopens_it(core: KnowledgeCore) -> None:

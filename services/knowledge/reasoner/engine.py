@@ -1,0 +1,324 @@
+"""The incremental reasoner: asserted facts in, the entailed individual facts kept up to date.
+
+Materialisation is forward chaining over one-step T-box templates and compiled rules (SWRL,
+transitivity, class definitions). Updates use DRed: over-delete what has a derivation through a
+removed fact, re-derive what still has another one, then insert forward. Facts that follow from
+the asserted facts by single-premise T-box steps alone are counted (`_support`) and never
+over-deleted, which keeps a change local (a robot's types do not vanish and come back because
+one of its canNotGoThrough facts went). Disjointness constraints are checked on every new fact;
+an update that violates one is rolled back, so the state is unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from ..terms import Lit, Triple
+from ..vocab import RDF_TYPE, local
+from .compile import O, S, Constraint, Key, Step, axiom_rules, compile_templates, constraints
+from .errors import InconsistentOntologyError, NotAssertedError, ReasonerError, SchemaChangeError
+from .model import Conflict, Delta, Rule
+from .plans import Index, Program, key_of
+from .schema import Schema, is_schema_triple, read_schema
+from .swrl import read_rules
+
+__all__ = ["Reasoner"]
+
+
+class Reasoner:
+    def __init__(self, triples: Iterable[Triple]) -> None:
+        schema, tbox, abox = read_schema(triples)
+        self.schema: Schema = schema
+        self._tbox = frozenset(tbox)
+        self._templates = compile_templates(schema)
+        self.rules: tuple[Rule, ...] = tuple(read_rules(tbox))
+        self.axiom_rules: tuple[Rule, ...] = tuple(axiom_rules(schema))
+        self._constraints: dict[str, Constraint] = {c.rule.label: c for c in constraints(schema)}
+        self._program = Program([*self.rules, *self.axiom_rules], [c.rule for c in self._constraints.values()])
+        self._steps = _compact(self._templates.step)
+        self._closure = _compact(self._templates.closure)
+        self._triggered = frozenset(self._program.forward) | frozenset(self._program.checks)
+        ps, po = self._program.lookups()
+        for src, st in (x for v in self._templates.sources.values() for x in v):
+            if src[0] == "P":
+                bound = {st.subj} | (set() if st.obj_is_const else {st.obj})
+                if not (S in bound and O in bound):
+                    (ps if S in bound else po).add(src[1])
+        self._index = Index(frozenset(ps), frozenset(po))
+        self._asserted: set[Triple] = set()
+        self._support: dict[Triple, int] = {}
+        self._cache: tuple[frozenset[Triple], frozenset[Triple]] | None = None
+        for t in abox:
+            _check_triple(t)
+            if t not in self._asserted:
+                self._asserted.add(t)
+                self._count(t, +1)
+        _, conflicts = self._insert(list(self._asserted))
+        if conflicts:
+            raise InconsistentOntologyError(
+                f"the asserted facts are inconsistent: {conflicts[0].reason}"
+                + (f" (and {len(conflicts) - 1} more)" if len(conflicts) > 1 else ""), tuple(conflicts))
+
+    # ------------------------------------------------------------------ reading
+    def asserted(self) -> frozenset[Triple]:
+        """The asserted A-box facts (the T-box triples are in `tbox()`)."""
+        return self._snapshot()[0]
+
+    def inferred(self) -> frozenset[Triple]:
+        """Entailed individual facts that are not asserted."""
+        return self._snapshot()[1]
+
+    def tbox(self) -> frozenset[Triple]:
+        return self._tbox
+
+    def holds(self, t: Triple) -> bool:
+        return t in self._index.facts
+
+    def is_asserted(self, t: Triple) -> bool:
+        return t in self._asserted
+
+    def why(self, t: Triple) -> tuple[str, tuple[Triple, ...]] | None:
+        """One derivation of an inferred fact: (rule or axiom label, premises); None if not inferred."""
+        if t not in self._index.facts or t in self._asserted:
+            return None
+        return self._derivation(t)
+
+    def _snapshot(self) -> tuple[frozenset[Triple], frozenset[Triple]]:
+        if self._cache is None:
+            asserted = frozenset(self._asserted)
+            self._cache = (asserted, frozenset(self._index.facts - asserted))
+        return self._cache
+
+    # ------------------------------------------------------------------ updating
+    def apply(self, add: Iterable[Triple] = (), remove: Iterable[Triple] = ()) -> Delta:
+        """Remove then add asserted facts; returns the change of the inferred facts, or the conflicts
+        (and then nothing changed)."""
+        add_l, rem_l = list(add), list(remove)
+        for t in (*add_l, *rem_l):
+            _check_triple(t)
+            if is_schema_triple(t, self.schema.schema_nodes):
+                raise SchemaChangeError(
+                    f"{_show(t)} changes the T-box (classes, properties, their axioms or SWRL rules); "
+                    "apply() only changes individuals: build a new Reasoner from the changed T-box")
+        adds = set(add_l)
+        rem_eff = [t for t in dict.fromkeys(rem_l) if t in self._asserted and t not in adds]
+        for t in rem_l:
+            if t not in self._asserted and t in self._index.facts and t not in adds:
+                raise NotAssertedError(f"{_show(t)} is inferred, not asserted; remove the facts it follows "
+                                       f"from ({self._explain(t)})")
+        add_eff = [t for t in dict.fromkeys(add_l) if t not in self._asserted]
+        if not rem_eff and not add_eff:
+            return Delta()
+        self._cache = None
+        before: dict[Triple, bool] = {}  # fact -> was it inferred before this update
+        for t in rem_eff:
+            before[t] = False
+            self._asserted.discard(t)
+            self._count(t, -1)
+        for t in add_eff:
+            before.setdefault(t, t in self._index.facts)
+            self._asserted.add(t)
+            self._count(t, +1)
+        deleted = self._overdelete(rem_eff)
+        for t in deleted:
+            before.setdefault(t, True)
+            self._index.remove(t)
+        again = [t for t in deleted if self._derivation(t) is not None]
+        added, conflicts = self._insert(again + add_eff)
+        for t in added:
+            before.setdefault(t, False)
+        if conflicts:
+            for t in added:
+                self._index.remove(t)
+            for t in deleted:
+                self._index.add(t)
+            for t in add_eff:
+                self._asserted.discard(t)
+                self._count(t, -1)
+            for t in rem_eff:
+                self._asserted.add(t)
+                self._count(t, +1)
+            return Delta(conflicts=tuple(conflicts))
+        facts, asserted = self._index.facts, self._asserted
+        now = {t: (t in facts and t not in asserted) for t in before}
+        return Delta(added=frozenset(t for t, w in before.items() if now[t] and not w),
+                     removed=frozenset(t for t, w in before.items() if w and not now[t]))
+
+    # ------------------------------------------------------------------ machinery
+    def _count(self, t: Triple, delta: int) -> None:
+        """Support from the asserted facts through single-premise T-box steps (the fact itself included)."""
+        sup = self._support
+        for f in (t, *self._instances(t, self._closure.get(key_of(t), ()))):
+            n = sup.get(f, 0) + delta
+            if n:
+                sup[f] = n
+            else:
+                del sup[f]
+
+    @staticmethod
+    def _instances(t: Triple, steps: tuple[tuple[bool, str, int, object], ...]) -> list[Triple]:
+        s, _, o = t
+        out = []
+        for from_s, pred, kind, const in steps:
+            subj = s if from_s else o
+            if subj.__class__ is Lit:
+                continue
+            out.append((subj, pred, const if kind == 0 else s if kind == 1 else o))  # type: ignore[arg-type]
+        return out
+
+    def _consequences(self, t: Triple, key: Key | None = None) -> list[Triple]:
+        if key is None:
+            key = key_of(t)
+        steps = self._steps.get(key)
+        out = self._instances(t, steps) if steps else []
+        triggers = self._program.forward.get(key)
+        if triggers:
+            index = self._index
+            s, _, o = t
+            for trig in triggers:
+                plan = trig.plan
+                env = plan.bind(s, o)
+                if env is not None:
+                    for heads in plan.solve(index, env):
+                        out.extend(heads)
+        return out
+
+    def _insert(self, seeds: list[Triple]) -> tuple[list[Triple], list[Conflict]]:
+        """Add `seeds` and forward-chain. A root fact (a seed or a rule's head) brings its whole T-box
+        closure at once; the facts of that closure then only need the rules and checks they trigger."""
+        index, facts = self._index, self._index.facts
+        added: list[Triple] = []
+        conflicts: dict[tuple[str, frozenset[Triple]], Conflict] = {}
+        queue: list[tuple[Triple, bool]] = []
+        for t in seeds:
+            if t not in facts:
+                index.add(t)
+                added.append(t)
+                queue.append((t, True))
+        checks, forward, closure, triggered = (self._program.checks, self._program.forward, self._closure,
+                                               self._triggered)
+        instances = self._instances
+        while queue:
+            t, root = queue.pop()
+            key = ("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1])
+            if root:
+                steps = closure.get(key)
+                if steps:
+                    for h in instances(t, steps):
+                        if h not in facts:
+                            index.add(h)
+                            added.append(h)
+                            if (("T", h[2]) if h[1] == RDF_TYPE else ("P", h[1])) in triggered:
+                                queue.append((h, False))
+            c = checks.get(key)
+            if c:
+                for trig in c:
+                    env = trig.plan.bind(t[0], t[2])
+                    if env is not None:
+                        for body in trig.plan.solve(index, env):
+                            conflicts.setdefault((trig.rule.label, frozenset(body)), self._conflict(trig.rule, body))
+            f = forward.get(key)
+            if f:
+                s, _, o = t
+                for trig in f:
+                    plan = trig.plan
+                    env = plan.bind(s, o)
+                    if env is None:
+                        continue
+                    for heads in plan.solve(index, env):
+                        for h in heads:
+                            if h not in facts:
+                                index.add(h)
+                                added.append(h)
+                                queue.append((h, True))
+        return added, list(conflicts.values())
+
+    def _overdelete(self, removed: list[Triple]) -> list[Triple]:
+        facts, sup = self._index.facts, self._support
+        deleted: dict[Triple, None] = {}
+        stack = [t for t in removed if t in facts and t not in sup]
+        deleted.update(dict.fromkeys(stack))
+        while stack:
+            for h in self._consequences(stack.pop()):
+                if h in facts and h not in deleted and h not in sup:
+                    deleted[h] = None
+                    stack.append(h)
+        return list(deleted)
+
+    def _derivation(self, t: Triple) -> tuple[str, tuple[Triple, ...]] | None:
+        """One derivation of `t` from the current facts in one step, or None."""
+        s, _, o = t
+        key = key_of(t)
+        index = self._index
+        for src, st in self._templates.sources.get(key, ()):
+            bind = {st.subj: s}
+            if st.obj_is_const:
+                if st.obj != o:
+                    continue
+            elif st.obj in bind and bind[st.obj] != o:
+                continue
+            else:
+                bind[st.obj] = o  # type: ignore[index]
+            if src[0] == "T":
+                prem = (bind[S], RDF_TYPE, src[1])
+                if prem in index.facts:
+                    return _step_label(src, key), (prem,)
+                continue
+            ps, po = bind.get(S), bind.get(O)
+            p = src[1]
+            if ps is not None and po is not None:
+                if (ps, p, po) in index.facts:
+                    return _step_label(src, key), ((ps, p, po),)
+            elif ps is not None:
+                objs = index.ps.get(p, {}).get(ps)
+                if objs:
+                    return _step_label(src, key), ((ps, p, next(iter(objs))),)
+            elif po is not None:
+                subs = index.po.get(p, {}).get(po)
+                if subs:
+                    return _step_label(src, key), ((next(iter(subs)), p, po),)
+        for trig in self._program.backward.get(key, ()):
+            env = trig.plan.bind(s, o)
+            if env is not None:
+                found = trig.plan.solve(index, env, limit=1)
+                if found:
+                    return trig.rule.label, found[0]
+        return None
+
+    def _explain(self, t: Triple) -> str:
+        d = self._derivation(t)
+        return f"{d[0]} from {'; '.join(_show(p) for p in d[1])}" if d else "no derivation found"
+
+    def _conflict(self, rule: Rule, body: tuple[Triple, ...]) -> Conflict:
+        c = self._constraints[rule.label]
+        flags = tuple(b in self._asserted for b in body)
+        parts = []
+        for b, a in zip(body, flags, strict=True):
+            parts.append(f"{_show(b)} ({'asserted' if a else 'inferred: ' + self._explain(b)})")
+        reason = f"{' and '.join(parts)} contradict {rule.label}"
+        return Conflict(c.kind, rule.label, body, flags, reason)
+
+
+def _compact(table: dict[Key, tuple[Step, ...]]) -> dict[Key, tuple[tuple[bool, str, int, object], ...]]:
+    """Steps as plain tuples for the inner loop: (subject from S?, predicate, 0 const / 1 S / 2 O, const)."""
+    return {k: tuple((st.subj == S, st.pred, 0 if st.obj_is_const else 1 if st.obj == S else 2,
+                      st.obj if st.obj_is_const else None) for st in v) for k, v in table.items()}
+
+
+def _step_label(src: Key, dst: Key) -> str:
+    def name(k: Key) -> str:
+        return local(k[1])
+    return f"T-box: {name(src)} entails {name(dst)}"
+
+
+def _show(t: Triple) -> str:
+    s, p, o = t
+    if p == RDF_TYPE:
+        return f"{local(s)} a {local(str(o))}"
+    return f"{local(s)} {local(p)} {o.lexical if isinstance(o, Lit) else local(o)}"
+
+
+def _check_triple(t: object) -> None:
+    if not (isinstance(t, tuple) and len(t) == 3 and isinstance(t[0], str) and isinstance(t[1], str)
+            and isinstance(t[2], (str, Lit))):
+        raise ReasonerError(f"not a triple (subject IRI, predicate IRI, IRI or Lit): {t!r}")
