@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
-__all__ = ["Keys", "KeyInfo", "valid_chunk", "DEFAULT_NAMESPACE"]
+__all__ = ["Keys", "KeyInfo", "valid_chunk", "DEFAULT_NAMESPACE", "register_key_rows"]
 
 DEFAULT_NAMESPACE = "tosm"
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -26,6 +26,17 @@ class KeyInfo:
     payload: str
     encoding: str
     declared_by: str
+
+
+_EXTRA_ROWS: list[tuple[int, object]] = []
+
+
+def register_key_rows(order: int, rows: object) -> None:
+    """Let a schema module (robot, perception, ...) add its rows to the key table.
+
+    `rows` is a callable `(namespace) -> tuple[KeyInfo, ...]`; `order` sorts the groups."""
+    _EXTRA_ROWS.append((order, rows))
+    _EXTRA_ROWS.sort(key=lambda r: r[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,6 +111,12 @@ class Keys:
         return self._k("**")
 
     def table(self) -> tuple[KeyInfo, ...]:
+        extra: list[KeyInfo] = []
+        for _order, rows in _EXTRA_ROWS:
+            extra.extend(rows(self.namespace))  # type: ignore[operator]
+        return (*self._core_table(), *extra)
+
+    def _core_table(self) -> tuple[KeyInfo, ...]:
         ns = self.namespace
         mp = "application/msgpack"
         return (

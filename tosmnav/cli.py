@@ -47,16 +47,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--services", default="knowledge,planner", help="comma-separated services to start")
 
     p = sub.add_parser("status", help="list live services")
-    _zenoh_args(p)
+    _zenoh_args(p, default_mode="client")
     p.add_argument("--timeout", type=float, default=2.0)
 
     p = sub.add_parser("sparql", help="send a SPARQL query and print the JSON reply")
-    _zenoh_args(p)
+    _zenoh_args(p, default_mode="client")
     p.add_argument("query", help="query text, or @FILE")
     p.add_argument("--timeout", type=float, default=10.0)
 
     p = sub.add_parser("plan", help="request a plan (or write its PDDL with --emit-pddl)")
-    _zenoh_args(p)
+    _zenoh_args(p, default_mode="client")
     p.add_argument("--robot", required=True)
     p.add_argument("--task", required=True, choices=("guidance", "delivery", "surveillance", "patrol"))
     p.add_argument("--goal")
@@ -73,12 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=30.0)
 
     p = sub.add_parser("record", help="record all traffic under the namespace to MCAP")
-    _zenoh_args(p)
+    _zenoh_args(p, default_mode="client")
     p.add_argument("file", type=Path)
     p.add_argument("--duration", type=float, default=None, help="seconds (default: until interrupted)")
 
     p = sub.add_parser("replay", help="re-publish a recording, or --check it against the cores")
-    _zenoh_args(p)
+    _zenoh_args(p, default_mode="client")
     p.add_argument("file", type=Path)
     p.add_argument("--check", action="store_true", help="feed recorded requests to fresh cores and diff")
     p.add_argument("--speed", type=float, default=1.0)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
-from services.common.lifecycle import install_stop_signals, open_session, run_service
+from services.common.lifecycle import install_stop_signals, instance_id, open_session, run_service
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
@@ -69,9 +69,12 @@ def cmd_router(args: argparse.Namespace) -> int:
     stop = threading.Event()
     install_stop_signals(stop)
     listen = tuple(args.listen) or ("tcp/127.0.0.1:7447",)
+    keys = Keys(args.namespace)
     with open_session(settings_from(args, mode="router", listen=listen)) as session:
+        token = session.liveliness().declare_token(keys.alive("router", instance_id()))
         log.info("router ready", extra=kv(zid=str(session.zid()), listen=list(listen)))
         stop.wait()
+        token.undeclare()
     return 0
 
 
@@ -191,9 +194,10 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def _client_settings(args: argparse.Namespace) -> ZenohSettings:
+    """Clients connect to the site's router (default: tosmnav up's tcp/127.0.0.1:7447)."""
     if args.connect or args.listen or args.config:
         return settings_from(args)
-    return settings_from(args, mode="client", connect=("tcp/127.0.0.1:7447",))
+    return settings_from(args, connect=("tcp/127.0.0.1:7447",))
 
 
 def cmd_status(args: argparse.Namespace) -> int:

@@ -74,12 +74,15 @@ class _Counter:
             return next(self._it)
 
 
+_QIDS = _Counter()
+
+
 def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str, instance: str,
           complete: bool = True) -> Any:
     """Declare a queryable on `key` that answers with `handler` and taps its traffic."""
     import zenoh
 
-    counter = _Counter()
+    counter = _QIDS  # one sequence per process: qids are unique across all of its queryables
 
     def on_query(query: Any) -> None:
         qid = f"{instance}-{counter.next()}"

@@ -10,7 +10,7 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from schemas import Keys
+from schemas import ErrorCode, Keys, TosmError
 
 from .logs import get_logger, kv
 from .zconfig import ZenohSettings, build_config
@@ -28,7 +28,12 @@ def instance_id() -> str:
 def open_session(settings: ZenohSettings) -> Iterator[Any]:
     import zenoh
 
-    session = zenoh.open(build_config(settings))
+    try:
+        session = zenoh.open(build_config(settings))
+    except zenoh.ZError as exc:
+        ends = ", ".join(settings.connect) or "(no connect endpoint)"
+        raise TosmError(f"cannot open a zenoh {settings.mode} session to {ends}: {exc}. Is the router or "
+                        "site running there (tosmnav up), and is the endpoint right?", ErrorCode.UNAVAILABLE) from None
     try:
         yield session
     finally:

@@ -53,3 +53,10 @@ def test_key_table_in_readme_matches_code() -> None:
     for info in Keys().table():
         row = f"| `{info.key}` | {info.kind} | {info.payload} | {info.encoding} | {info.declared_by} |"
         assert row in readme, f"schemas/README.md lacks the row for {info.key}:\n{row}"
+
+
+def test_readme_tables_are_current() -> None:
+    from schemas.readme import README, render
+
+    text = README.read_text()
+    assert render(text) == text, "schemas/README.md tables are stale: run python -m schemas.readme"

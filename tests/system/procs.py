@@ -10,6 +10,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import zenoh
+
 from schemas import Keys
 
 
@@ -34,7 +36,7 @@ def wait_alive(session: Any, keys: Keys, service: str, timeout: float = 60.0,
     seen = threading.Event()
     sub = session.liveliness().declare_subscriber(
         f"{keys.namespace}/alive/{service}/*",
-        lambda s: s.kind.name == "PUT" and seen.set(), history=True)
+        lambda s: s.kind == zenoh.SampleKind.PUT and seen.set(), history=True)
     try:
         waited = 0.0
         while not seen.wait(0.25):

@@ -26,7 +26,7 @@ KEYS = Keys("tosm")
 def knowledge(tmp_path_factory: pytest.TempPathFactory) -> Any:
     ep = f"tcp/127.0.0.1:{free_port()}"
     proc = spawn("knowledge", "--listen", ep, "--site", "paper")
-    with open_session(ZenohSettings(mode="client", connect=(ep,))) as s:
+    with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
         wait_alive(s, KEYS, "knowledge", proc=proc)
         yield ep, s, proc
     code, out = stop(proc)
@@ -91,7 +91,7 @@ def test_acknowledged_updates_survive_kill_9(tmp_path: Path) -> None:
     names = [f"box{i}" for i in range(40)]
     proc = spawn("knowledge", "--listen", ep, "--site", "paper", "--store", str(store))
     acked: list[str] = []
-    with open_session(ZenohSettings(mode="client", connect=(ep,))) as s:
+    with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
         wait_alive(s, KEYS, "knowledge", proc=proc)
         for i, n in enumerate(names):
             upd = MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=n, object_class="Box",
@@ -107,7 +107,7 @@ def test_acknowledged_updates_survive_kill_9(tmp_path: Path) -> None:
     assert len(acked) == 26
     proc2 = spawn("knowledge", "--listen", ep, "--site", "paper", "--store", str(store))
     try:
-        with open_session(ZenohSettings(mode="client", connect=(ep,))) as s:
+        with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
             wait_alive(s, KEYS, "knowledge", proc=proc2)
             q = ("PREFIX t: <https://w3id.org/tosmnav/tosm#> SELECT ?b WHERE { ?b a t:Box ; t:isInsideOf t:road1 }")
             r = _get(s, KEYS.sparql, q.encode())

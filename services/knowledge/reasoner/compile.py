@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import defaultdict
+from typing import Any
 
 from ..terms import Lit
 from ..vocab import RDF_TYPE, local
@@ -19,8 +20,8 @@ from .schema import Schema
 
 __all__ = ["Key", "Step", "Templates", "compile_templates", "axiom_rules", "Constraint", "constraints"]
 
-Key = tuple[str, str]  # ("T", class) for a class membership, ("P", property) for a property value
-S, O = "S", "O"  # the source fact's subject and object in a template
+Key = tuple[str, Any]  # ("T", class) for a class membership, ("P", property) for a property value
+S, O = "S", "O"  # noqa: E741 - the source fact's subject and object in a template
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -83,8 +84,8 @@ def compile_templates(schema: Schema) -> Templates:
     for key in step:
         # Symbolic forward chaining from the source fact (S, pred, O).
         src = (S, RDF_TYPE, key[1]) if key[0] == "T" else (S, key[1], O)
-        seen = {src}
-        frontier = [src]
+        seen: set[tuple[str, str, str | Lit]] = {src}
+        frontier: list[tuple[str, str, str | Lit]] = [src]
         while frontier:
             s, p, o = frontier.pop()
             for st in step.get(_key_of(s, p, o), ()):
@@ -153,8 +154,8 @@ def constraints(schema: Schema) -> list[Constraint]:
                 for d in tops:
                     if all(_disjoint(schema, disjoint, d, m) for m in union):
                         label = f"{local(p)} rdfs:{side} {' or '.join(local(m) for m in union)}; {local(d)} is disjoint with each"
-                        a = Atom(x, p, y) if side == "domain" else Atom(y, p, x)
-                        out.append(Constraint(Rule(label, label, (a, Atom(x, RDF_TYPE, d)), (), (),
+                        atom = Atom(x, p, y) if side == "domain" else Atom(y, p, x)
+                        out.append(Constraint(Rule(label, label, (atom, Atom(x, RDF_TYPE, d)), (), (),
                                                    RuleOrigin.CONSTRAINT), ConflictKind.DOMAIN_RANGE))
     return out
 

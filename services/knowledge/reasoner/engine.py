@@ -12,10 +12,11 @@ an update that violates one is rolled back, so the state is unchanged.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 from ..terms import Lit, Triple
 from ..vocab import RDF_TYPE, local
-from .compile import O, S, Constraint, Key, Step, axiom_rules, compile_templates, constraints
+from .compile import Constraint, Key, O, S, Step, axiom_rules, compile_templates, constraints
 from .errors import InconsistentOntologyError, NotAssertedError, ReasonerError, SchemaChangeError
 from .model import Conflict, Delta, Rule
 from .plans import Index, Program, key_of
@@ -148,7 +149,8 @@ class Reasoner:
     def _count(self, t: Triple, delta: int) -> None:
         """Support from the asserted facts through single-premise T-box steps (the fact itself included)."""
         sup = self._support
-        for f in (t, *self._instances(t, self._closure.get(key_of(t), ()))):
+        steps = self._closure.get(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]))
+        for f in (t, *self._instances(t, steps)) if steps else (t,):
             n = sup.get(f, 0) + delta
             if n:
                 sup[f] = n
@@ -158,12 +160,12 @@ class Reasoner:
     @staticmethod
     def _instances(t: Triple, steps: tuple[tuple[bool, str, int, object], ...]) -> list[Triple]:
         s, _, o = t
-        out = []
+        out: list[Any] = []
         for from_s, pred, kind, const in steps:
             subj = s if from_s else o
             if subj.__class__ is Lit:
                 continue
-            out.append((subj, pred, const if kind == 0 else s if kind == 1 else o))  # type: ignore[arg-type]
+            out.append((subj, pred, const if kind == 0 else s if kind == 1 else o))
         return out
 
     def _consequences(self, t: Triple, key: Key | None = None) -> list[Triple]:
@@ -200,7 +202,7 @@ class Reasoner:
         instances = self._instances
         while queue:
             t, root = queue.pop()
-            key = ("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1])
+            key: Key = ("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1])
             if root:
                 steps = closure.get(key)
                 if steps:
@@ -251,14 +253,14 @@ class Reasoner:
         key = key_of(t)
         index = self._index
         for src, st in self._templates.sources.get(key, ()):
-            bind = {st.subj: s}
+            bind: dict[str, Any] = {st.subj: s}
             if st.obj_is_const:
                 if st.obj != o:
                     continue
             elif st.obj in bind and bind[st.obj] != o:
                 continue
             else:
-                bind[st.obj] = o  # type: ignore[index]
+                bind[str(st.obj)] = o
             if src[0] == "T":
                 prem = (bind[S], RDF_TYPE, src[1])
                 if prem in index.facts:

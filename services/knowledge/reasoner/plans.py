@@ -23,7 +23,7 @@ __all__ = ["Index", "Plan", "Trigger", "Program", "key_of"]
 CONST, BOUND, FREE, SAME = 0, 1, 2, 3  # SAME: the object is the same free variable as the subject
 
 
-def key_of(t: Triple) -> tuple[str, str]:
+def key_of(t: Triple) -> tuple[str, Any]:
     return ("T", t[2]) if t[1] == RDF_TYPE and isinstance(t[2], str) else ("P", t[1])
 
 
@@ -216,7 +216,7 @@ def compile_plan(start: Atom, atoms: Iterable[Atom], builtins: Iterable[Builtin]
     sm = mode(start.s)
     if isinstance(start.s, Var):
         bound.add(start.s)
-    om = (SAME, slot(start.o)) if start.o == start.s else mode(start.o)
+    om = (SAME, slot(start.o)) if isinstance(start.o, Var) and start.o == start.s else mode(start.o)
     if isinstance(start.o, Var):
         bound.add(start.o)
     todo_atoms = list(atoms)
@@ -262,9 +262,12 @@ def compile_plan(start: Atom, atoms: Iterable[Atom], builtins: Iterable[Builtin]
         for x in (a.s, a.o):
             if isinstance(x, Var) and x not in bound:
                 raise RuleCompileError(f"{a.render()}: variable {x} is not bound by the body")
-        outs.append(((isinstance(a.s, Var), slot(a.s) if isinstance(a.s, Var) else a.s), a.p,
-                     (isinstance(a.o, Var), slot(a.o) if isinstance(a.o, Var) else a.o)))
+        outs.append((_spec(a.s, slot), a.p, _spec(a.o, slot)))
     return Plan(len(slots), (sm, om), tuple(steps), tuple(outs))
+
+
+def _spec(a: Arg, slot: Callable[[Var], int]) -> tuple[bool, Any]:
+    return (True, slot(a)) if isinstance(a, Var) else (False, a)
 
 
 def _atom_key(a: Atom) -> tuple[str, str]:
@@ -285,9 +288,9 @@ class Program:
     """Rules indexed by the key of each body atom (forward) and of each head atom (re-derivation)."""
 
     def __init__(self, rules: Iterable[Rule], constraints: Iterable[Rule]) -> None:
-        self.forward: dict[tuple[str, str], list[Trigger]] = {}
-        self.backward: dict[tuple[str, str], list[Trigger]] = {}
-        self.checks: dict[tuple[str, str], list[Trigger]] = {}
+        self.forward: dict[tuple[str, Any], list[Trigger]] = {}
+        self.backward: dict[tuple[str, Any], list[Trigger]] = {}
+        self.checks: dict[tuple[str, Any], list[Trigger]] = {}
         for r in rules:
             for i, a in enumerate(r.body):
                 rest = r.body[:i] + r.body[i + 1:]

@@ -106,11 +106,13 @@ def read_schema(triples: Iterable[Triple]) -> tuple[Schema, list[Triple], list[T
     triples = list(triples)
     spo: dict[str, dict[str, list[str | Lit]]] = defaultdict(lambda: defaultdict(list))
     for s, p, o in triples:
-        spo[s][p].append(o)
+        if s[:2] == "_:" or p in SCHEMA_PREDICATES or p == RDF_TYPE and isinstance(o, str) and (
+                o in META_TYPES or o.startswith(SWRL)) or p.startswith(SWRL):
+            spo[s][p].append(o)  # only what schema lookups (lists, restrictions, rule atoms) can reach
     nodes = _schema_nodes(triples, spo)
     tbox = [t for t in triples if is_schema_triple(t, nodes)]
     abox = [t for t in triples if not is_schema_triple(t, nodes)]
-    for s, p, o in abox:
+    for s, p, _o in abox:
         if p in _UNSUPPORTED_PREDICATES:
             raise UnsupportedAxiomError(f"{p} on {s} is not supported by the rule engine")
     return _axioms(tbox, spo, frozenset(nodes)), tbox, abox
@@ -227,7 +229,7 @@ def _axioms(tbox: list[Triple], spo: dict[str, dict[str, list[str | Lit]]], node
             dis_c.update((a, b) for i, a in enumerate(ms) for b in ms[i + 1:])
         elif p in _UNSUPPORTED_PREDICATES:
             raise UnsupportedAxiomError(f"{p} on {s} is not supported by the rule engine")
-    rng = {p: v for p, v in rng.items() if p not in data_props}
+    rng = defaultdict(list, {p: v for p, v in rng.items() if p not in data_props})
     return Schema(
         classes=frozenset(classes), object_properties=frozenset(obj_props), data_properties=frozenset(data_props),
         sub_class={k: frozenset(v) for k, v in sub_class.items()},
@@ -235,5 +237,5 @@ def _axioms(tbox: list[Triple], spo: dict[str, dict[str, list[str | Lit]]], node
         sub_property={k: frozenset(v) for k, v in sub_prop.items()},
         inverse={k: frozenset(v) for k, v in inverse.items()},
         transitive=frozenset(transitive), symmetric=frozenset(symmetric),
-        domain={k: tuple(v) for k, v in domain.items()}, range=dict(rng.items()),
+        domain={k: tuple(v) for k, v in domain.items()}, range={k: tuple(v) for k, v in rng.items()},
         disjoint_properties=frozenset(dis_p), disjoint_classes=frozenset(dis_c), schema_nodes=nodes)
