@@ -46,11 +46,9 @@ def unpack(data: bytes) -> Any:
 def to_wire(value: Any) -> Any:
     """Plain msgpack-able value of a message, record, enum or container."""
     if isinstance(value, Message):
-        out: dict[str, Any] = {"_type": value.TYPE, "_v": value.VERSION}
-        out.update(_fields_to_wire(value))
-        return out
+        return _encoder(type(value))(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return _fields_to_wire(value)
+        return _encoder(type(value))(value)
     if isinstance(value, enum.Enum):
         return value.value
     if isinstance(value, tuple | list):
@@ -60,8 +58,55 @@ def to_wire(value: Any) -> Any:
     return value
 
 
-def _fields_to_wire(value: Any) -> dict[str, Any]:
-    return {f.name: to_wire(getattr(value, f.name)) for f in dataclasses.fields(value)}
+_PLAIN = (str, int, float, bool, bytes, type(None))
+
+
+def _enc_for(tp: Any) -> Any:
+    """An encoder for values of type `tp`, or None when the value is already plain."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not _NONE]
+        if all(a in _PLAIN for a in inner):
+            return None
+        return to_wire
+    if origin is tuple:
+        if all(a in _PLAIN or a is Ellipsis for a in args):
+            return list
+        if len(args) == 2 and args[1] is Ellipsis:
+            item = _enc_for(args[0])
+            if item is list:
+                return lambda v: [list(x) for x in v]
+            if item is None:
+                return list
+            return lambda v: [item(x) for x in v]
+        return to_wire
+    if origin is dict:
+        return None if args and args[1] in _PLAIN else to_wire
+    if isinstance(tp, type):
+        if issubclass(tp, enum.Enum):
+            return lambda v: v.value if isinstance(v, enum.Enum) else v
+        if dataclasses.is_dataclass(tp):
+            return _encoder(tp)
+        if tp in _PLAIN:
+            return None
+    return to_wire
+
+
+@functools.cache
+def _encoder(cls: type) -> Any:
+    hints = _hints(cls)
+    plan = [(f.name, _enc_for(hints[f.name])) for f in dataclasses.fields(cls)]
+    head = {"_type": cls.TYPE, "_v": cls.VERSION} if issubclass(cls, Message) else {}
+
+    def enc(value: Any) -> dict[str, Any]:
+        out = dict(head)
+        for name, conv in plan:
+            v = getattr(value, name)
+            out[name] = v if conv is None or v is None else conv(v)
+        return out
+
+    return enc
 
 
 def encode(msg: Message) -> bytes:
@@ -106,82 +151,188 @@ def _hints(cls: type) -> dict[str, Any]:
 
 
 def _record(cls: type, body: Any, path: str) -> Any:
-    if not isinstance(body, dict):
-        raise DecodeError(f"{path}: expected a map, got {type(body).__name__}", ErrorCode.BAD_REQUEST)
-    hints = _hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(str(k) for k in body if k not in fields)
-    if unknown:
-        raise DecodeError(f"{path}: unknown field(s) {', '.join(unknown)}", ErrorCode.BAD_REQUEST)
-    kwargs: dict[str, Any] = {}
-    for name, f in fields.items():
-        if name in body:
-            kwargs[name] = _convert(hints[name], body[name], f"{path}.{name}")
-        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise DecodeError(f"{path}: missing required field '{name}'", ErrorCode.BAD_REQUEST)
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise DecodeError(f"{path}: {exc}", ErrorCode.BAD_REQUEST) from None
+    return _decoder(cls)(body, path)
 
 
-def _convert(tp: Any, value: Any, path: str) -> Any:  # noqa: C901 - one switch over type forms
+def _fail(path: str, what: str, value: Any) -> DecodeError:
+    return DecodeError(f"{path}: expected {what}, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
+
+
+def _dec_str(value: Any, path: str) -> Any:
+    if type(value) is str:
+        return value
+    raise _fail(path, "a string", value)
+
+
+def _dec_bool(value: Any, path: str) -> Any:
+    if type(value) is bool:
+        return value
+    raise _fail(path, "true or false", value)
+
+
+def _dec_int(value: Any, path: str) -> Any:
+    if type(value) is int:
+        return value
+    raise _fail(path, "an integer", value)
+
+
+def _dec_float(value: Any, path: str) -> Any:
+    t = type(value)
+    if t is float:
+        if value != value or value in (_INF, -_INF):
+            raise DecodeError(f"{path}: expected a finite number, got {value}", ErrorCode.BAD_REQUEST)
+        return value
+    if t is int:
+        return float(value)
+    raise _fail(path, "a number", value)
+
+
+def _dec_bytes(value: Any, path: str) -> Any:
+    if type(value) is bytes:
+        return value
+    raise _fail(path, "bytes", value)
+
+
+_INF = float("inf")
+_PRIMS = {str: _dec_str, bool: _dec_bool, int: _dec_int, float: _dec_float, bytes: _dec_bytes}
+
+
+@functools.cache
+def _decoder(tp: Any) -> Any:  # noqa: C901 - one switch over type forms
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
-        if value is None and _NONE in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is _NONE:
-                continue
-            try:
-                return _convert(arg, value, path)
-            except DecodeError as exc:
-                errors.append(exc.message)
-        raise DecodeError(errors[0] if len(errors) == 1 else f"{path}: no alternative matches", ErrorCode.BAD_REQUEST)
+        alts = [_decoder(a) for a in args if a is not _NONE]
+        optional = _NONE in args
+        if len(alts) == 1:
+            (one,) = alts
+
+            def dec_opt(value: Any, path: str) -> Any:
+                return None if value is None and optional else one(value, path)
+
+            return dec_opt
+
+        def dec_union(value: Any, path: str) -> Any:
+            if value is None and optional:
+                return None
+            errors = []
+            for alt in alts:
+                try:
+                    return alt(value, path)
+                except DecodeError as exc:
+                    errors.append(exc.message)
+            raise DecodeError(errors[0] if len(errors) == 1 else f"{path}: no alternative matches", ErrorCode.BAD_REQUEST)
+
+        return dec_union
     if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise DecodeError(f"{path}: expected a list, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise DecodeError(f"{path}: expected {len(args)} items, got {len(value)}", ErrorCode.BAD_REQUEST)
-        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+            item = _decoder(args[0])
+            prim = args[0] if args[0] in (str, int, bool, bytes) else None
+
+            def dec_seq(value: Any, path: str) -> Any:
+                if type(value) is not list and type(value) is not tuple:
+                    raise _fail(path, "a list", value)
+                if prim is not None and all(type(v) is prim for v in value):
+                    return tuple(value)
+                return tuple([item(v, f"{path}[{i}]") for i, v in enumerate(value)])
+
+            return dec_seq
+        items = [_decoder(a) for a in args]
+        n = len(items)
+        all_float = all(a is float for a in args)
+
+        def dec_tuple(value: Any, path: str) -> Any:
+            if type(value) is not list and type(value) is not tuple:
+                raise _fail(path, "a list", value)
+            if all_float and len(value) == n and all(type(x) is float and x - x == 0.0 for x in value):
+                return tuple(value)  # finite floats: the common case of coordinates
+            if len(value) != n:
+                raise DecodeError(f"{path}: expected {n} items, got {len(value)}", ErrorCode.BAD_REQUEST)
+            return tuple([d(v, f"{path}[{i}]") for i, (d, v) in enumerate(zip(items, value, strict=True))])
+
+        return dec_tuple
     if origin is dict:
-        if not isinstance(value, dict):
-            raise DecodeError(f"{path}: expected a map, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-        kt, vt = args
-        return {_convert(kt, k, f"{path}.key"): _convert(vt, v, f"{path}[{k!r}]") for k, v in value.items()}
+        kd, vd = _decoder(args[0]), _decoder(args[1])
+
+        def dec_map(value: Any, path: str) -> Any:
+            if type(value) is not dict:
+                raise _fail(path, "a map", value)
+            return {kd(k, f"{path}.key"): vd(v, f"{path}[{k!r}]") for k, v in value.items()}
+
+        return dec_map
     if isinstance(tp, type):
         if issubclass(tp, enum.Enum):
-            try:
-                return tp(value)
-            except ValueError:
-                allowed = ", ".join(str(m.value) for m in tp)  # type: ignore[attr-defined]
-                raise DecodeError(f"{path}: {value!r} is not one of {allowed}", ErrorCode.BAD_REQUEST) from None
+            allowed = ", ".join(str(m.value) for m in tp)  # type: ignore[attr-defined]
+
+            def dec_enum(value: Any, path: str) -> Any:
+                try:
+                    return tp(value)
+                except (ValueError, TypeError):
+                    raise DecodeError(f"{path}: {value!r} is not one of {allowed}", ErrorCode.BAD_REQUEST) from None
+
+            return dec_enum
         if dataclasses.is_dataclass(tp):
-            return _record(tp, value, path)
-        if tp is float:
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise DecodeError(f"{path}: expected a number, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-            if value != value or value in (float("inf"), float("-inf")):
-                raise DecodeError(f"{path}: expected a finite number, got {value}", ErrorCode.BAD_REQUEST)
-            return float(value)
-        if tp is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise DecodeError(f"{path}: expected an integer, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-            return value
-        if tp is bool:
-            if not isinstance(value, bool):
-                raise DecodeError(f"{path}: expected true or false, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-            return value
-        if tp is str:
-            if not isinstance(value, str):
-                raise DecodeError(f"{path}: expected a string, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-            return value
-        if tp is bytes:
-            if not isinstance(value, bytes):
-                raise DecodeError(f"{path}: expected bytes, got {type(value).__name__}", ErrorCode.BAD_REQUEST)
-            return value
-    raise DecodeError(f"{path}: unsupported field type {tp!r}", ErrorCode.INTERNAL)
+            return _record_decoder(tp)
+        if tp in _PRIMS:
+            return _PRIMS[tp]
+    raise TypeError(f"unsupported field type {tp!r}")
+
+
+def _record_decoder(cls: type) -> Any:
+    hints = _hints(cls)
+    fields = dataclasses.fields(cls)
+    plan: list[tuple[str, Any]] = [(f.name, _LazyDecoder(hints[f.name])) for f in fields]
+    resolved = False
+    names = {f.name for f in fields}
+    required = [f.name for f in fields
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+
+    defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
+    factories = {f.name: f.default_factory for f in fields if f.default_factory is not dataclasses.MISSING}
+    fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
+
+    def dec_record(body: Any, path: str) -> Any:
+        nonlocal plan, resolved
+        if not resolved:  # records may refer to types defined later: resolve on first use
+            plan = [(name, _decoder(lazy.tp)) for name, lazy in plan]
+            resolved = True
+        if type(body) is not dict:
+            raise DecodeError(f"{path}: expected a map, got {type(body).__name__}", ErrorCode.BAD_REQUEST)
+        unknown = [str(k) for k in body if k not in names]
+        if unknown:
+            raise DecodeError(f"{path}: unknown field(s) {', '.join(sorted(unknown))}", ErrorCode.BAD_REQUEST)
+        for name in required:
+            if name not in body:
+                raise DecodeError(f"{path}: missing required field '{name}'", ErrorCode.BAD_REQUEST)
+        kwargs = {name: dec(body[name], f"{path}.{name}") for name, dec in plan if name in body}
+        if fast:
+            # a frozen dataclass without invariants: fill its __dict__ directly (its __init__ would
+            # set the same values one object.__setattr__ at a time)
+            obj = object.__new__(cls)
+            d = obj.__dict__
+            d.update(defaults)
+            for name, make in factories.items():
+                d[name] = make()  # type: ignore[operator]
+            d.update(kwargs)
+            return obj
+        try:
+            return cls(**kwargs)
+        except (TypeError, ValueError) as exc:
+            raise DecodeError(f"{path}: {exc}", ErrorCode.BAD_REQUEST) from None
+
+    return dec_record
+
+
+class _LazyDecoder:
+    """Resolves a field's decoder on first use (records may refer to types defined later)."""
+
+    __slots__ = ("tp", "fn")
+
+    def __init__(self, tp: Any) -> None:
+        self.tp = tp
+        self.fn: Any = None
+
+    def __call__(self, value: Any, path: str) -> Any:
+        if self.fn is None:
+            self.fn = _decoder(self.tp)
+        return self.fn(value, path)

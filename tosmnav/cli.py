@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from pathlib import Path
 
@@ -93,12 +94,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the main job: the paper's scenarios across processes, recorded")
     p.add_argument("--out", type=Path, default=Path("out"))
     p.add_argument("--port", type=int, default=0, help="router port (default: a free one)")
+    for name in EXTENSIONS:
+        importlib.import_module(name).register(sub, _zenoh_args)
     return ap
+
+
+# Command modules: each has `register(subparsers, zenoh_args)` and sets `func` on its parsers.
+EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render",)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "func", None) is not None:
+            from services.common.logs import setup_logging
+
+            setup_logging(getattr(args, "log_level", "info"), args.command)
+            return int(args.func(args))
         return commands.dispatch(args)
     except TosmError as exc:
         print(f"tosmnav {args.command}: {exc.code.value}: {exc.message}", file=sys.stderr)

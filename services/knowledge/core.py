@@ -16,7 +16,7 @@ from schemas import ChangeKind, ErrorCode, MapChange, MapChanged, MapUpdate, OnD
 
 from . import vocab as v
 from .facts import FactIndex
-from .ondemand import build_ondemand
+from .ondemand import InfoCache, build_ondemand
 from .reasoner import Reasoner
 from .store import QueryResult, TripleStore
 from .terms import Triple
@@ -66,6 +66,7 @@ class KnowledgeCore:
         self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
+        self._infos = InfoCache()
 
     # ------------------------------------------------------------------ queries
     def query(self, text: str, accept: str = "") -> QueryResult:
@@ -83,7 +84,7 @@ class KnowledgeCore:
             cached = self._ondemand_cache.get(robot)
             if cached is not None and cached.revision == self.revision:
                 return cached
-            db = build_ondemand(self.facts, robot, self.revision)
+            db = build_ondemand(self.facts, robot, self.revision, self._infos)
             self._ondemand_cache[robot] = db
             return db
 
@@ -119,6 +120,9 @@ class KnowledgeCore:
         self.revision = revision
         self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
         self._ondemand_cache.clear()
+        touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
+        touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
+        self._infos.invalidate(touched)
         ack = UpdateAck(revision=revision, applied=len(update.changes), inferred_added=len(delta.added),
                         inferred_removed=len(delta.removed), request_id=update.request_id)
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)

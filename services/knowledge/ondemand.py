@@ -13,7 +13,7 @@ from .facts import FactIndex
 from .geometry import parse_wkt_polygon
 from .terms import lit
 
-__all__ = ["build_ondemand", "UnknownRobot", "robot_scope"]
+__all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
 
 
 class UnknownRobot(TosmError):
@@ -62,52 +62,93 @@ def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[s
     return leaves, places, objects
 
 
-def build_ondemand(facts: FactIndex, robot: str, revision: int) -> OnDemandDatabase:
+class InfoCache:
+    """Per-individual PlaceInfo/ObjectInfo records and edge lists, reused across robots and
+    revisions; the core drops the entries of every subject an update touches."""
+
+    def __init__(self) -> None:
+        self.places: dict[str, PlaceInfo] = {}
+        self.objects: dict[str, ObjectInfo] = {}
+        self.edges: dict[str, tuple[str, ...]] = {}
+        self.supers: dict[str, frozenset[str]] = {}
+
+    def invalidate(self, subjects: set[str]) -> None:
+        for s in subjects:
+            self.places.pop(s, None)
+            self.objects.pop(s, None)
+            self.edges.pop(s, None)
+
+    def clear(self) -> None:
+        self.places.clear()
+        self.objects.clear()
+        self.edges.clear()
+
+
+def _place_info(facts: FactIndex, p: str) -> PlaceInfo:
+    boundary: tuple[tuple[float, float], ...] = ()
+    b = facts.value(p, v.BOUNDARY)
+    if isinstance(b, str):
+        try:
+            boundary = parse_wkt_polygon(b)
+        except ValueError:
+            boundary = ()
+    floor = facts.value(p, v.FLOOR_LEVEL)
+    opened = facts.value(p, v.CAN_BE_OPENED_BY_ROBOT)
+    return PlaceInfo(
+        name=v.local(p),
+        classes=_most_specific(facts, facts.types(p)),
+        is_leaf=lit(True) in facts.objects(p, v.IS_LEAF_PLACE),
+        inside=tuple(sorted(v.local(x) for x in facts.asserted_objects(p, v.IS_INSIDE_OF) if isinstance(x, str))),
+        x=_float(facts, p, v.POSITION_X), y=_float(facts, p, v.POSITION_Y), z=_float(facts, p, v.POSITION_Z),
+        floor=floor if isinstance(floor, int) and not isinstance(floor, bool) else None,
+        boundary=boundary,
+        entrance_size=_float(facts, p, v.ENTRANCE_SIZE),
+        available_start=_float(facts, p, v.AVAILABLE_START_TIME),
+        available_end=_float(facts, p, v.AVAILABLE_END_TIME),
+        can_be_opened_by_robot=opened if isinstance(opened, bool) else None,
+        blocked=facts.value(p, v.IS_BLOCKED) is True,
+    )
+
+
+def _object_info(facts: FactIndex, o: str) -> ObjectInfo:
+    material = facts.value(o, v.MATERIAL)
+    sensing = facts.value(o, v.SENSING)
+    state = facts.value(o, v.DOOR_STATE)
+    inside = sorted(x for x in facts.asserted_objects(o, v.IS_INSIDE_OF) if isinstance(x, str))
+    return ObjectInfo(
+        name=v.local(o), classes=_most_specific(facts, facts.types(o)),
+        inside=v.local(inside[0]) if inside else None,
+        x=_float(facts, o, v.POSITION_X), y=_float(facts, o, v.POSITION_Y), z=_float(facts, o, v.POSITION_Z),
+        material=material if isinstance(material, str) else None,
+        sensing=sensing if isinstance(sensing, str) else (_SENSING.get(material) if isinstance(material, str) else None),
+        state=state if isinstance(state, str) else None,
+    )
+
+
+def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:
+    """IRI objects of a subject's object-property facts (with repetition per property), for counting."""
+    return tuple(o for p, objs in facts.predicates(s).items() if p != v.RDF_TYPE for o in objs if isinstance(o, str))
+
+
+def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None) -> OnDemandDatabase:
+    cache = cache if cache is not None else InfoCache()
     r = v.iri(robot)
     if not facts.has_type(r, v.ROBOT):
         known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
         raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
     leaves, places, objects = robot_scope(facts, robot)
-    leaf_true = lit(True)
     place_infos = []
     for p in sorted(places):
-        boundary: tuple[tuple[float, float], ...] = ()
-        b = facts.value(p, v.BOUNDARY)
-        if isinstance(b, str):
-            try:
-                boundary = parse_wkt_polygon(b)
-            except ValueError:
-                boundary = ()
-        floor = facts.value(p, v.FLOOR_LEVEL)
-        opened = facts.value(p, v.CAN_BE_OPENED_BY_ROBOT)
-        place_infos.append(PlaceInfo(
-            name=v.local(p),
-            classes=_most_specific(facts, facts.types(p)),
-            is_leaf=leaf_true in facts.objects(p, v.IS_LEAF_PLACE),
-            inside=tuple(sorted(v.local(x) for x in facts.asserted_objects(p, v.IS_INSIDE_OF) if isinstance(x, str))),
-            x=_float(facts, p, v.POSITION_X), y=_float(facts, p, v.POSITION_Y), z=_float(facts, p, v.POSITION_Z),
-            floor=floor if isinstance(floor, int) and not isinstance(floor, bool) else None,
-            boundary=boundary,
-            entrance_size=_float(facts, p, v.ENTRANCE_SIZE),
-            available_start=_float(facts, p, v.AVAILABLE_START_TIME),
-            available_end=_float(facts, p, v.AVAILABLE_END_TIME),
-            can_be_opened_by_robot=opened if isinstance(opened, bool) else None,
-            blocked=facts.value(p, v.IS_BLOCKED) is True,
-        ))
+        info = cache.places.get(p)
+        if info is None:
+            info = cache.places[p] = _place_info(facts, p)
+        place_infos.append(info)
     object_infos = []
     for o in sorted(objects):
-        material = facts.value(o, v.MATERIAL)
-        sensing = facts.value(o, v.SENSING)
-        state = facts.value(o, v.DOOR_STATE)
-        inside = sorted(x for x in facts.asserted_objects(o, v.IS_INSIDE_OF) if isinstance(x, str))
-        object_infos.append(ObjectInfo(
-            name=v.local(o), classes=_most_specific(facts, facts.types(o)),
-            inside=v.local(inside[0]) if inside else None,
-            x=_float(facts, o, v.POSITION_X), y=_float(facts, o, v.POSITION_Y), z=_float(facts, o, v.POSITION_Z),
-            material=material if isinstance(material, str) else None,
-            sensing=sensing if isinstance(sensing, str) else (_SENSING.get(material) if isinstance(material, str) else None),
-            state=state if isinstance(state, str) else None,
-        ))
+        oinfo = cache.objects.get(o)
+        if oinfo is None:
+            oinfo = cache.objects[o] = _object_info(facts, o)
+        object_infos.append(oinfo)
     connections = set()
     for p in places:
         for q in facts.iris(p, v.IS_CONNECTED_TO):
@@ -120,13 +161,13 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int) -> OnDemandDatab
     located = sorted(v.local(x) for x in facts.iris(r, v.IS_LOCATED_AT))
     velocity = _float(facts, r, v.VELOCITY)
     manip = facts.value(r, v.HAS_MANIPULATOR)
-    members = places | objects
+    members = places | objects | {r}
     rel = 0
-    for s in members | {r}:
-        for p, objs in facts.predicates(s).items():
-            if p == v.RDF_TYPE:
-                continue
-            rel += sum(1 for o in objs if isinstance(o, str) and (o in members or o == r))
+    for s in members:
+        edges = cache.edges.get(s)
+        if edges is None:
+            edges = cache.edges[s] = _edges(facts, s)
+        rel += sum(1 for o in edges if o in members)
     return OnDemandDatabase(
         robot=robot,
         robot_classes=_most_specific(facts, facts.types(r)),

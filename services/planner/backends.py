@@ -14,7 +14,7 @@ from __future__ import annotations
 import random
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from schemas.messages import PlanStatus
 
@@ -38,6 +38,7 @@ class PlanningTask:
     seed: int = 0
     timeout: float = 10.0
     exact_limit: int = 13
+    graph: Any = None  # a cached BehaviorGraph of this problem's static facts, if the core has one
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,8 @@ class TosmBackend:
     name = "tosm"
 
     def solve(self, task: PlanningTask) -> BackendResult:
-        res = engine.solve(task.spec, task.problem, task.domain, random.Random(task.seed), task.exact_limit)
+        res = engine.solve(task.spec, task.problem, task.domain, random.Random(task.seed), task.exact_limit,
+                           graph=task.graph)
         return BackendResult(status=res.status, behaviors=res.behaviors, cost=res.cost,
                              lower_bound=res.lower_bound, unreachable=res.unreachable, reason=res.note)
 

@@ -57,6 +57,30 @@ class PlannerCore:
     timeout: float = 10.0  # external back-ends, seconds
     exact_limit: int = 13  # patrols up to this many places are solved exactly
     _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
+    # planning models and behavior graphs of recent (database, restrictions): a re-plan or the next
+    # task of the same robot at the same map revision reuses them (both are pure functions of the key)
+    _models: dict[tuple[Any, ...], tuple[OnDemandDatabase, PlanningModel, Any]] = field(default_factory=dict,
+                                                                                        repr=False)
+
+    def _model(self, db: OnDemandDatabase, request: PlanRequest) -> tuple[PlanningModel, Any]:
+        key = (db.robot, db.revision, id(db), request.blocked, request.cut, request.assigned_at)
+        hit = self._models.get(key)
+        if hit is not None and hit[0] is db:
+            return hit[1], hit[2]
+        model = build_model(db, request)
+        if len(self._models) >= 16:
+            self._models.pop(next(iter(self._models)))
+        self._models[key] = (db, model, None)
+        return model, None
+
+    def _graph(self, db: OnDemandDatabase, request: PlanRequest, problem: PddlProblem) -> Any:
+        key = (db.robot, db.revision, id(db), request.blocked, request.cut, request.assigned_at)
+        hit = self._models.get(key)
+        if hit is None or hit[0] is not db:
+            return None
+        if hit[2] is None:
+            self._models[key] = (db, hit[1], engine.BehaviorGraph.from_problem(problem, load_domain()))
+        return self._models[key][2]
 
     def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:
         """The database, model, task and problem of a request, or why there is none."""
@@ -69,7 +93,7 @@ class PlannerCore:
             return Refusal(PlanStatus.ERROR, f"the on-demand database is for {db.robot}, not {request.robot}")
         if not db.velocity or db.velocity <= 0:
             return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
-        model = build_model(db, request)
+        model, _graph = self._model(db, request)
         spec = resolve_task(model, db, request)
         if isinstance(spec, Refusal):
             return spec
@@ -103,7 +127,8 @@ class PlannerCore:
             return PlanReply(status=PlanStatus.REFUSED, reason=e.message, **base)
         task = PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
                             domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
-                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit)
+                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit,
+                            graph=self._graph(prep.db, request, prep.problem) if request.backend == "tosm" else None)
         t2 = self.clock()
         times["problem"] = (t2 - t1) * 1e3
         try:

@@ -42,8 +42,10 @@ def _fixed(domain: Domain, action: str) -> float:
 
 
 def solve(spec: TaskSpec, problem: PddlProblem, domain: Domain, rng: random.Random,
-          exact_limit: int = 13) -> EngineResult:
-    g = BehaviorGraph.from_problem(problem, domain)
+          exact_limit: int = 13, graph: BehaviorGraph | None = None) -> EngineResult:
+    """`graph` may be given when the caller caches it: it depends only on the problem's static facts
+    (connections, distances, velocity), which come from the planning model."""
+    g = graph if graph is not None else BehaviorGraph.from_problem(problem, domain)
     r = spec.robot
     out: list[tuple[str, ...]] = []
     cost = 0.0

@@ -143,14 +143,24 @@ def load_domain() -> Domain:
 # ---------------------------------------------------------------------------------------- problem
 
 
-def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
+@dataclass(frozen=True)
+class _Static:
+    objects: dict[str, str]
+    init: frozenset[Atom]
+    fluents: dict[Atom, float]
+
+
+_STATIC: dict[int, tuple[PlanningModel, _Static]] = {}
+
+
+def _static(model: PlanningModel) -> _Static:
+    """The part of every problem of a model that does not depend on the task (cached per model)."""
+    hit = _STATIC.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
     r = model.robot
     objects: dict[str, str] = {r: "robot"}
-    if spec.stuff:
-        objects[spec.stuff] = "stuff"
-    init: set[Atom] = {("isLocatedAt", r, spec.start)}
-    if spec.stuff and spec.pickup:
-        init.add(("isLocatedAt", spec.stuff, spec.pickup))
+    init: set[Atom] = set()
     fluents: dict[Atom, float] = {("velocity", r): model.velocity}
     places = model.places
     for p, kind in model.kind.items():
@@ -162,6 +172,23 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
             init.add(("isConnectedTo", p, q))
             if located and places[q].x is not None and places[q].y is not None:
                 fluents[("distance", p, q)] = model.distance(p, q)
+    st = _Static(objects=objects, init=frozenset(init), fluents=fluents)
+    if len(_STATIC) >= 16:
+        _STATIC.pop(next(iter(_STATIC)))
+    _STATIC[id(model)] = (model, st)
+    return st
+
+
+def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
+    r = model.robot
+    st = _static(model)
+    objects = st.objects
+    if spec.stuff:
+        objects = {**objects, spec.stuff: "stuff"}
+    init: set[Atom] = {("isLocatedAt", r, spec.start)}
+    if spec.stuff and spec.pickup:
+        init.add(("isLocatedAt", spec.stuff, spec.pickup))
+    fluents = st.fluents
     goal: list[Atom]
     if spec.kind is TaskKind.GUIDANCE:
         goal = [("isLocatedAt", r, str(spec.goal))]
@@ -174,7 +201,7 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
         goal = [("checked", r, p) for p in spec.places]
     if spec.return_home and spec.kind in (TaskKind.SURVEILLANCE, TaskKind.PATROL):
         goal.append(("isLocatedAt", r, spec.start))
-    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=frozenset(init),
+    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=st.init | init,
                        fluents=fluents, goal=tuple(goal))
 
 

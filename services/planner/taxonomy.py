@@ -9,6 +9,8 @@ instance of itself. Keep it in step with `services/knowledge/ontology/tosm.ttl`.
 
 from __future__ import annotations
 
+import functools
+
 from collections.abc import Iterable
 from typing import Final
 
@@ -30,6 +32,7 @@ PARENT: Final[dict[str, str]] = {
 }
 
 
+@functools.cache
 def lineage(cls: str) -> tuple[str, ...]:
     """`cls` then its ancestors, nearest first (`PassengerElevator, Elevator, Place, ...`)."""
     out = [cls]
@@ -40,6 +43,11 @@ def lineage(cls: str) -> tuple[str, ...]:
 
 def ancestors(classes: Iterable[str]) -> frozenset[str]:
     """Every class an individual with these asserted classes belongs to."""
+    return _ancestors(classes if isinstance(classes, tuple) else tuple(classes))
+
+
+@functools.cache
+def _ancestors(classes: tuple[str, ...]) -> frozenset[str]:
     return frozenset(c for cls in classes for c in lineage(cls))
 
 

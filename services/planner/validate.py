@@ -44,10 +44,14 @@ class _World:
     def __init__(self, domain: Domain, problem: PddlProblem) -> None:
         self.domain, self.problem = domain, problem
         self.of_type: dict[str, list[str]] = {}
+        supers: dict[str, list[str]] = {}  # each object type's super types, computed once per type
         for obj, t in sorted(problem.objects.items()):
-            for cand in {*domain.parents, *domain.parents.values(), t, "object"}:
-                if domain.subtype(t, cand):
-                    self.of_type.setdefault(cand, []).append(obj)
+            cands = supers.get(t)
+            if cands is None:
+                cands = supers[t] = sorted(c for c in {*domain.parents, *domain.parents.values(), t, "object"}
+                                           if domain.subtype(t, c))
+            for cand in cands:
+                self.of_type.setdefault(cand, []).append(obj)
 
     def term(self, x: SExpr, b: Mapping[str, str]) -> str:
         if not isinstance(x, str):

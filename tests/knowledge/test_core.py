@@ -151,3 +151,23 @@ def test_objects_are_added_inside_their_place_and_moved(core: KnowledgeCore) -> 
     with pytest.raises(TosmError):
         core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject="chair_new",
                                                 object_class="Chair", x=x, y=y, z=room.z),)))
+
+
+def test_cached_ondemand_equals_a_fresh_build_after_updates(core: KnowledgeCore) -> None:
+    from services.knowledge.ondemand import build_ondemand
+
+    robots = core.robots()
+    for r in robots:
+        core.ondemand(r)  # fill the caches
+    updates = [
+        MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state="open"),
+        MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="corridor35"),
+        MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=23.5),
+        MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
+        MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121"),
+    ]
+    for ch in updates:
+        core.apply(MapUpdate(changes=(ch,)))
+        for r in robots:
+            assert core.ondemand(r) == build_ondemand(core.facts, r, core.revision), (ch.kind, r)

@@ -1,0 +1,177 @@
+"""The paper's scenarios: query, problem and planning times (Figure 9) and whole requests over Zenoh.
+
+    python -m bench.bench_scenarios [--quick]
+
+Three measurements per scenario, all in this run:
+- the planner core in-process: on-demand query, problem generation, planning, validation (median);
+- the whole request over Zenoh on loopback (client -> planner queryable -> knowledge on-demand ->
+  reply), warm (the planner holds the robot's on-demand database of this revision) and cold (right
+  after a map change, so the database is fetched again), median and p90;
+- Kairos on the same PDDL (`backend="kairos"`): time and plan duration against ours.
+The paper's pipeline (Pellet, SPARQL, POPF) took 746–1426 ms per task (Figure 9).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import statistics
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from schemas import ChangeKind, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, decode, encode
+from services.common.lifecycle import open_session
+from services.common.zconfig import ZenohSettings
+from services.knowledge.adapter import knowledge_setup
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+from services.planner.adapter import planner_setup
+from services.planner.core import PlannerCore
+from tosmnav.scenarios import SCENARIOS, Scenario
+
+__all__ = ["run"]
+
+PAPER_TOTAL_MS = {"delivery": 1019.0, "guidance": 746.0, "surveillance": 769.0, "patrol": 1426.0}
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(q * (len(xs) - 1) + 0.5))]
+
+
+def _wait_queryable(session: Any, key: str) -> None:
+    querier = session.declare_querier(key)
+    seen = threading.Event()
+    listener = querier.declare_matching_listener(lambda st: st.matching and seen.set())
+    try:
+        if not (querier.matching_status.matching or seen.wait(10)):
+            raise TimeoutError(key)
+    finally:
+        listener.undeclare()
+        querier.undeclare()
+
+
+def _bus_plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
+    (r,) = list(session.get(keys.plan, payload=encode(req), encoding=zenoh.Encoding("application/msgpack"),
+                            timeout=30))
+    return decode(r.ok.payload.to_bytes(), PlanReply)
+
+
+def _in_process(core: PlannerCore, sc: Scenario, repeats: int) -> dict[str, Any]:
+    parts: dict[str, list[float]] = {}
+    reply = core.plan(sc.request)
+    for _ in range(repeats):
+        reply = core.plan(sc.request)
+        for k, v in (reply.timings_ms or {}).items():
+            parts.setdefault(k, []).append(v)
+    return {"reply": reply, **{k: statistics.median(v) for k, v in parts.items()}}
+
+
+def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
+    scenarios = [s for s in SCENARIOS if s.site == site]
+    kc = KnowledgeCore(resolve_site(site).turtle, site_name=site)
+    core = PlannerCore(ondemand=kc.ondemand)
+    out: dict[str, Any] = {}
+    for sc in scenarios:
+        ip = _in_process(core, sc, repeats)
+        reply: PlanReply = ip.pop("reply")
+        row: dict[str, Any] = {"robot": sc.request.robot, "behaviors": len(reply.behaviors),
+                               "duration_s": round(reply.duration, 1), "status": reply.status.value,
+                               "paper_behaviors": sc.paper_behaviors, "paper_duration_s": sc.paper_duration,
+                               "paper_ms": sc.paper_ms,
+                               **{f"{k}_ms": round(v, 3) for k, v in ip.items()}}
+        if reply.lower_bound:
+            row["gap_to_lower_bound_pct"] = round(100 * (reply.duration / reply.lower_bound - 1), 2)
+        if kairos:
+            kreq = PlanRequest(**{**sc.request.__dict__, "backend": "kairos"})
+            t0 = time.perf_counter()
+            kr = core.plan(kreq)
+            row["kairos_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
+            row["kairos_status"] = kr.status.value
+            if kr.behaviors and reply.duration:
+                row["kairos_duration_ratio"] = round(kr.duration / reply.duration, 3)
+        out[sc.name] = row
+    # over Zenoh
+    keys = Keys("bench")
+    ep = f"tcp/127.0.0.1:{_port()}"
+    kc_bus = KnowledgeCore(resolve_site(site).turtle, site_name=site)
+    with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
+        handles = knowledge_setup(kc_bus, keys)(svc, "k") + planner_setup(keys)(svc, "p")
+        for key in (keys.plan, keys.update):
+            _wait_queryable(cli, key)
+        for sc in scenarios:
+            _bus_plan(cli, keys, sc.request)
+            warm = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                _bus_plan(cli, keys, sc.request)
+                warm.append((time.perf_counter() - t0) * 1e3)
+            cold = []
+            for i in range(max(3, repeats // 3)):
+                upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=_a_door(kc_bus),
+                                                   state="open" if i % 2 else "closed"),))
+                list(cli.get(keys.update, payload=encode(upd), timeout=10))
+                t0 = time.perf_counter()
+                _bus_plan(cli, keys, sc.request)
+                cold.append((time.perf_counter() - t0) * 1e3)
+            row = out[sc.name]
+            row.update(bus_warm_p50_ms=round(_pct(warm, 0.5), 2), bus_warm_p90_ms=round(_pct(warm, 0.9), 2),
+                       bus_cold_p50_ms=round(_pct(cold, 0.5), 2))
+            paper = PAPER_TOTAL_MS.get(sc.name)
+            if paper:
+                row["paper_total_ms"] = paper
+                row["speedup_vs_paper"] = round(paper / row["bus_warm_p50_ms"], 1)
+        # re-plan after a blocked road (Figure 8): the update, then the plan from road2
+        deliv = next((s for s in scenarios if s.blocked_after), None)
+        if deliv is not None:
+            times = []
+            for i in range(repeats):
+                kind = ChangeKind.PLACE_BLOCKED if i % 2 == 0 else ChangeKind.PLACE_CLEARED
+                upd = MapUpdate(changes=(MapChange(kind=kind, subject=deliv.blocked_after or ""),))
+                t0 = time.perf_counter()
+                list(cli.get(keys.update, payload=encode(upd), timeout=10))
+                _bus_plan(cli, keys, PlanRequest(**{**deliv.request.__dict__, "start": deliv.replan_from,
+                                                    "pickup": None}))
+                times.append((time.perf_counter() - t0) * 1e3)
+            out["replan_after_block"] = {"update_plus_plan_p50_ms": round(_pct(times, 0.5), 2),
+                                         "p90_ms": round(_pct(times, 0.9), 2)}
+        for h in handles:
+            h.undeclare()
+    return out
+
+
+def _a_door(kc: KnowledgeCore) -> str:
+    from services.knowledge import vocab as v
+
+    doors = sorted(v.local(d) for d in kc.facts.instances(v.DOOR) if not kc.facts.has_type(d, v.GATE))
+    return doors[0]
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    repeats = 5 if quick else 21
+    return {site: _site_run(site, repeats, kairos=True) for site in ("paper", "skku")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    res = run(args.quick)
+    for site, rows in res.items():
+        print(f"\n{site}")
+        for name, row in rows.items():
+            print(f"  {name:<20} {json.dumps(row)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,181 @@
+"""Messages of the robot gateway: robot state, tasks, their progress events, and world changes.
+
+A task is a `PlanRequest` sent to one robot's task key (its `request_id` names the task; the
+gateway picks one when it is empty); the gateway plans it, executes it on the
+robot's driver, keeps the map current and re-plans after failures, and puts a `TaskEvent` for
+every step. The last event of a task has `final=True` and carries the `TaskResult`.
+Times are simulated (or robot) seconds since the gateway started, never wall-clock time.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from .base import Message, message, record
+from .keys import KeyInfo, register_key_rows
+from .messages import MapChange
+
+__all__ = [
+    "ActionStatus", "FailureReason", "ActionResult", "RobotState", "TaskReply", "CancelRequest",
+    "TaskEventKind", "TaskOutcome", "TaskResult", "TaskEvent", "WorldEventKind", "WorldEvent", "WorldAck",
+    "robot_key_rows",
+]
+
+
+class ActionStatus(enum.StrEnum):
+    SUCCESS = "success"
+    FAILED = "failed"
+
+
+class FailureReason(enum.StrEnum):
+    BLOCKED = "blocked"  # subject: the place the robot could not enter
+    DOOR_CLOSED = "door_closed"  # subject: the door
+    ELEVATOR_UNREACHABLE = "elevator_unreachable"  # subject: the elevator
+    TIMEOUT = "timeout"  # subject: the action's target
+    CANCELLED = "cancelled"
+
+
+@record
+class ActionResult:
+    """What one driver command did. `observations` are map changes the robot's sensing saw."""
+
+    action: str
+    args: tuple[str, ...] = ()
+    status: ActionStatus = ActionStatus.SUCCESS
+    reason: FailureReason | None = None
+    subject: str = ""
+    message: str = ""
+    started: float = 0.0
+    ended: float = 0.0
+    place: str = ""  # the robot's leaf place when the action ended
+    observations: tuple[MapChange, ...] = ()
+
+
+@message("tosm.RobotState")
+class RobotState(Message):
+    robot: str
+    x: float
+    y: float
+    z: float
+    yaw: float  # radians, counter-clockwise from +x
+    place: str  # current leaf place
+    floor: int | None = None
+    sim_time: float = 0.0
+    task_id: str = ""  # the task being executed, "" when idle
+    driver: str = "sim"
+
+
+@message("tosm.TaskReply")
+class TaskReply(Message):
+    robot: str
+    task_id: str
+    accepted: bool
+    reason: str = ""
+
+
+@message("tosm.CancelRequest")
+class CancelRequest(Message):
+    robot: str
+    task_id: str = ""  # "" cancels whatever the robot is doing
+
+
+class TaskEventKind(enum.StrEnum):
+    ACCEPTED = "accepted"
+    PLANNED = "planned"  # a plan (or a re-plan) came back: status, behaviors, reason
+    BEHAVIOR_STARTED = "behavior_started"
+    ACTION_STARTED = "action_started"
+    ACTION_DONE = "action_done"
+    BEHAVIOR_DONE = "behavior_done"
+    MAP_UPDATED = "map_updated"
+    FAILURE = "failure"  # an action failed: reason, subject
+    REPLANNING = "replanning"
+    FINISHED = "finished"
+
+
+class TaskOutcome(enum.StrEnum):
+    SUCCEEDED = "succeeded"
+    NO_PLAN = "no_plan"  # the planner proved there is no plan (reason says what cuts the robot off) or refused
+    CANCELLED = "cancelled"
+    FAILED = "failed"  # the robot could not go on (stuck, driver error): reason says why
+
+
+@record
+class TaskResult:
+    robot: str
+    task_id: str
+    outcome: TaskOutcome
+    reason: str = ""
+    place: str = ""  # where the robot ended
+    behaviors_done: tuple[tuple[str, ...], ...] = ()
+    plans: int = 0  # plans requested, the first included
+    replans: int = 0
+    planned_duration: float = 0.0  # the first plan's duration, seconds
+    sim_duration: float = 0.0  # simulated seconds from start to end
+    lost_time: float = 0.0  # simulated seconds spent on behaviors that failed, and backing out of them
+    failures: tuple[tuple[str, str], ...] = ()  # (reason, subject) of each failure, in order
+
+
+@message("tosm.TaskEvent")
+class TaskEvent(Message):
+    robot: str
+    task_id: str
+    seq: int
+    kind: TaskEventKind
+    sim_time: float = 0.0
+    round: int = 0  # 0 for the first plan, n for the n-th re-plan
+    behavior_index: int | None = None
+    behavior: tuple[str, ...] = ()
+    action: str = ""
+    args: tuple[str, ...] = ()
+    status: str = ""  # plan status, action status, or outcome
+    reason: str = ""
+    subject: str = ""
+    revision: int | None = None  # knowledge revision after a map update
+    final: bool = False
+    result: TaskResult | None = None
+
+
+class WorldEventKind(enum.StrEnum):
+    PLACE_BLOCKED = "place_blocked"  # subject: leaf place (road3's boxes)
+    PLACE_CLEARED = "place_cleared"
+    DOOR_OPENED = "door_opened"  # subject: door (hinged doors; automatic doors follow their hours)
+    DOOR_CLOSED = "door_closed"
+    ELEVATOR_COMM_LOST = "elevator_comm_lost"  # subject: elevator; wireless calls fail
+    ELEVATOR_COMM_RESTORED = "elevator_comm_restored"
+    ROBOT_PLACED = "robot_placed"  # subject: robot, place: where the simulator puts it (idle robots only)
+
+
+@message("tosm.WorldEvent")
+class WorldEvent(Message):
+    """A change of the simulated world. `at` (simulated seconds) schedules it; None applies it now."""
+
+    kind: WorldEventKind
+    subject: str
+    at: float | None = None
+    place: str = ""
+    source: str = ""
+
+
+@message("tosm.WorldAck")
+class WorldAck(Message):
+    applied: bool
+    reason: str = ""
+    events: int = 0  # events the world holds after this one
+
+
+def robot_key_rows(ns: str) -> tuple[KeyInfo, ...]:
+    mp = "application/msgpack"
+    gw = "robot_gateway"
+    return (
+        KeyInfo(key=f"{ns}/robot/<robot>/state", kind="put", payload="tosm.RobotState", encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/robot/<robot>/task", kind="queryable", payload="tosm.PlanRequest -> tosm.TaskReply",
+                encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/robot/<robot>/cancel", kind="queryable", payload="tosm.CancelRequest -> tosm.TaskReply",
+                encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/robot/<robot>/events", kind="put", payload="tosm.TaskEvent", encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/world/events", kind="put / queryable", payload="tosm.WorldEvent (-> tosm.WorldAck)",
+                encoding=mp, declared_by="robot_gateway (sim driver)"),
+    )
+
+
+register_key_rows(50, robot_key_rows)
