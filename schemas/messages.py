@@ -64,6 +64,7 @@ class PlanRequest(Message):
     region: str | None = None
     return_home: bool = False
     start: str | None = None
+    home: str | None = None  # where return_home returns to (default: the start); a re-plan keeps it
     assigned_at: float | None = None
     backend: str = "tosm"
     blocked: tuple[str, ...] = ()  # extra places to avoid (a re-plan's knowledge)

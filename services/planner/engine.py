@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import random
 from dataclasses import dataclass
 
@@ -84,15 +86,36 @@ def solve(spec: TaskSpec, problem: PddlProblem, domain: Domain, rng: random.Rand
                 return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(here, p))
             act("inspect_place", p)
             here = p
-        if spec.return_home and not leg(here, spec.start):
-            return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(here, spec.start))
+        if spec.return_home and not leg(here, spec.home_place):
+            return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(here, spec.home_place))
     else:
         return _patrol(spec, g, domain, rng, exact_limit)
     return EngineResult(PlanStatus.SOLVED_OPTIMAL, tuple(out), round(cost, 9), round(cost, 9), note=spec.note)
 
 
+def _open_at_home(tour: Any, h: int, real: float, mat: list[list[float]]) -> Any:
+    """A closed tour over a matrix whose start-home edge was made free -> the path start .. home.
+
+    If the tour uses the free edge, dropping it leaves the optimal path (for an exact tour); if it
+    does not, the path is the tour's order from the start with the real leg to home appended: valid,
+    with the closed tour's cost still a lower bound, so it is reported as not optimal."""
+    order = list(tour.order)
+    if order and order[-1] == h:
+        return type(tour)(tuple(order), tour.cost, tour.lower_bound, tour.optimal)
+    if len(order) > 1 and order[1] == h:
+        rest = order[1:][::-1]
+        return type(tour)((0, *rest[:-1], h) if rest[-1] == h else (0, *rest), tour.cost, tour.lower_bound,
+                          tour.optimal)
+    path = [i for i in order if i != h] + [h]
+    cost = sum(mat[a][b] for a, b in zip(path, path[1:], strict=False))
+    return type(tour)(tuple(path), cost, tour.lower_bound, False)
+
+
 def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
-    nodes = [spec.start] + [p for p in spec.places if p != spec.start]
+    home = spec.home_place if spec.return_home else spec.start
+    nodes = [spec.start] + [p for p in spec.places if p not in (spec.start, home)]
+    if home != spec.start:
+        nodes.append(home)  # an open path start -> ... -> home: a tour with a free home-start edge
     checks = set(spec.places)
     n = len(nodes)
     mat = [[0.0] * n for _ in range(n)]
@@ -109,12 +132,19 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
     for i in range(n):
         for j in range(i + 1, n):
             mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
+    h = len(nodes) - 1 if home != spec.start else 0
+    free_return = None
+    if h:
+        free_return = mat[0][h]
+        mat[0][h] = mat[h][0] = 0.0
     tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
+    if h:
+        tour = _open_at_home(tour, h, free_return or 0.0, mat)
     r = spec.robot
     check = _fixed(domain, "check")
     out: list[tuple[str, ...]] = []
     cost = 0.0
-    order = list(tour.order) + ([0] if spec.return_home and n > 1 else [])
+    order = list(tour.order) + ([0] if spec.return_home and n > 1 and not h else [])
     if spec.start in checks:
         out.append(("check", r, spec.start))
         cost += check

@@ -200,7 +200,7 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
     else:
         goal = [("checked", r, p) for p in spec.places]
     if spec.return_home and spec.kind in (TaskKind.SURVEILLANCE, TaskKind.PATROL):
-        goal.append(("isLocatedAt", r, spec.start))
+        goal.append(("isLocatedAt", r, spec.home_place))
     return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=st.init | init,
                        fluents=fluents, goal=tuple(goal))
 

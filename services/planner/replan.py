@@ -62,7 +62,8 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
     else:
         blocked.append(failure.subject)
     changes: dict[str, object] = {"start": current, "blocked": tuple(sorted(set(blocked))),
-                                  "cut": tuple(sorted(set(cut)))}
+                                  "cut": tuple(sorted(set(cut))),
+                                  "home": request.home or request.start or db.located_at}
     names = {b[0] for b in done}
     if request.task is TaskKind.DELIVERY and "get_stuff" in names:
         changes["pickup"] = None  # the stuff is with the robot

@@ -29,7 +29,12 @@ class TaskSpec:
     pickup: str | None = None
     places: tuple[str, ...] = ()  # surveillance: in order; patrol: sorted
     return_home: bool = False
+    home: str | None = None  # where return_home goes; None: the start
     note: str = ""
+
+    @property
+    def home_place(self) -> str:
+        return self.home or self.start
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,9 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
     start = req.start or db.located_at
     if start is None:
         return Refusal(PlanStatus.REFUSED, f"where {req.robot} is is unknown: give `start`")
+    home = req.home if req.home and req.home != start else None
+    if home is not None and (bad_home := _check_place(model, home, "home")):
+        return bad_home
     bad = _check_place(model, start, "start")
     if bad:
         return bad
@@ -102,7 +110,7 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
             if bad := _check_place(model, p, "place"):
                 return bad
         return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(req.places),
-                        return_home=req.return_home)
+                        return_home=req.return_home, home=home)
     # patrol
     note = ""
     if req.places:
@@ -125,4 +133,4 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
     else:
         return Refusal(PlanStatus.REFUSED, "a patrol task needs a region or places")
     return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(todo), return_home=req.return_home,
-                    note=note)
+                    home=home, note=note)

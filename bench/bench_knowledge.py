@@ -1,0 +1,120 @@
+"""Knowledge service: the on-demand database, SPARQL, and map updates, against rdflib and the paper.
+
+    python -m bench.bench_knowledge [--quick]
+
+Per site size (the paper's map, generated 10x and 100x maps):
+- `ondemand_cold_ms`: the robot's on-demand database built from scratch (no cached records);
+- `ondemand_ms`: after a map update touching another part of the map (what a planner sees);
+- `sparql_bundle_ms`: the paper's way — the on-demand knowledge as five SPARQL queries
+  (working leaf places with geometry, connections, containment, untraversable places, objects) on
+  our store (Oxigraph), and the same queries on rdflib (`rdflib_bundle_ms`) over the same triples;
+- `update_ms`: one typed map update end to end (validate, reason, commit to the store);
+against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from typing import Any
+
+from schemas import ChangeKind, MapChange, MapUpdate
+from services.knowledge import vocab as v
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.ondemand import InfoCache, build_ondemand
+from services.knowledge.sites import resolve_site
+
+__all__ = ["run", "BUNDLE"]
+
+P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\nPREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#>\n"
+BUNDLE = (
+    P + """SELECT ?lp ?x ?y ?es ?st ?et WHERE { tosm:%(r)s tosm:canWorkingAt ?lp . ?lp tosm:isLeafPlace true .
+        OPTIONAL { ?lp tosm:positionX ?x } OPTIONAL { ?lp tosm:positionY ?y } OPTIONAL { ?lp tosm:entranceSize ?es }
+        OPTIONAL { ?lp tosm:availableStartTime ?st } OPTIONAL { ?lp tosm:availableEndTime ?et } }""",
+    P + """SELECT ?a ?b WHERE { tosm:%(r)s tosm:canWorkingAt ?a . tosm:%(r)s tosm:canWorkingAt ?b .
+        ?a tosm:isConnectedTo ?b }""",
+    P + """SELECT ?a ?b WHERE { tosm:%(r)s tosm:canWorkingAt ?a . ?a tosm:isInsideOf ?b }""",
+    P + """SELECT ?p WHERE { tosm:%(r)s tosm:canNotGoThrough ?p }""",
+    P + """SELECT ?o ?c ?p WHERE { tosm:%(r)s tosm:canWorkingAt ?p . ?o tosm:isInsideOf ?p ; a ?c .
+        ?c rdfs:subClassOf* tosm:Object }""",
+)
+
+
+def _median_ms(f: Any, n: int) -> float:
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        f()
+        ts.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(ts)
+
+
+def _rdflib_graph(core: KnowledgeCore) -> Any:
+    import rdflib
+
+    g = rdflib.Graph()
+    for s, p, o in (*core.triples_of(v.G_TBOX), *core.asserted(), *core.inferred()):
+        obj = rdflib.Literal(o.lexical, datatype=rdflib.URIRef(o.datatype)) if not isinstance(o, str) else (
+            rdflib.BNode(o[2:]) if o.startswith("_:") else rdflib.URIRef(o))
+        subj = rdflib.BNode(s[2:]) if s.startswith("_:") else rdflib.URIRef(s)
+        g.add((subj, rdflib.URIRef(p), obj))
+    return g
+
+
+def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    core = KnowledgeCore(resolve_site(site).turtle, site_name=site)
+    row: dict[str, Any] = {"load_s": round(time.perf_counter() - t0, 2), "inferred": len(core.inferred()),
+                           "asserted": len(core.asserted())}
+    robot = "nrlab04_1"
+    row["ondemand_cold_ms"] = round(_median_ms(lambda: build_ondemand(core.facts, robot, core.revision,
+                                                                      InfoCache()), max(3, repeats // 3)), 3)
+    doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
+    state = ["open"]
+
+    def touch_and_query() -> None:
+        state[0] = "closed" if state[0] == "open" else "open"
+        core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=v.local(doors[0]),
+                                                state=state[0]),)))
+        t = time.perf_counter()
+        core.ondemand(robot)
+        times.append((time.perf_counter() - t) * 1e3)
+
+    times: list[float] = []
+    upd = _median_ms(touch_and_query, repeats)
+    row["ondemand_ms"] = round(statistics.median(times), 3)
+    row["update_plus_ondemand_ms"] = round(upd, 3)
+    row["update_ms"] = round(upd - row["ondemand_ms"], 3)
+    queries = [q % {"r": robot} for q in BUNDLE]
+    row["sparql_bundle_ms"] = round(_median_ms(lambda: [core.query(q) for q in queries], repeats), 2)
+    if rdflib_too:
+        g = _rdflib_graph(core)
+        n = 1 if row["inferred"] > 20_000 else 3
+        row["rdflib_bundle_ms"] = round(_median_ms(lambda: [list(g.query(q)) for q in queries], n), 1)
+        row["rdflib_over_ours"] = round(row["rdflib_bundle_ms"] / row["sparql_bundle_ms"], 1)
+    if site == "paper":
+        row["paper_query_ms"] = [122, 348]
+        row["paper_over_ours"] = round(122 / row["ondemand_ms"], 1)
+    return row
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    sizes = ["paper", "x10"] if quick else ["paper", "x10", "x100"]
+    for size in sizes:
+        out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    for size, row in run(args.quick).items():
+        print(f"{size:<6} {json.dumps(row)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,143 @@
+"""The benchmark report: Markdown plus PNG plots, from the results of `python -m bench`."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+__all__ = ["write_report"]
+
+
+def _get(results: dict[str, Any], name: str) -> Any:
+    b = results["benches"].get(name)
+    return b["result"] if b and b.get("ok") else None
+
+
+def _tables_section() -> list[str]:
+    from tosmnav.tables import PAPER_TABLE4, PAPER_TABLE5, compute
+
+    tb, t4, t5, totals = compute("paper")
+    ours4 = {**tb, "objects": t4.objects, "places": t4.places, "robots": t4.robots,
+             "object property assertions": t4.object_property_assertions,
+             "data property assertions": t4.data_property_assertions}
+    lines = ["## Table 4 and Table 5 (paper's experiment site)", "", "| Table 4 | ours | paper |", "|---|---|---|"]
+    lines += [f"| {k} | {ours4[k]} | {PAPER_TABLE4[k]} |" for k in PAPER_TABLE4]
+    lines += ["", "| robot | canWorkingAt (i) | canNotGoThrough | objects | places | total relationships |",
+              "|---|---|---|---|---|---|"]
+    for r, c in sorted(t5.items()):
+        p = PAPER_TABLE5[r]
+        lines.append(f"| {r} | {c.can_working_at} ({p[1]}) | {c.can_not_go_through} ({p[2]}) | {c.objects} ({p[3]}) "
+                     f"| {c.places} ({p[4]}) | {totals[r]} ({p[5]}) |")
+    lines += ["", "Ours (paper). Where they differ, `services/knowledge/data/README.md` says why.", ""]
+    return lines
+
+
+def _figure9_section(sc: Any) -> list[str]:
+    if not sc:
+        return ["## Figure 9: not measured (bench_scenarios failed or was not run)", ""]
+    lines = ["## Figure 9: the paper's scenarios", "",
+             "| scenario | behaviors (paper) | duration s (paper) | in-process query / problem / planning / validation ms "
+             "| paper query / problem / planning ms | over Zenoh warm p50 / p90 ms | cold p50 ms | paper total ms "
+             "| Kairos ms, duration ratio |", "|---|---|---|---|---|---|---|---|---|"]
+    notes: list[str] = []
+    for site, rows in sc.items():
+        for name, r in rows.items():
+            if "behaviors" not in r:
+                continue
+            pm = " / ".join(str(int(x)) for x in r["paper_ms"]) if r.get("paper_ms") else "—"
+            gap = f" (gap to lower bound {r['gap_to_lower_bound_pct']} %)" if r.get("gap_to_lower_bound_pct") else ""
+            lines.append(
+                f"| {site}/{name} | {r['behaviors']} ({r.get('paper_behaviors') or '—'}) | {r['duration_s']}{gap} "
+                f"({r.get('paper_duration_s') or '—'}) | {r.get('query_ms', 0):.2f} / {r.get('problem_ms', 0):.2f} / "
+                f"{r.get('planning_ms', 0):.2f} / {r.get('validation_ms', 0):.2f} | {pm} | "
+                f"{r.get('bus_warm_p50_ms', '—')} / {r.get('bus_warm_p90_ms', '—')} | {r.get('bus_cold_p50_ms', '—')} | "
+                f"{r.get('paper_total_ms', '—')} | {r.get('kairos_ms', '—')}, {r.get('kairos_duration_ratio', '—')} |")
+        if "replan_after_block" in rows:
+            rb = rows["replan_after_block"]
+            notes.append(f"Re-plan after road3 is blocked ({site}; map update + new plan over Zenoh): p50 "
+                         f"{rb['update_plus_plan_p50_ms']} ms, p90 {rb['p90_ms']} ms.")
+    lines += ["", *notes, "", "Warm: the planner holds the robot's on-demand database of this map revision; cold: the request "
+              "right after a map change, so the database is fetched from the knowledge service again. "
+              "Fast Downward is not measured: `up-fast-downward` is not a dependency (GPL, 216 MB) and the "
+              "classical cost-compiled domain it needs is not written.", ""]
+    return lines
+
+
+def _scaling_plot(results: dict[str, Any], out: Path) -> str | None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    rz = _get(results, "bench_reasoning")
+    if rz:
+        pts = [(s["asserted"], s["materialise_ms"]) for s in rz["sites"]]
+        ax.plot(*zip(*pts, strict=True), "o-", label="materialisation (rule engine)")
+    kn = _get(results, "bench_knowledge")
+    if kn:
+        pts = [(r["asserted"], r["ondemand_ms"]) for r in kn.values()]
+        ax.plot(*zip(*pts, strict=True), "s-", label="on-demand database")
+        pts = [(r["asserted"], r["sparql_bundle_ms"]) for r in kn.values()]
+        ax.plot(*zip(*pts, strict=True), "^-", label="SPARQL on-demand bundle (Oxigraph)")
+        pts = [(r["asserted"], r["rdflib_bundle_ms"]) for r in kn.values() if "rdflib_bundle_ms" in r]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), "v--", label="same bundle on rdflib")
+    pl = _get(results, "bench_planner")
+    if pl:
+        pts = sorted((r["places"] * 20, r["tosm"]["planning_ms"] + r["tosm"].get("problem_ms", 0))
+                     for k, r in pl.items() if k.endswith("p2p_floors"))
+        if pts:
+            ax.plot(*zip(*pts, strict=True), "d-", label="point-to-point plan (x: 20 facts per place)")
+    ax.axhline(1346, color="grey", ls=":", label="paper: Pellet 1346 ms")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("map size (asserted facts)")
+    ax.set_ylabel("ms (median)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path = out / "scaling.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def write_report(results: dict[str, Any], modules: list[tuple[str, Any]], out: Path) -> Path:
+    lines = ["# tosmnav benchmark report", "",
+             f"Run {results['started']}, {'quick' if results['quick'] else 'full'} mode, {os.cpu_count()} cores, "
+             f"Python {platform.python_version()}. Every figure is measured in this run; ratios compare against "
+             "peers measured in the same run or the paper's published figures.", ""]
+    lines += ["| benchmark | status | seconds |", "|---|---|---|"]
+    for name, b in results["benches"].items():
+        lines.append(f"| {name} | {'ok' if b['ok'] else 'FAILED: ' + b['error'][:120]} | {b['seconds']} |")
+    lines.append("")
+    try:
+        lines += _tables_section()
+    except Exception as exc:  # noqa: BLE001 - the report still shows the rest
+        lines += [f"Tables could not be computed: {exc!r}", ""]
+    lines += _figure9_section(_get(results, "bench_scenarios"))
+    plot = _scaling_plot(results, out)
+    if plot:
+        lines += ["## How costs grow with map size (1x, 10x, 100x)", "", f"![scaling]({plot})", ""]
+    for name, mod in modules:
+        res = _get(results, name)
+        if res is None:
+            continue
+        text_fn = getattr(mod, "report", None) or getattr(mod, "_report", None)
+        lines += [f"## {name}", ""]
+        if text_fn is not None:
+            try:
+                lines += ["```", text_fn(res), "```", ""]
+                continue
+            except Exception:  # noqa: BLE001 - fall back to the raw figures
+                pass
+        lines += ["```json", json.dumps(res, indent=1, default=str)[:20000], "```", ""]
+    path = out / "REPORT.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,55 @@
+"""return_home goes back to `home` (the original start), also after a re-plan from elsewhere."""
+
+from __future__ import annotations
+
+import itertools
+
+from schemas import PlanRequest, PlanStatus, TaskKind
+from services.planner.core import PlannerCore
+from tests.planner.planner_worlds import mini
+
+
+def _core() -> PlannerCore:
+    db = mini()
+    return PlannerCore(ondemand=lambda _r, _a: db)
+
+
+def _last_place(behaviors: tuple[tuple[str, ...], ...]) -> str:
+    moves = [b for b in behaviors if b[0].startswith(("goto_place", "move_floor"))]
+    return moves[-1][3]
+
+
+def test_surveillance_returns_to_home_not_to_the_replan_start() -> None:
+    r = _core().plan(PlanRequest(robot="bot1", task=TaskKind.SURVEILLANCE, places=("room14",), start="c13",
+                                 home="c11", return_home=True))
+    assert r.status is PlanStatus.SOLVED_OPTIMAL and r.pddl_valid
+    assert r.behaviors[-1][0] != "inspect_place" and _last_place(r.behaviors) == "c11"
+
+
+def test_patrol_open_path_to_home_is_optimal_against_brute_force() -> None:
+    core = _core()
+    places = ("r01", "r12", "r20", "r22")
+    r = core.plan(PlanRequest(robot="bot1", task=TaskKind.PATROL, places=places, start="r00", home="r02",
+                              return_home=True))
+    assert r.status is PlanStatus.SOLVED_OPTIMAL and r.pddl_valid, r.reason
+    assert _last_place(r.behaviors) == "r02"
+
+    def cost(a: str, b: str) -> float:
+        g = core.plan(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, start=a, goal=b))
+        return g.duration
+
+    check = 2.0 * len(places)
+    best = min(sum(cost(a, b) for a, b in zip(("r00", *perm), (*perm, "r02"), strict=True))
+               for perm in itertools.permutations(places))
+    assert abs(r.duration - (best + check)) < 1e-6
+
+
+def test_a_replan_keeps_the_original_home() -> None:
+    from services.planner.replan import Failure, FailureKind, apply_failure
+
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.SURVEILLANCE, places=("r12", "r22"), start="r00", return_home=True)
+    nxt = apply_failure(db, req, "r11", Failure(FailureKind.BLOCKED, "r12"), done=())
+    assert nxt.start == "r11" and nxt.home == "r00"
+    r = PlannerCore(ondemand=lambda _r, _a: db).plan(nxt)
+    assert r.status is PlanStatus.SOLVED_OPTIMAL and _last_place(r.behaviors) == "r00"
