@@ -14,8 +14,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from schemas import (ChangeKind, ErrorReply, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, TosmError, UpdateAck,
-                     decode, encode)
+from schemas import (
+    ChangeKind,
+    ErrorReply,
+    Keys,
+    MapChange,
+    MapUpdate,
+    PlanReply,
+    PlanRequest,
+    TosmError,
+    UpdateAck,
+    decode,
+    encode,
+)
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings

@@ -12,7 +12,16 @@ import threading
 from collections.abc import Iterable
 from pathlib import Path
 
-from schemas import ChangeKind, ErrorCode, MapChange, MapChanged, MapUpdate, OnDemandDatabase, TosmError, UpdateAck
+from schemas import (
+    ChangeKind,
+    ErrorCode,
+    MapChange,
+    MapChanged,
+    MapUpdate,
+    OnDemandDatabase,
+    TosmError,
+    UpdateAck,
+)
 
 from . import vocab as v
 from .facts import FactIndex

@@ -4,7 +4,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from schemas import DecodeError, ErrorCode, Keys, MapChanged, MapUpdate, OnDemandRequest, TosmError, decode, encode
+from schemas import (
+    DecodeError,
+    ErrorCode,
+    Keys,
+    MapChanged,
+    MapUpdate,
+    OnDemandRequest,
+    TosmError,
+    decode,
+    encode,
+)
 from schemas.keys import valid_chunk
 from services.common.bus import Reply, Request, msgpack_encoding
 

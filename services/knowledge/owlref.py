@@ -75,7 +75,9 @@ def pellet_entailments(triples: Iterable[Triple], *, java_memory_mb: int = 4000)
     """Pellet's entailed individual facts (asserted ones included), closed as `close` does.
 
     Raises PelletError if Java is missing, Pellet fails, or the ontology is inconsistent."""
-    triples = list(triples)
+    # Everything goes in as one document, so owl:imports (of the T-box by a site) must not make
+    # owlready2 try to download the imported ontology.
+    triples = [t for t in triples if t[1] != OWL + "imports"]
     problem = java_problem()
     if problem:
         raise PelletError(problem)
@@ -122,7 +124,7 @@ def individual_facts(triples: Iterable[Triple], schema: Schema) -> frozenset[Tri
     """Class memberships in named T-box classes and values of declared object/data properties,
     of individuals (not T-box nodes); literals are compared by their numeric value where numeric."""
     props = schema.object_properties | schema.data_properties
-    out = set()
+    out: set[Triple] = set()
     for s, p, o in triples:
         if s in schema.schema_nodes or s.startswith("_:"):
             continue

@@ -16,7 +16,7 @@ import pyoxigraph as ox
 from schemas import ErrorCode, TosmError
 
 from .terms import Lit, Triple
-from .vocab import G_ASSERTED, G_INFERRED, G_TBOX, XSD
+from .vocab import G_ASSERTED, G_INFERRED, XSD
 
 __all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError"]
 

@@ -7,8 +7,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from schemas import (REGISTRY, DecodeError, ErrorCode, MapChange, MapUpdate, PlanReply, PlanRequest, PlanStatus,
-                     TaskKind, decode, decode_any, encode)
+from schemas import (
+    REGISTRY,
+    DecodeError,
+    ErrorCode,
+    MapChange,
+    MapUpdate,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+    decode,
+    decode_any,
+    encode,
+)
 from schemas.codec import MAX_PAYLOAD
 from tests.contract.samples import SAMPLES, strategy_for
 

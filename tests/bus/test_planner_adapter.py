@@ -1,0 +1,68 @@
+"""The planner over the bus: error replies for malformed payloads, intent with a new revision per plan."""
+
+from __future__ import annotations
+
+import threading
+from functools import cache
+from typing import Any
+
+import msgpack
+
+from schemas import (BehaviorSequence, ErrorCode, ErrorReply, Keys, PlanReply, PlanRequest, PlanStatus, TaskKind,
+                     decode, encode)
+from services.knowledge.adapter import knowledge_setup
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+from services.planner.adapter import planner_setup
+from tests.conftest import wait_queryable
+
+
+@cache
+def _site() -> str:
+    return resolve_site("paper").turtle
+
+
+def test_plan_key_errors_and_intent(server_session: Any, client_session: Any, keys: Keys) -> None:
+    core = KnowledgeCore(_site(), site_name="paper")
+    handles = knowledge_setup(core, keys)(server_session, "k1") + planner_setup(keys)(server_session, "p1")
+    intents: list[BehaviorSequence] = []
+    got = threading.Event()
+
+    def on_intent(s: Any) -> None:
+        intents.append(decode(s.payload.to_bytes(), BehaviorSequence))
+        if len(intents) >= 2:
+            got.set()
+
+    sub = client_session.declare_subscriber(keys.intent("kirobot1"), on_intent)
+    wait_queryable(client_session, keys.plan)
+    pub = server_session.declare_publisher(keys.intent("kirobot1"))
+    seen = threading.Event()
+    ml = pub.declare_matching_listener(lambda st: st.matching and seen.set())
+    assert pub.matching_status.matching or seen.wait(10)
+    ml.undeclare()
+    pub.undeclare()
+
+    bad = [b"", b"\xc1\xc1", msgpack.packb([1, 2]), msgpack.packb({"robot": "kirobot1"}),
+           msgpack.packb({"_type": "tosm.PlanRequest", "_v": 2, "robot": "kirobot1", "task": "guidance"}),
+           msgpack.packb({"robot": "kirobot1", "task": "guidance", "goal": 7}), b"\x00" * (9 << 20)]
+    for payload in bad:
+        (r,) = list(client_session.get(keys.plan, payload=payload, timeout=10))
+        assert r.err is not None, payload[:20]
+        err = decode(r.err.payload.to_bytes(), ErrorReply)
+        assert err.code in {ErrorCode.DECODE_ERROR, ErrorCode.BAD_REQUEST, ErrorCode.WRONG_VERSION,
+                            ErrorCode.TOO_LARGE}, err
+    for _ in range(2):
+        req = PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, start="corridor32", goal="corridor11")
+        (r,) = list(client_session.get(keys.plan, payload=encode(req), timeout=10))
+        reply = decode(r.ok.payload.to_bytes(), PlanReply)
+        assert reply.status is PlanStatus.SOLVED_OPTIMAL and len(reply.behaviors) == 7
+    (r,) = list(client_session.get(keys.plan, payload=encode(PlanRequest(robot="r2d2", task=TaskKind.PATROL,
+                                                                         region="outdoor1")), timeout=10))
+    unknown = decode(r.ok.payload.to_bytes(), PlanReply)
+    assert unknown.status is PlanStatus.REFUSED and "r2d2" in unknown.reason
+    assert got.wait(10)
+    assert [i.revision for i in intents[:2]] == [1, 2]
+    assert intents[0].behaviors == reply.behaviors
+    sub.undeclare()
+    for h in handles:
+        h.undeclare()
