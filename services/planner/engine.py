@@ -12,10 +12,9 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import random
 from dataclasses import dataclass
+from typing import Any
 
 from schemas.messages import PlanStatus, TaskKind
 

@@ -10,7 +10,6 @@ instance of itself. Keep it in step with `services/knowledge/ontology/tosm.ttl`.
 from __future__ import annotations
 
 import functools
-
 from collections.abc import Iterable
 from typing import Final
 
