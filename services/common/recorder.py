@@ -22,7 +22,7 @@ from typing import Any, BinaryIO
 
 from mcap.writer import CompressionType, Writer
 
-from schemas import Keys
+from schemas import DecodeError, Keys, decode_any
 from schemas.jsonschema import schema_for
 
 __all__ = ["McapRecorder", "mcap_encoding", "RecordedSample"]
@@ -54,7 +54,7 @@ class McapRecorder:
     """`with McapRecorder(path, keys).attach(session): ...` records until the block ends."""
 
     def __init__(self, path: Path | str, keys: Keys, *, clock: Callable[[], int] = time.time_ns,
-                 metadata: dict[str, str] | None = None) -> None:
+                 metadata: dict[str, str] | None = None, viz: bool = True) -> None:
         self.path = Path(path)
         self.keys = keys
         self.clock = clock
@@ -68,6 +68,9 @@ class McapRecorder:
         self._schemas: dict[str, int] = {}
         self._seq = 0
         self.count = 0
+        self._viz_enabled = viz
+        self._viz: Any = None
+        self._conv: Any = None
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -77,6 +80,13 @@ class McapRecorder:
         self._writer.start(profile="", library="tosmnav")
         meta = {"namespace": self.keys.namespace, **self.metadata}
         self._writer.add_metadata("tosmnav", meta)
+        if self._viz_enabled:
+            # Foxglove's own schemas (protobuf) beside the msgpack channels, so a recording opens in
+            # Foxglove without plugins; replay ignores them (their topics start with /viz/)
+            from .foxglove import FoxgloveViz, VizWriter
+
+            self._viz = VizWriter(self._writer)
+            self._conv = FoxgloveViz()
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
 
@@ -160,3 +170,9 @@ class McapRecorder:
         self._writer.add_message(ch, log_time=item.log_time, data=item.payload, publish_time=item.log_time,
                                  sequence=self._seq)
         self.count += 1
+        if self._viz is not None and item.payload and item.encoding.startswith("application/msgpack"):
+            try:
+                msg = decode_any(item.payload)
+            except DecodeError:
+                return
+            self._viz.write(self._conv.viz_messages(item.topic, msg, item.log_time), item.log_time)
