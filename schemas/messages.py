@@ -65,6 +65,7 @@ class PlanRequest(Message):
     return_home: bool = False
     start: str | None = None
     home: str | None = None  # where return_home returns to (default: the start); a re-plan keeps it
+    carrying: bool = False  # delivery: the robot already holds the stuff (a re-plan after get_stuff)
     assigned_at: float | None = None
     backend: str = "tosm"
     blocked: tuple[str, ...] = ()  # extra places to avoid (a re-plan's knowledge)

@@ -61,7 +61,6 @@ class RobotState(Message):
     place: str  # current leaf place
     floor: int | None = None
     sim_time: float = 0.0
-    task_id: str = ""  # the task being executed, "" when idle
     driver: str = "sim"
 
 

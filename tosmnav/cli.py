@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # Command modules: each has `register(subparsers, zenoh_args)` and sets `func` on its parsers.
-EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render",)
+EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_perception")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -109,8 +109,9 @@ class KnowledgeCore:
                 raise UpdateError(f"{len(update.changes)} changes in one update; the limit is 10000",
                                   ErrorCode.TOO_LARGE)
             cs = plan_changes(self.facts, update.changes)
-            add = [t for t in cs.add if not self.facts.is_asserted(t)]
-            remove = [t for t in cs.remove if self.facts.is_asserted(t)]
+            both = set(cs.add) & set(cs.remove)  # a value replaced by itself (an object moved within its place)
+            add = list(dict.fromkeys(t for t in cs.add if t not in both and not self.facts.is_asserted(t)))
+            remove = list(dict.fromkeys(t for t in cs.remove if t not in both and self.facts.is_asserted(t)))
             return self._commit(add, remove, update)
 
     def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate) -> tuple[UpdateAck, MapChanged]:

@@ -73,8 +73,10 @@ def solve(spec: TaskSpec, problem: PddlProblem, domain: Domain, rng: random.Rand
         if not leg(spec.start, spec.goal):
             return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(spec.start, spec.goal))
     elif spec.kind is TaskKind.DELIVERY:
-        assert spec.goal and spec.pickup and spec.stuff
-        for a, b, action in ((spec.start, spec.pickup, "get_stuff"), (spec.pickup, spec.goal, "give_stuff")):
+        assert spec.goal and spec.stuff
+        legs = (((spec.start, spec.pickup, "get_stuff"), (spec.pickup, spec.goal, "give_stuff")) if spec.pickup
+                else ((spec.start, spec.goal, "give_stuff"),))  # no pickup: the robot carries the stuff
+        for a, b, action in legs:
             if not leg(a, b):
                 return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(a, b))
             act(action, spec.stuff)

@@ -188,6 +188,8 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
     init: set[Atom] = {("isLocatedAt", r, spec.start)}
     if spec.stuff and spec.pickup:
         init.add(("isLocatedAt", spec.stuff, spec.pickup))
+    elif spec.stuff:
+        init.add(("holding", r, spec.stuff))  # carried already
     fluents = st.fluents
     goal: list[Atom]
     if spec.kind is TaskKind.GUIDANCE:

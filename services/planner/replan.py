@@ -67,6 +67,7 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
     names = {b[0] for b in done}
     if request.task is TaskKind.DELIVERY and "get_stuff" in names:
         changes["pickup"] = None  # the stuff is with the robot
+        changes["carrying"] = True
     if request.task is TaskKind.SURVEILLANCE:
         seen = {b[2] for b in done if b[0] == "inspect_place"}
         changes["places"] = tuple(p for p in request.places if p not in seen)

@@ -98,6 +98,8 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
                 return bad
         if kind is TaskKind.GUIDANCE:
             return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal)
+        if req.carrying:  # the robot holds the stuff already: only the drop is left
+            return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff, pickup=None)
         return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff,
                         pickup=pickup or start)
     if kind is TaskKind.SURVEILLANCE:

@@ -15,9 +15,30 @@ from typing import Any, get_type_hints
 
 from hypothesis import strategies as st
 
-from schemas import (ActionStep, BehaviorPlan, BehaviorSequence, ChangeKind, ErrorCode, ErrorReply, MapChange,
-                     MapChanged, MapUpdate, ObjectInfo, OnDemandDatabase, OnDemandRequest, PlaceInfo, PlanReply,
-                     PlanRequest, PlanStatus, QueryTap, ReplyTap, ServiceInfo, TaskKind, UpdateAck, encode)
+from schemas import (
+    ActionStep,
+    BehaviorPlan,
+    BehaviorSequence,
+    ChangeKind,
+    ErrorCode,
+    ErrorReply,
+    MapChange,
+    MapChanged,
+    MapUpdate,
+    ObjectInfo,
+    OnDemandDatabase,
+    OnDemandRequest,
+    PlaceInfo,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    QueryTap,
+    ReplyTap,
+    ServiceInfo,
+    TaskKind,
+    UpdateAck,
+    encode,
+)
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -88,6 +109,9 @@ def write_golden() -> None:
     for msg in SAMPLES:
         (GOLDEN / f"{type(msg).TYPE}.msgpack").write_bytes(encode(msg))
 
+
+from tests.contract.samples_robot import ROBOT_SAMPLES; SAMPLES += ROBOT_SAMPLES  # noqa: E402,E702
+from tests.contract.samples_sensors import SENSOR_SAMPLES; SAMPLES += SENSOR_SAMPLES  # noqa: E402,E702
 
 if __name__ == "__main__":
     write_golden()

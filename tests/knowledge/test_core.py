@@ -171,3 +171,11 @@ def test_cached_ondemand_equals_a_fresh_build_after_updates(core: KnowledgeCore)
         core.apply(MapUpdate(changes=(ch,)))
         for r in robots:
             assert core.ondemand(r) == build_ondemand(core.facts, r, core.revision), (ch.kind, r)
+
+
+def test_an_object_moved_within_its_place_stays_in_it(core: KnowledgeCore) -> None:
+    obj = next(o for o in core.ondemand("kirobot1").objects if o.inside == "corridor11")
+    core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_MOVED, subject=obj.name, place="corridor11",
+                                            x=(obj.x or 0.0) + 0.1, y=obj.y, z=obj.z),)))
+    moved = next(o for o in core.ondemand("kirobot1").objects if o.name == obj.name)
+    assert moved.inside == "corridor11" and abs((moved.x or 0) - ((obj.x or 0) + 0.1)) < 1e-9

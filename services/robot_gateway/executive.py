@@ -1,0 +1,283 @@
+"""The executive: plan, act, keep the map current, re-plan on failure (the paper's sections 4.2, 5.3).
+
+Pure: the planner, the knowledge update and the on-demand database are injected callables, so
+tests run it over the real cores in-process and the adapter wires the same code to
+`<ns>/planner/plan`, `<ns>/knowledge/update` and `<ns>/knowledge/ondemand/<robot>`.
+
+    result = Executive(driver, plan=planner.plan, update=knowledge_update, ondemand=db_of).run(request, "t1")
+
+For each behavior of the plan, in order, its actions (`PlanReply.plan[i].actions`, with the
+navigation parameters of their places) go to the driver one by one; results go up action ->
+behavior -> task. After each behavior a `MapUpdate` tells the knowledge service where the robot
+is and what its sensing saw (door states). When an action fails, the failure goes to the map
+(PLACE_BLOCKED, DOOR_STATE closed), the robot backs out to the behavior's start place, and
+`services.planner.replan.apply_failure` turns the request into the next one from there, until
+the task succeeds, the planner explains why there is no plan, or `max_replans` is spent.
+Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import threading
+from collections.abc import Callable, Sequence
+
+from schemas.errors import TosmError
+from schemas.messages import (
+    ActionStep,
+    BehaviorPlan,
+    ChangeKind,
+    MapChange,
+    MapUpdate,
+    OnDemandDatabase,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    UpdateAck,
+)
+from schemas.robot import (
+    ActionResult,
+    ActionStatus,
+    FailureReason,
+    RobotState,
+    TaskEvent,
+    TaskEventKind,
+    TaskOutcome,
+    TaskResult,
+)
+from services.planner.replan import Failure, FailureKind, apply_failure
+from services.planner.taxonomy import is_a
+
+from .driver import Driver
+
+__all__ = ["Executive", "failure_of", "start_place_of"]
+
+SOLVED = (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
+MOVING = ("goto_place", "goto_place_through_doorway", "move_floor_using_elevator")
+ELEVATOR_ACTIONS = ("find_elevator", "wait_until_opened", "call_elevator", "push_button", "enter_elevator",
+                    "select_floor", "wait_until_arrived")
+
+
+def start_place_of(behavior: Sequence[str], here: str) -> str:
+    """Where a behavior starts: its `from` for moving behaviors, else where the robot is."""
+    return behavior[2] if behavior and behavior[0] in MOVING and len(behavior) > 2 else here
+
+
+def failure_of(behavior: Sequence[str], result: ActionResult) -> Failure:
+    """The re-planner's view of a failed action."""
+    if result.reason is FailureReason.DOOR_CLOSED:
+        return Failure(kind=FailureKind.DOOR_CLOSED, subject=result.subject)
+    elevator = behavior[6] if behavior[0] == "move_floor_using_elevator" and len(behavior) > 6 else ""
+    if result.reason is FailureReason.ELEVATOR_UNREACHABLE or \
+            (result.reason is FailureReason.TIMEOUT and result.action in ELEVATOR_ACTIONS and elevator):
+        return Failure(kind=FailureKind.ELEVATOR_UNAVAILABLE, subject=result.subject or elevator)
+    return Failure(kind=FailureKind.BLOCKED, subject=result.subject)
+
+
+class Executive:
+    def __init__(self, driver: Driver, *, plan: Callable[[PlanRequest], PlanReply],
+                 update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
+                 emit: Callable[[TaskEvent], None] = lambda _e: None,
+                 on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
+        self.driver = driver
+        self.plan = plan
+        self.update = update
+        self.ondemand = ondemand
+        self.emit = emit
+        self.on_state = on_state
+        self.max_replans = max_replans
+        self._cancel = threading.Event()
+        self.finished = threading.Event()  # set before the final event goes out
+
+    def cancel(self) -> None:
+        self._cancel.set()
+        self.driver.cancel()
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, request: PlanRequest, task_id: str) -> TaskResult:
+        run = _Run(self, request, task_id)
+        try:
+            result = run.execute()
+        except TosmError as exc:  # misuse below (an action the driver does not know, a corrupt map)
+            result = run.result(TaskOutcome.FAILED, f"{exc.code.value}: {exc.message}")
+        self.finished.set()
+        run.event(TaskEventKind.FINISHED, status=result.outcome.value, reason=result.reason, final=True, result=result)
+        return result
+
+
+@dataclasses.dataclass
+class _Run:
+    ex: Executive
+    request: PlanRequest
+    task_id: str
+
+    def __post_init__(self) -> None:
+        self.robot = self.ex.driver.robot
+        self.seq = itertools.count(1)
+        self.round = 0
+        self.done: list[tuple[str, ...]] = []
+        self.failures: list[tuple[str, str]] = []
+        self.lost = 0.0
+        self.plans = 0
+        self.planned = 0.0
+        self.t0 = self.now()
+        self.extra: Failure | None = None  # a second failure met while backing out
+
+    def now(self) -> float:
+        return self.ex.driver.state().sim_time
+
+    def event(self, kind: TaskEventKind, **kw: object) -> None:
+        self.ex.emit(TaskEvent(robot=self.robot, task_id=self.task_id, seq=next(self.seq), kind=kind,
+                               sim_time=round(self.now(), 4), round=self.round, **kw))  # type: ignore[arg-type]
+
+    def result(self, outcome: TaskOutcome, reason: str = "") -> TaskResult:
+        return TaskResult(robot=self.robot, task_id=self.task_id, outcome=outcome, reason=reason,
+                          place=self.ex.driver.state().place, behaviors_done=tuple(self.done), plans=self.plans,
+                          replans=max(0, self.plans - 1), planned_duration=round(self.planned, 4),
+                          sim_duration=round(self.now() - self.t0, 4), lost_time=round(self.lost, 4),
+                          failures=tuple(self.failures))
+
+    def report(self, changes: Sequence[MapChange]) -> None:
+        if not changes:
+            return
+        try:
+            ack = self.ex.update(MapUpdate(changes=tuple(changes), source=f"robot_gateway/{self.robot}",
+                                           request_id=f"{self.task_id}-{self.round}-{len(self.done)}"))
+            self.event(TaskEventKind.MAP_UPDATED, status="applied", revision=ack.revision,
+                       reason=", ".join(f"{c.kind.value} {c.subject}" for c in changes))
+        except TosmError as exc:  # the map could not take it: say so, keep executing
+            self.event(TaskEventKind.MAP_UPDATED, status="refused", reason=f"{exc.code.value}: {exc.message}")
+
+    def located(self, place: str) -> MapChange:
+        return MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=self.robot, place=place)
+
+    def execute(self) -> TaskResult:
+        d = self.ex.driver
+        d.clear_cancel()
+        here = d.state().place
+        self.event(TaskEventKind.ACCEPTED, subject=here)
+        if self.request.robot != self.robot:
+            return self.result(TaskOutcome.FAILED, f"the request is for {self.request.robot}, not {self.robot}")
+        if self.request.start is not None and self.request.start != here:
+            return self.result(TaskOutcome.FAILED, f"{self.robot} is at {here}, not at the request's start "
+                                                   f"{self.request.start}")
+        req = dataclasses.replace(self.request, start=here)
+        self.report([self.located(here)])
+        for rnd in range(self.ex.max_replans + 1):
+            self.round = rnd
+            if self.ex._cancel.is_set():
+                return self.result(TaskOutcome.CANCELLED, "cancelled before planning")
+            try:
+                reply = self.ex.plan(req)
+            except TosmError as exc:
+                return self.result(TaskOutcome.FAILED, f"the planner did not answer: {exc.message}")
+            self.plans += 1
+            self.event(TaskEventKind.PLANNED, status=reply.status.value, reason=reply.reason,
+                       subject=f"{len(reply.plan)} behaviors, {reply.duration:.1f} s")
+            if reply.status not in SOLVED:
+                after = f" (after {self.round} re-plan{'s' if self.round != 1 else ''})" if self.round else ""
+                return self.result(TaskOutcome.NO_PLAN, f"{reply.status.value}{after}: {reply.reason}")
+            if self.round == 0:
+                self.planned = reply.duration
+            outcome = self.behaviors(reply.plan)
+            if isinstance(outcome, TaskResult):
+                return outcome
+            if outcome is None:
+                return self.result(TaskOutcome.SUCCEEDED)
+            failed_at, failure = outcome
+            if self.round == self.ex.max_replans:
+                break
+            try:
+                db = self.ex.ondemand(self.robot)
+                req = apply_failure(db, req, failed_at, failure, self.done)
+                if self.extra is not None:
+                    req = apply_failure(db, req, failed_at, self.extra, self.done)
+                    self.extra = None
+            except TosmError as exc:
+                return self.result(TaskOutcome.FAILED, f"cannot re-plan: {exc.message}")
+            self.event(TaskEventKind.REPLANNING, subject=failed_at,
+                       reason=f"{failure.kind.value} {failure.subject}; re-planning from {failed_at}")
+        return self.result(TaskOutcome.NO_PLAN, f"gave up after {self.ex.max_replans} re-plans; failures: "
+                           + ", ".join(f"{r} {s}" for r, s in self.failures))
+
+    def behaviors(self, plan: Sequence[BehaviorPlan]) -> None | tuple[str, Failure] | TaskResult:
+        """Run the behaviors; None when all succeeded, (start place, failure) or a final result."""
+        d = self.ex.driver
+        for i, bp in enumerate(plan):
+            here = d.state().place
+            tb = self.now()
+            self.event(TaskEventKind.BEHAVIOR_STARTED, behavior_index=i, behavior=bp.behavior)
+            seen: list[MapChange] = []
+            failed: ActionResult | None = None
+            for a in bp.actions:
+                if self.ex._cancel.is_set():
+                    return self.result(TaskOutcome.CANCELLED, f"cancelled before {a.name}")
+                self.event(TaskEventKind.ACTION_STARTED, behavior_index=i, behavior=bp.behavior, action=a.name,
+                           args=a.args)
+                res = d.execute(a, self.ex.on_state)
+                seen += res.observations
+                self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action=a.name,
+                           args=a.args, status=res.status.value, reason=res.message,
+                           subject=res.reason.value if res.reason else "")
+                if res.status is ActionStatus.FAILED:
+                    failed = res
+                    break
+            if failed is None:
+                self.done.append(bp.behavior)
+                self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="success")
+                self.report([self.located(d.state().place), *seen])
+                continue
+            if failed.reason is FailureReason.CANCELLED:
+                self.report([self.located(d.state().place)])
+                return self.result(TaskOutcome.CANCELLED, failed.message)
+            return self.recover(i, bp, failed, here, tb, seen)
+        return None
+
+    def boxed_in(self, failure: Failure, failed: ActionResult, res: ActionResult, back: str, tb: float,
+                 seen: list[MapChange]) -> tuple[str, Failure] | TaskResult:
+        """Backing out failed too: re-plan from where the robot stands if it may stop there, else say
+        why no plan can move it (both ways are cut)."""
+        self.lost += self.now() - tb
+        here = self.ex.driver.state().place
+        changes = [self.located(here), *seen]
+        if res.reason is FailureReason.CANCELLED:
+            self.report(changes)
+            return self.result(TaskOutcome.CANCELLED, res.message)
+        blocked = [failure.subject] if failure.kind is FailureKind.BLOCKED else []
+        if res.reason is FailureReason.BLOCKED:
+            blocked.append(back)
+            self.failures.append((res.reason.value, back))
+        changes += [MapChange(kind=ChangeKind.PLACE_BLOCKED, subject=p) for p in dict.fromkeys(blocked)]
+        self.report(changes)
+        info = next((p for p in self.ex.ondemand(self.robot).places if p.name == here), None)
+        stop_here = info is not None and not is_a(info.classes, "Doorway") and not is_a(info.classes, "Elevator")
+        if res.reason is FailureReason.BLOCKED and stop_here and here not in (failure.subject, back):
+            self.extra = Failure(kind=FailureKind.BLOCKED, subject=back)
+            return here, failure
+        return self.result(TaskOutcome.NO_PLAN, f"no plan can move {self.robot} out of {here}: {failed.message}; "
+                                                f"backing out to {back}: {res.message}")
+
+    def recover(self, i: int, bp: BehaviorPlan, failed: ActionResult, here: str, tb: float,
+                seen: list[MapChange]) -> tuple[str, Failure] | TaskResult:
+        d = self.ex.driver
+        failure = failure_of(bp.behavior, failed)
+        self.failures.append((failed.reason.value if failed.reason else "failed", failure.subject))
+        self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="failed",
+                   reason=failed.message, subject=failure.subject)
+        self.event(TaskEventKind.FAILURE, behavior_index=i, behavior=bp.behavior, action=failed.action,
+                   args=failed.args, status=failure.kind.value, reason=failed.message, subject=failure.subject)
+        back = start_place_of(bp.behavior, here)
+        if d.state().place != back:
+            res = d.execute(ActionStep(name="move_to", args=(back,)), self.ex.on_state)
+            self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action="move_to",
+                       args=(back,), status=res.status.value, reason=res.message or f"backed out to {back}",
+                       subject=res.reason.value if res.reason else "")
+            if res.status is ActionStatus.FAILED:
+                return self.boxed_in(failure, failed, res, back, tb, seen)
+        self.lost += self.now() - tb
+        changes = [self.located(d.state().place), *seen]
+        if failure.kind is FailureKind.BLOCKED:
+            changes.append(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject=failure.subject))
+        self.report(changes)
+        return back, failure
