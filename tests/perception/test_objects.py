@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from bench.perception_scenes import PLACES, corridor_scene, drive_poses, run_drive, updates_of
 from schemas import ChangeKind
@@ -75,9 +74,7 @@ def test_pass_keeps_ids_moves_and_adds(kcore: KnowledgeCore) -> None:
 
 
 def test_moved_object_stays_inside_its_place(kcore: KnowledgeCore, paper_turtle: str) -> None:
-    if not _same_place_move_keeps_inside(paper_turtle):
-        pytest.xfail("knowledge bug: KnowledgeCore.apply drops isInsideOf when OBJECT_MOVED keeps the place "
-                     "(the re-added triple is filtered as already asserted, the removal is not)")
+    assert _same_place_move_keeps_inside(paper_turtle)
     db = kcore.ondemand("kirobot1")
     scene = corridor_scene(db)
     core = PerceptionCore("kirobot1", db)
@@ -99,9 +96,6 @@ def test_second_pass_changes_nothing(kcore: KnowledgeCore, paper_turtle: str) ->
         if seed == 2:
             kinds = [c.kind for u in ups for c in u.changes]
             added = [c.subject for u in ups for c in u.changes if c.kind is ChangeKind.OBJECT_ADDED]
-            if added and not _same_place_move_keeps_inside(paper_turtle) and added[0].startswith("trashcan"):
-                pytest.xfail("knowledge bug (see test_moved_object_stays_inside_its_place): the moved trash can "
-                             "left kirobot1's on-demand database, so the second pass saw it as new")
             assert ChangeKind.OBJECT_ADDED not in kinds, f"a second pass added {added} again"
         for upd in ups:
             kcore.apply(upd)
