@@ -260,12 +260,16 @@ class QueryTap(Message):
 
 @message("tosm.ReplyTap")
 class ReplyTap(Message):
+    """A reply as the queryable sent it; `seq` orders the replies of a serialising service (knowledge)
+    in the order its core handled them, which is the order replay must follow."""
+
     qid: str
     key: str
     ok: bool
     payload: bytes = b""
     encoding: str = ""
     service: str = ""
+    seq: int = 0
 
 
 @message("tosm.ServiceInfo")

@@ -21,6 +21,8 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p.add_argument("--speedup", type=float, default=20.0, help="simulated seconds per second; 0 = flat out")
     p.add_argument("--tick", type=float, default=1.0, help="simulated seconds between state reports")
     p.add_argument("--max-replans", type=int, default=10)
+    p.add_argument("--camera-hz", type=float, default=0.0,
+                   help="publish simulated RGB-D and ultrasonic frames at this rate of simulated time (0: off)")
     p.set_defaults(func=cmd_gateway)
 
     p = sub.add_parser("run", help="start a task on a robot and print its progress until it ends")
@@ -51,7 +53,7 @@ def cmd_gateway(args: argparse.Namespace) -> int:
 
     cfg = GatewayConfig(driver=args.driver, robots=tuple(r for r in args.robots.split(",") if r),
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
-                        max_replans=args.max_replans)
+                        max_replans=args.max_replans, camera_hz=args.camera_hz)
     keys = Keys(args.namespace)
     return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg))
 

@@ -82,13 +82,15 @@ class SiteProcesses:
     """A router plus one process per service, all on this machine; stopped by SIGINT, by pid."""
 
     def __init__(self, endpoint: str, services: list[str], *, site: str = "paper", store: Path | None = None,
-                 namespace: str = "tosm", log_dir: Path | None = None) -> None:
+                 namespace: str = "tosm", log_dir: Path | None = None,
+                 extra_args: dict[str, list[str]] | None = None) -> None:
         self.endpoint = endpoint
         self.services = services
         self.site = site
         self.store = store
         self.namespace = namespace
         self.log_dir = log_dir
+        self.extra_args = extra_args or {}
         self.procs: list[tuple[str, subprocess.Popen[bytes]]] = []
 
     def _spawn(self, name: str, argv: list[str]) -> None:
@@ -108,7 +110,7 @@ class SiteProcesses:
                 argv += ["--site", self.site]
                 if self.store is not None:
                     argv += ["--store", str(self.store)]
-            self._spawn(svc, argv)
+            self._spawn(svc, argv + self.extra_args.get(svc, []))
 
     def check_alive(self) -> None:
         for name, proc in self.procs:

@@ -1,32 +1,28 @@
-"""The main job: the paper's scenarios across processes on loopback, recorded and replay-checked.
+"""The main job: the paper's scenarios across processes on loopback, executed, recorded, replay-checked.
 
-A router, the knowledge service and the planner run as their own processes (one site per
-namespace: the paper's experiment site under `tosm`, the SKKU building under `skku`). A client
-records everything to MCAP, plans each scenario over Zenoh, blocks road3 the way perception would
-report it and asks for the re-plan, reads the map with SPARQL, then stops the site and replays the
-recordings through fresh cores: any reply that differs fails the demo.
+Per site, a router, the knowledge service, the planner, the robot gateway with its simulated fleet
+and the perception service run as their own processes (the paper's experiment site under the
+namespace `tosm`, the SKKU building under `skku`). A client records everything to MCAP, asks for
+the paper's listings (plans only), then has the robots execute the scenarios on the simulated
+fleet — the delivery while boxes block road3 at 200 s of simulated time (section 5.3.1, Figure 8),
+guidance, surveillance and patrol at the same time — and prints each beside the paper's figures.
+Then it stops the site and replays each recording through fresh cores: any reply that differs
+fails the demo.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
-from schemas import (
-    ChangeKind,
-    ErrorReply,
-    Keys,
-    MapChange,
-    MapUpdate,
-    PlanReply,
-    PlanRequest,
-    TosmError,
-    UpdateAck,
-    decode,
-    encode,
-)
+import zenoh
+
+from schemas import ErrorReply, Keys, PlanReply, PlanRequest, TosmError, decode, encode
+from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings
@@ -36,6 +32,8 @@ from .replay_check import check_recording
 from .scenarios import SCENARIOS, Scenario, format_row, table
 
 __all__ = ["run_demo"]
+
+SERVICES = ["knowledge", "planner", "gateway", "perception"]
 
 
 def _free_port() -> int:
@@ -47,18 +45,12 @@ def _free_port() -> int:
 
 
 def _get(session: Any, key: str, payload: bytes, timeout: float = 30.0) -> bytes:
-    import zenoh
-
     for r in session.get(key, payload=payload, encoding=zenoh.Encoding("application/msgpack"), timeout=timeout):
         if r.ok is not None:
             return bytes(r.ok.payload.to_bytes())
         err = decode(r.err.payload.to_bytes(), ErrorReply)
         raise TosmError(f"{key}: {err.message}", err.code)
     raise TosmError(f"no reply on {key}")
-
-
-def _plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
-    return decode(_get(session, keys.plan, encode(req)), PlanReply)
 
 
 def _print_plan(title: str, reply: PlanReply) -> None:
@@ -68,89 +60,153 @@ def _print_plan(title: str, reply: PlanReply) -> None:
         print(f"  {i:3d} ({' '.join(b)})")
 
 
-def _run_site(session: Any, keys: Keys, scenarios: tuple[Scenario, ...]) -> tuple[list[list[str]], int]:
-    rows: list[list[str]] = []
-    failures = 0
+class _Watcher:
+    """Collects a robot's task events; `final` is set when its task ends."""
+
+    def __init__(self) -> None:
+        self.events: list[TaskEvent] = []
+        self.final = threading.Event()
+        self.result: TaskResult | None = None
+
+    def __call__(self, sample: Any) -> None:
+        try:
+            e = decode(sample.payload.to_bytes(), TaskEvent)
+        except TosmError:
+            return
+        self.events.append(e)
+        if e.final:
+            self.result = e.result
+            self.final.set()
+
+
+def _execute(session: Any, keys: Keys, scenarios: list[Scenario], timeout: float) -> list[tuple[Scenario, Any]]:
+    """Start every scenario's task on its robot at once; wait for all to end."""
+    watchers: dict[str, _Watcher] = {}
+    subs = []
     for sc in scenarios:
-        t0 = time.perf_counter()
-        reply = _plan(session, keys, sc.request)
-        ms = (time.perf_counter() - t0) * 1e3
-        _print_plan(sc.title, reply)
-        rows.append(format_row(sc, reply, ms))
-        if not reply.status.value.startswith("solved") or (sc.expected and reply.behaviors != sc.expected):
-            failures += 1
-        if sc.blocked_after and sc.replan_from:
-            # perception reports the barricade; the knowledge service announces it; the planner re-plans
-            upd = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject=sc.blocked_after),),
-                            source="perception", request_id=f"{sc.name}-blocked")
-            ack = decode(_get(session, keys.update, encode(upd)), UpdateAck)
-            again = _plan(session, keys, PlanRequest(**{**_fields(sc.request), "start": sc.replan_from,
-                                                        "pickup": None}))
-            _print_plan(f"  re-plan from {sc.replan_from} after {sc.blocked_after} was blocked "
-                        f"(map revision {ack.revision})", again)
-            used = {a for b in again.behaviors for a in b[2:]}
-            if sc.blocked_after in used or not again.status.value.startswith("solved"):
-                failures += 1
-            rows.append(format_row(Scenario(name=sc.name + "-replan", title="", site=sc.site,
-                                            request=sc.request), again, 0.0))
-            clear = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_CLEARED, subject=sc.blocked_after),))
-            _get(session, keys.update, encode(clear))
-    return rows, failures
+        w = watchers[sc.request.robot] = _Watcher()
+        subs.append(session.declare_subscriber(keys.robot(sc.request.robot, "events"), w))
+    try:
+        for sc in scenarios:
+            req = dataclasses.replace(sc.request, request_id=f"demo-{sc.name}")
+            reply = decode(_get(session, keys.robot(req.robot, "task"), encode(req)), TaskReply)
+            if not reply.accepted:
+                raise TosmError(f"{req.robot} refused {sc.name}: {reply.reason}")
+        deadline = time.monotonic() + timeout
+        for sc in scenarios:
+            if not watchers[sc.request.robot].final.wait(max(0.0, deadline - time.monotonic())):
+                raise TosmError(f"{sc.name} did not finish within {timeout:.0f} s")
+    finally:
+        for s in subs:
+            s.undeclare()
+    return [(sc, watchers[sc.request.robot]) for sc in scenarios]
 
 
-def _fields(req: PlanRequest) -> dict[str, Any]:
-    import dataclasses
+def _report_run(sc: Scenario, w: _Watcher) -> list[str]:
+    r = w.result
+    assert r is not None
+    planned = [e for e in w.events if e.kind.value == "planned"]
+    fails = [e for e in w.events if e.kind.value == "failure"]
+    print(f"\n{sc.title} — executed by {sc.request.robot} on the simulated fleet")
+    for i, e in enumerate(planned):
+        label = "first plan" if i == 0 else f"re-plan {i}"
+        print(f"  {label} at {e.sim_time:.0f} s: {e.status}" + (f" — {e.reason}" if e.reason else ""))
+    for e in fails:
+        print(f"  failure at {e.sim_time:.0f} s: {e.reason} {e.subject}")
+    print(f"  {r.outcome.value} at {r.place}: {len(r.behaviors_done)} behaviors done, {r.replans} re-plans, "
+          f"{r.sim_duration:.0f} s simulated (first plan {r.planned_duration:.0f} s"
+          + (f"; paper {sc.paper_duration:.0f} s" if sc.paper_duration else "") + ")")
+    if r.reason:
+        print(f"  reason: {r.reason}")
+    if r.replans:
+        print("  behaviors executed: " + "; ".join(" ".join(b[2:]) if b[0].startswith(("goto", "move")) else b[0]
+                                                  for b in r.behaviors_done))
+    return [sc.name, sc.request.robot, r.outcome.value, str(len(r.behaviors_done)), f"{r.replans}",
+            f"{r.planned_duration:.0f}", f"{r.sim_duration:.0f}", f"{sc.paper_duration or '—'}"]
 
-    return {f.name: getattr(req, f.name) for f in dataclasses.fields(req)}
+
+RUN_HEADER = ["scenario", "robot", "outcome", "behaviors done", "re-plans", "planned s", "executed s (sim)", "paper s"]
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True))  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths]), *(line(r) for r in rows)])
+
+
+def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[str]], int, Path]:
+    ns = "tosm" if site == "paper" else site
+    keys = Keys(ns)
+    endpoint = f"tcp/127.0.0.1:{port or _free_port()}"
+    scenarios = [s for s in SCENARIOS if s.site == site]
+    executed = [s for s in scenarios if s.expected is None]  # the listings are plans only, as in the paper
+    robots = sorted({s.request.robot for s in scenarios})
+    print(f"\n=== site {site!r}: router on {endpoint}, namespace {ns!r}, services {', '.join(SERVICES)} ===")
+    extra = {"gateway": ["--speedup", "0", "--camera-hz", "0.1"] + (["--scenario", "road3"] if site == "paper" else []),
+             "perception": ["--robots", ",".join(robots)]}
+    procs = SiteProcesses(endpoint, SERVICES, site=site, namespace=ns, log_dir=out / "logs" / ns, extra_args=extra)
+    procs.start()
+    rec_path = out / f"demo-{ns}.mcap"
+    plan_rows: list[list[str]] = []
+    run_rows: list[list[str]] = []
+    failures = 0
+    try:
+        with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
+            wait_for_services(session, keys, SERVICES, 180.0, procs.check_alive)
+            rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
+            try:
+                for _r in session.get(keys.info("*", "*"), timeout=5.0):
+                    pass
+                for sc in scenarios:
+                    t0 = time.perf_counter()
+                    reply = decode(_get(session, keys.plan, encode(sc.request)), PlanReply)
+                    plan_rows.append(format_row(sc, reply, (time.perf_counter() - t0) * 1e3))
+                    if sc.expected is not None:
+                        _print_plan(sc.title + " (planned over Zenoh)", reply)
+                        failures += int(reply.behaviors != sc.expected)
+                    failures += int(not reply.status.value.startswith("solved"))
+                for sc, w in _execute(session, keys, executed, timeout=600.0):
+                    run_rows.append(_report_run(sc, w))
+                    failures += int(w.result is None or w.result.outcome is not TaskOutcome.SUCCEEDED)
+                    if sc.blocked_after and w.result is not None and not w.result.replans:
+                        print(f"  expected a re-plan around {sc.blocked_after}")
+                        failures += 1
+                q = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#> SELECT ?place WHERE { ?place tosm:isBlocked true }")
+                for r in session.get(keys.sparql, payload=q.encode(), timeout=10):
+                    rows = json.loads(r.ok.payload.to_bytes())["results"]["bindings"] if r.ok is not None else []
+                    names = [b["place"]["value"].rsplit("#", 1)[1] for b in rows]
+                    print(f"\nSPARQL over Zenoh — places the map now knows are blocked: {', '.join(names) or 'none'}")
+            finally:
+                rec.stop()
+        print(f"recorded {rec.count} messages to {rec_path}")
+    finally:
+        codes = procs.stop()
+    if any(codes.values()):
+        print(f"services exited with {codes}")
+        failures += 1
+    return plan_rows, run_rows, failures, rec_path
 
 
 def run_demo(out: Path, *, port: int = 0) -> int:
     out.mkdir(parents=True, exist_ok=True)
-    sites = sorted({s.site for s in SCENARIOS})
     failures = 0
-    all_rows: list[list[str]] = []
-    recordings: list[Path] = []
-    for site in sites:
-        ns = "tosm" if site == "paper" else site
-        keys = Keys(ns)
-        endpoint = f"tcp/127.0.0.1:{port or _free_port()}"
-        scenarios = tuple(s for s in SCENARIOS if s.site == site)
-        print(f"\n=== site {site!r}: router on {endpoint}, namespace {ns!r} ===")
-        procs = SiteProcesses(endpoint, ["knowledge", "planner"], site=site, namespace=ns, log_dir=out / "logs" / ns)
-        procs.start()
-        rec_path = out / f"demo-{ns}.mcap"
-        try:
-            with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
-                wait_for_services(session, keys, ["knowledge", "planner"], 120.0, procs.check_alive)
-                rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
-                try:
-                    for _r in session.get(keys.info("*", "*"), timeout=5.0):
-                        pass
-                    rows, f = _run_site(session, keys, scenarios)
-                    all_rows += rows
-                    failures += f
-                    q = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#> SELECT ?robot (COUNT(?p) AS ?places) "
-                         "WHERE { ?robot tosm:canWorkingAt ?p . ?p tosm:isLeafPlace true } GROUP BY ?robot ORDER BY ?robot")
-                    for r in session.get(keys.sparql, payload=q.encode(), timeout=10):
-                        body = json.loads(r.ok.payload.to_bytes()) if r.ok is not None else {}
-                        print("\nSPARQL over Zenoh — working leaf places per robot:")
-                        for b in body.get("results", {}).get("bindings", []):
-                            print(f"  {b['robot']['value'].rsplit('#', 1)[1]:<14} {b['places']['value']}")
-                finally:
-                    rec.stop()
-            print(f"\nrecorded {rec.count} messages to {rec_path}")
-        finally:
-            codes = procs.stop()
-        if any(codes.values()):
-            print(f"services exited with {codes}")
-            failures += 1
-        recordings.append(rec_path)
-    print("\n" + table(all_rows))
+    plan_rows: list[list[str]] = []
+    run_rows: list[list[str]] = []
+    recordings = []
+    for site in ("paper", "skku"):
+        p, r, f, path = _site(site, out, port)
+        plan_rows += p
+        run_rows += r
+        failures += f
+        recordings.append(path)
+    print("\nPlans over Zenoh beside the paper's figures:\n" + table(plan_rows))
+    print("\nExecution on the simulated fleet:\n" + _table(RUN_HEADER, run_rows))
     for path in recordings:
         result = check_recording(path)
         for d in result.differences:
             print(f"DIFF {d}")
-        print(f"replay --check {path}: {result.checked} replies checked, {len(result.differences)} differences")
+        skipped = f", {len(result.skipped)} keys without a replayable core" if result.skipped else ""
+        print(f"replay --check {path}: {result.checked} replies checked, {len(result.differences)} differences{skipped}")
         failures += 0 if result.ok else 1
     print("\ndemo " + ("passed" if not failures else f"FAILED ({failures} problems)"))
     return 0 if not failures else 1

@@ -103,7 +103,13 @@ def compare(recorded: Reply, replayed: Reply) -> str | None:
         return None if recorded.payload == replayed.payload else f"payloads differ and do not decode: {exc}"
 
 
-def _routes(keys: Keys, site: str) -> dict[str, Callable[[Request], Reply]]:
+OnDemandFn = Callable[[str, "float | None"], Any]
+
+
+def _routes(keys: Keys, site: str, planner_ondemand: Callable[[Any], OnDemandFn]
+            ) -> dict[str, Callable[[Request], Reply]]:
+    """Handlers of fresh cores: a knowledge core rebuilt from the site, and a planner whose
+    on-demand databases are the ones the recorded planner used (`planner_ondemand(core)`)."""
     from services.knowledge.core import KnowledgeCore
     from services.knowledge.handlers import KnowledgeHandlers
     from services.knowledge.sites import resolve_site
@@ -112,15 +118,29 @@ def _routes(keys: Keys, site: str) -> dict[str, Callable[[Request], Reply]]:
     core = KnowledgeCore(resolved.turtle, site_name=site)
     routes = dict(KnowledgeHandlers(core, keys).routes())
     try:
+        from services.planner.core import PlannerCore
         from services.planner.handlers import PlannerHandlers
     except ImportError:
         return routes
-    routes.update(PlannerHandlers.local(core, keys).routes())
+    routes.update(PlannerHandlers(PlannerCore(ondemand=planner_ondemand(core)), keys).routes())
     return routes
 
 
-def check_recording(path: Path | str, *, routes_factory: Callable[[Keys, str], dict[str, Callable[[Request], Reply]]]
+def _in_handling_order(replies: list[ReplyTap], service: str) -> list[ReplyTap]:
+    """The replies in recording order, except that a serialising service's replies follow its own
+    handling sequence (its taps may cross on the way to the recorder)."""
+    slots = [i for i, r in enumerate(replies) if r.service == service and r.seq > 0]
+    ordered = sorted((replies[i] for i in slots), key=lambda r: r.seq)
+    out = list(replies)
+    for i, r in zip(slots, ordered, strict=True):
+        out[i] = r
+    return out
+
+
+def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str, Callable[[Request], Reply]]]
                     = _routes) -> CheckResult:
+    from schemas import OnDemandDatabase, PlanReply
+
     meta = read_metadata(path)
     keys = Keys(meta.get("namespace", "tosm"))
     queries: dict[tuple[str, str], QueryTap] = {}
@@ -131,6 +151,7 @@ def check_recording(path: Path | str, *, routes_factory: Callable[[Keys, str], d
             queries[(q.service, q.qid)] = q
         elif r.topic.startswith(f"{keys.namespace}/_tap/reply/"):
             replies.append(decode(r.data, ReplyTap))
+    replies = _in_handling_order(replies, "knowledge")
     info_prefix = f"{keys.namespace}/info/"
     site = ""
     for rep in replies:
@@ -144,7 +165,25 @@ def check_recording(path: Path | str, *, routes_factory: Callable[[Keys, str], d
     if not site:
         return CheckResult(0, (Difference("-", "-", "the recording holds no knowledge ServiceInfo; start the "
                                           "recorder before the requests (tosmnav record asks for it)"),))
-    routes = routes_factory(keys, site)
+    # the databases the recorded knowledge service handed out (each is itself checked below), so that the
+    # planner is replayed on exactly the database it planned with, cached or not
+    dbs: dict[tuple[str, int], OnDemandDatabase] = {}
+    od_prefix = keys.ondemand("")
+    for rep in replies:
+        if rep.ok and rep.key.startswith(od_prefix):
+            db = decode(rep.payload, OnDemandDatabase)
+            dbs[(db.robot, db.revision)] = db
+    expected_revision: dict[str, int] = {}
+
+    def planner_ondemand(core: Any) -> OnDemandFn:
+        def get(robot: str, assigned_at: float | None) -> Any:
+            rev = expected_revision.get("rev")
+            db = dbs.get((robot, rev)) if rev is not None else None
+            return db if db is not None else core.ondemand(robot, assigned_at)
+
+        return get
+
+    routes = routes_factory(keys, site, planner_ondemand)
     diffs: list[Difference] = []
     skipped: list[str] = []
     checked = 0
@@ -159,6 +198,12 @@ def check_recording(path: Path | str, *, routes_factory: Callable[[Keys, str], d
         if handler is None:
             skipped.append(rep.key)
             continue
+        expected_revision.clear()
+        if rep.ok and rep.key == keys.plan:
+            try:
+                expected_revision["rev"] = decode(rep.payload, PlanReply).revision
+            except DecodeError:
+                pass
         got = call(handler, Request(key=q.key, payload=q.payload, encoding=q.encoding, parameters=q.parameters))
         checked += 1
         d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got)

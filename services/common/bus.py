@@ -75,11 +75,16 @@ class _Counter:
 
 
 _QIDS = _Counter()
+_SEQ = _Counter()  # handling order of the requests of serialised services
 
 
 def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str, instance: str,
-          complete: bool = True) -> Any:
-    """Declare a queryable on `key` that answers with `handler` and taps its traffic."""
+          complete: bool = True, lock: threading.Lock | None = None) -> Any:
+    """Declare a queryable on `key` that answers with `handler` and taps its traffic.
+
+    With `lock` (one per service, shared by its queryables) requests are handled one at a time and
+    each reply tap carries the sequence number of its handling, so replay can follow the order in
+    which the service's state changed."""
     import zenoh
 
     counter = _QIDS  # one sequence per process: qids are unique across all of its queryables
@@ -94,7 +99,13 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
         req = Request(key=qkey, payload=payload, encoding=enc, parameters=str(query.parameters))
         _put(session, keys.tap("query", qkey), encode(QueryTap(qid=qid, key=qkey, parameters=req.parameters, payload=payload,
                                              encoding=enc, service=service)), QueryTap.TYPE)
-        reply = call(handler, req)
+        if lock is None:
+            reply = call(handler, req)
+            seq = 0
+        else:
+            with lock:
+                reply = call(handler, req)
+                seq = _SEQ.next()
         try:
             if reply.ok:
                 query.reply(reply.key or qkey, reply.payload, encoding=zenoh.Encoding(reply.encoding))
@@ -103,7 +114,7 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
         except zenoh.ZError as exc:
             log.warning("could not send reply", extra=kv(key=qkey, error=str(exc)))
         _put(session, keys.tap("reply", qkey), encode(ReplyTap(qid=qid, key=qkey, ok=reply.ok, payload=reply.payload,
-                                             encoding=reply.encoding, service=service)), ReplyTap.TYPE)
+                                             encoding=reply.encoding, service=service, seq=seq)), ReplyTap.TYPE)
 
     return session.declare_queryable(key, on_query, complete=complete)
 

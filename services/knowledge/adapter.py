@@ -7,6 +7,7 @@ puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<in
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from schemas import Keys, ServiceInfo, encode
@@ -22,7 +23,8 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge")
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e))
-        out = [serve(session, keys, key, fn, service=service, instance=instance)
+        serial = threading.Lock()  # one request at a time: the tap order is the order the map changed in
+        out = [serve(session, keys, key, fn, service=service, instance=instance, lock=serial)
                for key, fn in handlers.routes().items()]
 
         def info(_req: Request) -> Reply:

@@ -66,6 +66,7 @@ class PerceptionWorker:
         self.cores = {r: make_core(r) for r in robots}
         self.stale = {r: True for r in robots}
         self.q: queue.Queue[tuple[str, str, bytes] | None] = queue.Queue(maxsize=32)
+        self._stopping = threading.Event()
         self.thread = threading.Thread(target=self._run, name="perception-worker", daemon=True)
         self.thread.start()
 
@@ -93,7 +94,7 @@ class PerceptionWorker:
     def _run(self) -> None:
         while True:
             item = self.q.get()
-            if item is None:
+            if item is None or self._stopping.is_set():
                 return
             kind, robot, payload = item
             try:
@@ -128,7 +129,12 @@ class PerceptionWorker:
             self.stale[r] = True
 
     def undeclare(self) -> None:
-        self.q.put(None)
+        """Stop at once: frames still queued are dropped (shutdown must not wait on a full queue)."""
+        self._stopping.set()
+        try:
+            self.q.put_nowait(None)
+        except queue.Full:
+            pass  # the worker sees _stopping after the message in hand
         self.thread.join(timeout=10)
 
 

@@ -116,9 +116,31 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         def plan(r: PlanRequest) -> PlanReply:
             return remote_call(session, keys.plan, r, PlanReply, cfg.timeout)
 
+        rigs: dict[str, Any] = {}
+
+        def on_state(s: Any) -> None:
+            pub.put(keys.robot(s.robot, "state"), s)
+            world = getattr(fleet, "world", None)
+            if cfg.camera_hz <= 0 or world is None:
+                return
+            from schemas.sensors import sensor_key
+
+            from .camera import SensorRig
+
+            rig = rigs.setdefault(s.robot, SensorRig(s.robot, cfg.camera_hz, cfg.seed or 0))
+            if not rig.due(s):
+                return
+            try:
+                frame, ping = rig.frames(s, source(s.robot, None), world)
+            except (TosmError, ValueError) as exc:
+                log.warning("no sensor frame", extra=kv(robot=s.robot, error=str(exc)))
+                return
+            pub.put(sensor_key(keys.namespace, s.robot, "rgbd"), frame)
+            pub.put(sensor_key(keys.namespace, s.robot, "ultrasonic"), ping)
+
         runner = TaskRunner(fleet, plan=plan, update=update, ondemand=lambda r: source(r, None),
                             emit=lambda e: pub.put(keys.robot(e.robot, "events"), e),
-                            on_state=lambda s: pub.put(keys.robot(s.robot, "state"), s), max_replans=cfg.max_replans)
+                            on_state=on_state, max_replans=cfg.max_replans)
         handlers = GatewayHandlers(runner, fleet, keys)
 
         def on_world(sample: Any) -> None:

@@ -19,3 +19,4 @@ class GatewayConfig:
     max_replans: int = 10
     timeout: float = 30.0  # seconds to wait for the planner and knowledge services
     startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
+    camera_hz: float = 0.0  # simulated RGB-D + ultrasonic frames per simulated second (0: none)
