@@ -8,15 +8,17 @@ from __future__ import annotations
 import dataclasses
 import re
 
-__all__ = ["Keys", "KeyInfo", "valid_chunk", "DEFAULT_NAMESPACE", "register_key_rows"]
+__all__ = ["Keys", "KeyInfo", "valid_chunk", "MAX_CHUNK", "DEFAULT_NAMESPACE", "register_key_rows"]
 
 DEFAULT_NAMESPACE = "tosm"
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+#: Longest name in a key chunk: a key expression must fit one Zenoh batch (64 KiB), and no map needs more.
+MAX_CHUNK = 256
 
 
 def valid_chunk(name: str) -> bool:
-    """A name usable as one key-expression chunk (no wildcards, slashes or `@`)."""
-    return bool(_CHUNK.match(name))
+    """A name usable as one key-expression chunk (no wildcards, slashes or `@`, at most MAX_CHUNK long)."""
+    return isinstance(name, str) and len(name) <= MAX_CHUNK and bool(_CHUNK.match(name))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -46,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--site", default="paper")
     p.add_argument("--store", type=Path, default=None)
     p.add_argument("--services", default="knowledge,planner", help="comma-separated services to start")
+    p.add_argument("--layout", type=Path, default=None,
+                   help="instead: run this machine's processes of a layout file (deploy/README.md), as `tosmnav site`")
+    p.add_argument("--host", default=None, help="with --layout: the layout's host name (default: this hostname)")
 
     p = sub.add_parser("status", help="list live services")
     _zenoh_args(p, default_mode="client")
@@ -100,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # Command modules: each has `register(subparsers, zenoh_args)` and sets `func` on its parsers.
-EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_perception")
+EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_deploy", "tosmnav.cmd_perception")
 
 
 def main(argv: list[str] | None = None) -> int:

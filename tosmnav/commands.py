@@ -173,6 +173,10 @@ def wait_for_services(session: Any, keys: Keys, services: list[str], timeout: fl
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    if args.layout is not None:
+        from .cmd_deploy import cmd_site
+
+        return cmd_site(argparse.Namespace(layout=args.layout, host=args.host, only=[], dry_run=False, log_dir=None))
     endpoint = (args.listen or ["tcp/127.0.0.1:7447"])[0]
     services = [s for s in args.services.split(",") if s]
     keys = Keys(args.namespace)

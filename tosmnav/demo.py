@@ -21,7 +21,7 @@ from typing import Any
 
 import zenoh
 
-from schemas import ErrorReply, Keys, PlanReply, PlanRequest, TosmError, decode, encode
+from schemas import ErrorReply, Keys, PlanReply, TosmError, decode, encode
 from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder

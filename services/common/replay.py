@@ -36,8 +36,7 @@ def _iter(path: Path) -> Iterator[tuple[Any, Any, Any]]:
     # No summary (the recorder was killed): salvage every complete chunk, in file order.
     with open(path, "rb") as f:
         try:
-            for item in NonSeekingReader(f).iter_messages(log_time_order=False):
-                yield item
+            yield from NonSeekingReader(f).iter_messages(log_time_order=False)
         except (McapError, EOFError, ValueError, AssertionError):
             return
 

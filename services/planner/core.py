@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas.errors import ErrorCode, TosmError
+from schemas.keys import MAX_CHUNK, valid_chunk
 from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus
 
 from . import engine
@@ -108,6 +109,9 @@ class PlannerCore:
     def plan(self, request: PlanRequest) -> PlanReply:
         t0 = self.clock()
         try:
+            if not valid_chunk(request.robot):  # it names a key of the knowledge service: refuse before asking
+                raise TosmError(f"robot {request.robot[:80]!r} is not a robot name: letters, digits, '_', '.', '-', "
+                                f"at most {MAX_CHUNK} characters", ErrorCode.UNKNOWN_ROBOT)
             db: OnDemandDatabase | None = self.ondemand(request.robot, request.assigned_at)
             refusal = None
         except TosmError as e:

@@ -8,8 +8,18 @@ from typing import Any
 
 import msgpack
 
-from schemas import (BehaviorSequence, ErrorCode, ErrorReply, Keys, PlanReply, PlanRequest, PlanStatus, TaskKind,
-                     decode, encode)
+from schemas import (
+    BehaviorSequence,
+    ErrorCode,
+    ErrorReply,
+    Keys,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+    decode,
+    encode,
+)
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site

@@ -110,8 +110,8 @@ def write_golden() -> None:
         (GOLDEN / f"{type(msg).TYPE}.msgpack").write_bytes(encode(msg))
 
 
-from tests.contract.samples_robot import ROBOT_SAMPLES; SAMPLES += ROBOT_SAMPLES  # noqa: E402,E702
-from tests.contract.samples_sensors import SENSOR_SAMPLES; SAMPLES += SENSOR_SAMPLES  # noqa: E402,E702
+from tests.contract.samples_robot import ROBOT_SAMPLES; SAMPLES += ROBOT_SAMPLES  # noqa: E402,E702,I001
+from tests.contract.samples_sensors import SENSOR_SAMPLES; SAMPLES += SENSOR_SAMPLES  # noqa: E402,E702,I001
 
 if __name__ == "__main__":
     write_golden()

@@ -1,0 +1,107 @@
+"""Load: several planner replicas serve `<ns>/planner/plan`; many robots' requests for a fixed time.
+
+    python -m bench.bench_load [--quick] [--replicas 3] [--robots 16] [--seconds 20]
+
+Each replica's queryable is declared `complete`, and a `get` with the default target
+(`QueryTarget.BEST_MATCHING`) goes to one complete queryable only, so each request is answered
+once: the bench asks with `ConsolidationMode.NONE`, which would show a second answer, and counts
+requests with zero or several replies as errors. Reports throughput, p50/p99 latency, errors and
+how the requests spread over the replicas (by replier zid).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import random
+import statistics
+import threading
+import time
+from typing import Any
+
+from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
+from services.common.bus import msgpack_encoding
+
+__all__ = ["run", "drive"]
+
+GOALS = ("corridor21", "corridor12", "corridor13", "corridor22", "corridor31", "corridor14", "crosswalk1")
+ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
+
+
+def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0) -> dict[str, Any]:
+    """`clients` threads, each a robot asking for plans back to back for `seconds`."""
+    import zenoh
+
+    lat: list[float] = []
+    errors: collections.Counter[str] = collections.Counter()
+    repliers: collections.Counter[str] = collections.Counter()
+    statuses: collections.Counter[str] = collections.Counter()
+    lock = threading.Lock()
+    stop_at = time.perf_counter() + seconds
+    enc = zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE))
+
+    def robot(i: int) -> None:
+        rng = random.Random(seed * 1000 + i)
+        while time.perf_counter() < stop_at:
+            req = PlanRequest(robot=rng.choice(ROBOTS), task=TaskKind.GUIDANCE, goal=rng.choice(GOALS),
+                              request_id=f"c{i}")
+            t0 = time.perf_counter()
+            replies = list(session.get(plan_key, payload=encode(req), encoding=enc, timeout=10.0,
+                                       consolidation=zenoh.ConsolidationMode.NONE))
+            dt = time.perf_counter() - t0
+            with lock:
+                if len(replies) != 1:
+                    errors["no_reply" if not replies else "answered_more_than_once"] += 1
+                    continue
+                r = replies[0]
+                if r.ok is None:
+                    errors["error_reply"] += 1
+                    continue
+                lat.append(dt)
+                statuses[decode(r.ok.payload.to_bytes(), PlanReply).status.value] += 1
+                repliers[str(r.replier_id).split("zid: ")[-1].split(",")[0][:8]] += 1
+
+    threads = [threading.Thread(target=robot, args=(i,)) for i in range(clients)]
+    t0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    wall = time.perf_counter() - t0
+    lat.sort()
+    q = (lambda p: round(lat[min(len(lat) - 1, int(p * len(lat)))] * 1e3, 2)) if lat else (lambda _p: None)
+    return {"clients": clients, "seconds": round(wall, 2), "answered": len(lat),
+            "throughput_per_s": round(len(lat) / wall, 1), "p50_ms": q(0.50), "p99_ms": q(0.99),
+            "mean_ms": round(statistics.fmean(lat) * 1e3, 2) if lat else None,
+            "errors": dict(errors), "error_count": sum(errors.values()), "by_replica": dict(repliers),
+            "statuses": dict(statuses)}
+
+
+def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
+        seconds: float | None = None) -> dict[str, Any]:
+    from bench.site_procs import Site
+
+    site = Site(planners=replicas)
+    with site:
+        drive(site.session, site.keys.plan, clients=2, seconds=1.0)  # warm every replica's caches
+        out = drive(site.session, site.keys.plan, clients=robots or (8 if quick else 16),
+                    seconds=seconds or (5.0 if quick else 20.0))
+        out["alive"] = site.check_alive()
+    out.update(replicas=replicas, exit_codes=site.exit_codes,
+               each_answered_once=out["errors"].get("answered_more_than_once", 0) == 0)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--replicas", type=int, default=3)
+    ap.add_argument("--robots", type=int, default=None)
+    ap.add_argument("--seconds", type=float, default=None)
+    a = ap.parse_args()
+    print(json.dumps(run(a.quick, replicas=a.replicas, robots=a.robots, seconds=a.seconds), indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Deployment across machines: test certificates, secure Zenoh configs with ACL, site layouts."""
