@@ -40,7 +40,7 @@ from schemas import (
 from schemas.codec import pack, to_wire
 from schemas.messages import ChangeKind, PlanStatus
 
-__all__ = ["run", "fuzz", "dump", "cases", "FuzzReport", "INJECTIONS"]
+__all__ = ["run", "fuzz", "dump", "cases", "report", "FuzzReport", "INJECTIONS"]
 
 INJECTIONS = ("corridor11> } ; DROP ALL ; #", "x> <y> <z> } INSERT DATA { <a> <b> <c> } #",
               'corridor11" ; DELETE WHERE { ?s ?p ?o } #', "corridor11\n} CLEAR ALL", "*", "**", "$*", "a/b", "@x",
@@ -88,11 +88,25 @@ def _junk(rng: random.Random, depth: int = 0) -> Any:
                      "_v": rng.choice((1, 2, -1, "1")), **{_name(rng): _junk(rng, depth + 1) for _ in range(3)}}][pick]()
 
 
+def _kind(v: Any) -> str:
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, (int, float)):
+        return "number"
+    return "list" if isinstance(v, (list, tuple)) else type(v).__name__
+
+
 def _wrong_typed(rng: random.Random, msg: Any) -> bytes:
-    """A valid message's wire map with one field replaced by junk of another type."""
+    """A valid message's wire map with one set field replaced by junk of another type (never None,
+    never the same kind of value: that could make a legitimate request, e.g. a real task)."""
     wire = to_wire(msg)
-    fields = [k for k in wire if not k.startswith("_")]
-    wire[rng.choice(fields)] = _junk(rng)
+    fields = [k for k in wire if not k.startswith("_") and wire[k] is not None]
+    key = rng.choice(fields)
+    while True:
+        junk = _junk(rng)
+        if junk is not None and _kind(junk) != _kind(wire[key]):
+            break
+    wire[key] = junk
     return pack(wire)
 
 
@@ -288,6 +302,19 @@ def run(quick: bool = False, *, seed: int = 0, n: int | None = None) -> dict[str
                exit_codes=site.exit_codes)
     out["ok"] = out["facts_unchanged"] and not out["violation_count"] and all(c == 0 for c in site.exit_codes.values())
     return out
+
+
+def report(res: dict[str, Any]) -> str:
+    """The figures of a run, for bench/report/REPORT.md."""
+    lines = [f"{res['sent']} hostile payloads to {len(res['keys'])} keys in {res['seconds']} s ({res['per_s']}/s), "
+             f"seed {res['seed']}",
+             f"violations (no reply, several replies, a success, an undecodable error): {res['violation_count']}",
+             f"stored facts unchanged: {res['facts_unchanged']} ({res['triples']} triples, revision "
+             f"{res['revision'][0]} -> {res['revision'][1]}); process exit codes: {res['exit_codes']}", "",
+             "outcome                     count"]
+    lines += [f"{k:<27} {v}" for k, v in sorted(res["outcomes"].items(), key=lambda kv: -kv[1])]
+    lines += [f"  e.g. {v}" for v in res["violations"][:5]]
+    return "\n".join(lines)
 
 
 def main() -> None:

@@ -23,7 +23,7 @@ from typing import Any
 from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
 from services.common.bus import msgpack_encoding
 
-__all__ = ["run", "drive"]
+__all__ = ["run", "drive", "report"]
 
 GOALS = ("corridor21", "corridor12", "corridor13", "corridor22", "corridor31", "corridor14", "crosswalk1")
 ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
@@ -91,6 +91,19 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
     out.update(replicas=replicas, exit_codes=site.exit_codes,
                each_answered_once=out["errors"].get("answered_more_than_once", 0) == 0)
     return out
+
+
+def report(res: dict[str, Any]) -> str:
+    """The figures of a run, for bench/report/REPORT.md."""
+    return "\n".join([
+        f"{res['replicas']} planner replicas, {res['clients']} robots asking back to back for {res['seconds']} s",
+        f"answered {res['answered']}: {res['throughput_per_s']} plans/s, p50 {res['p50_ms']} ms, "
+        f"p99 {res['p99_ms']} ms, mean {res['mean_ms']} ms",
+        f"errors: {res['error_count']} {res['errors']}; each request answered once: {res['each_answered_once']}",
+        f"replies by replica (zid): {res['by_replica']}  — Zenoh sends each query to one complete queryable, "
+        "the nearest; equally near replicas are a fail-over pool, not a load balancer",
+        f"plan statuses: {res['statuses']} (refused: robot/goal pairs the robot cannot work at)",
+    ])
 
 
 def main() -> None:

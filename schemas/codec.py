@@ -228,12 +228,23 @@ def _decoder(tp: Any) -> Any:  # noqa: C901 - one switch over type forms
         if len(args) == 2 and args[1] is Ellipsis:
             item = _decoder(args[0])
             prim = args[0] if args[0] in (str, int, bool, bytes) else None
+            pair = _pair_of(args[0])
 
             def dec_seq(value: Any, path: str) -> Any:
                 if type(value) is not list and type(value) is not tuple:
                     raise _fail(path, "a list", value)
                 if prim is not None and all(type(v) is prim for v in value):
                     return tuple(value)
+                if pair is not None:  # points and edges: pairs of one primitive, checked in one pass
+                    try:
+                        if pair is float:
+                            if all(type(v) is list and type(a) is float and type(b) is float and a - a == 0.0
+                                   and b - b == 0.0 for v in value for a, b in (v,)):
+                                return tuple([(a, b) for a, b in value])
+                        elif all(type(v) is list and type(a) is pair and type(b) is pair for v in value for a, b in (v,)):
+                            return tuple([(a, b) for a, b in value])
+                    except (TypeError, ValueError):
+                        pass  # not pairs: the item decoder says where and why
                 return tuple([item(v, f"{path}[{i}]") for i, v in enumerate(value)])
 
             return dec_seq
@@ -291,20 +302,31 @@ def _record_decoder(cls: type) -> Any:
     factories = {f.name: f.default_factory for f in fields if f.default_factory is not dataclasses.MISSING}
     fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
 
+    fields_plan: list[tuple[str, Any, Any, bool]] = []
+
     def dec_record(body: Any, path: str) -> Any:
-        nonlocal plan, resolved
+        nonlocal resolved
         if not resolved:  # records may refer to types defined later: resolve on first use
-            plan = [(name, _decoder(lazy.tp)) for name, lazy in plan]
+            fields_plan.extend((name, _decoder(lazy.tp), *_fast_check(lazy.tp)) for name, lazy in plan)
             resolved = True
         if type(body) is not dict:
             raise DecodeError(f"{path}: expected a map, got {type(body).__name__}", ErrorCode.BAD_REQUEST)
-        unknown = [str(k) for k in body if k not in names]
-        if unknown:
+        if not names.issuperset(body):
+            unknown = [str(k) for k in body if k not in names]
             raise DecodeError(f"{path}: unknown field(s) {', '.join(sorted(unknown))}", ErrorCode.BAD_REQUEST)
         for name in required:
             if name not in body:
                 raise DecodeError(f"{path}: missing required field '{name}'", ErrorCode.BAD_REQUEST)
-        kwargs = {name: dec(body[name], f"{path}.{name}") for name, dec in plan if name in body}
+        kwargs = {}
+        for name, dec, prim, optional in fields_plan:
+            if name in body:
+                value = body[name]
+                # the common case inline: a primitive of exactly the field's type (a finite float), or
+                # None where allowed; anything else goes through the field's decoder (and its path)
+                if (value is None and optional) or (type(value) is prim and (prim is not float or value - value == 0.0)):
+                    kwargs[name] = value
+                else:
+                    kwargs[name] = dec(value, f"{path}.{name}")
         if fast:
             # a frozen dataclass without invariants: fill its __dict__ directly (its __init__ would
             # set the same values one object.__setattr__ at a time)
@@ -321,6 +343,27 @@ def _record_decoder(cls: type) -> Any:
             raise DecodeError(f"{path}: {exc}", ErrorCode.BAD_REQUEST) from None
 
     return dec_record
+
+
+def _pair_of(tp: Any) -> Any:
+    """`p` if `tp` is tuple[p, p] for a primitive p other than bool/int subtleties, else None."""
+    if typing.get_origin(tp) is tuple:
+        a = typing.get_args(tp)
+        if len(a) == 2 and a[0] is a[1] and a[0] in (str, float, bytes):
+            return a[0]
+    return None
+
+
+def _fast_check(tp: Any) -> tuple[Any, bool]:
+    """(the primitive type a value may have to be taken as is, whether None is taken as is)."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        alts = [a for a in typing.get_args(tp) if a is not _NONE]
+        optional = len(alts) < len(typing.get_args(tp))
+        if len(alts) == 1 and alts[0] in _PRIMS:
+            return alts[0], optional
+        return None, False
+    return (tp, False) if tp in _PRIMS else (None, False)
 
 
 class _LazyDecoder:

@@ -106,3 +106,47 @@ def test_nested_records_and_enums_decode_to_their_types() -> None:
     reply = PlanReply(status=PlanStatus.SOLVED_OPTIMAL, robot="r", task=TaskKind.GUIDANCE,
                       behaviors=(("goto_place", "r", "a", "b"),), timings_ms={"planning": 1.5})
     assert decode(encode(reply), PlanReply).behaviors == (("goto_place", "r", "a", "b"),)
+
+
+# ------------------------------------------------------------------ the decoder's inline fast paths
+# Records decode primitives, optional primitives and sequences of pairs without calling the field
+# decoders; these cases check that the shortcut accepts and refuses exactly what the decoders do.
+def _place(**fields: Any) -> bytes:
+    from schemas.codec import pack
+
+    return pack({"_type": "tosm.OnDemandDatabase", "_v": 1, "robot": "r", "robot_classes": [], "revision": 0,
+                 "velocity": 1.0,
+                 "places": [{"name": "p", "classes": ["Corridor"], "is_leaf": True, **fields}]})
+
+
+@pytest.mark.parametrize(("fields", "expect"), [
+    ({"boundary": [[1, 2.0], [3.5, -4.0]]}, ((1.0, 2.0), (3.5, -4.0))),  # ints become floats
+    ({"boundary": []}, ()),
+])
+def test_pairs_of_floats_decode_like_the_item_decoder(fields: dict[str, Any], expect: Any) -> None:
+    from schemas import OnDemandDatabase
+
+    db = decode(_place(**fields), OnDemandDatabase)
+    assert db.places[0].boundary == expect
+    assert all(type(c) is float for pt in db.places[0].boundary for c in pt)
+
+
+@pytest.mark.parametrize("fields", [
+    {"boundary": [[float("nan"), 0.0]]}, {"boundary": [[0.0, float("inf")]]}, {"boundary": [[1.0]]},
+    {"boundary": [[1.0, 2.0, 3.0]]}, {"boundary": [["a", 1.0]]}, {"boundary": [(True, 1.0)]},
+    {"x": float("nan")}, {"x": float("-inf")}, {"x": "1"}, {"floor": True}, {"floor": 1.5}, {"is_leaf": 1},
+    {"name": None}, {"blocked": None},
+])
+def test_the_fast_paths_refuse_what_the_decoders_refuse(fields: dict[str, Any]) -> None:
+    from schemas import OnDemandDatabase
+
+    with pytest.raises(DecodeError) as exc:
+        decode(_place(**fields), OnDemandDatabase)
+    assert "places[0]" in exc.value.message
+
+
+def test_optional_fields_take_none_and_ints_for_floats() -> None:
+    from schemas import OnDemandDatabase
+
+    p = decode(_place(x=None, y=3, floor=2), OnDemandDatabase).places[0]
+    assert p.x is None and p.y == 3.0 and type(p.y) is float and p.floor == 2
