@@ -5,21 +5,32 @@
 - "kairos": `kairos-planner` called natively on our PDDL text (`search="lama"`, first plan,
   one thread, fixed seed); its plan is mapped back through the name map. SOLVED_SATISFICING,
   no lower bound (Kairos proves nothing about the first plan).
-- "fast-downward": only if `up-fast-downward` is installed; it plans classical domains only, and
-  tosmnav does not write the cost compilation, so the back-end reports that clearly.
+- "fast-downward": Fast Downward's lama-first on the cost compilation of our problem
+  (`classical.compile_classical`: durations as integer action costs), its plan mapped back through
+  the name map. SATISFICING, no lower bound; the core validates and schedules the plan. Fast
+  Downward (GPL-3.0, optional `up-fast-downward`) is a separately installed external planner, run
+  as a subprocess on temporary files: tosmnav neither imports nor links it.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import os
 import random
+import signal
+import subprocess
+import sys
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 from schemas.messages import PlanStatus
 
 from . import engine
-from .errors import BackendUnavailable
+from .classical import compile_classical
+from .errors import BackendUnavailable, PlannerError
 from .names import NameMap
 from .pddl import Domain, PddlProblem
 from .tasks import TaskSpec
@@ -99,21 +110,65 @@ class KairosBackend:
                              durations=tuple(float(s.duration) for s in steps), cost=float(res.plan.makespan()))
 
 
+# https://www.fast-downward.org/ExitCodes: no plan exists (translator, complete search)
+_FD_UNSOLVABLE = {10: "the translator", 11: "the search"}
+_FD_EXIT = {12: "the search ended without a plan", 21: "translate out of time", 23: "search out of time",
+            20: "translate out of memory", 22: "search out of memory", 30: "translator critical error",
+            31: "translator input error", 32: "search critical error", 33: "search input error",
+            34: "search unsupported", 35: "driver critical error", 36: "driver input error"}
+
+
 class FastDownwardBackend:
     name = "fast-downward"
+    alias = "lama-first"
 
     def __init__(self) -> None:
-        try:
-            import up_fast_downward  # noqa: F401
-        except ImportError:
+        spec = importlib.util.find_spec("up_fast_downward")  # found, not imported: it would pull in UP
+        driver = None
+        if spec is not None and spec.submodule_search_locations:
+            driver = Path(next(iter(spec.submodule_search_locations))) / "downward" / "fast-downward.py"
+        if driver is None or not driver.is_file():
             raise BackendUnavailable(
                 "the fast-downward back-end needs the optional package up-fast-downward (GPL-3.0), "
-                "which is not installed: pip install up-fast-downward==1.0.0") from None
-        raise BackendUnavailable("fast-downward plans classical domains only; tosmnav does not write the "
-                                 "action-cost compilation of its temporal domain yet: use tosm or kairos")
+                "which is not installed: pip install up-fast-downward==1.0.0")
+        self.driver = driver
 
-    def solve(self, task: PlanningTask) -> BackendResult:  # pragma: no cover - never constructed
-        raise NotImplementedError
+    def solve(self, task: PlanningTask) -> BackendResult:
+        try:
+            ct = compile_classical(task.problem, task.names, task.domain)
+        except PlannerError as e:
+            return BackendResult(status=PlanStatus.ERROR, reason=f"no cost compilation: {e.message}")
+        with tempfile.TemporaryDirectory(prefix="tosmnav-fd-") as tmp:
+            d = Path(tmp)
+            (d / "domain.pddl").write_text(ct.domain_text, encoding="utf-8")
+            (d / "problem.pddl").write_text(ct.problem_text, encoding="utf-8")
+            cmd = [sys.executable, str(self.driver), "--plan-file", "sas_plan", "--log-level", "warning",
+                   "--overall-time-limit", f"{max(1, int(task.timeout + 0.999))}s",
+                   "--alias", self.alias, "domain.pddl", "problem.pddl"]
+            proc = subprocess.Popen(cmd, cwd=d, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True, start_new_session=True)
+            try:
+                log, _ = proc.communicate(timeout=task.timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)  # the driver's translator and search run in its group
+                proc.communicate()
+                return BackendResult(status=PlanStatus.ERROR,
+                                     reason=f"fast downward found no plan within the timeout ({task.timeout} s)")
+            plan = d / "sas_plan"
+            if proc.returncode in _FD_UNSOLVABLE:
+                return BackendResult(status=PlanStatus.UNSOLVABLE,
+                                     reason=f"fast downward: {_FD_UNSOLVABLE[proc.returncode]} proved there is no plan")
+            if proc.returncode != 0 or not plan.is_file():
+                what = _FD_EXIT.get(proc.returncode, f"exit code {proc.returncode}")
+                tail = " ".join(log.strip().splitlines()[-3:])[-300:]
+                return BackendResult(status=PlanStatus.ERROR, reason=f"fast downward failed ({what}): {tail}")
+            text = plan.read_text(encoding="utf-8")
+        try:
+            behaviors = ct.behaviors(text)
+            cost = sum(ct.duration(b) for b in behaviors)
+        except (PlannerError, KeyError) as e:
+            return BackendResult(status=PlanStatus.ERROR, reason=f"fast downward's plan does not map back: {e}")
+        return BackendResult(status=PlanStatus.SOLVED_SATISFICING, behaviors=behaviors, cost=round(cost, 9))
 
 
 REGISTRY: dict[str, Callable[[], Backend]] = {
