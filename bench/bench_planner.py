@@ -1,11 +1,15 @@
-"""Planner benchmark: our engine ("tosm") against Kairos on the same PDDL, on growing sites.
+"""Planner benchmark: our engine ("tosm") against Kairos and Fast Downward on growing sites.
 
     python -m bench.bench_planner [--quick]
 
 Sites are `services.planner.synthetic.synthetic_db` of growing size (the lead adds the paper's
 scenarios). For each site and task: planning time of each back-end (median of runs), plan
-durations, and the ratios time(kairos)/time(tosm) and duration(kairos)/duration(tosm).
-Kairos is skipped above `kairos_max_places` (its grounding grows fast).
+durations, and the ratios time(peer)/time(tosm) and duration(peer)/duration(tosm) for each peer
+(tosm is optimal except large patrols, where its lower bound is reported). Kairos plans our
+temporal PDDL and is skipped above `kairos_max_places` (its grounding grows fast); Fast Downward
+(lama-first on the cost compilation, `services/planner/classical.py`) runs as a subprocess with
+`fd_timeout`, only on the point-to-point tasks in quick mode, and is reported as unavailable when
+the optional `up-fast-downward` is not installed.
 """
 
 from __future__ import annotations
@@ -16,10 +20,14 @@ import time
 from typing import Any
 
 from schemas.messages import OnDemandDatabase, PlanRequest, TaskKind
+from services.planner.backends import get_backend
 from services.planner.core import PlannerCore
+from services.planner.errors import BackendUnavailable
 from services.planner.synthetic import synthetic_db
 
-__all__ = ["run", "SIZES"]
+__all__ = ["run", "report", "SIZES", "PEERS"]
+
+PEERS = {"kairos": "kairos", "fast-downward": "fd"}  # back-end -> short name in the row's ratio keys
 
 SIZES: dict[str, dict[str, Any]] = {
     "s50": {"floors": 2, "segments": 5, "grid": (3, 4)},
@@ -44,54 +52,91 @@ def _tasks(db: OnDemandDatabase, floors: int, segments: int, grid: tuple[int, in
     }
 
 
-def run(quick: bool = False, kairos_max_places: int = 400) -> dict[str, Any]:
+def _fd_unavailable() -> str | None:
+    try:
+        get_backend("fast-downward")
+    except BackendUnavailable as e:
+        return e.message
+    return None
+
+
+def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | None = None) -> dict[str, Any]:
     sizes = ["s50", "s150"] if quick else list(SIZES)
     repeats = 3 if quick else 5
+    fd_timeout = fd_timeout or (20.0 if quick else 60.0)
+    fd_missing = _fd_unavailable()
     out: dict[str, Any] = {}
     for size in sizes:
         params = SIZES[size]
         db = synthetic_db(**params, seed=7)
         n_places = sum(1 for p in db.places if p.is_leaf)
-        core = PlannerCore(ondemand=lambda r, a, db=db: db, clock=time.perf_counter, timeout=60.0)
+
+        def ondemand(_robot: str, _at: float | None, db: OnDemandDatabase = db) -> OnDemandDatabase:
+            return db
+
+        core = PlannerCore(ondemand=ondemand, clock=time.perf_counter, timeout=60.0)
+        fd_core = PlannerCore(ondemand=ondemand, clock=time.perf_counter, timeout=fd_timeout)
         for name, req in _tasks(db, params["floors"], params["segments"], params["grid"]).items():
             if name == "patrol_outdoor" and size == "s15000":
                 continue  # 1800-place tour: not a target of this benchmark
             row: dict[str, Any] = {"places": n_places}
-            for be in ("tosm", "kairos"):
+            for be in ("tosm", "kairos", "fast-downward"):
                 if be == "kairos" and n_places > kairos_max_places:
                     continue
+                if be == "fast-downward" and (fd_missing or (quick and not name.startswith("p2p"))):
+                    if fd_missing:
+                        row[be] = {"status": "unavailable", "reason": fd_missing}
+                    continue
                 runs, reply = [], None
-                for _ in range(1 if be == "kairos" and not quick else repeats):
-                    reply = core.plan(PlanRequest(**{**req.__dict__, "backend": be}))
+                for _ in range(1 if be != "tosm" and not quick else repeats):
+                    reply = (fd_core if be == "fast-downward" else core).plan(
+                        PlanRequest(**{**req.__dict__, "backend": be}))
                     runs.append(reply.timings_ms or {})
                 assert reply is not None
                 row[be] = {"status": reply.status.value, "duration_s": reply.duration,
                            "behaviors": len(reply.behaviors), "valid": reply.pddl_valid,
                            "lower_bound": reply.lower_bound,
+                           **({"reason": reply.reason[:200]} if not reply.pddl_valid else {}),
                            **{f"{k}_ms": round(statistics.median(t[k] for t in runs), 3) for k in runs[0]}}
-            if "kairos" in row and row["tosm"]["planning_ms"] > 0:
-                row["time_ratio_kairos_over_tosm"] = round(row["kairos"]["planning_ms"] / row["tosm"]["planning_ms"], 2)
+            for be, short in PEERS.items():
+                peer = row.get(be)
+                if not peer or not peer.get("valid") or row["tosm"]["planning_ms"] <= 0:
+                    continue
+                row[f"time_ratio_{short}_over_tosm"] = round(peer["planning_ms"] / row["tosm"]["planning_ms"], 2)
                 if row["tosm"]["duration_s"]:
-                    row["duration_ratio_kairos_over_tosm"] = round(
-                        row["kairos"]["duration_s"] / row["tosm"]["duration_s"], 4)
+                    row[f"duration_ratio_{short}_over_tosm"] = round(peer["duration_s"] / row["tosm"]["duration_s"], 4)
             out[f"{size}/{name}"] = row
     return out
+
+
+def report(res: dict[str, Any]) -> str:
+    lines = []
+    for key, row in res.items():
+        t = row["tosm"]
+        line = (f"{key:28s} {row['places']:6d} places  tosm {t['planning_ms']:9.2f} ms (problem {t['problem_ms']:8.2f}, "
+                f"valid {t['validation_ms']:7.2f}) {t['duration_s']:9.1f} s {t['status']}")
+        for be, short in PEERS.items():
+            p = row.get(be)
+            if not p or p["status"] == "unavailable":
+                continue
+            if not p["valid"]:
+                line += f" | {short} {p['status']}: {p.get('reason', '')[:60]}"
+                continue
+            line += (f" | {short} {p['planning_ms']:9.2f} ms {p['duration_s']:9.1f} s "
+                     f"x{row.get(f'time_ratio_{short}_over_tosm', float('nan'))} time, "
+                     f"x{row.get(f'duration_ratio_{short}_over_tosm', float('nan'))} duration")
+        lines.append(line)
+    missing = next((r["fast-downward"]["reason"] for r in res.values()
+                    if r.get("fast-downward", {}).get("status") == "unavailable"), None)
+    if missing:
+        lines.append(f"fast-downward not measured: {missing}")
+    return "\n".join(lines)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    res = run(quick=ap.parse_args().quick)
-    for key, row in res.items():
-        t = row["tosm"]
-        k = row.get("kairos")
-        line = (f"{key:28s} {row['places']:6d} places  tosm {t['planning_ms']:9.2f} ms (problem {t['problem_ms']:8.2f}, "
-                f"valid {t['validation_ms']:7.2f}) {t['duration_s']:9.1f} s {t['status']}")
-        if k:
-            line += (f" | kairos {k['planning_ms']:9.2f} ms {k['duration_s']:9.1f} s "
-                     f"x{row.get('time_ratio_kairos_over_tosm', float('nan'))} time, "
-                     f"x{row.get('duration_ratio_kairos_over_tosm', float('nan'))} duration")
-        print(line)
+    print(report(run(quick=ap.parse_args().quick)))
 
 
 if __name__ == "__main__":

@@ -61,8 +61,8 @@ def _figure9_section(sc: Any) -> list[str]:
                          f"{rb['update_plus_plan_p50_ms']} ms, p90 {rb['p90_ms']} ms.")
     lines += ["", *notes, "", "Warm: the planner holds the robot's on-demand database of this map revision; cold: the request "
               "right after a map change, so the database is fetched from the knowledge service again. "
-              "Fast Downward is not measured: `up-fast-downward` is not a dependency (GPL, 216 MB) and the "
-              "classical cost-compiled domain it needs is not written.", ""]
+              "Fast Downward (optional `up-fast-downward`, GPL) is measured in bench_planner, on the cost "
+              "compilation of the same PDDL.", ""]
     return lines
 
 

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import random
@@ -145,12 +146,16 @@ class FastDownwardBackend:
             cmd = [sys.executable, str(self.driver), "--plan-file", "sas_plan", "--log-level", "warning",
                    "--overall-time-limit", f"{max(1, int(task.timeout + 0.999))}s",
                    "--alias", self.alias, "domain.pddl", "problem.pddl"]
-            proc = subprocess.Popen(cmd, cwd=d, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, start_new_session=True)
+            try:
+                proc = subprocess.Popen(cmd, cwd=d, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                        stderr=subprocess.STDOUT, text=True, start_new_session=True)
+            except OSError as e:
+                return BackendResult(status=PlanStatus.ERROR, reason=f"fast downward did not start: {e}")
             try:
                 log, _ = proc.communicate(timeout=task.timeout)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)  # the driver's translator and search run in its group
+                with contextlib.suppress(ProcessLookupError):  # the driver's translator and search are its group
+                    os.killpg(proc.pid, signal.SIGKILL)
                 proc.communicate()
                 return BackendResult(status=PlanStatus.ERROR,
                                      reason=f"fast downward found no plan within the timeout ({task.timeout} s)")

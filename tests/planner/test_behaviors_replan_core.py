@@ -75,8 +75,6 @@ def test_refusals_and_unsolvable_reasons() -> None:
             PlanStatus.UNSOLVABLE, "doorway16 is narrower (0.4 m) than bot1's footprint (0.5 m)"),
         PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="c12", backend="nope"): (PlanStatus.REFUSED,
                                                                                         "unknown planner back-end"),
-        PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="c12", backend="fast-downward"): (
-            PlanStatus.REFUSED, "fast-downward"),
     }
     for req, (status, text) in cases.items():
         r = c.plan(req)
