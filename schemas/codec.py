@@ -295,6 +295,9 @@ def _record_decoder(cls: type) -> Any:
     plan: list[tuple[str, Any]] = [(f.name, _LazyDecoder(hints[f.name])) for f in fields]
     resolved = False
     names = {f.name for f in fields}
+    tagged = issubclass(cls, Message)  # a message inside a message keeps its type tag and version
+    if tagged:
+        names |= {"_type", "_v"}
     required = [f.name for f in fields
                 if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
 
@@ -317,6 +320,9 @@ def _record_decoder(cls: type) -> Any:
         for name in required:
             if name not in body:
                 raise DecodeError(f"{path}: missing required field '{name}'", ErrorCode.BAD_REQUEST)
+        if tagged and (body.get("_type", cls.TYPE) != cls.TYPE or body.get("_v", cls.VERSION) != cls.VERSION):
+            raise DecodeError(f"{path}: expected a {cls.TYPE} version {cls.VERSION} message, got "
+                              f"{body.get('_type')!r} version {body.get('_v')!r}", ErrorCode.WRONG_TYPE)
         kwargs = {}
         for name, dec, prim, optional in fields_plan:
             if name in body:

@@ -65,6 +65,8 @@ def _record_schema(cls: type, defs: dict[str, Any]) -> dict[str, Any]:
             required.append(f.name)
         elif f.default is not dataclasses.MISSING and isinstance(f.default, str | int | float | bool):
             props[f.name]["default"] = f.default.value if isinstance(f.default, enum.Enum) else f.default
+    if issubclass(cls, Message):  # tagged, also where it is nested in another message
+        props = {"_type": {"const": cls.TYPE}, "_v": {"const": cls.VERSION}, **props}
     out: dict[str, Any] = {"type": "object", "properties": props, "additionalProperties": False}
     if required:
         out["required"] = required
@@ -74,7 +76,6 @@ def _record_schema(cls: type, defs: dict[str, Any]) -> dict[str, Any]:
 def schema_of(cls: type[Message]) -> dict[str, Any]:
     defs: dict[str, Any] = {}
     body = _record_schema(cls, defs)
-    body["properties"] = {"_type": {"const": cls.TYPE}, "_v": {"const": cls.VERSION}, **body["properties"]}
     out: dict[str, Any] = {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": f"https://w3id.org/tosmnav/schemas/{cls.TYPE}.v{cls.VERSION}.json",

@@ -132,7 +132,7 @@ class Keys:
             KeyInfo(key=f"{ns}/knowledge/update", kind="queryable", payload="tosm.MapUpdate -> tosm.UpdateAck",
                     encoding=mp, declared_by="knowledge"),
             KeyInfo(key=f"{ns}/knowledge/ondemand/<robot>", kind="queryable",
-                    payload="(empty or tosm.OnDemandRequest) -> tosm.OnDemandDatabase", encoding=mp,
+                    payload="(empty or tosm.OnDemandRequest) -> tosm.OnDemandDatabase, or tosm.OnDemandDelta when `since` is given", encoding=mp,
                     declared_by="knowledge"),
             KeyInfo(key=f"{ns}/knowledge/events", kind="put", payload="tosm.MapChanged", encoding=mp,
                     declared_by="knowledge"),

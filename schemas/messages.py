@@ -13,7 +13,7 @@ from .errors import ErrorCode
 
 __all__ = [
     "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ActionStep", "BehaviorPlan",
-    "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "ChangeKind", "MapChange",
+    "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "OnDemandDelta", "ChangeKind", "MapChange",
     "MapUpdate", "UpdateAck", "MapChanged", "BehaviorSequence", "QueryTap", "ReplyTap",
     "ServiceInfo",
 ]
@@ -160,6 +160,9 @@ class ObjectInfo:
 class OnDemandRequest(Message):
     robot: str
     assigned_at: float | None = None
+    # the revision of this robot's database the asker holds: the reply may then be an OnDemandDelta
+    # from it (when the service still has that revision), else it is the whole OnDemandDatabase
+    since: int | None = None
 
 
 @message("tosm.OnDemandDatabase")
@@ -182,6 +185,23 @@ class OnDemandDatabase(Message):
     objects: tuple[ObjectInfo, ...] = ()
     connections: tuple[tuple[str, str], ...] = ()  # isConnectedTo, each unordered pair once, sorted
     relationships: int = 0  # total relationship assertions (Table 5's "Total")
+
+
+@message("tosm.OnDemandDelta")
+class OnDemandDelta(Message):
+    """A robot's on-demand database as the change from the revision the asker holds
+    (`schemas.ondemand.patch(old, delta)` gives the database; `diff(old, new)` makes the delta)."""
+
+    robot: str
+    base_revision: int
+    revision: int
+    head: OnDemandDatabase  # the new database without its places, objects and connections
+    places: tuple[PlaceInfo, ...] = ()  # added or changed, whole records
+    removed_places: tuple[str, ...] = ()
+    objects: tuple[ObjectInfo, ...] = ()
+    removed_objects: tuple[str, ...] = ()
+    connections_added: tuple[tuple[str, str], ...] = ()
+    connections_removed: tuple[tuple[str, str], ...] = ()
 
 
 # ------------------------------------------------------------------------------- map maintenance

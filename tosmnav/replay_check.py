@@ -139,7 +139,8 @@ def _in_handling_order(replies: list[ReplyTap], service: str) -> list[ReplyTap]:
 
 def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str, Callable[[Request], Reply]]]
                     = _routes) -> CheckResult:
-    from schemas import OnDemandDatabase, PlanReply
+    from schemas import OnDemandDatabase, OnDemandDelta, PlanReply, decode_any
+    from schemas.ondemand import patch
 
     meta = read_metadata(path)
     keys = Keys(meta.get("namespace", "tosm"))
@@ -171,8 +172,13 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
     od_prefix = keys.ondemand("")
     for rep in replies:
         if rep.ok and rep.key.startswith(od_prefix):
-            db = decode(rep.payload, OnDemandDatabase)
-            dbs[(db.robot, db.revision)] = db
+            msg = decode_any(rep.payload)
+            if isinstance(msg, OnDemandDelta):  # from a database handed out before, in handling order
+                base = dbs.get((msg.robot, msg.base_revision))
+                if base is not None:
+                    dbs[(msg.robot, msg.revision)] = patch(base, msg)
+            elif isinstance(msg, OnDemandDatabase):
+                dbs[(msg.robot, msg.revision)] = msg
     expected_revision: dict[str, int] = {}
 
     def planner_ondemand(core: Any) -> OnDemandFn:

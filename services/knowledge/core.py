@@ -19,9 +19,11 @@ from schemas import (
     MapChanged,
     MapUpdate,
     OnDemandDatabase,
+    OnDemandDelta,
     TosmError,
     UpdateAck,
 )
+from schemas.ondemand import diff
 
 from . import vocab as v
 from .facts import FactIndex
@@ -94,7 +96,18 @@ class KnowledgeCore:
             if cached is not None and cached.revision == self.revision:
                 return cached
             db = build_ondemand(self.facts, robot, self.revision, self._infos)
-            self._ondemand_cache[robot] = db
+            self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
+            return db
+
+    def ondemand_since(self, robot: str, since: int, assigned_at: float | None = None,
+                       ) -> OnDemandDatabase | OnDemandDelta:
+        """The robot's database as the change from revision `since` when the last one built for it
+        has that revision (the asker holds it), else the whole database."""
+        with self._lock:
+            base = self._ondemand_cache.get(robot)
+            db = self.ondemand(robot, assigned_at)
+            if base is not None and base.revision == since:
+                return diff(base, db)
             return db
 
     def robots(self) -> list[str]:
@@ -129,7 +142,6 @@ class KnowledgeCore:
             raise
         self.revision = revision
         self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
-        self._ondemand_cache.clear()
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
         self._infos.invalidate(touched)

@@ -138,13 +138,13 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
     leaves, places, objects = robot_scope(facts, robot)
     place_infos = []
-    for p in sorted(places):
+    for p in sorted(places, key=v.local):  # by name, as schemas.ondemand.patch orders them
         info = cache.places.get(p)
         if info is None:
             info = cache.places[p] = _place_info(facts, p)
         place_infos.append(info)
     object_infos = []
-    for o in sorted(objects):
+    for o in sorted(objects, key=v.local):
         oinfo = cache.objects.get(o)
         if oinfo is None:
             oinfo = cache.objects[o] = _object_info(facts, o)

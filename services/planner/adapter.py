@@ -17,12 +17,15 @@ from schemas import (
     Keys,
     MapChanged,
     OnDemandDatabase,
+    OnDemandDelta,
     OnDemandRequest,
     ServiceInfo,
     TosmError,
     decode,
+    decode_any,
     encode,
 )
+from schemas.ondemand import patch
 from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve
 
 from .core import PlannerCore
@@ -32,14 +35,16 @@ __all__ = ["planner_setup", "RemoteOnDemand"]
 
 
 class RemoteOnDemand:
-    """On-demand databases from the knowledge service, cached until a MapChanged says otherwise."""
+    """On-demand databases from the knowledge service. Each robot's database is kept until a
+    MapChanged says the map moved on; then the next request asks for the change since the revision
+    held (`OnDemandRequest.since`) and patches it, so a re-plan moves a few records, not the map."""
 
     def __init__(self, session: Any, keys: Keys, timeout: float = 5.0) -> None:
         self.session = session
         self.keys = keys
         self.timeout = timeout
         self._cache: dict[str, OnDemandDatabase] = {}
-        self._revision = -1
+        self._revision = -1  # the newest map revision seen (events and replies)
         self._lock = threading.Lock()
 
     def on_event(self, sample: Any) -> None:
@@ -48,26 +53,41 @@ class RemoteOnDemand:
         except TosmError:
             return
         with self._lock:
-            if ev.revision > self._revision:
-                self._cache.clear()
+            self._revision = max(self._revision, ev.revision)
 
     def __call__(self, robot: str, assigned_at: float | None) -> OnDemandDatabase:
+        with self._lock:
+            held = self._cache.get(robot)
+            fresh = held is not None and held.revision >= self._revision
+        if held is not None and fresh and (assigned_at is None or held.assigned_at == assigned_at):
+            return held
+        try:
+            db = self._fetch(robot, assigned_at, held)
+        except TosmError as exc:
+            if held is None or exc.code is not ErrorCode.BAD_REQUEST:
+                raise
+            db = self._fetch(robot, assigned_at, None)  # the delta did not fit what we hold: ask for all
+        with self._lock:
+            self._revision = max(self._revision, db.revision)
+            self._cache[robot] = db
+        return db
+
+    def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None) -> OnDemandDatabase:
         import zenoh
 
-        with self._lock:
-            db = self._cache.get(robot)
-        if db is not None and (assigned_at is None or db.assigned_at == assigned_at):
-            return db
-        payload = encode(OnDemandRequest(robot=robot, assigned_at=assigned_at))
+        payload = encode(OnDemandRequest(robot=robot, assigned_at=assigned_at,
+                                         since=held.revision if held is not None else None))
         for r in self.session.get(self.keys.ondemand(robot), payload=payload,
                                   encoding=zenoh.Encoding(msgpack_encoding(OnDemandRequest.TYPE)),
                                   timeout=self.timeout):
             if r.ok is not None:
-                db = decode(r.ok.payload.to_bytes(), OnDemandDatabase)
-                with self._lock:
-                    self._revision = max(self._revision, db.revision)
-                    self._cache[robot] = db
-                return db
+                msg = decode_any(r.ok.payload.to_bytes())
+                if isinstance(msg, OnDemandDelta) and held is not None:
+                    return patch(held, msg)
+                if isinstance(msg, OnDemandDatabase):
+                    return msg
+                raise TosmError(f"the knowledge service answered {robot}'s database with a {msg.TYPE}",
+                                ErrorCode.INTERNAL)
             err = decode(r.err.payload.to_bytes(), ErrorReply) if r.err.payload.to_bytes()[:1] else None
             if err is not None:
                 raise TosmError(err.message, err.code)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from functools import cache
 from typing import Any
 
@@ -74,5 +75,54 @@ def test_plan_key_errors_and_intent(server_session: Any, client_session: Any, ke
     assert [i.revision for i in intents[:2]] == [1, 2]
     assert intents[0].behaviors == reply.behaviors
     sub.undeclare()
+    for h in handles:
+        h.undeclare()
+
+
+def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_database(
+        server_session: Any, client_session: Any, keys: Keys) -> None:
+    from schemas import (
+        MapChange,
+        MapChanged,
+        MapUpdate,
+        OnDemandDatabase,
+        OnDemandDelta,
+        ReplyTap,
+        decode_any,
+    )
+    from schemas.messages import ChangeKind
+    from services.planner.adapter import RemoteOnDemand
+
+    core = KnowledgeCore(_site(), site_name="paper")
+    handles = knowledge_setup(core, keys)(server_session, "k1")
+    wait_queryable(client_session, keys.ondemand("kirobot1"))
+    rod = RemoteOnDemand(client_session, keys)
+    changed = threading.Event()
+
+    def on_event(s: Any) -> None:
+        rod.on_event(s)
+        if decode(s.payload.to_bytes(), MapChanged).revision >= 1:
+            changed.set()
+
+    kinds: list[str] = []
+    subs = [client_session.declare_subscriber(keys.events, on_event),
+            client_session.declare_subscriber(keys.tap("reply", keys.ondemand("kirobot1")),
+                                              lambda s: kinds.append(decode_any(
+                                                  decode(s.payload.to_bytes(), ReplyTap).payload).TYPE))]
+    first = rod("kirobot1", None)
+    assert isinstance(first, OnDemandDatabase) and first.revision == 0
+    assert rod("kirobot1", None) is first  # held: no request
+    upd = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),))
+    (r,) = list(client_session.get(keys.update, payload=encode(upd), timeout=10))
+    assert r.ok is not None and changed.wait(10)
+    second = rod("kirobot1", None)
+    assert second.revision == 1 and second == core.ondemand("kirobot1")
+    assert next(p for p in second.places if p.name == "corridor35").blocked
+    deadline = time.monotonic() + 5
+    while len(kinds) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert kinds == [OnDemandDatabase.TYPE, OnDemandDelta.TYPE]
+    for s in subs:
+        s.undeclare()
     for h in handles:
         h.undeclare()

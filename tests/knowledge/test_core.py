@@ -179,3 +179,53 @@ def test_an_object_moved_within_its_place_stays_in_it(core: KnowledgeCore) -> No
                                             x=(obj.x or 0.0) + 0.1, y=obj.y, z=obj.z),)))
     moved = next(o for o in core.ondemand("kirobot1").objects if o.name == obj.name)
     assert moved.inside == "corridor11" and abs((moved.x or 0) - ((obj.x or 0) + 0.1)) < 1e-9
+
+
+def test_a_delta_since_the_held_revision_patches_to_the_fresh_database(core: KnowledgeCore) -> None:
+    """What the planner holds plus the delta the service sends is the database a fresh build gives,
+    change after change, for every robot; the delta carries only what changed."""
+    from schemas import OnDemandDatabase, OnDemandDelta, decode, encode
+    from schemas.ondemand import patch
+    from services.knowledge.ondemand import build_ondemand
+
+    robots = core.robots()
+    held = {r: core.ondemand(r) for r in robots}
+    updates = [
+        MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state="open"),
+        MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="corridor35"),
+        MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box9", object_class="Box", place="corridor11", x=1.0, y=1.0),
+        MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
+        MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121"),
+        MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=23.5),
+        MapChange(kind=ChangeKind.PLACE_CLEARED, subject="road3"),
+    ]
+    sizes = []
+    for ch in updates:
+        core.apply(MapUpdate(changes=(ch,)))
+        for r in robots:
+            reply = core.ondemand_since(r, held[r].revision)
+            assert isinstance(reply, OnDemandDelta), (ch.kind, r)
+            wire = decode(encode(reply), OnDemandDelta)
+            new = patch(held[r], wire)
+            assert new == build_ondemand(core.facts, r, core.revision), (ch.kind, r)
+            sizes.append(len(reply.places) + len(reply.objects))
+            held[r] = new
+    assert max(sizes) <= 4  # one change moves a few records, not the map
+    # a revision the service no longer has (or never had): the whole database
+    full = core.ondemand_since("kirobot1", 1)
+    assert isinstance(full, OnDemandDatabase) and full == core.ondemand("kirobot1")
+
+
+def test_a_delta_refuses_a_base_it_was_not_made_from(core: KnowledgeCore) -> None:
+    from schemas.ondemand import diff, patch
+
+    a = core.ondemand("kirobot1")
+    core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),)))
+    d = diff(a, core.ondemand("kirobot1"))
+    with pytest.raises(TosmError) as exc:
+        patch(core.ondemand("nrlab04_1"), d)
+    assert exc.value.code is ErrorCode.BAD_REQUEST
+    stale = core.ondemand("kirobot1")
+    with pytest.raises(TosmError):
+        patch(stale, d)  # already at the delta's revision: base revision differs
