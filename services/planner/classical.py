@@ -23,7 +23,7 @@ from typing import Final
 
 from .errors import PlannerError
 from .names import NameMap
-from .pddl import Domain, PddlProblem
+from .pddl import Domain, PddlProblem, pddl_atom, write_problem_head
 from .sexpr import SExpr, parse_all
 
 __all__ = ["ClassicalTask", "compile_classical", "SCALE", "FIXED"]
@@ -158,19 +158,10 @@ def compile_classical(problem: PddlProblem, names: NameMap, domain: Domain) -> C
     init |= {a for a in problem.init if a[0] in _KEEP}
 
     def atom(a: Atom) -> str:
-        return "(" + " ".join([a[0], *(names.pddl(x) for x in a[1:])]) + ")"
+        return pddl_atom(a, names)
 
     out = io.StringIO()
-    pname = NameMap.build([problem.name]).pddl(problem.name)
-    out.write(f"(define (problem {pname})\n  (:domain tosm-navigation-classical)\n  (:objects\n")
-    by_type: dict[str, list[str]] = {}
-    for o, t in problem.objects.items():
-        by_type.setdefault(t, []).append(names.pddl(o))
-    for t in sorted(by_type):
-        out.write(f"    {' '.join(sorted(by_type[t]))} - {t}\n")
-    out.write("  )\n  (:init\n    (= (total-cost) 0)\n")
-    for line in sorted(atom(a) for a in init):
-        out.write(f"    {line}\n")
+    write_problem_head(problem, names, out, "tosm-navigation-classical", init, first="    (= (total-cost) 0)\n")
     for line in sorted(f"(= {atom(k)} {v})" for k, v in costs.items()):
         out.write(f"    {line}\n")
     out.write("  )\n  (:goal (and\n")

@@ -10,7 +10,7 @@ external planner's grounding small), `distance` for every listed connection, `ca
 from __future__ import annotations
 
 import io
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -24,7 +24,7 @@ from .names import NameMap
 from .sexpr import SExpr, parse_all, parse_sexpr
 from .tasks import TaskSpec
 
-__all__ = ["PddlProblem", "Domain", "ActionSchema", "build_problem", "write_problem", "problem_text",
+__all__ = ["PddlProblem", "Domain", "ActionSchema", "build_problem", "write_problem", "write_problem_head", "pddl_atom", "problem_text",
            "parse_problem", "domain_text", "load_domain", "name_map", "fmt_number"]
 
 Atom = tuple[str, ...]
@@ -211,10 +211,13 @@ def name_map(problem: PddlProblem) -> NameMap:
     return NameMap.build(problem.objects)
 
 
-def write_problem(problem: PddlProblem, names: NameMap, out: IO[str], domain: str = "tosm-navigation") -> None:
-    def atom(a: Atom) -> str:
-        return "(" + " ".join([a[0], *(names.pddl(x) for x in a[1:])]) + ")"
+def pddl_atom(a: Atom, names: NameMap) -> str:
+    return "(" + " ".join([a[0], *(names.pddl(x) for x in a[1:])]) + ")"
 
+
+def write_problem_head(problem: PddlProblem, names: NameMap, out: IO[str], domain: str,
+                       init: Iterable[Atom], first: str = "") -> None:
+    """`(define (problem ...) (:domain ...) (:objects ...) (:init` with the atoms of `init`, sorted."""
     pname = NameMap.build([problem.name]).pddl(problem.name)
     out.write(f"(define (problem {pname})\n  (:domain {domain})\n  (:objects\n")
     by_type: dict[str, list[str]] = {}
@@ -222,14 +225,18 @@ def write_problem(problem: PddlProblem, names: NameMap, out: IO[str], domain: st
         by_type.setdefault(t, []).append(names.pddl(o))
     for t in sorted(by_type):
         out.write(f"    {' '.join(sorted(by_type[t]))} - {t}\n")
-    out.write("  )\n  (:init\n")
-    for line in sorted(atom(a) for a in problem.init):
+    out.write("  )\n  (:init\n" + first)
+    for line in sorted(pddl_atom(a, names) for a in init):
         out.write(f"    {line}\n")
-    for line in sorted(f"(= {atom(k)} {fmt_number(v)})" for k, v in problem.fluents.items()):
+
+
+def write_problem(problem: PddlProblem, names: NameMap, out: IO[str], domain: str = "tosm-navigation") -> None:
+    write_problem_head(problem, names, out, domain, problem.init)
+    for line in sorted(f"(= {pddl_atom(k, names)} {fmt_number(v)})" for k, v in problem.fluents.items()):
         out.write(f"    {line}\n")
     out.write("  )\n  (:goal (and\n")
     for g in problem.goal:
-        out.write(f"    {atom(g)}\n")
+        out.write(f"    {pddl_atom(g, names)}\n")
     out.write("  ))\n  (:metric minimize (total-time))\n)\n")
 
 
