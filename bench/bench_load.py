@@ -85,9 +85,15 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
     site = Site(planners=replicas)
     with site:
         drive(site.session, site.keys.plan, clients=2, seconds=1.0)  # warm every replica's caches
+        # the baseline, in the same run: one robot asking alone
+        base = drive(site.session, site.keys.plan, clients=1, seconds=2.0 if quick else 5.0, seed=1)
         out = drive(site.session, site.keys.plan, clients=robots or (8 if quick else 16),
                     seconds=seconds or (5.0 if quick else 20.0))
         out["alive"] = site.check_alive()
+    out["baseline_one_robot"] = {k: base[k] for k in ("throughput_per_s", "p50_ms", "p99_ms", "error_count")}
+    if base["throughput_per_s"] and base["p50_ms"] and out["p50_ms"]:
+        out["throughput_over_one_robot"] = round(out["throughput_per_s"] / base["throughput_per_s"], 2)
+        out["p50_over_one_robot"] = round(out["p50_ms"] / base["p50_ms"], 2)
     out.update(replicas=replicas, exit_codes=site.exit_codes,
                each_answered_once=out["errors"].get("answered_more_than_once", 0) == 0)
     return out
@@ -100,6 +106,8 @@ def report(res: dict[str, Any]) -> str:
         f"answered {res['answered']}: {res['throughput_per_s']} plans/s, p50 {res['p50_ms']} ms, "
         f"p99 {res['p99_ms']} ms, mean {res['mean_ms']} ms",
         f"errors: {res['error_count']} {res['errors']}; each request answered once: {res['each_answered_once']}",
+        f"against one robot alone (same run): {res.get('baseline_one_robot')}; throughput x"
+        f"{res.get('throughput_over_one_robot')}, p50 x{res.get('p50_over_one_robot')}",
         f"replies by replica (zid): {res['by_replica']}  — Zenoh sends each query to one complete queryable, "
         "the nearest; equally near replicas are a fail-over pool, not a load balancer",
         f"plan statuses: {res['statuses']} (refused: robot/goal pairs the robot cannot work at)",
