@@ -2,8 +2,9 @@
 
     python -m bench.bench_reasoning [--quick]
 
-Full materialisation (Reasoner construction from T-box + A-box triples, parsing excluded) and
-incremental updates (median of N) on the paper site and the generated 10x / 100x sites; Pellet
+Full materialisation (Reasoner construction from T-box + A-box triples, parsing excluded; the
+support counts that updates need are built by the first update, reported apart as first_update_ms)
+and incremental updates (median of N) on the paper site and the generated 10x / 100x sites; Pellet
 (through owlready2, in a child process with a time limit) on 1x and, unless --quick, 10x, with its
 closure compared to ours. `run(quick)` returns the numbers as a dict for the lead's report.
 """
@@ -79,7 +80,14 @@ def _bench_site(name: str, tbox: list[Triple], n_mat: int, n_upd: int) -> dict[s
         "parse_ms": round(parse_ms, 1), "rules": [x.label for x in r.rules],
         "materialise_ms": round(_median_ms(lambda: Reasoner(triples), n_mat), 3), "updates": {},
     }
-    for label, (add, rem) in _updates(r).items():
+    ups = _updates(r)
+    if ups:  # the first update of a fresh reasoner also counts the support of the asserted facts
+        fresh = Reasoner(triples)
+        add, rem = next(iter(ups.values()))
+        t0 = time.perf_counter()
+        fresh.apply(add=add, remove=rem)
+        res["first_update_ms"] = round((time.perf_counter() - t0) * 1e3, 3)
+    for label, (add, rem) in ups.items():
         times = []
         changed = 0
         for i in range(n_upd):
@@ -124,7 +132,8 @@ def _report(res: dict[str, Any]) -> str:
         vs = f", Pellet {pellet_ms[s['site']]:.0f} ms here = {pellet_ms[s['site']] / mat:.0f}x" if s["site"] in pellet_ms else ""
         ok = "" if s["site"] != "paper" else f"  [target < {TARGET_MATERIALISE_MS:.0f} ms: {'met' if mat < TARGET_MATERIALISE_MS else 'MISSED'}]"
         lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms "
-                     f"(paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}")
+                     f"(paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}; first update "
+                     f"{s.get('first_update_ms', float('nan')):.2f} ms (builds the support counts)")
         for label, u in s["updates"].items():
             flag = "" if s["site"] != "paper" else f"  [target < {TARGET_UPDATE_MS:g} ms: {'met' if u['median_ms'] < TARGET_UPDATE_MS else 'MISSED'}]"
             lines.append(f"    update {label}: {u['median_ms']:.3f} ms ({u['inferred_changed']} inferred facts change){flag}")

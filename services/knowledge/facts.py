@@ -7,11 +7,15 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable
+from collections.abc import Set as AbstractSet
+from typing import Any
 
 from .terms import Lit, Triple, py_value
 from .vocab import RDF_TYPE
 
 __all__ = ["FactIndex"]
+
+_NONE: frozenset[Any] = frozenset()
 
 
 class FactIndex:
@@ -53,18 +57,30 @@ class FactIndex:
             self.add(t, asserted=False)
 
     # ------------------------------------------------------------------ reading
-    def objects(self, s: str, p: str) -> set[str | Lit]:
-        return self._spo.get(s, {}).get(p, set())
+    def objects(self, s: str, p: str) -> AbstractSet[str | Lit]:
+        """The live set of objects (read only), or an empty one."""
+        d = self._spo.get(s)
+        if d is None:
+            return _NONE
+        return d.get(p, _NONE)
 
     def iris(self, s: str, p: str) -> set[str]:
         return {o for o in self.objects(s, p) if isinstance(o, str)}
 
-    def subjects(self, p: str, o: str | Lit) -> set[str]:
-        return self._pos.get(p, {}).get(o, set())
+    def subjects(self, p: str, o: str | Lit) -> AbstractSet[str]:
+        """The live set of subjects (read only), or an empty one."""
+        d = self._pos.get(p)
+        if d is None:
+            return _NONE
+        return d.get(o, _NONE)
 
     def value(self, s: str, p: str) -> object | None:
         """The Python value of a functional data property (the smallest, if several)."""
-        vals = [py_value(o) for o in self.objects(s, p) if isinstance(o, Lit)]
+        objs = self.objects(s, p)
+        if len(objs) == 1:  # the common case: one value
+            (o,) = objs
+            return py_value(o) if isinstance(o, Lit) else None
+        vals = [py_value(o) for o in objs if isinstance(o, Lit)]
         if not vals:
             return None
         try:

@@ -23,7 +23,16 @@ class UnknownRobot(TosmError):
 _SENSING = {"glass": "ultrasonic", "wood": "depth", "steel": "depth"}
 
 
-def _most_specific(facts: FactIndex, classes: set[str]) -> tuple[str, ...]:
+def _most_specific(facts: FactIndex, classes: set[str], memo: dict[frozenset[str], tuple[str, ...]] | None = None,
+                   ) -> tuple[str, ...]:
+    """The classes none of the others is a subclass of (local names, sorted); `memo` keeps the answer
+    per set of classes (the T-box does not change under an update)."""
+    if memo is not None:
+        key = frozenset(classes)
+        hit = memo.get(key)
+        if hit is None:
+            hit = memo[key] = _most_specific(facts, classes)
+        return hit
     supers: set[str] = set()
     for c in classes:
         stack = list(facts.iris(c, v.RDFS_SUBCLASSOF))
@@ -70,7 +79,7 @@ class InfoCache:
         self.places: dict[str, PlaceInfo] = {}
         self.objects: dict[str, ObjectInfo] = {}
         self.edges: dict[str, tuple[str, ...]] = {}
-        self.supers: dict[str, frozenset[str]] = {}
+        self.specific: dict[frozenset[str], tuple[str, ...]] = {}  # _most_specific per set of classes
 
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
@@ -79,12 +88,13 @@ class InfoCache:
             self.edges.pop(s, None)
 
     def clear(self) -> None:
+        self.specific.clear()  # a SPARQL Update may change the T-box
         self.places.clear()
         self.objects.clear()
         self.edges.clear()
 
 
-def _place_info(facts: FactIndex, p: str) -> PlaceInfo:
+def _place_info(facts: FactIndex, p: str, memo: dict[frozenset[str], tuple[str, ...]] | None = None) -> PlaceInfo:
     boundary: tuple[tuple[float, float], ...] = ()
     b = facts.value(p, v.BOUNDARY)
     if isinstance(b, str):
@@ -96,7 +106,7 @@ def _place_info(facts: FactIndex, p: str) -> PlaceInfo:
     opened = facts.value(p, v.CAN_BE_OPENED_BY_ROBOT)
     return PlaceInfo(
         name=v.local(p),
-        classes=_most_specific(facts, facts.types(p)),
+        classes=_most_specific(facts, facts.types(p), memo),
         is_leaf=lit(True) in facts.objects(p, v.IS_LEAF_PLACE),
         inside=tuple(sorted(v.local(x) for x in facts.asserted_objects(p, v.IS_INSIDE_OF) if isinstance(x, str))),
         x=_float(facts, p, v.POSITION_X), y=_float(facts, p, v.POSITION_Y), z=_float(facts, p, v.POSITION_Z),
@@ -110,13 +120,13 @@ def _place_info(facts: FactIndex, p: str) -> PlaceInfo:
     )
 
 
-def _object_info(facts: FactIndex, o: str) -> ObjectInfo:
+def _object_info(facts: FactIndex, o: str, memo: dict[frozenset[str], tuple[str, ...]] | None = None) -> ObjectInfo:
     material = facts.value(o, v.MATERIAL)
     sensing = facts.value(o, v.SENSING)
     state = facts.value(o, v.DOOR_STATE)
     inside = sorted(x for x in facts.asserted_objects(o, v.IS_INSIDE_OF) if isinstance(x, str))
     return ObjectInfo(
-        name=v.local(o), classes=_most_specific(facts, facts.types(o)),
+        name=v.local(o), classes=_most_specific(facts, facts.types(o), memo),
         inside=v.local(inside[0]) if inside else None,
         x=_float(facts, o, v.POSITION_X), y=_float(facts, o, v.POSITION_Y), z=_float(facts, o, v.POSITION_Z),
         material=material if isinstance(material, str) else None,
@@ -141,13 +151,13 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
     for p in sorted(places, key=v.local):  # by name, as schemas.ondemand.patch orders them
         info = cache.places.get(p)
         if info is None:
-            info = cache.places[p] = _place_info(facts, p)
+            info = cache.places[p] = _place_info(facts, p, cache.specific)
         place_infos.append(info)
     object_infos = []
     for o in sorted(objects, key=v.local):
         oinfo = cache.objects.get(o)
         if oinfo is None:
-            oinfo = cache.objects[o] = _object_info(facts, o)
+            oinfo = cache.objects[o] = _object_info(facts, o, cache.specific)
         object_infos.append(oinfo)
     connections = set()
     for p in places:

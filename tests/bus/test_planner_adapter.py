@@ -109,6 +109,13 @@ def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_data
             client_session.declare_subscriber(keys.tap("reply", keys.ondemand("kirobot1")),
                                               lambda s: kinds.append(decode_any(
                                                   decode(s.payload.to_bytes(), ReplyTap).payload).TYPE))]
+    deadline = time.monotonic() + 10
+    while not kinds and time.monotonic() < deadline:  # until the tap subscription has reached the service
+        list(client_session.get(keys.ondemand("kirobot1"), timeout=5))
+        time.sleep(0.05)
+    assert kinds, "no reply tap seen"
+    time.sleep(0.1)
+    kinds.clear()
     first = rod("kirobot1", None)
     assert isinstance(first, OnDemandDatabase) and first.revision == 0
     assert rod("kirobot1", None) is first  # held: no request

@@ -11,14 +11,18 @@ an update that violates one is rolled back, so the state is unchanged.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import collections
+import contextlib
+import dataclasses
+import gc
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 from ..terms import Lit, Triple
 from ..vocab import RDF_TYPE, local
 from .compile import Constraint, Key, O, S, Step, axiom_rules, compile_templates, constraints
 from .errors import InconsistentOntologyError, NotAssertedError, ReasonerError, SchemaChangeError
-from .model import Conflict, Delta, Rule
+from .model import Conflict, Delta, Rule, Var
 from .plans import Index, Program, key_of
 from .schema import Schema, is_schema_triple, read_schema
 from .swrl import read_rules
@@ -26,8 +30,25 @@ from .swrl import read_rules
 __all__ = ["Reasoner"]
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """No cyclic garbage collection while a bulk of acyclic tuples and sets is built (a fifth of the
+    materialisation's time went to collections that find nothing); the previous state is restored."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 class Reasoner:
     def __init__(self, triples: Iterable[Triple]) -> None:
+        with _gc_paused():
+            self._build(triples)
+
+    def _build(self, triples: Iterable[Triple]) -> None:
         schema, tbox, abox = read_schema(triples)
         self.schema: Schema = schema
         self._tbox = frozenset(tbox)
@@ -35,10 +56,21 @@ class Reasoner:
         self.rules: tuple[Rule, ...] = tuple(read_rules(tbox))
         self.axiom_rules: tuple[Rule, ...] = tuple(axiom_rules(schema))
         self._constraints: dict[str, Constraint] = {c.rule.label: c for c in constraints(schema)}
-        self._program = Program([*self.rules, *self.axiom_rules], [c.rule for c in self._constraints.values()])
         self._steps = _compact(self._templates.step)
         self._closure = _compact(self._templates.closure)
+        self._closure_split = {k: ([(p, c) for fs, p, kind, c in v if fs and kind == 0],
+                                   [(p, c) for fs, p, kind, c in v if not fs and kind == 0],
+                                   [(fs, p, kind) for fs, p, kind, _ in v if kind != 0])
+                               for k, v in self._closure.items() if v}
+        written = (*self.rules, *self.axiom_rules)
+        self._program = Program([_without_implied_types(r, self._closure) for r in written],
+                                [c.rule for c in self._constraints.values()], derivation_rules=written)
         self._triggered = frozenset(self._program.forward) | frozenset(self._program.checks)
+        starts: dict[str, list[tuple[Key, Any]]] = {}  # per constraint: the atoms a check may start from
+        for k, trigs in self._program.checks.items():
+            for trig in trigs:
+                starts.setdefault(trig.rule.label, []).append((k, trig))
+        self._check_starts = tuple(starts.values())
         ps, po = self._program.lookups()
         for src, st in (x for v in self._templates.sources.values() for x in v):
             if src[0] == "P":
@@ -47,14 +79,15 @@ class Reasoner:
                     (ps if S in bound else po).add(src[1])
         self._index = Index(frozenset(ps), frozenset(po))
         self._asserted: set[Triple] = set()
-        self._support: dict[Triple, int] = {}
+        # counts built by the first update (`_ensure_support`): materialisation does not need them
+        self._support: dict[Triple, int] | None = None
         self._cache: tuple[frozenset[Triple], frozenset[Triple]] | None = None
         for t in abox:
-            _check_triple(t)
-            if t not in self._asserted:
-                self._asserted.add(t)
-                self._count(t, +1)
-        _, conflicts = self._insert(list(self._asserted))
+            if t.__class__ is not tuple or len(t) != 3 or t[0].__class__ is not str or t[1].__class__ is not str or (
+                    t[2].__class__ is not str and t[2].__class__ is not Lit):
+                _check_triple(t)  # the slow, exact test (subclasses pass); it raises on anything else
+        self._asserted.update(abox)
+        conflicts = self._materialise(self._asserted)
         if conflicts:
             raise InconsistentOntologyError(
                 f"the asserted facts are inconsistent: {conflicts[0].reason}"
@@ -110,6 +143,7 @@ class Reasoner:
         add_eff = [t for t in dict.fromkeys(add_l) if t not in self._asserted]
         if not rem_eff and not add_eff:
             return Delta()
+        self._ensure_support()
         self._cache = None
         before: dict[Triple, bool] = {}  # fact -> was it inferred before this update
         for t in rem_eff:
@@ -148,7 +182,7 @@ class Reasoner:
     # ------------------------------------------------------------------ machinery
     def _count(self, t: Triple, delta: int) -> None:
         """Support from the asserted facts through single-premise T-box steps (the fact itself included)."""
-        sup = self._support
+        sup = self._ensure_support()
         steps = self._closure.get(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]))
         for f in (t, *self._instances(t, steps)) if steps else (t,):
             n = sup.get(f, 0) + delta
@@ -235,8 +269,124 @@ class Reasoner:
                                 queue.append((h, True))
         return added, list(conflicts.values())
 
+    def _closure_of(self, roots: Iterable[Triple]) -> list[tuple[Triple, list[Triple]]]:
+        """Each root with the facts its single-premise T-box closure gives (those that have any):
+        `_instances` over the closure, with its steps split by shape for the bulk of type facts."""
+        split = self._closure_split
+        out = []
+        for t in roots:
+            c = split.get(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]))
+            if c is None:
+                continue
+            s, _, o = t
+            on_s, on_o, copies = c
+            derived = [(s, p, k) for p, k in on_s]
+            if on_o and o.__class__ is not Lit:
+                derived += [(o, p, k) for p, k in on_o]
+            for from_s, p, kind in copies:
+                subj = s if from_s else o
+                if subj.__class__ is not Lit:
+                    derived.append((subj, p, s if kind == 1 else o))
+            out.append((t, derived))
+        return out
+
+    def _closure_bulk(self, roots: set[Triple]) -> set[Triple]:
+        """The roots and their T-box closures as one set: `_closure_of` without the per-root lists,
+        by key, each subject's (object's) constant steps made once however many facts bring them."""
+        split = self._closure_split
+        groups: dict[Key, list[Triple]] = {}
+        for t in roots:
+            groups.setdefault(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]), []).append(t)
+        out = set(roots)
+        for key, group in groups.items():
+            c = split.get(key)
+            if c is None:
+                continue
+            on_s, on_o, copies = c
+            if on_s:
+                subjects = {t[0] for t in group}
+                out.update([(x, p, k) for x in subjects for p, k in on_s])
+            if on_o:
+                objects = {t[2] for t in group if t[2].__class__ is not Lit}
+                out.update([(x, p, k) for x in objects for p, k in on_o])
+            for from_s, p, kind in copies:
+                if from_s:
+                    out.update([(t[0], p, t[0] if kind == 1 else t[2]) for t in group])
+                else:
+                    out.update([(t[2], p, t[0] if kind == 1 else t[2]) for t in group if t[2].__class__ is not Lit])
+        return out
+
+    def _ensure_support(self) -> dict[Triple, int]:
+        """The support counts of the asserted facts (what `_count(t, +1)` per fact would give)."""
+        if self._support is None:
+            with _gc_paused():
+                self._support = self._count_support()
+        return self._support
+
+    def _count_support(self) -> dict[Triple, int]:
+        """`_count(t, +1)` for every asserted fact at once, grouped by key."""
+        support = collections.Counter(self._asserted)
+        groups: dict[Key, list[Triple]] = {}
+        for t in self._asserted:
+            groups.setdefault(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]), []).append(t)
+        for key, group in groups.items():
+            c = self._closure_split.get(key)
+            if c is None:
+                continue
+            on_s, on_o, copies = c
+            for end, steps in ((0, on_s), (2, on_o)):
+                if steps:
+                    for x, n in collections.Counter(t[end] for t in group
+                                                    if t[end].__class__ is not Lit).items():
+                        for p, k in steps:
+                            support[(x, p, k)] += n
+            for from_s, p, kind in copies:
+                support.update([(t[0] if from_s else t[2], p, t[0] if kind == 1 else t[2]) for t in group
+                                if from_s or t[2].__class__ is not Lit])
+        return dict(support)
+
+    def _materialise(self, seeds: set[Triple]) -> list[Conflict]:
+        """The whole closure from an empty index, a set at a time: a round's root facts bring their
+        T-box closures at once, then the new facts fire their rules, whose heads are the next round's
+        roots. The constraints are checked once on the fixpoint, each from its body atom with the
+        fewest facts (a disjointness of Robot and Place starts from the 4 robots, not the 152
+        places). The same facts and conflicts as `_insert`, with less work per fact."""
+        index, facts = self._index, self._index.facts
+        triggered, checks, forward = self._triggered, self._program.checks, self._program.forward
+        by_key: dict[Key, list[Triple]] = {}  # the facts of every key some constraint starts from
+        roots = seeds - facts
+        while roots:
+            new = self._closure_bulk(roots)
+            new -= facts
+            index.add_all(new)
+            roots = set()
+            for t in new:
+                key = ("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1])
+                if key not in triggered:
+                    continue
+                if key in checks:
+                    by_key.setdefault(key, []).append(t)
+                s, _, o = t
+                for trig in forward.get(key, ()):
+                    env = trig.plan.bind(s, o)
+                    if env is None:
+                        continue
+                    for heads in trig.plan.solve(index, env):
+                        for h in heads:
+                            if h not in facts:
+                                roots.add(h)
+        conflicts: dict[tuple[str, frozenset[Triple]], Conflict] = {}
+        for options in self._check_starts:
+            key, trig = min(options, key=lambda kt: len(by_key.get(kt[0], ())))
+            for t in by_key.get(key, ()):
+                env = trig.plan.bind(t[0], t[2])
+                if env is not None:
+                    for body in trig.plan.solve(index, env):
+                        conflicts.setdefault((trig.rule.label, frozenset(body)), self._conflict(trig.rule, body))
+        return list(conflicts.values())
+
     def _overdelete(self, removed: list[Triple]) -> list[Triple]:
-        facts, sup = self._index.facts, self._support
+        facts, sup = self._index.facts, self._ensure_support()
         deleted: dict[Triple, None] = {}
         stack = [t for t in removed if t in facts and t not in sup]
         deleted.update(dict.fromkeys(stack))
@@ -299,6 +449,30 @@ class Reasoner:
             parts.append(f"{_show(b)} ({'asserted' if a else 'inferred: ' + self._explain(b)})")
         reason = f"{' and '.join(parts)} contradict {rule.label}"
         return Conflict(c.kind, rule.label, body, flags, reason)
+
+
+def _without_implied_types(rule: Rule, closure: dict[Key, tuple[tuple[bool, str, int, object], ...]]) -> Rule:
+    """The rule without body class atoms that another body atom entails through the T-box (a
+    property's domain or range, a subclass): `canWorkingAt(?r, ?p)` brings `Place(?p)` into the
+    facts in the same step, so testing `Place(?p)` again only costs (Rule 1 loses three of six
+    atoms). Matches, heads and the fixpoint are unchanged; an atom is dropped only while another
+    atom that stays implies it."""
+    body = list(rule.body)
+    for atom in list(body):
+        if atom.p != RDF_TYPE or isinstance(atom.o, Var) or not isinstance(atom.s, Var):
+            continue
+        for other in body:
+            if other is atom:
+                continue
+            key: Key = ("T", other.o) if other.p == RDF_TYPE else ("P", other.p)
+            if other.p == RDF_TYPE and isinstance(other.o, Var):
+                continue
+            ends = [(True, other.s)] + ([(False, other.o)] if other.p != RDF_TYPE else [])
+            steps = closure.get(key, ())
+            if any(var == atom.s and (from_s, RDF_TYPE, 0, atom.o) in steps for from_s, var in ends):
+                body.remove(atom)
+                break
+    return rule if len(body) == len(rule.body) else dataclasses.replace(rule, body=tuple(body))
 
 
 def _compact(table: dict[Key, tuple[Step, ...]]) -> dict[Key, tuple[tuple[bool, str, int, object], ...]]:

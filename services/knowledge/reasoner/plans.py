@@ -61,6 +61,17 @@ class Index:
             else:
                 vals.add(s)
 
+    def add_all(self, ts: Iterable[Triple]) -> None:
+        """`add` for many facts (the initial materialisation): the same indexes, fewer lookups."""
+        facts, ps_preds, po_preds, ps, po = self.facts, self._ps_preds, self._po_preds, self.ps, self.po
+        for t in ts:
+            facts.add(t)
+            s, p, o = t
+            if p in ps_preds:
+                ps.setdefault(p, {}).setdefault(s, set()).add(o)
+            if p in po_preds:
+                po.setdefault(p, {}).setdefault(o, set()).add(s)
+
     def remove(self, t: Triple) -> None:
         s, p, o = t
         self.facts.discard(t)
@@ -287,14 +298,19 @@ class Trigger:
 class Program:
     """Rules indexed by the key of each body atom (forward) and of each head atom (re-derivation)."""
 
-    def __init__(self, rules: Iterable[Rule], constraints: Iterable[Rule]) -> None:
+    def __init__(self, rules: Iterable[Rule], constraints: Iterable[Rule],
+                 derivation_rules: Iterable[Rule] | None = None) -> None:
+        """`derivation_rules` (default: `rules`) explain and re-derive facts: the same rules as
+        written, where `rules` may be their leaner forms for forward chaining."""
         self.forward: dict[tuple[str, Any], list[Trigger]] = {}
         self.backward: dict[tuple[str, Any], list[Trigger]] = {}
         self.checks: dict[tuple[str, Any], list[Trigger]] = {}
+        rules = list(rules)
         for r in rules:
             for i, a in enumerate(r.body):
                 rest = r.body[:i] + r.body[i + 1:]
                 self.forward.setdefault(_atom_key(a), []).append(Trigger(r, compile_plan(a, rest, r.builtins, r.head)))
+        for r in (rules if derivation_rules is None else derivation_rules):
             for h in r.head:
                 self.backward.setdefault(_atom_key(h), []).append(Trigger(r, compile_plan(h, r.body, r.builtins, r.body)))
         for c in constraints:

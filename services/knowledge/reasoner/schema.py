@@ -102,30 +102,35 @@ def is_schema_triple(t: Triple, schema_nodes: frozenset[str] | set[str]) -> bool
 
 
 def read_schema(triples: Iterable[Triple]) -> tuple[Schema, list[Triple], list[Triple]]:
-    """Split `triples` into (schema, schema triples, A-box triples)."""
+    """Split `triples` into (schema, schema triples, A-box triples), in one pass over them."""
     triples = list(triples)
     spo: dict[str, dict[str, list[str | Lit]]] = defaultdict(lambda: defaultdict(list))
+    nodes: set[str] = set()
+    marked: list[bool] = []  # schema by its own predicate or class (else only by its subject)
     for s, p, o in triples:
-        if s[:2] == "_:" or p in SCHEMA_PREDICATES or p == RDF_TYPE and isinstance(o, str) and (
-                o in META_TYPES or o.startswith(SWRL)) or p.startswith(SWRL):
+        mine = p in SCHEMA_PREDICATES or p.startswith(SWRL) or (
+            p == RDF_TYPE and isinstance(o, str) and (o in META_TYPES or o.startswith(SWRL)))
+        marked.append(mine)
+        if mine:
+            nodes.add(s)
             spo[s][p].append(o)  # only what schema lookups (lists, restrictions, rule atoms) can reach
-    nodes = _schema_nodes(triples, spo)
-    tbox = [t for t in triples if is_schema_triple(t, nodes)]
-    abox = [t for t in triples if not is_schema_triple(t, nodes)]
-    for s, p, _o in abox:
-        if p in _UNSUPPORTED_PREDICATES:
-            raise UnsupportedAxiomError(f"{p} on {s} is not supported by the rule engine")
+        elif s[:2] == "_:":
+            spo[s][p].append(o)
+    _blank_closure(nodes, spo)
+    tbox: list[Triple] = []
+    abox: list[Triple] = []
+    for t, mine in zip(triples, marked, strict=True):
+        if mine or t[0] in nodes:
+            tbox.append(t)
+        else:
+            if t[1] in _UNSUPPORTED_PREDICATES:
+                raise UnsupportedAxiomError(f"{t[1]} on {t[0]} is not supported by the rule engine")
+            abox.append(t)
     return _axioms(tbox, spo, frozenset(nodes)), tbox, abox
 
 
-def _schema_nodes(triples: list[Triple], spo: dict[str, dict[str, list[str | Lit]]]) -> set[str]:
-    nodes: set[str] = set()
-    for s, p, o in triples:
-        if p == RDF_TYPE and isinstance(o, str) and (o in META_TYPES or o.startswith(SWRL)):
-            nodes.add(s)
-        elif p in SCHEMA_PREDICATES or p.startswith(SWRL):
-            nodes.add(s)
-    # Blank nodes hanging off schema nodes (restrictions, lists, rule atoms) are schema too.
+def _blank_closure(nodes: set[str], spo: dict[str, dict[str, list[str | Lit]]]) -> None:
+    """Blank nodes hanging off schema nodes (restrictions, lists, rule atoms) are schema too."""
     stack = list(nodes)
     while stack:
         for objs in spo.get(stack.pop(), {}).values():
@@ -133,7 +138,6 @@ def _schema_nodes(triples: list[Triple], spo: dict[str, dict[str, list[str | Lit
                 if isinstance(o, str) and o.startswith("_:") and o not in nodes:
                     nodes.add(o)
                     stack.append(o)
-    return nodes
 
 
 def _axioms(tbox: list[Triple], spo: dict[str, dict[str, list[str | Lit]]], nodes: frozenset[str]) -> Schema:
