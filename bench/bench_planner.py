@@ -15,6 +15,8 @@ the optional `up-fast-downward` is not installed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import random
 import statistics
 import time
 from typing import Any
@@ -106,6 +108,26 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
                 if row["tosm"]["duration_s"]:
                     row[f"duration_ratio_{short}_over_tosm"] = round(peer["duration_s"] / row["tosm"]["duration_s"], 4)
             out[f"{size}/{name}"] = row
+        # the first plan after a map change: one place blocked or cleared, a new database revision
+        # (the planner derives the model, statics and graph of the new revision from the last one)
+        holder = {"db": db}
+        moving = PlannerCore(ondemand=lambda _r, _a, holder=holder: holder["db"], clock=time.perf_counter)
+        rng = random.Random(3)
+        for name, req in _tasks(db, params["floors"], params["segments"], params["grid"]).items():
+            if not name.startswith("p2p"):
+                continue
+            moving.plan(req)
+            after = []
+            for _ in range(3 if quick else 7):
+                places = list(holder["db"].places)
+                i = rng.choice([j for j, p in enumerate(places) if p.is_leaf])
+                places[i] = dataclasses.replace(places[i], blocked=not places[i].blocked)
+                holder["db"] = dataclasses.replace(holder["db"], places=tuple(places),
+                                                   revision=holder["db"].revision + 1)
+                t0 = time.perf_counter()
+                moving.plan(req)
+                after.append((time.perf_counter() - t0) * 1e3)
+            out[f"{size}/{name}"]["tosm"]["after_map_change_ms"] = round(statistics.median(after), 2)
     return out
 
 
@@ -115,6 +137,8 @@ def report(res: dict[str, Any]) -> str:
         t = row["tosm"]
         line = (f"{key:28s} {row['places']:6d} places  tosm {t['planning_ms']:9.2f} ms (problem {t['problem_ms']:8.2f}, "
                 f"valid {t['validation_ms']:7.2f}) {t['duration_s']:9.1f} s {t['status']}")
+        if "after_map_change_ms" in t:
+            line += f"; whole request after a map change {t['after_map_change_ms']:.1f} ms"
         for be, short in PEERS.items():
             p = row.get(be)
             if not p or p["status"] == "unavailable":

@@ -29,9 +29,18 @@ from . import engine
 from .backends import Backend, BackendResult, PlanningTask, get_backend
 from .behaviors import plan_behaviors
 from .errors import BackendUnavailable, BadRequest, PlannerError
-from .model import PlanningModel, build_model, explain_no_route
+from .model import PlanningModel, build_model, derive_model, explain_no_route
 from .names import NameMap
-from .pddl import PddlProblem, build_problem, domain_text, load_domain, name_map, problem_text, write_problem
+from .pddl import (
+    PddlProblem,
+    build_problem,
+    derive_static,
+    domain_text,
+    load_domain,
+    name_map,
+    problem_text,
+    write_problem,
+)
 from .tasks import Refusal, TaskSpec, resolve_task
 from .validate import validate_plan
 
@@ -62,16 +71,35 @@ class PlannerCore:
     # task of the same robot at the same map revision reuses them (both are pure functions of the key)
     _models: dict[tuple[Any, ...], tuple[OnDemandDatabase, PlanningModel, Any]] = field(default_factory=dict,
                                                                                         repr=False)
+    # the newest (database, model, graph) per robot and restrictions, whatever the revision: the next
+    # revision's model, PDDL statics and graph are derived from it when only some places changed
+    _lineage: dict[tuple[Any, ...], tuple[OnDemandDatabase, PlanningModel, Any]] = field(default_factory=dict,
+                                                                                         repr=False)
+    _pending: dict[int, tuple[PlanningModel, Any, frozenset[str]]] = field(default_factory=dict, repr=False)
 
     def _model(self, db: OnDemandDatabase, request: PlanRequest) -> tuple[PlanningModel, Any]:
         key = (db.robot, db.revision, id(db), request.blocked, request.cut, request.assigned_at)
         hit = self._models.get(key)
         if hit is not None and hit[0] is db:
             return hit[1], hit[2]
-        model = build_model(db, request)
+        line = (db.robot, request.blocked, request.cut, request.assigned_at)
+        prev = self._lineage.get(line)
+        derived = derive_model(prev[1], prev[0], db, request) if prev is not None and prev[0] is not db else None
+        if derived is not None:
+            model, redo = derived
+            derive_static(prev[1], model, redo)
+            if prev[2] is not None:
+                self._pending[id(model)] = (model, prev[2], redo)  # the graph is derived when first needed
+                if len(self._pending) > 16:
+                    self._pending.pop(next(iter(self._pending)))
+        else:
+            model = build_model(db, request)
         if len(self._models) >= 16:
             self._models.pop(next(iter(self._models)))
         self._models[key] = (db, model, None)
+        self._lineage[line] = (db, model, None)
+        if len(self._lineage) > 64:
+            self._lineage.pop(next(iter(self._lineage)))
         return model, None
 
     def _graph(self, db: OnDemandDatabase, request: PlanRequest, problem: PddlProblem) -> Any:
@@ -80,7 +108,13 @@ class PlannerCore:
         if hit is None or hit[0] is not db:
             return None
         if hit[2] is None:
-            self._models[key] = (db, hit[1], engine.BehaviorGraph.from_problem(problem, load_domain()))
+            pending = self._pending.pop(id(hit[1]), None)
+            graph = (pending[1].derive(problem, load_domain(), pending[2]) if pending is not None
+                     and pending[0] is hit[1] else engine.BehaviorGraph.from_problem(problem, load_domain()))
+            self._models[key] = (db, hit[1], graph)
+            line = (db.robot, request.blocked, request.cut, request.assigned_at)
+            if self._lineage.get(line, (None,))[0] is db:
+                self._lineage[line] = (db, hit[1], graph)
         return self._models[key][2]
 
     def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:

@@ -12,7 +12,7 @@ Dijkstra breaks ties by node name, so paths are deterministic.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from .pddl import Domain, PddlProblem
@@ -27,52 +27,85 @@ class Edge:
     behavior: tuple[str, ...]
 
 
+class _Rows:
+    """Each node's cheapest movement behaviors to its neighbours (one row of the graph)."""
+
+    def __init__(self, problem: PddlProblem, domain: Domain) -> None:
+        self.kind = problem.objects
+        (self.robot,) = problem.objects_of("robot")
+        self.v = problem.fluents[("velocity", self.robot)]
+        self.dist = problem.fluents
+        if problem.adjacency is not None:
+            self.nbrs: Mapping[str, Sequence[str]] = problem.adjacency
+        else:
+            nbrs: dict[str, list[str]] = {}
+            for fact in problem.init:
+                if fact[0] == "isConnectedTo":
+                    nbrs.setdefault(fact[1], []).append(fact[2])
+            for lst in nbrs.values():
+                lst.sort()
+            self.nbrs = nbrs
+        self.elevator = domain.actions["move_floor_using_elevator"].fixed_duration()
+
+    def row(self, a: str) -> list[Edge]:
+        kind, dist, v, robot, nbrs, elevator = self.kind, self.dist, self.v, self.robot, self.nbrs, self.elevator
+        best: dict[str, Edge] = {}
+
+        def offer(e: Edge) -> None:
+            old = best.get(e.to)
+            if old is None or (e.cost, e.behavior) < (old.cost, old.behavior):
+                best[e.to] = e
+
+        for b in nbrs.get(a, ()):
+            kb = kind.get(b)
+            if kb == "leafplace" and ("distance", a, b) in dist:
+                offer(Edge(b, dist[("distance", a, b)] / v, ("goto_place", robot, a, b)))
+            elif kb == "doorway":
+                for c in nbrs.get(b, ()):
+                    if c != a and kind.get(c) == "leafplace" and ("distance", a, b) in dist \
+                            and ("distance", b, c) in dist:
+                        cost = (dist[("distance", a, b)] + dist[("distance", b, c)]) / v
+                        offer(Edge(c, cost, ("goto_place_through_doorway", robot, a, c, b)))
+                    elif kind.get(c) == "elevator" and elevator is not None:
+                        for dwb in nbrs.get(c, ()):
+                            if dwb == b or kind.get(dwb) != "doorway":
+                                continue
+                            for t in nbrs.get(dwb, ()):
+                                if t != a and kind.get(t) == "leafplace":
+                                    offer(Edge(t, elevator, ("move_floor_using_elevator", robot, a, t, b, dwb, c)))
+        return sorted(best.values(), key=lambda e: e.to)
+
+
 class BehaviorGraph:
     def __init__(self, adj: dict[str, list[Edge]]) -> None:
         self.adj = adj
 
     @staticmethod
     def from_problem(problem: PddlProblem, domain: Domain) -> BehaviorGraph:
-        kind = problem.objects
-        (robot,) = problem.objects_of("robot")
-        v = problem.fluents[("velocity", robot)]
-        dist = problem.fluents
-        nbrs: dict[str, list[str]] = {}
-        for fact in problem.init:
-            if fact[0] == "isConnectedTo":
-                nbrs.setdefault(fact[1], []).append(fact[2])
-        for lst in nbrs.values():
-            lst.sort()
-        elevator = domain.actions["move_floor_using_elevator"].fixed_duration()
-        best: dict[str, dict[str, Edge]] = {}
+        rows = _Rows(problem, domain)
+        return BehaviorGraph({a: rows.row(a) for a in problem.objects_of("leafplace")})
 
-        def offer(a: str, e: Edge) -> None:
-            row = best.setdefault(a, {})
-            old = row.get(e.to)
-            if old is None or (e.cost, e.behavior) < (old.cost, old.behavior):
-                row[e.to] = e
-
+    def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str]) -> BehaviorGraph:
+        """`from_problem(problem, domain)` from this graph of an earlier problem of the same robot,
+        when only the places in `redo` changed kind, neighbours or geometry: a node's edges reach
+        at most four places out (node, doorway, elevator, doorway, node), so the rows of nodes
+        within four steps of a changed place are redone."""
+        rows = _Rows(problem, domain)
+        near = set(redo)
+        frontier = set(redo)
+        # over the new connections suffice: on a path from a node to a changed place, the first
+        # place in `redo` is reached through places whose connections did not change
+        for _ in range(4):
+            nxt: set[str] = set()
+            for u in frontier:
+                nxt.update(rows.nbrs.get(u, ()))
+            nxt -= near
+            near |= nxt
+            frontier = nxt
+        adj = {}
         for a in problem.objects_of("leafplace"):
-            best.setdefault(a, {})
-            for b in nbrs.get(a, ()):
-                kb = kind.get(b)
-                if kb == "leafplace" and ("distance", a, b) in dist:
-                    offer(a, Edge(b, dist[("distance", a, b)] / v, ("goto_place", robot, a, b)))
-                elif kb == "doorway":
-                    for c in nbrs.get(b, ()):
-                        if c != a and kind.get(c) == "leafplace" and ("distance", a, b) in dist \
-                                and ("distance", b, c) in dist:
-                            cost = (dist[("distance", a, b)] + dist[("distance", b, c)]) / v
-                            offer(a, Edge(c, cost, ("goto_place_through_doorway", robot, a, c, b)))
-                        elif kind.get(c) == "elevator" and elevator is not None:
-                            for dwb in nbrs.get(c, ()):
-                                if dwb == b or kind.get(dwb) != "doorway":
-                                    continue
-                                for t in nbrs.get(dwb, ()):
-                                    if t != a and kind.get(t) == "leafplace":
-                                        offer(a, Edge(t, elevator, ("move_floor_using_elevator", robot, a, t,
-                                                                    b, dwb, c)))
-        return BehaviorGraph({a: sorted(row.values(), key=lambda e: e.to) for a, row in best.items()})
+            adj[a] = rows.row(a) if a in near or a not in self.adj else self.adj[a]
+        return BehaviorGraph(adj)
 
     def dijkstra(self, source: str, targets: Iterable[str] | None = None
                  ) -> tuple[dict[str, float], dict[str, tuple[str, Edge]]]:

@@ -22,12 +22,13 @@ import math
 from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo, PlanRequest
 
 from .taxonomy import is_a
 
-__all__ = ["PlanningModel", "build_model", "explain_no_route", "pair", "distance"]
+__all__ = ["PlanningModel", "build_model", "derive_model", "explain_no_route", "pair", "distance"]
 
 
 def pair(a: str, b: str) -> tuple[str, str]:
@@ -52,6 +53,7 @@ class PlanningModel:
     cut: frozenset[tuple[str, str]]
     doors: Mapping[str, tuple[ObjectInfo, ...]]  # doorway -> doors inside it (sorted by name)
     has_manipulator: bool
+    working: frozenset[str] = frozenset()  # leaf places in the robot's working area (Rule 1)
 
     def usable(self, place: str) -> bool:
         return place in self.kind
@@ -114,6 +116,37 @@ def _restriction(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], bl
     return "; ".join(why) if why else None
 
 
+def _door_map(db: OnDemandDatabase) -> dict[str, tuple[ObjectInfo, ...]]:
+    doors: dict[str, list[ObjectInfo]] = {}
+    for o in db.objects:
+        if o.inside is not None and is_a(o.classes, "Door"):
+            doors.setdefault(o.inside, []).append(o)
+    return {k: tuple(sorted(v, key=lambda o: o.name)) for k, v in doors.items()}
+
+
+def _classify(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], blocked: frozenset[str],
+              at: float | None, doors: tuple[ObjectInfo, ...]) -> tuple[str | None, str | None]:
+    """(kind, None) for a usable leaf place, (None, why) for an unusable one."""
+    why = _restriction(db, p, working, blocked, at, doors)
+    if why is not None:
+        return None, why
+    if is_a(p.classes, "Doorway"):
+        return "doorway", None
+    if is_a(p.classes, "Elevator"):
+        return "elevator", None
+    return "leafplace", None
+
+
+def _usable_neighbours(u: str, links: Mapping[str, Iterable[str]], kind: Mapping[str, str],
+                       cut: frozenset[tuple[str, str]]) -> tuple[str, ...]:
+    return tuple(sorted(w for w in links.get(u, ()) if w in kind and pair(u, w) not in cut))
+
+
+def _is_blocked(n: str, p: PlaceInfo, restricted: Mapping[str, str], working: frozenset[str],
+                blocked: frozenset[str]) -> bool:
+    return n in restricted and n in working and (p.blocked or n in blocked)
+
+
 def build_model(db: OnDemandDatabase, request: PlanRequest) -> PlanningModel:
     places = {p.name: p for p in db.places}
     at = request.assigned_at if request.assigned_at is not None else db.assigned_at
@@ -122,44 +155,148 @@ def build_model(db: OnDemandDatabase, request: PlanRequest) -> PlanningModel:
     working = frozenset(db.can_working_at) | frozenset(
         n for n, p in places.items() if p.is_leaf and (n in asserted or anc[n] & asserted))
     blocked = frozenset(request.blocked)
-    doors: dict[str, list[ObjectInfo]] = {}
-    for o in db.objects:
-        if o.inside is not None and is_a(o.classes, "Door"):
-            doors.setdefault(o.inside, []).append(o)
-    door_map = {k: tuple(sorted(v, key=lambda o: o.name)) for k, v in doors.items()}
+    door_map = _door_map(db)
     kind: dict[str, str] = {}
     restricted: dict[str, str] = {}
     for name in sorted(places):
         p = places[name]
         if not p.is_leaf:
             continue
-        why = _restriction(db, p, working, blocked, at, door_map.get(name, ()))
+        k, why = _classify(db, p, working, blocked, at, door_map.get(name, ()))
         if why is not None:
             restricted[name] = why
-        elif is_a(p.classes, "Doorway"):
-            kind[name] = "doorway"
-        elif is_a(p.classes, "Elevator"):
-            kind[name] = "elevator"
-        else:
-            kind[name] = "leafplace"
+        elif k is not None:
+            kind[name] = k
     cut = frozenset(pair(a, b) for a, b in request.cut)
     links: dict[str, set[str]] = {n: set() for n, p in places.items() if p.is_leaf}
-    nbrs: dict[str, set[str]] = {n: set() for n in kind}
     for a, b in db.connections:
         if a == b or a not in links or b not in links:
             continue
         links[a].add(b)
         links[b].add(a)
-        if a in kind and b in kind and pair(a, b) not in cut:
-            nbrs[a].add(b)
-            nbrs[b].add(a)
     return PlanningModel(
         robot=db.robot, velocity=round(float(db.velocity), 6), at_time=at, places=places, kind=kind,
-        restricted=restricted, blocked=frozenset(n for n, p in places.items()
-                                                  if n in restricted and n in working and (p.blocked or n in blocked)),
-        neighbours={k: tuple(sorted(v)) for k, v in nbrs.items()},
+        restricted=restricted,
+        blocked=frozenset(n for n, p in places.items() if _is_blocked(n, p, restricted, working, blocked)),
+        neighbours={k: _usable_neighbours(k, links, kind, cut) for k in kind},
         links={k: tuple(sorted(v)) for k, v in links.items()}, cut=cut, doors=door_map,
-        has_manipulator=db.has_manipulator)
+        has_manipulator=db.has_manipulator, working=working)
+
+
+def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatabase,
+                 request: PlanRequest) -> tuple[PlanningModel, frozenset[str]] | None:
+    """`build_model(db, request)` from the model of `old_db` when the two databases differ only in
+    some places' states (blocked, hours, doors, positions) and connections: the places whose kind,
+    neighbours or geometry may differ are redone, the rest is kept. Returns the model and those
+    places (what the PDDL problem and the behavior graph must redo), or None when the change
+    reaches the working area, the taxonomy or the robot (then build the model anew)."""
+    robot_fields = ("robot", "robot_classes", "velocity", "footprint", "has_manipulator", "assigned_at",
+                    "located_at", "can_working_at_asserted", "can_working_at", "can_not_go_through",
+                    "can_not_rotate_in_place")
+    if any(getattr(old_db, f) != getattr(db, f) for f in robot_fields):
+        return None
+    if len(old_db.places) != len(db.places):
+        return None
+    places = {p.name: p for p in db.places}
+    touched: set[str] = set()
+    for q in old_db.places:
+        p = places.get(q.name)
+        if p is None:
+            return None
+        if p is not q and p != q:
+            if p.inside != q.inside or p.is_leaf != q.is_leaf or p.classes != q.classes:
+                return None  # ancestry or taxonomy: the working area may change
+            touched.add(p.name)
+    door_map = _derive_doors(old, old_db, db)
+    if door_map is None:
+        return None
+    for name in set(door_map) | set(old.doors):
+        if door_map.get(name) is not old.doors.get(name) and door_map.get(name) != old.doors.get(name):
+            touched.add(name)
+    c_old, c_new = set(old_db.connections), set(db.connections)
+    links = dict(old.links)
+    changed_links: set[str] = set()
+    for a, b in c_old ^ c_new:
+        changed_links |= {a, b}
+    if changed_links:
+        fresh: dict[str, set[str]] = {n: set() for n in changed_links if n in links}
+        for a, b in c_new:
+            if a == b or a not in links or b not in links:
+                continue
+            if a in fresh:
+                fresh[a].add(b)
+            if b in fresh:
+                fresh[b].add(a)
+        for n, v in fresh.items():
+            links[n] = tuple(sorted(v))
+        touched |= changed_links & set(links)
+    blocked = frozenset(request.blocked)
+    at = old.at_time
+    kind, restricted = dict(old.kind), dict(old.restricted)
+    for name in touched:
+        p = places[name]
+        kind.pop(name, None)
+        restricted.pop(name, None)
+        if not p.is_leaf:
+            continue
+        k, why = _classify(db, p, old.working, blocked, at, door_map.get(name, ()))
+        if why is not None:
+            restricted[name] = why
+        elif k is not None:
+            kind[name] = k
+    # neighbour lists change for touched places and for the places next to them
+    redo = set(touched)
+    for name in touched:
+        redo.update(links.get(name, ()))
+        redo.update(old.links.get(name, ()))
+    neighbours = dict(old.neighbours)
+    for name in redo:
+        if name in kind:
+            neighbours[name] = _usable_neighbours(name, links, kind, old.cut)
+        else:
+            neighbours.pop(name, None)
+    still = {n for n in old.blocked if n not in touched}
+    now = {n for n in touched if _is_blocked(n, places[n], restricted, old.working, blocked)}
+    model = PlanningModel(
+        robot=old.robot, velocity=old.velocity, at_time=at, places=places, kind=_ordered(kind),
+        restricted=_ordered(restricted), blocked=frozenset(still | now),
+        neighbours=_ordered(neighbours), links=links, cut=old.cut, doors=door_map,
+        has_manipulator=old.has_manipulator, working=old.working)
+    return model, frozenset(redo)
+
+
+def _derive_doors(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatabase,
+                  ) -> dict[str, tuple[ObjectInfo, ...]] | None:
+    """`_door_map(db)` from the old model's: only the doorways of objects that changed are redone
+    (None when objects were added or removed: then the caller builds anew)."""
+    if len(old_db.objects) != len(db.objects):
+        return None
+    redo: set[str] = set()
+    for a, b in zip(old_db.objects, db.objects, strict=True):
+        if a is b:
+            continue
+        if a.name != b.name:
+            return None
+        if a != b:
+            redo |= {x for x in (a.inside, b.inside) if x is not None}
+    if not redo:
+        return dict(old.doors)
+    fresh: dict[str, list[ObjectInfo]] = {}
+    for o in db.objects:
+        if o.inside in redo and is_a(o.classes, "Door"):
+            fresh.setdefault(o.inside, []).append(o)
+    doors = dict(old.doors)
+    for name in redo:
+        if name in fresh:
+            doors[name] = tuple(sorted(fresh[name], key=lambda o: o.name))
+        else:
+            doors.pop(name, None)
+    return doors
+
+
+def _ordered(d: Mapping[str, Any]) -> dict[str, Any]:
+    """`d` in sorted key order, as `build_model` makes it (dict equality ignores order, iteration not)."""
+    return {k: d[k] for k in sorted(d)}
 
 
 def _spread(model: PlanningModel, source: str) -> set[str]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
 from typing import IO
@@ -37,6 +37,8 @@ class PddlProblem:
     init: frozenset[Atom]
     fluents: Mapping[Atom, float]  # ("distance", a, b) -> metres
     goal: tuple[Atom, ...]  # a conjunction of atoms
+    # isConnectedTo of init as sorted neighbour lists, when the writer has them at hand (else None)
+    adjacency: Mapping[str, tuple[str, ...]] | None = field(default=None, compare=False, repr=False)
 
     def objects_of(self, kind: str) -> list[str]:
         return sorted(o for o, t in self.objects.items() if t == kind)
@@ -153,6 +155,17 @@ class _Static:
 _STATIC: dict[int, tuple[PlanningModel, _Static]] = {}
 
 
+def _place_static(model: PlanningModel, p: str, init: set[Atom], fluents: dict[Atom, float]) -> None:
+    r, places = model.robot, model.places
+    init.add(("canWorkingAt", r, p))
+    init.add(("canGoThrough", r, p))
+    located = places[p].x is not None and places[p].y is not None
+    for q in model.neighbours[p]:
+        init.add(("isConnectedTo", p, q))
+        if located and places[q].x is not None and places[q].y is not None:
+            fluents[("distance", p, q)] = model.distance(p, q)
+
+
 def _static(model: PlanningModel) -> _Static:
     """The part of every problem of a model that does not depend on the task (cached per model)."""
     hit = _STATIC.get(id(model))
@@ -162,17 +175,30 @@ def _static(model: PlanningModel) -> _Static:
     objects: dict[str, str] = {r: "robot"}
     init: set[Atom] = set()
     fluents: dict[Atom, float] = {("velocity", r): model.velocity}
-    places = model.places
     for p, kind in model.kind.items():
         objects[p] = kind
-        init.add(("canWorkingAt", r, p))
-        init.add(("canGoThrough", r, p))
-        located = places[p].x is not None and places[p].y is not None
-        for q in model.neighbours[p]:
-            init.add(("isConnectedTo", p, q))
-            if located and places[q].x is not None and places[q].y is not None:
-                fluents[("distance", p, q)] = model.distance(p, q)
-    st = _Static(objects=objects, init=frozenset(init), fluents=fluents)
+        _place_static(model, p, init, fluents)
+    return _remember(model, _Static(objects=objects, init=frozenset(init), fluents=fluents))
+
+
+def derive_static(old: PlanningModel, model: PlanningModel, redo: frozenset[str]) -> None:
+    """Cache `_static(model)` made from `_static(old)`: only the places in `redo` (the places whose
+    kind, neighbours or geometry may differ, from `derive_model`) are written again."""
+    base = _static(old)
+    r = model.robot
+    objects = {k: v for k, v in base.objects.items() if k not in redo}
+    init = {a for a in base.init if not (a[0] in ("canWorkingAt", "canGoThrough") and a[2] in redo
+                                         or a[0] == "isConnectedTo" and a[1] in redo)}
+    fluents = {k: v for k, v in base.fluents.items() if not (k[0] == "distance" and k[1] in redo)}
+    for p in sorted(redo):
+        if p in model.kind:
+            objects[p] = model.kind[p]
+            _place_static(model, p, init, fluents)
+    objects = {r: "robot", **{p: objects[p] for p in model.kind}}
+    _remember(model, _Static(objects=objects, init=frozenset(init), fluents=fluents))
+
+
+def _remember(model: PlanningModel, st: _Static) -> _Static:
     if len(_STATIC) >= 16:
         _STATIC.pop(next(iter(_STATIC)))
     _STATIC[id(model)] = (model, st)
@@ -204,7 +230,7 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
     if spec.return_home and spec.kind in (TaskKind.SURVEILLANCE, TaskKind.PATROL):
         goal.append(("isLocatedAt", r, spec.home_place))
     return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=st.init | init,
-                       fluents=fluents, goal=tuple(goal))
+                       fluents=fluents, goal=tuple(goal), adjacency=model.neighbours)
 
 
 def name_map(problem: PddlProblem) -> NameMap:

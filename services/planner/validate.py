@@ -43,15 +43,24 @@ class PlanInvalid(Exception):
 class _World:
     def __init__(self, domain: Domain, problem: PddlProblem) -> None:
         self.domain, self.problem = domain, problem
-        self.of_type: dict[str, list[str]] = {}
-        supers: dict[str, list[str]] = {}  # each object type's super types, computed once per type
-        for obj, t in sorted(problem.objects.items()):
-            cands = supers.get(t)
-            if cands is None:
-                cands = supers[t] = sorted(c for c in {*domain.parents, *domain.parents.values(), t, "object"}
-                                           if domain.subtype(t, c))
-            for cand in cands:
-                self.of_type.setdefault(cand, []).append(obj)
+        self._of_type: dict[str, list[str]] | None = None
+
+    @property
+    def of_type(self) -> dict[str, list[str]]:
+        """The objects of each type (super types included), sorted; made when a quantifier needs it."""
+        if self._of_type is None:
+            domain = self.domain
+            of_type: dict[str, list[str]] = {}
+            supers: dict[str, list[str]] = {}  # each object type's super types, computed once per type
+            for obj, t in sorted(self.problem.objects.items()):
+                cands = supers.get(t)
+                if cands is None:
+                    cands = supers[t] = sorted(c for c in {*domain.parents, *domain.parents.values(), t, "object"}
+                                               if domain.subtype(t, c))
+                for cand in cands:
+                    of_type.setdefault(cand, []).append(obj)
+            self._of_type = of_type
+        return self._of_type
 
     def term(self, x: SExpr, b: Mapping[str, str]) -> str:
         if not isinstance(x, str):
