@@ -11,7 +11,7 @@ import re
 __all__ = ["Keys", "KeyInfo", "valid_chunk", "MAX_CHUNK", "DEFAULT_NAMESPACE", "register_key_rows"]
 
 DEFAULT_NAMESPACE = "tosm"
-_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_CHUNK = re.compile(r"[A-Za-z0-9_.\-]+\Z")  # with .match: the whole name ("$" lets a final newline through)
 #: Longest name in a key chunk: a key expression must fit one Zenoh batch (64 KiB), and no map needs more.
 MAX_CHUNK = 256
 

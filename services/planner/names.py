@@ -18,7 +18,7 @@ from .errors import PlannerError
 
 __all__ = ["NameMap", "RESERVED"]
 
-_SAFE: Final = re.compile(r"^[a-z][a-z0-9_-]*$")
+_SAFE: Final = re.compile(r"[a-z][a-z0-9_-]*\Z")  # \Z: "$" would let a final newline through
 RESERVED: Final = frozenset({
     "and", "or", "not", "imply", "exists", "forall", "when", "at", "over", "all", "start", "end",
     "define", "domain", "problem", "either", "object", "number", "total-time", "duration",

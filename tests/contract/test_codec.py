@@ -152,3 +152,9 @@ def test_optional_fields_take_none_and_ints_for_floats() -> None:
 
     p = decode(_place(x=None, y=3, floor=2), OnDemandDatabase).places[0]
     assert p.x is None and p.y == 3.0 and type(p.y) is float and p.floor == 2
+
+
+def test_a_key_chunk_cannot_end_in_a_newline() -> None:
+    from schemas.keys import valid_chunk
+
+    assert valid_chunk("kirobot1") and not valid_chunk("kirobot1\n") and not valid_chunk("a" * 257)
