@@ -27,7 +27,7 @@ from schemas.ondemand import diff
 
 from . import vocab as v
 from .facts import FactIndex
-from .ondemand import InfoCache, build_ondemand
+from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
 from .reasoner import Reasoner
 from .store import QueryResult, TripleStore
 from .terms import Triple
@@ -145,6 +145,8 @@ class KnowledgeCore:
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
         self._infos.invalidate(touched)
+        if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
+            self._infos.drop_scopes()
         ack = UpdateAck(revision=revision, applied=len(update.changes), inferred_added=len(delta.added),
                         inferred_removed=len(delta.removed), request_id=update.request_id)
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)

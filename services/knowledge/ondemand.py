@@ -72,26 +72,47 @@ def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[s
 
 
 class InfoCache:
-    """Per-individual PlaceInfo/ObjectInfo records and edge lists, reused across robots and
-    revisions; the core drops the entries of every subject an update touches."""
+    """Per-individual PlaceInfo/ObjectInfo records, edge and connection lists, reused across robots
+    and revisions; the core drops the entries of every subject an update touches. Each robot's
+    scope (`robot_scope`) and per-member relationship counts are kept too, until an update changes
+    what a scope is made of (`drop_scopes`: types, containment, working area, connections)."""
 
     def __init__(self) -> None:
         self.places: dict[str, PlaceInfo] = {}
         self.objects: dict[str, ObjectInfo] = {}
         self.edges: dict[str, tuple[str, ...]] = {}
+        self.links: dict[str, tuple[tuple[str, tuple[str, str]], ...]] = {}  # place -> (neighbour, name pair)
         self.specific: dict[frozenset[str], tuple[str, ...]] = {}  # _most_specific per set of classes
+        # robot -> (leaves, places, objects, places by name, objects by name)
+        self.scopes: dict[str, tuple[set[str], set[str], set[str], list[str], list[str]]] = {}
+        self.rel: dict[str, dict[str, int]] = {}  # robot -> member -> its relationships inside the scope
 
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
             self.places.pop(s, None)
             self.objects.pop(s, None)
             self.edges.pop(s, None)
+            self.links.pop(s, None)
+        for counts in self.rel.values():
+            for s in subjects:
+                counts.pop(s, None)
+
+    def drop_scopes(self) -> None:
+        self.scopes.clear()
+        self.rel.clear()
 
     def clear(self) -> None:
         self.specific.clear()  # a SPARQL Update may change the T-box
         self.places.clear()
         self.objects.clear()
         self.edges.clear()
+        self.links.clear()
+        self.drop_scopes()
+
+
+#: Predicates whose facts make up a robot's scope: a change to one of them drops the kept scopes.
+SCOPE_PREDICATES: frozenset[str] = frozenset({v.RDF_TYPE, v.IS_INSIDE_OF, v.CAN_WORKING_AT, v.IS_LEAF_PLACE,
+                                              v.IS_CONNECTED_TO})
 
 
 def _place_info(facts: FactIndex, p: str, memo: dict[frozenset[str], tuple[str, ...]] | None = None) -> PlaceInfo:
@@ -146,25 +167,33 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
     if not facts.has_type(r, v.ROBOT):
         known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
         raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
-    leaves, places, objects = robot_scope(facts, robot)
+    scope = cache.scopes.get(robot)
+    if scope is None:
+        lv, pl, ob = robot_scope(facts, robot)
+        scope = cache.scopes[robot] = (lv, pl, ob, sorted(pl, key=v.local), sorted(ob, key=v.local))
+    leaves, places, objects, places_by_name, objects_by_name = scope
     place_infos = []
-    for p in sorted(places, key=v.local):  # by name, as schemas.ondemand.patch orders them
+    for p in places_by_name:  # by name, as schemas.ondemand.patch orders them
         info = cache.places.get(p)
         if info is None:
             info = cache.places[p] = _place_info(facts, p, cache.specific)
         place_infos.append(info)
     object_infos = []
-    for o in sorted(objects, key=v.local):
+    for o in objects_by_name:
         oinfo = cache.objects.get(o)
         if oinfo is None:
             oinfo = cache.objects[o] = _object_info(facts, o, cache.specific)
         object_infos.append(oinfo)
     connections = set()
     for p in places:
-        for q in facts.iris(p, v.IS_CONNECTED_TO):
-            if q in places and q != p:
-                a, b = sorted((v.local(p), v.local(q)))
-                connections.add((a, b))
+        links = cache.links.get(p)
+        if links is None:
+            here = v.local(p)
+            links = cache.links[p] = tuple((q, (here, v.local(q)) if here <= v.local(q) else (v.local(q), here))
+                                           for q in facts.iris(p, v.IS_CONNECTED_TO) if q != p)
+        for q, pair in links:
+            if q in places:
+                connections.add(pair)
     asserted_work = sorted(v.local(x) for x in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(x, str))
     cngt = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_GO_THROUGH) if x in leaves)
     cnrip = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_ROTATE_IN_PLACE))
@@ -172,12 +201,16 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
     velocity = _float(facts, r, v.VELOCITY)
     manip = facts.value(r, v.HAS_MANIPULATOR)
     members = places | objects | {r}
+    counts = cache.rel.setdefault(robot, {})
     rel = 0
     for s in members:
-        edges = cache.edges.get(s)
-        if edges is None:
-            edges = cache.edges[s] = _edges(facts, s)
-        rel += sum(1 for o in edges if o in members)
+        n = counts.get(s)
+        if n is None:
+            edges = cache.edges.get(s)
+            if edges is None:
+                edges = cache.edges[s] = _edges(facts, s)
+            n = counts[s] = sum(1 for o in edges if o in members)
+        rel += n
     return OnDemandDatabase(
         robot=robot,
         robot_classes=_most_specific(facts, facts.types(r)),

@@ -166,6 +166,10 @@ def test_cached_ondemand_equals_a_fresh_build_after_updates(core: KnowledgeCore)
         MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=23.5),
         MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
         MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121"),
+        MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box7", object_class="Box", place="corridor11", x=1.0, y=1.0),
+        MapChange(kind=ChangeKind.OBJECT_MOVED, subject="box7", place="road1", x=0.0, y=0.0),
+        MapChange(kind=ChangeKind.PLACE_CLEARED, subject="road3"),
+        MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="corridor11"),
     ]
     for ch in updates:
         core.apply(MapUpdate(changes=(ch,)))
