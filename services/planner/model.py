@@ -190,9 +190,9 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
     neighbours or geometry may differ are redone, the rest is kept. Returns the model and those
     places (what the PDDL problem and the behavior graph must redo), or None when the change
     reaches the working area, the taxonomy or the robot (then build the model anew)."""
+    # what build_model reads of the robot (not where it is: the task's start comes from the request)
     robot_fields = ("robot", "robot_classes", "velocity", "footprint", "has_manipulator", "assigned_at",
-                    "located_at", "can_working_at_asserted", "can_working_at", "can_not_go_through",
-                    "can_not_rotate_in_place")
+                    "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_rotate_in_place")
     if any(getattr(old_db, f) != getattr(db, f) for f in robot_fields):
         return None
     if len(old_db.places) != len(db.places):

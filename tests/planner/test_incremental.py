@@ -29,6 +29,8 @@ def _mutate(db: OnDemandDatabase, rng: random.Random) -> OnDemandDatabase:
     places = list(db.places)
     leaves = [i for i, p in enumerate(places) if p.is_leaf]
     pick = rng.random()
+    if pick < 0.08:  # the robot moved (the gateway's update after every behavior)
+        return dataclasses.replace(db, located_at=places[rng.choice(leaves)].name, revision=db.revision + 1)
     if pick < 0.3:
         i = rng.choice(leaves)
         places[i] = dataclasses.replace(places[i], blocked=not places[i].blocked)
@@ -98,8 +100,9 @@ def test_a_robot_change_builds_anew() -> None:
     request = PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, goal="x")
     model = build_model(db, request)
     assert derive_model(model, db, dataclasses.replace(db, velocity=db.velocity * 2, revision=1), request) is None
-    moved = dataclasses.replace(db, located_at="corridor35", revision=1)
-    assert derive_model(model, db, moved, request) is None
+    moved = dataclasses.replace(db, located_at="corridor35", revision=1)  # the robot's own move: derived
+    out = derive_model(model, db, moved, request)
+    assert out is not None and out[0] == build_model(moved, request) and not out[1]
     p = next(p for p in db.places if p.inside)
     other = dataclasses.replace(db, places=tuple(dataclasses.replace(q, inside=()) if q is p else q
                                                  for q in db.places), revision=1)
