@@ -29,6 +29,13 @@ def test_records_puts_with_schema_and_liveliness(tmp_path: Path, server_session:
                                                  keys: Keys) -> None:
     path = tmp_path / "run.mcap"
     rec = McapRecorder(path, keys).attach(client_session)
+    # the puts below are sent once: wait until the recorder's subscription has reached the publisher
+    probe = server_session.declare_publisher(keys.events)
+    matched = threading.Event()
+    listener = probe.declare_matching_listener(lambda st: st.matching and matched.set())
+    assert probe.matching_status.matching or matched.wait(10)
+    listener.undeclare()
+    probe.undeclare()
     token = server_session.liveliness().declare_token(keys.alive("knowledge", "i1"))
     pub = Publisher(server_session)
     for rev in range(1, 6):
