@@ -23,7 +23,7 @@ from typing import Any
 
 import zenoh
 
-from schemas import ChangeKind, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, decode, encode
+from schemas import ChangeKind, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, TaskKind, decode, encode
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
 from services.knowledge.adapter import knowledge_setup
@@ -157,9 +157,51 @@ def _a_door(kc: KnowledgeCore) -> str:
     return doors[0]
 
 
+def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
+    """A point-to-point guidance on the generated 100x map over Zenoh: warm, and right after a map
+    change (a door state elsewhere; the planner fetches the delta and derives its model)."""
+    from services.knowledge import vocab as v
+
+    kc = KnowledgeCore(resolve_site("x100").turtle, site_name="x100")
+    robot = "kirobot1"
+    db = kc.ondemand(robot)
+    goal = max(p.name for p in db.places if p.is_leaf and not p.blocked and "Corridor" in p.classes
+               and p.name.startswith("corridor1_"))
+    doors = sorted(v.local(d) for d in kc.facts.instances(v.DOOR) if not kc.facts.has_type(d, v.GATE))
+    keys = Keys("bench100")
+    ep = f"tcp/127.0.0.1:{_port()}"
+    with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
+        handles = knowledge_setup(kc, keys)(svc, "k") + planner_setup(keys)(svc, "p")
+        for key in (keys.plan, keys.update):
+            _wait_queryable(cli, key)
+        req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=goal)
+        first = _bus_plan(cli, keys, req)
+        warm, cold = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            _bus_plan(cli, keys, req)
+            warm.append((time.perf_counter() - t0) * 1e3)
+        for i in range(repeats):
+            upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=doors[i % len(doors)],
+                                               state="open" if i % 2 else "closed"),))
+            list(cli.get(keys.update, payload=encode(upd), timeout=10))
+            time.sleep(0.05)  # let the MapChanged event reach the planner first
+            t0 = time.perf_counter()
+            _bus_plan(cli, keys, req)
+            cold.append((time.perf_counter() - t0) * 1e3)
+        for h in handles:
+            h.undeclare()
+    return {"guidance": {"places": len(db.places), "status": first.status.value, "behaviors_count": len(first.behaviors),
+                         "bus_warm_p50_ms": round(_pct(warm, 0.5), 2),
+                         "bus_after_map_change_p50_ms": round(_pct(cold, 0.5), 2), "target_ms": 100}}
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     repeats = 5 if quick else 21
-    return {site: _site_run(site, repeats, kairos=True) for site in ("paper", "skku")}
+    out = {site: _site_run(site, repeats, kairos=True) for site in ("paper", "skku")}
+    if not quick:
+        out["x100"] = _x100_over_zenoh(9)
+    return out
 
 
 def main() -> None:

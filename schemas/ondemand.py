@@ -6,6 +6,7 @@ of one robot built by the knowledge service (places and objects sorted by name, 
 from __future__ import annotations
 
 import dataclasses
+from typing import Protocol, TypeVar
 
 from .errors import ErrorCode, TosmError
 from .messages import OnDemandDatabase, OnDemandDelta
@@ -13,23 +14,42 @@ from .messages import OnDemandDatabase, OnDemandDelta
 __all__ = ["diff", "patch"]
 
 
+class _Named(Protocol):
+    @property
+    def name(self) -> str: ...
+
+
+R = TypeVar("R", bound=_Named)
+
+
 def diff(old: OnDemandDatabase, new: OnDemandDatabase) -> OnDemandDelta:
     """The change from `old` to `new` (records that are the same object or equal are not sent)."""
     if old.robot != new.robot:
         raise TosmError(f"cannot diff the databases of {old.robot!r} and {new.robot!r}", ErrorCode.BAD_REQUEST)
-    before_p = {p.name: p for p in old.places}
-    before_o = {o.name: o for o in old.objects}
-    now_p = {p.name for p in new.places}
-    now_o = {o.name for o in new.objects}
-    places = tuple(p for p in new.places if (q := before_p.get(p.name)) is not p and q != p)
-    objects = tuple(o for o in new.objects if (q := before_o.get(o.name)) is not o and q != o)
-    c_old, c_new = set(old.connections), set(new.connections)
+    places, removed_p = _records(old.places, new.places)
+    objects, removed_o = _records(old.objects, new.objects)
+    if old.connections is new.connections or old.connections == new.connections:
+        added_c: tuple[tuple[str, str], ...] = ()
+        removed_c: tuple[tuple[str, str], ...] = ()
+    else:
+        c_old, c_new = set(old.connections), set(new.connections)
+        added_c, removed_c = tuple(sorted(c_new - c_old)), tuple(sorted(c_old - c_new))
     return OnDemandDelta(
         robot=new.robot, base_revision=old.revision, revision=new.revision,
         head=dataclasses.replace(new, places=(), objects=(), connections=()),
-        places=places, removed_places=tuple(sorted(before_p.keys() - now_p)),
-        objects=objects, removed_objects=tuple(sorted(before_o.keys() - now_o)),
-        connections_added=tuple(sorted(c_new - c_old)), connections_removed=tuple(sorted(c_old - c_new)))
+        places=places, removed_places=removed_p, objects=objects, removed_objects=removed_o,
+        connections_added=added_c, connections_removed=removed_c)
+
+
+def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]]:
+    """(records of `new` that are new or differ, names of `old` gone from `new`)."""
+    if len(old) == len(new) and all(a is b or a.name == b.name for a, b in zip(old, new, strict=True)):
+        # the same names in the same order (the usual case): compare record by record
+        return tuple(b for a, b in zip(old, new, strict=True) if a is not b and a != b), ()
+    before = {r.name: r for r in old}
+    names = {r.name for r in new}
+    changed = tuple(r for r in new if (q := before.get(r.name)) is not r and q != r)
+    return changed, tuple(sorted(before.keys() - names))
 
 
 def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
@@ -37,14 +57,25 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
     if delta.robot != old.robot or delta.base_revision != old.revision:
         raise TosmError(f"a delta of {delta.robot!r} from revision {delta.base_revision} does not apply to the "
                         f"database of {old.robot!r} at revision {old.revision}", ErrorCode.BAD_REQUEST)
-    places = {p.name: p for p in old.places}
-    for name in delta.removed_places:
-        places.pop(name, None)
-    places.update((p.name, p) for p in delta.places)
-    objects = {o.name: o for o in old.objects}
-    for name in delta.removed_objects:
-        objects.pop(name, None)
-    objects.update((o.name, o) for o in delta.objects)
-    conns = (set(old.connections) - set(delta.connections_removed)) | set(delta.connections_added)
-    return dataclasses.replace(delta.head, places=tuple(places[k] for k in sorted(places)),
-                               objects=tuple(objects[k] for k in sorted(objects)), connections=tuple(sorted(conns)))
+    if delta.connections_added or delta.connections_removed:
+        conns = (set(old.connections) - set(delta.connections_removed)) | set(delta.connections_added)
+        connections = tuple(sorted(conns))
+    else:
+        connections = old.connections
+    return dataclasses.replace(delta.head, places=_apply(old.places, delta.places, delta.removed_places),
+                               objects=_apply(old.objects, delta.objects, delta.removed_objects),
+                               connections=connections)
+
+
+def _apply(old: tuple[R, ...], changed: tuple[R, ...], removed: tuple[str, ...]) -> tuple[R, ...]:
+    """`old` with `changed` records put in by name and `removed` names taken out, sorted by name."""
+    if not changed and not removed:
+        return old
+    upd = {r.name: r for r in changed}
+    if not removed and upd.keys() <= {r.name for r in old}:
+        return tuple(upd.get(r.name, r) for r in old)  # only changes: the order stays
+    gone = set(removed)
+    merged = {r.name: r for r in old if r.name not in gone}
+    merged.update(upd)
+    return tuple(merged[k] for k in sorted(merged))
+
