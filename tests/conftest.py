@@ -59,14 +59,23 @@ def wait_linked(a: Any, b: Any, timeout: float = 10.0) -> None:
         token.undeclare()
 
 
-def wait_queryable(session: Any, key: str, timeout: float = 10.0) -> None:
-    """Block until a queryable matching `key` is reachable from `session`."""
-    querier = session.declare_querier(key)
+def _wait_matching(entity: Any, what: str, timeout: float) -> None:
+    """Block until a publisher or querier `entity` matches something, then undeclare it."""
     seen = threading.Event()
-    listener = querier.declare_matching_listener(lambda st: st.matching and seen.set())
+    listener = entity.declare_matching_listener(lambda st: st.matching and seen.set())
     try:
-        if not (querier.matching_status.matching or seen.wait(timeout)):
-            raise TimeoutError(f"no queryable for {key}")
+        if not (entity.matching_status.matching or seen.wait(timeout)):
+            raise TimeoutError(f"no {what}")
     finally:
         listener.undeclare()
-        querier.undeclare()
+        entity.undeclare()
+
+
+def wait_subscriber(session: Any, key: str, timeout: float = 10.0) -> None:
+    """Block until a subscriber matching `key` is known to `session` (so a one-shot put reaches it)."""
+    _wait_matching(session.declare_publisher(key), f"subscriber for {key}", timeout)
+
+
+def wait_queryable(session: Any, key: str, timeout: float = 10.0) -> None:
+    """Block until a queryable matching `key` is reachable from `session`."""
+    _wait_matching(session.declare_querier(key), f"queryable for {key}", timeout)

@@ -25,7 +25,7 @@ from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.adapter import planner_setup
-from tests.conftest import wait_queryable
+from tests.conftest import wait_queryable, wait_subscriber
 
 
 @cache
@@ -46,12 +46,7 @@ def test_plan_key_errors_and_intent(server_session: Any, client_session: Any, ke
 
     sub = client_session.declare_subscriber(keys.intent("kirobot1"), on_intent)
     wait_queryable(client_session, keys.plan)
-    pub = server_session.declare_publisher(keys.intent("kirobot1"))
-    seen = threading.Event()
-    ml = pub.declare_matching_listener(lambda st: st.matching and seen.set())
-    assert pub.matching_status.matching or seen.wait(10)
-    ml.undeclare()
-    pub.undeclare()
+    wait_subscriber(server_session, keys.intent("kirobot1"))
 
     bad = [b"", b"\xc1\xc1", msgpack.packb([1, 2]), msgpack.packb({"robot": "kirobot1"}),
            msgpack.packb({"_type": "tosm.PlanRequest", "_v": 2, "robot": "kirobot1", "task": "guidance"}),

@@ -12,7 +12,7 @@ from schemas import Keys, MapChanged, ServiceInfo, decode, encode
 from services.common.bus import Publisher
 from services.common.recorder import McapRecorder
 from services.common.replay import read_metadata, read_recording, republish
-from tests.conftest import wait_linked
+from tests.conftest import wait_linked, wait_subscriber
 
 
 def _wait_count(rec: McapRecorder, n: int, timeout: float = 10.0) -> None:
@@ -29,13 +29,7 @@ def test_records_puts_with_schema_and_liveliness(tmp_path: Path, server_session:
                                                  keys: Keys) -> None:
     path = tmp_path / "run.mcap"
     rec = McapRecorder(path, keys).attach(client_session)
-    # the puts below are sent once: wait until the recorder's subscription has reached the publisher
-    probe = server_session.declare_publisher(keys.events)
-    matched = threading.Event()
-    listener = probe.declare_matching_listener(lambda st: st.matching and matched.set())
-    assert probe.matching_status.matching or matched.wait(10)
-    listener.undeclare()
-    probe.undeclare()
+    wait_subscriber(server_session, keys.events)  # the puts below are sent once
     token = server_session.liveliness().declare_token(keys.alive("knowledge", "i1"))
     pub = Publisher(server_session)
     for rev in range(1, 6):
@@ -98,14 +92,8 @@ def test_republish_is_byte_identical_and_ordered(tmp_path: Path, server_session:
 
     sub = client_session.declare_subscriber(keys.all, on_sample)
     wait_linked(server_session, client_session)
-    # a subscriber declared on another session becomes known to the publisher asynchronously;
-    # matching status tells us when it is
-    pubr = server_session.declare_publisher(keys.events)
-    seen = threading.Event()
-    listener = pubr.declare_matching_listener(lambda st: st.matching and seen.set())
-    assert pubr.matching_status.matching or seen.wait(10)
-    listener.undeclare()
-    pubr.undeclare()
+    # a subscriber declared on another session becomes known to the publisher asynchronously
+    wait_subscriber(server_session, keys.events)
     n = republish(server_session, path, keys.namespace, speed=None)
     assert n == len(sent)
     assert done.wait(10)

@@ -27,6 +27,7 @@ from services.robot_gateway.ros2 import (
     topic_key,
     type_hash,
 )
+from tests.conftest import wait_subscriber
 
 STAMP = 1_700_000_000_500_000_000  # 1700000000 s + 0.5 s
 
@@ -161,14 +162,7 @@ def paper_db(paper_core: Any) -> Any:
 
 def _linked(server_session: Any, client_session: Any, key: str) -> None:
     """Wait until `client_session` sees a subscriber on `key` (event-driven)."""
-    pub = client_session.declare_publisher(key)
-    seen = threading.Event()
-    listener = pub.declare_matching_listener(lambda st: st.matching and seen.set())
-    try:
-        assert pub.matching_status.matching or seen.wait(10), f"no subscriber on {key}"
-    finally:
-        listener.undeclare()
-        pub.undeclare()
+    wait_subscriber(client_session, key)
 
 
 def test_goal_and_pose_over_zenoh(server_session: Any, client_session: Any) -> None:

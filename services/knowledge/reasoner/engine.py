@@ -269,30 +269,9 @@ class Reasoner:
                                 queue.append((h, True))
         return added, list(conflicts.values())
 
-    def _closure_of(self, roots: Iterable[Triple]) -> list[tuple[Triple, list[Triple]]]:
-        """Each root with the facts its single-premise T-box closure gives (those that have any):
-        `_instances` over the closure, with its steps split by shape for the bulk of type facts."""
-        split = self._closure_split
-        out = []
-        for t in roots:
-            c = split.get(("T", t[2]) if t[1] == RDF_TYPE else ("P", t[1]))
-            if c is None:
-                continue
-            s, _, o = t
-            on_s, on_o, copies = c
-            derived = [(s, p, k) for p, k in on_s]
-            if on_o and o.__class__ is not Lit:
-                derived += [(o, p, k) for p, k in on_o]
-            for from_s, p, kind in copies:
-                subj = s if from_s else o
-                if subj.__class__ is not Lit:
-                    derived.append((subj, p, s if kind == 1 else o))
-            out.append((t, derived))
-        return out
-
     def _closure_bulk(self, roots: set[Triple]) -> set[Triple]:
-        """The roots and their T-box closures as one set: `_closure_of` without the per-root lists,
-        by key, each subject's (object's) constant steps made once however many facts bring them."""
+        """The roots and their T-box closures (`_instances` of each) as one set, made by key: each
+        subject's (object's) constant steps once, however many facts bring them."""
         split = self._closure_split
         groups: dict[Key, list[Triple]] = {}
         for t in roots:
