@@ -41,8 +41,16 @@ KEYS = Keys("tosm")
 BOXES_Q = "PREFIX t: <https://w3id.org/tosmnav/tosm#> SELECT ?b WHERE { ?b a t:Box ; t:isInsideOf t:road1 }"
 
 
+_SAY = threading.Lock()
+
+
 def say(**fields: Any) -> None:
-    print(json.dumps(fields), flush=True)
+    """One JSON line, whole: Zenoh callbacks print from their own threads, and print() writes the
+    text and the newline separately, so two unguarded prints can run into one unreadable line."""
+    line = json.dumps(fields) + "\n"
+    with _SAY:
+        sys.stdout.write(line)
+        sys.stdout.flush()
 
 
 def _get(s: Any, key: str, payload: bytes, enc: str, timeout: float) -> tuple[str, Any]:
