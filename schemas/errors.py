@@ -21,6 +21,7 @@ class ErrorCode(enum.StrEnum):
     UNAVAILABLE = "unavailable"  # a service this one needs did not answer
     FORBIDDEN = "forbidden"
     TIMEOUT = "timeout"
+    STALE = "stale"  # asked for a revision newer than the service has (min_revision)
     INTERNAL = "internal"
 
 

@@ -52,7 +52,8 @@ class PlanRequest(Message):
 
     guidance: goal. delivery: stuff, goal, optional pickup (where the stuff is; default: with the
     robot). surveillance: places (in order), return_home. patrol: region (or places), return_home.
-    `start` overrides the robot's isLocatedAt; `assigned_at` (hours of the day) sets assignedTaskAt.
+    `start` overrides the robot's isLocatedAt; `assigned_at` (hours of the day) plans as if the task
+    were assigned then (Rules 2-3) without writing it into the map.
     """
 
     robot: str
@@ -71,6 +72,10 @@ class PlanRequest(Message):
     blocked: tuple[str, ...] = ()  # extra places to avoid (a re-plan's knowledge)
     cut: tuple[tuple[str, str], ...] = ()  # isConnectedTo pairs removed for this request
     request_id: str = ""
+    # plan on a map revision at least this new (an update's UpdateAck.revision); without it the plan
+    # is made on a revision no older than the newest the knowledge service had acknowledged when the
+    # request reached the planner. PlanReply.revision says which revision was used.
+    min_revision: int | None = None
 
 
 @record
@@ -163,6 +168,7 @@ class OnDemandRequest(Message):
     # the revision of this robot's database the asker holds: the reply may then be an OnDemandDelta
     # from it (when the service still has that revision), else it is the whole OnDemandDatabase
     since: int | None = None
+    min_revision: int | None = None  # refuse (STALE) to answer from an older map
 
 
 @message("tosm.OnDemandDatabase")

@@ -43,6 +43,8 @@ def diff(old: OnDemandDatabase, new: OnDemandDatabase) -> OnDemandDelta:
 
 def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]]:
     """(records of `new` that are new or differ, names of `old` gone from `new`)."""
+    if old is new:  # the asker holds the current database: nothing to compare
+        return (), ()
     if len(old) == len(new) and all(a is b or a.name == b.name for a, b in zip(old, new, strict=True)):
         # the same names in the same order (the usual case): compare record by record
         return tuple(b for a, b in zip(old, new, strict=True) if a is not b and a != b), ()

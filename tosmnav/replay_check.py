@@ -103,7 +103,7 @@ def compare(recorded: Reply, replayed: Reply) -> str | None:
         return None if recorded.payload == replayed.payload else f"payloads differ and do not decode: {exc}"
 
 
-OnDemandFn = Callable[[str, "float | None"], Any]
+OnDemandFn = Callable[..., Any]
 
 
 def _routes(keys: Keys, site: str, planner_ondemand: Callable[[Any], OnDemandFn]
@@ -182,10 +182,10 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
     expected_revision: dict[str, int] = {}
 
     def planner_ondemand(core: Any) -> OnDemandFn:
-        def get(robot: str, assigned_at: float | None) -> Any:
+        def get(robot: str, assigned_at: float | None = None, min_revision: int | None = None) -> Any:
             rev = expected_revision.get("rev")
             db = dbs.get((robot, rev)) if rev is not None else None
-            return db if db is not None else core.ondemand(robot, assigned_at)
+            return db if db is not None else core.ondemand(robot, assigned_at, min_revision)
 
         return get
 

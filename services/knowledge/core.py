@@ -77,6 +77,10 @@ class KnowledgeCore:
         self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
+        # databases for a hypothetical task time (OnDemandRequest.assigned_at), by (robot, revision,
+        # time), and the last one sent per (robot, time): the base of its next delta
+        self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
+        self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
 
     # ------------------------------------------------------------------ queries
@@ -84,14 +88,17 @@ class KnowledgeCore:
         with self._lock:
             return self.store.query(text, accept=accept)
 
-    def ondemand(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
-        """The robot's on-demand database; `assigned_at` first records the task time (Rules 2–3)."""
+    def ondemand(self, robot: str, assigned_at: float | None = None,
+                 min_revision: int | None = None) -> OnDemandDatabase:
+        """The robot's on-demand database at the current revision. With `assigned_at` (hours of the
+        day) it is the database the robot would have if its task were assigned then (Rules 2-3): a
+        read, so nothing is written and the revision does not move; recording a task's time is the
+        explicit update `task_assigned`. `min_revision` refuses (STALE) to answer from a map older
+        than a revision the asker has seen acknowledged."""
         with self._lock:
-            if assigned_at is not None:
-                current = self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT)
-                if current != assigned_at:
-                    self.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.TASK_ASSIGNED, subject=robot,
-                                                            value=assigned_at),), source="planner"))
+            self._check_revision(min_revision)
+            if assigned_at is not None and self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT) != assigned_at:
+                return self._ondemand_at(robot, assigned_at)
             cached = self._ondemand_cache.get(robot)
             if cached is not None and cached.revision == self.revision:
                 return cached
@@ -99,13 +106,54 @@ class KnowledgeCore:
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
             return db
 
+    def _check_revision(self, min_revision: int | None) -> None:
+        if min_revision is not None and min_revision > self.revision:
+            raise TosmError(f"the map is at revision {self.revision}; revision {min_revision} was asked for, "
+                            "which this knowledge service has not acknowledged", ErrorCode.STALE)
+
+    def _ondemand_at(self, robot: str, assigned_at: float) -> OnDemandDatabase:
+        """The database with assignedTaskAt(robot) = `assigned_at`, reasoned on the in-memory map and
+        undone before returning (under the lock, so no other request sees the hypothetical state)."""
+        key = (robot, self.revision, assigned_at)
+        hit = self._what_if.get(key)
+        if hit is not None:
+            return hit
+        cs = plan_changes(self.facts, (MapChange(kind=ChangeKind.TASK_ASSIGNED, subject=robot, value=assigned_at),))
+        add = [t for t in dict.fromkeys(cs.add) if not self.facts.is_asserted(t)]
+        remove = [t for t in dict.fromkeys(cs.remove) if self.facts.is_asserted(t) and t not in add]
+        delta = self.reasoner.apply(add=add, remove=remove)
+        if delta.conflicts:
+            raise UpdateError(f"a task for {robot} at {assigned_at} h would make the map inconsistent: "
+                              + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
+        touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
+        try:
+            self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
+            self._infos.invalidate(touched)
+            db = build_ondemand(self.facts, robot, self.revision, self._infos)
+        finally:
+            undo = self.reasoner.apply(add=remove, remove=add)
+            self.facts.change(remove=[*add, *undo.removed], add_asserted=remove, add_inferred=undo.added)
+            self._infos.invalidate(touched | {t[0] for t in (*undo.added, *undo.removed)})
+        if len(self._what_if) >= 64:
+            self._what_if.pop(next(iter(self._what_if)))
+        self._what_if[key] = db
+        return db
+
     def ondemand_since(self, robot: str, since: int, assigned_at: float | None = None,
-                       ) -> OnDemandDatabase | OnDemandDelta:
+                       min_revision: int | None = None) -> OnDemandDatabase | OnDemandDelta:
         """The robot's database as the change from revision `since` when the last one built for it
-        has that revision (the asker holds it), else the whole database."""
+        (for the same `assigned_at`) has that revision (the asker holds it), else the whole database.
+        Asked at the current revision, the answer is an empty delta: one cheap round trip tells a
+        planner that what it holds is current (read-your-writes)."""
         with self._lock:
-            base = self._ondemand_cache.get(robot)
+            self._check_revision(min_revision)
+            at = assigned_at if self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT) != assigned_at else None
+            base = self._ondemand_cache.get(robot) if at is None else self._what_if_base.get((robot, at))
             db = self.ondemand(robot, assigned_at)
+            if at is not None:
+                self._what_if_base[(robot, at)] = db
+                if len(self._what_if_base) > 256:
+                    self._what_if_base.pop(next(iter(self._what_if_base)))
             if base is not None and base.revision == since:
                 return diff(base, db)
             return db

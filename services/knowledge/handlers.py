@@ -80,12 +80,12 @@ class KnowledgeHandlers:
         robot = req.key[len(prefix):] if req.key.startswith(prefix) else ""
         if not valid_chunk(robot):
             raise TosmError(f"ask {self.keys.ondemand('<robot>')} with one robot name", ErrorCode.BAD_REQUEST)
-        assigned_at = since = None
+        assigned_at = since = min_revision = None
         if req.payload:
             r = decode(req.payload, OnDemandRequest)
             if r.robot != robot:
                 raise TosmError(f"payload robot {r.robot!r} differs from key robot {robot!r}", ErrorCode.BAD_REQUEST)
-            assigned_at, since = r.assigned_at, r.since
-        db = self.core.ondemand(robot, assigned_at) if since is None else self.core.ondemand_since(robot, since,
-                                                                                                  assigned_at)
+            assigned_at, since, min_revision = r.assigned_at, r.since, r.min_revision
+        db = (self.core.ondemand(robot, assigned_at, min_revision) if since is None
+              else self.core.ondemand_since(robot, since, assigned_at, min_revision))
         return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))

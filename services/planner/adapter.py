@@ -2,12 +2,13 @@
 
 Declares `<ns>/planner/plan` and `<ns>/info/planner/<instance>` (queryables), puts
 `<ns>/planner/intent/<robot>` (each robot's current behavior sequence, a new revision per plan),
-subscribes `<ns>/knowledge/events` (to know when cached on-demand databases are stale), and gets
-`<ns>/knowledge/ondemand/<robot>` from the knowledge service.
+and gets `<ns>/knowledge/ondemand/<robot>` from the knowledge service on every request (the change
+since the revision it holds: read-your-writes, see RemoteOnDemand).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Any
 
@@ -15,7 +16,6 @@ from schemas import (
     ErrorCode,
     ErrorReply,
     Keys,
-    MapChanged,
     OnDemandDatabase,
     OnDemandDelta,
     OnDemandRequest,
@@ -35,47 +35,41 @@ __all__ = ["planner_setup", "RemoteOnDemand"]
 
 
 class RemoteOnDemand:
-    """On-demand databases from the knowledge service. Each robot's database is kept until a
-    MapChanged says the map moved on; then the next request asks for the change since the revision
-    held (`OnDemandRequest.since`) and patches it, so a re-plan moves a few records, not the map."""
+    """On-demand databases from the knowledge service, read-your-writes: every call asks the
+    knowledge service for the change since the revision held (`OnDemandRequest.since`), so the answer
+    is never older than the newest update it had acknowledged when the call was made. When nothing
+    changed the reply is an empty delta (one small round trip); when something did, a few records.
+    MapChanged events are not trusted for freshness (they are not ordered with acks, and anyone who
+    may publish could forge a revision)."""
 
     def __init__(self, session: Any, keys: Keys, timeout: float = 5.0) -> None:
         self.session = session
         self.keys = keys
         self.timeout = timeout
-        self._cache: dict[str, OnDemandDatabase] = {}
-        self._revision = -1  # the newest map revision seen (events and replies)
+        self._cache: dict[tuple[str, float | None], OnDemandDatabase] = {}
         self._lock = threading.Lock()
 
-    def on_event(self, sample: Any) -> None:
-        try:
-            ev = decode(sample.payload.to_bytes(), MapChanged)
-        except TosmError:
-            return
+    def __call__(self, robot: str, assigned_at: float | None = None,
+                 min_revision: int | None = None) -> OnDemandDatabase:
         with self._lock:
-            self._revision = max(self._revision, ev.revision)
-
-    def __call__(self, robot: str, assigned_at: float | None) -> OnDemandDatabase:
-        with self._lock:
-            held = self._cache.get(robot)
-            fresh = held is not None and held.revision >= self._revision
-        if held is not None and fresh and (assigned_at is None or held.assigned_at == assigned_at):
-            return held
+            held = self._cache.get((robot, assigned_at))
         try:
-            db = self._fetch(robot, assigned_at, held)
+            db = self._fetch(robot, assigned_at, held, min_revision)
         except TosmError as exc:
             if held is None or exc.code is not ErrorCode.BAD_REQUEST:
                 raise
-            db = self._fetch(robot, assigned_at, None)  # the delta did not fit what we hold: ask for all
+            db = self._fetch(robot, assigned_at, None, min_revision)  # the delta did not fit: ask for all
         with self._lock:
-            self._revision = max(self._revision, db.revision)
-            self._cache[robot] = db
+            self._cache[(robot, assigned_at)] = db
+            if len(self._cache) > 4096:
+                self._cache.pop(next(iter(self._cache)))
         return db
 
-    def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None) -> OnDemandDatabase:
+    def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None,
+               min_revision: int | None) -> OnDemandDatabase:
         import zenoh
 
-        payload = encode(OnDemandRequest(robot=robot, assigned_at=assigned_at,
+        payload = encode(OnDemandRequest(robot=robot, assigned_at=assigned_at, min_revision=min_revision,
                                          since=held.revision if held is not None else None))
         for r in self.session.get(self.keys.ondemand(robot), payload=payload,
                                   encoding=zenoh.Encoding(msgpack_encoding(OnDemandRequest.TYPE)),
@@ -83,6 +77,9 @@ class RemoteOnDemand:
             if r.ok is not None:
                 msg = decode_any(r.ok.payload.to_bytes())
                 if isinstance(msg, OnDemandDelta) and held is not None:
+                    if not (msg.places or msg.removed_places or msg.objects or msg.removed_objects
+                            or msg.connections_added or msg.connections_removed) and msg.head == _head(held):
+                        return held  # unchanged: keep the object, so the planner's caches hit
                     return patch(held, msg)
                 if isinstance(msg, OnDemandDatabase):
                     return msg
@@ -96,15 +93,17 @@ class RemoteOnDemand:
                         ErrorCode.UNAVAILABLE)
 
 
+def _head(db: OnDemandDatabase) -> OnDemandDatabase:
+    return dataclasses.replace(db, places=(), objects=(), connections=())
+
+
 def planner_setup(keys: Keys, service: str = "planner") -> Any:
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         source = RemoteOnDemand(session, keys)
-        events = session.declare_subscriber(keys.events, source.on_event)
         handlers = PlannerHandlers(PlannerCore(ondemand=source), keys,
                                    on_intent=lambda key, msg: key and pub.put(key, msg))
-        out: list[Any] = [events]
-        out += [serve(session, keys, key, fn, service=service, instance=instance)
+        out: list[Any] = [serve(session, keys, key, fn, service=service, instance=instance)
                 for key, fn in handlers.routes().items()]
 
         def info(_req: Request) -> Reply:

@@ -46,6 +46,8 @@ from .validate import validate_plan
 
 __all__ = ["PlannerCore", "Prepared"]
 
+# Where databases come from: (robot, assigned_at) -> the robot's database at a revision no older
+# than any update acknowledged before the call (the adapter's RemoteOnDemand asks every time).
 OnDemand = Callable[[str, float | None], OnDemandDatabase]
 _UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT_FOUND)
 
@@ -148,6 +150,10 @@ class PlannerCore:
                                 f"at most {MAX_CHUNK} characters", ErrorCode.UNKNOWN_ROBOT)
             db: OnDemandDatabase | None = self.ondemand(request.robot, request.assigned_at)
             refusal = None
+            if request.min_revision is not None and db.revision < request.min_revision:
+                refusal = Refusal(PlanStatus.ERROR, f"stale: the knowledge service answered at revision {db.revision}, "
+                                  f"older than min_revision {request.min_revision}; an update with that revision "
+                                  "was never acknowledged by it")
         except TosmError as e:
             db, refusal = None, Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
         t1 = self.clock()

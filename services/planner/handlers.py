@@ -6,14 +6,14 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from schemas import BehaviorSequence, Keys, OnDemandDatabase, PlanReply, PlanRequest, decode, encode
+from schemas import BehaviorSequence, Keys, PlanReply, PlanRequest, decode, encode
 from services.common.bus import Reply, Request, msgpack_encoding
 
 from .core import PlannerCore
 
 __all__ = ["PlannerHandlers"]
 
-OnDemand = Callable[[str, float | None], OnDemandDatabase]
+
 
 
 class PlannerHandlers:

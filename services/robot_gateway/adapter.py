@@ -100,7 +100,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         source = RemoteOnDemand(session, keys, timeout=cfg.timeout)
-        out: list[Any] = [session.declare_subscriber(keys.events, source.on_event)]
+        out: list[Any] = []
         scenario = load_scenario(cfg.scenario) if cfg.scenario is not None else SimScenario()
         speed = cfg.speedup
         sim = SimConfig(tick=cfg.tick, elevator_loss=scenario.elevator_loss,

@@ -8,6 +8,7 @@ from functools import cache
 from typing import Any
 
 import msgpack
+import pytest
 
 from schemas import (
     BehaviorSequence,
@@ -74,15 +75,19 @@ def test_plan_key_errors_and_intent(server_session: Any, client_session: Any, ke
         h.undeclare()
 
 
-def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_database(
+def test_the_planner_reads_its_writes_each_call_asks_for_the_change_since_what_it_holds(
         server_session: Any, client_session: Any, keys: Keys) -> None:
+    """No MapChanged event is awaited: right after an update's ack the next call is at its revision
+    (the knowledge service is asked every time: an empty delta when nothing changed)."""
     from schemas import (
+        ErrorCode,
         MapChange,
-        MapChanged,
         MapUpdate,
         OnDemandDatabase,
         OnDemandDelta,
         ReplyTap,
+        TosmError,
+        UpdateAck,
         decode_any,
     )
     from schemas.messages import ChangeKind
@@ -92,38 +97,35 @@ def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_data
     handles = knowledge_setup(core, keys)(server_session, "k1")
     wait_queryable(client_session, keys.ondemand("kirobot1"))
     rod = RemoteOnDemand(client_session, keys)
-    changed = threading.Event()
+    replies: list[Any] = []
+    got = threading.Event()
 
-    def on_event(s: Any) -> None:
-        rod.on_event(s)
-        if decode(s.payload.to_bytes(), MapChanged).revision >= 1:
-            changed.set()
+    def on_tap(s: Any) -> None:
+        replies.append(decode_any(decode(s.payload.to_bytes(), ReplyTap).payload))
+        got.set()
 
-    kinds: list[str] = []
-    subs = [client_session.declare_subscriber(keys.events, on_event),
-            client_session.declare_subscriber(keys.tap("reply", keys.ondemand("kirobot1")),
-                                              lambda s: kinds.append(decode_any(
-                                                  decode(s.payload.to_bytes(), ReplyTap).payload).TYPE))]
-    deadline = time.monotonic() + 10
-    while not kinds and time.monotonic() < deadline:  # until the tap subscription has reached the service
-        list(client_session.get(keys.ondemand("kirobot1"), timeout=5))
-        time.sleep(0.05)
-    assert kinds, "no reply tap seen"
-    time.sleep(0.1)
-    kinds.clear()
-    first = rod("kirobot1", None)
+    subs = [client_session.declare_subscriber(keys.tap("reply", keys.ondemand("kirobot1")), on_tap)]
+    wait_subscriber(server_session, keys.tap("reply", keys.ondemand("kirobot1")))
+    first = rod("kirobot1")
     assert isinstance(first, OnDemandDatabase) and first.revision == 0
-    assert rod("kirobot1", None) is first  # held: no request
+    assert rod("kirobot1") is first  # asked again, nothing changed: the same object is kept
     upd = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),))
     (r,) = list(client_session.get(keys.update, payload=encode(upd), timeout=10))
-    assert r.ok is not None and changed.wait(10)
-    second = rod("kirobot1", None)
-    assert second.revision == 1 and second == core.ondemand("kirobot1")
+    ack = decode(r.ok.payload.to_bytes(), UpdateAck)
+    second = rod("kirobot1")  # at once: no event awaited
+    assert second.revision == ack.revision == 1 and second == core.ondemand("kirobot1")
     assert next(p for p in second.places if p.name == "corridor35").blocked
-    deadline = time.monotonic() + 5
-    while len(kinds) < 2 and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert kinds == [OnDemandDatabase.TYPE, OnDemandDelta.TYPE]
+    with pytest.raises(TosmError) as exc:
+        rod("kirobot1", None, 2)  # a revision the service never acknowledged
+    assert exc.value.code is ErrorCode.STALE and "revision 1" in exc.value.message
+    deadline = time.monotonic() + 10
+    while len(replies) < 3 and got.wait(max(0.0, deadline - time.monotonic())):
+        got.clear()
+    assert [type(m) for m in replies[:3]] == [OnDemandDatabase, OnDemandDelta, OnDemandDelta]
+    empty, change = replies[1], replies[2]
+    assert not (empty.places or empty.objects or empty.connections_added or empty.connections_removed)
+    assert empty.base_revision == empty.revision == 0
+    assert change.base_revision == 0 and change.revision == 1 and [p.name for p in change.places] == ["corridor35"]
     for s in subs:
         s.undeclare()
     for h in handles:
