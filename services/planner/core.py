@@ -148,10 +148,11 @@ class PlannerCore:
             if not valid_chunk(request.robot):  # it names a key of the knowledge service: refuse before asking
                 raise TosmError(f"robot {request.robot[:80]!r} is not a robot name: letters, digits, '_', '.', '-', "
                                 f"at most {MAX_CHUNK} characters", ErrorCode.UNKNOWN_ROBOT)
-            db: OnDemandDatabase | None = self.ondemand(request.robot, request.assigned_at)
+            got = self.ondemand(request.robot, request.assigned_at)
+            db: OnDemandDatabase | None = got
             refusal = None
-            if request.min_revision is not None and db.revision < request.min_revision:
-                refusal = Refusal(PlanStatus.ERROR, f"stale: the knowledge service answered at revision {db.revision}, "
+            if request.min_revision is not None and got.revision < request.min_revision:
+                refusal = Refusal(PlanStatus.ERROR, f"stale: the knowledge service answered at revision {got.revision}, "
                                   f"older than min_revision {request.min_revision}; an update with that revision "
                                   "was never acknowledged by it")
         except TosmError as e:
