@@ -67,6 +67,8 @@ def synthetic_db(*, floors: int = 3, segments: int = 10, grid: tuple[int, int] =
     objects.append(ObjectInfo(name="automaticdoor_lobby", classes=("AutomaticDoor",), inside="doorway_lobby",
                               x=0.0, y=-3.0, material="glass", sensing="ultrasonic", state="closed"))
     links.append(("corridor1_0", "doorway_lobby"))
+    mid = f"room1_{segments // 2}"  # a box to deliver, where the planner benchmark picks it up
+    objects.append(ObjectInfo(name="cup1", classes=("Cup",), inside=mid, x=(segments // 2) * 6.0, y=7.0, z=0.0))
     gone: set[tuple[int, int]] = set()
     while len(gone) < min(missing_roads, max(0, cols * rows - 2)):
         gone.add((rng.randrange(cols), rng.randrange(1, rows) if rows > 1 else 0))

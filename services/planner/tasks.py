@@ -1,7 +1,9 @@
 """Turn a `PlanRequest` into a checked task specification, or a refusal with a reason.
 
-`start` overrides the robot's isLocatedAt. Delivery picks the stuff up at `pickup`, or where the
-robot starts when no pickup is given. Surveillance inspects `places` in the given order (a place
+`start` overrides the robot's isLocatedAt. Delivery picks the stuff up where the map has it (the
+leaf place the object is inside of, in the robot's on-demand database); `pickup` overrides that (the
+stuff is known to be elsewhere), `carrying` says the robot holds it already. Stuff the database
+does not know is refused. Surveillance inspects `places` in the given order (a place
 listed twice is refused). Patrol checks every planning node inside `region` (isInsideOf ancestry
 over `PlaceInfo.inside`; the region itself if it is a node) or the listed `places`; places of
 the region the robot may not use are skipped and named in the note.
@@ -76,6 +78,18 @@ def _check_place(model: PlanningModel, name: str, role: str) -> Refusal | None:
     return None
 
 
+def _stuff_place(model: PlanningModel, db: OnDemandDatabase, stuff: str) -> str | Refusal:
+    """Where the map has the stuff: the leaf place it is inside of, checked as a pickup place."""
+    obj = next((o for o in db.objects if o.name == stuff), None)
+    if obj is None:
+        return Refusal(PlanStatus.REFUSED, f"stuff {stuff} is not an object in {db.robot}'s on-demand database (the "
+                                           "map's objects where it may work); give `pickup` if it is elsewhere")
+    if obj.inside is None:
+        return Refusal(PlanStatus.REFUSED, f"the map does not say which place stuff {stuff} is in; give `pickup`")
+    bad = _check_place(model, obj.inside, f"the place of {stuff},")
+    return bad if bad is not None else obj.inside
+
+
 def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -> TaskSpec | Refusal:
     start = req.start or db.located_at
     if start is None:
@@ -98,10 +112,16 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
                 return bad
         if kind is TaskKind.GUIDANCE:
             return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal)
+        assert req.stuff is not None
+        known = _stuff_place(model, db, req.stuff)
+        if isinstance(known, Refusal) and not any(o.name == req.stuff for o in db.objects):
+            return known  # unknown stuff: refused whatever `pickup` says
         if req.carrying:  # the robot holds the stuff already: only the drop is left
             return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff, pickup=None)
-        return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff,
-                        pickup=pickup or start)
+        where = known if pickup is None else pickup
+        if isinstance(where, Refusal):
+            return where
+        return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff, pickup=where)
     if kind is TaskKind.SURVEILLANCE:
         if not req.places:
             return Refusal(PlanStatus.REFUSED, "a surveillance task needs places to inspect")

@@ -92,13 +92,14 @@ def test_plan_request_with_sparql_in_a_name_is_refused(site, req: PlanRequest) -
     assert _state(core) == before
 
 
-def test_stuff_is_a_label_not_a_query_term(site) -> None:  # type: ignore[no-untyped-def]
-    """Stuff the robot carries need not be in the map: its name is only echoed in the plan."""
+def test_stuff_is_looked_up_never_a_query_term(site) -> None:  # type: ignore[no-untyped-def]
+    """Stuff must be an object of the map; a name that is not is refused, with or without a pickup."""
     core, _, ph = site
     before = _state(core)
-    req = PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, stuff=EVIL, goal="corridor21")
-    plan = decode(call(ph.plan, Request(key=KEYS.plan, payload=encode(req))).payload, PlanReply)
-    assert plan.behaviors and plan.pddl_valid
+    for pickup in (None, "corridor21"):
+        req = PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, stuff=EVIL, goal="corridor21", pickup=pickup)
+        plan = decode(call(ph.plan, Request(key=KEYS.plan, payload=encode(req))).payload, PlanReply)
+        assert plan.status is PlanStatus.REFUSED and "is not an object" in plan.reason and not plan.behaviors
     assert _state(core) == before
 
 

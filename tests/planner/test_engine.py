@@ -91,8 +91,28 @@ def test_delivery_is_get_then_give_and_optimal() -> None:
     assert r.behaviors[names.index("get_stuff")] == ("get_stuff", "bot1", "cup1")
     # 18 to room14, 10 get, room14 -> c12 -> c11 -> lobby -> r00 -> r10 -> r11: 8 + 10 + 10 + 20, 10 give
     assert r.duration == pytest.approx(18 + 10 + 48 + 10)
+    # no pickup: the stuff is fetched where the map has it (cup1 is inside room14), not at the start
     r = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cup1", goal="c12"))
-    assert r.behaviors[0] == ("get_stuff", "bot1", "cup1")  # with the robot: picked up where it starts
+    names = [b[0] for b in r.behaviors]
+    assert r.status is PlanStatus.SOLVED_OPTIMAL and names.index("get_stuff") > 0
+    before = r.behaviors[names.index("get_stuff") - 1]
+    assert before[0].startswith("goto") and before[3] == "room14"
+    held = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cup1", goal="c12",
+                                             carrying=True))
+    assert "get_stuff" not in [b[0] for b in held.behaviors] and held.behaviors[-1][0] == "give_stuff"
+
+
+def test_unknown_stuff_is_refused_and_a_pickup_overrides_the_map() -> None:
+    r = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cupp1", goal="c12"))
+    assert r.status is PlanStatus.REFUSED and "stuff cupp1 is not an object" in r.reason
+    r = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cupp1", goal="c12",
+                                          pickup="c11"))
+    assert r.status is PlanStatus.REFUSED and "cupp1" in r.reason
+    moved = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cup1", goal="c12",
+                                              pickup="c11"))
+    names = [b[0] for b in moved.behaviors]
+    assert moved.status is PlanStatus.SOLVED_OPTIMAL and "room14" not in {x for b in moved.behaviors for x in b}
+    assert names.count("get_stuff") == 1
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

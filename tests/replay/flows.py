@@ -74,7 +74,7 @@ def run_flows(session: Any, keys: Keys) -> None:
     blocked = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),), source="perception")
     _get(session, keys.update, encode(blocked))
     _get(session, keys.plan, encode(PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, stuff="stuff1",
-                                                goal="road17", start="road2")))
+                                                goal="road17", start="road2", pickup="road2")))
     _get(session, keys.update, encode(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE,
                                                                    subject="nodoor", state="open"),))))
     _get(session, keys.ondemand("nrlab04_1"), encode(OnDemandRequest(robot="nrlab04_1", assigned_at=23.0)))
