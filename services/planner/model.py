@@ -312,31 +312,83 @@ def _spread(model: PlanningModel, source: str) -> set[str]:
     return seen
 
 
-def _borders(model: PlanningModel, side: Iterable[str]) -> dict[str, str]:
-    """Restrictions touching a reachable set: key (place name or 'a|b' for a cut) -> phrase."""
-    out: dict[str, str] = {}
-    for u in side:
-        for w in model.links.get(u, ()):
-            if pair(u, w) in model.cut:
-                a, b = pair(u, w)
-                out[f"{a}|{b}"] = f"the connection {a}–{b} is cut"
-            elif w in model.restricted:
-                out[w] = model.restricted[w]
-    return out
-
-
 def explain_no_route(model: PlanningModel, source: str, target: str, limit: int = 6) -> str:
-    """A reason a person can act on: which restricted places or cut connections separate them."""
+    """A reason a person can act on, naming the cut that matters: when lifting one restriction (a
+    restricted place, a cut connection) would open a route, each such restriction; otherwise the
+    fewest on one route (Dijkstra on the number of restrictions crossed)."""
     head = f"no route from {source} to {target} for {model.robot}"
     if target in model.restricted:
         return f"{head}: {model.restricted[target]}"
-    near = _spread(model, source)
-    far = _spread(model, target)
-    b_near, b_far = _borders(model, near), _borders(model, far)
-    both = sorted(k for k in b_near if k in b_far)
-    keys = both or sorted(b_near)
-    if not keys:
+    near, far = _spread(model, source), _spread(model, target)
+    singles = sorted(_single_obstacles(model, near, far), key=str)
+    if singles:
+        phrases = [_obstacle(model, k) for k in singles]
+        if len(phrases) == 1:
+            return f"{head}: {phrases[0]}"
+        shown = "; ".join(phrases[:limit]) + (f"; and {len(phrases) - limit} more" if len(phrases) > limit else "")
+        return f"{head}: lifting any one of these would open a way: {shown}"
+    lift = _fewest_obstacles(model, source, target)
+    if lift is None:
         return f"{head}: none of the {len(near)} places reachable from {source} connects towards {target}"
-    phrases = [b_near[k] for k in keys[:limit]]
-    more = f"; and {len(keys) - limit} more" if len(keys) > limit else ""
-    return f"{head}: " + "; ".join(phrases) + more
+    if not lift:
+        return (f"{head}: the places connect, but no behavior passes between them on the way (the PDDL "
+                "domain has no action for that step, e.g. from one doorway straight into another)")
+    phrases = [_obstacle(model, k) for k in lift]
+    shown = "; ".join(phrases[:limit]) + (f"; and {len(phrases) - limit} more" if len(phrases) > limit else "")
+    return f"{head}: every way is closed by at least {len(phrases)} obstacles; the fewest, on one way: {shown}"
+
+
+def _obstacle(model: PlanningModel, k: str | tuple[str, str]) -> str:
+    return f"the connection {k[0]}–{k[1]} is cut" if isinstance(k, tuple) else model.restricted[k]
+
+
+def _single_obstacles(model: PlanningModel, near: set[str], far: set[str]) -> set[str | tuple[str, str]]:
+    """Restrictions between the two reachable sets: lifting any one of them joins them."""
+    out: set[str | tuple[str, str]] = set()
+    for u in near:
+        for w in model.links.get(u, ()):
+            if pair(u, w) in model.cut and w in far:
+                out.add(pair(u, w))
+            elif w in model.restricted and any(x in far for x in model.links.get(w, ())):
+                out.add(w)
+    return out
+
+
+def _fewest_obstacles(model: PlanningModel, source: str, target: str) -> list[str | tuple[str, str]] | None:
+    """The obstacles on a route from `source` to `target` that crosses as few of them as possible
+    (ties: the fewest places), in route order; None when no route exists even with every
+    restriction lifted. Dijkstra on (obstacles, hops): entering a restricted place or crossing a
+    cut connection costs one obstacle."""
+    import heapq
+
+    best: dict[str, tuple[int, int]] = {source: (0, 0)}
+    prev: dict[str, str] = {}
+    heap: list[tuple[int, int, str]] = [(0, 0, source)]
+    while heap:
+        n_obs, hops, u = heapq.heappop(heap)
+        if (n_obs, hops) != best.get(u):
+            continue
+        if u == target:
+            break
+        for w in model.links.get(u, ()):
+            step = int(w in model.restricted and w != target) + int(pair(u, w) in model.cut)
+            if w not in model.restricted and not model.usable(w) and w != target:
+                continue  # not a place a route can use at all (not a leaf of the planning graph)
+            cost = (n_obs + step, hops + 1)
+            if cost < best.get(w, (1 << 30, 0)):
+                best[w] = cost
+                prev[w] = u
+                heapq.heappush(heap, (cost[0], cost[1], w))
+    if target not in best:
+        return None
+    route = [target]
+    while route[-1] != source:
+        route.append(prev[route[-1]])
+    route.reverse()
+    out: list[str | tuple[str, str]] = []
+    for u, w in zip(route, route[1:], strict=False):
+        if pair(u, w) in model.cut:
+            out.append(pair(u, w))
+        if w in model.restricted and w != target:
+            out.append(w)
+    return out
