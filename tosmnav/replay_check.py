@@ -122,7 +122,8 @@ def _routes(keys: Keys, site: str, planner_ondemand: Callable[[Any], OnDemandFn]
         from services.planner.handlers import PlannerHandlers
     except ImportError:
         return routes
-    routes.update(PlannerHandlers(PlannerCore(ondemand=planner_ondemand(core)), keys).routes())
+    routes.update(PlannerHandlers(PlannerCore(ondemand=planner_ondemand(core), lookup=core.describe),
+                                 keys).routes())
     return routes
 
 

@@ -158,6 +158,16 @@ class KnowledgeCore:
                 return diff(base, db)
             return db
 
+    def describe(self, name: str) -> str | None:
+        """What a name is in the whole map: "place", "robot" or "object", or None (not in the map).
+        The planner uses it to tell a place outside a robot's area from a misspelt one."""
+        with self._lock:
+            s = v.iri(name)
+            for cls, word in ((v.PLACE, "place"), (v.ROBOT, "robot"), (v.OBJECT, "object")):
+                if self.facts.has_type(s, cls):
+                    return word
+            return None
+
     def robots(self) -> list[str]:
         return sorted(v.local(r) for r in self.facts.instances(v.ROBOT))
 

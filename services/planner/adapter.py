@@ -31,7 +31,7 @@ from services.common.bus import Publisher, Reply, Request, msgpack_encoding, ser
 from .core import PlannerCore
 from .handlers import PlannerHandlers
 
-__all__ = ["planner_setup", "RemoteOnDemand"]
+__all__ = ["planner_setup", "RemoteOnDemand", "RemoteLookup"]
 
 
 class RemoteOnDemand:
@@ -93,6 +93,35 @@ class RemoteOnDemand:
                         ErrorCode.UNAVAILABLE)
 
 
+_DESCRIBE = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#> SELECT ?k WHERE {{ VALUES ?k {{ tosm:Place tosm:Robot "
+             "tosm:Object }} tosm:{name} a ?k }}")
+
+
+class RemoteLookup:
+    """What a name is in the whole map, asked of the knowledge service by SPARQL (only when a
+    request names something outside the robot's database: the refusal path)."""
+
+    def __init__(self, session: Any, keys: Keys, timeout: float = 2.0) -> None:
+        self.session = session
+        self.keys = keys
+        self.timeout = timeout
+
+    def __call__(self, name: str) -> str | None:
+        import json
+
+        from schemas.keys import valid_chunk
+
+        if not valid_chunk(name):
+            return None  # not a name the map can hold (and never spliced into a query)
+        query = _DESCRIBE.format(name=name)
+        for r in self.session.get(self.keys.sparql, payload=query.encode(), timeout=self.timeout):
+            if r.ok is None:
+                return None
+            kinds = {b["k"]["value"].rsplit("#", 1)[-1] for b in json.loads(r.ok.payload.to_bytes())["results"]["bindings"]}
+            return next((w.lower() for w in ("Place", "Robot", "Object") if w in kinds), None)
+        return None
+
+
 def _head(db: OnDemandDatabase) -> OnDemandDatabase:
     return dataclasses.replace(db, places=(), objects=(), connections=())
 
@@ -101,7 +130,7 @@ def planner_setup(keys: Keys, service: str = "planner") -> Any:
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         source = RemoteOnDemand(session, keys)
-        handlers = PlannerHandlers(PlannerCore(ondemand=source), keys,
+        handlers = PlannerHandlers(PlannerCore(ondemand=source, lookup=RemoteLookup(session, keys)), keys,
                                    on_intent=lambda key, msg: key and pub.put(key, msg))
         out: list[Any] = [serve(session, keys, key, fn, service=service, instance=instance)
                 for key, fn in handlers.routes().items()]

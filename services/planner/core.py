@@ -41,7 +41,7 @@ from .pddl import (
     problem_text,
     write_problem,
 )
-from .tasks import Refusal, TaskSpec, resolve_task
+from .tasks import Lookup, Refusal, TaskSpec, resolve_task
 from .validate import validate_plan
 
 __all__ = ["PlannerCore", "Prepared"]
@@ -68,6 +68,9 @@ class PlannerCore:
     seed: int = 0
     timeout: float = 10.0  # external back-ends, seconds
     exact_limit: int = 13  # patrols up to this many places are solved exactly
+    # what a name is in the whole map (for refusals that tell "outside the robot's area" from "not in
+    # the map"); None: only the robot's database is known
+    lookup: Lookup | None = None
     _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
     # planning models and behavior graphs of recent (database, restrictions): a re-plan or the next
     # task of the same robot at the same map revision reuses them (both are pure functions of the key)
@@ -131,7 +134,7 @@ class PlannerCore:
         if not db.velocity or db.velocity <= 0:
             return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
         model, _graph = self._model(db, request)
-        spec = resolve_task(model, db, request)
+        spec = resolve_task(model, db, request, self.lookup)
         if isinstance(spec, Refusal):
             return spec
         problem = build_problem(model, spec)

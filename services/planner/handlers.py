@@ -28,7 +28,7 @@ class PlannerHandlers:
     @classmethod
     def local(cls, knowledge: Any, keys: Keys) -> PlannerHandlers:
         """Handlers over an in-process knowledge core (replay checks, the CLI, tests)."""
-        return cls(PlannerCore(ondemand=knowledge.ondemand), keys)
+        return cls(PlannerCore(ondemand=knowledge.ondemand, lookup=knowledge.describe), keys)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         return {self.keys.plan: self.plan}

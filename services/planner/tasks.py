@@ -11,6 +11,8 @@ the region the robot may not use are skipped and named in the note.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
@@ -18,7 +20,11 @@ from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
 from .model import PlanningModel
 from .taxonomy import is_a
 
-__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region"]
+__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region", "Lookup", "unknown_name"]
+
+# What a name is in the whole map ("place", "robot", "object"), or None: tells a place outside the
+# robot's area (its on-demand database) from a name that is not in the map at all.
+Lookup = Callable[[str], "str | None"]
 
 
 @dataclass(frozen=True)
@@ -61,11 +67,26 @@ def inside_region(model: PlanningModel, region: str) -> list[str]:
     return sorted(n for n, p in model.places.items() if p.is_leaf and under(n))
 
 
-def _check_place(model: PlanningModel, name: str, role: str) -> Refusal | None:
+def unknown_name(model: PlanningModel, name: str, role: str, lookup: Lookup | None) -> str:
+    """Why `name` is not in the robot's database: a place outside its area, something that is not a
+    place, or not in the map at all (with the closest names the robot knows)."""
+    r = model.robot
+    kind = lookup(name) if lookup is not None else None
+    if kind == "place":
+        return f"{role} {name} is a place outside {r}'s working area"
+    if kind is not None:
+        return f"{role} {name} is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a place"
+    near = difflib.get_close_matches(name.strip().lower(), list(model.places), n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    known = "not in the map" if lookup is not None else f"not a place in {r}'s on-demand database"
+    return f"{role} {name[:80]!r} is {known}{hint}"
+
+
+def _check_place(model: PlanningModel, name: str, role: str, lookup: Lookup | None = None) -> Refusal | None:
     r = model.robot
     info = model.places.get(name)
     if info is None:
-        return Refusal(PlanStatus.REFUSED, f"{role} {name} is not a place in {r}'s on-demand database")
+        return Refusal(PlanStatus.REFUSED, unknown_name(model, name, role, lookup))
     if not info.is_leaf:
         return Refusal(PlanStatus.REFUSED, f"{role} {name} is not a leaf place; name a place inside it")
     for cls in ("Doorway", "Elevator"):
@@ -90,14 +111,18 @@ def _stuff_place(model: PlanningModel, db: OnDemandDatabase, stuff: str) -> str 
     return bad if bad is not None else obj.inside
 
 
-def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -> TaskSpec | Refusal:
+def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
+                 lookup: Lookup | None = None) -> TaskSpec | Refusal:
+    for name in {*req.blocked, *(n for c in req.cut for n in c)}:
+        if name not in model.places and (lookup is None or lookup(name) != "place"):
+            return Refusal(PlanStatus.REFUSED, unknown_name(model, name, "blocked/cut entry", lookup))
     start = req.start or db.located_at
     if start is None:
         return Refusal(PlanStatus.REFUSED, f"where {req.robot} is is unknown: give `start`")
     home = req.home if req.home and req.home != start else None
-    if home is not None and (bad_home := _check_place(model, home, "home")):
+    if home is not None and (bad_home := _check_place(model, home, "home", lookup)):
         return bad_home
-    bad = _check_place(model, start, "start")
+    bad = _check_place(model, start, "start", lookup)
     if bad:
         return bad
     kind = req.task
@@ -108,7 +133,7 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
             return Refusal(PlanStatus.REFUSED, "a delivery task needs the stuff to deliver")
         pickup = req.pickup if kind is TaskKind.DELIVERY else None
         for name, role in ((req.goal, "goal"), (pickup, "pickup")):
-            if name is not None and (bad := _check_place(model, name, role)):
+            if name is not None and (bad := _check_place(model, name, role, lookup)):
                 return bad
         if kind is TaskKind.GUIDANCE:
             return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal)
@@ -129,7 +154,7 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
         if twice:
             return Refusal(PlanStatus.REFUSED, f"places listed twice: {', '.join(twice)}; list each once")
         for p in req.places:
-            if bad := _check_place(model, p, "place"):
+            if bad := _check_place(model, p, "place", lookup):
                 return bad
         return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(req.places),
                         return_home=req.return_home, home=home)
@@ -137,12 +162,12 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
     note = ""
     if req.places:
         for p in req.places:
-            if bad := _check_place(model, p, "place"):
+            if bad := _check_place(model, p, "place", lookup):
                 return bad
         todo = sorted(set(req.places))
     elif req.region is not None:
         if req.region not in model.places:
-            return Refusal(PlanStatus.REFUSED, f"region {req.region} is not a place in {req.robot}'s on-demand database")
+            return Refusal(PlanStatus.REFUSED, unknown_name(model, req.region, "region", lookup))
         leaves = inside_region(model, req.region)
         todo = [n for n in leaves if model.is_node(n)]
         skipped = [n for n in leaves if n in model.restricted and not any(

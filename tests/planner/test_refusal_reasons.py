@@ -45,3 +45,37 @@ def test_only_the_obstacles_between_the_two_sides_are_named() -> None:
 
 def test_a_restricted_goal_says_why() -> None:
     assert _plan(goal="r21", blocked=("r21",)) == "goal r21 is blocked"
+
+
+def _paper_plan(**kw: object) -> str:
+    from functools import cache
+
+    from services.knowledge.core import KnowledgeCore
+    from services.knowledge.sites import resolve_site
+
+    @cache
+    def core() -> KnowledgeCore:
+        return KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+
+    kc = core()
+    req = PlanRequest(**kw)  # type: ignore[arg-type]
+    reply = PlannerCore(ondemand=kc.ondemand, lookup=kc.describe).plan(req)
+    assert reply.status is PlanStatus.REFUSED, reply
+    return reply.reason
+
+
+def test_a_place_outside_the_area_is_told_from_one_not_in_the_map() -> None:
+    g = dict(robot="kirobot1", task=TaskKind.GUIDANCE, start="corridor32")
+    assert _paper_plan(**g, goal="road17") == "goal road17 is a place outside kirobot1's working area"
+    assert _paper_plan(**g, goal="coridor11").startswith("goal 'coridor11' is not in the map; did you mean corridor11 ")
+    assert _paper_plan(**g, goal="stuff1") == "goal stuff1 is an object, not a place"
+    assert _paper_plan(**g, goal="no such place") == "goal 'no such place' is not in the map"
+
+
+def test_blocked_and_cut_entries_with_typos_are_refused_with_the_closest_name() -> None:
+    g = dict(robot="nrlab04_1", task=TaskKind.GUIDANCE, goal="road17")
+    for typo in ("raod3", "road3 ", "Road3", "road3\x00"):
+        reason = _paper_plan(**g, blocked=(typo,))
+        assert reason.startswith(f"blocked/cut entry {typo!r} is not in the map") and "road3" in reason
+    reason = _paper_plan(**g, cut=(("road2", "raod3"),))
+    assert "did you mean road3" in reason
