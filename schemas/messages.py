@@ -41,6 +41,8 @@ class TaskKind(enum.StrEnum):
 class PlanStatus(enum.StrEnum):
     SOLVED_OPTIMAL = "solved_optimal"
     SOLVED_SATISFICING = "solved_satisficing"  # a plan with a known lower bound (patrols)
+    # a surveillance or patrol of the places that can be reached; PlanReply.skipped names the rest
+    SOLVED_PARTIAL = "solved_partial"
     UNSOLVABLE = "unsolvable"  # proven: no plan exists; `reason` says which places cut the robot off
     REFUSED = "refused"  # the request asks for something the robot may not do
     ERROR = "error"
@@ -112,6 +114,7 @@ class PlanReply(Message):
     plan: tuple[BehaviorPlan, ...] = ()
     pddl_valid: bool = False
     request_id: str = ""
+    skipped: tuple[tuple[str, str], ...] = ()  # (place, why) of places a partial plan leaves out
 
 
 @message("tosm.BehaviorSequence")

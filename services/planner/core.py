@@ -14,6 +14,7 @@ Replies depend only on the request and the database (the RNG is seeded), except 
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import time
 from collections.abc import Callable
@@ -23,7 +24,7 @@ from typing import Any
 
 from schemas.errors import ErrorCode, TosmError
 from schemas.keys import MAX_CHUNK, valid_chunk
-from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
 
 from . import engine
 from .backends import Backend, BackendResult, PlanningTask, get_backend
@@ -173,23 +174,29 @@ class PlannerCore:
             backend = self._backend(request.backend)
         except BackendUnavailable as e:
             return PlanReply(status=PlanStatus.REFUSED, reason=e.message, **base)
-        task = PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
-                            domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
-                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit,
-                            graph=self._graph(prep.db, request, prep.problem) if request.backend == "tosm" else None)
+        task = self._task(prep, request)
         t2 = self.clock()
         times["problem"] = (t2 - t1) * 1e3
-        try:
-            result = backend.solve(task)
-        except PlannerError as e:
-            result = BackendResult(status=PlanStatus.ERROR, reason=e.message)
-        t3 = self.clock()
-        times["planning"] = (t3 - t2) * 1e3
-        if result.status is PlanStatus.UNSOLVABLE:
+        skipped: list[tuple[str, str]] = []
+        while True:
+            try:
+                result = backend.solve(task)
+            except PlannerError as e:
+                result = BackendResult(status=PlanStatus.ERROR, reason=e.message)
+            if result.status is not PlanStatus.UNSOLVABLE:
+                break
             leg = result.unreachable or engine.solve(prep.spec, prep.problem, task.domain,
                                                      random.Random(self.seed), 0).unreachable
             reason = explain_no_route(prep.model, *leg) if leg else result.reason
-            return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, **base)
+            partial = self._without(prep, leg[1]) if leg else None
+            if partial is None:
+                times["planning"] = (self.clock() - t2) * 1e3
+                return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, skipped=tuple(skipped), **base)
+            skipped.append((leg[1], reason))  # type: ignore[index]
+            prep = partial
+            task = self._task(prep, request)
+        t3 = self.clock()
+        times["planning"] = (t3 - t2) * 1e3
         if result.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
             return PlanReply(status=result.status, reason=result.reason, **base)
         report = validate_plan(prep.problem, result.behaviors, times=result.times, durations=result.durations,
@@ -201,9 +208,32 @@ class PlannerCore:
                              reason=f"the {backend.name} plan fails validation: {step}{report.reason}", **base)
         plan = plan_behaviors(prep.model, result.behaviors, report.durations, result.times)
         lb = result.lower_bound
-        return PlanReply(status=result.status, behaviors=result.behaviors, duration=round(report.duration, 6),
-                         lower_bound=round(lb, 6) if lb is not None else None, reason=result.reason,
-                         plan=plan, pddl_valid=True, **base)
+        status: PlanStatus = result.status
+        why = result.reason
+        if skipped:
+            status = PlanStatus.SOLVED_PARTIAL
+            why = "; ".join(x for x in (f"partial: {len(skipped)} of the places cannot be reached and were "
+                                        "skipped: " + ", ".join(p for p, _ in skipped), why) if x)
+        return PlanReply(status=status, behaviors=result.behaviors, duration=round(report.duration, 6),
+                         lower_bound=round(lb, 6) if lb is not None else None, reason=why,
+                         plan=plan, pddl_valid=True, skipped=tuple(skipped), **base)
+
+    def _task(self, prep: Prepared, request: PlanRequest) -> PlanningTask:
+        return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
+                            domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
+                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit,
+                            graph=self._graph(prep.db, request, prep.problem) if request.backend == "tosm" else None)
+
+    def _without(self, prep: Prepared, place: str) -> Prepared | None:
+        """A surveillance or patrol without one place it cannot reach (None when the place is not one
+        of the task's places, or none would be left: then the task is unsolvable as a whole)."""
+        spec = prep.spec
+        if spec.kind not in (TaskKind.SURVEILLANCE, TaskKind.PATROL) or place not in spec.places \
+                or place in (spec.start, spec.home_place) or len(spec.places) <= 1:
+            return None
+        fewer = dataclasses.replace(spec, places=tuple(p for p in spec.places if p != place))
+        problem = build_problem(prep.model, fewer)
+        return dataclasses.replace(prep, spec=fewer, problem=problem, names=name_map(problem))
 
     def emit_pddl(self, request: PlanRequest, directory: str | Path) -> tuple[Path, Path]:
         """Write domain.pddl and <robot>-<task>.pddl into `directory`; BadRequest if refused."""

@@ -17,7 +17,7 @@ import enum
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, TaskKind
 
 from .errors import BadRequest
 from .model import build_model, pair
@@ -109,7 +109,7 @@ def replan_until_done(plan: Callable[[PlanRequest], PlanReply], db: Callable[[],
     for _ in range(max_rounds):
         reply = plan(requests[-1])
         replies.append(reply)
-        if reply.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+        if not reply.status.value.startswith("solved"):
             return ReplanResult(tuple(replies), tuple(requests), False, reply.reason)
         run = execute(reply)
         done += run.done

@@ -79,3 +79,28 @@ def test_blocked_and_cut_entries_with_typos_are_refused_with_the_closest_name() 
         assert reason.startswith(f"blocked/cut entry {typo!r} is not in the map") and "road3" in reason
     reason = _paper_plan(**g, cut=(("road2", "raod3"),))
     assert "did you mean road3" in reason
+
+
+def test_a_surveillance_with_an_unreachable_place_inspects_the_others_and_says_why() -> None:
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.SURVEILLANCE, places=("c13", "r22", "room14"),
+                      blocked=("r00", "r20"), return_home=True)
+    reply = PlannerCore(ondemand=lambda _r, _a: db).plan(req)
+    assert reply.status is PlanStatus.SOLVED_PARTIAL and reply.pddl_valid
+    inspected = [b[1:] for b in reply.behaviors if b[0] == "inspect_place"]
+    assert inspected == [("bot1", "c13"), ("bot1", "room14")]
+    ((place, why),) = reply.skipped
+    assert place == "r22" and why.startswith("no route from c13 to r22 for bot1: ") and "r00 is blocked" in why
+    assert reply.reason.startswith("partial: 1 of the places cannot be reached and were skipped: r22")
+
+
+def test_a_patrol_skips_what_it_cannot_reach_and_fails_only_when_nothing_is_left() -> None:
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.PATROL, places=("c12", "r22", "r21"), blocked=("r00", "r20"))
+    reply = PlannerCore(ondemand=lambda _r, _a: db).plan(req)
+    assert reply.status is PlanStatus.SOLVED_PARTIAL
+    assert [b[2] for b in reply.behaviors if b[0] == "check"] == ["c12"]
+    assert sorted(p for p, _ in reply.skipped) == ["r21", "r22"]
+    alone = PlannerCore(ondemand=lambda _r, _a: db).plan(
+        PlanRequest(robot="bot1", task=TaskKind.PATROL, places=("r22",), blocked=("r00", "r20")))
+    assert alone.status is PlanStatus.UNSOLVABLE and "r00 is blocked" in alone.reason
