@@ -184,6 +184,7 @@ class OnDemandDatabase(Message):
     velocity: float
     footprint: float | None = None
     has_manipulator: bool = False
+    can_climb_stairs: bool = False  # tosm:canClimbStairs: may use Stair places
     assigned_at: float | None = None
     located_at: str | None = None
     can_working_at_asserted: tuple[str, ...] = ()

@@ -218,6 +218,7 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         velocity=velocity if velocity is not None else 0.5,
         footprint=_float(facts, r, v.FOOTPRINT_SIZE),
         has_manipulator=manip is True,
+        can_climb_stairs=facts.value(r, v.CAN_CLIMB_STAIRS) is True,
         assigned_at=_float(facts, r, v.ASSIGNED_TASK_AT),
         located_at=located[0] if located else None,
         can_working_at_asserted=tuple(asserted_work),

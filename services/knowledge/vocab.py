@@ -86,6 +86,7 @@ SENSING: Final = iri("sensingModality")  # xsd:string implied by material: ultra
 DOOR_STATE: Final = iri("doorState")  # xsd:string: open | closed | ajar | unknown
 IS_BLOCKED: Final = iri("isBlocked")  # xsd:boolean
 HAS_MANIPULATOR: Final = iri("hasManipulator")  # xsd:boolean
+CAN_CLIMB_STAIRS: Final = iri("canClimbStairs")  # xsd:boolean, absent: false
 # explicitModel
 ENTRANCE_SIZE: Final = iri("entranceSize")  # xsd:double, metres
 FOOTPRINT_SIZE: Final = iri("footPrintSize")  # xsd:double, metres

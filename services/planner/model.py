@@ -35,8 +35,18 @@ def pair(a: str, b: str) -> tuple[str, str]:
     return (a, b) if a <= b else (b, a)
 
 
+#: A stair is climbed at 1/STAIR_SLOWDOWN of the robot's velocity: its cost is the 3-D length times this.
+STAIR_SLOWDOWN = 2.0
+
+
 def distance(a: PlaceInfo, b: PlaceInfo) -> float:
-    return round(math.hypot(float(a.x or 0.0) - float(b.x or 0.0), float(a.y or 0.0) - float(b.y or 0.0)), 4)
+    """Planar distance between two places' positions; to or from a stair, the 3-D length (the
+    floors' heights included) times STAIR_SLOWDOWN, so that a stair between floors is not free."""
+    dx, dy = float(a.x or 0.0) - float(b.x or 0.0), float(a.y or 0.0) - float(b.y or 0.0)
+    if is_a(a.classes, "Stair") or is_a(b.classes, "Stair"):
+        dz = float(a.z or 0.0) - float(b.z or 0.0)
+        return round(math.sqrt(dx * dx + dy * dy + dz * dz) * STAIR_SLOWDOWN, 4)
+    return round(math.hypot(dx, dy), 4)
 
 
 @dataclass(frozen=True)
@@ -96,6 +106,8 @@ def _restriction(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], bl
         return f"{p.name} is outside {r}'s working area"
     if p.blocked or p.name in blocked:
         return f"{p.name} is blocked"
+    if is_a(p.classes, "Stair") and not db.can_climb_stairs:
+        return f"{p.name} is a stair and {r} cannot climb stairs (tosm:canClimbStairs)"
     why: list[str] = []
     if at is not None and p.available_start is not None and at < p.available_start \
             or at is not None and p.available_end is not None and at > p.available_end:
@@ -191,7 +203,7 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
     places (what the PDDL problem and the behavior graph must redo), or None when the change
     reaches the working area, the taxonomy or the robot (then build the model anew)."""
     # what build_model reads of the robot (not where it is: the task's start comes from the request)
-    robot_fields = ("robot", "robot_classes", "velocity", "footprint", "has_manipulator", "assigned_at",
+    robot_fields = ("robot", "robot_classes", "velocity", "footprint", "has_manipulator", "can_climb_stairs", "assigned_at",
                     "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_rotate_in_place")
     if any(getattr(old_db, f) != getattr(db, f) for f in robot_fields):
         return None
