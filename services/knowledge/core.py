@@ -27,6 +27,7 @@ from schemas.ondemand import diff
 
 from . import vocab as v
 from .facts import FactIndex
+from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
 from .reasoner import Reasoner
 from .store import QueryResult, TripleStore
@@ -55,23 +56,29 @@ class KnowledgeCore:
                                 "use another --store or the same --site", ErrorCode.BAD_REQUEST)
             self.site_name = stored or site_name
             tbox_triples = list(self.store.triples(v.G_TBOX))
-            asserted = list(self.store.triples(v.G_ASSERTED))
             self.revision = self.store.revision() or 0
             fresh = False
         else:
             self.store.load_turtle(tbox if tbox is not None else tbox_turtle(), v.G_TBOX)
             self.store.load_turtle(site_turtle, v.G_ASSERTED)
             tbox_triples = list(self.store.triples(v.G_TBOX))
-            asserted = list(self.store.triples(v.G_ASSERTED))
             self.revision = 0
             fresh = True
+        # The store keeps values (it writes "5" for "5.0"^^xsd:double); in memory each value is one
+        # literal in the canonical form of its property's range, the form typed updates write too.
+        literals = Literals(tbox_triples)
+        try:
+            asserted = list(dict.fromkeys(literals.all(self.store.triples(v.G_ASSERTED))))
+        except LiteralError as exc:
+            raise TosmError(f"the site {self.site_name} cannot be loaded: {exc.message}", exc.code) from None
         self._tbox = frozenset(tbox_triples)
+        self._literals = literals
         self.reasoner = Reasoner([*tbox_triples, *asserted])
         inferred = self.reasoner.inferred()
         if fresh:
             self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True)
         else:
-            stored_inf = set(self.store.triples(v.G_INFERRED))
+            stored_inf = set(literals.all(self.store.triples(v.G_INFERRED)))
             if stored_inf != set(inferred):
                 self.store.commit(revision=self.revision, inferred_add=inferred, replace_inferred=True)
         self.store.flush()
@@ -180,6 +187,10 @@ class KnowledgeCore:
                 raise UpdateError(f"{len(update.changes)} changes in one update; the limit is 10000",
                                   ErrorCode.TOO_LARGE)
             cs = plan_changes(self.facts, update.changes)
+            try:
+                cs.add = self._literals.all(cs.add)
+            except LiteralError as exc:
+                raise UpdateError(exc.message) from None
             both = set(cs.add) & set(cs.remove)  # a value replaced by itself (an object moved within its place)
             add = list(dict.fromkeys(t for t in cs.add if t not in both and not self.facts.is_asserted(t)))
             remove = list(dict.fromkeys(t for t in cs.remove if t not in both and self.facts.is_asserted(t)))
@@ -229,7 +240,11 @@ class KnowledgeCore:
             for q in scratch.quads_for_pattern(None, None, None, ox.DefaultGraph()):
                 s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
                 assert isinstance(s_, str) and isinstance(p_, str)
-                after.add((s_, p_, o_))
+                try:  # one literal per value: "11" and "11.0" of an xsd:double property are one fact
+                    after.add(self._literals.canonical((s_, p_, o_)))
+                except LiteralError as exc:
+                    raise UpdateError(f"the update writes a literal the ontology's range refuses: {exc.message}",
+                                      ErrorCode.BAD_REQUEST) from None
             add, remove = sorted(after - before, key=repr), sorted(before - after, key=repr)
             if not add and not remove:
                 return UpdateAck(revision=self.revision, applied=0), MapChanged(revision=self.revision)

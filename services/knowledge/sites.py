@@ -26,6 +26,8 @@ DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
 _NAMED = {
     "paper": ("paper_site.ttl", "the experiment site of Joo et al. 2022 (sections 3 and 5): building1-3 "
                                 "and outdoor1, 114 objects, 152 places, 4 robots"),
+    "minimal": ("minimal.ttl", "a minimal complete site: two floors, an elevator, a room behind a door, 1 robot "
+                               "(the site author's example in services/knowledge/data/README.md)"),
     "skku": ("skku.ttl", "the SKKU corporate collaboration center (section 5.4): 7 floors, 3 elevators, "
                          "cafe1, 20 objects, 62 places, 1 robot"),
 }
@@ -51,6 +53,23 @@ def _not_found(spec: str, why: str) -> SiteNotFound:
     return SiteNotFound(f"no site {spec!r}: {why}; available: {', '.join(available())}")
 
 
+def check_site(text: str, source: str) -> None:
+    """Validate a site an author wrote (services/knowledge/validate.py): refuse it with every error,
+    each with its line and fix; log the warnings."""
+    from services.common.logs import get_logger, kv
+
+    from .validate import SiteInvalid, format_findings, validate_site
+
+    findings = validate_site(text)
+    errors = [f for f in findings if f.severity == "error"]
+    for w in (f for f in findings if f.severity == "warning"):
+        get_logger("knowledge").warning("site warning", extra=kv(site=source, line=w.line, finding=str(w)))
+    if errors:
+        shown = format_findings(errors[:20], source) + (f"\n... and {len(errors) - 20} more" if len(errors) > 20 else "")
+        raise SiteInvalid(f"{source} is not a valid TOSM site ({len(errors)} errors; `tosmnav validate {source}` "
+                          f"lists them all):\n{shown}")
+
+
 def resolve_site(spec: str) -> Site:
     spec = spec.strip()
     if spec in _NAMED:
@@ -74,5 +93,6 @@ def resolve_site(spec: str) -> Site:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise _not_found(spec, f"cannot read the file ({exc.strerror})") from None
+        check_site(text, str(path))
         return Site(name=path.stem, turtle=text, description=f"Turtle A-box from {path}")
     raise _not_found(spec, "not a site name, a generator size or a .ttl file")

@@ -68,3 +68,24 @@ def test_conflict_is_an_inconsistency_for_pellet_too() -> None:
     with pytest.raises(owlref.PelletError) as e:
         owlref.pellet_entailments(triples)
     assert "inconsistent" in e.value.message
+
+
+def test_decimal_literals_for_double_properties_are_refused_as_pellet_calls_them_inconsistent() -> None:
+    """Turtle's bare 0.5 is an xsd:decimal; tosm:velocity's range is xsd:double, and OWL 2's value
+    spaces of the two are disjoint. Pellet calls such a site inconsistent; we refuse it at load with
+    the line and the literal to write, and once it is written so, both close it to the same facts."""
+    from services.knowledge.sites import resolve_site
+    from services.knowledge.validate import validate_site
+
+    good = resolve_site("minimal").turtle
+    bad = good.replace('tosm:velocity "0.5"^^xsd:double', "tosm:velocity 0.5")
+    assert bad != good
+    with pytest.raises(owlref.PelletError) as exc:
+        owlref.pellet_entailments(tbox_triples() + parse_turtle(bad))
+    assert exc.value.code.value == "inconsistent"
+    errors = [f for f in validate_site(bad) if f.severity == "error"]
+    assert errors and all(f.subject == "robot1" for f in errors)
+    assert any('write "0.5"^^xsd:double' in f.message for f in errors)
+    triples = tuple(tbox_triples() + parse_turtle(good))
+    r = Reasoner(triples)
+    assert owlref.engine_facts(r, r.schema) == owlref.pellet_entailments(triples)
