@@ -341,6 +341,8 @@ def plan_track(behaviors: Iterable[Sequence[str]], label: str = "") -> PlanTrack
             hops = [args[0], args[1]]
         elif name == "goto_place_through_doorway" and len(args) >= 3:
             hops = [args[0], args[2], args[1]]
+        elif name == "goto_place_through_doorways" and len(args) >= 4:
+            hops = [args[0], args[2], args[3], args[1]]
         elif name == "move_floor_using_elevator" and len(args) >= 5:
             hops = [args[0], args[2], args[4], args[3], args[1]]
             rides.append((args[2], args[4], args[3]))

@@ -71,7 +71,7 @@ def expand(model: PlanningModel, behavior: Sequence[str]) -> tuple[ActionStep, .
     for a in entry["actions"]:
         name = a.get("manipulator", a["name"]) if model.has_manipulator and "manipulator" in a else a["name"]
         if a.get("per") == "door":
-            for door in model.doors.get(bind["dw"], ()):
+            for door in model.doors.get(bind[a.get("of", "dw")], ()):
                 out.append(ActionStep(name=name, args=(door.name,), sensor=sensor_for(door.sensing, door.material)))
             continue
         args = tuple(bind[x] for x in a["args"])

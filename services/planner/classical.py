@@ -49,6 +49,7 @@ _DOMAIN: Final = """\
     (canWorkingAt ?r - robot ?p - place)
     (route ?r - robot ?from ?to - leafplace)
     (door_route ?r - robot ?from ?to - leafplace ?dw - doorway)
+    (doors_route ?r - robot ?from ?to - leafplace ?dw1 ?dw2 - doorway)
     (elevator_route ?r - robot ?from ?to - leafplace ?dw_from ?dw_to - doorway ?ev - elevator)
     (holding ?r - robot ?s - stuff)
     (deliver_complete ?r - robot ?s - stuff ?p - place)
@@ -58,7 +59,8 @@ _DOMAIN: Final = """\
   (:functions
     (total-cost) - number
     (move_cost ?from ?to - leafplace) - number
-    (door_cost ?from ?to - leafplace ?dw - doorway) - number)
+    (door_cost ?from ?to - leafplace ?dw - doorway) - number
+    (doors_cost ?from ?to - leafplace ?dw1 ?dw2 - doorway) - number)
 
   (:action goto_place
     :parameters (?r - robot ?from ?to - leafplace)
@@ -71,6 +73,12 @@ _DOMAIN: Final = """\
     :precondition (and (isLocatedAt ?r ?from) (door_route ?r ?from ?to ?dw))
     :effect (and (not (isLocatedAt ?r ?from)) (isLocatedAt ?r ?to)
                  (increase (total-cost) (door_cost ?from ?to ?dw))))
+
+  (:action goto_place_through_doorways
+    :parameters (?r - robot ?from ?to - leafplace ?dw1 ?dw2 - doorway)
+    :precondition (and (isLocatedAt ?r ?from) (doors_route ?r ?from ?to ?dw1 ?dw2))
+    :effect (and (not (isLocatedAt ?r ?from)) (isLocatedAt ?r ?to)
+                 (increase (total-cost) (doors_cost ?from ?to ?dw1 ?dw2))))
 
   (:action move_floor_using_elevator
     :parameters (?r - robot ?from ?to - leafplace ?dw_from ?dw_to - doorway ?ev - elevator)
@@ -216,6 +224,14 @@ def _routes(problem: PddlProblem, domain: Domain
                             init.add(("door_route", r, a, c, b))
                             durations[("goto_place_through_doorway", r, a, c, b)] = d
                             costs[("door_cost", a, c, b)] = _cost(d)
+                    elif kind.get(c) == "doorway" and c != b and ok(c):
+                        for t in nbrs.get(c, ()):
+                            if t != a and kind.get(t) == "leafplace" and ok(t):
+                                d = dur("goto_place_through_doorways", a, t, b, c)
+                                if d is not None:
+                                    init.add(("doors_route", r, a, t, b, c))
+                                    durations[("goto_place_through_doorways", r, a, t, b, c)] = d
+                                    costs[("doors_cost", a, t, b, c)] = _cost(d)
                     elif kind.get(c) == "elevator" and ok(c):
                         for dwb in nbrs.get(c, ()):
                             if dwb == b or kind.get(dwb) != "doorway" or not ok(dwb):

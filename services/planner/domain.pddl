@@ -2,7 +2,8 @@
 ;
 ; Types: `leafplace` is a planning node, i.e. a leaf place that is neither a Doorway nor an
 ; Elevator; doorways and elevators are their own place types so that a planner cannot stop in
-; them (moving through them is what goto_place_through_doorway and move_floor_using_elevator do).
+; them (moving through them is what goto_place_through_doorway, goto_place_through_doorways (two
+; doorways in a row: a double-door entrance, an airlock) and move_floor_using_elevator do).
 ; The problem lists only the places the robot may use, `isConnectedTo` only between them (both
 ; directions), `distance` for every listed connection, and `canGoThrough`/`canWorkingAt` for every
 ; usable place; the conditions below re-check them as the paper's Listing 3 does.
@@ -54,6 +55,26 @@
       (over all (canWorkingAt ?r ?dw))
       (over all (isConnectedTo ?from ?dw))
       (over all (isConnectedTo ?dw ?to))
+      (at start (isLocatedAt ?r ?from)))
+    :effect (and
+      (at start (not (isLocatedAt ?r ?from)))
+      (at end (isLocatedAt ?r ?to))))
+
+  (:durative-action goto_place_through_doorways
+    :parameters (?r - robot ?from ?to - leafplace ?dw1 ?dw2 - doorway)
+    :duration (= ?duration (/ (+ (distance ?from ?dw1) (+ (distance ?dw1 ?dw2) (distance ?dw2 ?to))) (velocity ?r)))
+    :condition (and
+      (over all (canGoThrough ?r ?from))
+      (over all (canGoThrough ?r ?to))
+      (over all (canGoThrough ?r ?dw1))
+      (over all (canGoThrough ?r ?dw2))
+      (over all (canWorkingAt ?r ?from))
+      (over all (canWorkingAt ?r ?to))
+      (over all (canWorkingAt ?r ?dw1))
+      (over all (canWorkingAt ?r ?dw2))
+      (over all (isConnectedTo ?from ?dw1))
+      (over all (isConnectedTo ?dw1 ?dw2))
+      (over all (isConnectedTo ?dw2 ?to))
       (at start (isLocatedAt ?r ?from)))
     :effect (and
       (at start (not (isLocatedAt ?r ?from)))

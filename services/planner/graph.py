@@ -4,6 +4,8 @@ Nodes are the problem's `leafplace` objects; an edge is one movement behavior wh
 duration the domain gives it, computed with the same arithmetic as the PDDL expressions:
 - `goto_place r a b` when a isConnectedTo b: distance(a, b) / velocity;
 - `goto_place_through_doorway r a b dw` when a-dw-b: (distance(a, dw) + distance(dw, b)) / velocity;
+- `goto_place_through_doorways r a b dw1 dw2` when a-dw1-dw2-b (two doorways in a row): the sum of
+  the three distances / velocity;
 - `move_floor_using_elevator r a b dwa dwb ev` when a-dwa-ev-dwb-b (dwa != dwb): the domain's 60 s.
 Between two nodes only the cheapest behavior is kept (ties: the smaller behavior tuple), and
 Dijkstra breaks ties by node name, so paths are deterministic.
@@ -66,6 +68,13 @@ class _Rows:
                             and ("distance", b, c) in dist:
                         cost = (dist[("distance", a, b)] + dist[("distance", b, c)]) / v
                         offer(Edge(c, cost, ("goto_place_through_doorway", robot, a, c, b)))
+                    elif kind.get(c) == "doorway" and c != b and ("distance", a, b) in dist \
+                            and ("distance", b, c) in dist:
+                        for t in nbrs.get(c, ()):
+                            if t != a and kind.get(t) == "leafplace" and ("distance", c, t) in dist:
+                                cost = (dist[("distance", a, b)] + (dist[("distance", b, c)]
+                                                                    + dist[("distance", c, t)])) / v
+                                offer(Edge(t, cost, ("goto_place_through_doorways", robot, a, t, b, c)))
                     elif kind.get(c) == "elevator" and elevator is not None:
                         for dwb in nbrs.get(c, ()):
                             if dwb == b or kind.get(dwb) != "doorway":

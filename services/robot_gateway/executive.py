@@ -54,7 +54,7 @@ from .driver import Driver
 __all__ = ["Executive", "failure_of", "start_place_of"]
 
 SOLVED = (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING, PlanStatus.SOLVED_PARTIAL)
-MOVING = ("goto_place", "goto_place_through_doorway", "move_floor_using_elevator")
+MOVING = ("goto_place", "goto_place_through_doorway", "goto_place_through_doorways", "move_floor_using_elevator")
 ELEVATOR_ACTIONS = ("find_elevator", "wait_until_opened", "call_elevator", "push_button", "enter_elevator",
                     "select_floor", "wait_until_arrived")
 

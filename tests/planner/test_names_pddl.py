@@ -37,7 +37,8 @@ def test_name_map_keeps_safe_names_and_splits_case_collisions() -> None:
 
 def test_domain_has_the_papers_actions_and_listing3() -> None:
     d = load_domain()
-    assert set(d.actions) == {"goto_place", "goto_place_through_doorway", "move_floor_using_elevator",
+    assert set(d.actions) == {"goto_place", "goto_place_through_doorway", "goto_place_through_doorways",
+                              "move_floor_using_elevator",
                               "get_stuff", "give_stuff", "inspect_place", "check"}
     g = d.actions["goto_place"]
     assert g.params == (("?r", "robot"), ("?from", "leafplace"), ("?to", "leafplace"))
