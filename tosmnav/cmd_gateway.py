@@ -76,11 +76,10 @@ _QUIET = {"planned", "behavior_done", "failure", "replanning", "finished"}
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    import zenoh
 
-    from schemas import Keys, PlanRequest, TaskKind, TosmError, decode, encode
+    from schemas import Keys, PlanRequest, TaskKind, TosmError, decode
     from schemas.robot import CancelRequest, TaskEvent, TaskOutcome, TaskReply
-    from services.common.bus import msgpack_encoding
+    from services.common.client import NoReply, request
     from services.common.lifecycle import open_session
     from tosmnav.commands import _client_settings, _fail
 
@@ -119,15 +118,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         sub = None if args.cancel else session.declare_subscriber(keys.robot(args.robot, "events"), on_event)
         try:
-            replies = list(session.get(key, payload=encode(msg), encoding=zenoh.Encoding(msgpack_encoding(msg.TYPE)),
-                                       timeout=30.0))
-            if not replies:
-                print(f"no robot gateway answers {key}: is it running (tosmnav status)?", file=sys.stderr)
+            try:
+                reply = request(session, key, msg, TaskReply, 30.0)
+            except NoReply as exc:
+                print(f"no robot gateway answers {key} ({exc.message}): is it running (tosmnav status)?",
+                      file=sys.stderr)
                 return 1
-            r = replies[0]
-            if r.ok is None:
-                return int(_fail(r.err.payload.to_bytes()))
-            reply = decode(r.ok.payload.to_bytes(), TaskReply)
+            except TosmError as exc:
+                return _fail(exc)
             verb = "cancel" if args.cancel else "task"
             print(f"{verb} {reply.task_id or '-'} on {reply.robot}: {'accepted' if reply.accepted else 'refused'}"
                   + (f" — {reply.reason}" if reply.reason else ""), flush=True)

@@ -12,7 +12,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
+from schemas import ErrorCode, Keys, TosmError
+from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
 from services.common.lifecycle import install_stop_signals, instance_id, open_session, run_service
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
@@ -220,22 +221,9 @@ def cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _get_one(session: Any, key: str, payload: bytes, encoding: str, timeout: float) -> tuple[bool, bytes, str]:
-    import zenoh
-
-    for r in session.get(key, payload=payload, encoding=zenoh.Encoding(encoding), timeout=timeout):
-        if r.ok is not None:
-            return True, r.ok.payload.to_bytes(), str(r.ok.encoding)
-        return False, r.err.payload.to_bytes(), str(r.err.encoding)
-    raise TosmError(f"no service answers {key}: is the site up? (tosmnav status)", ErrorCode.UNAVAILABLE)
-
-
-def _fail(payload: bytes) -> int:
-    try:
-        err = decode(payload, ErrorReply)
-        print(f"error {err.code.value}: {err.message}", file=sys.stderr)
-    except TosmError:
-        print(f"error: {payload[:500]!r}", file=sys.stderr)
+def _fail(exc: TosmError) -> int:
+    """An error reply: the service answered and refused (no answer at all raises NoReply)."""
+    print(f"error {exc.code.value}: {exc.message}", file=sys.stderr)
     return 1
 
 
@@ -243,15 +231,18 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     text = Path(args.query[1:]).read_text() if args.query.startswith("@") else args.query
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
-        ok, payload, _enc = _get_one(session, keys.sparql, text.encode(), "application/sparql-query", args.timeout)
-    if not ok:
-        return _fail(payload)
+        try:
+            payload, _enc = request_bytes(session, keys.sparql, text.encode(), SPARQL_QUERY, args.timeout)
+        except NoReply:
+            raise
+        except TosmError as exc:
+            return _fail(exc)
     sys.stdout.write(payload.decode() + "\n")
     return 0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from schemas import PlanReply, PlanRequest, TaskKind, encode
+    from schemas import PlanReply, PlanRequest, TaskKind
 
     req = PlanRequest(robot=args.robot, task=TaskKind(args.task), goal=args.goal, stuff=args.stuff,
                       pickup=args.pickup, places=tuple(p for p in args.places.split(",") if p), region=args.region,
@@ -268,10 +259,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         return 0
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
-        ok, payload, _enc = _get_one(session, keys.plan, encode(req), "application/msgpack", args.timeout)
-    if not ok:
-        return _fail(payload)
-    reply = decode(payload, PlanReply)
+        try:
+            reply = request(session, keys.plan, req, PlanReply, args.timeout)
+        except NoReply:
+            raise
+        except TosmError as exc:
+            return _fail(exc)
     print(f"{reply.status.value}: {len(reply.behaviors)} behaviors, {reply.duration:.1f} s"
           + (f" — {reply.reason}" if reply.reason else ""))
     for i, b in enumerate(reply.behaviors, 1):
@@ -289,8 +282,7 @@ def cmd_record(args: argparse.Namespace) -> int:
         rec = McapRecorder(args.file, keys).attach(session)
         try:
             # ask every service who it is, so that replay --check can rebuild its core
-            for _r in session.get(keys.info("*", "*"), timeout=2.0):
-                pass
+            service_infos(session, keys, timeout=2.0)
             print(f"recording {keys.all} to {args.file} (Ctrl-C stops)", flush=True)
             stop.wait(args.duration)
         finally:

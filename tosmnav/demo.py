@@ -19,10 +19,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import zenoh
-
-from schemas import ErrorReply, Keys, PlanReply, TosmError, decode, encode
+from schemas import Keys, PlanReply, TosmError, decode
 from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
+from services.common.client import request, service_infos
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings
@@ -42,15 +41,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _get(session: Any, key: str, payload: bytes, timeout: float = 30.0) -> bytes:
-    for r in session.get(key, payload=payload, encoding=zenoh.Encoding("application/msgpack"), timeout=timeout):
-        if r.ok is not None:
-            return bytes(r.ok.payload.to_bytes())
-        err = decode(r.err.payload.to_bytes(), ErrorReply)
-        raise TosmError(f"{key}: {err.message}", err.code)
-    raise TosmError(f"no reply on {key}")
 
 
 def _print_plan(title: str, reply: PlanReply) -> None:
@@ -89,7 +79,7 @@ def _execute(session: Any, keys: Keys, scenarios: list[Scenario], timeout: float
     try:
         for sc in scenarios:
             req = dataclasses.replace(sc.request, request_id=f"demo-{sc.name}")
-            reply = decode(_get(session, keys.robot(req.robot, "task"), encode(req)), TaskReply)
+            reply = request(session, keys.robot(req.robot, "task"), req, TaskReply, 30.0)
             if not reply.accepted:
                 raise TosmError(f"{req.robot} refused {sc.name}: {reply.reason}")
         deadline = time.monotonic() + timeout
@@ -155,11 +145,10 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
             wait_for_services(session, keys, SERVICES, 180.0, procs.check_alive)
             rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
             try:
-                for _r in session.get(keys.info("*", "*"), timeout=5.0):
-                    pass
+                service_infos(session, keys, timeout=5.0)
                 for sc in scenarios:
                     t0 = time.perf_counter()
-                    reply = decode(_get(session, keys.plan, encode(sc.request)), PlanReply)
+                    reply = request(session, keys.plan, sc.request, PlanReply, 30.0)
                     plan_rows.append(format_row(sc, reply, (time.perf_counter() - t0) * 1e3))
                     if sc.expected is not None:
                         _print_plan(sc.title + " (planned over Zenoh)", reply)

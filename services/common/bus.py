@@ -15,12 +15,12 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
-from schemas import ErrorCode, ErrorReply, Keys, QueryTap, ReplyTap, TosmError, encode
+from schemas import ErrorCode, ErrorReply, Keys, QueryTap, ReplyTap, ServiceInfo, TosmError, encode
 from schemas.codec import MSGPACK
 
 from .logs import get_logger, kv
 
-__all__ = ["Request", "Reply", "Handler", "serve", "error_reply", "msgpack_encoding", "Publisher"]
+__all__ = ["Request", "Reply", "Handler", "serve", "serve_info", "error_reply", "msgpack_encoding", "Publisher"]
 
 log = get_logger("bus")
 
@@ -117,6 +117,21 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
                                              encoding=reply.encoding, service=service, seq=seq)), ReplyTap.TYPE)
 
     return session.declare_queryable(key, on_query, complete=complete)
+
+
+def serve_info(session: Any, keys: Keys, service: str, instance: str,
+               info: Callable[[], ServiceInfo] | None = None) -> Any:
+    """Declare `<ns>/info/<service>/<instance>`, answering with `info()` (asked at each query, so
+    that a revision is current) or with the bare service and instance."""
+
+    def describe() -> ServiceInfo:
+        return info() if info is not None else ServiceInfo(service=service, instance=instance)
+
+    def handler(_req: Request) -> Reply:
+        msg = describe()
+        return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
+
+    return serve(session, keys, keys.info(service, instance), handler, service=service, instance=instance)
 
 
 def _put(session: Any, key: str, payload: bytes, type_name: str) -> None:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import threading
 from typing import Any
 
-from schemas import Keys, ServiceInfo, encode
-from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve
+from schemas import Keys, ServiceInfo
+from services.common.bus import Publisher, serve, serve_info
 
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
@@ -27,11 +27,8 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge")
         out = [serve(session, keys, key, fn, service=service, instance=instance, lock=serial)
                for key, fn in handlers.routes().items()]
 
-        def info(_req: Request) -> Reply:
-            msg = ServiceInfo(service=service, instance=instance, site=core.site_name, revision=core.revision)
-            return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
-
-        out.append(serve(session, keys, keys.info(service, instance), info, service=service, instance=instance))
+        out.append(serve_info(session, keys, service, instance, lambda: ServiceInfo(
+            service=service, instance=instance, site=core.site_name, revision=core.revision)))
         return out
 
     return setup

@@ -18,21 +18,10 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from schemas import (
-    ErrorCode,
-    ErrorReply,
-    Keys,
-    MapChanged,
-    MapUpdate,
-    OnDemandDatabase,
-    ServiceInfo,
-    TosmError,
-    UpdateAck,
-    decode,
-    encode,
-)
+from schemas import Keys, MapChanged, MapUpdate, TosmError, decode
 from schemas.sensors import RgbdFrame, UltrasonicScan, blocked_key, sensor_key
-from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve
+from services.common.bus import Publisher, serve_info
+from services.common.client import KnowledgeClient
 from services.common.logs import get_logger, kv
 
 from .core import FrameResult, PerceptionConfig, PerceptionCore
@@ -43,19 +32,6 @@ __all__ = ["perception_setup", "PerceptionWorker"]
 log = get_logger("perception")
 
 
-def _get(session: Any, key: str, payload: bytes, type_name: str, reply_cls: type, timeout: float) -> Any:
-    import zenoh
-
-    for r in session.get(key, payload=payload or None, encoding=zenoh.Encoding(msgpack_encoding(type_name)),
-                         timeout=timeout):
-        if r.ok is not None:
-            return decode(r.ok.payload.to_bytes(), reply_cls)
-        raw = r.err.payload.to_bytes()
-        err = decode(raw, ErrorReply) if raw[:1] else None
-        raise TosmError(err.message if err else f"{key} answered with an error", err.code if err else ErrorCode.INTERNAL)
-    raise TosmError(f"no answer on {key} within {timeout} s: is the knowledge service running?", ErrorCode.UNAVAILABLE)
-
-
 class PerceptionWorker:
     """One thread that owns the cores; `undeclare()` stops it (run_service calls it at shutdown)."""
 
@@ -63,6 +39,7 @@ class PerceptionWorker:
                  timeout: float = 5.0) -> None:
         self.session, self.keys, self.timeout = session, keys, timeout
         self.pub = Publisher(session)
+        self.knowledge = KnowledgeClient(session, keys, timeout=timeout)
         self.cores = {r: make_core(r) for r in robots}
         self.stale = {r: True for r in robots}
         self.q: queue.Queue[tuple[str, str, bytes] | None] = queue.Queue(maxsize=32)
@@ -81,14 +58,14 @@ class PerceptionWorker:
             decode(payload, MapChanged)
         except TosmError:
             return
+        self.knowledge.on_event_bytes(payload)
         for r in self.stale:
             self.stale[r] = True
 
     def _refresh(self, robot: str) -> None:
         if not self.stale[robot]:
             return
-        db = _get(self.session, self.keys.ondemand(robot), b"", "tosm.OnDemandRequest", OnDemandDatabase, self.timeout)
-        self.cores[robot].set_database(db)
+        self.cores[robot].set_database(self.knowledge.ondemand(robot))
         self.stale[robot] = False
 
     def _run(self) -> None:
@@ -121,7 +98,7 @@ class PerceptionWorker:
 
     def _send(self, upd: MapUpdate) -> None:
         try:
-            ack = _get(self.session, self.keys.update, encode(upd), MapUpdate.TYPE, UpdateAck, self.timeout)
+            ack = self.knowledge.update(upd)
             log.info("map updated", extra=kv(revision=ack.revision, changes=len(upd.changes), id=upd.request_id))
         except TosmError as exc:
             log.warning("map update refused", extra=kv(id=upd.request_id, code=exc.code.value, error=exc.message))
@@ -151,11 +128,7 @@ def perception_setup(keys: Keys, robots: tuple[str, ...], config: PerceptionConf
                     sensor_key(keys.namespace, r, kind),
                     lambda s, r=r, kind=kind: worker.enqueue(kind, r, s.payload.to_bytes())))
 
-        def info(_req: Request) -> Reply:
-            msg = ServiceInfo(service=service, instance=instance)
-            return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
-
-        out.append(serve(session, keys, keys.info(service, instance), info, service=service, instance=instance))
+        out.append(serve_info(session, keys, service, instance))
         return out
 
     return setup

@@ -16,7 +16,6 @@ from typing import Any
 
 from schemas import (
     ErrorCode,
-    ErrorReply,
     Keys,
     MapUpdate,
     PlanReply,
@@ -25,12 +24,11 @@ from schemas import (
     TosmError,
     UpdateAck,
     decode,
-    encode,
 )
 from schemas.robot import WorldEvent
-from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve
+from services.common.bus import Publisher, serve, serve_info
+from services.common.client import KnowledgeClient, request
 from services.common.logs import get_logger, kv
-from services.planner.adapter import RemoteOnDemand
 
 from .config import GatewayConfig
 from .driver import load_fleet
@@ -39,45 +37,17 @@ from .sim.robot import SimConfig
 from .sim.scenario import SimScenario, load_scenario
 from .tasks import TaskRunner
 
-__all__ = ["gateway_setup", "remote_call"]
+__all__ = ["gateway_setup"]
 
 log = get_logger("robot_gateway")
-_ROBOTS = "SELECT DISTINCT ?r WHERE { GRAPH ?g { ?r a <https://w3id.org/tosmnav/tosm#Robot> } } ORDER BY ?r"
 
 
-def remote_call(session: Any, key: str, msg: Any, reply_type: Any, timeout: float) -> Any:
-    import zenoh
-
-    for r in session.get(key, payload=encode(msg), encoding=zenoh.Encoding(msgpack_encoding(msg.TYPE)),
-                         timeout=timeout):
-        if r.ok is not None:
-            return decode(r.ok.payload.to_bytes(), reply_type)
-        raw = r.err.payload.to_bytes()
-        err = decode(raw, ErrorReply) if raw[:1] else None
-        raise TosmError(err.message if err else f"{key} answered with an error", err.code if err else ErrorCode.INTERNAL)
-    raise TosmError(f"no service answers {key}: is it running?", ErrorCode.UNAVAILABLE)
-
-
-def _robots(session: Any, keys: Keys, timeout: float) -> tuple[str, ...]:
-    import json
-
-    import zenoh
-
-    for r in session.get(keys.sparql, payload=_ROBOTS.encode(), encoding=zenoh.Encoding("application/sparql-query"),
-                         timeout=timeout):
-        if r.ok is None:
-            raise TosmError("the knowledge service refused the robot query", ErrorCode.UNAVAILABLE)
-        rows = json.loads(r.ok.payload.to_bytes())["results"]["bindings"]
-        return tuple(b["r"]["value"].rsplit("#", 1)[-1] for b in rows)
-    raise TosmError(f"no knowledge service answers {keys.sparql}", ErrorCode.UNAVAILABLE)
-
-
-def _load(session: Any, keys: Keys, cfg: GatewayConfig, source: RemoteOnDemand, stop: threading.Event) -> Any:
+def _load(cfg: GatewayConfig, source: KnowledgeClient, stop: threading.Event) -> Any:
     """The on-demand databases of the fleet's robots, waiting for the knowledge service to come up."""
     deadline = time.monotonic() + cfg.startup_timeout
     while True:
         try:
-            robots = cfg.robots or _robots(session, keys, cfg.timeout)
+            robots = cfg.robots or source.robots()
             return [source(r, None) for r in robots]
         except TosmError as exc:
             if exc.code not in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT) or time.monotonic() > deadline:
@@ -99,22 +69,22 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                   stop: threading.Event | None = None) -> Any:
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
-        source = RemoteOnDemand(session, keys, timeout=cfg.timeout)
+        source = KnowledgeClient(session, keys, timeout=cfg.timeout)
         out: list[Any] = [session.declare_subscriber(keys.events, source.on_event)]
         scenario = load_scenario(cfg.scenario) if cfg.scenario is not None else SimScenario()
         speed = cfg.speedup
         sim = SimConfig(tick=cfg.tick, elevator_loss=scenario.elevator_loss,
                         pace=(lambda dt: time.sleep(dt / speed)) if speed > 0 else None)
-        dbs = _load(session, keys, cfg, source, stop or threading.Event())
+        dbs = _load(cfg, source, stop or threading.Event())
         fleet = load_fleet(cfg.driver, databases=dbs, seed=cfg.seed if cfg.seed is not None else scenario.seed,
                            start_hour=scenario.start_hour, config=sim, placements=scenario.placements,
                            events=scenario.events)
 
         def update(u: MapUpdate) -> UpdateAck:
-            return remote_call(session, keys.update, u, UpdateAck, cfg.timeout)
+            return source.update(u)
 
         def plan(r: PlanRequest) -> PlanReply:
-            return remote_call(session, keys.plan, r, PlanReply, cfg.timeout)
+            return request(session, keys.plan, r, PlanReply, cfg.timeout)
 
         rigs: dict[str, Any] = {}
 
@@ -156,11 +126,8 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         out += [serve(session, keys, key, fn, service=service, instance=instance)
                 for key, fn in handlers.routes().items()]
 
-        def info(_req: Request) -> Reply:
-            msg = ServiceInfo(service=service, instance=instance, site=",".join(sorted(fleet.drivers)))
-            return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
-
-        out.append(serve(session, keys, keys.info(service, instance), info, service=service, instance=instance))
+        out.append(serve_info(session, keys, service, instance, lambda: ServiceInfo(
+            service=service, instance=instance, site=",".join(sorted(fleet.drivers)))))
         for d in fleet.drivers.values():
             pub.put(keys.robot(d.robot, "state"), d.state())
         log.info("fleet ready", extra=kv(driver=cfg.driver, robots=sorted(fleet.drivers), speedup=speed))

@@ -86,12 +86,12 @@ def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_data
         decode_any,
     )
     from schemas.messages import ChangeKind
-    from services.planner.adapter import RemoteOnDemand
+    from services.common.client import KnowledgeClient
 
     core = KnowledgeCore(_site(), site_name="paper")
     handles = knowledge_setup(core, keys)(server_session, "k1")
     wait_queryable(client_session, keys.ondemand("kirobot1"))
-    rod = RemoteOnDemand(client_session, keys)
+    rod = KnowledgeClient(client_session, keys)
     changed = threading.Event()
 
     def on_event(s: Any) -> None:
