@@ -38,7 +38,7 @@ from schemas import (
     encode,
 )
 from schemas.codec import pack, to_wire
-from schemas.messages import ChangeKind, PlanStatus
+from schemas.messages import ChangeKind, DoorState, PlanStatus
 
 __all__ = ["run", "fuzz", "dump", "cases", "report", "FuzzReport", "INJECTIONS"]
 
@@ -124,9 +124,10 @@ def _bad_change(rng: random.Random) -> MapChange:
         MapChange(kind=ChangeKind.OBJECT_ADDED, subject=unknown, object_class="Box", x=1e9, y=-1e9),
         MapChange(kind=ChangeKind.OBJECT_ADDED, subject=unknown, object_class="Box", place=rng.choice(INJECTIONS),
                   x=0.0, y=0.0),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=rng.choice(("wide", "", INJECTIONS[0]))),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state="open", confidence=rng.choice((-1.0, 7.0))),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="corridor11", state="open"),  # not a door
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102",
+                  state=rng.choice(("wide", "", INJECTIONS[0]))),  # type: ignore[arg-type]  # not a door state
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=DoorState.OPEN, confidence=rng.choice((-1.0, 7.0))),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="corridor11", state=DoorState.OPEN),  # not a door
         MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="building1"),  # not a leaf place
         MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="nrlab04_1", place=rng.choice(("building1", unknown))),
         MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="nrlab04_1"),
@@ -139,7 +140,7 @@ def _bad_change(rng: random.Random) -> MapChange:
 
 
 def _good_change() -> MapChange:
-    return MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor103", state="ajar")
+    return MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor103", state=DoorState.AJAR)
 
 
 def cases(rng: random.Random, keys: Keys, gateway: bool) -> Iterator[tuple[str, bytes, str, str]]:

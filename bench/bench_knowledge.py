@@ -20,7 +20,7 @@ import statistics
 import time
 from typing import Any
 
-from schemas import ChangeKind, MapChange, MapUpdate
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.ondemand import InfoCache, build_ondemand
@@ -72,10 +72,10 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
     row["ondemand_cold_ms"] = round(_median_ms(lambda: build_ondemand(core.facts, robot, core.revision,
                                                                       InfoCache()), max(3, repeats // 3)), 3)
     doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
-    state = ["open"]
+    state = [DoorState.OPEN]
 
     def touch_and_query() -> None:
-        state[0] = "closed" if state[0] == "open" else "open"
+        state[0] = DoorState.CLOSED if state[0] is DoorState.OPEN else DoorState.OPEN
         core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=v.local(doors[0]),
                                                 state=state[0]),)))
         t = time.perf_counter()

@@ -111,7 +111,12 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
         # the first plan after a map change: one place blocked or cleared, a new database revision
         # (the planner derives the model, statics and graph of the new revision from the last one)
         holder = {"db": db}
-        moving = PlannerCore(ondemand=lambda _r, _a, holder=holder: holder["db"], clock=time.perf_counter)
+
+        def held(_robot: str, _assigned_at: float | None,
+                 holder: dict[str, OnDemandDatabase] = holder) -> OnDemandDatabase:
+            return holder["db"]
+
+        moving = PlannerCore(ondemand=held, clock=time.perf_counter)
         rng = random.Random(3)
         for name, req in _tasks(db, params["floors"], params["segments"], params["grid"]).items():
             if not name.startswith("p2p"):

@@ -23,7 +23,18 @@ from typing import Any
 
 import zenoh
 
-from schemas import ChangeKind, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, TaskKind, decode, encode
+from schemas import (
+    ChangeKind,
+    DoorState,
+    Keys,
+    MapChange,
+    MapUpdate,
+    PlanReply,
+    PlanRequest,
+    TaskKind,
+    decode,
+    encode,
+)
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
 from services.knowledge.adapter import knowledge_setup
@@ -52,7 +63,12 @@ def _pct(xs: list[float], q: float) -> float:
 def _wait_queryable(session: Any, key: str) -> None:
     querier = session.declare_querier(key)
     seen = threading.Event()
-    listener = querier.declare_matching_listener(lambda st: st.matching and seen.set())
+
+    def on_matching(status: Any) -> None:
+        if status.matching:
+            seen.set()
+
+    listener = querier.declare_matching_listener(on_matching)
     try:
         if not (querier.matching_status.matching or seen.wait(10)):
             raise TimeoutError(key)
@@ -119,7 +135,7 @@ def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
             cold = []
             for i in range(max(3, repeats // 3)):
                 upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=_a_door(kc_bus),
-                                                   state="open" if i % 2 else "closed"),))
+                                                   state=DoorState.OPEN if i % 2 else DoorState.CLOSED),))
                 list(cli.get(keys.update, payload=encode(upd), timeout=10))
                 t0 = time.perf_counter()
                 _bus_plan(cli, keys, sc.request)
@@ -183,7 +199,7 @@ def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
             warm.append((time.perf_counter() - t0) * 1e3)
         for i in range(repeats):
             upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=doors[i % len(doors)],
-                                               state="open" if i % 2 else "closed"),))
+                                               state=DoorState.OPEN if i % 2 else DoorState.CLOSED),))
             list(cli.get(keys.update, payload=encode(upd), timeout=10))
             time.sleep(0.05)  # let the MapChanged event reach the planner first
             t0 = time.perf_counter()

@@ -42,7 +42,11 @@ def corridor_scene(db: OnDemandDatabase) -> Scene:
     moved = {trash: (24.5, 13.2)}
     chair = SimBox(name="chair_new", object_class="Chair", x=16.0, y=13.3, z=0.45, w=0.5, d=0.5, h=0.9, yaw=0.4)
     world = world_from_ondemand(db, moved=moved, extra=(chair,), places=PLACES)
-    truth = {n: (next(c for c in o.classes), *moved.get(n, (o.x, o.y))) for n, o in objs.items()}  # type: ignore[misc]
+    truth: dict[str, tuple[str, float, float]] = {}
+    for n, o in objs.items():
+        if o.x is None or o.y is None:
+            raise ValueError(f"object {n} has no position: it cannot be a scene's ground truth")
+        truth[n] = (o.classes[0], *moved.get(n, (o.x, o.y)))
     truth["new:chair"] = ("Chair", chair.x, chair.y)
     return Scene(world=world, truth=truth, moved=moved, new=(chair,))
 

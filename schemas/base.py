@@ -37,7 +37,7 @@ def message(type_name: str, version: int = 1, volatile: tuple[str, ...] = ()) ->
         cls.VOLATILE = frozenset(volatile)  # type: ignore[attr-defined]
         dc: Any = dataclasses.dataclass(frozen=True, kw_only=True)(cls)
         REGISTRY[type_name] = dc
-        return dc  # type: ignore[no-any-return]
+        return dc
 
     return wrap
 

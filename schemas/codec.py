@@ -29,7 +29,7 @@ _NONE = type(None)
 
 def pack(value: Any) -> bytes:
     """msgpack of plain values (maps, lists, strings, numbers, bytes)."""
-    return msgpack.packb(value, use_bin_type=True)  # type: ignore[no-any-return]
+    return msgpack.packb(value, use_bin_type=True)
 
 
 def unpack(data: bytes) -> Any:
@@ -46,7 +46,8 @@ def unpack(data: bytes) -> Any:
 def to_wire(value: Any) -> Any:
     """Plain msgpack-able value of a message, record, enum or container."""
     if isinstance(value, Message):
-        return _encoder(type(value))(value)
+        cls: type = type(value)
+        return _encoder(cls)(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return _encoder(type(value))(value)
     if isinstance(value, enum.Enum):
@@ -142,7 +143,7 @@ def from_wire(cls: type[M], raw: Any) -> M:
             ErrorCode.WRONG_VERSION,
         )
     body = {k: v for k, v in raw.items() if k not in ("_type", "_v")}
-    return _record(cls, body, cls.TYPE)  # type: ignore[no-any-return]
+    return _record(cls, body, cls.TYPE)
 
 
 @functools.cache
@@ -273,7 +274,7 @@ def _decoder(tp: Any) -> Any:  # noqa: C901 - one switch over type forms
         return dec_map
     if isinstance(tp, type):
         if issubclass(tp, enum.Enum):
-            allowed = ", ".join(str(m.value) for m in tp)  # type: ignore[attr-defined]
+            allowed = ", ".join(str(m.value) for m in tp)
 
             def dec_enum(value: Any, path: str) -> Any:
                 try:
@@ -296,6 +297,7 @@ def _record_decoder(cls: type) -> Any:
     resolved = False
     names = {f.name for f in fields}
     tagged = issubclass(cls, Message)  # a message inside a message keeps its type tag and version
+    tag, version = (cls.TYPE, cls.VERSION) if issubclass(cls, Message) else ("", 0)
     if tagged:
         names |= {"_type", "_v"}
     required = [f.name for f in fields
@@ -320,8 +322,8 @@ def _record_decoder(cls: type) -> Any:
         for name in required:
             if name not in body:
                 raise DecodeError(f"{path}: missing required field '{name}'", ErrorCode.BAD_REQUEST)
-        if tagged and (body.get("_type", cls.TYPE) != cls.TYPE or body.get("_v", cls.VERSION) != cls.VERSION):
-            raise DecodeError(f"{path}: expected a {cls.TYPE} version {cls.VERSION} message, got "
+        if tagged and (body.get("_type", tag) != tag or body.get("_v", version) != version):
+            raise DecodeError(f"{path}: expected a {tag} version {version} message, got "
                               f"{body.get('_type')!r} version {body.get('_v')!r}", ErrorCode.WRONG_TYPE)
         kwargs = {}
         for name, dec, prim, optional in fields_plan:
@@ -336,11 +338,11 @@ def _record_decoder(cls: type) -> Any:
         if fast:
             # a frozen dataclass without invariants: fill its __dict__ directly (its __init__ would
             # set the same values one object.__setattr__ at a time)
-            obj = object.__new__(cls)
+            obj: Any = object.__new__(cls)
             d = obj.__dict__
             d.update(defaults)
             for name, make in factories.items():
-                d[name] = make()  # type: ignore[operator]
+                d[name] = make()
             d.update(kwargs)
             return obj
         try:

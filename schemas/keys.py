@@ -6,9 +6,10 @@ The table in schemas/README.md is generated from `Keys.table()`; a test keeps th
 from __future__ import annotations
 
 import dataclasses
+import enum
 import re
 
-__all__ = ["Keys", "KeyInfo", "valid_chunk", "MAX_CHUNK", "DEFAULT_NAMESPACE", "register_key_rows"]
+__all__ = ["Keys", "KeyInfo", "KeyKind", "valid_chunk", "MAX_CHUNK", "DEFAULT_NAMESPACE", "register_key_rows"]
 
 DEFAULT_NAMESPACE = "tosm"
 _CHUNK = re.compile(r"[A-Za-z0-9_.\-]+\Z")  # with .match: the whole name ("$" lets a final newline through)
@@ -21,10 +22,19 @@ def valid_chunk(name: str) -> bool:
     return isinstance(name, str) and len(name) <= MAX_CHUNK and bool(_CHUNK.match(name))
 
 
+class KeyKind(enum.StrEnum):
+    """How a key is used: what a client declares to meet it."""
+
+    PUT = "put"
+    QUERYABLE = "queryable"
+    LIVELINESS = "liveliness"
+    PUT_OR_QUERYABLE = "put / queryable"  # both: puts apply at once, a query gets an ack
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class KeyInfo:
     key: str
-    kind: str  # put | sub | queryable | liveliness
+    kind: KeyKind
     payload: str
     encoding: str
     declared_by: str
@@ -122,30 +132,30 @@ class Keys:
         ns = self.namespace
         mp = "application/msgpack"
         return (
-            KeyInfo(key=f"{ns}/knowledge/sparql", kind="queryable", payload="SPARQL 1.1 query (UTF-8 text)",
+            KeyInfo(key=f"{ns}/knowledge/sparql", kind=KeyKind.QUERYABLE, payload="SPARQL 1.1 query (UTF-8 text)",
                     encoding="request text/plain or application/sparql-query; reply application/sparql-results+json "
                              "(SELECT/ASK) or application/n-triples (CONSTRUCT/DESCRIBE)",
                     declared_by="knowledge"),
-            KeyInfo(key=f"{ns}/knowledge/sparql-update", kind="queryable",
+            KeyInfo(key=f"{ns}/knowledge/sparql-update", kind=KeyKind.QUERYABLE,
                     payload="SPARQL 1.1 Update (UTF-8 text) -> tosm.UpdateAck",
                     encoding="application/sparql-update; reply " + mp, declared_by="knowledge (admin only)"),
-            KeyInfo(key=f"{ns}/knowledge/update", kind="queryable", payload="tosm.MapUpdate -> tosm.UpdateAck",
+            KeyInfo(key=f"{ns}/knowledge/update", kind=KeyKind.QUERYABLE, payload="tosm.MapUpdate -> tosm.UpdateAck",
                     encoding=mp, declared_by="knowledge"),
-            KeyInfo(key=f"{ns}/knowledge/ondemand/<robot>", kind="queryable",
+            KeyInfo(key=f"{ns}/knowledge/ondemand/<robot>", kind=KeyKind.QUERYABLE,
                     payload="(empty or tosm.OnDemandRequest) -> tosm.OnDemandDatabase, or tosm.OnDemandDelta when `since` is given", encoding=mp,
                     declared_by="knowledge"),
-            KeyInfo(key=f"{ns}/knowledge/events", kind="put", payload="tosm.MapChanged", encoding=mp,
+            KeyInfo(key=f"{ns}/knowledge/events", kind=KeyKind.PUT, payload="tosm.MapChanged", encoding=mp,
                     declared_by="knowledge"),
-            KeyInfo(key=f"{ns}/planner/plan", kind="queryable", payload="tosm.PlanRequest -> tosm.PlanReply",
+            KeyInfo(key=f"{ns}/planner/plan", kind=KeyKind.QUERYABLE, payload="tosm.PlanRequest -> tosm.PlanReply",
                     encoding=mp, declared_by="planner"),
-            KeyInfo(key=f"{ns}/planner/intent/<robot>", kind="put", payload="tosm.BehaviorSequence",
+            KeyInfo(key=f"{ns}/planner/intent/<robot>", kind=KeyKind.PUT, payload="tosm.BehaviorSequence",
                     encoding=mp, declared_by="planner"),
-            KeyInfo(key=f"{ns}/alive/<service>/<instance>", kind="liveliness", payload="(token, no payload)",
+            KeyInfo(key=f"{ns}/alive/<service>/<instance>", kind=KeyKind.LIVELINESS, payload="(token, no payload)",
                     encoding="-", declared_by="every service"),
-            KeyInfo(key=f"{ns}/info/<service>/<instance>", kind="queryable", payload="-> tosm.ServiceInfo",
+            KeyInfo(key=f"{ns}/info/<service>/<instance>", kind=KeyKind.QUERYABLE, payload="-> tosm.ServiceInfo",
                     encoding=mp, declared_by="every service"),
-            KeyInfo(key=f"{ns}/_tap/query/<key>", kind="put", payload="tosm.QueryTap", encoding=mp,
+            KeyInfo(key=f"{ns}/_tap/query/<key>", kind=KeyKind.PUT, payload="tosm.QueryTap", encoding=mp,
                     declared_by="every queryable adapter"),
-            KeyInfo(key=f"{ns}/_tap/reply/<key>", kind="put", payload="tosm.ReplyTap", encoding=mp,
+            KeyInfo(key=f"{ns}/_tap/reply/<key>", kind=KeyKind.PUT, payload="tosm.ReplyTap", encoding=mp,
                     declared_by="every queryable adapter"),
         )

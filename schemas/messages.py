@@ -12,6 +12,7 @@ from .base import Message, message, record
 from .errors import ErrorCode
 
 __all__ = [
+    "DoorState", "SensorKind",
     "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ActionStep", "BehaviorPlan",
     "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "OnDemandDelta", "ChangeKind", "MapChange",
     "MapUpdate", "UpdateAck", "MapChanged", "BehaviorSequence", "QueryTap", "ReplyTap",
@@ -26,6 +27,20 @@ class ErrorReply(Message):
     code: ErrorCode
     message: str
     key: str = ""
+
+
+class DoorState(enum.StrEnum):
+    OPEN = "open"
+    CLOSED = "closed"
+    AJAR = "ajar"
+    UNKNOWN = "unknown"
+
+
+class SensorKind(enum.StrEnum):
+    """The sensor a robot checks a door with (its material decides: glass needs ultrasonic)."""
+
+    ULTRASONIC = "ultrasonic"
+    DEPTH = "depth"
 
 
 # --------------------------------------------------------------------------------------- planning
@@ -79,7 +94,7 @@ class ActionStep:
 
     name: str
     args: tuple[str, ...] = ()
-    sensor: str | None = None
+    sensor: SensorKind | None = None
     max_speed: float | None = None
     inflation: float | None = None
 
@@ -152,8 +167,8 @@ class ObjectInfo:
     y: float | None = None
     z: float | None = None
     material: str | None = None
-    sensing: str | None = None  # ultrasonic | depth, implied by material
-    state: str | None = None  # doors: open | closed | ajar | unknown
+    sensing: SensorKind | None = None  # implied by material
+    state: DoorState | None = None  # doors
 
 
 @message("tosm.OnDemandRequest")
@@ -230,7 +245,7 @@ class MapChange:
     x: float | None = None
     y: float | None = None
     z: float | None = None
-    state: str | None = None
+    state: DoorState | None = None
     confidence: float | None = None
     value: float | None = None
     new_name: str | None = None

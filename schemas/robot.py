@@ -12,13 +12,13 @@ from __future__ import annotations
 import enum
 
 from .base import Message, message, record
-from .keys import KeyInfo, register_key_rows
+from .keys import KeyInfo, KeyKind, register_key_rows
 from .messages import MapChange
 
 __all__ = [
     "ActionStatus", "FailureReason", "ActionResult", "RobotState", "TaskReply", "CancelRequest",
     "TaskEventKind", "TaskOutcome", "TaskResult", "TaskEvent", "WorldEventKind", "WorldEvent", "WorldAck",
-    "robot_key_rows",
+    "EventStatus", "robot_key_rows",
 ]
 
 
@@ -114,8 +114,32 @@ class TaskResult:
     failures: tuple[tuple[str, str], ...] = ()  # (reason, subject) of each failure, in order
 
 
+class EventStatus(enum.StrEnum):
+    """A TaskEvent's `status`, by its kind: planned -> the plan's PlanStatus; action_done and
+    behavior_done -> the ActionStatus; failure -> the failure's kind (what the re-plan avoids);
+    map_updated -> applied or refused; finished -> the TaskOutcome. NONE where a kind has none."""
+
+    NONE = ""
+    SOLVED_OPTIMAL = "solved_optimal"
+    SOLVED_SATISFICING = "solved_satisficing"
+    UNSOLVABLE = "unsolvable"
+    REFUSED = "refused"  # a plan refused, or a map update refused
+    ERROR = "error"
+    SUCCESS = "success"
+    FAILED = "failed"  # an action or behavior failed, or the task did
+    BLOCKED = "blocked"
+    DOOR_CLOSED = "door_closed"
+    ELEVATOR_UNAVAILABLE = "elevator_unavailable"
+    APPLIED = "applied"
+    SUCCEEDED = "succeeded"
+    NO_PLAN = "no_plan"
+    CANCELLED = "cancelled"
+
+
 @message("tosm.TaskEvent")
 class TaskEvent(Message):
+    """One step of a robot's task as the gateway runs it; `final` marks the last (with the result)."""
+
     robot: str
     task_id: str
     seq: int
@@ -126,7 +150,7 @@ class TaskEvent(Message):
     behavior: tuple[str, ...] = ()
     action: str = ""
     args: tuple[str, ...] = ()
-    status: str = ""  # plan status, action status, or outcome
+    status: EventStatus = EventStatus.NONE
     reason: str = ""
     subject: str = ""
     revision: int | None = None  # knowledge revision after a map update
@@ -166,13 +190,13 @@ def robot_key_rows(ns: str) -> tuple[KeyInfo, ...]:
     mp = "application/msgpack"
     gw = "robot_gateway"
     return (
-        KeyInfo(key=f"{ns}/robot/<robot>/state", kind="put", payload="tosm.RobotState", encoding=mp, declared_by=gw),
-        KeyInfo(key=f"{ns}/robot/<robot>/task", kind="queryable", payload="tosm.PlanRequest -> tosm.TaskReply",
+        KeyInfo(key=f"{ns}/robot/<robot>/state", kind=KeyKind.PUT, payload="tosm.RobotState", encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/robot/<robot>/task", kind=KeyKind.QUERYABLE, payload="tosm.PlanRequest -> tosm.TaskReply",
                 encoding=mp, declared_by=gw),
-        KeyInfo(key=f"{ns}/robot/<robot>/cancel", kind="queryable", payload="tosm.CancelRequest -> tosm.TaskReply",
+        KeyInfo(key=f"{ns}/robot/<robot>/cancel", kind=KeyKind.QUERYABLE, payload="tosm.CancelRequest -> tosm.TaskReply",
                 encoding=mp, declared_by=gw),
-        KeyInfo(key=f"{ns}/robot/<robot>/events", kind="put", payload="tosm.TaskEvent", encoding=mp, declared_by=gw),
-        KeyInfo(key=f"{ns}/world/events", kind="put / queryable", payload="tosm.WorldEvent (-> tosm.WorldAck)",
+        KeyInfo(key=f"{ns}/robot/<robot>/events", kind=KeyKind.PUT, payload="tosm.TaskEvent", encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/world/events", kind=KeyKind.PUT_OR_QUERYABLE, payload="tosm.WorldEvent (-> tosm.WorldAck)",
                 encoding=mp, declared_by="robot_gateway (sim driver)"),
     )
 

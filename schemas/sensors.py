@@ -13,7 +13,8 @@ from __future__ import annotations
 import enum
 
 from .base import Message, message, record
-from .keys import KeyInfo, register_key_rows
+from .keys import KeyInfo, KeyKind, register_key_rows
+from .messages import DoorState, SensorKind
 
 __all__ = [
     "Pose", "CameraIntrinsics", "ImageFormat", "RgbdFrame", "UltrasonicReading", "UltrasonicScan",
@@ -112,18 +113,6 @@ class DetectedObjects(Message):
     place: str | None = None
 
 
-class DoorState(enum.StrEnum):
-    OPEN = "open"
-    CLOSED = "closed"
-    AJAR = "ajar"
-    UNKNOWN = "unknown"
-
-
-class SensorKind(enum.StrEnum):
-    ULTRASONIC = "ultrasonic"
-    DEPTH = "depth"
-
-
 @message("tosm.DoorStateReport")
 class DoorStateReport(Message):
     """A door's sensed state, from the sensor its material calls for (glass: ultrasonic)."""
@@ -164,15 +153,15 @@ def blocked_key(namespace: str, robot: str) -> str:
 def _rows(ns: str) -> tuple[KeyInfo, ...]:
     mp = "application/msgpack"
     return (
-        KeyInfo(key=f"{ns}/sensors/<robot>/rgbd", kind="put", payload="tosm.RgbdFrame", encoding=mp,
+        KeyInfo(key=f"{ns}/sensors/<robot>/rgbd", kind=KeyKind.PUT, payload="tosm.RgbdFrame", encoding=mp,
                 declared_by="robot_gateway"),
-        KeyInfo(key=f"{ns}/sensors/<robot>/ultrasonic", kind="put", payload="tosm.UltrasonicScan", encoding=mp,
+        KeyInfo(key=f"{ns}/sensors/<robot>/ultrasonic", kind=KeyKind.PUT, payload="tosm.UltrasonicScan", encoding=mp,
                 declared_by="robot_gateway"),
-        KeyInfo(key=f"{ns}/perception/objects/<robot>", kind="put", payload="tosm.DetectedObjects", encoding=mp,
+        KeyInfo(key=f"{ns}/perception/objects/<robot>", kind=KeyKind.PUT, payload="tosm.DetectedObjects", encoding=mp,
                 declared_by="perception"),
-        KeyInfo(key=f"{ns}/perception/door/<door>", kind="put", payload="tosm.DoorStateReport", encoding=mp,
+        KeyInfo(key=f"{ns}/perception/door/<door>", kind=KeyKind.PUT, payload="tosm.DoorStateReport", encoding=mp,
                 declared_by="perception"),
-        KeyInfo(key=f"{ns}/perception/blocked/<robot>", kind="put", payload="tosm.BlockedReport", encoding=mp,
+        KeyInfo(key=f"{ns}/perception/blocked/<robot>", kind=KeyKind.PUT, payload="tosm.BlockedReport", encoding=mp,
                 declared_by="perception"),
     )
 

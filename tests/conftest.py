@@ -62,7 +62,12 @@ def wait_linked(a: Any, b: Any, timeout: float = 10.0) -> None:
 def _wait_matching(entity: Any, what: str, timeout: float) -> None:
     """Block until a publisher or querier `entity` matches something, then undeclare it."""
     seen = threading.Event()
-    listener = entity.declare_matching_listener(lambda st: st.matching and seen.set())
+
+    def on_matching(status: Any) -> None:
+        if status.matching:
+            seen.set()
+
+    listener = entity.declare_matching_listener(on_matching)
     try:
         if not (entity.matching_status.matching or seen.wait(timeout)):
             raise TimeoutError(f"no {what}")

@@ -148,8 +148,8 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
     replies: list[ReplyTap] = []
     for r in read_recording(path):
         if r.topic.startswith(f"{keys.namespace}/_tap/query/"):
-            q = decode(r.data, QueryTap)
-            queries[(q.service, q.qid)] = q
+            tap = decode(r.data, QueryTap)
+            queries[(tap.service, tap.qid)] = tap
         elif r.topic.startswith(f"{keys.namespace}/_tap/reply/"):
             replies.append(decode(r.data, ReplyTap))
     replies = _in_handling_order(replies, "knowledge")

@@ -94,7 +94,7 @@ class FactIndex:
     def has_type(self, s: str, cls: str) -> bool:
         return cls in self.objects(s, RDF_TYPE)
 
-    def instances(self, cls: str) -> set[str]:
+    def instances(self, cls: str) -> AbstractSet[str]:
         return self.subjects(RDF_TYPE, cls)
 
     def exists(self, s: str) -> bool:

@@ -6,7 +6,7 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 
 from __future__ import annotations
 
-from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmError
+from schemas import DoorState, ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind, TosmError
 
 from . import vocab as v
 from .facts import FactIndex
@@ -21,6 +21,8 @@ class UnknownRobot(TosmError):
 
 
 _SENSING = {"glass": "ultrasonic", "wood": "depth", "steel": "depth"}
+_SENSOR_KINDS = frozenset(k.value for k in SensorKind)
+_DOOR_STATES = frozenset(d.value for d in DoorState)
 
 
 def _most_specific(facts: FactIndex, classes: set[str], memo: dict[frozenset[str], tuple[str, ...]] | None = None,
@@ -151,9 +153,25 @@ def _object_info(facts: FactIndex, o: str, memo: dict[frozenset[str], tuple[str,
         inside=v.local(inside[0]) if inside else None,
         x=_float(facts, o, v.POSITION_X), y=_float(facts, o, v.POSITION_Y), z=_float(facts, o, v.POSITION_Z),
         material=material if isinstance(material, str) else None,
-        sensing=sensing if isinstance(sensing, str) else (_SENSING.get(material) if isinstance(material, str) else None),
-        state=state if isinstance(state, str) else None,
+        sensing=_sensing(sensing, material),
+        state=_door_state(state),
     )
+
+
+def _sensing(sensing: object, material: object) -> SensorKind | None:
+    """The stated sensing modality, else the one the material implies (a value outside the
+    contract's counts as not stated)."""
+    if isinstance(sensing, str) and sensing in _SENSOR_KINDS:
+        return SensorKind(sensing)
+    implied = _SENSING.get(material) if isinstance(material, str) else None
+    return SensorKind(implied) if implied is not None else None
+
+
+def _door_state(state: object) -> DoorState | None:
+    """A door's state; one outside the contract (a hand-written map) is a state nobody knows."""
+    if not isinstance(state, str):
+        return None
+    return DoorState(state) if state in _DOOR_STATES else DoorState.UNKNOWN
 
 
 def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:

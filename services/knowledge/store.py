@@ -96,12 +96,14 @@ class TripleStore:
 
     def revision(self) -> int | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_REVISION), None, None, ox.NamedNode(G_META)):
-            return int(q.object.value)
+            if isinstance(q.object, ox.Literal):
+                return int(q.object.value)
         return None
 
     def site(self) -> str | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_SITE), None, None, ox.NamedNode(G_META)):
-            return str(q.object.value)
+            if isinstance(q.object, ox.Literal):
+                return str(q.object.value)
         return None
 
     # ------------------------------------------------------------------ writing
@@ -156,13 +158,20 @@ class TripleStore:
             raise TosmError(f"store error while querying: {exc}", ErrorCode.INTERNAL) from None
         if isinstance(result, ox.QueryBoolean):
             fmt = ox.QueryResultsFormat.XML if "xml" in accept else ox.QueryResultsFormat.JSON
-            return QueryResult(fmt.media_type, result.serialize(format=fmt), "ask")
+            return QueryResult(fmt.media_type, _serialized(result.serialize(format=fmt)), "ask")
         if isinstance(result, ox.QuerySolutions):
             fmt = ox.QueryResultsFormat.XML if "xml" in accept else (
                 ox.QueryResultsFormat.CSV if "csv" in accept else ox.QueryResultsFormat.JSON)
-            return QueryResult(fmt.media_type, result.serialize(format=fmt), "select")
+            return QueryResult(fmt.media_type, _serialized(result.serialize(format=fmt)), "select")
         rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
-        return QueryResult(rdf_fmt.media_type, result.serialize(format=rdf_fmt), "graph")
+        return QueryResult(rdf_fmt.media_type, _serialized(result.serialize(format=rdf_fmt)), "graph")
 
     def all_graphs_count(self) -> int:
         return len(self._store)
+
+
+def _serialized(data: bytes | None) -> bytes:
+    """pyoxigraph returns the bytes when given no output to write to (None only with an output)."""
+    if data is None:
+        raise TosmError("the store serialised a result to nowhere", ErrorCode.INTERNAL)
+    return data

@@ -256,7 +256,7 @@ class PerceptionCore:
         automatic = "AutomaticDoor" in g.classes
         changes: list[MapChange] = []
         if self._door_told.get(r.door) != r.state.value or automatic:
-            changes.append(MapChange(kind=ChangeKind.DOOR_STATE, subject=r.door, state=r.state.value,
+            changes.append(MapChange(kind=ChangeKind.DOOR_STATE, subject=r.door, state=r.state,
                                      confidence=r.confidence))
         if automatic:  # an automatic door that stays shut in front of the robot blocks its doorway
             if r.state is DoorState.CLOSED and g.doorway not in self._blocked_told:

@@ -16,7 +16,7 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from schemas.messages import ActionStep, BehaviorPlan
+from schemas.messages import ActionStep, BehaviorPlan, SensorKind
 
 from .errors import PlannerError
 from .model import PlanningModel
@@ -24,7 +24,7 @@ from .taxonomy import lineage
 
 __all__ = ["behavior_db", "nav_params", "sensor_for", "expand", "plan_behaviors", "nav_for"]
 
-_SENSOR_BY_MATERIAL = {"glass": "ultrasonic", "wood": "depth", "steel": "depth"}
+_SENSOR_BY_MATERIAL = {"glass": SensorKind.ULTRASONIC, "wood": SensorKind.DEPTH, "steel": SensorKind.DEPTH}
 
 
 @cache
@@ -39,10 +39,10 @@ def nav_params() -> Mapping[str, Mapping[str, float]]:
     return {k: v for k, v in data.items() if not k.startswith("_")}
 
 
-def sensor_for(sensing: str | None, material: str | None) -> str:
+def sensor_for(sensing: SensorKind | None, material: str | None) -> SensorKind:
     if sensing:
         return sensing
-    return _SENSOR_BY_MATERIAL.get((material or "").lower(), "depth")
+    return _SENSOR_BY_MATERIAL.get((material or "").lower(), SensorKind.DEPTH)
 
 
 def nav_for(model: PlanningModel, place: str) -> Mapping[str, float]:

@@ -85,7 +85,7 @@ class PlannerCore:
         line = (db.robot, request.blocked, request.cut, request.assigned_at)
         prev = self._lineage.get(line)
         derived = derive_model(prev[1], prev[0], db, request) if prev is not None and prev[0] is not db else None
-        if derived is not None:
+        if prev is not None and derived is not None:
             model, redo = derived
             derive_static(prev[1], model, redo)
             if prev[2] is not None:

@@ -61,26 +61,23 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
         blocked.append(_doorway_of(db, failure.subject))
     else:
         blocked.append(failure.subject)
-    changes: dict[str, object] = {"start": current, "blocked": tuple(sorted(set(blocked))),
-                                  "cut": tuple(sorted(set(cut))),
-                                  "home": request.home or request.start or db.located_at}
+    base = dataclasses.replace(request, start=current, blocked=tuple(sorted(set(blocked))),
+                               cut=tuple(sorted(set(cut))), home=request.home or request.start or db.located_at)
     names = {b[0] for b in done}
     if request.task is TaskKind.DELIVERY and "get_stuff" in names:
-        changes["pickup"] = None  # the stuff is with the robot
-        changes["carrying"] = True
+        return dataclasses.replace(base, pickup=None, carrying=True)  # the stuff is with the robot
     if request.task is TaskKind.SURVEILLANCE:
         seen = {b[2] for b in done if b[0] == "inspect_place"}
-        changes["places"] = tuple(p for p in request.places if p not in seen)
+        return dataclasses.replace(base, places=tuple(p for p in request.places if p not in seen))
     if request.task is TaskKind.PATROL:
         seen = {b[2] for b in done if b[0] == "check"}
         todo = request.places
         if not todo and request.region is not None and seen:  # continue a region patrol by name
-            model = build_model(db, dataclasses.replace(request, **changes))  # type: ignore[type-var]
+            model = build_model(db, base)
             todo = tuple(n for n in inside_region(model, request.region) if model.is_node(n))
         if request.places or seen:
-            changes["places"] = tuple(p for p in todo if p not in seen)
-    new = dataclasses.replace(request, **changes)  # type: ignore[type-var]
-    return new
+            return dataclasses.replace(base, places=tuple(p for p in todo if p not in seen))
+    return base
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import random
 
-from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo
+from schemas.messages import DoorState, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind
 
 __all__ = ["synthetic_db"]
 
@@ -46,9 +46,9 @@ def synthetic_db(*, floors: int = 3, segments: int = 10, grid: tuple[int, int] =
                 PlaceInfo(name=dw, classes=("Doorway",), is_leaf=True, inside=(fl,), x=i * 6.0, y=3.0, z=z, floor=f,
                           entrance_size=1.2),
             ]
-            state = "closed" if closed_every and (f * segments + i) % closed_every == 0 else "open"
+            state = DoorState.CLOSED if closed_every and (f * segments + i) % closed_every == 0 else DoorState.OPEN
             objects.append(ObjectInfo(name=f"door{f}_{i}", classes=("HingedDoor",), inside=dw, x=i * 6.0, y=3.0, z=z,
-                                      material="wood", sensing="depth", state=state))
+                                      material="wood", sensing=SensorKind.DEPTH, state=state))
             links += [(c, dw), (dw, room)]
             if i:
                 links.append((f"corridor{f}_{i - 1}", c))
@@ -65,7 +65,8 @@ def synthetic_db(*, floors: int = 3, segments: int = 10, grid: tuple[int, int] =
     places.append(PlaceInfo(name="doorway_lobby", classes=("Doorway",), is_leaf=True, inside=("floor1",), x=0.0, y=-3.0,
                             floor=1, entrance_size=2.0, available_start=7.0, available_end=22.0))
     objects.append(ObjectInfo(name="automaticdoor_lobby", classes=("AutomaticDoor",), inside="doorway_lobby",
-                              x=0.0, y=-3.0, material="glass", sensing="ultrasonic", state="closed"))
+                              x=0.0, y=-3.0, material="glass", sensing=SensorKind.ULTRASONIC,
+                              state=DoorState.CLOSED))
     links.append(("corridor1_0", "doorway_lobby"))
     gone: set[tuple[int, int]] = set()
     while len(gone) < min(missing_roads, max(0, cols * rows - 2)):

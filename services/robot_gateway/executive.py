@@ -19,6 +19,7 @@ Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions
 from __future__ import annotations
 
 import dataclasses
+import enum
 import itertools
 import threading
 from collections.abc import Callable, Sequence
@@ -39,6 +40,7 @@ from schemas.messages import (
 from schemas.robot import (
     ActionResult,
     ActionStatus,
+    EventStatus,
     FailureReason,
     RobotState,
     TaskEvent,
@@ -102,7 +104,7 @@ class Executive:
         except TosmError as exc:  # misuse below (an action the driver does not know, a corrupt map)
             result = run.result(TaskOutcome.FAILED, f"{exc.code.value}: {exc.message}")
         self.finished.set()
-        run.event(TaskEventKind.FINISHED, status=result.outcome.value, reason=result.reason, final=True, result=result)
+        run.event(TaskEventKind.FINISHED, status=result.outcome, reason=result.reason, final=True, result=result)
         return result
 
 
@@ -127,9 +129,12 @@ class _Run:
     def now(self) -> float:
         return self.ex.driver.state().sim_time
 
-    def event(self, kind: TaskEventKind, **kw: object) -> None:
+    def event(self, kind: TaskEventKind, status: enum.StrEnum | None = None, **kw: object) -> None:
+        """Emit a TaskEvent; `status` is any of the enums EventStatus gathers (a PlanStatus, ...)."""
         self.ex.emit(TaskEvent(robot=self.robot, task_id=self.task_id, seq=next(self.seq), kind=kind,
-                               sim_time=round(self.now(), 4), round=self.round, **kw))  # type: ignore[arg-type]
+                               sim_time=round(self.now(), 4), round=self.round,
+                               status=EventStatus(status.value) if status is not None else EventStatus.NONE,
+                               **kw))  # type: ignore[arg-type]
 
     def result(self, outcome: TaskOutcome, reason: str = "") -> TaskResult:
         return TaskResult(robot=self.robot, task_id=self.task_id, outcome=outcome, reason=reason,
@@ -144,10 +149,10 @@ class _Run:
         try:
             ack = self.ex.update(MapUpdate(changes=tuple(changes), source=f"robot_gateway/{self.robot}",
                                            request_id=f"{self.task_id}-{self.round}-{len(self.done)}"))
-            self.event(TaskEventKind.MAP_UPDATED, status="applied", revision=ack.revision,
+            self.event(TaskEventKind.MAP_UPDATED, status=EventStatus.APPLIED, revision=ack.revision,
                        reason=", ".join(f"{c.kind.value} {c.subject}" for c in changes))
         except TosmError as exc:  # the map could not take it: say so, keep executing
-            self.event(TaskEventKind.MAP_UPDATED, status="refused", reason=f"{exc.code.value}: {exc.message}")
+            self.event(TaskEventKind.MAP_UPDATED, status=EventStatus.REFUSED, reason=f"{exc.code.value}: {exc.message}")
 
     def located(self, place: str) -> MapChange:
         return MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=self.robot, place=place)
@@ -173,7 +178,7 @@ class _Run:
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"the planner did not answer: {exc.message}")
             self.plans += 1
-            self.event(TaskEventKind.PLANNED, status=reply.status.value, reason=reply.reason,
+            self.event(TaskEventKind.PLANNED, status=reply.status, reason=reply.reason,
                        subject=f"{len(reply.plan)} behaviors, {reply.duration:.1f} s")
             if reply.status not in SOLVED:
                 after = f" (after {self.round} re-plan{'s' if self.round != 1 else ''})" if self.round else ""
@@ -218,14 +223,14 @@ class _Run:
                 res = d.execute(a, self.ex.on_state)
                 seen += res.observations
                 self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action=a.name,
-                           args=a.args, status=res.status.value, reason=res.message,
+                           args=a.args, status=res.status, reason=res.message,
                            subject=res.reason.value if res.reason else "")
                 if res.status is ActionStatus.FAILED:
                     failed = res
                     break
             if failed is None:
                 self.done.append(bp.behavior)
-                self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="success")
+                self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status=EventStatus.SUCCESS)
                 self.report([self.located(d.state().place), *seen])
                 continue
             if failed.reason is FailureReason.CANCELLED:
@@ -263,15 +268,15 @@ class _Run:
         d = self.ex.driver
         failure = failure_of(bp.behavior, failed)
         self.failures.append((failed.reason.value if failed.reason else "failed", failure.subject))
-        self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="failed",
+        self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status=EventStatus.FAILED,
                    reason=failed.message, subject=failure.subject)
         self.event(TaskEventKind.FAILURE, behavior_index=i, behavior=bp.behavior, action=failed.action,
-                   args=failed.args, status=failure.kind.value, reason=failed.message, subject=failure.subject)
+                   args=failed.args, status=failure.kind, reason=failed.message, subject=failure.subject)
         back = start_place_of(bp.behavior, here)
         if d.state().place != back:
             res = d.execute(ActionStep(name="move_to", args=(back,)), self.ex.on_state)
             self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action="move_to",
-                       args=(back,), status=res.status.value, reason=res.message or f"backed out to {back}",
+                       args=(back,), status=res.status, reason=res.message or f"backed out to {back}",
                        subject=res.reason.value if res.reason else "")
             if res.status is ActionStatus.FAILED:
                 return self.boxed_in(failure, failed, res, back, tb, seen)

@@ -6,6 +6,7 @@ from typing import Any
 
 from schemas.robot import (
                            CancelRequest,
+                           EventStatus,
                            RobotState,
                            TaskEvent,
                            TaskEventKind,
@@ -22,7 +23,7 @@ ROBOT_SAMPLES: list[Any] = [
     TaskReply(robot="nrlab04_1", task_id="nrlab04_1-1", accepted=True),
     CancelRequest(robot="nrlab04_1", task_id="nrlab04_1-1"),
     TaskEvent(robot="nrlab04_1", task_id="nrlab04_1-1", seq=42, kind=TaskEventKind.FINISHED, sim_time=639.2, round=1,
-              status="succeeded", final=True,
+              status=EventStatus.SUCCEEDED, final=True,
               result=TaskResult(robot="nrlab04_1", task_id="nrlab04_1-1", outcome=TaskOutcome.SUCCEEDED, place="road17",
                                 behaviors_done=(("goto_place", "nrlab04_1", "road2", "road8"),), plans=2, replans=1,
                                 planned_duration=567.5, sim_duration=639.2, lost_time=15.0,

@@ -15,6 +15,7 @@ from schemas import (
     ErrorCode,
     MapChange,
     MapUpdate,
+    Message,
     PlanReply,
     PlanRequest,
     PlanStatus,
@@ -32,16 +33,16 @@ def test_every_registered_message_has_a_sample() -> None:
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).TYPE)
-def test_sample_round_trips(msg: object) -> None:
-    data = encode(msg)  # type: ignore[arg-type]
-    assert decode(data, type(msg)) == msg  # type: ignore[arg-type]
+def test_sample_round_trips(msg: Message) -> None:
+    data = encode(msg)
+    assert decode(data, type(msg)) == msg
     assert decode_any(data) == msg
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.sampled_from(sorted(REGISTRY)).flatmap(lambda name: strategy_for(REGISTRY[name])))
-def test_any_message_round_trips(msg: object) -> None:
-    assert decode(encode(msg), type(msg)) == msg  # type: ignore[arg-type]
+def test_any_message_round_trips(msg: Message) -> None:
+    assert decode(encode(msg), type(msg)) == msg
 
 
 @settings(max_examples=400, deadline=None)

@@ -11,20 +11,20 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from schemas import decode
+from schemas import Message, decode
 from schemas.jsonschema import JSON_DIR, render_all
 from schemas.keys import Keys
 from tests.contract.samples import GOLDEN, SAMPLES
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).TYPE)
-def test_golden_bytes(msg: object) -> None:
+def test_golden_bytes(msg: Message) -> None:
     path = GOLDEN / f"{type(msg).TYPE}.msgpack"
     golden = path.read_bytes()
     from schemas import encode
 
-    assert encode(msg) == golden, f"wire format of {type(msg).TYPE} changed; re-record if intended"  # type: ignore[arg-type]
-    assert decode(golden, type(msg)) == msg  # type: ignore[arg-type]
+    assert encode(msg) == golden, f"wire format of {type(msg).TYPE} changed; re-record if intended"
+    assert decode(golden, type(msg)) == msg
 
 
 def test_golden_files_are_tagged_maps() -> None:

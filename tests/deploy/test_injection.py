@@ -18,30 +18,32 @@ from schemas import (
     decode,
     encode,
 )
-from schemas.messages import PlanStatus
+from schemas.messages import DoorState, PlanStatus
 from services.common.bus import Request, call
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.handlers import KnowledgeHandlers
 from services.knowledge.sites import resolve_site
 from services.planner.handlers import PlannerHandlers
 
+Site = tuple[KnowledgeCore, KnowledgeHandlers, PlannerHandlers]
+
 EVIL = "corridor11> } ; DROP ALL ; #"
 KEYS = Keys("tosm")
 
 
 @pytest.fixture(scope="module")
-def site() -> tuple[KnowledgeCore, KnowledgeHandlers, PlannerHandlers]:
+def site() -> Site:
     core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
     return core, KnowledgeHandlers(core, KEYS), PlannerHandlers.local(core, KEYS)
 
 
-def _state(core: KnowledgeCore) -> tuple[int, frozenset, frozenset]:  # type: ignore[type-arg]
+def _state(core: KnowledgeCore) -> tuple[int, frozenset, frozenset]:
     return core.revision, core.asserted(), core.inferred()
 
 
 UPDATES = [
-    MapChange(kind=ChangeKind.DOOR_STATE, subject=EVIL, state="open"),
-    MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=EVIL),
+    MapChange(kind=ChangeKind.DOOR_STATE, subject=EVIL, state=DoorState.OPEN),
+    MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=EVIL),  # type: ignore[arg-type]
     MapChange(kind=ChangeKind.PLACE_BLOCKED, subject=EVIL),
     MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="nrlab04_1", place=EVIL),
     MapChange(kind=ChangeKind.OBJECT_ADDED, subject=EVIL, object_class="Box", place="corridor11", x=0.0, y=0.0),
@@ -53,11 +55,11 @@ UPDATES = [
 
 
 @pytest.mark.parametrize("change", UPDATES, ids=lambda c: f"{c.kind.value}")
-def test_map_update_with_sparql_in_a_name_is_refused(site, change: MapChange) -> None:  # type: ignore[no-untyped-def]
+def test_map_update_with_sparql_in_a_name_is_refused(site: Site, change: MapChange) -> None:
     core, kh, _ = site
     before = _state(core)
     # a valid change in the same batch must not be applied either: all or nothing
-    upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor103", state="ajar"), change))
+    upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor103", state=DoorState.AJAR), change))
     reply = call(kh.update, Request(key=KEYS.update, payload=encode(upd)))
     assert not reply.ok
     err = decode(reply.payload, ErrorReply)
@@ -79,7 +81,7 @@ PLANS = [
 
 
 @pytest.mark.parametrize("req", PLANS, ids=lambda r: f"{r.task.value}-{r.robot[:8]}")
-def test_plan_request_with_sparql_in_a_name_is_refused(site, req: PlanRequest) -> None:  # type: ignore[no-untyped-def]
+def test_plan_request_with_sparql_in_a_name_is_refused(site: Site, req: PlanRequest) -> None:
     core, _, ph = site
     before = _state(core)
     reply = call(ph.plan, Request(key=KEYS.plan, payload=encode(req)))
@@ -92,7 +94,7 @@ def test_plan_request_with_sparql_in_a_name_is_refused(site, req: PlanRequest) -
     assert _state(core) == before
 
 
-def test_stuff_is_a_label_not_a_query_term(site) -> None:  # type: ignore[no-untyped-def]
+def test_stuff_is_a_label_not_a_query_term(site: Site) -> None:
     """Stuff the robot carries need not be in the map: its name is only echoed in the plan."""
     core, _, ph = site
     before = _state(core)
@@ -102,7 +104,7 @@ def test_stuff_is_a_label_not_a_query_term(site) -> None:  # type: ignore[no-unt
     assert _state(core) == before
 
 
-def test_sparql_update_text_on_the_read_key_is_refused(site) -> None:  # type: ignore[no-untyped-def]
+def test_sparql_update_text_on_the_read_key_is_refused(site: Site) -> None:
     core, kh, _ = site
     before = _state(core)
     for text in ("DROP ALL", "CLEAR DEFAULT", "DELETE WHERE { ?s ?p ?o }", f"SELECT * WHERE {{ <{EVIL}> ?p ?o }}",

@@ -57,7 +57,7 @@ def test_two_machine_layout_gives_each_host_its_commands() -> None:
     ({"defaults": {"connect": ["tcp/h:1"]}, "process": [{"service": "planner", "host": "a", "restart": "always"}]},
      "restart"),
 ])
-def test_layout_mistakes_say_what_to_fix(data: dict, fragment: str) -> None:  # type: ignore[type-arg]
+def test_layout_mistakes_say_what_to_fix(data: dict, fragment: str) -> None:
     with pytest.raises(LayoutError) as exc:
         parse_layout(data)
     assert fragment in exc.value.message

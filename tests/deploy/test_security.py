@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import zenoh
 
-from schemas import ChangeKind, MapChange, MapUpdate, UpdateAck, decode, encode
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate, UpdateAck, decode, encode
 from tests.deploy.secure_site import KEYS, SecureSite
 from tosmnav.deploy.certs import SiteCerts
 from tosmnav.deploy.security import Auth
@@ -33,7 +33,7 @@ def _door(s: Any) -> list[str]:
     return [b["s"]["value"] for b in json.loads(r.ok.payload.to_bytes())["results"]["bindings"]]
 
 
-def _door_update(state: str) -> bytes:
+def _door_update(state: DoorState) -> bytes:
     return encode(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=state),),
                             source="test"))
 
@@ -57,14 +57,14 @@ def test_access_rules(tmp_path: Path, site_certs: SiteCerts, auth: Auth) -> None
             before = _door(reader)
             assert before  # the map has a door state to change
             # a read-only identity's writes are dropped by the router: no reply, nothing changes
-            assert _replies(reader, KEYS.update, _door_update("ajar")) == []
+            assert _replies(reader, KEYS.update, _door_update(DoorState.AJAR)) == []
             upd = "PREFIX t: <https://w3id.org/tosmnav/tosm#> DELETE WHERE { t:hingeddoor102 ?p ?o }"
             assert _replies(reader, KEYS.sparql_update, upd.encode()) == []
             assert _door(reader) == before
             # SPARQL Update text never passes the read key
             (r,) = _replies(reader, KEYS.sparql, upd.encode())
             assert r.err is not None and _door(reader) == before
-        state = "ajar" if before != ["ajar"] else "closed"
+        state = DoorState.AJAR if before != ["ajar"] else DoorState.CLOSED
         for writer in ("perception", "gateway"):
             with site.session(writer) as w:
                 (r,) = _replies(w, KEYS.update, _door_update(state))
@@ -75,7 +75,7 @@ def test_access_rules(tmp_path: Path, site_certs: SiteCerts, auth: Auth) -> None
                 upd = f'PREFIX t: <https://w3id.org/tosmnav/tosm#> DELETE WHERE {{ t:hingeddoor102 t:doorState "{state}" }}'
                 assert _replies(w, KEYS.sparql_update, upd.encode()) == []
                 assert _door(w) == [state]
-            state = before[0]
+            state = DoorState(before[0])
         with site.session("admin") as admin:
             upd = ('PREFIX t: <https://w3id.org/tosmnav/tosm#> DELETE { t:hingeddoor102 t:doorState ?s } '
                    'INSERT { t:hingeddoor102 t:doorState "closed" } WHERE { t:hingeddoor102 t:doorState ?s }')

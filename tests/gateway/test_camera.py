@@ -7,7 +7,7 @@ from functools import cache
 import cv2
 import numpy as np
 
-from schemas import decode, encode
+from schemas import OnDemandDatabase, decode, encode
 from schemas.robot import RobotState, WorldEvent, WorldEventKind
 from schemas.sensors import RgbdFrame
 from services.knowledge.core import KnowledgeCore
@@ -17,13 +17,15 @@ from services.robot_gateway.sim.fleet import build_sim_fleet
 
 
 @cache
-def _db():  # type: ignore[no-untyped-def]
+def _db() -> OnDemandDatabase:
     kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
     return kc.ondemand("nrlab04_1")
 
 
 def _depth(frame: RgbdFrame) -> np.ndarray:
-    return cv2.imdecode(np.frombuffer(frame.depth, np.uint8), cv2.IMREAD_UNCHANGED)
+    img = cv2.imdecode(np.frombuffer(frame.depth, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert img is not None, "the depth image does not decode"
+    return img
 
 
 def test_frames_follow_the_rate_and_show_a_blocked_place() -> None:

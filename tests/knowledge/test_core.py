@@ -7,7 +7,7 @@ from functools import cache
 
 import pytest
 
-from schemas import ChangeKind, ErrorCode, MapChange, MapUpdate, TosmError
+from schemas import ChangeKind, DoorState, ErrorCode, MapChange, MapUpdate, TosmError
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
@@ -70,7 +70,7 @@ def test_invalid_sparql_is_a_typed_error(core: KnowledgeCore, bad: str) -> None:
         assert "sparql-update" in info.value.message
 
 
-def _door(state: str) -> MapUpdate:
+def _door(state: DoorState) -> MapUpdate:
     return MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor121", state=state),))
 
 
@@ -80,7 +80,7 @@ def test_door_closed_then_reopened_leaves_inferences_as_before(core: KnowledgeCo
     other = "open" if initial != "open" else "closed"
     before_inf, before_asr = core.inferred(), core.asserted()
     for state in (other, initial, other, initial):
-        core.apply(_door(state))
+        core.apply(_door(DoorState(state)))
         now = {t[2].lexical for t in core.inferred() | core.asserted()  # type: ignore[union-attr]
                if t[0] == door and t[1] in (v.DOOR_STATE, v.IMPLICIT_MODEL)
                and t[2].lexical in ("open", "closed", "ajar", "unknown")}  # type: ignore[union-attr]
@@ -102,8 +102,8 @@ def test_assigned_time_closes_the_lobby_door_and_reopens_it(core: KnowledgeCore)
 def test_unknown_individual_and_bad_values_change_nothing(core: KnowledgeCore) -> None:
     inf, asr, rev = core.inferred(), core.asserted(), core.revision
     bad = [
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="nodoor99", state="open"),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor121", state="melted"),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="nodoor99", state=DoorState.OPEN),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor121", state="melted"),  # type: ignore[arg-type]
         MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="atlantis"),
         MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="kirobot1", value=31.0),
         MapChange(kind=ChangeKind.OBJECT_ADDED, subject="chair_new", object_class="Spaceship", x=1.0, y=1.0),
@@ -161,7 +161,7 @@ def test_cached_ondemand_equals_a_fresh_build_after_updates(core: KnowledgeCore)
         core.ondemand(r)  # fill the caches
     updates = [
         MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state="open"),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.OPEN),
         MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="corridor35"),
         MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=23.5),
         MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
@@ -196,7 +196,7 @@ def test_a_delta_since_the_held_revision_patches_to_the_fresh_database(core: Kno
     held = {r: core.ondemand(r) for r in robots}
     updates = [
         MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
-        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state="open"),
+        MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.OPEN),
         MapChange(kind=ChangeKind.ROBOT_LOCATED, subject="kirobot1", place="corridor35"),
         MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box9", object_class="Box", place="corridor11", x=1.0, y=1.0),
         MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),

@@ -300,6 +300,8 @@ def test_unsupported_constructs_are_refused() -> None:
 
 
 def test_why_names_the_rule(site: Reasoner) -> None:
-    label, premises = site.why(T("nrlab04", "canNotGoThrough", "doorway115"))
+    why = site.why(T("nrlab04", "canNotGoThrough", "doorway115"))
+    assert why is not None
+    label, premises = why
     assert label == "Rule 6" and T("nrlab04", "canNotRotateInPlace", "elevator2") in premises
     assert site.why(T("kirobot", "a", "DifferentialRobot")) is None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from typing import Any
 
 import pytest
 import rdflib
@@ -57,6 +58,10 @@ def parse(turtle: str) -> frozenset:
     return frozenset(out)
 
 
+# a literal's Python value, by its datatype: bool, int, float or str
+Values = dict[tuple[str, str], Any]
+
+
 def infer(asserted: frozenset) -> frozenset:
     """What the reasoner must entail for the counts: returns only facts not asserted."""
     types: dict[str, set[str]] = {}
@@ -66,7 +71,7 @@ def infer(asserted: frozenset) -> frozenset:
             while c:
                 types.setdefault(s, set()).add(c)
                 c = PARENT.get(c)
-    val = {(s, p): o.value() for s, p, o in asserted if isinstance(o, Lit)}
+    val: Values = {(s, p): o.value() for s, p, o in asserted if isinstance(o, Lit)}
     leaf = {s for (s, p), v in val.items() if p == V.IS_LEAF_PLACE and v is True}
     up: dict[str, set[str]] = {}
     for s, p, o in asserted:
@@ -108,7 +113,7 @@ class Routes:
     """Brief A's planner semantics: behaviours between planning nodes, Dijkstra counting ties."""
 
     def __init__(self, facts: frozenset, robot: str, cut: tuple[tuple[str, str], ...] = ()) -> None:
-        self.val = {(L(s), L(p)): o.value() for s, p, o in facts if isinstance(o, Lit)}
+        self.val: Values = {(L(s), L(p)): o.value() for s, p, o in facts if isinstance(o, Lit)}
         types: dict[str, set[str]] = {}
         for s, p, o in facts:
             if p == V.RDF_TYPE:
@@ -139,8 +144,8 @@ class Routes:
                     if kind(n) == "dw" and b != a and kind(b) == "node":
                         self._add(a, b, (self.d(a, n) + self.d(n, b)) / self.v, ("goto_place_through_doorway", robot, a, b, n))
                     elif kind(n) == "dw" and kind(b) == "ev":
-                        for dw2 in adj.get(b, ()) - {n}:
-                            for c in adj.get(dw2, ()) - {b}:
+                        for dw2 in adj.get(b, set()) - {n}:
+                            for c in adj.get(dw2, set()) - {b}:
                                 if kind(dw2) == "dw" and kind(c) == "node":
                                     self._add(a, c, 60.0,
                                               ("move_floor_using_elevator", robot, a, c, n, dw2, b))
@@ -154,7 +159,10 @@ class Routes:
 
     def shortest(self, a: str, b: str) -> tuple[float, list[tuple], int]:
         """(seconds, behaviours, number of optimal behaviour sequences)."""
-        dist, ways, prev, done = {a: 0.0}, {a: 1}, {a: None}, set()
+        dist: dict[str, float] = {a: 0.0}
+        ways = {a: 1}
+        prev: dict[str, tuple[str, tuple] | None] = {a: None}
+        done: set[str] = set()
         heap = [(0.0, a)]
         while heap:
             c, x = heapq.heappop(heap)
@@ -168,9 +176,10 @@ class Routes:
                 elif abs(c + w - dist[y]) <= 1e-6 and y not in done:
                     ways[y] += ways[x]
         assert b in dist, f"no route {a} -> {b}"
-        seq, x = [], b
-        while prev[x] is not None:
-            x, beh = prev[x]
+        seq: list[tuple] = []
+        x = b
+        while (step := prev[x]) is not None:
+            x, beh = step
             seq.append(beh)
         return dist[b], seq[::-1], ways[b]
 
@@ -261,7 +270,7 @@ def test_references_exist_and_objects_lie_inside(which, request):
     for s, p, o in asserted:
         if p in (V.IS_CONNECTED_TO, V.IS_INSIDE_OF, V.IS_LOCATED_AT, V.CAN_WORKING_AT):
             assert o in typed, f"{L(s)} {L(p)} {L(o)}: no such individual"
-    val = {(s, p): o.value() for s, p, o in asserted if isinstance(o, Lit)}
+    val: Values = {(s, p): o.value() for s, p, o in asserted if isinstance(o, Lit)}
     places = {s for (s, p) in val if p == V.BOUNDARY}
     for s, p, o in asserted:
         if p == V.IS_INSIDE_OF and s not in places:  # an object: its position lies in the place
@@ -275,7 +284,7 @@ def test_references_exist_and_objects_lie_inside(which, request):
 
 def test_leaf_places_do_not_overlap(paper_facts):
     asserted, _ = paper_facts
-    val = {(L(s), L(p)): o.value() for s, p, o in asserted if isinstance(o, Lit)}
+    val: Values = {(L(s), L(p)): o.value() for s, p, o in asserted if isinstance(o, Lit)}
     boxes: dict[int, list] = {}
     for (s, p), v in val.items():
         if p == "boundary" and val[(s, "isLeafPlace")]:
@@ -291,7 +300,7 @@ def test_leaf_places_do_not_overlap(paper_facts):
 
 def test_paper_facts_the_text_names(paper_facts):
     asserted, inferred = paper_facts
-    val = {(L(s), L(p)): o.value() for s, p, o in asserted if isinstance(o, Lit)}
+    val: Values = {(L(s), L(p)): o.value() for s, p, o in asserted if isinstance(o, Lit)}
     assert (val[("doorway121", "availableStartTime")], val[("doorway121", "availableEndTime")]) == (7.0, 22.0)
     assert val[("elevator1", "canBeOpenedByRobot")] is False and val[("elevator2", "canBeOpenedByRobot")] is True
     assert val[("automaticdoor114", "material")] == "glass" and val[("automaticdoor121", "sensingModality")] == "ultrasonic"
@@ -487,7 +496,7 @@ def test_resolve_names_files_and_sizes(tmp_path):
     g = resolve_site("gen:buildings=1,floors=2,rooms=2,grid=2x2,seed=3")
     assert g.name == "gen_b1_f2_r2_e2_g2x2_o2_s3"
     with pytest.raises(AttributeError):
-        g.name = "other"  # frozen
+        g.name = "other"  # type: ignore[misc]  # frozen: the assignment must fail
 
 
 @pytest.mark.parametrize("spec", ["atlantis", "gen:floors=zero", "/nonexistent/site.ttl", "x1000"])

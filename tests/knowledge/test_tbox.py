@@ -75,7 +75,9 @@ def test_class_hierarchy_is_the_vocabulary(g: rdflib.Graph) -> None:
 
 def test_leaf_place_is_defined(g: rdflib.Graph) -> None:
     eq = g.value(T.LeafPlace, OWL.equivalentClass)
-    members = list(rdflib.collection.Collection(g, g.value(eq, OWL.intersectionOf)))
+    head = g.value(eq, OWL.intersectionOf)
+    assert head is not None, "LeafPlace is not defined as an intersection"
+    members = list(rdflib.collection.Collection(g, head))
     assert members[0] == T.Place
     r = members[1]
     assert g.value(r, OWL.onProperty) == T.isLeafPlace

@@ -107,7 +107,7 @@ def task(s: Any, a: argparse.Namespace) -> None:
 
     def on_event(sample: Any) -> None:
         e = decode(sample.payload.to_bytes(), TaskEvent)
-        out = {"event": e.kind.value, "task": e.task_id, "reason": e.reason, "status": e.status, "final": e.final,
+        out: dict[str, Any] = {"event": e.kind.value, "task": e.task_id, "reason": e.reason, "status": e.status, "final": e.final,
                "behavior": list(e.behavior) if e.behavior else None}
         if e.result is not None:
             out.update(outcome=e.result.outcome.value, place=e.result.place, replans=e.result.replans)

@@ -22,7 +22,7 @@ BOXES = tuple(SimBox(name=f"box{i}", object_class=None, x=73.4 + 0.6 * i, y=39.6
               for i in range(3))
 
 
-def _drive(kcore: KnowledgeCore, boxes: tuple[SimBox, ...]) -> tuple[list, list]:  # type: ignore[type-arg]
+def _drive(kcore: KnowledgeCore, boxes: tuple[SimBox, ...]) -> tuple[list, list]:
     db = kcore.ondemand("smartcookie1")
     core = PerceptionCore("smartcookie1", db)
     world = world_from_ondemand(db, extra=boxes)
@@ -43,7 +43,7 @@ def _drive(kcore: KnowledgeCore, boxes: tuple[SimBox, ...]) -> tuple[list, list]
 def test_road3_boxes_block_road3(kcore: KnowledgeCore) -> None:
     reports, changes = _drive(kcore, BOXES)
     assert reports and all(r.place == "road3" and r.blocked for r in reports)
-    assert all(abs(r.y - 39.6 + 0.275) < 0.2 for r in reports), [r.y for r in reports]  # type: ignore[operator]
+    assert all(abs(r.y - 39.6 + 0.275) < 0.2 for r in reports), [r.y for r in reports]
     assert [(c.kind, c.subject) for c in changes] == [(ChangeKind.PLACE_BLOCKED, "road3")]
     kcore.apply(MapUpdate(changes=tuple(changes), source="test"))
     assert next(p for p in kcore.ondemand("smartcookie1").places if p.name == "road3").blocked

@@ -15,7 +15,7 @@ Robot bot1: velocity 1.0 m/s, footprint 0.5 m, canWorkingAt building1 and outdoo
 
 from __future__ import annotations
 
-from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo
+from schemas.messages import DoorState, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind
 
 
 def _p(name: str, cls: str, x: float | None, y: float | None, inside: str, floor: int, **kw: object) -> PlaceInfo:
@@ -65,11 +65,11 @@ def mini(*, robot: str = "bot1", at: str = "c11", assigned_at: float = 10.0, man
                 links.append((f"r{cx}{cy - 1}", name))
     objects = [
         ObjectInfo(name="automaticdoor14", classes=("AutomaticDoor",), inside="doorway14", material="glass",
-                   sensing="ultrasonic", state="closed"),
-        ObjectInfo(name="door15", classes=("HingedDoor",), inside="doorway15", material="wood", sensing="depth",
-                   state="closed"),
-        ObjectInfo(name="door16", classes=("HingedDoor",), inside="doorway16", material="steel", state="open"),
-        ObjectInfo(name="lobbydoor", classes=("AutomaticDoor",), inside="dw_lobby", material="glass", state="closed"),
+                   sensing=SensorKind.ULTRASONIC, state=DoorState.CLOSED),
+        ObjectInfo(name="door15", classes=("HingedDoor",), inside="doorway15", material="wood", sensing=SensorKind.DEPTH,
+                   state=DoorState.CLOSED),
+        ObjectInfo(name="door16", classes=("HingedDoor",), inside="doorway16", material="steel", state=DoorState.OPEN),
+        ObjectInfo(name="lobbydoor", classes=("AutomaticDoor",), inside="dw_lobby", material="glass", state=DoorState.CLOSED),
         ObjectInfo(name="cup1", classes=("Cup",), inside="room14"),
     ]
     leaf = sorted(p.name for p in places if p.is_leaf)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from schemas.errors import ErrorCode, TosmError
-from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, SensorKind, TaskKind
 from services.planner.behaviors import sensor_for
 from services.planner.core import PlannerCore
 from services.planner.replan import Execution, Failure, FailureKind, apply_failure, replan_until_done
@@ -31,7 +31,8 @@ def test_doorway_behavior_checks_the_glass_door_with_ultrasonic() -> None:
         ("move_to", ("doorway14",), None), ("check_door", ("automaticdoor14",), "ultrasonic"),
         ("move_to", ("room14",), None)]
     assert sensor_for(None, "glass") == "ultrasonic" and sensor_for(None, "steel") == "depth"
-    assert sensor_for(None, "wood") == "depth" and sensor_for("ultrasonic", "wood") == "ultrasonic"
+    assert sensor_for(None, "wood") is SensorKind.DEPTH
+    assert sensor_for(SensorKind.ULTRASONIC, "wood") is SensorKind.ULTRASONIC
 
 
 @pytest.mark.parametrize("manip", [False, True])
@@ -47,10 +48,13 @@ def test_elevator_behavior_expands_to_the_papers_actions(manip: bool) -> None:
 
 def test_navigation_parameters_follow_the_kind_of_the_goal_place() -> None:
     r = core().plan(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r10"))
-    steps = {a.args[0]: a for b in r.plan for a in b.actions if a.name == "move_to"}
-    assert steps["r10"].max_speed == steps["r00"].max_speed  # both roads
-    assert steps["dw_lobby"].max_speed < steps["r00"].max_speed
-    assert steps["dw_lobby"].inflation < steps["r00"].inflation
+    speed = {a.args[0]: a.max_speed for b in r.plan for a in b.actions if a.name == "move_to"}
+    inflation = {a.args[0]: a.inflation for b in r.plan for a in b.actions if a.name == "move_to"}
+    road, doorway = speed["r00"], speed["dw_lobby"]
+    assert road is not None and doorway is not None and speed["r10"] == road  # both roads
+    assert doorway < road
+    road_inf, doorway_inf = inflation["r00"], inflation["dw_lobby"]
+    assert road_inf is not None and doorway_inf is not None and doorway_inf < road_inf
 
 
 def test_inspect_and_check_expand() -> None:
@@ -95,10 +99,10 @@ def test_no_route_reason_names_what_cuts_the_robot_off() -> None:
 
 
 def test_ondemand_errors_become_replies() -> None:
-    def unknown(robot: str, at: float | None):  # type: ignore[no-untyped-def]
+    def unknown(robot: str, at: float | None) -> OnDemandDatabase:
         raise TosmError(f"no robot {robot}", ErrorCode.UNKNOWN_ROBOT)
 
-    def broken(robot: str, at: float | None):  # type: ignore[no-untyped-def]
+    def broken(robot: str, at: float | None) -> OnDemandDatabase:
         raise TosmError("store unavailable", ErrorCode.UNAVAILABLE)
 
     req = PlanRequest(robot="ghost", task=TaskKind.GUIDANCE, goal="c12", request_id="q1")
@@ -145,7 +149,7 @@ def test_replan_loop_until_no_route_with_a_reason() -> None:
     db = mini()
 
     def execute(reply: PlanReply) -> Execution:
-        done = []
+        done: list[tuple[str, ...]] = []
         for b in reply.behaviors:
             if b[0].startswith("goto") and b[3] in hidden:
                 return Execution(done=tuple(done), current=b[2], failure=Failure(kind=FailureKind.BLOCKED,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
-from services.planner.core import PlannerCore
+from services.planner.core import PlannerCore, Prepared
 from services.planner.synthetic import synthetic_db
 from services.planner.tsp import held_karp, solve_tour, tour_cost
 from tests.planner.planner_worlds import mini
@@ -100,6 +100,7 @@ def test_guidance_matches_independent_shortest_paths(seed: int) -> None:
     db = synthetic_db(floors=2, segments=5, grid=(4, 3), seed=seed, closed_every=3, missing_roads=2)
     core = core_for(db)
     prep = core.prepare(PlanRequest(robot="robot1", task=TaskKind.GUIDANCE, goal="corridor1_1"))
+    assert isinstance(prep, Prepared), prep
     unusable = set(prep.model.restricted)
     dist = oracle_costs(db, unusable, "corridor1_1")
     rng = random.Random(seed)
@@ -135,6 +136,7 @@ def test_patrol_exact_matches_brute_force(closed: bool) -> None:
     assert r.status is PlanStatus.SOLVED_OPTIMAL and r.pddl_valid
     assert {b[2] for b in r.behaviors if b[0] == "check"} == set(places)
     prep = core_for(db).prepare(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="c12"))
+    assert isinstance(prep, Prepared), prep
     unusable = set(prep.model.restricted)
     nodes = ["c11", *places]
     mat = [[oracle_costs(db, unusable, a)[b] for b in nodes] for a in nodes]

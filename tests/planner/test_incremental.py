@@ -9,14 +9,14 @@ from functools import cache
 
 import pytest
 
-from schemas import OnDemandDatabase, PlanRequest, TaskKind
+from schemas import DoorState, OnDemandDatabase, PlanRequest, TaskKind
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner import pddl
 from services.planner.core import PlannerCore
 from services.planner.graph import BehaviorGraph
 from services.planner.model import build_model, derive_model
-from services.planner.tasks import resolve_task
+from services.planner.tasks import TaskSpec, resolve_task
 
 
 @cache
@@ -46,7 +46,7 @@ def _mutate(db: OnDemandDatabase, rng: random.Random) -> OnDemandDatabase:
         objects = list(db.objects)
         doors = [i for i, o in enumerate(objects) if o.state is not None] or list(range(len(objects)))
         i = rng.choice(doors)
-        objects[i] = dataclasses.replace(objects[i], state=rng.choice(("open", "closed", "ajar")))
+        objects[i] = dataclasses.replace(objects[i], state=rng.choice((DoorState.OPEN, DoorState.CLOSED, DoorState.AJAR)))
         return dataclasses.replace(db, objects=tuple(objects), revision=db.revision + 1)
     else:
         conns = list(db.connections)
@@ -68,8 +68,9 @@ def test_derived_model_statics_and_graph_equal_fresh_builds(robot: str, seed: in
     db = _db(robot)
     model = build_model(db, request)
     start = db.located_at or next(iter(model.kind))
-    spec = dataclasses.replace(resolve_task(model, db, PlanRequest(robot=robot, task=TaskKind.GUIDANCE,
-                                                                   goal=start)), start=start)
+    resolved = resolve_task(model, db, PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=start))
+    assert isinstance(resolved, TaskSpec), resolved
+    spec = dataclasses.replace(resolved, start=start)
     graph = BehaviorGraph.from_problem(pddl.build_problem(model, spec), domain)
     derived_some = 0
     for _ in range(25):

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import io
+from typing import Any
 
 from hypothesis import given
 from hypothesis import strategies as st
 
 from schemas.messages import PlanRequest, TaskKind
-from services.planner.core import PlannerCore
+from services.planner.core import PlannerCore, Prepared
 from services.planner.names import RESERVED, NameMap
 from services.planner.pddl import load_domain, parse_problem, problem_text, write_problem
 from services.planner.sexpr import parse_sexpr
@@ -42,7 +43,7 @@ def test_domain_has_the_papers_actions_and_listing3() -> None:
     g = d.actions["goto_place"]
     assert g.params == (("?r", "robot"), ("?from", "leafplace"), ("?to", "leafplace"))
     assert g.duration == ["/", ["distance", "?from", "?to"], ["velocity", "?r"]]
-    conds = {(w, tuple(c)) for w, c in g.conditions}  # type: ignore[arg-type]
+    conds = {(w, tuple(c)) for w, c in g.conditions}
     assert ("all", ("isConnectedTo", "?from", "?to")) in conds
     assert ("start", ("isLocatedAt", "?r", "?from")) in conds
     assert [p for p, _ in d.actions["move_floor_using_elevator"].params] == ["?r", "?from", "?to", "?dw_from",
@@ -51,10 +52,12 @@ def test_domain_has_the_papers_actions_and_listing3() -> None:
     assert d.actions["move_floor_using_elevator"].fixed_duration() == 60.0
 
 
-def _prep(req: PlanRequest, **kw: object):  # type: ignore[no-untyped-def]
-    db = mini(**kw)  # type: ignore[arg-type]
+def _prep(req: PlanRequest, **kw: Any) -> Prepared:
+    db = mini(**kw)
     core = PlannerCore(ondemand=lambda r, a: db, clock=lambda: 0.0)
-    return core.prepare(req)
+    prep = core.prepare(req)
+    assert isinstance(prep, Prepared), prep
+    return prep
 
 
 def test_problem_lists_only_usable_places_and_their_connections() -> None:

@@ -12,7 +12,7 @@ import pytest
 from schemas import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
-from services.planner.core import PlannerCore
+from services.planner.core import PlannerCore, Prepared
 from services.planner.pddl import domain_text, problem_text
 from tests.planner.test_validate import _val
 from tosmnav.scenarios import LISTING_1, LISTING_2, SCENARIOS, Scenario
@@ -82,15 +82,15 @@ def _dijkstra(db: OnDemandDatabase, start: str, goal: str) -> float:
     best = {start: 0.0}
     heap = [(0.0, start)]
     while heap:
-        c, n = heapq.heappop(heap)
+        cost, n = heapq.heappop(heap)
         if n == goal:
-            return c
-        if c > best.get(n, math.inf):
+            return cost
+        if cost > best.get(n, math.inf):
             continue
         for w, m in edges.get(n, ()):
-            if c + w < best.get(m, math.inf):
-                best[m] = c + w
-                heapq.heappush(heap, (c + w, m))
+            if cost + w < best.get(m, math.inf):
+                best[m] = cost + w
+                heapq.heappush(heap, (cost + w, m))
     return math.inf
 
 
@@ -110,6 +110,7 @@ def test_point_to_point_duration_equals_the_shortest_path(robot: str, start: str
 def test_val_accepts_the_scenario_plans(sc: Scenario) -> None:
     kc, pc = _cores(sc.site)
     prep = pc.prepare(sc.request)
+    assert isinstance(prep, Prepared), prep
     reply = pc.plan(sc.request)
     lines, t = [], 0.0
     for b in reply.plan:

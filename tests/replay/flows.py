@@ -8,13 +8,22 @@ from __future__ import annotations
 
 import socket
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
-from schemas import ChangeKind, Keys, MapChange, MapUpdate, OnDemandRequest, PlanRequest, TaskKind, encode
+from schemas import (
+    ChangeKind,
+    DoorState,
+    Keys,
+    MapChange,
+    MapUpdate,
+    OnDemandRequest,
+    PlanRequest,
+    TaskKind,
+    encode,
+)
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings
@@ -22,6 +31,7 @@ from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.adapter import planner_setup
+from tests.conftest import wait_queryable
 
 GOLDEN = Path(__file__).parent / "golden"
 P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
@@ -31,18 +41,6 @@ def _port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _wait_queryable(session: Any, key: str) -> None:
-    querier = session.declare_querier(key)
-    seen = threading.Event()
-    listener = querier.declare_matching_listener(lambda st: st.matching and seen.set())
-    try:
-        if not (querier.matching_status.matching or seen.wait(10)):
-            raise TimeoutError(key)
-    finally:
-        listener.undeclare()
-        querier.undeclare()
 
 
 def _get(session: Any, key: str, payload: bytes, encoding: str = "application/msgpack") -> None:
@@ -76,7 +74,7 @@ def run_flows(session: Any, keys: Keys) -> None:
     _get(session, keys.plan, encode(PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, stuff="stuff1",
                                                 goal="road17", start="road2")))
     _get(session, keys.update, encode(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE,
-                                                                   subject="nodoor", state="open"),))))
+                                                                   subject="nodoor", state=DoorState.OPEN),))))
     _get(session, keys.ondemand("nrlab04_1"), encode(OnDemandRequest(robot="nrlab04_1", assigned_at=23.0)))
     _get(session, keys.plan, encode(PlanRequest(robot="nrlab04_1", task=TaskKind.GUIDANCE, goal="corridor32",
                                                 start="corridor11", assigned_at=23.0)))
@@ -91,7 +89,7 @@ def record_flows(path: Path, site: str = "paper") -> int:
     with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
         handles = knowledge_setup(core, keys)(svc, "k1") + planner_setup(keys)(svc, "p1")
         for key in (keys.sparql, keys.plan, keys.update, keys.info("knowledge", "k1")):
-            _wait_queryable(cli, key)
+            wait_queryable(cli, key)
         rec = McapRecorder(path, keys, clock=_counter_clock()).attach(cli)
         try:
             for _r in cli.get(keys.info("*", "*"), timeout=5.0):

@@ -42,11 +42,13 @@ def _decoder(schema: Any) -> Any:
 
 
 def _read_viz(path: Path) -> list[tuple[str, Any, int]]:
-    out, classes = [], {}
+    out: list[tuple[str, Any, int]] = []
+    classes: dict[int, Any] = {}
     with open(path, "rb") as f:
         for schema, channel, msg in make_reader(f).iter_messages(log_time_order=True):
             if not is_viz_topic(channel.topic):
                 continue
+            assert schema is not None, channel.topic
             assert channel.message_encoding == "protobuf"
             cls = classes.get(schema.id) or classes.setdefault(schema.id, _decoder(schema))
             decoded = cls.FromString(msg.data)
@@ -107,14 +109,16 @@ def test_every_viz_message_decodes_with_the_embedded_schema(augmented: Any) -> N
 
 def test_plan_lines_follow_the_recorded_plan(augmented: Any) -> None:
     path, viz = augmented
-    replies = []
+    replies: list[PlanReply] = []
     for r in read_recording(GOLDEN):
         if r.topic.endswith("_tap/reply/planner/plan"):
             tap = decode_any(r.data)
             assert isinstance(tap, ReplyTap)
             if tap.ok:
-                replies.append(decode_any(tap.payload))
-    assert replies and all(isinstance(p, PlanReply) for p in replies)
+                reply = decode_any(tap.payload)
+                assert isinstance(reply, PlanReply), reply
+                replies.append(reply)
+    assert replies
     viz_plans: dict[str, set[tuple[tuple[float, float], ...]]] = {}
     for t, m, _ in _read_viz(path):
         if t.startswith(VIZ_PREFIX + "plan/"):

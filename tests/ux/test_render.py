@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from schemas.messages import PlaceInfo
 from services.common.render import (
     BACKGROUND,
     BLOCKED,
@@ -74,12 +75,18 @@ def test_with_labels_and_objects_most_of_each_place_keeps_its_colour(paper_model
         assert p is not None
         mask = np.zeros(out.image.shape[:2], np.uint8)
         cv2.fillPoly(mask, [out.frame.poly(p.boundary)], 255)
-        mask = cv2.erode(mask, np.ones((3, 3), np.uint8))
-        inside = out.image[mask > 0]
+        inner = cv2.erode(mask, np.ones((3, 3), np.uint8))
+        inside = out.image[inner > 0]
         if len(inside) < 50 or "Doorway" in p.classes:
             continue  # a doorway is mostly its door's marker
         share = float(np.mean(np.all(inside == place_colour(paper_model, p), axis=1)))
         assert share > 0.6, (n, share)
+
+
+def _place(model: SiteModel, name: str) -> PlaceInfo:
+    p = model.place(name)
+    assert p is not None, f"{name} is not in the model"
+    return p
 
 
 def test_a_place_missing_from_the_model_is_missing_from_the_picture(paper_model: SiteModel) -> None:
@@ -95,6 +102,7 @@ def test_a_place_missing_from_the_model_is_missing_from_the_picture(paper_model:
 def test_doors_are_drawn_in_their_state_colour_and_blocked_places_crossed(paper_model: SiteModel) -> None:
     view = _view(paper_model, "building1-floor1")
     door = next(o for o in paper_model.objects if o.name == "automaticdoor114")
+    assert door.x is not None and door.y is not None
     out = render_view(paper_model, view, labels=False)
     assert _px(out.image, out.frame.px(door.x, door.y)) == DOOR_STATE[door.state]
     c14 = paper_model.place("corridor14")
@@ -139,12 +147,12 @@ def test_overlay_draws_first_plan_and_replan_in_their_colours(paper_core: Any, p
     only2 = (set(t2.places) - set(t1.places)) & outdoors
     assert only1 and only2
     for n in only1:
-        assert _px(out.image, out.frame.px(*centroid_of(paper_model.place(n)))) == TRACK_COLOURS[0], n
+        assert _px(out.image, out.frame.px(*centroid_of(_place(paper_model, n)))) == TRACK_COLOURS[0], n
     for n in only2:
-        x, y = out.frame.px(*centroid_of(paper_model.place(n)))
+        x, y = out.frame.px(*centroid_of(_place(paper_model, n)))
         assert _px(out.image, (x + 2, y + 2)) == TRACK_COLOURS[1], n  # the re-plan is offset by 2 px
     for n in ("parkinglot3", "sidewalk15", "road13"):  # on neither plan: as the base map
-        xy = out.frame.px(*centroid_of(paper_model.place(n)))
+        xy = out.frame.px(*centroid_of(_place(paper_model, n)))
         assert _px(out.image, xy) == _px(base.image, xy), n
     floor2 = render_view(paper_model, _view(paper_model, "building1-floor2"), labels=False)
     assert draw_plans(floor2, paper_model, [t1, t2]) == set()  # the ride passes floor 2 without a stop

@@ -19,6 +19,8 @@ from services.robot_gateway.ros2 import (
     Ros2Config,
     Ros2Driver,
     Ros2Error,
+    Ros2Fleet,
+    Ros2Robot,
     attachment,
     decode_pose,
     encode_goal,
@@ -145,7 +147,7 @@ class StandInRobot:
         self.sub = session.declare_subscriber(topic_key(cfg.goal_topic, POSE_STAMPED, cfg), self.on_goal)
 
     def on_goal(self, sample: Any) -> None:
-        goal = self.ts.deserialize_cdr(sample.payload.to_bytes(), POSE_STAMPED)
+        goal: Any = self.ts.deserialize_cdr(sample.payload.to_bytes(), POSE_STAMPED)
         self.goals.append((goal, parse_attachment(sample.attachment.to_bytes())))
         if not self.stuck:
             self.put_pose(goal.pose.position.x, goal.pose.position.y)
@@ -185,15 +187,16 @@ def test_goal_and_pose_over_zenoh(server_session: Any, client_session: Any) -> N
 
 def test_gateway_driver_moves_to_places_and_times_out(server_session: Any, client_session: Any, paper_db: Any) -> None:
     from schemas.robot import ActionStatus, FailureReason
-    from services.robot_gateway.driver import DRIVERS, Driver, load_fleet
+    from services.robot_gateway.driver import DRIVERS, load_fleet
 
     assert DRIVERS["ros2"] == "services.robot_gateway.ros2:build_fleet"
     cfg = Ros2Config(namespace="/kirobot1")
     robot = StandInRobot(server_session, cfg)
     fleet = load_fleet("ros2", databases=[paper_db], session=client_session, configs={"kirobot1": cfg}, slack=5.0)
+    assert isinstance(fleet, Ros2Fleet)
     try:
         drv = fleet.drivers["kirobot1"]
-        assert isinstance(drv, Driver)
+        assert isinstance(drv, Ros2Robot)
         _linked(server_session, client_session, drv.link.goal_key)
         _linked(client_session, server_session, robot.pose_key)
         res = drv.execute(ActionStep(name="move_to", args=("corridor14",)))

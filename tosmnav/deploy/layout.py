@@ -22,7 +22,7 @@ import enum
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from schemas import ErrorCode, TosmError
 from schemas.keys import valid_chunk
@@ -52,6 +52,10 @@ def _strs(where: str, name: str, value: Any) -> tuple[str, ...]:
     return tuple(value)
 
 
+@overload
+def _str(where: str, name: str, value: Any, default: str) -> str: ...
+@overload
+def _str(where: str, name: str, value: Any, default: None = None) -> str | None: ...
 def _str(where: str, name: str, value: Any, default: str | None = None) -> str | None:
     if value is None:
         return default

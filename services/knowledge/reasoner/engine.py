@@ -18,7 +18,7 @@ import gc
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from ..terms import Lit, Triple
+from ..terms import Lit, Term, Triple
 from ..vocab import RDF_TYPE, local
 from .compile import Constraint, Key, O, S, Step, axiom_rules, compile_templates, constraints
 from .errors import InconsistentOntologyError, NotAssertedError, ReasonerError, SchemaChangeError
@@ -58,10 +58,7 @@ class Reasoner:
         self._constraints: dict[str, Constraint] = {c.rule.label: c for c in constraints(schema)}
         self._steps = _compact(self._templates.step)
         self._closure = _compact(self._templates.closure)
-        self._closure_split = {k: ([(p, c) for fs, p, kind, c in v if fs and kind == 0],
-                                   [(p, c) for fs, p, kind, c in v if not fs and kind == 0],
-                                   [(fs, p, kind) for fs, p, kind, _ in v if kind != 0])
-                               for k, v in self._closure.items() if v}
+        self._closure_split = {k: _split(v) for k, v in self._templates.closure.items() if v}
         written = (*self.rules, *self.axiom_rules)
         self._program = Program([_without_implied_types(r, self._closure) for r in written],
                                 [c.rule for c in self._constraints.values()], derivation_rules=written)
@@ -286,13 +283,13 @@ class Reasoner:
                 subjects = {t[0] for t in group}
                 out.update([(x, p, k) for x in subjects for p, k in on_s])
             if on_o:
-                objects = {t[2] for t in group if t[2].__class__ is not Lit}
+                objects = {o for t in group if isinstance(o := t[2], str)}
                 out.update([(x, p, k) for x in objects for p, k in on_o])
             for from_s, p, kind in copies:
                 if from_s:
                     out.update([(t[0], p, t[0] if kind == 1 else t[2]) for t in group])
                 else:
-                    out.update([(t[2], p, t[0] if kind == 1 else t[2]) for t in group if t[2].__class__ is not Lit])
+                    out.update([(o, p, t[0] if kind == 1 else o) for t in group if isinstance(o := t[2], str)])
         return out
 
     def _ensure_support(self) -> dict[Triple, int]:
@@ -315,13 +312,12 @@ class Reasoner:
             on_s, on_o, copies = c
             for end, steps in ((0, on_s), (2, on_o)):
                 if steps:
-                    for x, n in collections.Counter(t[end] for t in group
-                                                    if t[end].__class__ is not Lit).items():
+                    for x, n in collections.Counter(e for t in group if isinstance(e := t[end], str)).items():
                         for p, k in steps:
                             support[(x, p, k)] += n
             for from_s, p, kind in copies:
-                support.update([(t[0] if from_s else t[2], p, t[0] if kind == 1 else t[2]) for t in group
-                                if from_s or t[2].__class__ is not Lit])
+                support.update([(sub, p, t[0] if kind == 1 else t[2]) for t in group
+                                if isinstance(sub := t[0] if from_s else t[2], str)])
         return dict(support)
 
     def _materialise(self, seeds: set[Triple]) -> list[Conflict]:
@@ -452,6 +448,18 @@ def _without_implied_types(rule: Rule, closure: dict[Key, tuple[tuple[bool, str,
                 body.remove(atom)
                 break
     return rule if len(body) == len(rule.body) else dataclasses.replace(rule, body=tuple(body))
+
+
+_Split = tuple[list[tuple[str, Term]], list[tuple[str, Term]], list[tuple[bool, str, int]]]
+
+
+def _split(steps: tuple[Step, ...]) -> _Split:
+    """One key's closure steps for the batch paths: constants on the subject, constants on the
+    object, and copies (subject from S?, predicate, 1 object S / 2 object O)."""
+    on_s = [(st.pred, st.obj) for st in steps if st.obj_is_const and st.subj == S]
+    on_o = [(st.pred, st.obj) for st in steps if st.obj_is_const and st.subj != S]
+    copies = [(st.subj == S, st.pred, 1 if st.obj == S else 2) for st in steps if not st.obj_is_const]
+    return on_s, on_o, copies
 
 
 def _compact(table: dict[Key, tuple[Step, ...]]) -> dict[Key, tuple[tuple[bool, str, int, object], ...]]:

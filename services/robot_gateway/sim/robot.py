@@ -15,7 +15,7 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from schemas.messages import ActionStep, ChangeKind, MapChange
+from schemas.messages import ActionStep, ChangeKind, DoorState, MapChange
 from schemas.robot import ActionResult, ActionStatus, FailureReason, RobotState
 
 from ..driver import Progress
@@ -203,7 +203,7 @@ class SimRobot:
             raise DriverError(f"{door} is not a door of the simulated map")
         self._wait(DURATIONS["check_door"])
         state = self.world.door_state(door, self.t)
-        obs = (MapChange(kind=ChangeKind.DOOR_STATE, subject=door, state=state,
+        obs = (MapChange(kind=ChangeKind.DOOR_STATE, subject=door, state=DoorState(state),
                          confidence=0.9 if a.sensor == "ultrasonic" else 0.95),)
         if state == "closed":
             stop = _Stop(FailureReason.DOOR_CLOSED, door, f"{door} is closed (seen by {a.sensor or 'depth'} "
