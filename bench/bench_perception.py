@@ -25,12 +25,12 @@ import numpy as np
 
 from bench.perception_scenes import PLACES, corridor_scene, drive_poses, run_drive, updates_of
 from schemas.sensors import DoorState, Pose
+from services.domain.frames import DEFAULT_MOUNT, camera_to_world, world_to_camera
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.perception.core import PerceptionCore, naive_config
 from services.perception.detect import ArucoDetector
 from services.perception.doors import depth_door_state, ultrasonic_door_state
-from services.perception.geometry import DEFAULT_MOUNT, camera_to_world, world_to_camera
 from services.perception.position import METHODS, estimate
 from services.robot_gateway.sensors import (
     DEFAULT_INTRINSICS,
@@ -53,7 +53,7 @@ def _stats(v: list[float]) -> dict[str, float]:
 
 
 def position_errors(views: int, seed: int = 0) -> dict[str, Any]:
-    from services.perception.classes import CLASSES
+    from services.domain.objects import CLASSES
 
     rng = np.random.default_rng(seed)
     det = ArucoDetector()

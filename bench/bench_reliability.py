@@ -30,6 +30,7 @@ from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore
 from services.planner.model import build_model
+from services.planner.tasks import region_nodes
 from services.robot_gateway.executive import Executive
 from services.robot_gateway.sim.fleet import build_sim_fleet
 from services.robot_gateway.sim.robot import SimConfig
@@ -89,7 +90,8 @@ def one_run(seed: int, turtle: str) -> dict[str, Any]:
     def update(u: MapUpdate) -> UpdateAck:
         return kc.apply(u)[0]
 
-    ex = Executive(fleet.drivers[robot], plan=planner.plan, update=update, ondemand=lambda r: kc.ondemand(r))
+    ex = Executive(fleet.drivers[robot], plan=planner.plan, update=update, ondemand=lambda r: kc.ondemand(r),
+                   region_nodes=region_nodes)
     box: dict[str, Any] = {}
 
     def work() -> None:

@@ -14,7 +14,7 @@ __all__ = ["register", "main", "cmd_gateway", "cmd_run", "format_event"]
 def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p = sub.add_parser("gateway", help="run the robot gateway: the simulated fleet and the executive")
     zenoh_args(p)
-    p.add_argument("--driver", default="sim", help="robot driver: sim (ros2 is issue 8)")
+    p.add_argument("--driver", default="sim", help="robot driver: sim or ros2 (docs/ros2.md)")
     p.add_argument("--robots", default="", help="comma-separated robots (default: every robot of the map)")
     p.add_argument("--scenario", default=None, help="world scenario: a JSON file or a bundled name (road3, ...)")
     p.add_argument("--seed", type=int, default=None, help="RNG seed (default: the scenario's, else 0)")
@@ -47,6 +47,7 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
 def cmd_gateway(args: argparse.Namespace) -> int:
     from schemas import Keys
     from services.common.lifecycle import run_service
+    from services.planner.tasks import region_nodes
     from services.robot_gateway.adapter import gateway_setup
     from services.robot_gateway.config import GatewayConfig
     from tosmnav.commands import settings_from
@@ -55,7 +56,7 @@ def cmd_gateway(args: argparse.Namespace) -> int:
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
                         max_replans=args.max_replans, camera_hz=args.camera_hz)
     keys = Keys(args.namespace)
-    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg))
+    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg, region_nodes=region_nodes))
 
 
 def format_event(e: Any) -> str:

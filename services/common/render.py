@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo
+from services.domain.geometry import centroid, contains
 
 __all__ = ["SiteModel", "View", "Frame", "Rendered", "PlanTrack", "merge_databases", "site_views",
            "render_view", "plan_track", "draw_plans", "tile", "save_png", "place_colour", "TRACK_COLOURS",
@@ -197,14 +198,9 @@ def place_colour(model: SiteModel, p: PlaceInfo) -> BGR:
 
 def centroid_of(p: PlaceInfo) -> tuple[float, float]:
     shape = _shape(p)
-    if p.x is not None and p.y is not None and (not shape or _inside(shape, p.x, p.y)):
+    if p.x is not None and p.y is not None and (not shape or contains(shape, p.x, p.y)):
         return (p.x, p.y)
-    n = len(shape)
-    return (sum(q[0] for q in shape) / n, sum(q[1] for q in shape) / n)
-
-
-def _inside(poly: Sequence[tuple[float, float]], x: float, y: float) -> bool:
-    return cv2.pointPolygonTest(np.array(poly, dtype=np.float32), (x, y), False) >= 0
+    return centroid(shape)
 
 
 def _text(img: np.ndarray, s: str, org: tuple[int, int], scale: float, colour: BGR = (30, 30, 30),

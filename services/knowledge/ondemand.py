@@ -7,10 +7,10 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 from __future__ import annotations
 
 from schemas import DoorState, ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind, TosmError
+from services.domain.geometry import parse_wkt_polygon
 
 from . import vocab as v
 from .facts import FactIndex
-from .geometry import parse_wkt_polygon
 from .terms import lit
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]

@@ -10,10 +10,10 @@ from collections.abc import Iterable
 
 from schemas import ChangeKind, ErrorCode, MapChange, TosmError
 from schemas.keys import valid_chunk
+from services.domain.geometry import contains, parse_wkt_polygon
 
 from . import vocab as v
 from .facts import FactIndex
-from .geometry import contains, parse_wkt_polygon
 from .terms import Lit, Triple, lit
 
 __all__ = ["UpdateError", "plan_changes", "ChangeSet", "DOOR_STATES"]

@@ -15,8 +15,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from schemas.sensors import CameraIntrinsics, Pose
-
-from .geometry import DoorGeometry
+from services.domain.frames import DoorGeometry
 
 __all__ = ["WayConfig", "Obstruction", "find_obstruction", "depth_points"]
 

@@ -30,14 +30,15 @@ from schemas.sensors import (
     SensorKind,
     UltrasonicScan,
 )
+from services.domain.frames import DoorGeometry, camera_to_world, door_geometry
+from services.domain.objects import BY_NAME, size_radius
 
 from .blocked import WayConfig, find_obstruction
-from .classes import BY_NAME, size_radius
 from .detect import ArucoDetector, Detection, Detector
 from .doors import DoorReading, depth_door_state, sensor_for, ultrasonic_door_state
 from .errors import FrameError
-from .geometry import DoorGeometry, camera_to_world, door_geometry, place_of
 from .identity import IdentityConfig, TrackView, known_objects, reconcile
+from .places import place_of
 from .position import estimate
 from .tracking import Measurement, Tracker, TrackerConfig
 

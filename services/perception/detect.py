@@ -1,7 +1,7 @@
 """Object detection behind one interface: `Detector.detect(bgr, intrinsics) -> list[Detection]`.
 
 Two detectors, chosen by `make_detector(DetectorSpec)`:
-- `aruco` (default, no weights): the simulator paints markers coding class and face (classes.py).
+- `aruco` (default, no weights): the simulator paints markers coding class and face (services/domain/objects.py).
   The box is the object's projected silhouette (its 8 corners through the marker's PnP pose), like
   a learned detector's box; the `quad` is the marker face, a mask of pixels on the object.
 - `onnx`: a YOLOv5 (`[1, N, 5+C]`) or YOLOv8/11 (`[1, 4+C, N]`) export run by `cv2.dnn`, its model
@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 
 from schemas.sensors import CameraIntrinsics
+from services.domain.objects import BY_NAME, MARKER_DICT, from_marker, marker_black_side
 
-from .classes import BY_NAME, MARKER_DICT, from_marker, marker_black_side
 from .errors import DetectorError
 
 __all__ = ["Detection", "Detector", "ArucoDetector", "YoloOnnxDetector", "DetectorSpec", "make_detector",

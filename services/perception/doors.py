@@ -17,8 +17,7 @@ import math
 import numpy as np
 
 from schemas.sensors import CameraIntrinsics, DoorState, Pose, SensorKind, UltrasonicScan
-
-from .geometry import DoorGeometry
+from services.domain.frames import DoorGeometry
 
 __all__ = ["DoorReading", "depth_door_state", "ultrasonic_door_state", "sensor_for"]
 

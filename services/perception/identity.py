@@ -19,9 +19,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from schemas.messages import ChangeKind, MapChange, ObjectInfo, PlaceInfo
+from services.domain.objects import BY_NAME, size_radius
 
-from .classes import BY_NAME, size_radius
-from .geometry import place_of
+from .places import place_of
 
 __all__ = ["TrackView", "IdentityConfig", "Reconciled", "reconcile", "known_objects", "new_name"]
 

@@ -18,8 +18,8 @@ import dataclasses
 import numpy as np
 
 from schemas.sensors import CameraIntrinsics
+from services.domain.objects import BY_NAME, half_extent
 
-from .classes import BY_NAME, half_extent
 from .detect import Detection
 
 __all__ = ["Estimate", "METHODS", "estimate", "paper_position", "band_position", "our_position"]

@@ -15,7 +15,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 
-from .classes import size_radius
+from services.domain.objects import size_radius
 
 __all__ = ["Measurement", "Track", "Tracker", "TrackerConfig"]
 

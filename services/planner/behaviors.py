@@ -17,10 +17,10 @@ from importlib import resources
 from typing import Any
 
 from schemas.messages import ActionStep, BehaviorPlan, SensorKind
+from services.domain.taxonomy import lineage
 
 from .errors import PlannerError
 from .model import PlanningModel
-from .taxonomy import lineage
 
 __all__ = ["behavior_db", "nav_params", "sensor_for", "expand", "plan_behaviors", "nav_for"]
 

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo, PlanRequest
-
-from .taxonomy import is_a
+from services.domain.taxonomy import is_a
 
 __all__ = ["PlanningModel", "build_model", "derive_model", "explain_no_route", "pair", "distance"]
 

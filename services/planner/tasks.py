@@ -12,11 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
+from services.domain.taxonomy import is_a
 
-from .model import PlanningModel
-from .taxonomy import is_a
+from .model import PlanningModel, build_model
 
-__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region"]
+__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region", "region_nodes"]
 
 
 @dataclass(frozen=True)
@@ -136,3 +136,10 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest) -
         return Refusal(PlanStatus.REFUSED, "a patrol task needs a region or places")
     return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(todo), return_home=req.return_home,
                     home=home, note=note)
+
+
+def region_nodes(db: OnDemandDatabase, request: PlanRequest, region: str) -> tuple[str, ...]:
+    """The leaf places of `region` the robot can plan with under `request` (blocked places and the
+    robot's restrictions left out): what a region patrol continues with after a re-plan."""
+    model = build_model(db, request)
+    return tuple(n for n in inside_region(model, region) if model.is_node(n))

@@ -29,6 +29,7 @@ from schemas.robot import WorldEvent
 from services.common.bus import Publisher, serve, serve_info
 from services.common.client import KnowledgeClient, request
 from services.common.logs import get_logger, kv
+from services.domain.replan import RegionNodes
 
 from .config import GatewayConfig
 from .driver import load_fleet
@@ -66,7 +67,9 @@ class _Closer:
 
 
 def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
-                  stop: threading.Event | None = None) -> Any:
+                  stop: threading.Event | None = None, *, region_nodes: RegionNodes) -> Any:
+    """`region_nodes`: how the planner lists a region's nodes (a region patrol's re-plan needs it;
+    `tosmnav gateway` passes `services.planner.tasks.region_nodes`)."""
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         source = KnowledgeClient(session, keys, timeout=cfg.timeout)
@@ -109,6 +112,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
             pub.put(sensor_key(keys.namespace, s.robot, "ultrasonic"), ping)
 
         runner = TaskRunner(fleet, plan=plan, update=update, ondemand=lambda r: source(r, None),
+                            region_nodes=region_nodes,
                             emit=lambda e: pub.put(keys.robot(e.robot, "events"), e),
                             on_state=on_state, max_replans=cfg.max_replans)
         handlers = GatewayHandlers(runner, fleet, keys)

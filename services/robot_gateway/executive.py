@@ -4,14 +4,15 @@ Pure: the planner, the knowledge update and the on-demand database are injected 
 tests run it over the real cores in-process and the adapter wires the same code to
 `<ns>/planner/plan`, `<ns>/knowledge/update` and `<ns>/knowledge/ondemand/<robot>`.
 
-    result = Executive(driver, plan=planner.plan, update=knowledge_update, ondemand=db_of).run(request, "t1")
+    result = Executive(driver, plan=planner.plan, update=knowledge_update, ondemand=db_of,
+                       region_nodes=region_nodes).run(request, "t1")
 
 For each behavior of the plan, in order, its actions (`PlanReply.plan[i].actions`, with the
 navigation parameters of their places) go to the driver one by one; results go up action ->
 behavior -> task. After each behavior a `MapUpdate` tells the knowledge service where the robot
 is and what its sensing saw (door states). When an action fails, the failure goes to the map
 (PLACE_BLOCKED, DOOR_STATE closed), the robot backs out to the behavior's start place, and
-`services.planner.replan.apply_failure` turns the request into the next one from there, until
+`services.domain.replan.apply_failure` turns the request into the next one from there, until
 the task succeeds, the planner explains why there is no plan, or `max_replans` is spent.
 Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions.
 """
@@ -48,8 +49,8 @@ from schemas.robot import (
     TaskOutcome,
     TaskResult,
 )
-from services.planner.replan import Failure, FailureKind, apply_failure
-from services.planner.taxonomy import is_a
+from services.domain.replan import Failure, FailureKind, RegionNodes, apply_failure
+from services.domain.taxonomy import is_a
 
 from .driver import Driver
 
@@ -80,9 +81,10 @@ def failure_of(behavior: Sequence[str], result: ActionResult) -> Failure:
 class Executive:
     def __init__(self, driver: Driver, *, plan: Callable[[PlanRequest], PlanReply],
                  update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
-                 emit: Callable[[TaskEvent], None] = lambda _e: None,
+                 region_nodes: RegionNodes, emit: Callable[[TaskEvent], None] = lambda _e: None,
                  on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
         self.driver = driver
+        self.region_nodes = region_nodes
         self.plan = plan
         self.update = update
         self.ondemand = ondemand
@@ -195,9 +197,9 @@ class _Run:
                 break
             try:
                 db = self.ex.ondemand(self.robot)
-                req = apply_failure(db, req, failed_at, failure, self.done)
+                req = apply_failure(db, req, failed_at, failure, self.done, region_nodes=self.ex.region_nodes)
                 if self.extra is not None:
-                    req = apply_failure(db, req, failed_at, self.extra, self.done)
+                    req = apply_failure(db, req, failed_at, self.extra, self.done, region_nodes=self.ex.region_nodes)
                     self.extra = None
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"cannot re-plan: {exc.message}")

@@ -32,8 +32,9 @@ from functools import cache
 from typing import Any
 
 from schemas.errors import ErrorCode, TosmError
+from schemas.sensors import Pose
 
-__all__ = ["Convention", "Ros2Config", "Pose2D", "Ros2Error", "dds_type_name", "type_hash", "topic_key",
+__all__ = ["Convention", "Ros2Config", "StampedPose", "Ros2Error", "dds_type_name", "type_hash", "topic_key",
            "encode_goal", "decode_pose", "encode_pose", "attachment", "parse_attachment", "gid_for",
            "Ros2Driver", "Ros2Robot", "Ros2Fleet", "build_fleet", "PASSIVE_ACTIONS", "POSE_STAMPED",
            "POSE_COV_STAMPED", "ODOMETRY"]
@@ -76,13 +77,28 @@ class Ros2Config:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Pose2D:
-    x: float
-    y: float
-    z: float = 0.0
-    yaw: float = 0.0  # radians, counter-clockwise from +x
+class StampedPose:
+    """A ROS pose message's content: the one Pose (yaw counter-clockwise from +x) and its header."""
+
+    pose: Pose
     frame_id: str = ""
     stamp_ns: int = 0
+
+    @property
+    def x(self) -> float:
+        return self.pose.x
+
+    @property
+    def y(self) -> float:
+        return self.pose.y
+
+    @property
+    def z(self) -> float:
+        return self.pose.z
+
+    @property
+    def yaw(self) -> float:
+        return self.pose.yaw
 
 
 @cache
@@ -158,7 +174,7 @@ def encode_goal(x: float, y: float, yaw: float, frame_id: str = "map", stamp_ns:
     return bytes(store.serialize_cdr(msg, POSE_STAMPED))
 
 
-def encode_pose(pose: Pose2D, typename: str = POSE_COV_STAMPED, distro: str = "jazzy",
+def encode_pose(pose: StampedPose, typename: str = POSE_COV_STAMPED, distro: str = "jazzy",
                 covariance: tuple[float, ...] = (0.0,) * 36) -> bytes:
     """What a robot publishes (for simulators and tests): PoseWithCovarianceStamped, Odometry or PoseStamped."""
     import numpy as np
@@ -182,7 +198,7 @@ def encode_pose(pose: Pose2D, typename: str = POSE_COV_STAMPED, distro: str = "j
     return bytes(store.serialize_cdr(msg, typename))
 
 
-def decode_pose(data: bytes, typename: str, distro: str = "jazzy") -> Pose2D:
+def decode_pose(data: bytes, typename: str, distro: str = "jazzy") -> StampedPose:
     """A pose from PoseWithCovarianceStamped, Odometry or PoseStamped CDR; Ros2Error if it is not one."""
     if typename not in (POSE_COV_STAMPED, ODOMETRY, POSE_STAMPED):
         raise Ros2Error(f"{typename!r} carries no pose this driver reads")
@@ -194,9 +210,9 @@ def decode_pose(data: bytes, typename: str, distro: str = "jazzy") -> Pose2D:
         raise Ros2Error(f"{typename}: cannot decode {len(data)} bytes of CDR ({type(exc).__name__}: {exc})") from None
     pose = msg.pose if typename == POSE_STAMPED else msg.pose.pose
     stamp = msg.header.stamp
-    return Pose2D(x=float(pose.position.x), y=float(pose.position.y), z=float(pose.position.z),
-                  yaw=_yaw(pose.orientation), frame_id=str(msg.header.frame_id),
-                  stamp_ns=int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
+    return StampedPose(pose=Pose(x=float(pose.position.x), y=float(pose.position.y), z=float(pose.position.z),
+                                 yaw=_yaw(pose.orientation)),
+                       frame_id=str(msg.header.frame_id), stamp_ns=int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
 
 
 def gid_for(name: str) -> bytes:
@@ -241,12 +257,12 @@ class Ros2Driver:
         self.clock = clock
         self.gid = gid_for(f"{cfg.namespace}/{node}/{cfg.goal_topic}")
         self._seq = 0
-        self._pose: Pose2D | None = None
+        self._pose: StampedPose | None = None
         self._lock = threading.Lock()
         self._sub: Any = None
         self.errors = 0  # samples on the pose key that did not decode
         self.goal_key = topic_key(cfg.goal_topic, POSE_STAMPED, cfg)
-        self.on_pose: Callable[[Pose2D], None] | None = None  # called on the Zenoh thread
+        self.on_pose: Callable[[StampedPose], None] | None = None  # called on the Zenoh thread
 
     def start(self) -> Ros2Driver:
         self._sub = self.session.declare_subscriber(_subscription_key(self.cfg.pose_topic, self.cfg), self._on_pose)
@@ -288,7 +304,7 @@ class Ros2Driver:
         self.session.put(self.goal_key, data, **kwargs)
         return self.goal_key
 
-    def pose(self) -> Pose2D | None:
+    def pose(self) -> StampedPose | None:
         """The last pose the robot published, or None before the first."""
         with self._lock:
             return self._pose
@@ -336,19 +352,19 @@ class Ros2Robot:
         self._moved = threading.Condition()
         link.on_pose = self._on_pose
 
-    def _on_pose(self, _pose: Pose2D) -> None:
+    def _on_pose(self, _pose: StampedPose) -> None:
         with self._moved:
             self._moved.notify_all()
 
     def cancel(self) -> None:
         self._cancel.set()
-        self._on_pose(Pose2D(x=0.0, y=0.0))
+        self._on_pose(StampedPose(pose=Pose(x=0.0, y=0.0)))
 
     def clear_cancel(self) -> None:
         self._cancel.clear()
 
-    def _where(self, pose: Pose2D | None) -> str:
-        from services.knowledge.geometry import contains
+    def _where(self, pose: StampedPose | None) -> str:
+        from services.domain.geometry import contains
 
         if pose is None:
             return self._place

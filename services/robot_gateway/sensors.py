@@ -2,7 +2,7 @@
 world is passed in, noise comes from an injected `numpy.random.Generator`, nothing is read or sent.
 
 The world is boxes (objects and obstructions; a box with a class gets an ArUco marker on each side
-face, coding its class and face: see services/perception/classes.py) and vertical panels (door
+face, coding its class and face: see services/domain/objects.py) and vertical panels (door
 leaves and walls). Glass panels are invisible to depth (the camera sees through them; only a
 faint tint shows in colour) but return specular ultrasonic echoes; that is why the paper checks
 glass doors with ultrasound.
@@ -25,8 +25,8 @@ import numpy as np
 
 from schemas.messages import OnDemandDatabase
 from schemas.sensors import CameraIntrinsics, ImageFormat, Pose, RgbdFrame, UltrasonicReading, UltrasonicScan
-from services.perception.classes import BY_NAME, MARKER_DICT, marker_id, marker_layout
-from services.perception.geometry import DEFAULT_MOUNT, DoorGeometry, door_geometry, world_to_camera
+from services.domain.frames import DEFAULT_MOUNT, DoorGeometry, door_geometry, world_to_camera
+from services.domain.objects import BY_NAME, MARKER_DICT, marker_id, marker_layout
 
 __all__ = ["SimBox", "SimPanel", "WorldView", "DepthNoise", "render_rgbd", "render_arrays", "ping_ultrasonic",
            "DEFAULT_INTRINSICS", "DEFAULT_TRANSDUCERS", "door_panel", "world_from_ondemand", "encode_frame"]

@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 from schemas.messages import MapUpdate, OnDemandDatabase, PlanReply, PlanRequest, UpdateAck
 from schemas.robot import CancelRequest, RobotState, TaskEvent, TaskReply, TaskResult
+from services.domain.replan import RegionNodes
 
 from .driver import Fleet
 from .executive import Executive
@@ -30,11 +31,12 @@ class _Task:
 class TaskRunner:
     def __init__(self, fleet: Fleet, *, plan: Callable[[PlanRequest], PlanReply],
                  update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
-                 emit: Callable[[TaskEvent], None] = lambda _e: None,
+                 region_nodes: RegionNodes, emit: Callable[[TaskEvent], None] = lambda _e: None,
                  on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
         self.fleet = fleet
-        self._make = lambda driver: Executive(driver, plan=plan, update=update, ondemand=ondemand, emit=emit,
-                                              on_state=on_state, max_replans=max_replans)
+        self._make = lambda driver: Executive(driver, plan=plan, update=update, ondemand=ondemand,
+                                              region_nodes=region_nodes, emit=emit, on_state=on_state,
+                                              max_replans=max_replans)
         self._tasks: dict[str, _Task] = {}  # robot -> current or last task
         self._counts: dict[str, int] = {}
         self._results: dict[str, TaskResult] = {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import enum
+
 import msgpack
 import pytest
 
@@ -21,7 +23,7 @@ from schemas import (
 from schemas.codec import to_wire
 from schemas.keys import KeyKind, Keys
 from schemas.robot import ActionStatus, EventStatus, TaskEvent, TaskEventKind, TaskOutcome
-from services.planner.replan import FailureKind
+from services.domain.replan import FailureKind
 
 
 def test_enum_fields_travel_as_their_strings() -> None:
@@ -45,7 +47,7 @@ def test_a_state_outside_the_enum_is_refused_naming_the_field() -> None:
 
 
 @pytest.mark.parametrize("source", [PlanStatus, ActionStatus, TaskOutcome, FailureKind])
-def test_event_status_holds_every_status_an_event_reports(source: type) -> None:
+def test_event_status_holds_every_status_an_event_reports(source: type[enum.StrEnum]) -> None:
     missing = {m.value for m in source} - {s.value for s in EventStatus}
     assert not missing, f"EventStatus lacks {sorted(missing)} of {source.__name__}"
 

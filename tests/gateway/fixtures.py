@@ -12,6 +12,7 @@ from schemas.robot import TaskEvent, WorldEvent, WorldEventKind
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore
+from services.planner.tasks import region_nodes
 from services.robot_gateway.executive import Executive
 from services.robot_gateway.sim.fleet import SimFleet, build_sim_fleet
 from services.robot_gateway.sim.robot import SimConfig
@@ -39,11 +40,13 @@ class Site:
 
     def executive(self, robot: str, **kw: Any) -> Executive:
         return Executive(self.fleet.drivers[robot], plan=self.planner.plan, update=self.update,
-                         ondemand=lambda r: self.kc.ondemand(r), emit=self.events.append, **kw)
+                         ondemand=lambda r: self.kc.ondemand(r), region_nodes=region_nodes,
+                         emit=self.events.append, **kw)
 
     def runner(self, **kw: Any) -> TaskRunner:
         return TaskRunner(self.fleet, plan=self.planner.plan, update=self.update,
-                          ondemand=lambda r: self.kc.ondemand(r), emit=self.events.append, **kw)
+                          ondemand=lambda r: self.kc.ondemand(r), region_nodes=region_nodes,
+                          emit=self.events.append, **kw)
 
     def plan(self, req: PlanRequest) -> PlanReply:
         return self.planner.plan(req)

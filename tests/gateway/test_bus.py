@@ -26,6 +26,7 @@ from services.common.zconfig import ZenohSettings
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.planner.adapter import planner_setup
+from services.planner.tasks import region_nodes
 from services.robot_gateway.adapter import gateway_setup
 from services.robot_gateway.config import GatewayConfig
 from tests.conftest import wait_linked, wait_queryable
@@ -47,7 +48,7 @@ def site(endpoint: str, keys: Keys) -> Iterator[Any]:
         wait_queryable(gs, keys.plan)
         wait_queryable(gs, keys.ondemand("nrlab04_1"))
         cfg = GatewayConfig(scenario="road3", speedup=0.0, tick=2.0)
-        handles += gateway_setup(keys, cfg)(gs, "g1")
+        handles += gateway_setup(keys, cfg, region_nodes=region_nodes)(gs, "g1")
         wait_queryable(cs, keys.robot("nrlab04_1", "task"))
         try:
             yield cs

@@ -10,12 +10,12 @@ import pytest
 
 from schemas import PlanRequest, TaskKind
 from schemas.robot import TaskOutcome, WorldEvent, WorldEventKind
+from schemas.sensors import Pose
 from services.robot_gateway.driver import Driver, DriverUnavailable, load_fleet
 from services.robot_gateway.errors import ScenarioError
 from services.robot_gateway.sim.kinematics import (
     DriveKind,
     Kinematics,
-    Pose2,
     plan_motion,
     plan_spin,
     pose_at,
@@ -62,17 +62,17 @@ def test_four_robots_at_once_each_finish_as_their_own_plan_predicts() -> None:
 
 def test_differential_rotates_in_place_then_drives() -> None:
     k = Kinematics(kind=DriveKind.DIFFERENTIAL, velocity=0.5, turn_rate=0.5)
-    segs = plan_motion(k, Pose2(0, 0, 0), 0, 10)
+    segs = plan_motion(k, Pose(x=0, y=0, yaw=0), 0, 10)
     assert [s.kind for s in segs] == ["rotate", "line"]
     assert sum(s.duration for s in segs) == pytest.approx(math.pi / 2 / 0.5 + 10 / 0.5)
-    assert pose_at(segs, 1e9) == Pose2(0, 10, math.pi / 2)
-    assert plan_motion(k, Pose2(0, 0, 0), 10, 0, speed=0.25)[-1].duration == pytest.approx(40)  # nav max_speed
+    assert pose_at(segs, 1e9) == Pose(x=0, y=10, yaw=math.pi / 2)
+    assert plan_motion(k, Pose(x=0, y=0, yaw=0), 10, 0, speed=0.25)[-1].duration == pytest.approx(40)  # nav max_speed
 
 
 def test_tricycle_cannot_turn_in_place() -> None:
     k = Kinematics(kind=DriveKind.TRICYCLE, velocity=0.5, footprint=1.0)
-    segs = plan_motion(k, Pose2(0, 0, 0), 0, 10)
-    assert [s.kind for s in segs] == ["arc", "line"] and "rotate" not in [s.kind for s in plan_spin(k, Pose2(0, 0))]
+    segs = plan_motion(k, Pose(x=0, y=0, yaw=0), 0, 10)
+    assert [s.kind for s in segs] == ["arc", "line"] and "rotate" not in [s.kind for s in plan_spin(k, Pose(x=0, y=0))]
     arc = segs[0]
     assert arc.sweep == pytest.approx(math.pi / 2, abs=0.15)  # a left turn of about 90 degrees
     r = math.hypot(arc.start.x - arc.center[0], arc.start.y - arc.center[1])
@@ -82,14 +82,14 @@ def test_tricycle_cannot_turn_in_place() -> None:
     straight = 10 / 0.5
     assert sum(s.duration for s in segs) > straight  # turning costs distance
     # a point behind it: it swings round on arcs, never in place
-    back = plan_motion(k, Pose2(0, 0, 0), -0.5, 0.2)
+    back = plan_motion(k, Pose(x=0, y=0, yaw=0), -0.5, 0.2)
     assert all(s.kind in ("arc", "line") for s in back) and pose_at(back, 1e9).x == pytest.approx(-0.5)
-    assert plan_spin(k, Pose2(0, 0))[0].duration == pytest.approx(2 * math.pi * 1.0 / 0.5, rel=1e-6)
+    assert plan_spin(k, Pose(x=0, y=0))[0].duration == pytest.approx(2 * math.pi * 1.0 / 0.5, rel=1e-6)
 
 
 def test_omnidirectional_strafes() -> None:
     k = Kinematics(kind=DriveKind.OMNIDIRECTIONAL, velocity=1.0)
-    segs = plan_motion(k, Pose2(0, 0, 0.3), 0, -5)
+    segs = plan_motion(k, Pose(x=0, y=0, yaw=0.3), 0, -5)
     assert [s.kind for s in segs] == ["line"] and pose_at(segs, 99).yaw == 0.3
     assert Kinematics.from_classes(("OmnidirectionalRobot",), 1.2, 1.2).kind is DriveKind.OMNIDIRECTIONAL
     assert Kinematics.from_classes(("TricycleRobot",), 0.27, 0.8).kind is DriveKind.TRICYCLE

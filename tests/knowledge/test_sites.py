@@ -17,6 +17,7 @@ import pytest
 import rdflib
 
 from schemas.errors import ErrorCode, TosmError
+from services.domain.taxonomy import PARENT
 from services.knowledge import vocab as V
 from services.knowledge.sitegen import counts, generate, paper, skku
 from services.knowledge.sitegen.turtle import render
@@ -24,26 +25,6 @@ from services.knowledge.sites import DATA_DIR, SiteNotFound, resolve_site
 from services.knowledge.terms import Lit
 
 L = V.local
-
-# tbox_vocab.md, child -> parent
-PARENT = {
-    "Object": "EnvironmentalElement", "Place": "EnvironmentalElement",
-    "Door": "Object", "Furniture": "Object", "Appliance": "Object", "Fixture": "Object", "Plant": "Object",
-    "Stuff": "Object", "Obstacle": "Object",
-    **dict.fromkeys(("AutomaticDoor", "HingedDoor", "SlidingDoor", "Gate"), "Door"),
-    **dict.fromkeys(("Table", "Chair", "Desk", "Sofa", "Shelf", "Cabinet", "Bench"), "Furniture"),
-    **dict.fromkeys(("Printer", "VendingMachine", "Refrigerator", "WaterPurifier", "Monitor", "CoffeeMachine"),
-                    "Appliance"),
-    **dict.fromkeys(("FireExtinguisher", "TrashCan", "ElevatorButton", "Sign", "Pillar", "StreetLamp", "Bollard",
-                     "FireHydrant"), "Fixture"),
-    "PottedPlant": "Plant", "Tree": "Plant", "Cup": "Stuff", "Parcel": "Stuff", "Box": "Stuff",
-    "Barricade": "Obstacle",
-    **dict.fromkeys(("Building", "Floor", "Outdoor", "LeafPlace", "Corridor", "Room", "Doorway", "Elevator",
-                     "Stair", "Road", "Sidewalk", "Crosswalk", "ParkingLot"), "Place"),
-    **dict.fromkeys(("Office", "Laboratory", "MeetingRoom", "Restroom", "Cafe", "Lobby"), "Room"),
-    "PassengerElevator": "Elevator", "FreightElevator": "Elevator",
-    "TricycleRobot": "Robot", "DifferentialRobot": "Robot", "OmnidirectionalRobot": "Robot",
-}
 
 
 def parse(turtle: str) -> frozenset:

@@ -9,10 +9,10 @@ import pytest
 
 from schemas import ChangeKind, MapUpdate
 from schemas.sensors import DoorState, Pose, SensorKind
+from services.domain.frames import DEFAULT_MOUNT, world_to_camera
 from services.knowledge.core import KnowledgeCore
 from services.perception.core import PerceptionCore
 from services.perception.doors import depth_door_state, ultrasonic_door_state
-from services.perception.geometry import DEFAULT_MOUNT, world_to_camera
 from services.robot_gateway.sensors import (
     DEFAULT_INTRINSICS,
     encode_frame,

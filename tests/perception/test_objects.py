@@ -9,9 +9,9 @@ import numpy as np
 
 from bench.perception_scenes import PLACES, corridor_scene, drive_poses, run_drive, updates_of
 from schemas import ChangeKind
+from services.domain.objects import CLASSES
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
-from services.perception.classes import CLASSES
 from services.perception.core import PerceptionCore, naive_config
 
 # the benchmark (bench/bench_perception.py) reports p90 of one-frame errors near 0.1 m for "ours";
@@ -24,7 +24,7 @@ def _objects_in(kc: KnowledgeCore) -> dict[str, tuple[str, float, float]]:
     """Objects of the whole map (not one robot's scope) standing in PLACES, by their boundaries."""
     db = kc.ondemand("kirobot1")
     bounds = {p.name: p.boundary for p in db.places if p.name in PLACES}
-    from services.knowledge.geometry import contains
+    from services.domain.geometry import contains
 
     out = {}
     for o in kc.facts.instances(v.OBJECT):

@@ -7,8 +7,8 @@ import math
 import numpy as np
 
 from schemas.sensors import CameraIntrinsics, Pose
+from services.domain.frames import DEFAULT_MOUNT, camera_to_world, world_to_camera
 from services.perception.detect import ArucoDetector
-from services.perception.geometry import DEFAULT_MOUNT, camera_to_world, world_to_camera
 from services.perception.position import band_position, estimate, paper_position
 from services.robot_gateway.sensors import DEFAULT_INTRINSICS, SimBox, WorldView, render_arrays
 

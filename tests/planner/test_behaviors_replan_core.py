@@ -9,9 +9,10 @@ import pytest
 
 from schemas.errors import ErrorCode, TosmError
 from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, SensorKind, TaskKind
+from services.domain.replan import Execution, Failure, FailureKind, apply_failure, replan_until_done
 from services.planner.behaviors import sensor_for
 from services.planner.core import PlannerCore
-from services.planner.replan import Execution, Failure, FailureKind, apply_failure, replan_until_done
+from services.planner.tasks import region_nodes
 from tests.planner.planner_worlds import mini
 
 
@@ -134,12 +135,13 @@ def test_replan_cuts_the_connection_to_a_blocked_place_and_goes_around() -> None
     assert ("goto_place", "bot1", "r00", "r01") in first.behaviors or ("goto_place", "bot1", "r00", "r10") in \
         first.behaviors
     nxt = apply_failure(db, req, "r00", Failure(kind=FailureKind.BLOCKED, subject="r01"),
-                        done=first.behaviors[:1])
+                        done=first.behaviors[:1], region_nodes=region_nodes)
     assert nxt.start == "r00" and nxt.cut == (("r00", "r01"),)
     second = core().plan(nxt)
     assert second.status is PlanStatus.SOLVED_OPTIMAL
     assert all(not (b[0] == "goto_place" and {b[2], b[3]} == {"r00", "r01"}) for b in second.behaviors)
-    door = apply_failure(db, req, "c12", Failure(kind=FailureKind.DOOR_CLOSED, subject="automaticdoor14"))
+    door = apply_failure(db, req, "c12", Failure(kind=FailureKind.DOOR_CLOSED, subject="automaticdoor14"),
+                         region_nodes=region_nodes)
     assert door.blocked == ("doorway14",)
 
 
@@ -159,10 +161,31 @@ def test_replan_loop_until_no_route_with_a_reason() -> None:
 
     c = core(assigned_at=10.0)
     res = replan_until_done(c.plan, lambda: db, PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r11"),
-                            execute)
+                            execute, region_nodes=region_nodes)
     assert res.completed and len(res.replies) >= 2
     hidden |= {"r21", "r12"}  # now r11 is walled in
     res = replan_until_done(c.plan, lambda: db, PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r11"),
-                            execute)
+                            execute, region_nodes=region_nodes)
     assert not res.completed and res.replies[-1].status is PlanStatus.UNSOLVABLE
     assert "no route from" in res.reason and "is cut" in res.reason
+
+
+def test_a_region_patrol_continues_with_the_regions_usable_places_not_yet_checked() -> None:
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.PATROL, region="outdoor1", start="r00")
+    first = core().plan(req)
+    checks = [b[2] for b in first.behaviors if b[0] == "check"]
+    assert sorted(checks) == [f"r{x}{y}" for x in range(3) for y in range(3)]
+    cut_at = next(i for i, b in enumerate(first.behaviors) if b[0] == "check" and b[2] == checks[2])
+    done = first.behaviors[:cut_at + 1]
+    going = next(b for b in first.behaviors[cut_at + 1:] if b[0].startswith("goto"))
+    nxt = apply_failure(db, req, going[2], Failure(kind=FailureKind.BLOCKED, subject=going[3]), done,
+                        region_nodes=region_nodes)
+    base = dataclasses.replace(req, start=nxt.start, blocked=nxt.blocked, cut=nxt.cut, home=nxt.home)
+    assert set(nxt.places) == set(region_nodes(db, base, "outdoor1")) - set(checks[:3])
+    assert not set(nxt.places) & set(checks[:3]) and nxt.region == "outdoor1"
+    # a place the failure blocked (not merely cut off) is no planning node any more: not in the list
+    blocked = apply_failure(db, req, "c11", Failure(kind=FailureKind.BLOCKED, subject="r11"), done,
+                            region_nodes=region_nodes)
+    assert "r11" in blocked.blocked and "r11" not in blocked.places
+    assert core().plan(nxt).status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)

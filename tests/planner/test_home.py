@@ -45,25 +45,28 @@ def test_patrol_open_path_to_home_is_optimal_against_brute_force() -> None:
 
 
 def test_a_replan_keeps_the_original_home() -> None:
-    from services.planner.replan import Failure, FailureKind, apply_failure
+    from services.domain.replan import Failure, FailureKind, apply_failure
+    from services.planner.tasks import region_nodes
 
     db = mini()
     req = PlanRequest(robot="bot1", task=TaskKind.SURVEILLANCE, places=("r12", "r22"), start="r00", return_home=True)
-    nxt = apply_failure(db, req, "r11", Failure(FailureKind.BLOCKED, "r12"), done=())
+    nxt = apply_failure(db, req, "r11", Failure(FailureKind.BLOCKED, "r12"), done=(), region_nodes=region_nodes)
     assert nxt.start == "r11" and nxt.home == "r00"
     r = PlannerCore(ondemand=lambda _r, _a: db).plan(nxt)
     assert r.status is PlanStatus.SOLVED_OPTIMAL and _last_place(r.behaviors) == "r00"
 
 
 def test_a_replan_after_the_pickup_does_not_get_the_stuff_again() -> None:
-    from services.planner.replan import Failure, FailureKind, apply_failure
+    from services.domain.replan import Failure, FailureKind, apply_failure
+    from services.planner.tasks import region_nodes
 
     db = mini()
     core = PlannerCore(ondemand=lambda _r, _a: db)
     req = PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cup1", pickup="r00", goal="r22", start="r00")
     first = core.plan(req)
     assert [b[0] for b in first.behaviors].count("get_stuff") == 1
-    nxt = apply_failure(db, req, "r01", Failure(FailureKind.BLOCKED, "r02"), done=first.behaviors[:2])
+    nxt = apply_failure(db, req, "r01", Failure(FailureKind.BLOCKED, "r02"), done=first.behaviors[:2],
+                        region_nodes=region_nodes)
     assert nxt.carrying and nxt.pickup is None
     again = core.plan(nxt)
     assert again.status is PlanStatus.SOLVED_OPTIMAL and again.pddl_valid, again.reason

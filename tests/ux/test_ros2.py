@@ -10,17 +10,18 @@ from typing import Any
 import pytest
 
 from schemas.messages import ActionStep
+from schemas.sensors import Pose
 from services.robot_gateway.ros2 import (
     ODOMETRY,
     POSE_COV_STAMPED,
     POSE_STAMPED,
     Convention,
-    Pose2D,
     Ros2Config,
     Ros2Driver,
     Ros2Error,
     Ros2Fleet,
     Ros2Robot,
+    StampedPose,
     attachment,
     decode_pose,
     encode_goal,
@@ -79,13 +80,14 @@ def test_pose_with_covariance_decodes_from_golden_cdr_and_encodes_back() -> None
     pose = decode_pose(AMCL_CDR, POSE_COV_STAMPED)
     assert (pose.x, pose.y, pose.frame_id, pose.stamp_ns) == (3.0, 4.0, "map", STAMP)
     assert pose.yaw == pytest.approx(-math.pi / 2, abs=1e-12)
-    assert encode_pose(Pose2D(x=3.0, y=4.0, yaw=-math.pi / 2, frame_id="map", stamp_ns=STAMP), POSE_COV_STAMPED,
+    assert encode_pose(StampedPose(pose=Pose(x=3.0, y=4.0, yaw=-math.pi / 2), frame_id="map", stamp_ns=STAMP),
+                       POSE_COV_STAMPED,
                        covariance=(0.25,) + (0.0,) * 35) == AMCL_CDR
 
 
 @pytest.mark.parametrize("typename", [POSE_COV_STAMPED, ODOMETRY, POSE_STAMPED])
 def test_pose_round_trips(typename: str) -> None:
-    p = Pose2D(x=-12.25, y=7.5, z=8.0, yaw=2.5, frame_id="map", stamp_ns=42)
+    p = StampedPose(pose=Pose(x=-12.25, y=7.5, z=8.0, yaw=2.5), frame_id="map", stamp_ns=42)
     got = decode_pose(encode_pose(p, typename), typename)
     assert (got.x, got.y, got.z, got.frame_id, got.stamp_ns) == (p.x, p.y, p.z, p.frame_id, p.stamp_ns)
     assert got.yaw == pytest.approx(2.5)
@@ -153,7 +155,7 @@ class StandInRobot:
             self.put_pose(goal.pose.position.x, goal.pose.position.y)
 
     def put_pose(self, x: float, y: float) -> None:
-        self.session.put(self.pose_key, encode_pose(Pose2D(x=x, y=y, frame_id="map")),
+        self.session.put(self.pose_key, encode_pose(StampedPose(pose=Pose(x=x, y=y), frame_id="map")),
                          attachment=attachment(len(self.goals) + 1, 0, bytes(16)))
 
 

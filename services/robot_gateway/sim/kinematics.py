@@ -16,7 +16,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-__all__ = ["DriveKind", "Kinematics", "Pose2", "Segment", "plan_motion", "plan_spin", "pose_at", "duration_of",
+from schemas.sensors import Pose  # the one pose type: x, y (m) and yaw (rad) here; z, pitch, roll stay 0
+
+__all__ = ["DriveKind", "Kinematics", "Segment", "plan_motion", "plan_spin", "pose_at", "duration_of",
            "length_of"]
 
 TAU = 2 * math.pi
@@ -51,19 +53,12 @@ class Kinematics:
 
 
 @dataclass(frozen=True)
-class Pose2:
-    x: float
-    y: float
-    yaw: float = 0.0
-
-
-@dataclass(frozen=True)
 class Segment:
     """rotate: yaw changes in place; arc: around `center` by `sweep` (signed); line: straight; wait."""
 
     kind: str
-    start: Pose2
-    end: Pose2
+    start: Pose
+    end: Pose
     duration: float
     length: float = 0.0  # metres travelled
     center: tuple[float, float] = (0.0, 0.0)
@@ -74,18 +69,18 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % TAU - math.pi
 
 
-def _line(p: Pose2, x: float, y: float, v: float, yaw: float | None = None) -> Segment:
+def _line(p: Pose, x: float, y: float, v: float, yaw: float | None = None) -> Segment:
     d = math.hypot(x - p.x, y - p.y)
-    end = Pose2(x, y, p.yaw if yaw is None else yaw)
+    end = Pose(x=x, y=y, yaw=p.yaw if yaw is None else yaw)
     return Segment("line", p, end, d / v, d)
 
 
-def _rotate(p: Pose2, yaw: float, rate: float) -> Segment:
+def _rotate(p: Pose, yaw: float, rate: float) -> Segment:
     d = _wrap(yaw - p.yaw)
-    return Segment("rotate", p, Pose2(p.x, p.y, p.yaw + d), abs(d) / rate, 0.0, (p.x, p.y), d)
+    return Segment("rotate", p, Pose(x=p.x, y=p.y, yaw=p.yaw + d), abs(d) / rate, 0.0, (p.x, p.y), d)
 
 
-def _arc_then_line(p: Pose2, x: float, y: float, r: float, v: float, depth: int = 0) -> list[Segment]:
+def _arc_then_line(p: Pose, x: float, y: float, r: float, v: float, depth: int = 0) -> list[Segment]:
     c, s = math.cos(p.yaw), math.sin(p.yaw)
     lx, ly = c * (x - p.x) + s * (y - p.y), -s * (x - p.x) + c * (y - p.y)
     if abs(ly) < 1e-9 and lx >= 0:
@@ -109,15 +104,15 @@ def _arc_then_line(p: Pose2, x: float, y: float, r: float, v: float, depth: int 
     return out
 
 
-def _arc(p: Pose2, sign: float, phi: float, r: float, v: float) -> Segment:
+def _arc(p: Pose, sign: float, phi: float, r: float, v: float) -> Segment:
     cx, cy = p.x - sign * r * math.sin(p.yaw), p.y + sign * r * math.cos(p.yaw)
     a0 = p.yaw - sign * math.pi / 2
     a1 = a0 + sign * phi
-    end = Pose2(cx + r * math.cos(a1), cy + r * math.sin(a1), p.yaw + sign * phi)
+    end = Pose(x=cx + r * math.cos(a1), y=cy + r * math.sin(a1), yaw=p.yaw + sign * phi)
     return Segment("arc", p, end, r * phi / v, r * phi, (cx, cy), sign * phi)
 
 
-def plan_motion(kin: Kinematics, pose: Pose2, x: float, y: float, speed: float | None = None) -> tuple[Segment, ...]:
+def plan_motion(kin: Kinematics, pose: Pose, x: float, y: float, speed: float | None = None) -> tuple[Segment, ...]:
     """Segments that take the robot from `pose` to (x, y) at `speed` (capped by its velocity)."""
     v = min(kin.velocity, speed) if speed else kin.velocity
     if math.hypot(x - pose.x, y - pose.y) < 1e-6:
@@ -131,11 +126,11 @@ def plan_motion(kin: Kinematics, pose: Pose2, x: float, y: float, speed: float |
     return tuple(_arc_then_line(pose, x, y, kin.min_radius, v))
 
 
-def plan_spin(kin: Kinematics, pose: Pose2) -> tuple[Segment, ...]:
+def plan_spin(kin: Kinematics, pose: Pose) -> tuple[Segment, ...]:
     """A full turn to look around: in place, or (tricycle) once around its smallest circle."""
     if kin.kind is DriveKind.TRICYCLE:
         return (_arc(pose, 1.0, TAU - 1e-9, kin.min_radius, kin.velocity),)
-    return (Segment("rotate", pose, Pose2(pose.x, pose.y, pose.yaw), TAU / kin.turn_rate, 0.0, (pose.x, pose.y),
+    return (Segment("rotate", pose, Pose(x=pose.x, y=pose.y, yaw=pose.yaw), TAU / kin.turn_rate, 0.0, (pose.x, pose.y),
                     TAU),)
 
 
@@ -147,7 +142,7 @@ def length_of(segments: Sequence[Segment]) -> float:
     return sum(s.length for s in segments)
 
 
-def pose_at(segments: Sequence[Segment], t: float) -> Pose2:
+def pose_at(segments: Sequence[Segment], t: float) -> Pose:
     """The pose `t` seconds into the motion (clamped to its ends)."""
     if not segments:
         raise ValueError("pose_at needs at least one segment")
@@ -158,10 +153,9 @@ def pose_at(segments: Sequence[Segment], t: float) -> Pose2:
             if seg.kind == "arc":
                 r = math.hypot(a.x - seg.center[0], a.y - seg.center[1])
                 ang = math.atan2(a.y - seg.center[1], a.x - seg.center[0]) + seg.sweep * f
-                return Pose2(seg.center[0] + r * math.cos(ang), seg.center[1] + r * math.sin(ang),
-                             a.yaw + seg.sweep * f)
+                return Pose(x=seg.center[0] + r * math.cos(ang), y=seg.center[1] + r * math.sin(ang), yaw=a.yaw + seg.sweep * f)
             if seg.kind == "rotate":
-                return Pose2(a.x, a.y, a.yaw + seg.sweep * f)
-            return Pose2(a.x + (b.x - a.x) * f, a.y + (b.y - a.y) * f, a.yaw + _wrap(b.yaw - a.yaw) * f)
+                return Pose(x=a.x, y=a.y, yaw=a.yaw + seg.sweep * f)
+            return Pose(x=a.x + (b.x - a.x) * f, y=a.y + (b.y - a.y) * f, yaw=a.yaw + _wrap(b.yaw - a.yaw) * f)
         t -= seg.duration
     return segments[-1].end

@@ -17,11 +17,13 @@ from dataclasses import dataclass
 
 from schemas.messages import ActionStep, ChangeKind, DoorState, MapChange
 from schemas.robot import ActionResult, ActionStatus, FailureReason, RobotState
+from schemas.sensors import Pose
+from services.domain.geometry import distance_to_polygon
 
 from ..driver import Progress
 from ..errors import DriverError, UnknownAction
-from .kinematics import Kinematics, Pose2, Segment, duration_of, plan_motion, plan_spin, pose_at
-from .world import PlaceGeo, World, distance_to_polygon
+from .kinematics import Kinematics, Segment, duration_of, plan_motion, plan_spin, pose_at
+from .world import PlaceGeo, World
 
 __all__ = ["SimConfig", "SimRobot", "DURATIONS"]
 
@@ -119,7 +121,7 @@ class SimRobot:
             self._pose = (p.x, p.y, p.z, getattr(self, "_pose", (0, 0, 0, 0.0))[3])
             self._place = place
 
-    def _set(self, pose: Pose2, place: str | None = None) -> None:
+    def _set(self, pose: Pose, place: str | None = None) -> None:
         with self._lock:
             self._pose = (pose.x, pose.y, self._pose[2], pose.yaw)
             if place is not None:
@@ -154,7 +156,7 @@ class SimRobot:
         total = duration_of(segments)
         done = 0.0
         while True:
-            pose = pose_at(segments, done) if segments else Pose2(self._pose[0], self._pose[1], self._pose[3])
+            pose = pose_at(segments, done) if segments else Pose(x=self._pose[0], y=self._pose[1], yaw=self._pose[3])
             self._set(pose)
             if dest is not None and self.world.blocked(dest.name, self.t) and \
                     distance_to_polygon(dest.boundary, pose.x, pose.y) <= self.cfg.sense_range:
@@ -171,7 +173,7 @@ class SimRobot:
 
     def _move(self, dest: PlaceGeo, speed: float | None) -> None:
         x, y, _z, yaw = self._pose
-        self._drive(plan_motion(self.kin, Pose2(x, y, yaw), dest.x, dest.y, speed), dest, dest.name)
+        self._drive(plan_motion(self.kin, Pose(x=x, y=y, yaw=yaw), dest.x, dest.y, speed), dest, dest.name)
         with self._lock:
             self._pose = (dest.x, dest.y, dest.z, self._pose[3])
             self._place = dest.name
@@ -230,8 +232,8 @@ class SimRobot:
     def a_enter_elevator(self, a: ActionStep) -> None:
         ev = self.world.site.place(_arg(a, 0))
         x, y, _z, yaw = self._pose
-        self._drive(plan_motion(self.kin, Pose2(x, y, yaw), ev.x, ev.y, a.max_speed), None, ev.name)
-        self._set(Pose2(ev.x, ev.y, self._pose[3]), ev.name)
+        self._drive(plan_motion(self.kin, Pose(x=x, y=y, yaw=yaw), ev.x, ev.y, a.max_speed), None, ev.name)
+        self._set(Pose(x=ev.x, y=ev.y, yaw=self._pose[3]), ev.name)
         self.elevator = ev.name
 
     def a_select_floor(self, a: ActionStep) -> None:
@@ -261,8 +263,8 @@ class SimRobot:
 
     def a_rotate(self, a: ActionStep) -> None:
         x, y, _z, yaw = self._pose
-        self._drive(plan_spin(self.kin, Pose2(x, y, yaw)), None, _arg(a, 0) if a.args else "")
-        self._set(Pose2(x, y, yaw))
+        self._drive(plan_spin(self.kin, Pose(x=x, y=y, yaw=yaw)), None, _arg(a, 0) if a.args else "")
+        self._set(Pose(x=x, y=y, yaw=yaw))
 
 
 def _arg(a: ActionStep, i: int) -> str:

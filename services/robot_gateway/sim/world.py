@@ -25,32 +25,9 @@ from dataclasses import dataclass, field
 
 from schemas.messages import OnDemandDatabase
 from schemas.robot import WorldAck, WorldEvent, WorldEventKind
+from services.domain.geometry import contains
 
-__all__ = ["PlaceGeo", "DoorGeo", "SiteMap", "World", "contains", "distance_to_polygon"]
-
-
-def contains(poly: tuple[tuple[float, float], ...], x: float, y: float) -> bool:
-    inside = False
-    n = len(poly)
-    for i in range(n):
-        x1, y1 = poly[i]
-        x2, y2 = poly[(i + 1) % n]
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
-
-
-def distance_to_polygon(poly: tuple[tuple[float, float], ...], x: float, y: float) -> float:
-    """0 inside, else the distance to the nearest edge."""
-    if len(poly) < 3 or contains(poly, x, y):
-        return 0.0
-    best = math.inf
-    for i in range(len(poly)):
-        (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % len(poly)]
-        dx, dy = x2 - x1, y2 - y1
-        f = 0.0 if dx == dy == 0 else max(0.0, min(1.0, ((x - x1) * dx + (y - y1) * dy) / (dx * dx + dy * dy)))
-        best = min(best, math.hypot(x - x1 - f * dx, y - y1 - f * dy))
-    return best
+__all__ = ["PlaceGeo", "DoorGeo", "SiteMap", "World"]
 
 
 @dataclass(frozen=True)

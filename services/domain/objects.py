@@ -1,5 +1,5 @@
-"""The object classes perception knows: ontology class, nominal size, and the fiducial code the
-simulator paints on each side face. Pure data.
+"""The object classes perception knows and the simulator paints: ontology class, nominal size,
+and the fiducial code on each side face (both ends must read the same table). Pure data.
 
 Why fiducials: no package on the registry ships detector weights for the TOSM classes, so the
 default detector reads ArUco markers (DICT_4X4_250, built into OpenCV). A marker encodes the CLASS

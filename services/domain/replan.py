@@ -8,6 +8,10 @@ place is marked blocked; for `door_closed` the doorway holding the door is marke
 already picked up travels with the robot; inspected or checked places are not visited again).
 `replan_until_done` repeats plan -> execute -> apply_failure until a plan runs through, no
 plan exists, or `max_rounds` is reached.
+
+Continuing a region patrol needs the region's planning nodes for the next request, which only
+the planner's model knows: the caller passes that as `region_nodes` (the planner's
+`services.planner.tasks.region_nodes`; the gateway gets it from the process that wires it up).
 """
 
 from __future__ import annotations
@@ -17,14 +21,26 @@ import enum
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from schemas.errors import ErrorCode, TosmError
 from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
 
-from .errors import BadRequest
-from .model import build_model, pair
-from .tasks import inside_region
 from .taxonomy import is_a
 
-__all__ = ["FailureKind", "Failure", "apply_failure", "Execution", "ReplanResult", "replan_until_done"]
+__all__ = ["FailureKind", "Failure", "apply_failure", "Execution", "ReplanResult", "replan_until_done",
+           "RegionNodes", "NotADoor"]
+
+# (database, request, region) -> the region's leaf places the robot can plan with, sorted
+RegionNodes = Callable[[OnDemandDatabase, PlanRequest, str], Sequence[str]]
+
+
+class NotADoor(TosmError, ValueError):
+    """A door_closed failure whose subject is neither a door in a doorway nor a doorway."""
+
+    code = ErrorCode.BAD_REQUEST
+
+
+def _pair(a: str, b: str) -> tuple[str, str]:
+    return (a, b) if a <= b else (b, a)
 
 
 class FailureKind(enum.StrEnum):
@@ -45,16 +61,16 @@ def _doorway_of(db: OnDemandDatabase, door: str) -> str:
             return o.inside
     if any(p.name == door and is_a(p.classes, "Doorway") for p in db.places):
         return door
-    raise BadRequest(f"door {door} is neither a door inside a doorway nor a doorway of {db.robot}'s map")
+    raise NotADoor(f"door {door} is neither a door inside a doorway nor a doorway of {db.robot}'s map")
 
 
 def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, failure: Failure,
-                  done: Sequence[Sequence[str]] = ()) -> PlanRequest:
+                  done: Sequence[Sequence[str]] = (), *, region_nodes: RegionNodes) -> PlanRequest:
     """The request to plan next, from where the robot is, without what failed."""
-    blocked, cut = list(request.blocked), [pair(*c) for c in request.cut]
+    blocked, cut = list(request.blocked), [_pair(*c) for c in request.cut]
     if failure.kind is FailureKind.BLOCKED:
-        if pair(current, failure.subject) in {pair(a, b) for a, b in db.connections}:
-            cut.append(pair(current, failure.subject))
+        if _pair(current, failure.subject) in {_pair(a, b) for a, b in db.connections}:
+            cut.append(_pair(current, failure.subject))
         else:
             blocked.append(failure.subject)
     elif failure.kind is FailureKind.DOOR_CLOSED:
@@ -73,8 +89,7 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
         seen = {b[2] for b in done if b[0] == "check"}
         todo = request.places
         if not todo and request.region is not None and seen:  # continue a region patrol by name
-            model = build_model(db, base)
-            todo = tuple(n for n in inside_region(model, request.region) if model.is_node(n))
+            todo = tuple(region_nodes(db, base, request.region))
         if request.places or seen:
             return dataclasses.replace(base, places=tuple(p for p in todo if p not in seen))
     return base
@@ -98,8 +113,8 @@ class ReplanResult:
 
 
 def replan_until_done(plan: Callable[[PlanRequest], PlanReply], db: Callable[[], OnDemandDatabase],
-                      request: PlanRequest, execute: Callable[[PlanReply], Execution],
-                      max_rounds: int = 10) -> ReplanResult:
+                      request: PlanRequest, execute: Callable[[PlanReply], Execution], *,
+                      region_nodes: RegionNodes, max_rounds: int = 10) -> ReplanResult:
     replies: list[PlanReply] = []
     requests = [request]
     done: list[tuple[str, ...]] = []
@@ -112,5 +127,6 @@ def replan_until_done(plan: Callable[[PlanRequest], PlanReply], db: Callable[[],
         done += run.done
         if run.failure is None:
             return ReplanResult(tuple(replies), tuple(requests), True)
-        requests.append(apply_failure(db(), requests[-1], run.current, run.failure, done))
+        requests.append(apply_failure(db(), requests[-1], run.current, run.failure, done,
+                                      region_nodes=region_nodes))
     return ReplanResult(tuple(replies), tuple(requests), False, f"gave up after {max_rounds} re-plans")

@@ -1,10 +1,12 @@
-"""The part of the TOSM class hierarchy the planner relies on (tbox_vocab.md), as data.
+"""The TOSM class hierarchy (services/knowledge/ontology/tosm.ttl) as data, for the services
+that hold only most specific classes.
 
 The on-demand database lists each individual's *most specific* asserted classes
-(`PassengerElevator`, `AutomaticDoor`), so the planner needs ancestry to treat them as `Elevator`
-or `Door`. Decision: this small table is the planner's source of ancestry; `is_a` also accepts
-class lists that already contain the ancestors, and a class the table does not know is only an
-instance of itself. Keep it in step with `services/knowledge/ontology/tosm.ttl`.
+(`PassengerElevator`, `AutomaticDoor`), so the planner, the gateway and the simulator need
+ancestry to treat them as `Elevator` or `Door`. The table is kept by hand and tested against the
+ontology's named rdfs:subClassOf axioms (tests/domain/test_taxonomy.py), plus LeafPlace -> Place,
+which the ontology states as an equivalent-class intersection. `is_a` also accepts class lists that
+already contain the ancestors; a class the table does not know is only an instance of itself.
 """
 
 from __future__ import annotations
@@ -16,10 +18,16 @@ from typing import Final
 __all__ = ["PARENT", "ancestors", "is_a", "lineage"]
 
 PARENT: Final[dict[str, str]] = {
-    "Object": "EnvironmentalElement", "Place": "EnvironmentalElement",
+    "Object": "EnvironmentalElement", "Place": "EnvironmentalElement", "Robot": "EnvironmentalElement",
     "Door": "Object", "Furniture": "Object", "Appliance": "Object", "Fixture": "Object",
     "Plant": "Object", "Stuff": "Object", "Obstacle": "Object",
     "AutomaticDoor": "Door", "HingedDoor": "Door", "SlidingDoor": "Door", "Gate": "Door",
+    **dict.fromkeys(("Table", "Chair", "Desk", "Sofa", "Shelf", "Cabinet", "Bench"), "Furniture"),
+    **dict.fromkeys(("Printer", "VendingMachine", "Refrigerator", "WaterPurifier", "Monitor", "CoffeeMachine"),
+                    "Appliance"),
+    **dict.fromkeys(("FireExtinguisher", "TrashCan", "ElevatorButton", "Sign", "Pillar", "StreetLamp", "Bollard",
+                     "FireHydrant"), "Fixture"),
+    "PottedPlant": "Plant", "Tree": "Plant",
     "Cup": "Stuff", "Parcel": "Stuff", "Box": "Stuff", "Barricade": "Obstacle",
     "Building": "Place", "Floor": "Place", "Outdoor": "Place", "LeafPlace": "Place",
     "Corridor": "Place", "Room": "Place", "Doorway": "Place", "Elevator": "Place", "Stair": "Place",

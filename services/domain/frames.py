@@ -1,5 +1,6 @@
-"""Frames and transforms: poses as 4x4 matrices, camera -> robot -> world, door geometry from the
-map, and which leaf place holds a point. Pure (numpy only).
+"""Frames and transforms: poses as 4x4 matrices, camera -> robot -> world, and a door leaf's
+geometry from the map. The simulator renders with them and perception inverts them, so both
+must agree to the last digit: they share this one module. Pure (numpy only).
 
 Conventions are those of schemas/sensors.py: world x east, y north, z up; robot/camera body x
 forward, y left, z up; optical frame x right, y down, z forward.
@@ -9,16 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable
 
 import numpy as np
 
 from schemas.messages import ObjectInfo, PlaceInfo
 from schemas.sensors import Pose
-from services.knowledge.geometry import contains
 
 __all__ = ["pose_matrix", "camera_to_world", "world_to_camera", "OPTICAL_TO_BODY", "DoorGeometry",
-           "door_geometry", "place_of", "DEFAULT_MOUNT", "DOOR_HEIGHT"]
+           "door_geometry", "DEFAULT_MOUNT", "DOOR_HEIGHT"]
 
 # columns: optical x (right) = body -y, optical y (down) = body -z, optical z (forward) = body x
 OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -105,16 +104,3 @@ def door_geometry(door: ObjectInfo, doorway: PlaceInfo) -> DoorGeometry | None:
     z0 = doorway.z if doorway.z is not None else 0.0
     return DoorGeometry(name=door.name, doorway=doorway.name, material=door.material or "wood",
                         classes=door.classes, cx=cx, cy=cy, z0=z0, axis=axis, width=width)
-
-
-def place_of(places: Iterable[PlaceInfo], x: float, y: float, z: float = 0.0) -> str | None:
-    """The leaf place whose boundary holds (x, y), nearest in height to z (as the knowledge service
-    decides isInsideOf for a new object)."""
-    best: tuple[float, str] | None = None
-    for p in places:
-        if not p.is_leaf or not p.boundary or not contains(p.boundary, x, y):
-            continue
-        dz = abs((p.z or 0.0) - z) if p.z is not None else 0.0
-        if best is None or (dz, p.name) < best:
-            best = (dz, p.name)
-    return best[1] if best is not None and best[0] < 2.5 else None
