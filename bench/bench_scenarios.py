@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import statistics
-import threading
 import time
 from typing import Any
 
@@ -36,7 +34,8 @@ from schemas import (
     encode,
 )
 from services.common.lifecycle import open_session
-from services.common.zconfig import ZenohSettings
+from services.common.matching import wait_queryable
+from services.common.zconfig import ZenohSettings, free_port
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
@@ -49,32 +48,9 @@ __all__ = ["run"]
 PAPER_TOTAL_MS = {"delivery": 1019.0, "guidance": 746.0, "surveillance": 769.0, "patrol": 1426.0}
 
 
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _pct(xs: list[float], q: float) -> float:
     xs = sorted(xs)
     return xs[min(len(xs) - 1, int(q * (len(xs) - 1) + 0.5))]
-
-
-def _wait_queryable(session: Any, key: str) -> None:
-    querier = session.declare_querier(key)
-    seen = threading.Event()
-
-    def on_matching(status: Any) -> None:
-        if status.matching:
-            seen.set()
-
-    listener = querier.declare_matching_listener(on_matching)
-    try:
-        if not (querier.matching_status.matching or seen.wait(10)):
-            raise TimeoutError(key)
-    finally:
-        listener.undeclare()
-        querier.undeclare()
 
 
 def _bus_plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
@@ -119,12 +95,12 @@ def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
         out[sc.name] = row
     # over Zenoh
     keys = Keys("bench")
-    ep = f"tcp/127.0.0.1:{_port()}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     kc_bus = KnowledgeCore(resolve_site(site).turtle, site_name=site)
     with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
         handles = knowledge_setup(kc_bus, keys)(svc, "k") + planner_setup(keys)(svc, "p")
         for key in (keys.plan, keys.update):
-            _wait_queryable(cli, key)
+            wait_queryable(cli, key)
         for sc in scenarios:
             _bus_plan(cli, keys, sc.request)
             warm = []
@@ -185,11 +161,11 @@ def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
                and p.name.startswith("corridor1_"))
     doors = sorted(v.local(d) for d in kc.facts.instances(v.DOOR) if not kc.facts.has_type(d, v.GATE))
     keys = Keys("bench100")
-    ep = f"tcp/127.0.0.1:{_port()}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
         handles = knowledge_setup(kc, keys)(svc, "k") + planner_setup(keys)(svc, "p")
         for key in (keys.plan, keys.update):
-            _wait_queryable(cli, key)
+            wait_queryable(cli, key)
         req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=goal)
         first = _bus_plan(cli, keys, req)
         warm, cold = [], []

@@ -4,7 +4,6 @@ stop them by pid. Multicast off; every process a peer of the knowledge service's
 from __future__ import annotations
 
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -13,14 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from schemas import Keys
+from services.common.zconfig import free_endpoint
 
-__all__ = ["free_endpoint", "Site", "has_command"]
-
-
-def free_endpoint() -> str:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+__all__ = ["Site", "has_command"]
 
 
 def has_command(name: str) -> bool:

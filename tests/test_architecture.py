@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 ADAPTER_FILES = {"adapter.py", "__main__.py"}
-SHARED = {"common", "domain"}  # packages under services/ that are not services
+SHARED = {"common", "domain", "viz"}  # packages under services/ that are not services
 
 
 def _imports(path: Path) -> set[str]:
@@ -99,7 +99,7 @@ def test_shared_packages_import_no_service() -> None:
             used = {s for m in _modules(path) if (s := _service_of(m)) in services}
             if used:
                 offenders.append(f"{path.relative_to(ROOT)} imports {', '.join(sorted(used))}")
-    assert not offenders, "services/common and services/domain are shared, not services:\n" + "\n".join(offenders)
+    assert not offenders, "services/common, services/domain and services/viz are shared, not services:\n" + "\n".join(offenders)
 
 
 def test_the_domain_is_pure() -> None:

@@ -47,14 +47,14 @@ def _cores(site: str, cache: dict[str, Any]) -> Any:
 
 
 def _model(kc: Any, robot: str | None) -> Any:
-    from services.common.render import merge_databases
+    from services.viz.render import merge_databases
 
     return merge_databases([kc.ondemand(robot)] if robot else (kc.ondemand(r) for r in kc.robots()))
 
 
 def _sheet(model: Any, views: Any, tracks: Any, *, scale: float, labels: bool, blocked: tuple[str, ...] = ()
            ) -> list[tuple[str, Any]]:
-    from services.common.render import draw_plans, render_view
+    from services.viz.render import draw_plans, render_view
 
     out = []
     for view in views:
@@ -66,7 +66,7 @@ def _sheet(model: Any, views: Any, tracks: Any, *, scale: float, labels: bool, b
 
 
 def _write(out: Path, stem: str, images: list[tuple[str, Any]], separate: bool) -> list[Path]:
-    from services.common.render import save_png, tile
+    from services.viz.render import save_png, tile
 
     if separate:
         return [save_png(out / f"{stem}-{name}.png", img) for name, img in images]
@@ -88,7 +88,7 @@ def _replan(kc: Any, pc: Any, sc: Any) -> tuple[PlanReply | None, tuple[str, ...
 
 
 def run_render(args: argparse.Namespace) -> int:
-    from services.common.render import plan_track, site_views
+    from services.viz.render import plan_track, site_views
 
     from .scenarios import SCENARIOS
 

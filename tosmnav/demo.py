@@ -24,7 +24,7 @@ from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
 from services.common.client import request, service_infos
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
-from services.common.zconfig import ZenohSettings
+from services.common.zconfig import ZenohSettings, free_port
 
 from .commands import SiteProcesses, wait_for_services
 from .replay_check import check_recording
@@ -33,14 +33,6 @@ from .scenarios import SCENARIOS, Scenario, format_row, table
 __all__ = ["run_demo"]
 
 SERVICES = ["knowledge", "planner", "gateway", "perception"]
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _print_plan(title: str, reply: PlanReply) -> None:
@@ -127,7 +119,7 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[str]], int, Path]:
     ns = "tosm" if site == "paper" else site
     keys = Keys(ns)
-    endpoint = f"tcp/127.0.0.1:{port or _free_port()}"
+    endpoint = f"tcp/127.0.0.1:{port or free_port()}"
     scenarios = [s for s in SCENARIOS if s.site == site]
     executed = [s for s in scenarios if s.expected is None]  # the listings are plans only, as in the paper
     robots = sorted({s.request.robot for s in scenarios})

@@ -6,12 +6,18 @@ import json
 import logging
 import sys
 import time
-from typing import Any
+from typing import Any, TextIO
 
 __all__ = ["setup_logging", "get_logger", "kv"]
 
 
 class _JsonFormatter(logging.Formatter):
+    """One JSON object per record; `service` (the process's service) goes on every line."""
+
+    def __init__(self, service: str = "") -> None:
+        super().__init__()
+        self.service = service
+
     def format(self, record: logging.LogRecord) -> str:
         out: dict[str, Any] = {
             "ts": round(record.created, 6),
@@ -19,6 +25,8 @@ class _JsonFormatter(logging.Formatter):
             "logger": record.name,
             "msg": record.getMessage(),
         }
+        if self.service:
+            out["service"] = self.service
         extra = getattr(record, "kv", None)
         if isinstance(extra, dict):
             out.update(extra)
@@ -27,15 +35,14 @@ class _JsonFormatter(logging.Formatter):
         return json.dumps(out, default=str)
 
 
-def setup_logging(level: str = "info", service: str = "") -> None:
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(_JsonFormatter())
+def setup_logging(level: str = "info", service: str = "", stream: TextIO | None = None) -> None:
+    """Log JSON lines at `level` to `stream` (stderr when None), each naming `service`."""
+    handler = logging.StreamHandler(stream if stream is not None else sys.stderr)
+    handler.setFormatter(_JsonFormatter(service))
     root = logging.getLogger("tosmnav")
     root.handlers[:] = [handler]
     root.setLevel(level.upper())
     root.propagate = False
-    if service:
-        logging.LoggerAdapter(root, {"kv": {"service": service}})
     logging.Formatter.converter = time.gmtime
 
 

@@ -83,7 +83,7 @@ class McapRecorder:
         if self._viz_enabled:
             # Foxglove's own schemas (protobuf) beside the msgpack channels, so a recording opens in
             # Foxglove without plugins; replay ignores them (their topics start with /viz/)
-            from .foxglove import FoxgloveViz, VizWriter
+            from services.viz.foxglove import FoxgloveViz, VizWriter
 
             self._viz = VizWriter(self._writer)
             self._conv = FoxgloveViz()

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ZenohSettings", "ConfigError", "parse_override", "build_config"]
+__all__ = ["ZenohSettings", "ConfigError", "parse_override", "build_config", "free_port", "free_endpoint"]
 
 
 class ConfigError(ValueError):
@@ -92,3 +92,17 @@ def build_config(settings: ZenohSettings) -> Any:
         except zenoh.ZError as exc:
             raise ConfigError(f"zenoh config {key}={value}: {exc}") from None
     return conf
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port nothing listens on now (the OS picks it), for a loopback site, a test or a benchmark."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def free_endpoint(host: str = "127.0.0.1") -> str:
+    """`tcp/<host>:<free port>`: a Zenoh endpoint to listen on."""
+    return f"tcp/{host}:{free_port(host)}"

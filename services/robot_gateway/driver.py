@@ -1,6 +1,6 @@
 """The robot driver protocol, and the registry of drivers.
 
-Every driver (the simulator now; the ROS 2 driver of issue 8 later) takes the action planner's
+Every driver (the simulator, the ROS 2 driver in ros2.py) takes the action planner's
 commands one at a time and answers with an `ActionResult` — success, or failure with a reason
 kind a re-planner can act on (blocked, door_closed, elevator_unreachable, timeout, cancelled).
 Expected failures are results; a command the driver does not know raises `UnknownAction`.
@@ -9,7 +9,7 @@ A fleet is what a gateway runs: named drivers plus a way to change the world (si
 Drivers are found by name in `DRIVERS` (module:factory, imported lazily):
 
     fleet = load_fleet("sim", databases=dbs, seed=7)          # -> Fleet
-    DRIVERS["ros2"] = "services.robot_gateway.ros2:build_fleet"  # where issue 8 plugs in
+    DRIVERS["ros2"] = "services.robot_gateway.ros2:build_fleet"  # how a driver plugs in
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ class Fleet(Protocol):
 
 DRIVERS: dict[str, str] = {
     "sim": "services.robot_gateway.sim.fleet:build_sim_fleet",
-    "ros2": "services.robot_gateway.ros2:build_fleet",  # issue 8
+    "ros2": "services.robot_gateway.ros2:build_fleet",  # robots over rmw_zenoh (docs/ros2.md)
 }
 
 

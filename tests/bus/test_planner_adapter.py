@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 from functools import cache
 from typing import Any
 
@@ -100,17 +99,18 @@ def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_data
             changed.set()
 
     kinds: list[str] = []
+    tapped = threading.Condition()
+
+    def on_tap(s: Any) -> None:
+        with tapped:
+            kinds.append(decode_any(decode(s.payload.to_bytes(), ReplyTap).payload).TYPE)
+            tapped.notify_all()
+
+    tap_key = keys.tap("reply", keys.ondemand("kirobot1"))
     subs = [client_session.declare_subscriber(keys.events, on_event),
-            client_session.declare_subscriber(keys.tap("reply", keys.ondemand("kirobot1")),
-                                              lambda s: kinds.append(decode_any(
-                                                  decode(s.payload.to_bytes(), ReplyTap).payload).TYPE))]
-    deadline = time.monotonic() + 10
-    while not kinds and time.monotonic() < deadline:  # until the tap subscription has reached the service
-        list(client_session.get(keys.ondemand("kirobot1"), timeout=5))
-        time.sleep(0.05)
-    assert kinds, "no reply tap seen"
-    time.sleep(0.1)
-    kinds.clear()
+            client_session.declare_subscriber(tap_key, on_tap)]
+    wait_subscriber(server_session, tap_key)  # the service's tap puts reach us from here on
+    wait_subscriber(server_session, keys.events)
     first = rod("kirobot1", None)
     assert isinstance(first, OnDemandDatabase) and first.revision == 0
     assert rod("kirobot1", None) is first  # held: no request
@@ -120,9 +120,8 @@ def test_after_a_map_change_the_planner_fetches_a_delta_and_holds_the_fresh_data
     second = rod("kirobot1", None)
     assert second.revision == 1 and second == core.ondemand("kirobot1")
     assert next(p for p in second.places if p.name == "corridor35").blocked
-    deadline = time.monotonic() + 5
-    while len(kinds) < 2 and time.monotonic() < deadline:
-        time.sleep(0.02)
+    with tapped:
+        assert tapped.wait_for(lambda: len(kinds) >= 2, timeout=10), kinds
     assert kinds == [OnDemandDatabase.TYPE, OnDemandDelta.TYPE]
     for s in subs:
         s.undeclare()

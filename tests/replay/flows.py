@@ -6,7 +6,6 @@ tests/replay/golden/*.mcap), then review `tosmnav replay --check` on the old fil
 
 from __future__ import annotations
 
-import socket
 import sys
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from schemas import (
 )
 from services.common.lifecycle import open_session
 from services.common.recorder import McapRecorder
-from services.common.zconfig import ZenohSettings
+from services.common.zconfig import ZenohSettings, free_port
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
@@ -35,12 +34,6 @@ from tests.conftest import wait_queryable
 
 GOLDEN = Path(__file__).parent / "golden"
 P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _get(session: Any, key: str, payload: bytes, encoding: str = "application/msgpack") -> None:
@@ -84,7 +77,7 @@ def run_flows(session: Any, keys: Keys) -> None:
 
 def record_flows(path: Path, site: str = "paper") -> int:
     keys = Keys("tosm")
-    ep = f"tcp/127.0.0.1:{_port()}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     core = KnowledgeCore(resolve_site(site).turtle, site_name=site)
     with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
         handles = knowledge_setup(core, keys)(svc, "k1") + planner_setup(keys)(svc, "p1")

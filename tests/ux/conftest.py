@@ -6,9 +6,9 @@ from typing import Any
 
 import pytest
 
-from services.common.render import SiteModel, merge_databases
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
+from services.viz.render import SiteModel, merge_databases
 
 
 @pytest.fixture(scope="module")

@@ -14,9 +14,9 @@ from mcap.writer import CompressionType, Writer
 
 from schemas import DecodeError, PlanReply, ReplyTap
 from schemas.codec import decode_any
-from services.common.foxglove import VIZ_PREFIX, FoxgloveViz, VizWriter, _triangulate, is_viz_topic, map_scene
-from services.common.render import SiteModel, plan_track
 from services.common.replay import is_data_plane, read_recording
+from services.viz.foxglove import VIZ_PREFIX, FoxgloveViz, VizWriter, _triangulate, is_viz_topic, map_scene
+from services.viz.render import SiteModel, plan_track
 from tosmnav.replay_check import check_recording
 
 GOLDEN = Path(__file__).parents[1] / "replay" / "golden" / "paper_flows.mcap"

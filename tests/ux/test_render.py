@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from schemas.messages import PlaceInfo
-from services.common.render import (
+from services.viz.render import (
     BACKGROUND,
     BLOCKED,
     DOOR_STATE,
