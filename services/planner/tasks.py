@@ -16,11 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
+from services.domain.taxonomy import is_a
 
-from .model import PlanningModel
-from .taxonomy import is_a
+from .model import PlanningModel, build_model
 
-__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region", "Lookup", "unknown_name"]
+__all__ = ["TaskSpec", "Refusal", "resolve_task", "inside_region", "region_nodes", "Lookup", "unknown_name"]
 
 # What a name is in the whole map ("place", "robot", "object"), or None: tells a place outside the
 # robot's area (its on-demand database) from a name that is not in the map at all.
@@ -132,8 +132,8 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
         if kind is TaskKind.DELIVERY and not req.stuff:
             return Refusal(PlanStatus.REFUSED, "a delivery task needs the stuff to deliver")
         pickup = req.pickup if kind is TaskKind.DELIVERY else None
-        for name, role in ((req.goal, "goal"), (pickup, "pickup")):
-            if name is not None and (bad := _check_place(model, name, role, lookup)):
+        for place, role in ((req.goal, "goal"), (pickup, "pickup")):
+            if place is not None and (bad := _check_place(model, place, role, lookup)):
                 return bad
         if kind is TaskKind.GUIDANCE:
             return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal)
@@ -181,3 +181,10 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
         return Refusal(PlanStatus.REFUSED, "a patrol task needs a region or places")
     return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(todo), return_home=req.return_home,
                     home=home, note=note)
+
+
+def region_nodes(db: OnDemandDatabase, request: PlanRequest, region: str) -> tuple[str, ...]:
+    """The leaf places of `region` the robot can plan with under `request` (blocked places and the
+    robot's restrictions left out): what a region patrol continues with after a re-plan."""
+    model = build_model(db, request)
+    return tuple(n for n in inside_region(model, region) if model.is_node(n))

@@ -91,12 +91,12 @@ def test_the_planner_reads_its_writes_each_call_asks_for_the_change_since_what_i
         decode_any,
     )
     from schemas.messages import ChangeKind
-    from services.planner.adapter import RemoteOnDemand
+    from services.common.client import KnowledgeClient
 
     core = KnowledgeCore(_site(), site_name="paper")
     handles = knowledge_setup(core, keys)(server_session, "k1")
     wait_queryable(client_session, keys.ondemand("kirobot1"))
-    rod = RemoteOnDemand(client_session, keys)
+    rod = KnowledgeClient(client_session, keys)
     replies: list[Any] = []
     got = threading.Event()
 
@@ -116,7 +116,7 @@ def test_the_planner_reads_its_writes_each_call_asks_for_the_change_since_what_i
     assert second.revision == ack.revision == 1 and second == core.ondemand("kirobot1")
     assert next(p for p in second.places if p.name == "corridor35").blocked
     with pytest.raises(TosmError) as exc:
-        rod("kirobot1", None, 2)  # a revision the service never acknowledged
+        rod.ondemand("kirobot1", None, 2)  # a revision the service never acknowledged
     assert exc.value.code is ErrorCode.STALE and "revision 1" in exc.value.message
     deadline = time.monotonic() + 10
     while len(replies) < 3 and got.wait(max(0.0, deadline - time.monotonic())):

@@ -4,6 +4,7 @@ write instead; every shipped site validates clean."""
 from __future__ import annotations
 
 from functools import cache
+from pathlib import Path
 
 import pytest
 
@@ -85,7 +86,7 @@ def test_turtle_syntax_errors_give_the_line() -> None:
     assert f.subject == "(syntax)" and f.line is not None and f.line >= _line(_minimal(), 'tosm:material "wood"')
 
 
-def test_a_broken_site_file_is_refused_at_load_with_the_findings(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_a_broken_site_file_is_refused_at_load_with_the_findings(tmp_path: Path) -> None:
     path = tmp_path / "broken.ttl"
     path.write_text(_minimal().replace("tosm:room11 rdf:type tosm:Office", "tosm:room11 rdf:type tosm:Ofice"))
     with pytest.raises(SiteInvalid) as exc:

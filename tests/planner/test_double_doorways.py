@@ -8,13 +8,21 @@ import importlib.util
 
 import pytest
 
-from schemas.messages import ObjectInfo, PlaceInfo, PlanRequest, PlanStatus, TaskKind
-from services.planner.core import PlannerCore
+from schemas.messages import (
+    DoorState,
+    ObjectInfo,
+    OnDemandDatabase,
+    PlaceInfo,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+)
+from services.planner.core import PlannerCore, Prepared
 from services.planner.model import build_model
 from tests.planner.planner_worlds import mini
 
 
-def _airlock_db():  # type: ignore[no-untyped-def]
+def _airlock_db() -> OnDemandDatabase:
     """room14 gets a second way out: room14 - lock_a - lock_b - c13, two doorways in a row, each with
     a door (glass outside, wood inside); the old way (doorway14 to c12) is closed by its door."""
     db = mini()
@@ -24,9 +32,9 @@ def _airlock_db():  # type: ignore[no-untyped-def]
               PlaceInfo(name="lock_b", classes=("Doorway",), is_leaf=True, inside=("floor1",), x=18.0, y=6.0,
                         floor=1, entrance_size=1.5))
     objects = (*db.objects,
-               ObjectInfo(name="door_a", classes=("HingedDoor",), inside="lock_a", material="wood", state="open"),
-               ObjectInfo(name="door_b", classes=("AutomaticDoor",), inside="lock_b", material="glass", state="open"),
-               ObjectInfo(name="door14", classes=("HingedDoor",), inside="doorway14", material="wood", state="closed"))
+               ObjectInfo(name="door_a", classes=("HingedDoor",), inside="lock_a", material="wood", state=DoorState.OPEN),
+               ObjectInfo(name="door_b", classes=("AutomaticDoor",), inside="lock_b", material="glass", state=DoorState.OPEN),
+               ObjectInfo(name="door14", classes=("HingedDoor",), inside="doorway14", material="wood", state=DoorState.CLOSED))
     connections = tuple(sorted({*db.connections, ("lock_a", "room14"), ("lock_a", "lock_b"), ("c13", "lock_b")}))
     return dataclasses.replace(db, places=places, objects=objects, connections=connections,
                                can_working_at=tuple(sorted({*db.can_working_at, "lock_a", "lock_b"})))
@@ -72,8 +80,8 @@ def test_val_accepts_the_double_doorway_plan() -> None:
     core = PlannerCore(ondemand=lambda _r, _a: db)
     prep = core.prepare(req)
     reply = core.plan(req)
-    assert not isinstance(prep, type(None)) and hasattr(prep, "names")
+    assert isinstance(prep, Prepared)
     (b,) = reply.plan
-    line = f"0.000: ({b.behavior[0]} {' '.join(prep.names.pddl(a) for a in b.behavior[1:])}) [{b.duration:.4f}]\n"  # type: ignore[union-attr]
-    out = _val(domain_text(), problem_text(prep.problem, prep.names), line)  # type: ignore[union-attr]
+    line = f"0.000: ({b.behavior[0]} {' '.join(prep.names.pddl(a) for a in b.behavior[1:])}) [{b.duration:.4f}]\n"
+    out = _val(domain_text(), problem_text(prep.problem, prep.names), line)
     assert "Plan valid" in out, out

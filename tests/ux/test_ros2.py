@@ -10,15 +10,18 @@ from typing import Any
 import pytest
 
 from schemas.messages import ActionStep
+from schemas.sensors import Pose
 from services.robot_gateway.ros2 import (
     ODOMETRY,
     POSE_COV_STAMPED,
     POSE_STAMPED,
     Convention,
-    Pose2D,
     Ros2Config,
     Ros2Driver,
     Ros2Error,
+    Ros2Fleet,
+    Ros2Robot,
+    StampedPose,
     attachment,
     decode_pose,
     encode_goal,
@@ -77,13 +80,14 @@ def test_pose_with_covariance_decodes_from_golden_cdr_and_encodes_back() -> None
     pose = decode_pose(AMCL_CDR, POSE_COV_STAMPED)
     assert (pose.x, pose.y, pose.frame_id, pose.stamp_ns) == (3.0, 4.0, "map", STAMP)
     assert pose.yaw == pytest.approx(-math.pi / 2, abs=1e-12)
-    assert encode_pose(Pose2D(x=3.0, y=4.0, yaw=-math.pi / 2, frame_id="map", stamp_ns=STAMP), POSE_COV_STAMPED,
+    assert encode_pose(StampedPose(pose=Pose(x=3.0, y=4.0, yaw=-math.pi / 2), frame_id="map", stamp_ns=STAMP),
+                       POSE_COV_STAMPED,
                        covariance=(0.25,) + (0.0,) * 35) == AMCL_CDR
 
 
 @pytest.mark.parametrize("typename", [POSE_COV_STAMPED, ODOMETRY, POSE_STAMPED])
 def test_pose_round_trips(typename: str) -> None:
-    p = Pose2D(x=-12.25, y=7.5, z=8.0, yaw=2.5, frame_id="map", stamp_ns=42)
+    p = StampedPose(pose=Pose(x=-12.25, y=7.5, z=8.0, yaw=2.5), frame_id="map", stamp_ns=42)
     got = decode_pose(encode_pose(p, typename), typename)
     assert (got.x, got.y, got.z, got.frame_id, got.stamp_ns) == (p.x, p.y, p.z, p.frame_id, p.stamp_ns)
     assert got.yaw == pytest.approx(2.5)
@@ -145,13 +149,13 @@ class StandInRobot:
         self.sub = session.declare_subscriber(topic_key(cfg.goal_topic, POSE_STAMPED, cfg), self.on_goal)
 
     def on_goal(self, sample: Any) -> None:
-        goal = self.ts.deserialize_cdr(sample.payload.to_bytes(), POSE_STAMPED)
+        goal: Any = self.ts.deserialize_cdr(sample.payload.to_bytes(), POSE_STAMPED)
         self.goals.append((goal, parse_attachment(sample.attachment.to_bytes())))
         if not self.stuck:
             self.put_pose(goal.pose.position.x, goal.pose.position.y)
 
     def put_pose(self, x: float, y: float) -> None:
-        self.session.put(self.pose_key, encode_pose(Pose2D(x=x, y=y, frame_id="map")),
+        self.session.put(self.pose_key, encode_pose(StampedPose(pose=Pose(x=x, y=y), frame_id="map")),
                          attachment=attachment(len(self.goals) + 1, 0, bytes(16)))
 
 
@@ -185,15 +189,16 @@ def test_goal_and_pose_over_zenoh(server_session: Any, client_session: Any) -> N
 
 def test_gateway_driver_moves_to_places_and_times_out(server_session: Any, client_session: Any, paper_db: Any) -> None:
     from schemas.robot import ActionStatus, FailureReason
-    from services.robot_gateway.driver import DRIVERS, Driver, load_fleet
+    from services.robot_gateway.driver import DRIVERS, load_fleet
 
     assert DRIVERS["ros2"] == "services.robot_gateway.ros2:build_fleet"
     cfg = Ros2Config(namespace="/kirobot1")
     robot = StandInRobot(server_session, cfg)
     fleet = load_fleet("ros2", databases=[paper_db], session=client_session, configs={"kirobot1": cfg}, slack=5.0)
+    assert isinstance(fleet, Ros2Fleet)
     try:
         drv = fleet.drivers["kirobot1"]
-        assert isinstance(drv, Driver)
+        assert isinstance(drv, Ros2Robot)
         _linked(server_session, client_session, drv.link.goal_key)
         _linked(client_session, server_session, robot.pose_key)
         res = drv.execute(ActionStep(name="move_to", args=("corridor14",)))

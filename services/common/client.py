@@ -1,0 +1,185 @@
+"""The client half of the bus: ask a queryable, get a typed reply or a typed error.
+
+Every service that asks another (planner and gateway ask knowledge, gateway asks the planner,
+perception asks knowledge) and the CLI go through `request()`, so a reply is decoded, and a
+failure becomes a `TosmError` with the code the server sent, in one place:
+
+- the server's `tosm.ErrorReply` -> `TosmError(message, code)`;
+- no reply within `timeout` (zenoh answers with its own "Timeout" error) -> `ErrorCode.TIMEOUT`;
+- no queryable matches the key at all -> `ErrorCode.UNAVAILABLE`.
+
+`KnowledgeClient` is the one client of the knowledge service (on-demand databases, read-your-writes,
+kept and patched from deltas; map updates; the robots the map knows; what a name is).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+from typing import Any, TypeVar
+
+from schemas import (
+    DecodeError,
+    ErrorCode,
+    ErrorReply,
+    Keys,
+    MapUpdate,
+    Message,
+    OnDemandDatabase,
+    OnDemandDelta,
+    OnDemandRequest,
+    ServiceInfo,
+    TosmError,
+    UpdateAck,
+    decode,
+    decode_any,
+    encode,
+)
+from schemas.ondemand import patch
+
+from .bus import msgpack_encoding
+
+__all__ = ["request", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "NoReply",
+           "SPARQL_QUERY"]
+
+M = TypeVar("M", bound=Message)
+SPARQL_QUERY = "application/sparql-query"
+_ZENOH_TIMEOUT = b"Timeout"  # the payload of the error reply zenoh itself gives when a query times out
+_DESCRIBE = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#> SELECT ?k WHERE {{ VALUES ?k {{ tosm:Place tosm:Robot "
+             "tosm:Object }} tosm:{name} a ?k }}")
+_ROBOTS = "SELECT DISTINCT ?r WHERE { GRAPH ?g { ?r a <https://w3id.org/tosmnav/tosm#Robot> } } ORDER BY ?r"
+
+
+def _head(db: OnDemandDatabase) -> OnDemandDatabase:
+    return dataclasses.replace(db, places=(), objects=(), connections=())
+
+
+class NoReply(TosmError):
+    """No service answered (UNAVAILABLE) or none in time (TIMEOUT), as opposed to an error reply:
+    a command line can tell "is the site up?" from "the service refused"."""
+
+
+def raise_error_reply(key: str, payload: bytes, timeout: float) -> None:
+    """Raise the `TosmError` an error reply stands for (always raises)."""
+    try:
+        err = decode(payload, ErrorReply)
+    except DecodeError:
+        if payload == _ZENOH_TIMEOUT:
+            raise NoReply(f"no reply on {key} within {timeout} s", ErrorCode.TIMEOUT) from None
+        raise TosmError(f"{key} answered with an error that is not a tosm.ErrorReply: {payload[:200]!r}",
+                        ErrorCode.INTERNAL) from None
+    raise TosmError(err.message, err.code)
+
+
+def request_bytes(session: Any, key: str, payload: bytes, encoding: str, timeout: float) -> tuple[bytes, str]:
+    """Send one query; the first reply's payload and encoding, or the typed error it stands for."""
+    import zenoh
+
+    for r in session.get(key, payload=payload or None, encoding=zenoh.Encoding(encoding), timeout=timeout):
+        if r.ok is not None:
+            return bytes(r.ok.payload.to_bytes()), str(r.ok.encoding)
+        raise_error_reply(key, bytes(r.err.payload.to_bytes()), timeout)
+    raise NoReply(f"no service answers {key}: is it running?", ErrorCode.UNAVAILABLE)
+
+
+def request(session: Any, key: str, message: Message, reply_type: type[M], timeout: float) -> M:
+    """Send `message` to the queryable on `key` and decode its reply as `reply_type`."""
+    payload, _enc = request_bytes(session, key, encode(message), msgpack_encoding(message.TYPE), timeout)
+    return decode(payload, reply_type)
+
+
+def service_infos(session: Any, keys: Keys, service: str = "*", instance: str = "*",
+                  timeout: float = 2.0) -> list[ServiceInfo]:
+    """Ask every matching `<ns>/info/<service>/<instance>` who it is (replies that fail are skipped:
+    a service going down while asked is not an error of the asker)."""
+    out: list[ServiceInfo] = []
+    for r in session.get(keys.info(service, instance), timeout=timeout):
+        if r.ok is None:
+            continue
+        try:
+            out.append(decode(bytes(r.ok.payload.to_bytes()), ServiceInfo))
+        except DecodeError:
+            continue
+    return out
+
+
+class KnowledgeClient:
+    """The knowledge service as seen by the services that ask it, read-your-writes: every
+    `ondemand` call asks for the change since the revision held (`OnDemandRequest.since`), so the
+    answer is never older than the newest update the knowledge service had acknowledged when the
+    call was made. When nothing changed the reply is an empty delta (one small round trip) and the
+    held object is kept (the planner's caches hit); when something did, a few records are patched.
+    MapChanged events are not trusted for freshness: they are not ordered with acks, and whoever
+    may publish could forge a revision."""
+
+    def __init__(self, session: Any, keys: Keys, timeout: float = 5.0) -> None:
+        self.session = session
+        self.keys = keys
+        self.timeout = timeout
+        self._cache: dict[tuple[str, float | None], OnDemandDatabase] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
+        return self.ondemand(robot, assigned_at)
+
+    def ondemand(self, robot: str, assigned_at: float | None = None,
+                 min_revision: int | None = None) -> OnDemandDatabase:
+        with self._lock:
+            held = self._cache.get((robot, assigned_at))
+        try:
+            db = self._fetch(robot, assigned_at, held, min_revision)
+        except TosmError as exc:
+            if held is None or exc.code is not ErrorCode.BAD_REQUEST:
+                raise
+            db = self._fetch(robot, assigned_at, None, min_revision)  # the delta did not fit: ask for all
+        with self._lock:
+            self._cache[(robot, assigned_at)] = db
+            if len(self._cache) > 4096:
+                self._cache.pop(next(iter(self._cache)))
+        return db
+
+    def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None,
+               min_revision: int | None) -> OnDemandDatabase:
+        req = OnDemandRequest(robot=robot, assigned_at=assigned_at, min_revision=min_revision,
+                              since=held.revision if held is not None else None)
+        payload, _enc = request_bytes(self.session, self.keys.ondemand(robot), encode(req),
+                                      msgpack_encoding(OnDemandRequest.TYPE), self.timeout)
+        msg = decode_any(payload)
+        if isinstance(msg, OnDemandDelta) and held is not None:
+            if not (msg.places or msg.removed_places or msg.objects or msg.removed_objects or msg.connections_added
+                    or msg.connections_removed) and msg.head == _head(held):
+                return held  # unchanged
+            return patch(held, msg)
+        if isinstance(msg, OnDemandDatabase):
+            return msg
+        raise TosmError(f"the knowledge service answered {robot}'s database with a {msg.TYPE}", ErrorCode.INTERNAL)
+
+    def describe(self, name: str) -> str | None:
+        """What a name is in the whole map ("place", "robot", "object") or None, by SPARQL: the
+        planner asks only when a request names something outside the robot's database."""
+        from schemas.keys import valid_chunk
+
+        if not valid_chunk(name):
+            return None  # not a name the map can hold (and never spliced into a query)
+        query = _DESCRIBE.format(name=name)
+        try:
+            payload, _enc = request_bytes(self.session, self.keys.sparql, query.encode(), SPARQL_QUERY, self.timeout)
+            kinds = {b["k"]["value"].rsplit("#", 1)[-1] for b in json.loads(payload)["results"]["bindings"]}
+        except (TosmError, ValueError, KeyError, TypeError):
+            return None  # unknown is the answer when the service cannot tell
+        return next((w.lower() for w in ("Place", "Robot", "Object") if w in kinds), None)
+
+    def update(self, update: MapUpdate) -> UpdateAck:
+        """Apply a batch of changes (the next `ondemand` call is at the ack's revision or later)."""
+        return request(self.session, self.keys.update, update, UpdateAck, self.timeout)
+
+    def robots(self) -> tuple[str, ...]:
+        """The local names of the robots the map knows, sorted."""
+        payload, _enc = request_bytes(self.session, self.keys.sparql, _ROBOTS.encode(), SPARQL_QUERY, self.timeout)
+        try:
+            rows = json.loads(payload)["results"]["bindings"]
+            return tuple(b["r"]["value"].rsplit("#", 1)[-1] for b in rows)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise TosmError(f"the knowledge service answered the robot query with {payload[:200]!r}: {exc}",
+                            ErrorCode.INTERNAL) from None
