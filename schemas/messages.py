@@ -205,6 +205,8 @@ class OnDemandDatabase(Message):
     can_working_at_asserted: tuple[str, ...] = ()
     can_working_at: tuple[str, ...] = ()  # inferred leaf places (Rule 1)
     can_not_go_through: tuple[str, ...] = ()
+    # (place, what made it so: a rule's label such as "Rule 4", or "asserted") for each of the above
+    can_not_go_through_why: tuple[tuple[str, str], ...] = ()
     can_not_rotate_in_place: tuple[str, ...] = ()
     places: tuple[PlaceInfo, ...] = ()
     objects: tuple[ObjectInfo, ...] = ()

@@ -109,9 +109,14 @@ class KnowledgeCore:
             cached = self._ondemand_cache.get(robot)
             if cached is not None and cached.revision == self.revision:
                 return cached
-            db = build_ondemand(self.facts, robot, self.revision, self._infos)
+            db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
             return db
+
+    def rule_of(self, t: Triple) -> str | None:
+        """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""
+        d = self.reasoner.why(t)
+        return d[0] if d is not None else None
 
     def _check_revision(self, min_revision: int | None) -> None:
         if min_revision is not None and min_revision > self.revision:
@@ -136,7 +141,7 @@ class KnowledgeCore:
         try:
             self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
             self._infos.invalidate(touched)
-            db = build_ondemand(self.facts, robot, self.revision, self._infos)
+            db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
         finally:
             undo = self.reasoner.apply(add=remove, remove=add)
             self.facts.change(remove=[*add, *undo.removed], add_asserted=remove, add_inferred=undo.added)

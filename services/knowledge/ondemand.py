@@ -6,12 +6,14 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from schemas import DoorState, ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind, TosmError
 from services.domain.geometry import parse_wkt_polygon
 
 from . import vocab as v
 from .facts import FactIndex
-from .terms import lit
+from .terms import Triple, lit
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
 
@@ -179,7 +181,10 @@ def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:
     return tuple(o for p, objs in facts.predicates(s).items() if p != v.RDF_TYPE for o in objs if isinstance(o, str))
 
 
-def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None) -> OnDemandDatabase:
+def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None,
+                   why: Callable[[Triple], str | None] | None = None) -> OnDemandDatabase:
+    """The robot's on-demand database; `why` names what derived an inferred fact (the reasoner's
+    rule label), for `can_not_go_through_why` (None: not known, every entry "asserted")."""
     cache = cache if cache is not None else InfoCache()
     r = v.iri(robot)
     if not facts.has_type(r, v.ROBOT):
@@ -233,7 +238,7 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         robot=robot,
         robot_classes=_most_specific(facts, facts.types(r)),
         revision=revision,
-        velocity=velocity if velocity is not None else 0.5,
+        velocity=velocity if velocity is not None else 0.0,  # none in the map: the planner refuses the robot
         footprint=_float(facts, r, v.FOOTPRINT_SIZE),
         has_manipulator=manip is True,
         can_climb_stairs=facts.value(r, v.CAN_CLIMB_STAIRS) is True,
@@ -242,6 +247,8 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         can_working_at_asserted=tuple(asserted_work),
         can_working_at=tuple(sorted(v.local(x) for x in leaves)),
         can_not_go_through=tuple(cngt),
+        can_not_go_through_why=tuple((p, (why((r, v.CAN_NOT_GO_THROUGH, v.iri(p))) if why else None) or "asserted")
+                                     for p in cngt),
         can_not_rotate_in_place=tuple(cnrip),
         places=tuple(place_infos),
         objects=tuple(object_infos),

@@ -118,6 +118,9 @@ def _restriction(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], bl
         why.append(f"{p.name} cannot be opened by the robot")
     if not why and p.name in db.can_not_go_through:
         why.append(f"{r} cannot go through {p.name}")
+    rule = next((w for n, w in db.can_not_go_through_why if n == p.name and w != "asserted"), None)
+    if why and rule is not None:
+        why[-1] += f" ({rule})"
     for d in doors:
         if d.state == "closed" and not is_a(d.classes, "AutomaticDoor"):
             why.append(f"{p.name}'s door {d.name} is closed")
@@ -203,7 +206,7 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
     reaches the working area, the taxonomy or the robot (then build the model anew)."""
     # what build_model reads of the robot (not where it is: the task's start comes from the request)
     robot_fields = ("robot", "robot_classes", "velocity", "footprint", "has_manipulator", "can_climb_stairs", "assigned_at",
-                    "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_rotate_in_place")
+                    "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_go_through_why", "can_not_rotate_in_place")
     if any(getattr(old_db, f) != getattr(db, f) for f in robot_fields):
         return None
     if len(old_db.places) != len(db.places):

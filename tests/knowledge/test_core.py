@@ -174,7 +174,7 @@ def test_cached_ondemand_equals_a_fresh_build_after_updates(core: KnowledgeCore)
     for ch in updates:
         core.apply(MapUpdate(changes=(ch,)))
         for r in robots:
-            assert core.ondemand(r) == build_ondemand(core.facts, r, core.revision), (ch.kind, r)
+            assert core.ondemand(r) == build_ondemand(core.facts, r, core.revision, why=core.rule_of), (ch.kind, r)
 
 
 def test_an_object_moved_within_its_place_stays_in_it(core: KnowledgeCore) -> None:
@@ -212,7 +212,7 @@ def test_a_delta_since_the_held_revision_patches_to_the_fresh_database(core: Kno
             assert isinstance(reply, OnDemandDelta), (ch.kind, r)
             wire = decode(encode(reply), OnDemandDelta)
             new = patch(held[r], wire)
-            assert new == build_ondemand(core.facts, r, core.revision), (ch.kind, r)
+            assert new == build_ondemand(core.facts, r, core.revision, why=core.rule_of), (ch.kind, r)
             sizes.append(len(reply.places) + len(reply.objects))
             held[r] = new
     assert max(sizes) <= 4  # one change moves a few records, not the map

@@ -104,3 +104,17 @@ def test_a_patrol_skips_what_it_cannot_reach_and_fails_only_when_nothing_is_left
     alone = PlannerCore(ondemand=lambda _r, _a: db).plan(
         PlanRequest(robot="bot1", task=TaskKind.PATROL, places=("r22",), blocked=("r00", "r20")))
     assert alone.status is PlanStatus.UNSOLVABLE and "r00 is blocked" in alone.reason
+
+
+def test_a_rule_derived_restriction_names_its_rule() -> None:
+    from services.knowledge.core import KnowledgeCore
+    from services.knowledge.sites import resolve_site
+
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    assert dict(kc.ondemand("nrlab04_1").can_not_go_through_why) == {"doorway115": "Rule 6", "elevator1": "Rule 5"}
+    reply = PlannerCore(ondemand=kc.ondemand, lookup=kc.describe).plan(
+        PlanRequest(robot="nrlab04_1", task=TaskKind.GUIDANCE, goal="road17", assigned_at=23.0))
+    assert reply.status is PlanStatus.UNSOLVABLE
+    assert "doorway121 is outside its hours 7.0–22.0 at 23.0 (Rule 3)" in reply.reason
+    assert "nrlab04_1 cannot go through doorway115 (Rule 6)" in reply.reason
+    assert "elevator1 cannot be opened by the robot (Rule 5)" in reply.reason
