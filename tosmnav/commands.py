@@ -69,7 +69,8 @@ def cmd_planner(args: argparse.Namespace) -> int:
 def cmd_router(args: argparse.Namespace) -> int:
     stop = threading.Event()
     install_stop_signals(stop)
-    listen = tuple(args.listen) or ("tcp/127.0.0.1:7447",)
+    # a config file's own endpoints (TLS, say) win over the loopback default
+    listen = tuple(args.listen) or (() if args.config is not None else ("tcp/127.0.0.1:7447",))
     keys = Keys(args.namespace)
     with open_session(settings_from(args, mode="router", listen=listen)) as session:
         token = session.liveliness().declare_token(keys.alive("router", instance_id()))

@@ -3,6 +3,10 @@
 Layers, later wins: built-in defaults -> a config file (JSON5, e.g. from deploy/) -> flags (mode,
 listen, connect) -> `--cfg KEY:VALUE` overrides (VALUE is JSON5). Multicast scouting is off unless a
 layer turns it on: tests, CI and loopback sites never put traffic on the host's network.
+
+Safe by default: a peer or router that no layer tells where to listen listens on loopback only
+(`tcp/127.0.0.1:0`; zenoh's own default is every interface), so nothing of a site is reachable from
+another host unless `--listen`, a config file or `--cfg listen/...` opens it (deploy/README.md).
 """
 
 from __future__ import annotations
@@ -12,7 +16,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ZenohSettings", "ConfigError", "parse_override", "build_config", "free_port", "free_endpoint"]
+__all__ = ["ZenohSettings", "ConfigError", "parse_override", "build_config", "free_port", "free_endpoint",
+           "LOOPBACK_LISTEN"]
+
+LOOPBACK_LISTEN = "tcp/127.0.0.1:0"  # where a peer or router listens when nothing says where
 
 
 class ConfigError(ValueError):
@@ -86,6 +93,10 @@ def build_config(settings: ZenohSettings) -> Any:
     else:
         conf = zenoh.Config()
         entries = settings.entries()
+        file_text = ""
+    told = bool(settings.listen) or "listen" in file_text or any(k.startswith("listen") for k, _ in settings.overrides)
+    if settings.mode != "client" and not told:
+        entries = [("listen/endpoints", json.dumps([LOOPBACK_LISTEN])), *entries]
     for key, value in entries:
         try:
             conf.insert_json5(key, value)

@@ -55,8 +55,8 @@ class SecureSite:
 
     @contextmanager
     def running(self, services: tuple[str, ...] = ("knowledge",), store: Path | None = None) -> Iterator[None]:
-        # cmd_router defaults --listen to tcp/127.0.0.1:7447 even with a config file: say it again
-        procs = [spawn("router", "--config", str(self.confs / "router.json5"), "--listen", self.endpoint)]
+        # the router's endpoint comes from its config file (no --listen)
+        procs = [spawn("router", "--config", str(self.confs / "router.json5"))]
         try:
             for svc in services:
                 extra = ["--store", str(store)] if svc == "knowledge" and store else []

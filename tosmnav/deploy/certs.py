@@ -9,6 +9,7 @@ layout of the directory (`ca.pem`, `<name>.pem`, `<name>.key`) is all the config
 from __future__ import annotations
 
 import dataclasses
+import os
 import secrets
 import subprocess
 from collections.abc import Sequence
@@ -83,6 +84,14 @@ def _leaf(d: Path, name: str, sans: Sequence[str], days: int) -> None:
     (d / f"{name}.key").chmod(0o600)
 
 
+def write_secret(path: Path, text: str) -> None:
+    """Write a file only its owner can read, with that mode from its creation (no readable window)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+    path.chmod(0o600)  # an existing file keeps its old mode through os.open
+
+
 def make_certs(directory: Path, *, router_sans: Sequence[str] = ("DNS:localhost", "IP:127.0.0.1"),
                identities: Sequence[str] = IDENTITIES, days: int = 825) -> SiteCerts:
     """Write a CA, `router.pem` (valid for `router_sans`, e.g. `IP:10.0.0.1`, `DNS:site-a`) and one
@@ -94,7 +103,8 @@ def make_certs(directory: Path, *, router_sans: Sequence[str] = ("DNS:localhost"
         if not san.startswith(("DNS:", "IP:")):
             raise CertError(f"subject alternative name {san!r} must start with DNS: or IP:", ErrorCode.BAD_REQUEST)
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d.mkdir(parents=True, exist_ok=True, mode=0o700)
+    d.chmod(0o700)  # keys and passwords live here: owner only, also when the folder existed
     _openssl(["req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes",
               "-keyout", "ca.key", "-out", "ca.pem", "-days", str(days), "-subj", "/CN=tosmnav-site-ca"], d)
     (d / "ca.key").chmod(0o600)
@@ -102,6 +112,5 @@ def make_certs(directory: Path, *, router_sans: Sequence[str] = ("DNS:localhost"
     for name in identities:
         _leaf(d, name, (), days)
     creds = d / "credentials.txt"
-    creds.write_text("".join(f"{n}:{secrets.token_urlsafe(18)}\n" for n in identities))
-    creds.chmod(0o600)
+    write_secret(creds, "".join(f"{n}:{secrets.token_urlsafe(18)}\n" for n in identities))
     return SiteCerts(directory=d, identities=tuple(identities))
