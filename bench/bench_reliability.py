@@ -6,8 +6,10 @@ Run i is seeded with i: a random robot of the paper site, a random start and goa
 then a world that changes under it — places on (and off) its route blocked at random times,
 hinged doors on its route closed, the route's elevator losing its radio, and 5 % of wireless
 calls lost anyway. Each run goes through the real knowledge and planner cores and the executive
-(fresh knowledge per run). Every run must end at the goal or with an explained "no plan"; a run
-that raises, ends otherwise, or takes longer than `HANG_S` wall seconds counts against us.
+(fresh knowledge per run). Every run must end at the goal or with an explained "no plan": one whose
+reason names the injected cause (`names_the_cause`: the blocked place, the closed door, the elevator
+whose radio was lost, said as such); a run that raises, ends otherwise, explains with anything else,
+or takes longer than `HANG_S` wall seconds counts against us.
 Reported: success rate (all runs, and runs whose goal stayed reachable), re-plans per run, time
 lost to re-planning (simulated seconds spent on failed behaviors and backing out of them), and
 the extra time over the first plan.
@@ -24,7 +26,7 @@ import time
 import traceback
 from typing import Any
 
-from schemas import MapUpdate, PlanRequest, TaskKind, UpdateAck
+from schemas import ChangeKind, MapChange, MapUpdate, PlanRequest, TaskKind, UpdateAck
 from schemas.robot import TaskOutcome, TaskResult, WorldEvent, WorldEventKind
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
@@ -68,6 +70,24 @@ def _world(rng: random.Random, route: list[tuple[str, ...]], duration: float, no
     return ev
 
 
+def names_the_cause(reason: str, events: list[WorldEvent], failures: Any, model: Any) -> bool:
+    """A no-plan is explained only when its reason names what was done to this run: a place that
+    was blocked, a door that was closed (or its doorway), or an elevator whose radio was lost (or
+    that lost a call anyway) said as such; any other reason, however long, explains nothing."""
+    words = reason.replace(";", " ").replace(",", " ").replace(":", " ").split()
+    said = set(words)
+    for e in events:
+        if e.kind is WorldEventKind.PLACE_BLOCKED and e.subject in said:
+            return True
+        if e.kind is WorldEventKind.DOOR_CLOSED:
+            doorway = next((d for d, objs in model.doors.items() if any(o.name == e.subject for o in objs)), None)
+            if e.subject in said or (doorway is not None and doorway in said and "closed" in reason):
+                return True
+    lifts = {str(f[1]) for f in failures if f[0] == "elevator_unreachable"}
+    lifts |= {e.subject for e in events if e.kind is WorldEventKind.ELEVATOR_COMM_LOST}
+    return any(lift in said and "radio" in reason for lift in lifts)
+
+
 def one_run(seed: int, turtle: str) -> dict[str, Any]:
     rng = random.Random(seed)
     kc = KnowledgeCore(turtle, site_name="paper")
@@ -78,10 +98,16 @@ def one_run(seed: int, turtle: str) -> dict[str, Any]:
     nodes = sorted(n for n in model.kind if model.is_node(n))
     while True:  # a start and a goal between which the robot has a plan on the unchanged map
         start, goal = rng.sample(nodes, 2)
-        req = PlanRequest(robot=robot, task=TaskKind.DELIVERY, stuff="stuff1", goal=goal, pickup=start)
-        first = planner.plan(req)
-        if first.status.value.startswith("solved"):
+        if planner.plan(PlanRequest(robot=robot, task=TaskKind.GUIDANCE, start=start, goal=goal)).status.value \
+                .startswith("solved"):
             break
+    # the parcel to deliver waits at the start: the delivery finds it there from the map
+    at = model.places[start]
+    kc.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"parcel{seed}", object_class="Box",
+                                          place=start, x=at.x, y=at.y, z=at.z),), source="bench"))
+    req = PlanRequest(robot=robot, task=TaskKind.DELIVERY, stuff=f"parcel{seed}", goal=goal)
+    first = planner.plan(req)
+    assert first.status.value.startswith("solved"), first.reason
     hinged = {d: [o.name for o in model.doors.get(d, ()) if "HingedDoor" in o.classes] for d in model.doors}
     events = _world(rng, [tuple(b) for b in first.behaviors], first.duration, nodes, goal, hinged)
     fleet = build_sim_fleet(databases=[db], seed=seed, placements={robot: start}, events=events,
@@ -113,7 +139,7 @@ def one_run(seed: int, turtle: str) -> dict[str, Any]:
     if "crash" in box:
         return {**out, "verdict": "crash", "error": box["crash"][-2000:]}
     res: TaskResult = box["result"]
-    explained = res.outcome is TaskOutcome.NO_PLAN and bool(res.reason)
+    explained = res.outcome is TaskOutcome.NO_PLAN and names_the_cause(res.reason, events, res.failures, model)
     arrived = res.outcome is TaskOutcome.SUCCEEDED and res.place == goal
     return {**out, "verdict": "arrived" if arrived else "no_plan" if explained else "unexplained",
             "outcome": res.outcome.value, "reason": res.reason, "replans": res.replans, "lost_s": res.lost_time,

@@ -87,6 +87,7 @@ class PlanRequest(Message):
     assigned_at: float | None = None
     backend: str = "tosm"
     blocked: tuple[str, ...] = ()  # extra places to avoid (a re-plan's knowledge)
+    blocked_why: tuple[tuple[str, str], ...] = ()  # (place of `blocked`, what was met there), for reasons
     cut: tuple[tuple[str, str], ...] = ()  # isConnectedTo pairs removed for this request
     request_id: str = ""
     # plan on a map revision at least this new (an update's UpdateAck.revision); without it the plan

@@ -68,16 +68,23 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
                   done: Sequence[Sequence[str]] = (), *, region_nodes: RegionNodes) -> PlanRequest:
     """The request to plan next, from where the robot is, without what failed."""
     blocked, cut = list(request.blocked), [_pair(*c) for c in request.cut]
+    why = dict(request.blocked_why)
     if failure.kind is FailureKind.BLOCKED:
         if _pair(current, failure.subject) in {_pair(a, b) for a, b in db.connections}:
             cut.append(_pair(current, failure.subject))
         else:
             blocked.append(failure.subject)
+            why[failure.subject] = f"{failure.subject} was found blocked on the way"
     elif failure.kind is FailureKind.DOOR_CLOSED:
-        blocked.append(_doorway_of(db, failure.subject))
+        doorway = _doorway_of(db, failure.subject)
+        blocked.append(doorway)
+        door = f"{failure.subject} in {doorway}" if failure.subject != doorway else doorway
+        why[doorway] = f"the door {door} was found closed"
     else:
         blocked.append(failure.subject)
+        why[failure.subject] = f"{failure.subject} did not answer the robot's calls (its radio link is lost)"
     base = dataclasses.replace(request, start=current, blocked=tuple(sorted(set(blocked))),
+                               blocked_why=tuple(sorted(why.items())),
                                cut=tuple(sorted(set(cut))), home=request.home or request.start or db.located_at)
     names = {b[0] for b in done}
     if request.task is TaskKind.DELIVERY and "get_stuff" in names:

@@ -84,11 +84,11 @@ class PlannerCore:
     _pending: dict[int, tuple[PlanningModel, Any, frozenset[str]]] = field(default_factory=dict, repr=False)
 
     def _model(self, db: OnDemandDatabase, request: PlanRequest) -> tuple[PlanningModel, Any]:
-        key = (db.robot, db.revision, id(db), request.blocked, request.cut, request.assigned_at)
+        key = (db.robot, db.revision, id(db), request.blocked, request.blocked_why, request.cut, request.assigned_at)
         hit = self._models.get(key)
         if hit is not None and hit[0] is db:
             return hit[1], hit[2]
-        line = (db.robot, request.blocked, request.cut, request.assigned_at)
+        line = (db.robot, request.blocked, request.blocked_why, request.cut, request.assigned_at)
         prev = self._lineage.get(line)
         derived = derive_model(prev[1], prev[0], db, request) if prev is not None and prev[0] is not db else None
         if prev is not None and derived is not None:
@@ -109,7 +109,7 @@ class PlannerCore:
         return model, None
 
     def _graph(self, db: OnDemandDatabase, request: PlanRequest, problem: PddlProblem) -> Any:
-        key = (db.robot, db.revision, id(db), request.blocked, request.cut, request.assigned_at)
+        key = (db.robot, db.revision, id(db), request.blocked, request.blocked_why, request.cut, request.assigned_at)
         hit = self._models.get(key)
         if hit is None or hit[0] is not db:
             return None
@@ -118,7 +118,7 @@ class PlannerCore:
             graph = (pending[1].derive(problem, load_domain(), pending[2]) if pending is not None
                      and pending[0] is hit[1] else engine.BehaviorGraph.from_problem(problem, load_domain()))
             self._models[key] = (db, hit[1], graph)
-            line = (db.robot, request.blocked, request.cut, request.assigned_at)
+            line = (db.robot, request.blocked, request.blocked_why, request.cut, request.assigned_at)
             if self._lineage.get(line, (None,))[0] is db:
                 self._lineage[line] = (db, hit[1], graph)
         return self._models[key][2]

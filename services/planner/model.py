@@ -151,6 +151,14 @@ def _classify(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], block
     return "leafplace", None
 
 
+def _explain_blocks(restricted: dict[str, str], request: PlanRequest) -> None:
+    """A place the request avoids says why, when the request says (`PlanRequest.blocked_why`: what
+    the robot met there, e.g. an elevator that did not answer), instead of a bare "is blocked"."""
+    for name, why in request.blocked_why:
+        if restricted.get(name) == f"{name} is blocked":
+            restricted[name] = why
+
+
 def _usable_neighbours(u: str, links: Mapping[str, Iterable[str]], kind: Mapping[str, str],
                        cut: frozenset[tuple[str, str]]) -> tuple[str, ...]:
     return tuple(sorted(w for w in links.get(u, ()) if w in kind and pair(u, w) not in cut))
@@ -181,6 +189,7 @@ def build_model(db: OnDemandDatabase, request: PlanRequest) -> PlanningModel:
             restricted[name] = why
         elif k is not None:
             kind[name] = k
+    _explain_blocks(restricted, request)
     cut = frozenset(pair(a, b) for a, b in request.cut)
     links: dict[str, set[str]] = {n: set() for n, p in places.items() if p.is_leaf}
     for a, b in db.connections:
@@ -258,6 +267,7 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
             restricted[name] = why
         elif k is not None:
             kind[name] = k
+    _explain_blocks(restricted, request)
     # neighbour lists change for touched places and for the places next to them
     redo = set(touched)
     for name in touched:
@@ -353,7 +363,7 @@ def explain_no_route(model: PlanningModel, source: str, target: str, limit: int 
 
 
 def _obstacle(model: PlanningModel, k: str | tuple[str, str]) -> str:
-    return f"the connection {k[0]}–{k[1]} is cut" if isinstance(k, tuple) else model.restricted[k]
+    return f"the way between {k[0]} and {k[1]} is cut" if isinstance(k, tuple) else model.restricted[k]
 
 
 def _single_obstacles(model: PlanningModel, near: set[str], far: set[str]) -> set[str | tuple[str, str]]:
