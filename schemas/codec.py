@@ -62,6 +62,10 @@ def to_wire(value: Any) -> Any:
 _PLAIN = (str, int, float, bool, bytes, type(None))
 
 
+def _enum_value(v: Any) -> Any:
+    return v.value if isinstance(v, enum.Enum) else v
+
+
 def _enc_for(tp: Any) -> Any:
     """An encoder for values of type `tp`, or None when the value is already plain."""
     origin = typing.get_origin(tp)
@@ -70,6 +74,8 @@ def _enc_for(tp: Any) -> Any:
         inner = [a for a in args if a is not _NONE]
         if all(a in _PLAIN for a in inner):
             return None
+        if len(inner) == 1 and isinstance(inner[0], type) and issubclass(inner[0], enum.Enum):
+            return _enum_value  # an optional mode field: as fast as a required one (None passes through)
         return to_wire
     if origin is tuple:
         if all(a in _PLAIN or a is Ellipsis for a in args):
@@ -86,7 +92,7 @@ def _enc_for(tp: Any) -> Any:
         return None if args and args[1] in _PLAIN else to_wire
     if isinstance(tp, type):
         if issubclass(tp, enum.Enum):
-            return lambda v: v.value if isinstance(v, enum.Enum) else v
+            return _enum_value
         if dataclasses.is_dataclass(tp):
             return _encoder(tp)
         if tp in _PLAIN:

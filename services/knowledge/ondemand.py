@@ -21,8 +21,8 @@ class UnknownRobot(TosmError):
 
 
 _SENSING = {"glass": "ultrasonic", "wood": "depth", "steel": "depth"}
-_SENSOR_KINDS = frozenset(k.value for k in SensorKind)
-_DOOR_STATES = frozenset(d.value for d in DoorState)
+_SENSOR_KINDS = {k.value: k for k in SensorKind}  # a dict lookup: Enum(value) is slow on big maps
+_DOOR_STATES = {d.value: d for d in DoorState}
 
 
 def _most_specific(facts: FactIndex, classes: set[str], memo: dict[frozenset[str], tuple[str, ...]] | None = None,
@@ -161,17 +161,18 @@ def _object_info(facts: FactIndex, o: str, memo: dict[frozenset[str], tuple[str,
 def _sensing(sensing: object, material: object) -> SensorKind | None:
     """The stated sensing modality, else the one the material implies (a value outside the
     contract's counts as not stated)."""
-    if isinstance(sensing, str) and sensing in _SENSOR_KINDS:
-        return SensorKind(sensing)
+    stated = _SENSOR_KINDS.get(sensing) if isinstance(sensing, str) else None
+    if stated is not None:
+        return stated
     implied = _SENSING.get(material) if isinstance(material, str) else None
-    return SensorKind(implied) if implied is not None else None
+    return _SENSOR_KINDS[implied] if implied is not None else None
 
 
 def _door_state(state: object) -> DoorState | None:
     """A door's state; one outside the contract (a hand-written map) is a state nobody knows."""
     if not isinstance(state, str):
         return None
-    return DoorState(state) if state in _DOOR_STATES else DoorState.UNKNOWN
+    return _DOOR_STATES.get(state, DoorState.UNKNOWN)
 
 
 def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:
