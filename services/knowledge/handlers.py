@@ -19,21 +19,26 @@ from schemas.keys import valid_chunk
 from services.common.bus import Reply, Request, msgpack_encoding
 
 from .core import KnowledgeCore
+from .sparql_limits import SparqlLimits, check
 
 __all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES"]
 
-MAX_QUERY_BYTES = 1024 * 1024
+MAX_QUERY_BYTES = SparqlLimits().max_bytes
 
 
-def _text(req: Request, what: str) -> str:
+def _text(req: Request, what: str, limits: SparqlLimits) -> str:
+    """The request's SPARQL text, refused before any parser sees it when it is over a limit."""
     if not req.payload:
         raise DecodeError(f"empty payload: send a {what} as UTF-8 text")
-    if len(req.payload) > MAX_QUERY_BYTES:
-        raise DecodeError(f"{what} of {len(req.payload)} bytes exceeds {MAX_QUERY_BYTES} bytes", ErrorCode.TOO_LARGE)
+    if len(req.payload) > limits.max_bytes:
+        raise DecodeError(f"{what} of {len(req.payload)} bytes exceeds the limit of {limits.max_bytes} bytes "
+                          "(the site's --sparql-max-bytes)", ErrorCode.TOO_LARGE)
     try:
-        return req.payload.decode("utf-8")
+        text = req.payload.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise DecodeError(f"{what} is not UTF-8 text: {exc}") from None
+    check(text, limits, what=what.split()[-1])
+    return text
 
 
 def _param(req: Request, name: str) -> str:
@@ -46,10 +51,12 @@ def _param(req: Request, name: str) -> str:
 
 class KnowledgeHandlers:
     def __init__(self, core: KnowledgeCore, keys: Keys,
-                 on_change: Callable[[MapChanged], None] = lambda _e: None) -> None:
+                 on_change: Callable[[MapChanged], None] = lambda _e: None,
+                 limits: SparqlLimits | None = None) -> None:
         self.core = core
         self.keys = keys
         self.on_change = on_change
+        self.limits = limits or SparqlLimits()
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         k = self.keys
@@ -57,13 +64,13 @@ class KnowledgeHandlers:
                 k.ondemand("*"): self.ondemand}
 
     def sparql(self, req: Request) -> Reply:
-        text = _text(req, "SPARQL query")
+        text = _text(req, "SPARQL query", self.limits)
         accept = _param(req, "accept") or _param(req, "format")
         result = self.core.query(text, accept=accept)
         return Reply(ok=True, payload=result.body, encoding=result.media_type)
 
     def sparql_update(self, req: Request) -> Reply:
-        text = _text(req, "SPARQL update")
+        text = _text(req, "SPARQL update", self.limits)
         ack, event = self.core.sparql_update(text)
         if ack.applied:
             self.on_change(event)
