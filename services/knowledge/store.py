@@ -29,6 +29,32 @@ class SparqlError(TosmError):
     code = ErrorCode.INVALID_SPARQL
 
 
+class ResultTooLarge(Exception):
+    """Raised by `_Capped.write` to stop a serialisation that went over its limit."""
+
+
+class _Capped:
+    """A binary sink for pyoxigraph's serialisers that stops them past a size."""
+
+    def __init__(self, limit: int | None) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._limit = limit
+
+    def write(self, data: bytes) -> int:
+        self._size += len(data)
+        if self._limit is not None and self._size > self._limit:
+            raise ResultTooLarge
+        self._parts.append(bytes(data))
+        return len(data)
+
+    def flush(self) -> None:
+        pass
+
+    def body(self) -> bytes:
+        return b"".join(self._parts)
+
+
 class QueryResult:
     """A serialised query result: its media type and bytes."""
 
@@ -142,9 +168,24 @@ class TripleStore:
             raise SparqlError(f"invalid SPARQL update: {exc}") from None
 
     # ------------------------------------------------------------------ SPARQL
-    def query(self, text: str, *, accept: str = "") -> QueryResult:
+    def query(self, text: str, *, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
+        """Run a query and serialise its result (evaluation is lazy: most of the work happens while
+        serialising); a result over `max_result_bytes` is refused as too large."""
+        out = _Capped(max_result_bytes)
         try:
             result = self._store.query(text, use_default_graph_as_union=True)
+            if isinstance(result, ox.QueryBoolean):
+                fmt = ox.QueryResultsFormat.XML if "xml" in accept else ox.QueryResultsFormat.JSON
+                result.serialize(out, format=fmt)
+                return QueryResult(fmt.media_type, out.body(), "ask")
+            if isinstance(result, ox.QuerySolutions):
+                fmt = ox.QueryResultsFormat.XML if "xml" in accept else (
+                    ox.QueryResultsFormat.CSV if "csv" in accept else ox.QueryResultsFormat.JSON)
+                result.serialize(out, format=fmt)
+                return QueryResult(fmt.media_type, out.body(), "select")
+            rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
+            result.serialize(out, format=rdf_fmt)
+            return QueryResult(rdf_fmt.media_type, out.body(), "graph")
         except SyntaxError as exc:
             msg = str(exc)
             hint = ""
@@ -152,17 +193,14 @@ class TripleStore:
             if any(w in lowered for w in ("insert", "delete", "clear", "drop", "load ")):
                 hint = " (updates are not accepted here: send them to the sparql-update key)"
             raise SparqlError(f"invalid SPARQL query: {msg}{hint}") from None
-        except OSError as exc:
-            raise TosmError(f"store error while querying: {exc}", ErrorCode.INTERNAL) from None
-        if isinstance(result, ox.QueryBoolean):
-            fmt = ox.QueryResultsFormat.XML if "xml" in accept else ox.QueryResultsFormat.JSON
-            return QueryResult(fmt.media_type, result.serialize(format=fmt), "ask")
-        if isinstance(result, ox.QuerySolutions):
-            fmt = ox.QueryResultsFormat.XML if "xml" in accept else (
-                ox.QueryResultsFormat.CSV if "csv" in accept else ox.QueryResultsFormat.JSON)
-            return QueryResult(fmt.media_type, result.serialize(format=fmt), "select")
-        rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
-        return QueryResult(rdf_fmt.media_type, result.serialize(format=rdf_fmt), "graph")
+        except ResultTooLarge:
+            raise TosmError(f"the query's result exceeds {max_result_bytes} bytes (the site's "
+                            "--sparql-max-result-bytes): ask for less (LIMIT, fewer variables)",
+                            ErrorCode.TOO_LARGE) from None
+        except OSError:
+            # its text tells a reader whether some host's port is open: not for the client
+            raise TosmError("the query failed while reading the store or calling an allowed SERVICE; "
+                            "the service's operator can retry it locally", ErrorCode.UNAVAILABLE) from None
 
     def all_graphs_count(self) -> int:
         return len(self._store)
