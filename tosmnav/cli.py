@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from schemas import TosmError
+from services.knowledge.config import add_sparql_flags
 
 from . import commands
 
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     _zenoh_args(p)
     p.add_argument("--site", default="paper", help="paper | skku | x10 | x100 | gen:... | FILE.ttl")
     p.add_argument("--store", type=Path, default=None, help="persist the map in this directory (RocksDB)")
+    add_sparql_flags(p)
 
     p = sub.add_parser("planner", help="run the planner service")
     _zenoh_args(p)

@@ -46,16 +46,22 @@ def dispatch(args: argparse.Namespace) -> int:
 
 def cmd_knowledge(args: argparse.Namespace) -> int:
     from services.knowledge.adapter import knowledge_setup
+    from services.knowledge.config import sparql_settings
     from services.knowledge.core import KnowledgeCore
     from services.knowledge.sites import resolve_site
 
+    try:
+        limits, readers = sparql_settings(args)
+    except ValueError as exc:
+        raise TosmError(str(exc), ErrorCode.BAD_REQUEST) from None
     site = resolve_site(args.site)
     t0 = time.perf_counter()
     core = KnowledgeCore(site.turtle, site_name=args.site, store_path=args.store)
     log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
                                     inferred=len(core.inferred())))
     keys = Keys(args.namespace)
-    return run_service("knowledge", settings_from(args), keys, knowledge_setup(core, keys))
+    return run_service("knowledge", settings_from(args), keys,
+                       knowledge_setup(core, keys, limits=limits, readers=readers))
 
 
 def cmd_planner(args: argparse.Namespace) -> int:

@@ -64,6 +64,8 @@ def _plain(data: bytes, encoding: str) -> Any:
         return value
     if "json" in mime:
         return json.loads(data)
+    if mime == "application/n-triples":  # a graph is a set: the order of its lines is the store's, not ours
+        return sorted(line for line in data.decode("utf-8").splitlines() if line.strip())
     return data
 
 

@@ -20,7 +20,7 @@ from schemas.codec import MSGPACK
 
 from .logs import get_logger, kv
 
-__all__ = ["Request", "Reply", "Handler", "serve", "error_reply", "msgpack_encoding", "Publisher"]
+__all__ = ["Request", "Reply", "Handler", "Runner", "serve", "call", "error_reply", "msgpack_encoding", "Publisher"]
 
 log = get_logger("bus")
 
@@ -78,13 +78,17 @@ _QIDS = _Counter()
 _SEQ = _Counter()  # handling order of the requests of serialised services
 
 
+Runner = Callable[[Handler, Request], "tuple[Reply, int]"]
+
+
 def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str, instance: str,
-          complete: bool = True, lock: threading.Lock | None = None) -> Any:
+          complete: bool = True, lock: threading.Lock | None = None, runner: Runner | None = None) -> Any:
     """Declare a queryable on `key` that answers with `handler` and taps its traffic.
 
     With `lock` (one per service, shared by its queryables) requests are handled one at a time and
     each reply tap carries the sequence number of its handling, so replay can follow the order in
-    which the service's state changed."""
+    which the service's state changed. A `runner` instead calls the handler itself and says which
+    sequence number the reply has (a service that orders its requests in its own way)."""
     import zenoh
 
     counter = _QIDS  # one sequence per process: qids are unique across all of its queryables
@@ -99,7 +103,9 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
         req = Request(key=qkey, payload=payload, encoding=enc, parameters=str(query.parameters))
         _put(session, keys.tap("query", qkey), encode(QueryTap(qid=qid, key=qkey, parameters=req.parameters, payload=payload,
                                              encoding=enc, service=service)), QueryTap.TYPE)
-        if lock is None:
+        if runner is not None:
+            reply, seq = runner(handler, req)
+        elif lock is None:
             reply = call(handler, req)
             seq = 0
         else:

@@ -3,6 +3,11 @@
 Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowledge/update`,
 `<ns>/knowledge/ondemand/*` (queryables), `<ns>/info/knowledge/<instance>` (queryable),
 puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
+
+State-changing requests (updates, SPARQL updates, on-demand databases, which may record a task
+time) are handled one at a time; SPARQL reads run beside them in reader processes (readers.py),
+with time and size limits. Every reply tap carries the sequence number of its place in the
+order the map changed in (readers.py says how reads get theirs), so replay follows that order.
 """
 
 from __future__ import annotations
@@ -11,21 +16,68 @@ import threading
 from typing import Any
 
 from schemas import Keys, ServiceInfo, encode
-from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve
+from services.common.bus import Handler, Publisher, Reply, Request, call, msgpack_encoding, serve
 
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
+from .reader_worker import Commit
+from .readers import ReaderPool
+from .sparql_limits import SparqlLimits
+from .store import QueryResult
+from .terms import Triple
 
 __all__ = ["knowledge_setup"]
 
 
-def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge") -> Any:
+class _PoolHandle:
+    """Stops the reader processes when the service tears its declarations down."""
+
+    def __init__(self, pool: ReaderPool) -> None:
+        self.pool = pool
+
+    def undeclare(self) -> None:
+        self.pool.close()
+
+
+def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge", *,
+                    limits: SparqlLimits | None = None, readers: int = 2) -> Any:
+    lim = limits or SparqlLimits()
+
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
-        handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e))
-        serial = threading.Lock()  # one request at a time: the tap order is the order the map changed in
-        out = [serve(session, keys, key, fn, service=service, instance=instance, lock=serial)
-               for key, fn in handlers.routes().items()]
+        pool = ReaderPool(core.snapshot, size=readers)
+        write_lock = threading.Lock()
+        pending: list[Commit] = []
+        core.on_commit = pending.append  # called only under write_lock: every change is a write
+        pool.start(core.revision)
+        numbered = threading.local()
+
+        def run_query(text: str, accept: str, timeout: float) -> QueryResult:
+            result, numbered.seq = pool.query(text, accept=accept, timeout=timeout,
+                                              max_result_bytes=lim.max_result_bytes)
+            return result
+
+        def update_changes(_before: set[Triple], text: str) -> tuple[list[Triple], list[Triple]]:
+            return pool.update_changes(text, lim.update_timeout_s)
+
+        def write(handler: Handler, req: Request) -> tuple[Reply, int]:
+            with write_lock:
+                reply = call(handler, req)
+                commits = list(pending)
+                pending.clear()
+                return reply, pool.commit(commits)
+
+        def read(handler: Handler, req: Request) -> tuple[Reply, int]:
+            numbered.seq = 0  # refused before it reached a reader: changes nothing, needs no number
+            reply = call(handler, req)
+            return reply, numbered.seq
+
+        handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
+                                     run_query=run_query, update_changes=update_changes)
+        out: list[Any] = [_PoolHandle(pool)]
+        out += [serve(session, keys, key, fn, service=service, instance=instance,
+                      runner=read if key == keys.sparql else write)
+                for key, fn in handlers.routes().items()]
 
         def info(_req: Request) -> Reply:
             msg = ServiceInfo(service=service, instance=instance, site=core.site_name, revision=core.revision)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from schemas import (
@@ -28,12 +28,15 @@ from schemas.ondemand import diff
 from . import vocab as v
 from .facts import FactIndex
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
+from .reader_worker import Commit
 from .reasoner import Reasoner
-from .store import QueryResult, TripleStore
+from .store import QueryResult, TripleStore, scratch_update
 from .terms import Triple
 from .updates import UpdateError, plan_changes
 
-__all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH"]
+__all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH", "UpdateEvaluator"]
+
+UpdateEvaluator = Callable[[set[Triple], str], tuple[list[Triple], list[Triple]]]
 
 TBOX_PATH = Path(__file__).parent / "ontology" / "tosm.ttl"
 
@@ -78,11 +81,12 @@ class KnowledgeCore:
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
         self._infos = InfoCache()
+        self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
 
     # ------------------------------------------------------------------ queries
-    def query(self, text: str, accept: str = "") -> QueryResult:
+    def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
         with self._lock:
-            return self.store.query(text, accept=accept)
+            return self.store.query(text, accept=accept, max_result_bytes=max_result_bytes)
 
     def ondemand(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
         """The robot's on-demand database; `assigned_at` first records the task time (Rules 2–3)."""
@@ -141,6 +145,8 @@ class KnowledgeCore:
             self.reasoner.apply(add=remove, remove=add)
             raise
         self.revision = revision
+        self.on_commit(Commit(revision=revision, asserted_add=tuple(add), asserted_remove=tuple(remove),
+                              inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed)))
         self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
@@ -151,32 +157,23 @@ class KnowledgeCore:
                         inferred_removed=len(delta.removed), request_id=update.request_id)
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
-    def sparql_update(self, text: str) -> tuple[UpdateAck, MapChanged]:
+    def sparql_update(self, text: str, changes: UpdateEvaluator | None = None) -> tuple[UpdateAck, MapChanged]:
         """An administrator's SPARQL Update on the asserted graph, run on a scratch copy first so the
-        rules and consistency checks see its effect before anything is committed."""
-        import pyoxigraph as ox
-
+        rules and consistency checks see its effect before anything is committed. `changes` runs it
+        elsewhere (a reader process, with a time limit) on the graph at this revision."""
         with self._lock:
-            from .store import _py, _term  # terms cross to pyoxigraph only through store.py helpers
-
-            scratch = ox.Store()
             before = set(self.reasoner.asserted() - self._tbox)
-            scratch.extend(ox.Quad(_term(s), _term(p), _term(o), ox.DefaultGraph())  # type: ignore[arg-type]
-                           for s, p, o in before)
-            try:
-                scratch.update(text)
-            except SyntaxError as exc:
-                raise UpdateError(f"invalid SPARQL update: {exc}", ErrorCode.INVALID_SPARQL) from None
-            after: set[Triple] = set()
-            for q in scratch.quads_for_pattern(None, None, None, ox.DefaultGraph()):
-                s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
-                assert isinstance(s_, str) and isinstance(p_, str)
-                after.add((s_, p_, o_))
-            add, remove = sorted(after - before, key=repr), sorted(before - after, key=repr)
+            add_, remove_ = (changes or scratch_update)(before, text)
+            add = sorted(set(add_) - before, key=repr)
+            remove = sorted(set(remove_) & before, key=repr)
             if not add and not remove:
                 return UpdateAck(revision=self.revision, applied=0), MapChanged(revision=self.revision)
             ack, event = self._commit(add, remove, MapUpdate(changes=(), source="sparql-update"))
             return dataclasses.replace(ack, applied=len(add) + len(remove)), event
+
+    def snapshot(self) -> bytes:
+        """All graphs as N-Quads at one revision (a reader process starts from it)."""
+        return self.store.dump()
 
     def inferred(self) -> frozenset[Triple]:
         return self.reasoner.inferred()

@@ -18,10 +18,13 @@ from schemas import (
 from schemas.keys import valid_chunk
 from services.common.bus import Reply, Request, msgpack_encoding
 
-from .core import KnowledgeCore
+from .core import KnowledgeCore, UpdateEvaluator
 from .sparql_limits import SparqlLimits, check
+from .store import QueryResult
 
-__all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES"]
+__all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES", "QueryRunner"]
+
+QueryRunner = Callable[[str, str, float], QueryResult]  # (text, accept, time limit in s) -> result
 
 MAX_QUERY_BYTES = SparqlLimits().max_bytes
 
@@ -52,11 +55,32 @@ def _param(req: Request, name: str) -> str:
 class KnowledgeHandlers:
     def __init__(self, core: KnowledgeCore, keys: Keys,
                  on_change: Callable[[MapChanged], None] = lambda _e: None,
-                 limits: SparqlLimits | None = None) -> None:
+                 limits: SparqlLimits | None = None, run_query: QueryRunner | None = None,
+                 update_changes: UpdateEvaluator | None = None) -> None:
+        """`run_query` and `update_changes` run SPARQL elsewhere (the service's reader processes, with
+        time limits); without them it runs here, in the caller's thread, untimed (replay, tests)."""
         self.core = core
         self.keys = keys
         self.on_change = on_change
         self.limits = limits or SparqlLimits()
+        self.run_query = run_query or (lambda text, accept, _t: core.query(
+            text, accept=accept, max_result_bytes=self.limits.max_result_bytes))
+        self.update_changes = update_changes
+
+    def time_limit(self, req: Request, limit: float) -> float:
+        """The site's limit, or less when the asker says it will wait less (`timeout=SECONDS`):
+        a query nobody waits for any more is stopped."""
+        raw = _param(req, "timeout")
+        if not raw:
+            return limit
+        try:
+            asked = float(raw)
+        except ValueError:
+            asked = float("nan")
+        if not asked > 0:
+            raise TosmError(f"selector parameter timeout={raw!r} is not a positive number of seconds",
+                            ErrorCode.BAD_REQUEST)
+        return min(asked, limit)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         k = self.keys
@@ -66,12 +90,12 @@ class KnowledgeHandlers:
     def sparql(self, req: Request) -> Reply:
         text = _text(req, "SPARQL query", self.limits)
         accept = _param(req, "accept") or _param(req, "format")
-        result = self.core.query(text, accept=accept)
+        result = self.run_query(text, accept, self.time_limit(req, self.limits.timeout_s))
         return Reply(ok=True, payload=result.body, encoding=result.media_type)
 
     def sparql_update(self, req: Request) -> Reply:
         text = _text(req, "SPARQL update", self.limits)
-        ack, event = self.core.sparql_update(text)
+        ack, event = self.core.sparql_update(text, self.update_changes)
         if ack.applied:
             self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))

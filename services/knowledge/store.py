@@ -8,6 +8,7 @@ kill -9, a change is either wholly there or wholly absent.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from schemas import ErrorCode, TosmError
 from .terms import Lit, Triple
 from .vocab import G_ASSERTED, G_INFERRED, XSD
 
-__all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError"]
+__all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError", "scratch_update"]
 
 G_META = "urn:tosmnav:graph:meta"
 _REVISION = "urn:tosmnav:revision"
@@ -33,26 +34,20 @@ class ResultTooLarge(Exception):
     """Raised by `_Capped.write` to stop a serialisation that went over its limit."""
 
 
-class _Capped:
+class _Capped(io.BytesIO):
     """A binary sink for pyoxigraph's serialisers that stops them past a size."""
 
     def __init__(self, limit: int | None) -> None:
-        self._parts: list[bytes] = []
-        self._size = 0
+        super().__init__()
         self._limit = limit
 
-    def write(self, data: bytes) -> int:
-        self._size += len(data)
-        if self._limit is not None and self._size > self._limit:
+    def write(self, data: bytes) -> int:  # type: ignore[override]
+        if self._limit is not None and self.tell() + len(data) > self._limit:
             raise ResultTooLarge
-        self._parts.append(bytes(data))
-        return len(data)
-
-    def flush(self) -> None:
-        pass
+        return super().write(data)
 
     def body(self) -> bytes:
-        return b"".join(self._parts)
+        return self.getvalue()
 
 
 class QueryResult:
@@ -185,7 +180,10 @@ class TripleStore:
                 return QueryResult(fmt.media_type, out.body(), "select")
             rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
             result.serialize(out, format=rdf_fmt)
-            return QueryResult(rdf_fmt.media_type, out.body(), "graph")
+            body = out.body()
+            if rdf_fmt == ox.RdfFormat.N_TRIPLES:  # in one order whatever the store's (memory, RocksDB, a copy)
+                body = b"".join(sorted(body.splitlines(keepends=True)))
+            return QueryResult(rdf_fmt.media_type, body, "graph")
         except SyntaxError as exc:
             msg = str(exc)
             hint = ""
@@ -202,5 +200,33 @@ class TripleStore:
             raise TosmError("the query failed while reading the store or calling an allowed SERVICE; "
                             "the service's operator can retry it locally", ErrorCode.UNAVAILABLE) from None
 
+    def dump(self) -> bytes:
+        """Every graph as N-Quads, from one consistent snapshot of the store."""
+        return self._store.dump(format=ox.RdfFormat.N_QUADS) or b""
+
+    def load_dump(self, data: bytes) -> None:
+        self._store.load(data, format=ox.RdfFormat.N_QUADS)
+
     def all_graphs_count(self) -> int:
         return len(self._store)
+
+
+def scratch_update(before: set[Triple], text: str) -> tuple[list[Triple], list[Triple]]:
+    """The triples a SPARQL Update would add to and remove from `before` (run on a scratch copy,
+    so that rules and consistency checks can see its effect before anything is committed)."""
+    scratch = ox.Store()
+    scratch.extend(ox.Quad(_term(s), _term(p), _term(o), ox.DefaultGraph())  # type: ignore[arg-type]
+                   for s, p, o in before)
+    try:
+        scratch.update(text)
+    except SyntaxError as exc:
+        raise SparqlError(f"invalid SPARQL update: {exc}") from None
+    except OSError:
+        raise TosmError("the update failed while calling an allowed SERVICE or LOAD source; the service's "
+                        "operator can retry it locally", ErrorCode.UNAVAILABLE) from None
+    after: set[Triple] = set()
+    for q in scratch.quads_for_pattern(None, None, None, ox.DefaultGraph()):
+        s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
+        assert isinstance(s_, str) and isinstance(p_, str)
+        after.add((s_, p_, o_))
+    return sorted(after - before, key=repr), sorted(before - after, key=repr)

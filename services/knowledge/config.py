@@ -1,0 +1,45 @@
+"""The knowledge service's SPARQL flags (`tosmnav knowledge --sparql-...`), kept beside the limits
+they set so that the command line stays one line in tosmnav/cli.py."""
+
+from __future__ import annotations
+
+import argparse
+
+from .sparql_limits import SparqlLimits
+
+__all__ = ["add_sparql_flags", "sparql_settings"]
+
+_D = SparqlLimits()
+
+
+def add_sparql_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("SPARQL limits (the site operator's: readers can only ask for less)")
+    g.add_argument("--sparql-timeout", type=float, default=_D.timeout_s, metavar="S",
+                   help=f"time limit of one query (default {_D.timeout_s:g}); an asker may lower it with ?timeout=S")
+    g.add_argument("--sparql-update-timeout", type=float, default=_D.update_timeout_s, metavar="S",
+                   help=f"time limit of one SPARQL update (default {_D.update_timeout_s:g})")
+    g.add_argument("--sparql-max-bytes", type=int, default=_D.max_bytes, metavar="N",
+                   help=f"largest query or update text (default {_D.max_bytes})")
+    g.add_argument("--sparql-max-depth", type=int, default=_D.max_depth, metavar="N",
+                   help=f"deepest nesting of {{}}, () and [] (default {_D.max_depth})")
+    g.add_argument("--sparql-max-tokens", type=int, default=_D.max_tokens, metavar="N",
+                   help=f"most tokens in one text (default {_D.max_tokens})")
+    g.add_argument("--sparql-max-result-bytes", type=int, default=_D.max_result_bytes, metavar="N",
+                   help=f"largest serialised result (default {_D.max_result_bytes})")
+    g.add_argument("--sparql-readers", type=int, default=2, metavar="N",
+                   help="reader processes that answer queries beside the writer (default 2)")
+    g.add_argument("--sparql-allow-service", action="append", default=[], metavar="IRI",
+                   help="an endpoint SERVICE may call (exact, or a prefix ending in / or #); SERVICE is off without it")
+    g.add_argument("--sparql-allow-load", action="append", default=[], metavar="IRI",
+                   help="a source LOAD may fetch (exact, or a prefix ending in / or #); LOAD is off without it")
+
+
+def sparql_settings(args: argparse.Namespace) -> tuple[SparqlLimits, int]:
+    """The limits and the number of reader processes the flags ask for (ValueError if out of range)."""
+    if args.sparql_readers < 1:
+        raise ValueError(f"--sparql-readers must be at least 1, not {args.sparql_readers}")
+    limits = SparqlLimits(max_bytes=args.sparql_max_bytes, max_depth=args.sparql_max_depth,
+                          max_tokens=args.sparql_max_tokens, timeout_s=args.sparql_timeout,
+                          max_result_bytes=args.sparql_max_result_bytes, update_timeout_s=args.sparql_update_timeout,
+                          allow_service=tuple(args.sparql_allow_service), allow_load=tuple(args.sparql_allow_load))
+    return limits, args.sparql_readers

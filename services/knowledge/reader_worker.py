@@ -1,0 +1,100 @@
+"""A reader process: a copy of the map's graphs at a stated revision that answers SPARQL.
+
+Oxigraph's query has no time limit and cannot be cancelled, and a stack overflow in its parser
+kills the process that runs it. So queries run here, in a process of their own (started with
+exec, not forked: the service has Zenoh threads), which the service kills when a query overruns or its
+asker has given up, and replaces when it dies. The process follows the writer: every committed
+change arrives on the same pipe as the queries, in order, so a query sees exactly the revision
+it was sent at. Work runs in a thread with a large stack (the parser recurses per nesting level).
+
+Messages in (tuples): ("commit", Commit), ("query", job, text, accept, max_result_bytes),
+("update", job, text). Out: ("ready", revision), ("ok", job, value), ("err", job, code, message).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import threading
+from multiprocessing.connection import Connection
+from typing import Any
+
+from schemas import ErrorCode, TosmError
+
+from .store import TripleStore, scratch_update
+from .terms import Triple
+from .vocab import G_ASSERTED
+
+__all__ = ["Commit", "run_fds", "STACK_BYTES"]
+
+STACK_BYTES = 512 * 1024 * 1024  # virtual: only the pages a deep query touches are ever committed
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Commit:
+    """One committed change of the map, as the store applied it."""
+
+    revision: int
+    asserted_add: tuple[Triple, ...] = ()
+    asserted_remove: tuple[Triple, ...] = ()
+    inferred_add: tuple[Triple, ...] = ()
+    inferred_remove: tuple[Triple, ...] = ()
+
+
+def _serve(conn: Any) -> None:
+    first = conn.recv()
+    assert first[0] == "snapshot"
+    snapshot: bytes = first[1]
+    store = TripleStore()
+    store.load_dump(snapshot)
+    revision = store.revision() or 0
+    conn.send(("ready", revision))
+    while True:
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return
+        kind = msg[0]
+        if kind == "commit":
+            c: Commit = msg[1]
+            if c.revision > revision:  # the snapshot may already hold it
+                store.commit(revision=c.revision, asserted_add=c.asserted_add, asserted_remove=c.asserted_remove,
+                             inferred_add=c.inferred_add, inferred_remove=c.inferred_remove)
+                revision = c.revision
+            continue
+        job = msg[1]
+        try:
+            if kind == "query":
+                result = store.query(msg[2], accept=msg[3], max_result_bytes=msg[4])
+                conn.send(("ok", job, (result.media_type, result.body, result.form)))
+            elif kind == "update":
+                conn.send(("ok", job, scratch_update(set(store.triples(G_ASSERTED)), msg[2])))
+            else:
+                conn.send(("err", job, ErrorCode.INTERNAL.value, f"unknown reader job {kind!r}"))
+        except TosmError as exc:
+            conn.send(("err", job, exc.code.value, exc.message))
+        except Exception as exc:  # noqa: BLE001 - the reader's boundary: answer and keep serving
+            conn.send(("err", job, ErrorCode.INTERNAL.value, f"reader failed: {exc!r}"))
+
+
+class _Duplex:
+    """The two one-way pipes to the service as one connection."""
+
+    def __init__(self, read_fd: int, write_fd: int) -> None:
+        self._in = Connection(read_fd, writable=False)
+        self._out = Connection(write_fd, readable=False)
+
+    def recv(self) -> Any:
+        return self._in.recv()
+
+    def send(self, msg: Any) -> None:
+        self._out.send(msg)
+
+
+def run_fds(read_fd: int, write_fd: int) -> None:
+    """The process's entry point: serve on the pipes the service passed (their fd numbers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service stops us
+    threading.stack_size(STACK_BYTES)
+    t = threading.Thread(target=_serve, args=(_Duplex(read_fd, write_fd),), name="reader")
+    t.start()
+    t.join()

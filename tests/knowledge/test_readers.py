@@ -1,0 +1,130 @@
+"""Reader processes: reads follow the writer's commits in order, overrun queries are stopped and
+their process replaced, a crashed reader costs only its query, SPARQL updates run there too."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from functools import cache
+
+import pytest
+
+from schemas import ChangeKind, ErrorCode, MapChange, MapUpdate, TosmError
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.reader_worker import Commit
+from services.knowledge.readers import ReaderPool
+from services.knowledge.sites import resolve_site
+
+P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
+CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"
+DOOR = P + "SELECT ?s WHERE { tosm:hingeddoor102 tosm:doorState ?s }"
+
+
+@cache
+def _site() -> str:
+    return resolve_site("paper").turtle
+
+
+@pytest.fixture
+def world() -> Iterator[tuple[KnowledgeCore, ReaderPool, list[Commit]]]:
+    core = KnowledgeCore(_site(), site_name="paper")
+    pending: list[Commit] = []
+    core.on_commit = pending.append
+    pool = ReaderPool(core.snapshot, size=2)
+    pool.start(core.revision)
+    assert pool.wait_ready(2, 60)
+    try:
+        yield core, pool, pending
+    finally:
+        pool.close()
+
+
+def _door(core_or_pool: ReaderPool) -> bytes:
+    return core_or_pool.query(DOOR, timeout=20)[0].body
+
+
+def test_reads_see_exactly_the_changes_numbered_before_them(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, pending = world
+    before, seq0 = pool.query(DOOR, timeout=20)
+    for state in ("closed", "open", "closed"):
+        core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state=state),)))
+        seq = pool.commit(list(pending))
+        pending.clear()
+        got, rseq = pool.query(DOOR, timeout=20)
+        assert rseq > seq > seq0
+        assert f'"value":"{state}"'.encode() in got.body, got.body
+        assert got.body == core.query(DOOR).body  # the reader and the writer's own store agree
+    assert before.body != got.body or b"closed" in before.body
+
+
+def test_an_overrun_query_is_stopped_and_its_reader_replaced(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, _ = world
+    pids = set(pool.pids())
+    t0 = time.perf_counter()
+    with pytest.raises(TosmError) as exc:
+        pool.query(CARTESIAN, timeout=0.5)
+    assert time.perf_counter() - t0 < 3
+    assert exc.value.code is ErrorCode.TIMEOUT and "time limit of 0.5 s" in exc.value.message
+    assert pool.wait_ready(2, 60) and set(pool.pids()) != pids and pool.replaced == 1
+    assert b"bindings" in pool.query(DOOR, timeout=20)[0].body
+    assert core.revision == 0
+
+
+def test_a_slow_read_delays_neither_another_read_nor_a_write(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, pending = world
+    slow_err: list[TosmError] = []
+
+    def slow() -> None:
+        try:
+            pool.query(CARTESIAN, timeout=8)
+        except TosmError as e:
+            slow_err.append(e)
+
+    th = threading.Thread(target=slow)
+    th.start()
+    assert pool.wait_busy(20)
+    t0 = time.perf_counter()
+    core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102", state="closed"),)))
+    pool.commit(list(pending))
+    got, _ = pool.query(DOOR, timeout=20)
+    assert b"closed" in got.body and time.perf_counter() - t0 < 2.0
+    th.join(30)
+    assert slow_err and slow_err[0].code is ErrorCode.TIMEOUT
+
+
+def test_a_crashed_reader_costs_only_its_query(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, _ = world
+    errors: list[TosmError] = []
+
+    def slow() -> None:
+        try:
+            pool.query(CARTESIAN, timeout=30)
+        except TosmError as e:
+            errors.append(e)
+
+    th = threading.Thread(target=slow)
+    th.start()
+    (busy,) = pool.wait_busy(20)
+    os.kill(busy, signal.SIGSEGV)  # what a parser stack overflow does
+    th.join(30)
+    assert errors and errors[0].code is ErrorCode.UNAVAILABLE and "signal 11" in errors[0].message
+    assert pool.wait_ready(2, 60) and busy not in pool.pids()
+    assert b"bindings" in pool.query(DOOR, timeout=20)[0].body
+
+
+def test_sparql_updates_are_evaluated_by_a_reader_with_the_same_result(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, pending = world
+    text = P + ('DELETE { tosm:hingeddoor102 tosm:doorState ?s } INSERT { tosm:hingeddoor102 tosm:doorState "closed" } '
+                "WHERE { tosm:hingeddoor102 tosm:doorState ?s }")
+    twin = KnowledgeCore(_site(), site_name="paper")
+    ack, _ = core.sparql_update(text, lambda _before, t: pool.update_changes(t, 20))
+    ack2, _ = twin.sparql_update(text)
+    assert ack == ack2 and ack.revision == 1 and ack.applied == 2
+    pool.commit(list(pending))
+    with pytest.raises(TosmError) as exc:
+        pool.update_changes("INSERT { ?a ?b ?c } WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }", 0.5)
+    assert exc.value.code is ErrorCode.TIMEOUT and "--sparql-update-timeout" in exc.value.message
+    assert core.revision == 1
