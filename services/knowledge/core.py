@@ -7,7 +7,6 @@ commit to the store in one transaction, then update the in-memory index.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -26,6 +25,7 @@ from schemas import (
 from schemas.ondemand import diff
 
 from . import vocab as v
+from .acks import AckMemory, digest_of
 from .facts import FactIndex
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
 from .reader_worker import Commit
@@ -82,6 +82,7 @@ class KnowledgeCore:
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
         self._infos = InfoCache()
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
+        self._acks = AckMemory(self.store.acks())
 
     # ------------------------------------------------------------------ queries
     def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
@@ -118,6 +119,15 @@ class KnowledgeCore:
         return sorted(v.local(r) for r in self.facts.instances(v.ROBOT))
 
     # ------------------------------------------------------------------ updates
+    def apply_once(self, update: MapUpdate) -> tuple[UpdateAck, MapChanged | None]:
+        """`apply`, except that a batch whose `request_id` was applied before (its ack lost, the
+        client retrying) is not applied again: the answer is its original ack, and no event."""
+        with self._lock:
+            known = self._acks.recall(update.request_id, digest_of(update.changes))
+            if known is not None:
+                return known, None
+            return self.apply(update)
+
     def apply(self, update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
         with self._lock:
             if not update.changes:
@@ -131,45 +141,59 @@ class KnowledgeCore:
             remove = list(dict.fromkeys(t for t in cs.remove if t not in both and self.facts.is_asserted(t)))
             return self._commit(add, remove, update)
 
-    def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
+    def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate,
+                digest: str = "", applied: int | None = None) -> tuple[UpdateAck, MapChanged]:
+        self._acks.check_id(update.request_id)
         delta = self.reasoner.apply(add=add, remove=remove)
         if delta.conflicts:
             raise UpdateError("the update would make the map inconsistent: "
                               + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
         revision = self.revision + 1
+        ack = UpdateAck(revision=revision, applied=len(update.changes) if applied is None else applied,
+                        inferred_added=len(delta.added), inferred_removed=len(delta.removed),
+                        request_id=update.request_id)
+        ack_add, ack_remove = self._acks.plan(ack, digest or digest_of(update.changes))
         try:
             self.store.commit(revision=revision, asserted_add=add, asserted_remove=remove,
-                              inferred_add=delta.added, inferred_remove=delta.removed)
+                              inferred_add=delta.added, inferred_remove=delta.removed,
+                              ack_add=ack_add, ack_remove=ack_remove)
         except Exception:
             # The store refused: undo the reasoner so memory and disk agree.
             self.reasoner.apply(add=remove, remove=add)
             raise
         self.revision = revision
+        self._acks.remember(ack_add, ack_remove)
         self.on_commit(Commit(revision=revision, asserted_add=tuple(add), asserted_remove=tuple(remove),
-                              inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed)))
+                              inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed),
+                              ack_add=tuple(ack_add), ack_remove=tuple(ack_remove)))
         self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
         self._infos.invalidate(touched)
         if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
             self._infos.drop_scopes()
-        ack = UpdateAck(revision=revision, applied=len(update.changes), inferred_added=len(delta.added),
-                        inferred_removed=len(delta.removed), request_id=update.request_id)
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
-    def sparql_update(self, text: str, changes: UpdateEvaluator | None = None) -> tuple[UpdateAck, MapChanged]:
+    def sparql_update(self, text: str, changes: UpdateEvaluator | None = None, request_id: str = "",
+                      ) -> tuple[UpdateAck, MapChanged | None]:
         """An administrator's SPARQL Update on the asserted graph, run on a scratch copy first so the
         rules and consistency checks see its effect before anything is committed. `changes` runs it
-        elsewhere (a reader process, with a time limit) on the graph at this revision."""
+        elsewhere (a reader process, with a time limit) on the graph at this revision. With a
+        `request_id`, a retry of an applied update gets its original ack and no event."""
         with self._lock:
+            digest = digest_of(text)
+            known = self._acks.recall(request_id, digest)
+            if known is not None:
+                return known, None
+            self._acks.check_id(request_id)
             before = set(self.reasoner.asserted() - self._tbox)
             add_, remove_ = (changes or scratch_update)(before, text)
             add = sorted(set(add_) - before, key=repr)
             remove = sorted(set(remove_) & before, key=repr)
             if not add and not remove:
-                return UpdateAck(revision=self.revision, applied=0), MapChanged(revision=self.revision)
-            ack, event = self._commit(add, remove, MapUpdate(changes=(), source="sparql-update"))
-            return dataclasses.replace(ack, applied=len(add) + len(remove)), event
+                return UpdateAck(revision=self.revision, applied=0, request_id=request_id), None
+            return self._commit(add, remove, MapUpdate(changes=(), source="sparql-update", request_id=request_id),
+                                digest=digest, applied=len(add) + len(remove))
 
     def snapshot(self) -> bytes:
         """All graphs as N-Quads at one revision (a reader process starts from it)."""

@@ -95,15 +95,16 @@ class KnowledgeHandlers:
 
     def sparql_update(self, req: Request) -> Reply:
         text = _text(req, "SPARQL update", self.limits)
-        ack, event = self.core.sparql_update(text, self.update_changes)
-        if ack.applied:
+        ack, event = self.core.sparql_update(text, self.update_changes, request_id=_param(req, "request_id"))
+        if event is not None:
             self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
 
     def update(self, req: Request) -> Reply:
         upd = decode(req.payload, MapUpdate)
-        ack, event = self.core.apply(upd)
-        self.on_change(event)
+        ack, event = self.core.apply_once(upd)
+        if event is not None:  # None: a retry of a batch applied before, answered with its ack
+            self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
 
     def ondemand(self, req: Request) -> Reply:

@@ -39,6 +39,8 @@ class Commit:
     asserted_remove: tuple[Triple, ...] = ()
     inferred_add: tuple[Triple, ...] = ()
     inferred_remove: tuple[Triple, ...] = ()
+    ack_add: tuple[str, ...] = ()
+    ack_remove: tuple[str, ...] = ()
 
 
 def _serve(conn: Any) -> None:
@@ -59,7 +61,8 @@ def _serve(conn: Any) -> None:
             c: Commit = msg[1]
             if c.revision > revision:  # the snapshot may already hold it
                 store.commit(revision=c.revision, asserted_add=c.asserted_add, asserted_remove=c.asserted_remove,
-                             inferred_add=c.inferred_add, inferred_remove=c.inferred_remove)
+                             inferred_add=c.inferred_add, inferred_remove=c.inferred_remove,
+                             ack_add=c.ack_add, ack_remove=c.ack_remove)
                 revision = c.revision
             continue
         job = msg[1]

@@ -24,6 +24,7 @@ __all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError", "scratch_updat
 G_META = "urn:tosmnav:graph:meta"
 _REVISION = "urn:tosmnav:revision"
 _SITE = "urn:tosmnav:site"
+_ACKS = "urn:tosmnav:acks"  # the acks of recent requests: <acks> <acks> "json" in the meta graph
 
 
 class SparqlError(TosmError):
@@ -120,6 +121,11 @@ class TripleStore:
             return int(q.object.value)
         return None
 
+    def acks(self) -> list[str]:
+        """The remembered acks (JSON texts, as `commit(ack_add=...)` stored them)."""
+        return [str(q.object.value) for q in self._store.quads_for_pattern(
+            ox.NamedNode(_ACKS), ox.NamedNode(_ACKS), None, ox.NamedNode(G_META))]
+
     def site(self) -> str | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_SITE), None, None, ox.NamedNode(G_META)):
             return str(q.object.value)
@@ -129,8 +135,9 @@ class TripleStore:
     def commit(self, *, revision: int, site: str | None = None,
                asserted_add: Iterable[Triple] = (), asserted_remove: Iterable[Triple] = (),
                inferred_add: Iterable[Triple] = (), inferred_remove: Iterable[Triple] = (),
-               replace_inferred: bool = False) -> None:
-        """Apply one change as a single SPARQL Update request (one transaction)."""
+               replace_inferred: bool = False, ack_add: Iterable[str] = (), ack_remove: Iterable[str] = ()) -> None:
+        """Apply one change as a single SPARQL Update request (one transaction), with the ack of the
+        request that made it (so that a retry after a crash between commit and reply finds it)."""
         ops: list[str] = []
 
         def data(graph: str, triples: Iterable[Triple]) -> str:
@@ -144,6 +151,12 @@ class TripleStore:
             block = data(graph, triples)
             if block:
                 ops.append(f"{verb} DATA {{ {block} }}")
+        acks = [(_ACKS, _ACKS, Lit(a, XSD + "string")) for a in ack_remove]
+        if acks:
+            ops.append(f"DELETE DATA {{ {data(G_META, acks)} }}")
+        acks = [(_ACKS, _ACKS, Lit(a, XSD + "string")) for a in ack_add]
+        if acks:
+            ops.append(f"INSERT DATA {{ {data(G_META, acks)} }}")
         ops.append(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_REVISION}> ?p ?o }} }}")
         ops.append(f'INSERT DATA {{ GRAPH <{G_META}> {{ <{_REVISION}> <{_REVISION}> "{revision}"^^<{XSD}integer> }} }}')
         if site is not None:
