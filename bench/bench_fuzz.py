@@ -9,6 +9,10 @@ and contradictory map updates to every key. Each must get an error reply (a deco
 `tosm.ErrorReply`) or a refusal (a PlanReply / TaskReply / WorldAck that says no, with a reason);
 no process may die and the dump and revision must be unchanged afterwards.
 
+Then the hostile SPARQL of bench/abuse_cases.py (deep nesting, queries that ran for minutes,
+SERVICE and LOAD), each of which must get its error reply within the time limit, and a plan
+request beside the worst of them, answered in under a second.
+
 Not sent (they are legitimate writes, not hostile input): a valid update, a PlanRequest with
 `assigned_at` for a known robot (it records the task time, Rules 2–3), a valid task to a robot.
 """
@@ -284,16 +288,21 @@ def dump(session: Any, keys: Keys) -> tuple[frozenset[str], int]:
     return lines, max(revs)
 
 
-def run(quick: bool = False, *, seed: int = 0, n: int | None = None) -> dict[str, Any]:
+def run(quick: bool = False, *, seed: int = 0, n: int | None = None, abuse: bool = True) -> dict[str, Any]:
+    from bench.abuse_cases import TIME_LIMIT, run_abuse
     from bench.site_procs import Site, has_command
 
     count = n if n is not None else (600 if quick else 5000)
     gateway = has_command("gateway")
     out: dict[str, Any] = {"payloads": count, "gateway": gateway, "seed": seed}
-    site = Site(planners=1, gateway=gateway)
+    site = Site(planners=1, gateway=gateway, knowledge_args=("--sparql-timeout", str(TIME_LIMIT),
+                                                                     "--sparql-update-timeout", str(TIME_LIMIT)))
     with site:
         before, rev0 = dump(site.session, site.keys)
         rep = fuzz(site.session, site.keys, count, seed=seed, gateway=gateway)
+        if abuse:
+            out["abuse"] = run_abuse(site.session, site.keys)
+            rep.violations += [f"abuse: {v}" for v in out["abuse"]["violations"]]
         alive = site.check_alive()
         after, rev1 = dump(site.session, site.keys)
     out.update(rep.as_dict())
@@ -314,6 +323,14 @@ def report(res: dict[str, Any]) -> str:
              "outcome                     count"]
     lines += [f"{k:<27} {v}" for k, v in sorted(res["outcomes"].items(), key=lambda kv: -kv[1])]
     lines += [f"  e.g. {v}" for v in res["violations"][:5]]
+    if "abuse" in res:
+        lines += ["", "hostile SPARQL                      reply           seconds"]
+        lines += [f"{k:<35} {v.get('code')!s:<15} {v.get('seconds', '')}" for k, v in res["abuse"]["cases"].items()
+                  if isinstance(v, dict) and "code" in v]
+        d = res["abuse"]["cases"].get("during the worst query", {})
+        lines.append(f"beside a cartesian COUNT: plan {d.get('plan_status')} in {d.get('plan_s')} s, "
+                     f"small query in {d.get('small_query_s')} s; small SELECT p50 when idle "
+                     f"{res['abuse']['cases'].get('small SELECT p50 ms (idle)')} ms")
     return "\n".join(lines)
 
 

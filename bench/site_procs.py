@@ -34,8 +34,10 @@ class Site:
     """`with Site(planners=2, gateway=True) as site:` — site.procs maps names to Popen."""
 
     def __init__(self, *, planners: int = 1, gateway: bool = False, store: Path | None = None,
-                 namespace: str = "tosm", log_dir: Path | None = None) -> None:
+                 namespace: str = "tosm", log_dir: Path | None = None,
+                 knowledge_args: tuple[str, ...] = ()) -> None:
         self.endpoint = free_endpoint()
+        self.knowledge_args = knowledge_args
         self.keys = Keys(namespace)
         self.planners = planners
         self.gateway = gateway
@@ -77,7 +79,7 @@ class Site:
 
     def start(self, session_factory: Any) -> Any:
         store = ["--store", str(self.store)] if self.store else []
-        self._spawn("knowledge", "knowledge", "--listen", self.endpoint, *store)
+        self._spawn("knowledge", "knowledge", "--listen", self.endpoint, *store, *self.knowledge_args)
         for i in range(self.planners):
             self._spawn(f"planner{i + 1}", "planner", "--connect", self.endpoint)
         if self.gateway:

@@ -14,8 +14,10 @@ Messages in (tuples): ("commit", Commit), ("query", job, text, accept, max_resul
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import threading
+import time
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -94,9 +96,18 @@ class _Duplex:
         self._out.send(msg)
 
 
+def _orphan_watch(parent: int) -> None:
+    """Exit when the service is gone (kill -9) even while a long query keeps us from reading the
+    pipe's end: an orphan would burn a core until its query finished."""
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(0)
+
+
 def run_fds(read_fd: int, write_fd: int) -> None:
     """The process's entry point: serve on the pipes the service passed (their fd numbers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service stops us
+    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True, name="orphan-watch").start()
     threading.stack_size(STACK_BYTES)
     t = threading.Thread(target=_serve, args=(_Duplex(read_fd, write_fd),), name="reader")
     t.start()

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -208,11 +208,11 @@ class ReaderPool:
             self._cond.wait_for(lambda: any(r.busy and not r.dead for r in self._readers), timeout)
             return [r.proc.pid for r in self._readers if r.busy and not r.dead]
 
-    def wait_ready(self, n: int, timeout: float) -> bool:
-        """True once `n` readers are ready to serve."""
+    def wait_ready(self, n: int, timeout: float, exclude: Collection[int] = ()) -> bool:
+        """True once `n` readers (not among the pids `exclude`) are ready to serve."""
         with self._cond:
-            return self._cond.wait_for(lambda: sum(r.ready.is_set() and not r.dead for r in self._readers) >= n,
-                                       timeout)
+            return self._cond.wait_for(lambda: sum(r.ready.is_set() and not r.dead and r.proc.pid not in exclude
+                                                   for r in self._readers) >= n, timeout)
 
     # ------------------------------------------------------------------ the writer's side
     def commit(self, commits: list[Commit]) -> int:
@@ -235,7 +235,8 @@ class ReaderPool:
                     raise TosmError("the knowledge service is stopping", ErrorCode.UNAVAILABLE)
                 for r in self._readers:
                     if (r.ready.is_set() and not r.busy and not r.dead and r.revision is not None
-                            and self.revision is not None and r.revision <= self.revision):
+                            and self.revision is not None and r.revision <= self.revision
+                            and r.proc.poll() is None):  # died idle, its reading thread not yet told
                         r.busy = True
                         self._cond.notify_all()
                         return r

@@ -218,7 +218,9 @@ class TripleStore:
         return self._store.dump(format=ox.RdfFormat.N_QUADS) or b""
 
     def load_dump(self, data: bytes) -> None:
-        self._store.load(data, format=ox.RdfFormat.N_QUADS)
+        """Load `dump()`'s output keeping its blank node labels (`load` would rename them, and a copy
+        would then answer with other labels than the store it copies)."""
+        self._store.extend(ox.parse(data, format=ox.RdfFormat.N_QUADS, rename_blank_nodes=False))
 
     def all_graphs_count(self) -> int:
         return len(self._store)

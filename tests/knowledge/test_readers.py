@@ -60,6 +60,18 @@ def test_reads_see_exactly_the_changes_numbered_before_them(world) -> None:  # t
     assert before.body != got.body or b"closed" in before.body
 
 
+def test_a_new_reader_answers_like_the_store_it_copies(world) -> None:  # type: ignore[no-untyped-def]
+    core, pool, _ = world
+    dump = "CONSTRUCT { ?s ?p ?o } WHERE { { ?s ?p ?o } UNION { GRAPH ?g { ?s ?p ?o } } }"
+    first = pool.query(dump, timeout=30)[0].body
+    assert b"_:" in first  # the T-box has blank nodes (OWL lists): their labels must survive the copy
+    old = pool.pids()
+    for pid in old:
+        os.kill(pid, signal.SIGKILL)
+    assert pool.wait_ready(2, 60, exclude=old)
+    assert pool.query(dump, timeout=30)[0].body == first == core.query(dump).body
+
+
 def test_an_overrun_query_is_stopped_and_its_reader_replaced(world) -> None:  # type: ignore[no-untyped-def]
     core, pool, _ = world
     pids = set(pool.pids())

@@ -4,6 +4,8 @@ kill -9 of the knowledge process between its commit and its reply."""
 from __future__ import annotations
 
 import json
+import os
+import select
 import subprocess
 import sys
 import textwrap
@@ -116,6 +118,30 @@ _CRASHING = textwrap.dedent("""
 """)
 
 
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _exits(pid: int, timeout: float) -> bool:
+    """Wait for a process that is not our child to end (a pidfd becomes readable when it does)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return True
+    try:
+        return bool(select.select([fd], [], [], timeout)[0])
+    finally:
+        os.close(fd)
+
+
 def _get(s: Any, key: str, payload: bytes, timeout: float = 20.0) -> list[Any]:
     return list(s.get(key, payload=payload, timeout=timeout))
 
@@ -129,9 +155,12 @@ def test_a_retry_after_kill_9_between_commit_and_ack(tmp_path: Path) -> None:
     try:
         with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
             wait_alive(s, KEYS, "knowledge", proc=crashing)
+            readers = _children(crashing.pid)
+            assert len(readers) == 2
             replies = _get(s, KEYS.update, encode(batch), timeout=10)
             assert crashing.wait(30) == -9
             assert all(r.ok is None for r in replies)  # no ack reached the client
+            assert all(_exits(pid, 15) for pid in readers)  # the readers do not outlive the service
     finally:
         if crashing.poll() is None:
             crashing.kill()
