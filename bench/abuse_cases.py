@@ -105,7 +105,7 @@ def _send(session: Any, keys: Keys, case: Case, timeout: float) -> tuple[ErrorRe
 def run_abuse(session: Any, keys: Keys, *, time_limit: float = TIME_LIMIT) -> dict[str, Any]:
     """Send every case; then the worst one again with a plan request and a small query beside it."""
     host = SilentHost()
-    results: dict[str, Any] = {"small SELECT p50 ms (idle)": _small_p50(session, keys)}
+    results: dict[str, Any] = {"small SELECT (idle)": small_query_cost(session, keys)}
     violations: list[str] = []
     try:
         for case in cases(host.port):
@@ -128,24 +128,31 @@ def run_abuse(session: Any, keys: Keys, *, time_limit: float = TIME_LIMIT) -> di
     return {"cases": results, "violations": violations}
 
 
-def _small_p50(session: Any, keys: Keys, n: int = 50) -> float:
-    """Median round trip of a small SELECT over the bus (the price of the reader processes)."""
+def _p50(session: Any, key: str, payload: bytes, n: int) -> float:
     import statistics
 
     import zenoh
 
-    q = b"SELECT ?s WHERE { ?s a <https://w3id.org/tosmnav/tosm#Robot> } LIMIT 3"
     times = []
     for _ in range(n):
         t0 = time.perf_counter()
-        list(session.get(keys.sparql, payload=q, encoding=zenoh.Encoding(SPARQL), timeout=10))
+        list(session.get(key, payload=payload, encoding=zenoh.Encoding(SPARQL), timeout=10))
         times.append((time.perf_counter() - t0) * 1e3)
-    return round(statistics.median(times), 2)
+    return statistics.median(times)
+
+
+def small_query_cost(session: Any, keys: Keys, n: int = 100) -> dict[str, float]:
+    """Median round trip of a small SELECT (through a reader process) against the baseline of the
+    same run: the service's info queryable, answered in the service's own process."""
+    q = b"SELECT ?s WHERE { ?s a <https://w3id.org/tosmnav/tosm#Robot> } LIMIT 3"
+    select = _p50(session, keys.sparql, q, n)
+    info = _p50(session, keys.info("knowledge", "*"), b"", n)
+    return {"select_p50_ms": round(select, 2), "info_p50_ms": round(info, 2), "ratio": round(select / info, 2)}
 
 
 def _beside_the_worst(session: Any, keys: Keys, time_limit: float) -> dict[str, Any]:
-    """A plan request while a cartesian COUNT occupies a reader: answered in < 1 s and before the
-    COUNT's timeout (so it really ran beside it); and a small query, answered."""
+    """A plan request and a small query while a cartesian COUNT occupies a reader: both answered in
+    < 1 s, the plan before the COUNT's timeout (so it really ran beside it)."""
     import zenoh
 
     worst_done: list[float] = []
@@ -171,9 +178,7 @@ def _beside_the_worst(session: Any, keys: Keys, time_limit: float) -> dict[str, 
     status = decode(plan.ok.payload.to_bytes(), PlanReply).status.value if plan.ok is not None else "error"
     if not status.startswith("solved") or plan_s >= 1.0:
         v.append(f"plan beside the worst query: {status} in {plan_s:.2f} s (must be solved in < 1 s)")
-    # a reader killed by a timeout above may still be loading its snapshot: then the small query
-    # waits for the other one (tests/knowledge/test_readers.py shows reads beside a slow read)
-    if small.ok is None or small_s >= time_limit + MARGIN:
+    if small.ok is None or small_s >= 1.0:
         v.append(f"small query beside the worst query: ok={small.ok is not None} in {small_s:.2f} s")
     if not worst_done or worst_done[0] < plan_answered:
         v.append("the worst query ended before the plan was answered: they did not overlap")

@@ -328,9 +328,11 @@ def report(res: dict[str, Any]) -> str:
         lines += [f"{k:<35} {v.get('code')!s:<15} {v.get('seconds', '')}" for k, v in res["abuse"]["cases"].items()
                   if isinstance(v, dict) and "code" in v]
         d = res["abuse"]["cases"].get("during the worst query", {})
+        c = res["abuse"]["cases"].get("small SELECT (idle)", {})
         lines.append(f"beside a cartesian COUNT: plan {d.get('plan_status')} in {d.get('plan_s')} s, "
-                     f"small query in {d.get('small_query_s')} s; small SELECT p50 when idle "
-                     f"{res['abuse']['cases'].get('small SELECT p50 ms (idle)')} ms")
+                     f"small query in {d.get('small_query_s')} s")
+        lines.append(f"small SELECT p50 {c.get('select_p50_ms')} ms through a reader process, "
+                     f"{c.get('ratio')}x the info queryable's {c.get('info_p50_ms')} ms (same run)")
     return "\n".join(lines)
 
 

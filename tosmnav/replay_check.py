@@ -105,6 +105,17 @@ def compare(recorded: Reply, replayed: Reply) -> str | None:
         return None if recorded.payload == replayed.payload else f"payloads differ and do not decode: {exc}"
 
 
+def _stopped(rep: ReplyTap) -> bool:
+    from schemas import ErrorCode, ErrorReply
+
+    if rep.ok:
+        return False
+    try:
+        return decode(rep.payload, ErrorReply).code in (ErrorCode.TIMEOUT, ErrorCode.UNAVAILABLE)
+    except DecodeError:
+        return False
+
+
 OnDemandFn = Callable[[str, "float | None"], Any]
 
 
@@ -205,6 +216,9 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
         handler = next((h for pat, h in routes.items() if keymatch(pat, rep.key) or pat == rep.key), None)
         if handler is None:
             skipped.append(rep.key)
+            continue
+        if _stopped(rep):  # a query stopped at its time limit, or whose reader died: the machine's doing,
+            skipped.append(f"{rep.key} (stopped when recorded)")  # and replaying it here has no limit
             continue
         expected_revision.clear()
         if rep.ok and rep.key == keys.plan:

@@ -13,6 +13,7 @@ import itertools
 import threading
 import traceback
 from collections.abc import Callable
+from concurrent.futures import Executor
 from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, QueryTap, ReplyTap, TosmError, encode
@@ -82,13 +83,16 @@ Runner = Callable[[Handler, Request], "tuple[Reply, int]"]
 
 
 def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str, instance: str,
-          complete: bool = True, lock: threading.Lock | None = None, runner: Runner | None = None) -> Any:
+          complete: bool = True, lock: threading.Lock | None = None, runner: Runner | None = None,
+          executor: Executor | None = None) -> Any:
     """Declare a queryable on `key` that answers with `handler` and taps its traffic.
 
     With `lock` (one per service, shared by its queryables) requests are handled one at a time and
     each reply tap carries the sequence number of its handling, so replay can follow the order in
     which the service's state changed. A `runner` instead calls the handler itself and says which
-    sequence number the reply has (a service that orders its requests in its own way)."""
+    sequence number the reply has (a service that orders its requests in its own way). With an
+    `executor` the handling runs there, off Zenoh's callback thread (which would otherwise hold
+    the next query on this key until this one is answered)."""
     import zenoh
 
     counter = _QIDS  # one sequence per process: qids are unique across all of its queryables
@@ -103,6 +107,15 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
         req = Request(key=qkey, payload=payload, encoding=enc, parameters=str(query.parameters))
         _put(session, keys.tap("query", qkey), encode(QueryTap(qid=qid, key=qkey, parameters=req.parameters, payload=payload,
                                              encoding=enc, service=service)), QueryTap.TYPE)
+        if executor is None:
+            answer(query, req, qid, qkey)
+        else:
+            try:
+                executor.submit(answer, query, req, qid, qkey)
+            except RuntimeError:  # shut down: the service is stopping
+                answer_now(query, error_reply(ErrorCode.UNAVAILABLE, f"{service} is stopping", qkey), qid, qkey, 0)
+
+    def answer(query: Any, req: Request, qid: str, qkey: str) -> None:
         if runner is not None:
             reply, seq = runner(handler, req)
         elif lock is None:
@@ -112,6 +125,9 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
             with lock:
                 reply = call(handler, req)
                 seq = _SEQ.next()
+        answer_now(query, reply, qid, qkey, seq)
+
+    def answer_now(query: Any, reply: Reply, qid: str, qkey: str, seq: int) -> None:
         try:
             if reply.ok:
                 query.reply(reply.key or qkey, reply.payload, encoding=zenoh.Encoding(reply.encoding))

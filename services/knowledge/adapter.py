@@ -13,6 +13,7 @@ order the map changed in (readers.py says how reads get theirs), so replay follo
 from __future__ import annotations
 
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from schemas import Keys, ServiceInfo, encode
@@ -30,12 +31,14 @@ __all__ = ["knowledge_setup"]
 
 
 class _PoolHandle:
-    """Stops the reader processes when the service tears its declarations down."""
+    """Stops the read threads and the reader processes when the service tears its declarations down."""
 
-    def __init__(self, pool: ReaderPool) -> None:
+    def __init__(self, pool: ReaderPool, executor: ThreadPoolExecutor) -> None:
         self.pool = pool
+        self.executor = executor
 
     def undeclare(self) -> None:
+        self.executor.shutdown(wait=False, cancel_futures=True)
         self.pool.close()
 
 
@@ -50,6 +53,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         pending: list[Commit] = []
         core.on_commit = pending.append  # called only under write_lock: every change is a write
         pool.start(core.revision)
+        pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -74,9 +78,12 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
                                      run_query=run_query, update_changes=update_changes)
-        out: list[Any] = [_PoolHandle(pool)]
+        # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
+        read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
+        out: list[Any] = [_PoolHandle(pool, read_threads)]
         out += [serve(session, keys, key, fn, service=service, instance=instance,
-                      runner=read if key == keys.sparql else write)
+                      runner=read if key == keys.sparql else write,
+                      executor=read_threads if key == keys.sparql else None)
                 for key, fn in handlers.routes().items()]
 
         def info(_req: Request) -> Reply:
