@@ -225,6 +225,9 @@ class ReaderPool:
                 for r in readers:
                     r.send(("commit", c))
                 self.revision = c.revision
+            if commits:
+                with self._cond:  # a new reader whose snapshot held this change may serve now
+                    self._cond.notify_all()
             return seq
 
     # ------------------------------------------------------------------ the readers' side
