@@ -249,7 +249,9 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     text = Path(args.query[1:]).read_text() if args.query.startswith("@") else args.query
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
-        ok, payload, _enc = _get_one(session, keys.sparql, text.encode(), "application/sparql-query", args.timeout)
+        # the service stops the query a little before we give up, so that its timeout error reaches us
+        selector = f"{keys.sparql}?timeout={args.timeout * 0.9:g}"
+        ok, payload, _enc = _get_one(session, selector, text.encode(), "application/sparql-query", args.timeout)
     if not ok:
         return _fail(payload)
     sys.stdout.write(payload.decode() + "\n")

@@ -140,3 +140,19 @@ def test_sparql_updates_are_evaluated_by_a_reader_with_the_same_result(world) ->
         pool.update_changes("INSERT { ?a ?b ?c } WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }", 0.5)
     assert exc.value.code is ErrorCode.TIMEOUT and "--sparql-update-timeout" in exc.value.message
     assert core.revision == 1
+
+
+def test_an_allowed_service_that_never_answers_is_stopped_at_the_time_limit(world) -> None:  # type: ignore[no-untyped-def]
+    from bench.abuse_cases import SilentHost
+
+    core, pool, _ = world
+    host = SilentHost()
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(TosmError) as exc:
+            pool.query(f"SELECT * WHERE {{ SERVICE <http://127.0.0.1:{host.port}/sparql> {{ ?s ?p ?o }} }}",
+                       timeout=1.0)
+        assert exc.value.code is ErrorCode.TIMEOUT and time.perf_counter() - t0 < 4
+        assert host.accepted  # it did call (the site allowed it): and was stopped all the same
+    finally:
+        host.close()
