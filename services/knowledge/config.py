@@ -38,8 +38,22 @@ def sparql_settings(args: argparse.Namespace) -> tuple[SparqlLimits, int]:
     """The limits and the number of reader processes the flags ask for (ValueError if out of range)."""
     if args.sparql_readers < 1:
         raise ValueError(f"--sparql-readers must be at least 1, not {args.sparql_readers}")
-    limits = SparqlLimits(max_bytes=args.sparql_max_bytes, max_depth=args.sparql_max_depth,
-                          max_tokens=args.sparql_max_tokens, timeout_s=args.sparql_timeout,
-                          max_result_bytes=args.sparql_max_result_bytes, update_timeout_s=args.sparql_update_timeout,
-                          allow_service=tuple(args.sparql_allow_service), allow_load=tuple(args.sparql_allow_load))
-    return limits, args.sparql_readers
+    try:
+        return _limits(args), args.sparql_readers
+    except ValueError as exc:  # name the flag, not the field
+        text = str(exc)
+        for field, flag in _FLAGS.items():
+            text = text.replace(f"SPARQL limit {field} ", f"{flag} ")
+        raise ValueError(text) from None
+
+
+_FLAGS = {"max_bytes": "--sparql-max-bytes", "max_depth": "--sparql-max-depth", "max_tokens": "--sparql-max-tokens",
+          "timeout_s": "--sparql-timeout", "max_result_bytes": "--sparql-max-result-bytes",
+          "update_timeout_s": "--sparql-update-timeout"}
+
+
+def _limits(args: argparse.Namespace) -> SparqlLimits:
+    return SparqlLimits(max_bytes=args.sparql_max_bytes, max_depth=args.sparql_max_depth,
+                        max_tokens=args.sparql_max_tokens, timeout_s=args.sparql_timeout,
+                        max_result_bytes=args.sparql_max_result_bytes, update_timeout_s=args.sparql_update_timeout,
+                        allow_service=tuple(args.sparql_allow_service), allow_load=tuple(args.sparql_allow_load))
