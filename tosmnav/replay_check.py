@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -93,16 +94,34 @@ def _diff(a: Any, b: Any, path: str = "$") -> str | None:
     return None if a == b else f"{path}: recorded {a!r:.200} but replay gave {b!r:.200}"
 
 
-def compare(recorded: Reply, replayed: Reply) -> str | None:
+def compare(recorded: Reply, replayed: Reply, *, unordered: bool = False) -> str | None:
+    """None if the replies agree; `unordered`: the rows of SPARQL JSON results are a multiset (a
+    query without ORDER BY: the row order is the store's, which differs between copies of it)."""
     if recorded.ok != replayed.ok:
         return (f"recorded {'a reply' if recorded.ok else 'an error'}, replay gave "
                 f"{'a reply' if replayed.ok else 'an error'}: {replayed.payload[:200]!r}")
     if recorded.encoding != replayed.encoding:
         return f"encoding: recorded {recorded.encoding!r}, replay gave {replayed.encoding!r}"
     try:
-        return _diff(_plain(recorded.payload, recorded.encoding), _plain(replayed.payload, replayed.encoding))
+        a, b = _plain(recorded.payload, recorded.encoding), _plain(replayed.payload, replayed.encoding)
+        if unordered:
+            a, b = _rows_sorted(a), _rows_sorted(b)
+        return _diff(a, b)
     except (DecodeError, ValueError) as exc:
         return None if recorded.payload == replayed.payload else f"payloads differ and do not decode: {exc}"
+
+
+def _rows_sorted(value: Any) -> Any:
+    rows = value.get("results", {}).get("bindings") if isinstance(value, dict) else None
+    if isinstance(rows, list):
+        value = {**value, "results": {**value["results"], "bindings": sorted(rows, key=lambda r: json.dumps(
+            r, sort_keys=True))}}
+    return value
+
+
+def _unordered(q: QueryTap, keys: Keys) -> bool:
+    """A SPARQL query whose rows come in no defined order (no ORDER BY anywhere in its text)."""
+    return q.key == keys.sparql and re.search(rb"\bORDER\s+BY\b", q.payload, re.IGNORECASE) is None
 
 
 def _stopped(rep: ReplyTap) -> bool:
@@ -228,7 +247,7 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
                 pass
         got = call(handler, Request(key=q.key, payload=q.payload, encoding=q.encoding, parameters=q.parameters))
         checked += 1
-        d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got)
+        d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got, unordered=_unordered(q, keys))
         if d:
             diffs.append(Difference(rep.key, rep.qid, d))
     return CheckResult(checked, tuple(diffs), tuple(sorted(set(skipped))))
