@@ -7,9 +7,8 @@ commit to the store in one transaction, then update the in-memory index.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from schemas import (
@@ -26,15 +25,19 @@ from schemas import (
 from schemas.ondemand import diff
 
 from . import vocab as v
+from .acks import AckMemory, digest_of
 from .facts import FactIndex
 from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
+from .reader_worker import Commit
 from .reasoner import Reasoner
-from .store import QueryResult, TripleStore
+from .store import QueryResult, TripleStore, scratch_update
 from .terms import Triple
 from .updates import UpdateError, plan_changes
 
-__all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH"]
+__all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH", "UpdateEvaluator"]
+
+UpdateEvaluator = Callable[[set[Triple], str], tuple[list[Triple], list[Triple]]]
 
 TBOX_PATH = Path(__file__).parent / "ontology" / "tosm.ttl"
 
@@ -89,11 +92,13 @@ class KnowledgeCore:
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
         self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
+        self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
+        self._acks = AckMemory(self.store.acks())
 
     # ------------------------------------------------------------------ queries
-    def query(self, text: str, accept: str = "") -> QueryResult:
+    def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
         with self._lock:
-            return self.store.query(text, accept=accept)
+            return self.store.query(text, accept=accept, max_result_bytes=max_result_bytes)
 
     def ondemand(self, robot: str, assigned_at: float | None = None,
                  min_revision: int | None = None) -> OnDemandDatabase:
@@ -184,6 +189,15 @@ class KnowledgeCore:
         return sorted(v.local(r) for r in self.facts.instances(v.ROBOT))
 
     # ------------------------------------------------------------------ updates
+    def apply_once(self, update: MapUpdate) -> tuple[UpdateAck, MapChanged | None]:
+        """`apply`, except that a batch whose `request_id` was applied before (its ack lost, the
+        client retrying) is not applied again: the answer is its original ack, and no event."""
+        with self._lock:
+            known = self._acks.recall(update.request_id, digest_of(update.changes))
+            if known is not None:
+                return known, None
+            return self.apply(update)
+
     def apply(self, update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
         with self._lock:
             if not update.changes:
@@ -201,60 +215,67 @@ class KnowledgeCore:
             remove = list(dict.fromkeys(t for t in cs.remove if t not in both and self.facts.is_asserted(t)))
             return self._commit(add, remove, update)
 
-    def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate) -> tuple[UpdateAck, MapChanged]:
+    def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate,
+                digest: str = "", applied: int | None = None) -> tuple[UpdateAck, MapChanged]:
+        self._acks.check_id(update.request_id)
         delta = self.reasoner.apply(add=add, remove=remove)
         if delta.conflicts:
             raise UpdateError("the update would make the map inconsistent: "
                               + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
         revision = self.revision + 1
+        ack = UpdateAck(revision=revision, applied=len(update.changes) if applied is None else applied,
+                        inferred_added=len(delta.added), inferred_removed=len(delta.removed),
+                        request_id=update.request_id)
+        ack_add, ack_remove = self._acks.plan(ack, digest or digest_of(update.changes))
         try:
             self.store.commit(revision=revision, asserted_add=add, asserted_remove=remove,
-                              inferred_add=delta.added, inferred_remove=delta.removed)
+                              inferred_add=delta.added, inferred_remove=delta.removed,
+                              ack_add=ack_add, ack_remove=ack_remove)
         except Exception:
             # The store refused: undo the reasoner so memory and disk agree.
             self.reasoner.apply(add=remove, remove=add)
             raise
         self.revision = revision
+        self._acks.remember(ack_add, ack_remove)
+        self.on_commit(Commit(revision=revision, asserted_add=tuple(add), asserted_remove=tuple(remove),
+                              inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed),
+                              ack_add=tuple(ack_add), ack_remove=tuple(ack_remove)))
         self.facts.change(remove=[*remove, *delta.removed], add_asserted=add, add_inferred=delta.added)
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
         self._infos.invalidate(touched)
         if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
             self._infos.drop_scopes()
-        ack = UpdateAck(revision=revision, applied=len(update.changes), inferred_added=len(delta.added),
-                        inferred_removed=len(delta.removed), request_id=update.request_id)
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
-    def sparql_update(self, text: str) -> tuple[UpdateAck, MapChanged]:
+    def sparql_update(self, text: str, changes: UpdateEvaluator | None = None, request_id: str = "",
+                      ) -> tuple[UpdateAck, MapChanged | None]:
         """An administrator's SPARQL Update on the asserted graph, run on a scratch copy first so the
-        rules and consistency checks see its effect before anything is committed."""
-        import pyoxigraph as ox
-
+        rules and consistency checks see its effect before anything is committed. `changes` runs it
+        elsewhere (a reader process, with a time limit) on the graph at this revision. With a
+        `request_id`, a retry of an applied update gets its original ack and no event."""
         with self._lock:
-            from .store import _py, _term  # terms cross to pyoxigraph only through store.py helpers
-
-            scratch = ox.Store()
+            digest = digest_of(text)
+            known = self._acks.recall(request_id, digest)
+            if known is not None:
+                return known, None
+            self._acks.check_id(request_id)
             before = set(self.reasoner.asserted() - self._tbox)
-            scratch.extend(ox.Quad(_term(s), _term(p), _term(o), ox.DefaultGraph())  # type: ignore[arg-type]
-                           for s, p, o in before)
-            try:
-                scratch.update(text)
-            except SyntaxError as exc:
-                raise UpdateError(f"invalid SPARQL update: {exc}", ErrorCode.INVALID_SPARQL) from None
-            after: set[Triple] = set()
-            for q in scratch.quads_for_pattern(None, None, None, ox.DefaultGraph()):
-                s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
-                assert isinstance(s_, str) and isinstance(p_, str)
-                try:  # one literal per value: "11" and "11.0" of an xsd:double property are one fact
-                    after.add(self._literals.canonical((s_, p_, o_)))
-                except LiteralError as exc:
-                    raise UpdateError(f"the update writes a literal the ontology's range refuses: {exc.message}",
-                                      ErrorCode.BAD_REQUEST) from None
-            add, remove = sorted(after - before, key=repr), sorted(before - after, key=repr)
+            add_, remove_ = (changes or scratch_update)(before, text)
+            try:  # one literal per value: "11" and "11.0" of an xsd:double property are one fact
+                add = sorted({self._literals.canonical(t) for t in add_} - before, key=repr)
+                remove = sorted({self._literals.canonical(t) for t in remove_} & before, key=repr)
+            except LiteralError as exc:
+                raise UpdateError(f"the update writes a literal the ontology's range refuses: {exc.message}",
+                                  ErrorCode.BAD_REQUEST) from None
             if not add and not remove:
-                return UpdateAck(revision=self.revision, applied=0), MapChanged(revision=self.revision)
-            ack, event = self._commit(add, remove, MapUpdate(changes=(), source="sparql-update"))
-            return dataclasses.replace(ack, applied=len(add) + len(remove)), event
+                return UpdateAck(revision=self.revision, applied=0, request_id=request_id), None
+            return self._commit(add, remove, MapUpdate(changes=(), source="sparql-update", request_id=request_id),
+                                digest=digest, applied=len(add) + len(remove))
+
+    def snapshot(self) -> bytes:
+        """All graphs as N-Quads at one revision (a reader process starts from it)."""
+        return self.store.dump()
 
     def inferred(self) -> frozenset[Triple]:
         return self.reasoner.inferred()

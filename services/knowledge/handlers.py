@@ -18,22 +18,30 @@ from schemas import (
 from schemas.keys import valid_chunk
 from services.common.bus import Reply, Request, msgpack_encoding
 
-from .core import KnowledgeCore
+from .core import KnowledgeCore, UpdateEvaluator
+from .sparql_limits import SparqlLimits, check
+from .store import QueryResult
 
-__all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES"]
+__all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES", "QueryRunner"]
 
-MAX_QUERY_BYTES = 1024 * 1024
+QueryRunner = Callable[[str, str, float], QueryResult]  # (text, accept, time limit in s) -> result
+
+MAX_QUERY_BYTES = SparqlLimits().max_bytes
 
 
-def _text(req: Request, what: str) -> str:
+def _text(req: Request, what: str, limits: SparqlLimits) -> str:
+    """The request's SPARQL text, refused before any parser sees it when it is over a limit."""
     if not req.payload:
         raise DecodeError(f"empty payload: send a {what} as UTF-8 text")
-    if len(req.payload) > MAX_QUERY_BYTES:
-        raise DecodeError(f"{what} of {len(req.payload)} bytes exceeds {MAX_QUERY_BYTES} bytes", ErrorCode.TOO_LARGE)
+    if len(req.payload) > limits.max_bytes:
+        raise DecodeError(f"{what} of {len(req.payload)} bytes exceeds the limit of {limits.max_bytes} bytes "
+                          "(the site's --sparql-max-bytes)", ErrorCode.TOO_LARGE)
     try:
-        return req.payload.decode("utf-8")
+        text = req.payload.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise DecodeError(f"{what} is not UTF-8 text: {exc}") from None
+    check(text, limits, what=what.split()[-1])
+    return text
 
 
 def _param(req: Request, name: str) -> str:
@@ -46,10 +54,33 @@ def _param(req: Request, name: str) -> str:
 
 class KnowledgeHandlers:
     def __init__(self, core: KnowledgeCore, keys: Keys,
-                 on_change: Callable[[MapChanged], None] = lambda _e: None) -> None:
+                 on_change: Callable[[MapChanged], None] = lambda _e: None,
+                 limits: SparqlLimits | None = None, run_query: QueryRunner | None = None,
+                 update_changes: UpdateEvaluator | None = None) -> None:
+        """`run_query` and `update_changes` run SPARQL elsewhere (the service's reader processes, with
+        time limits); without them it runs here, in the caller's thread, untimed (replay, tests)."""
         self.core = core
         self.keys = keys
         self.on_change = on_change
+        self.limits = limits or SparqlLimits()
+        self.run_query = run_query or (lambda text, accept, _t: core.query(
+            text, accept=accept, max_result_bytes=self.limits.max_result_bytes))
+        self.update_changes = update_changes
+
+    def time_limit(self, req: Request, limit: float) -> float:
+        """The site's limit, or less when the asker says it will wait less (`timeout=SECONDS`):
+        a query nobody waits for any more is stopped."""
+        raw = _param(req, "timeout")
+        if not raw:
+            return limit
+        try:
+            asked = float(raw)
+        except ValueError:
+            asked = float("nan")
+        if not asked > 0:
+            raise TosmError(f"selector parameter timeout={raw!r} is not a positive number of seconds",
+                            ErrorCode.BAD_REQUEST)
+        return min(asked, limit)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         k = self.keys
@@ -57,22 +88,23 @@ class KnowledgeHandlers:
                 k.ondemand("*"): self.ondemand}
 
     def sparql(self, req: Request) -> Reply:
-        text = _text(req, "SPARQL query")
+        text = _text(req, "SPARQL query", self.limits)
         accept = _param(req, "accept") or _param(req, "format")
-        result = self.core.query(text, accept=accept)
+        result = self.run_query(text, accept, self.time_limit(req, self.limits.timeout_s))
         return Reply(ok=True, payload=result.body, encoding=result.media_type)
 
     def sparql_update(self, req: Request) -> Reply:
-        text = _text(req, "SPARQL update")
-        ack, event = self.core.sparql_update(text)
-        if ack.applied:
+        text = _text(req, "SPARQL update", self.limits)
+        ack, event = self.core.sparql_update(text, self.update_changes, request_id=_param(req, "request_id"))
+        if event is not None:
             self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
 
     def update(self, req: Request) -> Reply:
         upd = decode(req.payload, MapUpdate)
-        ack, event = self.core.apply(upd)
-        self.on_change(event)
+        ack, event = self.core.apply_once(upd)
+        if event is not None:  # None: a retry of a batch applied before, answered with its ack
+            self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
 
     def ondemand(self, req: Request) -> Reply:

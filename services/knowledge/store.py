@@ -8,6 +8,7 @@ kill -9, a change is either wholly there or wholly absent.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -18,15 +19,36 @@ from schemas import ErrorCode, TosmError
 from .terms import Lit, Triple
 from .vocab import G_ASSERTED, G_INFERRED, XSD
 
-__all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError"]
+__all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError", "scratch_update"]
 
 G_META = "urn:tosmnav:graph:meta"
 _REVISION = "urn:tosmnav:revision"
 _SITE = "urn:tosmnav:site"
+_ACKS = "urn:tosmnav:acks"  # the acks of recent requests: <acks> <acks> "json" in the meta graph
 
 
 class SparqlError(TosmError):
     code = ErrorCode.INVALID_SPARQL
+
+
+class ResultTooLarge(Exception):
+    """Raised by `_Capped.write` to stop a serialisation that went over its limit."""
+
+
+class _Capped(io.BytesIO):
+    """A binary sink for pyoxigraph's serialisers that stops them past a size."""
+
+    def __init__(self, limit: int | None) -> None:
+        super().__init__()
+        self._limit = limit
+
+    def write(self, data: bytes) -> int:  # type: ignore[override]
+        if self._limit is not None and self.tell() + len(data) > self._limit:
+            raise ResultTooLarge
+        return super().write(data)
+
+    def body(self) -> bytes:
+        return self.getvalue()
 
 
 class QueryResult:
@@ -100,6 +122,11 @@ class TripleStore:
                 return int(q.object.value)
         return None
 
+    def acks(self) -> list[str]:
+        """The remembered acks (JSON texts, as `commit(ack_add=...)` stored them)."""
+        return [str(q.object.value) for q in self._store.quads_for_pattern(
+            ox.NamedNode(_ACKS), ox.NamedNode(_ACKS), None, ox.NamedNode(G_META)) if isinstance(q.object, ox.Literal)]
+
     def site(self) -> str | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_SITE), None, None, ox.NamedNode(G_META)):
             if isinstance(q.object, ox.Literal):
@@ -110,8 +137,9 @@ class TripleStore:
     def commit(self, *, revision: int, site: str | None = None,
                asserted_add: Iterable[Triple] = (), asserted_remove: Iterable[Triple] = (),
                inferred_add: Iterable[Triple] = (), inferred_remove: Iterable[Triple] = (),
-               replace_inferred: bool = False) -> None:
-        """Apply one change as a single SPARQL Update request (one transaction)."""
+               replace_inferred: bool = False, ack_add: Iterable[str] = (), ack_remove: Iterable[str] = ()) -> None:
+        """Apply one change as a single SPARQL Update request (one transaction), with the ack of the
+        request that made it (so that a retry after a crash between commit and reply finds it)."""
         ops: list[str] = []
 
         def data(graph: str, triples: Iterable[Triple]) -> str:
@@ -125,6 +153,12 @@ class TripleStore:
             block = data(graph, triples)
             if block:
                 ops.append(f"{verb} DATA {{ {block} }}")
+        acks = [(_ACKS, _ACKS, Lit(a, XSD + "string")) for a in ack_remove]
+        if acks:
+            ops.append(f"DELETE DATA {{ {data(G_META, acks)} }}")
+        acks = [(_ACKS, _ACKS, Lit(a, XSD + "string")) for a in ack_add]
+        if acks:
+            ops.append(f"INSERT DATA {{ {data(G_META, acks)} }}")
         ops.append(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_REVISION}> ?p ?o }} }}")
         ops.append(f'INSERT DATA {{ GRAPH <{G_META}> {{ <{_REVISION}> <{_REVISION}> "{revision}"^^<{XSD}integer> }} }}')
         if site is not None:
@@ -144,9 +178,27 @@ class TripleStore:
             raise SparqlError(f"invalid SPARQL update: {exc}") from None
 
     # ------------------------------------------------------------------ SPARQL
-    def query(self, text: str, *, accept: str = "") -> QueryResult:
+    def query(self, text: str, *, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
+        """Run a query and serialise its result (evaluation is lazy: most of the work happens while
+        serialising); a result over `max_result_bytes` is refused as too large."""
+        out = _Capped(max_result_bytes)
         try:
             result = self._store.query(text, use_default_graph_as_union=True)
+            if isinstance(result, ox.QueryBoolean):
+                fmt = ox.QueryResultsFormat.XML if "xml" in accept else ox.QueryResultsFormat.JSON
+                result.serialize(out, format=fmt)
+                return QueryResult(fmt.media_type, out.body(), "ask")
+            if isinstance(result, ox.QuerySolutions):
+                fmt = ox.QueryResultsFormat.XML if "xml" in accept else (
+                    ox.QueryResultsFormat.CSV if "csv" in accept else ox.QueryResultsFormat.JSON)
+                result.serialize(out, format=fmt)
+                return QueryResult(fmt.media_type, out.body(), "select")
+            rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
+            result.serialize(out, format=rdf_fmt)
+            body = out.body()
+            if rdf_fmt == ox.RdfFormat.N_TRIPLES:  # in one order whatever the store's (memory, RocksDB, a copy)
+                body = b"".join(sorted(body.splitlines(keepends=True)))
+            return QueryResult(rdf_fmt.media_type, body, "graph")
         except SyntaxError as exc:
             msg = str(exc)
             hint = ""
@@ -154,24 +206,52 @@ class TripleStore:
             if any(w in lowered for w in ("insert", "delete", "clear", "drop", "load ")):
                 hint = " (updates are not accepted here: send them to the sparql-update key)"
             raise SparqlError(f"invalid SPARQL query: {msg}{hint}") from None
-        except OSError as exc:
-            raise TosmError(f"store error while querying: {exc}", ErrorCode.INTERNAL) from None
-        if isinstance(result, ox.QueryBoolean):
-            fmt = ox.QueryResultsFormat.XML if "xml" in accept else ox.QueryResultsFormat.JSON
-            return QueryResult(fmt.media_type, _serialized(result.serialize(format=fmt)), "ask")
-        if isinstance(result, ox.QuerySolutions):
-            fmt = ox.QueryResultsFormat.XML if "xml" in accept else (
-                ox.QueryResultsFormat.CSV if "csv" in accept else ox.QueryResultsFormat.JSON)
-            return QueryResult(fmt.media_type, _serialized(result.serialize(format=fmt)), "select")
-        rdf_fmt = ox.RdfFormat.TURTLE if "turtle" in accept else ox.RdfFormat.N_TRIPLES
-        return QueryResult(rdf_fmt.media_type, _serialized(result.serialize(format=rdf_fmt)), "graph")
+        except ResultTooLarge:
+            raise TosmError(f"the query's result exceeds {max_result_bytes} bytes (the site's "
+                            "--sparql-max-result-bytes): ask for less (LIMIT, fewer variables)",
+                            ErrorCode.TOO_LARGE) from None
+        except OSError:
+            # its text tells a reader whether some host's port is open: not for the client
+            raise TosmError("the query failed while reading the store or calling an allowed SERVICE; "
+                            "the service's operator can retry it locally", ErrorCode.UNAVAILABLE) from None
+
+    def dump(self) -> bytes:
+        """Every graph as N-Quads, from one consistent snapshot of the store."""
+        return self._store.dump(format=ox.RdfFormat.N_QUADS) or b""
+
+    def load_dump(self, data: bytes) -> None:
+        """Load `dump()`'s output keeping its blank node labels (`load` would rename them, and a copy
+        would then answer with other labels than the store it copies)."""
+        self._store.extend(ox.parse(data, format=ox.RdfFormat.N_QUADS, rename_blank_nodes=False))
 
     def all_graphs_count(self) -> int:
         return len(self._store)
 
 
-def _serialized(data: bytes | None) -> bytes:
-    """pyoxigraph returns the bytes when given no output to write to (None only with an output)."""
-    if data is None:
-        raise TosmError("the store serialised a result to nowhere", ErrorCode.INTERNAL)
-    return data
+def scratch_update(before: set[Triple], text: str) -> tuple[list[Triple], list[Triple]]:
+    """The triples a SPARQL Update would add to and remove from `before` (run on a scratch copy,
+    so that rules and consistency checks can see its effect before anything is committed). Both
+    lists are in the store's literal forms (it writes "5" for "5.0"^^xsd:double): the caller maps
+    them to its canonical forms."""
+    scratch = ox.Store()
+    scratch.extend(ox.Quad(_term(s), _term(p), _term(o), ox.DefaultGraph())  # type: ignore[arg-type]
+                   for s, p, o in before)
+    was = _default_graph(scratch)  # `before` as the store holds it
+    try:
+        scratch.update(text)
+    except SyntaxError as exc:
+        raise SparqlError(f"invalid SPARQL update: {exc}") from None
+    except OSError:
+        raise TosmError("the update failed while calling an allowed SERVICE or LOAD source; the service's "
+                        "operator can retry it locally", ErrorCode.UNAVAILABLE) from None
+    after = _default_graph(scratch)
+    return sorted(after - was, key=repr), sorted(was - after, key=repr)
+
+
+def _default_graph(store: ox.Store) -> set[Triple]:
+    out: set[Triple] = set()
+    for q in store.quads_for_pattern(None, None, None, ox.DefaultGraph()):
+        s_, p_, o_ = _py(q.subject), _py(q.predicate), _py(q.object)
+        assert isinstance(s_, str) and isinstance(p_, str)
+        out.add((s_, p_, o_))
+    return out
