@@ -106,8 +106,23 @@ def build_parser() -> argparse.ArgumentParser:
 EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_deploy", "tosmnav.cmd_perception")
 
 
-def main(argv: list[str] | None = None) -> int:
+# Long-running services: run as their own program, they end without the interpreter's teardown.
+SERVICE_COMMANDS = frozenset({"knowledge", "planner", "router", "gateway", "perception"})
+
+
+def main(argv: list[str] | None = None, *, own_process: bool | None = None) -> int:
+    """`own_process` (default: when argv comes from the command line) lets a service that stopped
+    cleanly end its process at once (services.common.lifecycle.end_process)."""
     args = build_parser().parse_args(argv)
+    code = _run(args)
+    if (argv is None if own_process is None else own_process) and args.command in SERVICE_COMMANDS:
+        from services.common.lifecycle import end_process
+
+        end_process(code)
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         if getattr(args, "func", None) is not None:
             from services.common.logs import setup_logging

@@ -55,7 +55,8 @@ def cmd_gateway(args: argparse.Namespace) -> int:
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
                         max_replans=args.max_replans, camera_hz=args.camera_hz)
     keys = Keys(args.namespace)
-    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg))
+    stop = threading.Event()  # one flag: SIGINT also ends the wait for the knowledge service at start
+    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg, stop=stop), stop=stop)
 
 
 def format_event(e: Any) -> str:
@@ -150,4 +151,4 @@ def cmd_run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     from tosmnav.cli import main as cli_main
 
-    return cli_main(["gateway", *(sys.argv[1:] if argv is None else argv)])
+    return cli_main(["gateway", *(sys.argv[1:] if argv is None else argv)], own_process=argv is None)

@@ -13,7 +13,14 @@ from pathlib import Path
 from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
-from services.common.lifecycle import install_stop_signals, instance_id, open_session, run_service
+from services.common.lifecycle import (
+    ShutdownWatchdog,
+    install_stop_signals,
+    instance_id,
+    open_session,
+    run_service,
+    wait_for_stop,
+)
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
@@ -70,11 +77,16 @@ def cmd_router(args: argparse.Namespace) -> int:
     install_stop_signals(stop)
     listen = tuple(args.listen) or ("tcp/127.0.0.1:7447",)
     keys = Keys(args.namespace)
-    with open_session(settings_from(args, mode="router", listen=listen)) as session:
-        token = session.liveliness().declare_token(keys.alive("router", instance_id()))
-        log.info("router ready", extra=kv(zid=str(session.zid()), listen=list(listen)))
-        stop.wait()
-        token.undeclare()
+    watchdog = ShutdownWatchdog("router")
+    try:
+        with open_session(settings_from(args, mode="router", listen=listen)) as session:
+            token = session.liveliness().declare_token(keys.alive("router", instance_id()))
+            log.info("router ready", extra=kv(zid=str(session.zid()), listen=list(listen)))
+            wait_for_stop(stop)
+            watchdog.arm()
+            token.undeclare()
+    finally:
+        watchdog.disarm()
     return 0
 
 
@@ -292,7 +304,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             for _r in session.get(keys.info("*", "*"), timeout=2.0):
                 pass
             print(f"recording {keys.all} to {args.file} (Ctrl-C stops)", flush=True)
-            stop.wait(args.duration)
+            wait_for_stop(stop, args.duration)
         finally:
             rec.stop()
     print(f"recorded {rec.count} messages")

@@ -1,23 +1,42 @@
 """Service lifecycle: open the session, declare a liveliness token, run until SIGINT/SIGTERM,
-undeclare, close. An unclosed zenoh session hangs Python at exit, so nothing else opens one."""
+then shut down in order within a bound: withdraw the token (no new work is sent to us), undeclare
+what setup declared in reverse (workers stop and are joined with timeouts), close the session.
+
+Two things made shutdown slow or stuck on a loaded machine. A process-directed SIGINT may be
+taken by any thread, and zenoh runs many; Python runs its handler only in the main thread, and
+only when that thread wakes, so a main thread asleep in `Event.wait()` without a timeout could
+sleep through the signal for good. The main thread therefore waits in short slices. And a stuck
+teardown (a callback that never returns, a worker that ignores its stop) must not hold the
+process: a watchdog that needs no GIL dumps every thread's stack and exits 1 when the budget is
+spent, so the cause is in the log instead of a SIGKILL from whoever waited. What is left, the
+interpreter's teardown, is skipped (`end_process`).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import faulthandler
+import logging
 import os
 import signal
+import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, NoReturn
 
 from schemas import ErrorCode, Keys, TosmError
 
 from .logs import get_logger, kv
 from .zconfig import ZenohSettings, build_config
 
-__all__ = ["open_session", "run_service", "instance_id", "install_stop_signals"]
+__all__ = ["open_session", "run_service", "instance_id", "install_stop_signals", "wait_for_stop",
+           "ShutdownWatchdog", "end_process", "STOP_POLL", "SHUTDOWN_BUDGET"]
 
 log = get_logger("lifecycle")
+
+STOP_POLL = 0.2  # seconds between the main thread's looks at the stop flag
+SHUTDOWN_BUDGET = 4.0  # seconds from the stop signal to a closed session, on a loaded machine too
 
 
 def instance_id() -> str:
@@ -42,29 +61,89 @@ def open_session(settings: ZenohSettings) -> Iterator[Any]:
 
 def install_stop_signals(stop: threading.Event) -> None:
     def handler(signum: int, _frame: Any) -> None:
-        log.info("stopping", extra=kv(signal=signal.Signals(signum).name))
         stop.set()
+        log.info("stopping", extra=kv(signal=signal.Signals(signum).name))
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
 
 
+def wait_for_stop(stop: threading.Event, timeout: float | None = None) -> bool:
+    """`stop.wait(timeout)` in slices of STOP_POLL, so that a signal taken by another thread is
+    handled within a slice; True when stopped."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        left = STOP_POLL if deadline is None else min(STOP_POLL, deadline - time.monotonic())
+        if left <= 0:
+            return stop.is_set()
+        if stop.wait(left):
+            return True
+
+
+class ShutdownWatchdog:
+    """A GIL-free timer over a teardown: past `budget` seconds it prints every thread's stack to
+    stderr and ends the process with exit code 1."""
+
+    def __init__(self, name: str, budget: float | None = SHUTDOWN_BUDGET) -> None:
+        self.name, self.budget = name, budget  # None: time the teardown only (a service in a thread)
+        self._t0: float | None = None
+
+    def arm(self) -> None:
+        self._t0 = time.monotonic()
+        if self.budget is not None:
+            faulthandler.dump_traceback_later(self.budget, exit=True, file=sys.stderr)
+
+    def disarm(self) -> None:
+        if self._t0 is None:
+            return
+        if self.budget is not None:
+            faulthandler.cancel_dump_traceback_later()
+        log.info("stopped", extra=kv(service=self.name, shutdown_ms=round((time.monotonic() - self._t0) * 1e3, 1)))
+        self._t0 = None
+
+
+def end_process(code: int) -> NoReturn:
+    """End a service's process once its session is closed, without the interpreter's teardown.
+
+    Freeing numpy, OpenCV, SciPy and pyoxigraph module by module took 1-3 s on a loaded 2-core
+    machine, more than the rest of the shutdown, and does nothing a service needs: its sessions
+    are closed, its store flushed, its logs are flushed here."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
+def _undeclare(handle: Any, name: str) -> None:
+    try:
+        handle.undeclare()
+    except Exception as exc:  # noqa: BLE001 - one handle that fails must not keep the rest declared
+        log.warning("undeclare failed", extra=kv(service=name, handle=type(handle).__name__, error=repr(exc)))
+
+
 def run_service(name: str, settings: ZenohSettings, keys: Keys,
-                setup: Callable[[Any, str], list[Any]], *, stop: threading.Event | None = None) -> int:
-    """Open, set up (returns declared entities), serve until stopped, tear down; exit code 0."""
+                setup: Callable[[Any, str], list[Any]], *, stop: threading.Event | None = None,
+                budget: float = SHUTDOWN_BUDGET) -> int:
+    """Open, set up (returns declared entities, undeclared in reverse), serve until stopped, tear
+    down within `budget` seconds; exit code 0."""
     stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
+    own_process = threading.current_thread() is threading.main_thread()
+    if own_process:
         install_stop_signals(stop)
     instance = instance_id()
-    with open_session(settings) as session:
-        handles = setup(session, instance)
-        token = session.liveliness().declare_token(keys.alive(name, instance))
-        log.info("ready", extra=kv(service=name, instance=instance, zid=str(session.zid()),
-                                   listen=list(settings.listen), connect=list(settings.connect)))
-        stop.wait()
-        token.undeclare()
-        for h in reversed(handles):
-            with contextlib.suppress(Exception):
-                h.undeclare()
-    log.info("stopped", extra=kv(service=name, instance=instance))
+    watchdog = ShutdownWatchdog(name, budget if own_process else None)
+    try:
+        with open_session(settings) as session:
+            handles = setup(session, instance)
+            token = session.liveliness().declare_token(keys.alive(name, instance))
+            log.info("ready", extra=kv(service=name, instance=instance, zid=str(session.zid()),
+                                       listen=list(settings.listen), connect=list(settings.connect)))
+            wait_for_stop(stop)
+            watchdog.arm()  # its bound covers the undeclares and the session's close
+            _undeclare(token, name)
+            for h in reversed(handles):
+                _undeclare(h, name)
+    finally:
+        watchdog.disarm()
     return 0

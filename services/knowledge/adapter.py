@@ -19,12 +19,24 @@ from .handlers import KnowledgeHandlers
 __all__ = ["knowledge_setup"]
 
 
+class _Flush:
+    """At shutdown, after the last update, write the persistent store to disk."""
+
+    def __init__(self, core: KnowledgeCore, serial: threading.Lock) -> None:
+        self.core, self.serial = core, serial
+
+    def undeclare(self) -> None:
+        with self.serial:
+            self.core.store.flush()
+
+
 def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge") -> Any:
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e))
         serial = threading.Lock()  # one request at a time: the tap order is the order the map changed in
-        out = [serve(session, keys, key, fn, service=service, instance=instance, lock=serial)
+        out: list[Any] = [_Flush(core, serial)]  # undeclared last: after the queryables, the store is flushed
+        out += [serve(session, keys, key, fn, service=service, instance=instance, lock=serial)
                for key, fn in handlers.routes().items()]
 
         def info(_req: Request) -> Reply:

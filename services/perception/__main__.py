@@ -7,4 +7,4 @@ import sys
 from tosmnav.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main(["perception", *sys.argv[1:]]))
+    sys.exit(main(["perception", *sys.argv[1:]], own_process=True))

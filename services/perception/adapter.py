@@ -135,7 +135,9 @@ class PerceptionWorker:
             self.q.put_nowait(None)
         except queue.Full:
             pass  # the worker sees _stopping after the message in hand
-        self.thread.join(timeout=10)
+        self.thread.join(timeout=2.0)  # a frame in hand or a map request in flight ends on its own
+        if self.thread.is_alive():
+            log.warning("worker still busy at shutdown; leaving it", extra=kv(queued=self.q.qsize()))
 
 
 def perception_setup(keys: Keys, robots: tuple[str, ...], config: PerceptionConfig | None = None,

@@ -92,7 +92,9 @@ class _Closer:
         self.runner = runner
 
     def undeclare(self) -> None:
-        self.runner.shutdown()
+        left = self.runner.shutdown()
+        if left:
+            log.warning("tasks still running at shutdown", extra=kv(robots=left))
 
 
 def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",

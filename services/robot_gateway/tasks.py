@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 from collections.abc import Callable
 
 from schemas.messages import MapUpdate, OnDemandDatabase, PlanReply, PlanRequest, UpdateAck
@@ -39,6 +40,7 @@ class TaskRunner:
         self._counts: dict[str, int] = {}
         self._results: dict[str, TaskResult] = {}
         self._lock = threading.Lock()
+        self._closed = False
 
     def start(self, request: PlanRequest) -> TaskReply:
         robot = request.robot
@@ -47,6 +49,9 @@ class TaskRunner:
             return TaskReply(robot=robot, task_id=request.request_id, accepted=False,
                              reason=f"no robot {robot} in this gateway (robots: {', '.join(sorted(self.fleet.drivers))})")
         with self._lock:
+            if self._closed:
+                return TaskReply(robot=robot, task_id=request.request_id, accepted=False,
+                                 reason="the gateway is shutting down")
             cur = self._tasks.get(robot)
             if cur is not None and not cur.executive.finished.is_set():
                 return TaskReply(robot=robot, task_id=request.request_id, accepted=False,
@@ -99,8 +104,14 @@ class TaskRunner:
         with self._lock:
             return sorted(r for r, t in self._tasks.items() if not t.executive.finished.is_set())
 
-    def shutdown(self, timeout: float = 10.0) -> None:
+    def shutdown(self, timeout: float = 2.0) -> list[str]:
+        """Refuse new tasks, cancel the running ones and join them, all within `timeout` seconds
+        (not per robot); returns the robots whose task had not ended by then."""
+        with self._lock:
+            self._closed = True
         for robot in self.busy():
             self.cancel(CancelRequest(robot=robot))
+        deadline = time.monotonic() + timeout
         for robot in list(self._tasks):
-            self.wait(robot, timeout)
+            self.wait(robot, max(0.0, deadline - time.monotonic()))
+        return self.busy()
