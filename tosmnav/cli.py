@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import re
 import sys
 from pathlib import Path
 
 from schemas import TosmError
+from services.common.zconfig import ConfigError
 
 from . import commands
 
@@ -123,18 +126,37 @@ def main(argv: list[str] | None = None, *, own_process: bool | None = None) -> i
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Run a command; what a person must fix ends in one line on stderr and exit code 2."""
     try:
         if getattr(args, "func", None) is not None:
             from services.common.logs import setup_logging
 
             setup_logging(getattr(args, "log_level", "info"), args.command)
-            return int(args.func(args))
-        return commands.dispatch(args)
+            code = int(args.func(args))
+        else:
+            code = commands.dispatch(args)
+        sys.stdout.flush()  # here, where a closed pipe is handled, not at exit
+        return code
     except TosmError as exc:
-        print(f"tosmnav {args.command}: {exc.code.value}: {exc.message}", file=sys.stderr)
-        return 2
+        return _error(args, f"{exc.code.value}: {exc.message}")
+    except ConfigError as exc:
+        return _error(args, f"bad configuration: {exc}")
+    except BrokenPipeError:
+        # the reader went away (`... | head`): stop writing, as other tools do, without a word
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as exc:
+        where = f" {exc.filename}" if exc.filename else ""
+        return _error(args, f"cannot use{where}: {exc.strerror or exc}")
     except KeyboardInterrupt:
         return 130
+
+
+def _error(args: argparse.Namespace, text: str) -> int:
+    # one line: zenoh's errors span lines and end in the Rust source file they came from
+    text = " ".join(re.sub(r"\s+at \S+\.rs:\d+\.?", "", text).split())
+    print(f"tosmnav {args.command}: {text}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

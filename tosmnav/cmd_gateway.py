@@ -14,7 +14,8 @@ __all__ = ["register", "main", "cmd_gateway", "cmd_run", "format_event"]
 def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p = sub.add_parser("gateway", help="run the robot gateway: the simulated fleet and the executive")
     zenoh_args(p)
-    p.add_argument("--driver", default="sim", help="robot driver: sim (ros2 is issue 8)")
+    p.add_argument("--driver", default="sim",
+                   help="robot driver: sim (the simulated fleet) or ros2 (robots over rmw_zenoh; docs/ros2.md)")
     p.add_argument("--robots", default="", help="comma-separated robots (default: every robot of the map)")
     p.add_argument("--scenario", default=None, help="world scenario: a JSON file or a bundled name (road3, ...)")
     p.add_argument("--seed", type=int, default=None, help="RNG seed (default: the scenario's, else 0)")
@@ -49,7 +50,12 @@ def cmd_gateway(args: argparse.Namespace) -> int:
     from services.common.lifecycle import run_service
     from services.robot_gateway.adapter import gateway_setup
     from services.robot_gateway.config import GatewayConfig
+    from services.robot_gateway.driver import DRIVERS
+    from services.robot_gateway.errors import DriverUnavailable
     from tosmnav.commands import settings_from
+
+    if args.driver not in DRIVERS:  # now, not after waiting for the knowledge service
+        raise DriverUnavailable(f"unknown driver {args.driver!r}; known: {', '.join(sorted(DRIVERS))}")
 
     cfg = GatewayConfig(driver=args.driver, robots=tuple(r for r in args.robots.split(",") if r),
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
@@ -83,7 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from schemas.robot import CancelRequest, TaskEvent, TaskOutcome, TaskReply
     from services.common.bus import msgpack_encoding
     from services.common.lifecycle import open_session
-    from tosmnav.commands import _client_settings, _fail
+    from tosmnav.commands import _client_settings, _fail, no_reply
 
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
@@ -123,8 +129,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             replies = list(session.get(key, payload=encode(msg), encoding=zenoh.Encoding(msgpack_encoding(msg.TYPE)),
                                        timeout=30.0))
             if not replies:
-                print(f"no robot gateway answers {key}: is it running (tosmnav status)?", file=sys.stderr)
-                return 1
+                raise no_reply(session, keys, key, 30.0)
             r = replies[0]
             if r.ok is None:
                 return int(_fail(r.err.payload.to_bytes()))

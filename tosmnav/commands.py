@@ -24,7 +24,7 @@ from services.common.lifecycle import (
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
-__all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses"]
+__all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses", "no_reply"]
 
 log = get_logger("cli")
 
@@ -232,14 +232,36 @@ def cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _get_one(session: Any, key: str, payload: bytes, encoding: str, timeout: float) -> tuple[bool, bytes, str]:
+# the service that serves a key, by the key's first part under the namespace
+_SERVES = {"knowledge": "knowledge", "planner": "planner", "robot": "gateway", "world": "gateway",
+           "perception": "perception"}
+
+
+def no_reply(session: Any, keys: Keys, key: str, timeout: float) -> TosmError:
+    """Why a query got no reply, where that can be told: a router's access control drops a denied
+    query without a word, so if the service that serves `key` is alive, say it may be denied."""
+    parts = key.split("/")
+    rest = parts[len(keys.namespace.split("/")):]
+    service = rest[1] if rest[:1] == ["info"] and len(rest) > 1 else _SERVES.get(rest[0] if rest else "", "")
+    alive = bool(service) and any(
+        r.ok is not None for r in session.liveliness().get(keys.alive(service, "*"), timeout=min(timeout, 2.0)))
+    if alive:
+        return TosmError(f"the {service} service is up but sent no reply to {key} within {timeout:g} s: the "
+                         "router's access control may deny this identity that query (deploy/README.md), or "
+                         "the service is overloaded (try a longer --timeout)", ErrorCode.FORBIDDEN)
+    who = f"no {service} service" if service else "no service"
+    return TosmError(f"{who} answers {key}: is the site up? (tosmnav status)", ErrorCode.UNAVAILABLE)
+
+
+def _get_one(session: Any, key: str, payload: bytes, encoding: str, timeout: float,
+             keys: Keys | None = None) -> tuple[bool, bytes, str]:
     import zenoh
 
     for r in session.get(key, payload=payload, encoding=zenoh.Encoding(encoding), timeout=timeout):
         if r.ok is not None:
             return True, r.ok.payload.to_bytes(), str(r.ok.encoding)
         return False, r.err.payload.to_bytes(), str(r.err.encoding)
-    raise TosmError(f"no service answers {key}: is the site up? (tosmnav status)", ErrorCode.UNAVAILABLE)
+    raise no_reply(session, keys or Keys(key.split("/")[0]), key, timeout)
 
 
 def _fail(payload: bytes) -> int:
@@ -255,7 +277,8 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     text = Path(args.query[1:]).read_text() if args.query.startswith("@") else args.query
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
-        ok, payload, _enc = _get_one(session, keys.sparql, text.encode(), "application/sparql-query", args.timeout)
+        ok, payload, _enc = _get_one(session, keys.sparql, text.encode(), "application/sparql-query", args.timeout,
+                                     keys)
     if not ok:
         return _fail(payload)
     sys.stdout.write(payload.decode() + "\n")
@@ -280,7 +303,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         return 0
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
-        ok, payload, _enc = _get_one(session, keys.plan, encode(req), "application/msgpack", args.timeout)
+        ok, payload, _enc = _get_one(session, keys.plan, encode(req), "application/msgpack", args.timeout, keys)
     if not ok:
         return _fail(payload)
     reply = decode(payload, PlanReply)

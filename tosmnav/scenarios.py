@@ -6,7 +6,7 @@ import dataclasses
 import time
 from collections.abc import Callable
 
-from schemas import PlanReply, PlanRequest, TaskKind
+from schemas import ErrorCode, PlanReply, PlanRequest, TaskKind, TosmError
 
 __all__ = ["Scenario", "SCENARIOS", "LISTING_1", "LISTING_2", "print_scenarios", "plan_all", "format_row"]
 
@@ -135,6 +135,10 @@ def print_scenarios(only: list[str]) -> int:
     from services.knowledge.sites import resolve_site
     from services.planner.core import PlannerCore
 
+    unknown = sorted(set(only) - {s.name for s in SCENARIOS})
+    if unknown:
+        raise TosmError(f"no scenario {', '.join(unknown)}; known: {', '.join(s.name for s in SCENARIOS)}",
+                        ErrorCode.BAD_REQUEST)
     chosen = tuple(s for s in SCENARIOS if not only or s.name in only)
     cores: dict[str, PlannerCore] = {}
     rows = []

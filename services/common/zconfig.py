@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +65,12 @@ def parse_override(text: str) -> tuple[str, str]:
     return key.strip(), value.strip()
 
 
+def _reason(zenoh_error: str) -> str:
+    """The sentence of a zenoh config error, without its parser's drawing and Rust location."""
+    said = re.search(r"= (expected[^\\\"]+)", zenoh_error) or re.search(r'msg: "([^"\\]+)"', zenoh_error)
+    return f"not JSON5 ({said.group(1).strip()})" if said else zenoh_error.split(" at /")[0]
+
+
 def build_config(settings: ZenohSettings) -> Any:
     """A `zenoh.Config` for these settings (the only place that turns settings into zenoh's type)."""
     import zenoh
@@ -90,5 +97,5 @@ def build_config(settings: ZenohSettings) -> Any:
         try:
             conf.insert_json5(key, value)
         except zenoh.ZError as exc:
-            raise ConfigError(f"zenoh config {key}={value}: {exc}") from None
+            raise ConfigError(f"zenoh config {key}={value}: {_reason(str(exc))}") from None
     return conf
