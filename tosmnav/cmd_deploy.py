@@ -28,30 +28,31 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
                    help="a name the router is reached by (default: DNS:localhost and IP:127.0.0.1)")
     p.add_argument("--identity", action="append", default=[], help="client identities (default: the services, "
                    "admin and reader)")
-    p.add_argument("--days", type=int, default=825)
+    p.add_argument("--days", type=int, default=825, help="validity of the certificates in days (default: 825)")
     p.set_defaults(func=cmd_certs)
 
     p = sub.add_parser("secure-config", help="write TLS + ACL zenoh configs: router.json5 and one per identity")
     p.add_argument("--certs", type=Path, required=True, help="where the certificates are ON THE TARGET machines")
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--auth", choices=("mtls", "usrpwd"), default="mtls")
+    p.add_argument("--out", type=Path, required=True, help="directory for router.json5 and <identity>.json5")
+    p.add_argument("--auth", choices=("mtls", "usrpwd"), default="mtls",
+                   help="how clients prove who they are: mtls (certificates) or usrpwd (user and password)")
     p.add_argument("--listen", action="append", default=[], help="the router's TLS endpoint(s)")
     p.add_argument("--connect", action="append", default=[], help="where clients reach the router")
     p.add_argument("--peer-router", action="append", default=[], metavar="ENDPOINT",
                    help="another site's router this router connects to")
-    p.add_argument("--namespace", default="tosm")
+    p.add_argument("--namespace", default="tosm", help="the site's key prefix the ACL grants (default: tosm)")
     p.add_argument("--passwords", action="store_true",
                    help="with --auth usrpwd: put each identity's password (from --certs) into its file")
     p.set_defaults(func=cmd_secure_config)
 
     p = sub.add_parser("site", help="run this machine's processes of a layout file (see deploy/README.md)")
-    p.add_argument("--layout", type=Path, required=True)
+    p.add_argument("--layout", type=Path, required=True, help="a layout TOML file, e.g. deploy/layouts/one-host.toml")
     p.add_argument("--host", default=None, help="the layout's host name (default: this machine's hostname; "
                    "'all' runs every process here)")
     p.add_argument("--only", action="append", default=[], metavar="NAME", help="run only these processes")
     p.add_argument("--print", dest="dry_run", action="store_true", help="print the commands, start nothing")
     p.add_argument("--log-dir", type=Path, default=None, help="one log file per process (default: inherit)")
-    p.add_argument("--log-level", default="info")
+    p.add_argument("--log-level", default="info", help="log threshold of the site's own log lines (default: info)")
     p.set_defaults(func=cmd_site)
 
 

@@ -13,7 +13,8 @@ __all__ = ["register", "cmd_perception"]
 def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p = sub.add_parser("perception", help="run the perception service for some robots")
     zenoh_args(p)
-    p.add_argument("--robots", required=True, help="comma-separated robots whose sensors to process")
+    p.add_argument("--robots", default="",
+                   help="comma-separated robots whose sensors to process (default: every robot that publishes)")
     p.add_argument("--method", choices=("ours", "band", "paper"), default="ours",
                    help="object position estimator (paper = the paper's equations 1-3)")
     p.add_argument("--detector", type=Path, default=None,

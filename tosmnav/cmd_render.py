@@ -31,7 +31,7 @@ def register(sub: Any, zenoh_args: Any) -> None:
     p.add_argument("--scale", type=float, default=12.0, help="pixels per metre (default 12)")
     p.add_argument("--separate", action="store_true", help="one file per view instead of one tiled sheet")
     p.add_argument("--no-map", action="store_true", help="only the plan pictures")
-    p.add_argument("--no-labels", action="store_true")
+    p.add_argument("--no-labels", action="store_true", help="draw without place names")
     p.set_defaults(func=run_render)
 
 

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.lifecycle import (
@@ -90,6 +92,10 @@ def cmd_router(args: argparse.Namespace) -> int:
     return 0
 
 
+# what `tosmnav up` starts by default: enough for `tosmnav run` (a gateway) and map updates from sensors
+SITE_SERVICES = ("knowledge", "planner", "gateway", "perception")
+
+
 class SiteProcesses:
     """A router plus one process per service, all on this machine; stopped by SIGINT, by pid."""
 
@@ -104,14 +110,29 @@ class SiteProcesses:
         self.log_dir = log_dir
         self.extra_args = extra_args or {}
         self.procs: list[tuple[str, subprocess.Popen[bytes]]] = []
+        self.outputs: dict[str, IO[bytes]] = {}
 
     def _spawn(self, name: str, argv: list[str]) -> None:
-        out: Any = subprocess.DEVNULL
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - lives as long as the child
+            out: IO[bytes] = open(self.log_dir / f"{name}.log", "w+b")  # noqa: SIM115 - lives as long as the child
+        else:
+            out = tempfile.TemporaryFile()  # noqa: SIM115 - read back when the child dies
         proc = subprocess.Popen([sys.executable, "-m", "tosmnav", *argv], stdout=out, stderr=out)
         self.procs.append((name, proc))
+        self.outputs[name] = out
+
+    def output_tail(self, name: str, lines: int = 5) -> str:
+        """The last lines a child wrote (its error, when it died), the JSON log's `msg` where it is one."""
+        out = self.outputs.get(name)
+        if out is None:
+            return ""
+        out.flush()
+        out.seek(0, io.SEEK_END)
+        size = out.tell()
+        out.seek(max(0, size - 16384))
+        tail = out.read().decode(errors="replace").splitlines()[-lines:]
+        return "\n".join(f"  {name}: {ln}" for ln in tail if ln.strip())
 
     def start(self) -> None:
         ns = ["--namespace", self.namespace]
@@ -127,7 +148,9 @@ class SiteProcesses:
     def check_alive(self) -> None:
         for name, proc in self.procs:
             if proc.poll() is not None:
-                raise TosmError(f"{name} exited with code {proc.returncode}", ErrorCode.UNAVAILABLE)
+                tail = self.output_tail(name)
+                raise TosmError(f"{name} exited with code {proc.returncode}" + (f":\n{tail}" if tail else ""),
+                                ErrorCode.UNAVAILABLE)
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:
         """SIGINT the services, then the router they talk through; SIGKILL what does not exit."""
@@ -145,6 +168,8 @@ class SiteProcesses:
                     log.warning("did not stop on SIGINT; killing", extra=kv(service=name, pid=proc.pid))
                     proc.kill()
                     codes[name] = proc.wait()
+        for out in self.outputs.values():
+            out.close()
         return codes
 
     def __enter__(self) -> SiteProcesses:
@@ -364,6 +389,13 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import print_scenarios
 
     return print_scenarios([s for s in args.only.split(",") if s])
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from bench.__main__ import main as bench_main
+
+    return bench_main([*(["--quick"] if args.quick else []), "--out", str(args.out),
+                       *(["--only", args.only] if args.only else [])])
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

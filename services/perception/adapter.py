@@ -1,7 +1,7 @@
 """Zenoh adapter of the perception service.
 
 Subscribes `<ns>/sensors/<robot>/rgbd` (tosm.RgbdFrame), `<ns>/sensors/<robot>/ultrasonic`
-(tosm.UltrasonicScan) and `<ns>/knowledge/events` (tosm.MapChanged: the map to refresh); gets
+(tosm.UltrasonicScan; `<robot>` = `*` when no robots are given) and `<ns>/knowledge/events` (tosm.MapChanged: the map to refresh); gets
 `<ns>/knowledge/ondemand/<robot>` (the robot's places, objects and doors); puts
 `<ns>/perception/objects/<robot>` (tosm.DetectedObjects), `<ns>/perception/door/<door>`
 (tosm.DoorStateReport) and `<ns>/perception/blocked/<robot>` (tosm.BlockedReport); sends
@@ -63,6 +63,7 @@ class PerceptionWorker:
                  timeout: float = 5.0) -> None:
         self.session, self.keys, self.timeout = session, keys, timeout
         self.pub = Publisher(session)
+        self._make_core = make_core
         self.cores = {r: make_core(r) for r in robots}
         self.stale = {r: True for r in robots}
         self.q: queue.Queue[tuple[str, str, bytes] | None] = queue.Queue(maxsize=32)
@@ -81,10 +82,13 @@ class PerceptionWorker:
             decode(payload, MapChanged)
         except TosmError:
             return
-        for r in self.stale:
+        for r in list(self.stale):  # the worker may add a robot meanwhile
             self.stale[r] = True
 
     def _refresh(self, robot: str) -> None:
+        if robot not in self.cores:  # a robot first seen on the wildcard subscription (no --robots)
+            self.cores[robot] = self._make_core(robot)
+            self.stale[robot] = True
         if not self.stale[robot]:
             return
         db = _get(self.session, self.keys.ondemand(robot), b"", "tosm.OnDemandRequest", OnDemandDatabase, self.timeout)
@@ -147,11 +151,11 @@ def perception_setup(keys: Keys, robots: tuple[str, ...], config: PerceptionConf
             r, detector=detector() if detector else None, config=config))
         out: list[Any] = [worker]
         out.append(session.declare_subscriber(keys.events, lambda s: worker.on_event(s.payload.to_bytes())))
-        for r in robots:
+        for r in robots or ("*",):  # no robots: every robot whose sensors publish
             for kind in ("rgbd", "ultrasonic"):
                 out.append(session.declare_subscriber(
                     sensor_key(keys.namespace, r, kind),
-                    lambda s, r=r, kind=kind: worker.enqueue(kind, r, s.payload.to_bytes())))
+                    lambda s, kind=kind: worker.enqueue(kind, str(s.key_expr).split("/")[-2], s.payload.to_bytes())))
 
         def info(_req: Request) -> Reply:
             msg = ServiceInfo(service=service, instance=instance)
