@@ -359,11 +359,17 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+REPLAY_UNCHECKABLE = 3  # exit code of replay --check on a recording it cannot check (1: differences)
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     if args.check:
         from .replay_check import check_recording
 
         result = check_recording(args.file)
+        if result.refused:
+            print(f"tosmnav replay: cannot check {args.file}: {result.refused}", file=sys.stderr)
+            return REPLAY_UNCHECKABLE
         for d in result.differences:
             print(f"DIFF {d}")
         for k in result.skipped:

@@ -203,6 +203,8 @@ def run_demo(out: Path, *, port: int = 0) -> int:
     print("\nExecution on the simulated fleet:\n" + _table(RUN_HEADER, run_rows))
     for path in recordings:
         result = check_recording(path)
+        if result.refused:
+            print(f"replay --check {path}: cannot check: {result.refused}")
         for d in result.differences:
             print(f"DIFF {d}")
         skipped = f", {len(result.skipped)} keys without a replayable core" if result.skipped else ""

@@ -1,7 +1,8 @@
 """`tosmnav replay --check`: feed a recording's requests to fresh pure cores, compare the replies.
 
 The knowledge core is rebuilt from the site the recorded knowledge service announced (its
-ServiceInfo reply), every recorded request is handled again in the order the services answered
+ServiceInfo reply; a recording that starts after the map changed, revision > 0, is refused with the
+reason rather than reported as differences), every recorded request is handled again in the order the services answered
 them, and each reply must equal the recorded one exactly — except the fields a message type
 declares volatile (wall-clock timings), which are masked.
 """
@@ -37,10 +38,11 @@ class CheckResult:
     checked: int
     differences: tuple[Difference, ...]
     skipped: tuple[str, ...] = ()
+    refused: str = ""  # why the recording cannot be checked at all (not a difference: nothing was compared)
 
     @property
     def ok(self) -> bool:
-        return not self.differences and self.checked > 0
+        return not self.refused and not self.differences and self.checked > 0
 
 
 def keymatch(pattern: str, key: str) -> bool:
@@ -159,13 +161,17 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
         if rep.key.startswith(info_prefix + "knowledge/") and rep.ok:
             si = decode(rep.payload, ServiceInfo)
             if si.revision != 0:
-                return CheckResult(0, (Difference(rep.key, rep.qid, f"the recording starts at knowledge revision "
-                                       f"{si.revision}, not 0: record from the services' start to check it"),))
+                return CheckResult(0, (), refused=(
+                    f"the recording starts mid-session, at knowledge revision {si.revision} of site {si.site!r}: "
+                    "the map's earlier changes are not in it, so fresh cores cannot reproduce its replies. "
+                    "Start the recorder before the site's first map update (tosmnav record right after "
+                    "tosmnav up), or replay it without --check"))
             site = si.site
             break
     if not site:
-        return CheckResult(0, (Difference("-", "-", "the recording holds no knowledge ServiceInfo; start the "
-                                          "recorder before the requests (tosmnav record asks for it)"),))
+        return CheckResult(0, (), refused=(
+            "the recording holds no knowledge ServiceInfo (which site, which revision), so there is nothing "
+            "to rebuild the cores from: record with tosmnav record, which asks every service for it"))
     # the databases the recorded knowledge service handed out (each is itself checked below), so that the
     # planner is replayed on exactly the database it planned with, cached or not
     dbs: dict[tuple[str, int], OnDemandDatabase] = {}

@@ -75,3 +75,40 @@ def test_an_altered_reply_is_caught_with_a_readable_diff(tmp_path: Path) -> None
     (d,) = result.differences
     assert d.key.endswith("planner/plan") and "$.duration" in d.detail
     assert f"{done[0] + 1.0}" in d.detail and f"{done[0]}" in d.detail
+
+
+def _mid_session(src: Path, dst: Path, revision: int = 21) -> None:
+    """The golden recording as if the recorder had joined after `revision` map changes."""
+    from schemas import ServiceInfo
+
+    def alter(topic: str, data: bytes) -> bytes | None:
+        if "/_tap/reply/" not in topic or "/info/knowledge/" not in topic:
+            return None
+        tap = decode(data, ReplyTap)
+        info = decode(tap.payload, ServiceInfo)
+        return encode(ReplyTap(**{**tap.__dict__, "payload": encode(ServiceInfo(**{**info.__dict__,
+                                                                                   "revision": revision}))}))
+
+    assert _rewrite(src, dst, alter) >= 1
+
+
+def test_a_recording_started_mid_session_is_refused_with_the_reason(tmp_path: Path) -> None:
+    dst = tmp_path / "late.mcap"
+    _mid_session(sorted(GOLDEN.glob("*.mcap"))[0], dst)
+    result = check_recording(dst)
+    assert not result.ok and result.differences == () and result.checked == 0
+    assert "starts mid-session, at knowledge revision 21" in result.refused
+    assert "tosmnav record right after" in result.refused
+
+
+def test_replay_check_exits_3_on_a_recording_it_cannot_check(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    dst = tmp_path / "late.mcap"
+    _mid_session(sorted(GOLDEN.glob("*.mcap"))[0], dst)
+    out = subprocess.run([sys.executable, "-m", "tosmnav", "replay", "--check", str(dst)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 3, out
+    assert out.stdout == "" and "DIFF" not in out.stderr
+    assert out.stderr.startswith(f"tosmnav replay: cannot check {dst}: the recording starts mid-session")
