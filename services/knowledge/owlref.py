@@ -12,6 +12,7 @@ attribute API, so the `name` property collision cannot bite.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import io
@@ -21,8 +22,9 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from schemas import ErrorCode, TosmError
@@ -91,7 +93,7 @@ def pellet_entailments(triples: Iterable[Triple], *, java_memory_mb: int = 4000)
     try:
         onto = world.get_ontology("http://tosmnav.invalid/pellet-input.owl")
         onto.load(fileobj=io.BytesIO(to_ntriples(triples).encode("utf-8")), format="ntriples")
-        with onto:
+        with onto, _private_tempdir():
             owlready2.sync_reasoner_pellet(world, infer_property_values=True, infer_data_property_values=True,
                                            debug=0)
         out = _world_triples(world)
@@ -102,6 +104,23 @@ def pellet_entailments(triples: Iterable[Triple], *, java_memory_mb: int = 4000)
     finally:
         world.close()
     return close(individual_facts(out, schema), schema)
+
+
+_TEMPDIR_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _private_tempdir() -> Iterator[None]:
+    """owlready2 writes Pellet's input to a NamedTemporaryFile in the system's temporary directory
+    and deletes it only when Pellet succeeds; an inconsistent ontology left ~127 KB behind per run.
+    Point `tempfile` at a directory of our own for the call and remove it, whatever the outcome."""
+    with _TEMPDIR_LOCK, tempfile.TemporaryDirectory(prefix="tosmnav-owlready-") as tmp:
+        saved = tempfile.tempdir
+        tempfile.tempdir = tmp
+        try:
+            yield
+        finally:
+            tempfile.tempdir = saved
 
 
 def _world_triples(world: object) -> list[Triple]:

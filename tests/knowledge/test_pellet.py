@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from functools import cache
+from pathlib import Path
 
 import pytest
 
@@ -58,7 +60,8 @@ def test_closure_equals_pellet(site: str) -> None:
     assert {iri("canWorkingAt"), iri("canNotGoThrough"), iri("isInsideOf")} <= kinds
 
 
-def test_conflict_is_an_inconsistency_for_pellet_too() -> None:
+def test_conflict_is_an_inconsistency_for_pellet_too(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where owlready2 would leave Pellet's input
     extra = "tosm:nrlab04 tosm:canGoThrough tosm:doorway115 .\n"
     triples = tbox_triples() + parse_turtle(site_turtle() + extra)
     from services.knowledge.reasoner import InconsistentOntologyError
@@ -68,3 +71,4 @@ def test_conflict_is_an_inconsistency_for_pellet_too() -> None:
     with pytest.raises(owlref.PelletError) as e:
         owlref.pellet_entailments(triples)
     assert "inconsistent" in e.value.message
+    assert list(tmp_path.iterdir()) == [], "Pellet's input file was left behind"
