@@ -355,7 +355,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             wait_for_stop(stop, args.duration)
         finally:
             rec.stop()
-    print(f"recorded {rec.count} messages")
+    print(f"recorded {rec.summary()} to {args.file}")
     return 0
 
 

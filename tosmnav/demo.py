@@ -178,7 +178,7 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
                     print(f"\nSPARQL over Zenoh — places the map now knows are blocked: {', '.join(names) or 'none'}")
             finally:
                 rec.stop()
-        print(f"recorded {rec.count} messages to {rec_path}")
+        print(f"recorded {rec.summary()} to {rec_path}")
     finally:
         codes = procs.stop()
     if any(codes.values()):

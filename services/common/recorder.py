@@ -114,6 +114,20 @@ class McapRecorder:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    @property
+    def viz_count(self) -> int:
+        """Foxglove view messages written beside the bus samples (`count`)."""
+        return self._viz.count if self._viz is not None else 0
+
+    @property
+    def written(self) -> int:
+        """Every message in the file: the bus samples and the Foxglove views made from them."""
+        return self.count + self.viz_count
+
+    def summary(self) -> str:
+        return (f"{self.written} messages ({self.count} from the bus"
+                + (f", {self.viz_count} Foxglove views" if self.viz_count else "") + ")")
+
     def submit(self, topic: str, encoding: str, payload: bytes, kind: str = "put") -> None:
         self._queue.put(RecordedSample(self.clock(), topic, encoding, payload, kind))
 

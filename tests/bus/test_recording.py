@@ -99,3 +99,18 @@ def test_republish_is_byte_identical_and_ordered(tmp_path: Path, server_session:
     assert done.wait(10)
     assert got == sent
     sub.undeclare()
+
+
+def test_the_count_printed_is_every_message_in_the_file(tmp_path: Path) -> None:
+    """The recorder writes Foxglove views beside the bus samples; its total must be the file's."""
+    golden = Path(__file__).parents[1] / "replay" / "golden" / "paper_flows.mcap"
+    rec = McapRecorder(tmp_path / "again.mcap", Keys(read_metadata(golden).get("namespace", "tosm")))
+    rec.start()
+    for r in read_recording(golden):
+        rec.submit(r.topic, r.encoding, r.data, r.kind)
+    rec.stop()
+    with open(tmp_path / "again.mcap", "rb") as f:
+        in_file = sum(1 for _ in make_reader(f).iter_messages())
+    assert rec.viz_count > 0 and rec.count == len(read_recording(golden))
+    assert rec.written == in_file == rec.count + rec.viz_count
+    assert rec.summary() == f"{in_file} messages ({rec.count} from the bus, {rec.viz_count} Foxglove views)"
