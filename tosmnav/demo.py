@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -107,7 +108,7 @@ def _report_run(sc: Scenario, w: _Watcher) -> list[str]:
     assert r is not None
     planned = [e for e in w.events if e.kind.value == "planned"]
     fails = [e for e in w.events if e.kind.value == "failure"]
-    print(f"\n{sc.title} — executed by {sc.request.robot} on the simulated fleet")
+    print(f"\n{sc.title}\n  executed by {sc.request.robot} on the simulated fleet")
     for i, e in enumerate(planned):
         label = "first plan" if i == 0 else f"re-plan {i}"
         print(f"  {label} at {e.sim_time:.0f} s: {e.status}" + (f" — {e.reason}" if e.reason else ""))
@@ -119,8 +120,8 @@ def _report_run(sc: Scenario, w: _Watcher) -> list[str]:
     if r.reason:
         print(f"  reason: {r.reason}")
     if r.replans:
-        print("  behaviors executed: " + "; ".join(" ".join(b[2:]) if b[0].startswith(("goto", "move")) else b[0]
-                                                  for b in r.behaviors_done))
+        steps = [" ".join(b[2:4]) if b[0].startswith(("goto", "move")) else b[0] for b in r.behaviors_done]
+        print(textwrap.fill("; ".join(steps), 118, initial_indent="  behaviors executed: ", subsequent_indent="    "))
     return [sc.name, sc.request.robot, r.outcome.value, str(len(r.behaviors_done)), f"{r.replans}",
             f"{r.planned_duration:.0f}", f"{r.sim_duration:.0f}", f"{sc.paper_duration or '—'}"]
 

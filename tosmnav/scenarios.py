@@ -104,29 +104,29 @@ def _paper(v: float | int | None, fmt: str = "{}") -> str:
 
 
 def format_row(sc: Scenario, reply: PlanReply, wall_ms: float) -> list[str]:
+    """One row of `table`: ours beside the paper's figure in each pair of columns (fits 120 columns)."""
     t = reply.timings_ms or {}
-    ours_ms = f"{t.get('query', 0):.1f} / {t.get('problem', 0):.1f} / {t.get('planning', 0):.1f}"
-    paper_ms = " / ".join(f"{x:.0f}" for x in sc.paper_ms) if sc.paper_ms else "—"
+    ours_ms = f"{t.get('query', 0):.1f}/{t.get('problem', 0):.1f}/{t.get('planning', 0):.1f}"
+    paper_ms = "/".join(f"{x:.0f}" for x in sc.paper_ms) if sc.paper_ms else "—"
     match = ""
     if sc.expected is not None:
         match = "exact" if reply.behaviors == sc.expected else "DIFFERS"
-    gap = ""
-    if reply.lower_bound:
-        gap = f" (lower bound {reply.lower_bound:.0f} s, gap {100 * (reply.duration / reply.lower_bound - 1):.1f} %)"
-    return [sc.name, sc.request.robot, reply.status.value,
+    gap = f"{100 * (reply.duration / reply.lower_bound - 1):.1f} %" if reply.lower_bound else "—"
+    return [sc.name, sc.request.robot, reply.status.value.removeprefix("solved_"),
             f"{len(reply.behaviors)} ({_paper(sc.paper_behaviors)})",
-            f"{reply.duration:.0f}{gap} ({_paper(sc.paper_duration, '{:.0f}')})",
+            f"{reply.duration:.0f} ({_paper(sc.paper_duration, '{:.0f}')})", gap,
             f"{ours_ms} ({paper_ms})", f"{wall_ms:.1f}", match]
 
 
-HEADER = ["scenario", "robot", "status", "behaviors (paper)", "duration s (paper)",
-          "query / problem / planning ms (paper)", "request ms", "listing"]
+HEADER = ["scenario", "robot", "solved", "behaviors", "seconds", "gap", "query/problem/plan ms", "req ms", "listing"]
+LEGEND = ("(in parentheses: the paper's figure; gap: the plan's duration over its lower bound; "
+          "req ms: the whole request)")
 
 
 def table(rows: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in [HEADER, *rows]) for i in range(len(HEADER))]
-    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True))  # noqa: E731
-    return "\n".join([line(HEADER), line(["-" * w for w in widths]), *(line(r) for r in rows)])
+    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()  # noqa: E731
+    return "\n".join([line(HEADER), line(["-" * w for w in widths]), *(line(r) for r in rows), LEGEND])
 
 
 def print_scenarios(only: list[str]) -> int:
