@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import io
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -127,11 +127,10 @@ class SiteProcesses:
         out = self.outputs.get(name)
         if out is None:
             return ""
-        out.flush()
-        out.seek(0, io.SEEK_END)
-        size = out.tell()
-        out.seek(max(0, size - 16384))
-        tail = out.read().decode(errors="replace").splitlines()[-lines:]
+        size = os.fstat(out.fileno()).st_size
+        start = max(0, size - 16384)
+        # pread: the child shares this file's offset, which a seek here would move under it
+        tail = os.pread(out.fileno(), size - start, start).decode(errors="replace").splitlines()[-lines:]
         return "\n".join(f"  {name}: {ln}" for ln in tail if ln.strip())
 
     def start(self) -> None:
