@@ -202,8 +202,8 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
     for rep in replies:
         if rep.key.startswith(info_prefix):
             continue
-        q = queries.get((rep.service, rep.qid))
-        if q is None:
+        tap = queries.get((rep.service, rep.qid))
+        if tap is None:
             diffs.append(Difference(rep.key, rep.qid, "reply without its query in the recording"))
             continue
         handler = next((h for pat, h in routes.items() if keymatch(pat, rep.key) or pat == rep.key), None)
@@ -216,7 +216,7 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
                 expected_revision["rev"] = decode(rep.payload, PlanReply).revision
             except DecodeError:
                 pass
-        got = call(handler, Request(key=q.key, payload=q.payload, encoding=q.encoding, parameters=q.parameters))
+        got = call(handler, Request(key=tap.key, payload=tap.payload, encoding=tap.encoding, parameters=tap.parameters))
         checked += 1
         d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got)
         if d:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from mcap.reader import make_reader
@@ -28,7 +29,7 @@ def test_a_fresh_recording_replays_without_differences(tmp_path: Path) -> None:
     assert result.ok, "\n".join(map(str, result.differences))
 
 
-def _rewrite(src: Path, dst: Path, alter) -> int:  # type: ignore[no-untyped-def]
+def _rewrite(src: Path, dst: Path, alter: Callable[[str, bytes], bytes | None]) -> int:
     changed = 0
     with open(src, "rb") as f, open(dst, "wb") as out:
         reader = make_reader(f)
@@ -56,7 +57,7 @@ def _rewrite(src: Path, dst: Path, alter) -> int:  # type: ignore[no-untyped-def
 def test_an_altered_reply_is_caught_with_a_readable_diff(tmp_path: Path) -> None:
     src = sorted(GOLDEN.glob("*.mcap"))[0]
     dst = tmp_path / "altered.mcap"
-    done = []
+    done: list[float] = []
 
     def alter(topic: str, data: bytes) -> bytes | None:
         if done or "/_tap/reply/planner/plan" not in topic:

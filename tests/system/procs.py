@@ -34,9 +34,12 @@ def stop(proc: subprocess.Popen[bytes], timeout: float = 20.0) -> tuple[int, str
 def wait_alive(session: Any, keys: Keys, service: str, timeout: float = 60.0,
                proc: subprocess.Popen[bytes] | None = None) -> None:
     seen = threading.Event()
-    sub = session.liveliness().declare_subscriber(
-        f"{keys.namespace}/alive/{service}/*",
-        lambda s: s.kind == zenoh.SampleKind.PUT and seen.set(), history=True)
+
+    def on_token(s: Any) -> None:
+        if s.kind == zenoh.SampleKind.PUT:
+            seen.set()
+
+    sub = session.liveliness().declare_subscriber(f"{keys.namespace}/alive/{service}/*", on_token, history=True)
     try:
         waited = 0.0
         while not seen.wait(0.25):
