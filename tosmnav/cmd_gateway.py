@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from schemas import Keys, PlanRequest, TaskKind, TosmError, decode, encode
     from schemas.robot import CancelRequest, TaskEvent, TaskOutcome, TaskReply
     from services.common.bus import msgpack_encoding
-    from services.common.lifecycle import open_session
+    from services.common.lifecycle import open_session, wait_for_stop
     from tosmnav.commands import _client_settings, _fail, no_reply
 
     keys = Keys(args.namespace)
@@ -138,7 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 for e in state["early"]:
                     if e.task_id == reply.task_id:
                         show(e)
-            if not done.wait(args.timeout):
+            if not wait_for_stop(done, args.timeout):  # in slices: Ctrl-C taken by a zenoh thread still ends it
                 print(f"the task did not end within {args.timeout:.0f} s", file=sys.stderr)
                 return 1
         finally:

@@ -24,7 +24,7 @@ import zenoh
 
 from schemas import ErrorReply, Keys, PlanReply, TosmError, decode, encode
 from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
-from services.common.lifecycle import open_session
+from services.common.lifecycle import open_session, wait_for_stop
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings
 
@@ -95,7 +95,7 @@ def _execute(session: Any, keys: Keys, scenarios: list[Scenario], timeout: float
                 raise TosmError(f"{req.robot} refused {sc.name}: {reply.reason}")
         deadline = time.monotonic() + timeout
         for sc in scenarios:
-            if not watchers[sc.request.robot].final.wait(max(0.0, deadline - time.monotonic())):
+            if not wait_for_stop(watchers[sc.request.robot].final, max(0.0, deadline - time.monotonic())):
                 raise TosmError(f"{sc.name} did not finish within {timeout:.0f} s")
     finally:
         for s in subs:
