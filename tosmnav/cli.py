@@ -29,8 +29,8 @@ def _zenoh_args(p: argparse.ArgumentParser, *, default_mode: str = "peer") -> No
     g.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE", help="zenoh config override (JSON5)")
     g.add_argument("--multicast", action="store_true", help="enable multicast scouting (off by default)")
     g.add_argument("--namespace", default="tosm", help="key prefix (default: tosm)")
-    g.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"),
-                   help="log threshold of the JSON log lines on stderr (default: info)")
+    g.add_argument("--log-level", default="info",
+                   help="debug | info | warning | error: threshold of the JSON log lines on stderr (default: info)")
 
 
 def task_args(p: argparse.ArgumentParser, task_default: str | None = None) -> None:
@@ -38,15 +38,17 @@ def task_args(p: argparse.ArgumentParser, task_default: str | None = None) -> No
     p.add_argument("--robot", required=True, help="the robot, e.g. kirobot1 (see `tosmnav robots`)")
     p.add_argument("--task", required=task_default is None, default=task_default,
                    choices=("guidance", "delivery", "surveillance", "patrol"),
-                   help=(f"(default: {task_default}) " if task_default else "") + "guidance: to --goal; delivery: --stuff from --pickup to --goal; surveillance: --places; "
-                        "patrol: every leaf place of --region")
+                   help=(f"(default: {task_default}) " if task_default else "")
+                   + "guidance: to --goal; delivery: --stuff from --pickup to --goal; surveillance: --places; "
+                     "patrol: every leaf place of --region")
     p.add_argument("--goal", help="the place to end at (guidance, delivery)")
     p.add_argument("--stuff", help="the object to carry (delivery), e.g. stuff1")
     p.add_argument("--pickup", help="where to pick --stuff up (delivery; default: where the map has it)")
     p.add_argument("--places", default="", help="comma-separated places to inspect (surveillance)")
     p.add_argument("--region", help="the place whose leaf places to patrol, e.g. outdoor1")
     p.add_argument("--return-home", action="store_true", help="end where the robot started")
-    p.add_argument("--assigned-at", type=float, help="the task's hour of day, for places open at set hours")
+    p.add_argument("--assigned-at", type=float,
+                   help="the task's time of day in hours; places closed then are left out (the paper's Rules 2-3)")
 
 
 EPILOG = """examples:
