@@ -205,11 +205,13 @@ def run_demo(out: Path, *, port: int = 0) -> int:
     for path in recordings:
         result = check_recording(path)
         if result.refused:
-            print(f"replay --check {path}: cannot check: {result.refused}")
+            print(f"replay --check {path.name}: cannot check: {result.refused}")
         for d in result.differences:
             print(f"DIFF {d}")
         skipped = f", {len(result.skipped)} keys without a replayable core" if result.skipped else ""
-        print(f"replay --check {path}: {result.checked} replies checked, {len(result.differences)} differences{skipped}")
+        # the file's name only: the directory was printed with the recording, and long ones overflow 120 columns
+        print(f"replay --check {path.name}: {result.checked} replies checked, {len(result.differences)} "
+              f"differences{skipped}")
         failures += 0 if result.ok else 1
     print("\ndemo " + ("passed" if not failures else f"FAILED ({failures} problems)"))
     return 0 if not failures else 1
