@@ -14,30 +14,25 @@ __all__ = ["register", "main", "cmd_gateway", "cmd_run", "format_event"]
 def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p = sub.add_parser("gateway", help="run the robot gateway: the simulated fleet and the executive")
     zenoh_args(p)
-    p.add_argument("--driver", default="sim", help="robot driver: sim or ros2 (docs/ros2.md)")
+    p.add_argument("--driver", default="sim",
+                   help="robot driver: sim (the simulated fleet) or ros2 (robots over rmw_zenoh; docs/ros2.md)")
     p.add_argument("--robots", default="", help="comma-separated robots (default: every robot of the map)")
     p.add_argument("--scenario", default=None, help="world scenario: a JSON file or a bundled name (road3, ...)")
     p.add_argument("--seed", type=int, default=None, help="RNG seed (default: the scenario's, else 0)")
     p.add_argument("--speedup", type=float, default=20.0, help="simulated seconds per second; 0 = flat out")
     p.add_argument("--tick", type=float, default=1.0, help="simulated seconds between state reports")
-    p.add_argument("--max-replans", type=int, default=10)
+    p.add_argument("--max-replans", type=int, default=10, help="re-plans a task may take before it fails")
     p.add_argument("--camera-hz", type=float, default=0.0,
                    help="publish simulated RGB-D and ultrasonic frames at this rate of simulated time (0: off)")
     p.set_defaults(func=cmd_gateway)
 
     p = sub.add_parser("run", help="start a task on a robot and print its progress until it ends")
     zenoh_args(p, default_mode="client")
-    p.add_argument("--robot", required=True)
-    p.add_argument("--task", choices=("guidance", "delivery", "surveillance", "patrol"), default="delivery")
-    p.add_argument("--goal")
-    p.add_argument("--stuff")
-    p.add_argument("--pickup")
-    p.add_argument("--places", default="", help="comma-separated")
-    p.add_argument("--region")
-    p.add_argument("--return-home", action="store_true")
+    from tosmnav.cli import task_args
+
+    task_args(p, task_default="delivery")
     p.add_argument("--start", help="where the simulator puts the robot first")
-    p.add_argument("--assigned-at", type=float)
-    p.add_argument("--task-id", default="")
+    p.add_argument("--task-id", default="", help="the task's id (default: <robot>-<n>); with --cancel: which task")
     p.add_argument("--cancel", action="store_true", help="cancel the robot's running task instead")
     p.add_argument("--quiet", action="store_true", help="print only behaviors, failures and the end")
     p.add_argument("--timeout", type=float, default=3600.0, help="wall seconds to wait for the end")
@@ -50,13 +45,20 @@ def cmd_gateway(args: argparse.Namespace) -> int:
     from services.planner.tasks import region_nodes
     from services.robot_gateway.adapter import gateway_setup
     from services.robot_gateway.config import GatewayConfig
+    from services.robot_gateway.driver import DRIVERS
+    from services.robot_gateway.errors import DriverUnavailable
     from tosmnav.commands import settings_from
+
+    if args.driver not in DRIVERS:  # now, not after waiting for the knowledge service
+        raise DriverUnavailable(f"unknown driver {args.driver!r}; known: {', '.join(sorted(DRIVERS))}")
 
     cfg = GatewayConfig(driver=args.driver, robots=tuple(r for r in args.robots.split(",") if r),
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
                         max_replans=args.max_replans, camera_hz=args.camera_hz)
     keys = Keys(args.namespace)
-    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg, region_nodes=region_nodes))
+    stop = threading.Event()  # one flag: SIGINT also ends the wait for the knowledge service at start
+    return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg, stop=stop, region_nodes=region_nodes),
+                       stop=stop)
 
 
 def format_event(e: Any) -> str:
@@ -81,8 +83,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from schemas import Keys, PlanRequest, TaskKind, TosmError, decode
     from schemas.robot import CancelRequest, TaskEvent, TaskOutcome, TaskReply
     from services.common.client import NoReply, request
-    from services.common.lifecycle import open_session
-    from tosmnav.commands import _client_settings, _fail
+    from services.common.lifecycle import open_session, wait_for_stop
+    from tosmnav.commands import _client_settings, _fail, no_reply
 
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
@@ -121,10 +123,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         try:
             try:
                 reply = request(session, key, msg, TaskReply, 30.0)
-            except NoReply as exc:
-                print(f"no robot gateway answers {key} ({exc.message}): is it running (tosmnav status)?",
-                      file=sys.stderr)
-                return 1
+            except NoReply:
+                raise no_reply(session, keys, key, 30.0) from None
             except TosmError as exc:
                 return _fail(exc)
             verb = "cancel" if args.cancel else "task"
@@ -137,7 +137,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 for e in state["early"]:
                     if e.task_id == reply.task_id:
                         show(e)
-            if not done.wait(args.timeout):
+            if not wait_for_stop(done, args.timeout):  # in slices: Ctrl-C taken by a zenoh thread still ends it
                 print(f"the task did not end within {args.timeout:.0f} s", file=sys.stderr)
                 return 1
         finally:
@@ -149,4 +149,4 @@ def cmd_run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     from tosmnav.cli import main as cli_main
 
-    return cli_main(["gateway", *(sys.argv[1:] if argv is None else argv)])
+    return cli_main(["gateway", *(sys.argv[1:] if argv is None else argv)], own_process=argv is None)

@@ -4,21 +4,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-from schemas import ErrorCode, Keys, TosmError
+from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
-from services.common.lifecycle import install_stop_signals, instance_id, open_session, run_service
+from services.common.lifecycle import (
+    ShutdownWatchdog,
+    install_stop_signals,
+    instance_id,
+    open_session,
+    run_service,
+    wait_for_stop,
+)
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
-__all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses"]
+__all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses", "no_reply"]
 
 log = get_logger("cli")
 
@@ -78,12 +87,21 @@ def cmd_router(args: argparse.Namespace) -> int:
     # a config file's own endpoints (TLS, say) win over the loopback default
     listen = tuple(args.listen) or (() if args.config is not None else ("tcp/127.0.0.1:7447",))
     keys = Keys(args.namespace)
-    with open_session(settings_from(args, mode="router", listen=listen)) as session:
-        token = session.liveliness().declare_token(keys.alive("router", instance_id()))
-        log.info("router ready", extra=kv(zid=str(session.zid()), listen=list(listen)))
-        stop.wait()
-        token.undeclare()
+    watchdog = ShutdownWatchdog("router")
+    try:
+        with open_session(settings_from(args, mode="router", listen=listen)) as session:
+            token = session.liveliness().declare_token(keys.alive("router", instance_id()))
+            log.info("router ready", extra=kv(zid=str(session.zid()), listen=list(listen)))
+            wait_for_stop(stop)
+            watchdog.arm()
+            token.undeclare()
+    finally:
+        watchdog.disarm()
     return 0
+
+
+# what `tosmnav up` starts by default: enough for `tosmnav run` (a gateway) and map updates from sensors
+SITE_SERVICES = ("knowledge", "planner", "gateway", "perception")
 
 
 class SiteProcesses:
@@ -100,14 +118,28 @@ class SiteProcesses:
         self.log_dir = log_dir
         self.extra_args = extra_args or {}
         self.procs: list[tuple[str, subprocess.Popen[bytes]]] = []
+        self.outputs: dict[str, IO[bytes]] = {}
 
     def _spawn(self, name: str, argv: list[str]) -> None:
-        out: Any = subprocess.DEVNULL
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - lives as long as the child
+            out: IO[bytes] = open(self.log_dir / f"{name}.log", "w+b")  # noqa: SIM115 - lives as long as the child
+        else:
+            out = tempfile.TemporaryFile()  # noqa: SIM115 - read back when the child dies
         proc = subprocess.Popen([sys.executable, "-m", "tosmnav", *argv], stdout=out, stderr=out)
         self.procs.append((name, proc))
+        self.outputs[name] = out
+
+    def output_tail(self, name: str, lines: int = 5) -> str:
+        """The last lines a child wrote (its error, when it died), the JSON log's `msg` where it is one."""
+        out = self.outputs.get(name)
+        if out is None:
+            return ""
+        size = os.fstat(out.fileno()).st_size
+        start = max(0, size - 16384)
+        # pread: the child shares this file's offset, which a seek here would move under it
+        tail = os.pread(out.fileno(), size - start, start).decode(errors="replace").splitlines()[-lines:]
+        return "\n".join(f"  {name}: {ln}" for ln in tail if ln.strip())
 
     def start(self) -> None:
         ns = ["--namespace", self.namespace]
@@ -123,7 +155,9 @@ class SiteProcesses:
     def check_alive(self) -> None:
         for name, proc in self.procs:
             if proc.poll() is not None:
-                raise TosmError(f"{name} exited with code {proc.returncode}", ErrorCode.UNAVAILABLE)
+                tail = self.output_tail(name)
+                raise TosmError(f"{name} exited with code {proc.returncode}" + (f":\n{tail}" if tail else ""),
+                                ErrorCode.UNAVAILABLE)
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:
         """SIGINT the services, then the router they talk through; SIGKILL what does not exit."""
@@ -141,6 +175,8 @@ class SiteProcesses:
                     log.warning("did not stop on SIGINT; killing", extra=kv(service=name, pid=proc.pid))
                     proc.kill()
                     codes[name] = proc.wait()
+        for out in self.outputs.values():
+            out.close()
         return codes
 
     def __enter__(self) -> SiteProcesses:
@@ -228,9 +264,48 @@ def cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fail(exc: TosmError) -> int:
-    """An error reply: the service answered and refused (no answer at all raises NoReply)."""
-    print(f"error {exc.code.value}: {exc.message}", file=sys.stderr)
+# the service that serves a key, by the key's first part under the namespace
+_SERVES = {"knowledge": "knowledge", "planner": "planner", "robot": "gateway", "world": "gateway",
+           "perception": "perception"}
+
+
+def no_reply(session: Any, keys: Keys, key: str, timeout: float) -> TosmError:
+    """Why a query got no reply, where that can be told: a router's access control drops a denied
+    query without a word, so if the service that serves `key` is alive, say it may be denied."""
+    parts = key.split("/")
+    rest = parts[len(keys.namespace.split("/")):]
+    service = rest[1] if rest[:1] == ["info"] and len(rest) > 1 else _SERVES.get(rest[0] if rest else "", "")
+    alive = bool(service) and any(
+        r.ok is not None for r in session.liveliness().get(keys.alive(service, "*"), timeout=min(timeout, 2.0)))
+    if alive:
+        return TosmError(f"the {service} service is up but sent no reply to {key} within {timeout:g} s: the "
+                         "router's access control may deny this identity that query (deploy/README.md), or "
+                         "the service is overloaded (try a longer --timeout)", ErrorCode.FORBIDDEN)
+    who = f"no {service} service" if service else "no service"
+    return TosmError(f"{who} answers {key}: is the site up? (tosmnav status)", ErrorCode.UNAVAILABLE)
+
+
+def _get_one(session: Any, key: str, payload: bytes, encoding: str, timeout: float,
+             keys: Keys | None = None) -> tuple[bool, bytes, str]:
+    import zenoh
+
+    for r in session.get(key, payload=payload, encoding=zenoh.Encoding(encoding), timeout=timeout):
+        if r.ok is not None:
+            return True, r.ok.payload.to_bytes(), str(r.ok.encoding)
+        return False, r.err.payload.to_bytes(), str(r.err.encoding)
+    raise no_reply(session, keys or Keys(key.split("/")[0]), key, timeout)
+
+
+def _fail(err: TosmError | bytes) -> int:
+    """An error reply: the service answered and refused (no answer at all is `no_reply`'s)."""
+    if isinstance(err, bytes):
+        try:
+            reply = decode(err, ErrorReply)
+        except TosmError:
+            print(f"error: {err[:500]!r}", file=sys.stderr)
+            return 1
+        err = TosmError(reply.message, reply.code)
+    print(f"error {err.code.value}: {err.message}", file=sys.stderr)
     return 1
 
 
@@ -243,7 +318,7 @@ def cmd_sparql(args: argparse.Namespace) -> int:
         try:
             payload, _enc = request_bytes(session, selector, text.encode(), SPARQL_QUERY, args.timeout)
         except NoReply:
-            raise
+            raise no_reply(session, keys, keys.sparql, args.timeout) from None
         except TosmError as exc:
             return _fail(exc)
     sys.stdout.write(payload.decode() + "\n")
@@ -271,7 +346,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         try:
             reply = request(session, keys.plan, req, PlanReply, args.timeout)
         except NoReply:
-            raise
+            raise no_reply(session, keys, keys.plan, args.timeout) from None
         except TosmError as exc:
             return _fail(exc)
     print(f"{reply.status.value}: {len(reply.behaviors)} behaviors, {reply.duration:.1f} s"
@@ -293,11 +368,14 @@ def cmd_record(args: argparse.Namespace) -> int:
             # ask every service who it is, so that replay --check can rebuild its core
             service_infos(session, keys, timeout=2.0)
             print(f"recording {keys.all} to {args.file} (Ctrl-C stops)", flush=True)
-            stop.wait(args.duration)
+            wait_for_stop(stop, args.duration)
         finally:
             rec.stop()
-    print(f"recorded {rec.count} messages")
+    print(f"recorded {rec.summary()} to {args.file}")
     return 0
+
+
+REPLAY_UNCHECKABLE = 3  # exit code of replay --check on a recording it cannot check (1: differences)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -305,6 +383,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from .replay_check import check_recording
 
         result = check_recording(args.file)
+        if result.refused:
+            print(f"tosmnav replay: cannot check {args.file}: {result.refused}", file=sys.stderr)
+            return REPLAY_UNCHECKABLE
         for d in result.differences:
             print(f"DIFF {d}")
         for k in result.skipped:
@@ -330,6 +411,13 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import print_scenarios
 
     return print_scenarios([s for s in args.only.split(",") if s])
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from bench.__main__ import main as bench_main
+
+    return bench_main([*(["--quick"] if args.quick else []), "--out", str(args.out),
+                       *(["--only", args.only] if args.only else [])])
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

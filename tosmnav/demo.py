@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ from typing import Any
 from schemas import Keys, PlanReply, TosmError, decode
 from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
 from services.common.client import request, service_infos
-from services.common.lifecycle import open_session
+from services.common.lifecycle import open_session, wait_for_stop
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings, free_port
 
@@ -76,7 +77,7 @@ def _execute(session: Any, keys: Keys, scenarios: list[Scenario], timeout: float
                 raise TosmError(f"{req.robot} refused {sc.name}: {reply.reason}")
         deadline = time.monotonic() + timeout
         for sc in scenarios:
-            if not watchers[sc.request.robot].final.wait(max(0.0, deadline - time.monotonic())):
+            if not wait_for_stop(watchers[sc.request.robot].final, max(0.0, deadline - time.monotonic())):
                 raise TosmError(f"{sc.name} did not finish within {timeout:.0f} s")
     finally:
         for s in subs:
@@ -89,7 +90,7 @@ def _report_run(sc: Scenario, w: _Watcher) -> list[str]:
     assert r is not None
     planned = [e for e in w.events if e.kind.value == "planned"]
     fails = [e for e in w.events if e.kind.value == "failure"]
-    print(f"\n{sc.title} — executed by {sc.request.robot} on the simulated fleet")
+    print(f"\n{sc.title}\n  executed by {sc.request.robot} on the simulated fleet")
     for i, e in enumerate(planned):
         label = "first plan" if i == 0 else f"re-plan {i}"
         print(f"  {label} at {e.sim_time:.0f} s: {e.status}" + (f" — {e.reason}" if e.reason else ""))
@@ -101,8 +102,8 @@ def _report_run(sc: Scenario, w: _Watcher) -> list[str]:
     if r.reason:
         print(f"  reason: {r.reason}")
     if r.replans:
-        print("  behaviors executed: " + "; ".join(" ".join(b[2:]) if b[0].startswith(("goto", "move")) else b[0]
-                                                  for b in r.behaviors_done))
+        steps = [" ".join(b[2:4]) if b[0].startswith(("goto", "move")) else b[0] for b in r.behaviors_done]
+        print(textwrap.fill("; ".join(steps), 118, initial_indent="  behaviors executed: ", subsequent_indent="    "))
     return [sc.name, sc.request.robot, r.outcome.value, str(len(r.behaviors_done)), f"{r.replans}",
             f"{r.planned_duration:.0f}", f"{r.sim_duration:.0f}", f"{sc.paper_duration or '—'}"]
 
@@ -159,7 +160,7 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
                     print(f"\nSPARQL over Zenoh — places the map now knows are blocked: {', '.join(names) or 'none'}")
             finally:
                 rec.stop()
-        print(f"recorded {rec.count} messages to {rec_path}")
+        print(f"recorded {rec.summary()} to {rec_path}")
     finally:
         codes = procs.stop()
     if any(codes.values()):
@@ -184,10 +185,14 @@ def run_demo(out: Path, *, port: int = 0) -> int:
     print("\nExecution on the simulated fleet:\n" + _table(RUN_HEADER, run_rows))
     for path in recordings:
         result = check_recording(path)
+        if result.refused:
+            print(f"replay --check {path.name}: cannot check: {result.refused}")
         for d in result.differences:
             print(f"DIFF {d}")
         skipped = f", {len(result.skipped)} keys without a replayable core" if result.skipped else ""
-        print(f"replay --check {path}: {result.checked} replies checked, {len(result.differences)} differences{skipped}")
+        # the file's name only: the directory was printed with the recording, and long ones overflow 120 columns
+        print(f"replay --check {path.name}: {result.checked} replies checked, {len(result.differences)} "
+              f"differences{skipped}")
         failures += 0 if result.ok else 1
     print("\ndemo " + ("passed" if not failures else f"FAILED ({failures} problems)"))
     return 0 if not failures else 1

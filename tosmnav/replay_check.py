@@ -1,7 +1,8 @@
 """`tosmnav replay --check`: feed a recording's requests to fresh pure cores, compare the replies.
 
 The knowledge core is rebuilt from the site the recorded knowledge service announced (its
-ServiceInfo reply), every recorded request is handled again in the order the services answered
+ServiceInfo reply; a recording that starts after the map changed, revision > 0, is refused with the
+reason rather than reported as differences), every recorded request is handled again in the order the services answered
 them, and each reply must equal the recorded one exactly — except the fields a message type
 declares volatile (wall-clock timings), which are masked.
 """
@@ -38,10 +39,11 @@ class CheckResult:
     checked: int
     differences: tuple[Difference, ...]
     skipped: tuple[str, ...] = ()
+    refused: str = ""  # why the recording cannot be checked at all (not a difference: nothing was compared)
 
     @property
     def ok(self) -> bool:
-        return not self.differences and self.checked > 0
+        return not self.refused and not self.differences and self.checked > 0
 
 
 def keymatch(pattern: str, key: str) -> bool:
@@ -192,13 +194,17 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
         if rep.key.startswith(info_prefix + "knowledge/") and rep.ok:
             si = decode(rep.payload, ServiceInfo)
             if si.revision != 0:
-                return CheckResult(0, (Difference(rep.key, rep.qid, f"the recording starts at knowledge revision "
-                                       f"{si.revision}, not 0: record from the services' start to check it"),))
+                return CheckResult(0, (), refused=(
+                    f"the recording starts mid-session, at knowledge revision {si.revision} of site {si.site!r}: "
+                    "the map's earlier changes are not in it, so fresh cores cannot reproduce its replies. "
+                    "Start the recorder before the site's first map update (tosmnav record right after "
+                    "tosmnav up), or replay it without --check"))
             site = si.site
             break
     if not site:
-        return CheckResult(0, (Difference("-", "-", "the recording holds no knowledge ServiceInfo; start the "
-                                          "recorder before the requests (tosmnav record asks for it)"),))
+        return CheckResult(0, (), refused=(
+            "the recording holds no knowledge ServiceInfo (which site, which revision), so there is nothing "
+            "to rebuild the cores from: record with tosmnav record, which asks every service for it"))
     # the databases the recorded knowledge service handed out (each is itself checked below), so that the
     # planner is replayed on exactly the database it planned with, cached or not
     dbs: dict[tuple[str, int], OnDemandDatabase] = {}
@@ -229,8 +235,8 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
     for rep in replies:
         if rep.key.startswith(info_prefix):
             continue
-        q = queries.get((rep.service, rep.qid))
-        if q is None:
+        asked = queries.get((rep.service, rep.qid))
+        if asked is None:
             diffs.append(Difference(rep.key, rep.qid, "reply without its query in the recording"))
             continue
         handler = next((h for pat, h in routes.items() if keymatch(pat, rep.key) or pat == rep.key), None)
@@ -246,9 +252,10 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
                 expected_revision["rev"] = decode(rep.payload, PlanReply).revision
             except DecodeError:
                 pass
-        got = call(handler, Request(key=q.key, payload=q.payload, encoding=q.encoding, parameters=q.parameters))
+        got = call(handler, Request(key=asked.key, payload=asked.payload, encoding=asked.encoding,
+                                    parameters=asked.parameters))
         checked += 1
-        d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got, unordered=_unordered(q, keys))
+        d = compare(Reply(ok=rep.ok, payload=rep.payload, encoding=rep.encoding), got, unordered=_unordered(asked, keys))
         if d:
             diffs.append(Difference(rep.key, rep.qid, d))
     return CheckResult(checked, tuple(diffs), tuple(sorted(set(skipped))))

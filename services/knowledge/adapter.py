@@ -30,6 +30,17 @@ from .terms import Triple
 __all__ = ["knowledge_setup"]
 
 
+class _Flush:
+    """At shutdown, after the last update, write the persistent store to disk."""
+
+    def __init__(self, core: KnowledgeCore, lock: threading.Lock) -> None:
+        self.core, self.lock = core, lock
+
+    def undeclare(self) -> None:
+        with self.lock:
+            self.core.store.flush()
+
+
 class _PoolHandle:
     """Stops the read threads and the reader processes when the service tears its declarations down."""
 
@@ -80,7 +91,8 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                                      run_query=run_query, update_changes=update_changes)
         # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
-        out: list[Any] = [_PoolHandle(pool, read_threads)]
+        # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
+        out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock)]
         out += [serve(session, keys, key, fn, service=service, instance=instance,
                       runner=read if key == keys.sparql else write,
                       executor=read_threads if key == keys.sparql else None)

@@ -1,7 +1,7 @@
 """Zenoh adapter of the perception service.
 
 Subscribes `<ns>/sensors/<robot>/rgbd` (tosm.RgbdFrame), `<ns>/sensors/<robot>/ultrasonic`
-(tosm.UltrasonicScan) and `<ns>/knowledge/events` (tosm.MapChanged: the map to refresh); gets
+(tosm.UltrasonicScan; `<robot>` = `*` when no robots are given) and `<ns>/knowledge/events` (tosm.MapChanged: the map to refresh); gets
 `<ns>/knowledge/ondemand/<robot>` (the robot's places, objects and doors); puts
 `<ns>/perception/objects/<robot>` (tosm.DetectedObjects), `<ns>/perception/door/<door>`
 (tosm.DoorStateReport) and `<ns>/perception/blocked/<robot>` (tosm.BlockedReport); sends
@@ -40,6 +40,7 @@ class PerceptionWorker:
         self.session, self.keys, self.timeout = session, keys, timeout
         self.pub = Publisher(session)
         self.knowledge = KnowledgeClient(session, keys, timeout=timeout)
+        self._make_core = make_core
         self.cores = {r: make_core(r) for r in robots}
         self.stale = {r: True for r in robots}
         self.q: queue.Queue[tuple[str, str, bytes] | None] = queue.Queue(maxsize=32)
@@ -58,10 +59,13 @@ class PerceptionWorker:
             decode(payload, MapChanged)
         except TosmError:
             return
-        for r in self.stale:
+        for r in list(self.stale):  # the worker may add a robot meanwhile
             self.stale[r] = True
 
     def _refresh(self, robot: str) -> None:
+        if robot not in self.cores:  # a robot first seen on the wildcard subscription (no --robots)
+            self.cores[robot] = self._make_core(robot)
+            self.stale[robot] = True
         if not self.stale[robot]:
             return
         self.cores[robot].set_database(self.knowledge.ondemand(robot))
@@ -111,7 +115,9 @@ class PerceptionWorker:
             self.q.put_nowait(None)
         except queue.Full:
             pass  # the worker sees _stopping after the message in hand
-        self.thread.join(timeout=10)
+        self.thread.join(timeout=2.0)  # a frame in hand or a map request in flight ends on its own
+        if self.thread.is_alive():
+            log.warning("worker still busy at shutdown; leaving it", extra=kv(queued=self.q.qsize()))
 
 
 def perception_setup(keys: Keys, robots: tuple[str, ...], config: PerceptionConfig | None = None,
@@ -121,11 +127,11 @@ def perception_setup(keys: Keys, robots: tuple[str, ...], config: PerceptionConf
             r, detector=detector() if detector else None, config=config))
         out: list[Any] = [worker]
         out.append(session.declare_subscriber(keys.events, lambda s: worker.on_event(s.payload.to_bytes())))
-        for r in robots:
+        for r in robots or ("*",):  # no robots: every robot whose sensors publish
             for kind in ("rgbd", "ultrasonic"):
                 out.append(session.declare_subscriber(
                     sensor_key(keys.namespace, r, kind),
-                    lambda s, r=r, kind=kind: worker.enqueue(kind, r, s.payload.to_bytes())))
+                    lambda s, kind=kind: worker.enqueue(kind, str(s.key_expr).split("/")[-2], s.payload.to_bytes())))
 
         out.append(serve_info(session, keys, service, instance))
         return out
