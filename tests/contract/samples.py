@@ -118,6 +118,7 @@ def write_golden() -> None:
 
 from tests.contract.samples_robot import ROBOT_SAMPLES; SAMPLES += ROBOT_SAMPLES  # noqa: E402,E702,I001
 from tests.contract.samples_sensors import SENSOR_SAMPLES; SAMPLES += SENSOR_SAMPLES  # noqa: E402,E702,I001
+from tests.contract.samples_fleet import FLEET_SAMPLES; SAMPLES += FLEET_SAMPLES  # noqa: E402,E702,I001
 
 if __name__ == "__main__":
     write_golden()
