@@ -61,6 +61,7 @@ class Candidate:
     obstacle: Obstacle | None = None
     subject: str = ""  # the place, door or elevator in the way, when the reason names one
     reason: str = ""
+    also: tuple[Obstacle, ...] = ()  # further obstacles the reason names (other ways, each cut too)
 
 
 @message("tosm.SubmitRequest")

@@ -22,7 +22,7 @@ def _imports(path: Path) -> set[str]:
 
 def test_cores_do_not_import_zenoh_or_mcap() -> None:
     offenders = []
-    for svc in ("knowledge", "planner", "perception", "robot_gateway"):
+    for svc in ("knowledge", "planner", "perception", "robot_gateway", "dispatcher"):
         for path in (ROOT / "services" / svc).rglob("*.py"):
             if path.name in ADAPTER_FILES:
                 continue

@@ -1,0 +1,411 @@
+"""The dispatcher's pure core: which robot does which task, when, and what happens when one fails.
+
+    core = DispatcherCore(planner=planner_core.plan, clock=lambda: sim_seconds)
+    reply, effects = core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="room311"))
+
+No I/O: the planner is injected, and every call returns the `Effects` the adapter carries out
+(events to put, tasks to start on robots, tasks to cancel). Decisions:
+
+- A submitted task goes to the live robot that finishes it soonest (fewest missed deadlines
+  first, then the earliest finish, then the least delay it causes to lower-priority tasks behind
+  it), at its place in that robot's queue: after every task of the same or a higher priority.
+  Assigned tasks stay on their robot (no re-shuffling of the queues when new tasks arrive).
+- Its cost is the planner's optimal duration from where the robot will be when the tasks ahead
+  are done. Every robot of the site is asked; the reply lists each with its cost or obstacle.
+- A robot that leaves the bus gives all its tasks back; a task its robot fails (or refuses) goes
+  back without that robot; each is placed again, highest priority first, with an event saying why.
+  No live robot able: `queued` until one comes; no robot at all (or `max_attempts`): `failed`.
+- Estimates are kept per task and reused while the task's start place is unchanged; they are
+  estimates: the robot plans again when it starts the task, on the map of that moment.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from schemas.fleet import (
+    AllocateReply,
+    AllocateRequest,
+    Candidate,
+    FleetCancelReply,
+    FleetCancelRequest,
+    FleetTaskState,
+    Obstacle,
+    SubmitReply,
+    SubmitRequest,
+    SubmitStatus,
+    TaskList,
+    TasksRequest,
+)
+from schemas.messages import PlanRequest
+from schemas.robot import TaskEvent, TaskOutcome
+
+from .batch import allocate_batch
+from .costs import Costs, NoLeg, Planner, plan_request
+from .obstacles import PlaceKinds
+from .table import TERMINAL, Effects, Entry, TaskTable
+
+__all__ = ["DispatcherCore", "RobotView"]
+
+_S = FleetTaskState
+
+
+@dataclass
+class RobotView:
+    robot: str
+    place: str = ""  # "" until known: the planner then uses the map's isLocatedAt
+    home: str = ""
+    live: bool = False
+    current: str | None = None  # the task it is starting or executing
+    queue: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Option:
+    cand: Candidate
+    queue: tuple[str, ...] = ()  # the robot's queue with the task in it
+    times: tuple[tuple[str, float, float, str, str, float], ...] = ()  # (tid, start, finish, from, end, dur)
+    delay: float = 0.0
+    ahead: int = 0  # tasks before it on the robot (the current one included)
+
+
+def _f(x: float | None) -> str:
+    return "?" if x is None else f"{x:.0f} s"
+
+
+class DispatcherCore:
+    def __init__(self, planner: Planner, *, clock: Callable[[], float], places: PlaceKinds | None = None,
+                 prefix: str = "t", max_attempts: int = 3) -> None:
+        self.planner = planner
+        self.clock = clock
+        self.places: PlaceKinds = places or {}
+        self.table = TaskTable(prefix)
+        self.robots: dict[str, RobotView] = {}
+        self.max_attempts = max_attempts
+
+    # ------------------------------------------------------------------------------ robots
+
+    def know_robots(self, names: list[str] | tuple[str, ...]) -> None:
+        """Robots of the site (from the map), live or not: they are considered and explained."""
+        for n in names:
+            self.robots.setdefault(n, RobotView(robot=n))
+
+    def robot_seen(self, robot: str, place: str = "") -> Effects:
+        v = self.robots.setdefault(robot, RobotView(robot=robot))
+        if place and v.current is None:
+            v.place = place
+        if place and not v.home:
+            v.home = place
+        if v.live:
+            return Effects()
+        v.live = True
+        return self._retry_pool(f"{robot} joined the fleet")
+
+    def robot_lost(self, robot: str, reason: str) -> Effects:
+        v = self.robots.get(robot)
+        eff = Effects()
+        if v is None or not v.live:
+            return eff
+        v.live = False
+        back = ([v.current] if v.current else []) + v.queue
+        if v.current:
+            eff.cancels.append((robot, v.current))
+        v.current, v.queue = None, []
+        for tid in self._by_priority(back):
+            self._place(self.table.get(tid), eff, why=f"{robot} {reason}", previous=robot)
+        return eff.extend(self._dispatch())
+
+    def live(self) -> list[str]:
+        return sorted(r for r, v in self.robots.items() if v.live)
+
+    # ----------------------------------------------------------------------------- submit
+
+    def submit(self, req: SubmitRequest) -> tuple[SubmitReply, Effects]:
+        old = self.table.known(req)
+        if old is not None and old.reply is not None:
+            r = old.reply
+            return SubmitReply(task_id=r.task_id, status=r.status, robot=old.robot, estimate_start=old.estimate_start,
+                               estimate_finish=old.estimate_finish, reason=r.reason, candidates=r.candidates,
+                               duplicate=True), Effects()
+        entry = self.table.add(req, self.clock())
+        eff = Effects()
+        status, cands = self._place(entry, eff, why="submitted")
+        entry.reply = SubmitReply(task_id=entry.task_id, status=status, robot=entry.robot,
+                                  estimate_start=entry.estimate_start, estimate_finish=entry.estimate_finish,
+                                  reason=entry.reason, candidates=cands)
+        return entry.reply, eff.extend(self._dispatch())
+
+    def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
+        if req.robot:
+            return [self.robots.get(req.robot, RobotView(robot=req.robot))]
+        return [self.robots[r] for r in sorted(self.robots)]
+
+    def _place(self, entry: Entry, eff: Effects, *, why: str, previous: str = "") -> tuple[SubmitStatus,
+                                                                                         tuple[Candidate, ...]]:
+        """Choose a robot for a task and put it in that robot's queue (or the pool, or fail it)."""
+        now = self.clock()
+        costs = self._costs({entry.task_id: entry.request})
+        options = [self._option(entry, v, costs, now) for v in self._robots_for(entry.request)]
+        cands = tuple(o.cand for o in options)
+        ok = [o for o in options if o.cand.feasible]
+        if ok:
+            dl = entry.request.deadline
+
+            def key(o: _Option) -> tuple[bool, float, float, str]:
+                fin = o.cand.finish or 0.0
+                return (dl is not None and fin > dl + 1e-9, fin, o.delay, o.cand.robot)
+
+            best = min(ok, key=key)
+            robot = best.cand.robot
+            v = self.robots[robot]
+            old_times = {tid: self.table.get(tid).estimate_finish for tid in v.queue}
+            v.queue = list(best.queue)
+            self._apply_times(best.times)
+            reason = f"{why}: " + self._explain(best, cands)
+            if dl is not None and (best.cand.finish or 0.0) > dl + 1e-9:
+                reason += f"; misses its deadline {_f(dl)} by {_f((best.cand.finish or 0.0) - dl)}: no robot finishes sooner"
+            eff.events.append(self.table.move(entry, _S.ASSIGNED, now, robot=robot, reason=reason, previous=previous))
+            for tid, old in old_times.items():
+                e = self.table.get(tid)
+                if old is not None and e.estimate_finish is not None and abs(e.estimate_finish - old) > 1e-6:
+                    eff.events.append(self.table.move(e, _S.ASSIGNED, now, reason=f"estimates moved: {entry.task_id} "
+                                                      f"(priority {entry.request.priority}) goes ahead"))
+            return SubmitStatus.ASSIGNED, cands
+        entry.estimate_start = entry.estimate_finish = None
+        offline = [o for o in options if o.cand.obstacle is Obstacle.ROBOT and o.cand.duration is not None]
+        if offline and entry.attempts < self.max_attempts:
+            names = ", ".join(o.cand.robot for o in offline)
+            reason = f"{why}: waiting for a robot that can do it to come back ({names})"
+            if entry.state is not _S.QUEUED or entry.reason != reason or not entry.history:
+                eff.events.append(self.table.move(entry, _S.QUEUED, now, robot="", reason=reason, previous=previous))
+            return SubmitStatus.QUEUED, cands
+        if entry.attempts >= self.max_attempts:
+            reason = f"{why}: given up after {entry.attempts} attempts"
+        else:
+            reason = f"{why}: no robot can do it: " + self._obstacles(cands)
+        eff.events.append(self.table.move(entry, _S.FAILED, now, robot="", reason=reason, previous=previous))
+        return SubmitStatus.REFUSED, cands
+
+    def _option(self, entry: Entry, v: RobotView, costs: Costs, now: float) -> _Option:
+        r = v.robot
+        if r in entry.excluded:
+            return _Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
+                                     reason=f"{r} already failed or refused this task"))
+        if r not in self.robots:
+            return _Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
+                                     reason=f"no robot {r} in the fleet (robots: {', '.join(sorted(self.robots))})"))
+        prio = entry.request.priority
+        pos = 0
+        for i, tid in enumerate(v.queue):
+            if self.table.get(tid).request.priority >= prio:
+                pos = i + 1
+        seq = (*v.queue[:pos], entry.task_id, *v.queue[pos:])
+        times = self._timeline(v, seq, costs, now, new=entry.task_id)
+        if isinstance(times, NoLeg):
+            c = times.candidate(r, v.place)
+            return _Option(c)
+        mine = next(t for t in times if t[0] == entry.task_id)
+        delay = sum(t[2] - (self.table.get(t[0]).estimate_finish or t[2]) for t in times[seq.index(entry.task_id) + 1:])
+        cand = Candidate(robot=r, feasible=v.live, start=mine[1], finish=mine[2], duration=mine[5],
+                         from_place=mine[3])
+        if not v.live:
+            cand = Candidate(robot=r, feasible=False, duration=mine[5], from_place=mine[3], obstacle=Obstacle.ROBOT,
+                             subject=r, reason=f"{r} is not on the bus (it could do it in {_f(mine[5])})")
+        return _Option(cand, queue=seq, times=times, delay=delay, ahead=pos + (v.current is not None))
+
+    def _timeline(self, v: RobotView, seq: tuple[str, ...] | list[str], costs: Costs, now: float,
+                  new: str = "") -> tuple[tuple[str, float, float, str, str, float], ...] | NoLeg:
+        """When and from where each task of a robot's queue would run (or why one cannot)."""
+        t, place = now, v.place
+        if v.current is not None:
+            cur = self.table.get(v.current)
+            t = max(now, cur.estimate_finish if cur.estimate_finish is not None else now)
+            place = cur.end_place or place
+        out = []
+        for tid in seq:
+            e = self.table.get(tid) if tid != new else None
+            if e is not None and e.from_place == place and e.estimate_start is not None \
+                    and e.estimate_finish is not None:  # unchanged start: reuse the estimate
+                d, end = e.estimate_finish - e.estimate_start, e.end_place
+            else:
+                if tid not in costs.tasks:
+                    costs.tasks[tid] = self.table.get(tid).request
+                leg = costs.leg(v.robot, place, tid)
+                if isinstance(leg, NoLeg):
+                    if tid != new:
+                        return NoLeg(Obstacle.ROUTE, tid, f"{tid}, behind it in {v.robot}'s queue, would have no plan "
+                                                         f"from {place or 'its place'}: {leg.reason}")
+                    return leg
+                d, end = leg.duration, leg.end
+            out.append((tid, t, t + d, place, end, d))
+            t, place = t + d, end
+        return tuple(out)
+
+    def _apply_times(self, times: tuple[tuple[str, float, float, str, str, float], ...]) -> None:
+        for tid, s, f, frm, end, _d in times:
+            e = self.table.get(tid)
+            e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
+
+    def _costs(self, tasks: Mapping[Any, SubmitRequest]) -> Costs:
+        return Costs(self.planner, dict(tasks), places=self.places,
+                     homes={r: v.home for r, v in self.robots.items() if v.home})
+
+    @staticmethod
+    def _explain(best: _Option, cands: tuple[Candidate, ...]) -> str:
+        c, ahead = best.cand, best.ahead
+        text = (f"{c.robot} finishes soonest, at {_f(c.finish)} ({_f(c.duration)} of plan from "
+                f"{c.from_place or 'where it is'}" + (f", after {ahead} task(s) ahead" if ahead else "") + ")")
+        others = [f"{o.robot} at {_f(o.finish)}" for o in cands if o.feasible and o.robot != c.robot]
+        if others:
+            text += "; then " + ", ".join(others)
+        if any(not o.feasible for o in cands):
+            text += "; cannot: " + DispatcherCore._obstacles(cands)
+        return text
+
+    @staticmethod
+    def _obstacles(cands: tuple[Candidate, ...]) -> str:
+        parts = []
+        for o in cands:
+            if o.feasible:
+                continue
+            kind = o.obstacle.value if o.obstacle else "other"
+            parts.append(f"{o.robot}: {kind}{' ' + o.subject if o.subject else ''} ({o.reason})")
+        return "; ".join(parts) or "no robots in the fleet"
+
+    def _by_priority(self, tids: list[str]) -> list[str]:
+        order = {tid: i for i, tid in enumerate(self.table.entries)}
+        return sorted(tids, key=lambda t: (-self.table.get(t).request.priority, order[t]))
+
+    def _retry_pool(self, why: str) -> Effects:
+        eff = Effects()
+        for tid in self._by_priority([e.task_id for e in self.table.select(states=(_S.QUEUED,))]):
+            self._place(self.table.get(tid), eff, why=why)
+        return eff.extend(self._dispatch())
+
+    # --------------------------------------------------------------------------- execution
+
+    def _dispatch(self) -> Effects:
+        eff = Effects()
+        for r in sorted(self.robots):
+            v = self.robots[r]
+            if v.live and v.current is None and v.queue:
+                tid = v.queue.pop(0)
+                v.current = tid
+                e = self.table.get(tid)
+                e.attempts += 1
+                eff.starts.append((r, tid))
+        return eff
+
+    def start_request(self, task_id: str) -> PlanRequest:
+        """What to send to the robot's task key: the task, planned by the robot from where it is."""
+        e = self.table.get(task_id)
+        return plan_request(e.request, e.robot, None, self.robots[e.robot].home or None, request_id=task_id)
+
+    def start_answer(self, robot: str, task_id: str, accepted: bool, reason: str = "") -> Effects:
+        e = self.table.get(task_id)
+        v = self.robots.get(robot)
+        if v is None or v.current != task_id or e.robot != robot:
+            return Effects()
+        now = self.clock()
+        if accepted:
+            if e.state is _S.EXECUTING:
+                return Effects()
+            dur = (e.estimate_finish or now) - (e.estimate_start or now)
+            e.estimate_start, e.estimate_finish = now, now + dur
+            return Effects(events=[self.table.move(e, _S.EXECUTING, now, reason=f"{robot} started it")])
+        v.current = None
+        e.excluded.add(robot)
+        eff = Effects()
+        self._place(e, eff, why=f"{robot} refused it ({reason})", previous=robot)
+        return eff.extend(self._dispatch())
+
+    def robot_event(self, ev: TaskEvent) -> Effects:
+        """Follow the robot's task events: started, and how it ended."""
+        e = self.table.entries.get(ev.task_id)
+        v = self.robots.get(ev.robot)
+        if e is None or v is None or v.current != ev.task_id or e.robot != ev.robot:
+            return Effects()  # not ours, or a task that has moved on to another robot
+        if not ev.final:
+            if e.state is _S.ASSIGNED:
+                return self.start_answer(ev.robot, ev.task_id, True)
+            return Effects()
+        now = self.clock()
+        res = ev.result
+        outcome = res.outcome if res is not None else TaskOutcome.FAILED
+        v.current = None
+        if res is not None and res.place:
+            v.place = res.place
+        eff = Effects()
+        why = res.reason if res is not None and res.reason else ev.reason
+        if outcome is TaskOutcome.SUCCEEDED:
+            e.estimate_finish = now
+            eff.events.append(self.table.move(e, _S.SUCCEEDED, now, reason=f"{ev.robot} finished it at {v.place}"))
+        elif outcome is TaskOutcome.CANCELLED:
+            eff.events.append(self.table.move(e, _S.CANCELLED, now, reason="cancelled by request" if e.cancelling
+                                              else f"cancelled on {ev.robot}: {why}"))
+        else:
+            e.excluded.add(ev.robot)
+            self._place(e, eff, why=f"{ev.robot} could not finish it ({outcome.value}: {why})", previous=ev.robot)
+        self._reestimate(v, eff)
+        return eff.extend(self._dispatch())
+
+    def _reestimate(self, v: RobotView, eff: Effects) -> None:
+        if not v.queue:
+            return
+        now = self.clock()
+        times = self._timeline(v, v.queue, self._costs({}), now)
+        if isinstance(times, NoLeg):
+            return  # the robot will plan each task when it starts it; keep the estimates
+        for tid, s, f, frm, end, _d in times:
+            e = self.table.get(tid)
+            moved = e.estimate_start is None or abs(s - e.estimate_start) > 1.0
+            e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
+            if moved:
+                eff.events.append(self.table.move(e, _S.ASSIGNED, now, reason=e.reason))
+
+    # ------------------------------------------------------------------------ cancel, list
+
+    def cancel(self, req: FleetCancelRequest) -> tuple[FleetCancelReply, Effects]:
+        e = self.table.get(req.task_id)
+        now = self.clock()
+        why = req.reason or "cancelled by request"
+        if e.state in TERMINAL:
+            return FleetCancelReply(task_id=e.task_id, cancelled=False, state=e.state,
+                                    reason=f"the task is already {e.state.value}"), Effects()
+        v = self.robots.get(e.robot)
+        if v is not None and v.current == e.task_id:
+            e.cancelling = True
+            return (FleetCancelReply(task_id=e.task_id, cancelled=True, state=e.state,
+                                     reason=f"{e.robot} was asked to stop; the final event follows"),
+                    Effects(cancels=[(e.robot, e.task_id)]))
+        eff = Effects()
+        if v is not None and e.task_id in v.queue:
+            v.queue.remove(e.task_id)
+            self._reestimate(v, eff)
+        eff.events.append(self.table.move(e, _S.CANCELLED, now, reason=why))
+        return FleetCancelReply(task_id=e.task_id, cancelled=True, state=e.state, reason=why), eff
+
+    def tasks(self, req: TasksRequest) -> TaskList:
+        return TaskList(tasks=tuple(e.record() for e in self.table.select(req.task_ids, req.states, req.robot)),
+                        now=self.clock(), robots=tuple(self.live()))
+
+    def allocate(self, req: AllocateRequest) -> AllocateReply:
+        """A dry run over a batch: nothing in the table or the queues changes."""
+        now = self.clock()
+        names = list(req.robots) or self.live()
+        frees = []
+        for r in names:
+            v = self.robots.get(r, RobotView(robot=r))
+            t, place = now, v.place
+            if not req.idle:
+                tl = self._timeline(v, v.queue, self._costs({}), now)
+                if not isinstance(tl, NoLeg) and tl:
+                    t, place = tl[-1][2], tl[-1][4]
+                elif v.current is not None:
+                    cur = self.table.get(v.current)
+                    t, place = max(now, cur.estimate_finish or now), cur.end_place or place
+            frees.append((r, t, place))
+        return allocate_batch(self._costs(dict(enumerate(req.tasks))), req.tasks, frees, now=now)
+

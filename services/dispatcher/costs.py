@@ -1,0 +1,101 @@
+"""What a task costs a robot: its optimal plan duration from where the robot will be.
+
+The planner is injected (`Planner`: PlanRequest -> PlanReply), so this module does no I/O. A
+`Costs` lives for one allocation and asks each (robot, start, task) once. A task's end place is
+where the next task of the same robot starts: the goal of a guidance or delivery, home after a
+`return_home`, else the last place the plan moves to.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from schemas.fleet import Candidate, Obstacle, SubmitRequest
+from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
+
+from .obstacles import PlaceKinds, classify
+
+__all__ = ["Planner", "Leg", "NoLeg", "Costs", "plan_request", "end_place", "MOVES"]
+
+Planner = Callable[[PlanRequest], PlanReply]
+#: behaviors that move the robot: (r, from, to, ...)
+MOVES = frozenset({"goto_place", "goto_place_through_doorway", "move_floor_using_elevator"})
+_SOLVED = (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
+
+
+@dataclass(frozen=True)
+class Leg:
+    duration: float
+    end: str
+
+
+@dataclass(frozen=True)
+class NoLeg:
+    obstacle: Obstacle
+    subject: str
+    reason: str
+    also: tuple[Obstacle, ...] = ()
+
+    def candidate(self, robot: str, start: str) -> Candidate:
+        return Candidate(robot=robot, feasible=False, from_place=start, obstacle=self.obstacle, subject=self.subject,
+                         reason=self.reason, also=self.also)
+
+
+def plan_request(task: SubmitRequest, robot: str, start: str | None, home: str | None,
+                 request_id: str = "") -> PlanRequest:
+    return PlanRequest(robot=robot, task=task.task, goal=task.goal, stuff=task.stuff, pickup=task.pickup,
+                       places=task.places, region=task.region, return_home=task.return_home, start=start,
+                       home=home if task.return_home else None, assigned_at=task.assigned_at, request_id=request_id)
+
+
+def end_place(task: SubmitRequest, start: str, home: str | None, reply: PlanReply) -> str:
+    if task.return_home:
+        return home or start
+    if task.task in (TaskKind.GUIDANCE, TaskKind.DELIVERY) and task.goal:
+        return task.goal
+    for b in reversed(reply.behaviors):
+        if b and b[0] in MOVES and len(b) >= 4:
+            return b[3]
+    return start
+
+
+class Costs:
+    """Memoised legs of one allocation: (robot, start place, task key) -> Leg or NoLeg.
+
+    `tasks` maps a key (an index of the batch, or a task id) to the task. A start of "" means
+    "where the map says the robot is" (the planner uses its isLocatedAt)."""
+
+    def __init__(self, planner: Planner, tasks: Mapping[Any, SubmitRequest], *,
+                 places: PlaceKinds,
+                 homes: Mapping[str, str]) -> None:
+        self.planner = planner
+        self.tasks: dict[Hashable, SubmitRequest] = dict(tasks)
+        self.places = places
+        self.homes = homes
+        self.plans = 0
+        self._memo: dict[tuple[str, str, Hashable], Leg | NoLeg] = {}
+
+    def leg(self, robot: str, start: str, j: Hashable) -> Leg | NoLeg:
+        key = (robot, start, j)
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit
+        task = self.tasks[j]
+        home = self.homes.get(robot) or None
+        reply = self.planner(plan_request(task, robot, start or None, home))
+        self.plans += 1
+        out: Leg | NoLeg
+        if reply.status in _SOLVED:
+            out = Leg(duration=reply.duration, end=end_place(task, start, home, reply))
+        else:
+            f = classify(reply, self.places)
+            out = NoLeg(obstacle=f.obstacle, subject=f.subject, reason=reply.reason or reply.status.value, also=f.also)
+        self._memo[key] = out
+        return out
+
+    def duration(self, robot: str, start: str, j: Hashable) -> tuple[float, str] | None:
+        """The allocator's view: (duration, end place), or None when the robot cannot."""
+        leg = self.leg(robot, start, j)
+        return (leg.duration, leg.end) if isinstance(leg, Leg) else None

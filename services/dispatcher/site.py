@@ -1,0 +1,46 @@
+"""What the dispatcher asks the knowledge service about the site (SPARQL), and how it reads the answers.
+
+The robots of the site (instances of tosm:Robot, live or not, so that refusals can name them)
+and the kind of every place (to tell a doorway from an elevator, and a place outside a robot's
+area from one that does not exist). Pure: the adapter sends the query, these parse the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+
+from schemas.errors import ErrorCode, TosmError
+
+from .obstacles import PlaceKinds
+
+__all__ = ["ROBOTS_QUERY", "PLACES_QUERY", "robot_names", "place_kinds"]
+
+_TOSM = "https://w3id.org/tosmnav/tosm#"
+ROBOTS_QUERY = f"SELECT DISTINCT ?r WHERE {{ GRAPH ?g {{ ?r a <{_TOSM}Robot> }} }} ORDER BY ?r"
+PLACES_QUERY = (f"PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#> SELECT DISTINCT ?p ?c WHERE "
+                f"{{ GRAPH ?g {{ ?p a ?c }} . ?c rdfs:subClassOf* <{_TOSM}Place> }}")
+
+
+def _local(iri: str) -> str:
+    return iri.rsplit("#", 1)[-1]
+
+
+def _rows(body: bytes) -> list[dict[str, dict[str, str]]]:
+    try:
+        rows = json.loads(body)["results"]["bindings"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise TosmError(f"the knowledge service's SPARQL answer is not SPARQL JSON results: {exc!r}",
+                        ErrorCode.INTERNAL) from None
+    return list(rows)
+
+
+def robot_names(body: bytes) -> tuple[str, ...]:
+    return tuple(sorted({_local(b["r"]["value"]) for b in _rows(body) if "r" in b}))
+
+
+def place_kinds(body: bytes) -> PlaceKinds:
+    out: dict[str, set[str]] = {}
+    for b in _rows(body):
+        if "p" in b and "c" in b:
+            out.setdefault(_local(b["p"]["value"]), set()).add(_local(b["c"]["value"]))
+    return {p: tuple(sorted(c)) for p, c in out.items()}

@@ -1,0 +1,118 @@
+"""The dispatcher's task table: one entry per task, its state history, and the events it puts.
+
+Idempotent submission: a client id maps to one task; the same id with the same task returns that
+task, with a different task it is refused (a client bug, not a retry).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from schemas.errors import ErrorCode, TosmError
+from schemas.fleet import FleetEvent, FleetTask, FleetTaskState, StateChange, SubmitReply, SubmitRequest
+
+__all__ = ["Entry", "TaskTable", "TERMINAL", "Effects"]
+
+TERMINAL = frozenset({FleetTaskState.SUCCEEDED, FleetTaskState.FAILED, FleetTaskState.CANCELLED})
+
+
+@dataclass
+class Effects:
+    """What the adapter must do after a core call: put events, start tasks on robots, cancel them."""
+
+    events: list[FleetEvent] = field(default_factory=list)
+    starts: list[tuple[str, str]] = field(default_factory=list)  # (robot, task_id): send its PlanRequest
+    cancels: list[tuple[str, str]] = field(default_factory=list)  # (robot, task_id)
+
+    def extend(self, other: Effects) -> Effects:
+        self.events += other.events
+        self.starts += other.starts
+        self.cancels += other.cancels
+        return self
+
+
+@dataclass
+class Entry:
+    task_id: str
+    request: SubmitRequest
+    state: FleetTaskState
+    submitted_at: float
+    robot: str = ""
+    updated_at: float = 0.0
+    estimate_start: float | None = None
+    estimate_finish: float | None = None
+    from_place: str = ""
+    end_place: str = ""
+    reason: str = ""
+    attempts: int = 0
+    excluded: set[str] = field(default_factory=set)  # robots that failed or refused it
+    history: list[StateChange] = field(default_factory=list)
+    reply: SubmitReply | None = None
+    seq: int = 0
+    cancelling: bool = False
+
+    def record(self) -> FleetTask:
+        return FleetTask(task_id=self.task_id, request=self.request, state=self.state, robot=self.robot,
+                         submitted_at=self.submitted_at, updated_at=self.updated_at,
+                         estimate_start=self.estimate_start, estimate_finish=self.estimate_finish,
+                         reason=self.reason, attempts=self.attempts, history=tuple(self.history))
+
+
+class TaskTable:
+    def __init__(self, prefix: str = "t") -> None:
+        self.prefix = prefix
+        self.entries: dict[str, Entry] = {}
+        self._by_client: dict[str, str] = {}
+        self._count = 0
+
+    def known(self, request: SubmitRequest) -> Entry | None:
+        """The task a client id already names (None: a new task). Same id, other task: refused."""
+        if not request.id:
+            return None
+        tid = self._by_client.get(request.id)
+        if tid is None:
+            return None
+        entry = self.entries[tid]
+        if entry.request != request:
+            raise TosmError(f"id {request.id!r} names task {tid}, a different task; use a new id for a new task",
+                            ErrorCode.BAD_REQUEST)
+        return entry
+
+    def add(self, request: SubmitRequest, now: float) -> Entry:
+        self._count += 1
+        entry = Entry(task_id=f"{self.prefix}-{self._count}", request=request, state=FleetTaskState.QUEUED,
+                      submitted_at=now, updated_at=now)
+        self.entries[entry.task_id] = entry
+        if request.id:
+            self._by_client[request.id] = entry.task_id
+        return entry
+
+    def get(self, task_id: str) -> Entry:
+        entry = self.entries.get(task_id)
+        if entry is None:
+            raise TosmError(f"no fleet task {task_id!r} (see {self.prefix}-<n> ids in submit replies)",
+                            ErrorCode.NOT_FOUND)
+        return entry
+
+    def move(self, entry: Entry, state: FleetTaskState, now: float, *, robot: str | None = None,
+             reason: str = "", previous: str = "") -> FleetEvent:
+        """Change a task's state (or re-announce it with new estimates) and return its event."""
+        if robot is not None:
+            entry.robot = robot
+        entry.state = state
+        entry.updated_at = now
+        entry.reason = reason
+        last = entry.history[-1] if entry.history else None
+        if last is None or (last.state, last.robot, last.reason) != (state, entry.robot, reason):
+            entry.history.append(StateChange(state=state, at=now, robot=entry.robot, reason=reason))
+        entry.seq += 1
+        return FleetEvent(task_id=entry.task_id, seq=entry.seq, state=state, at=now, robot=entry.robot,
+                          previous_robot=previous, reason=reason, estimate_start=entry.estimate_start,
+                          estimate_finish=entry.estimate_finish, final=state in TERMINAL)
+
+    def select(self, task_ids: Iterable[str] = (), states: Iterable[FleetTaskState] = (),
+               robot: str = "") -> list[Entry]:
+        ids, sts = set(task_ids), set(states)
+        return [e for e in self.entries.values()
+                if (not ids or e.task_id in ids) and (not sts or e.state in sts) and (not robot or e.robot == robot)]

@@ -1,0 +1,149 @@
+"""On real sites, with the real planner in-process: tasks go only to robots that can do them, and a
+refusal names each robot's obstacle, checked against what the map says about that robot."""
+
+from __future__ import annotations
+
+import random
+from functools import cache
+
+import pytest
+
+from schemas import OnDemandDatabase, PlanRequest, TaskKind
+from schemas.fleet import Obstacle, SubmitReply, SubmitRequest, SubmitStatus
+from services.dispatcher.core import DispatcherCore
+from services.dispatcher.site import PLACES_QUERY, ROBOTS_QUERY, place_kinds, robot_names
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+from services.planner.core import PlannerCore
+
+GEN = "gen:buildings=2,floors=2,rooms=4,grid=3x3,seed=3"
+
+
+@cache
+def _turtle(site: str) -> str:
+    return resolve_site(site).turtle
+
+
+def _fleet(site: str) -> tuple[KnowledgeCore, DispatcherCore]:
+    kc = KnowledgeCore(_turtle(site), site_name=site)
+    core = DispatcherCore(PlannerCore(ondemand=kc.ondemand).plan, clock=lambda: 0.0,
+                          places=place_kinds(kc.query(PLACES_QUERY).body))
+    robots = robot_names(kc.query(ROBOTS_QUERY).body)
+    assert list(robots) == kc.robots()
+    core.know_robots(robots)
+    for r in robots:
+        core.robot_seen(r, kc.ondemand(r).located_at or "")
+    return kc, core
+
+
+def _check_obstacle(kc: KnowledgeCore, db: OnDemandDatabase, ob: Obstacle | None, subject: str) -> None:
+    """The obstacle agrees with the map (not with the planner's wording)."""
+    places = {p.name: p for p in db.places}
+    site = place_kinds(kc.query(PLACES_QUERY).body)
+    if ob is Obstacle.UNKNOWN_PLACE:
+        assert subject not in site
+    elif ob is Obstacle.AREA:
+        assert subject in site and subject not in db.can_working_at
+    elif ob is Obstacle.WIDTH:
+        p = places[subject]
+        assert db.footprint is not None and p.entrance_size is not None and p.entrance_size < db.footprint
+    elif ob is Obstacle.DOOR:
+        assert subject in site or any(o.name == subject and "Door" in " ".join(o.classes) for o in db.objects)
+    elif ob is Obstacle.ELEVATOR:
+        assert any(c.endswith("Elevator") for c in site[subject])
+    elif ob is Obstacle.HOURS:
+        assert places[subject].available_start is not None or places[subject].available_end is not None
+    else:
+        assert ob in (Obstacle.ROUTE, Obstacle.BLOCKED, Obstacle.TASK), ob
+
+
+def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: SubmitReply) -> None:
+    fresh = PlannerCore(ondemand=kc.ondemand)
+    for c in rep.candidates:
+        home = core.robots[c.robot].home if req.return_home else None
+        plan = fresh.plan(PlanRequest(robot=c.robot, task=req.task, goal=req.goal, stuff=req.stuff,
+                                      places=req.places, region=req.region, start=c.from_place or None,
+                                      return_home=req.return_home, home=home))
+        if c.feasible:
+            assert plan.status.value.startswith("solved"), (c, plan.reason)
+            assert c.duration == pytest.approx(plan.duration)
+        else:
+            assert not plan.status.value.startswith("solved"), c
+            assert c.obstacle is not None and c.reason
+            _check_obstacle(kc, kc.ondemand(c.robot), c.obstacle, c.subject)
+    if rep.status is SubmitStatus.ASSIGNED:
+        chosen = next(c for c in rep.candidates if c.robot == rep.robot)
+        assert chosen.feasible
+        assert chosen.finish == min(c.finish for c in rep.candidates if c.feasible and c.finish is not None)
+        assert rep.robot in rep.reason
+    else:
+        assert rep.status is SubmitStatus.REFUSED
+        assert {c.robot for c in rep.candidates} == set(kc.robots())
+        for c in rep.candidates:
+            assert f"{c.robot}: {c.obstacle.value if c.obstacle else ''}" in rep.reason
+
+
+def test_paper_site_named_obstacles() -> None:
+    kc, core = _fleet("paper")
+    want = {  # task -> the obstacle of each robot that cannot (robots not named can)
+        ("guidance", "room311"): {"smartcookie1": Obstacle.AREA},
+        ("delivery", "road8"): {"kirobot1": Obstacle.AREA, "nrlab02_1": Obstacle.AREA},
+        ("guidance", "room999"): dict.fromkeys(kc.robots(), Obstacle.UNKNOWN_PLACE),
+        ("guidance", "room215"): {"nrlab02_1": Obstacle.WIDTH, "smartcookie1": Obstacle.AREA},
+        ("guidance", "room123"): {"kirobot1": Obstacle.DOOR, "nrlab02_1": Obstacle.DOOR, "nrlab04_1": Obstacle.DOOR,
+                                  "smartcookie1": Obstacle.AREA},
+    }
+    for (kind, goal), obstacles in want.items():
+        req = SubmitRequest(task=TaskKind(kind), goal=goal, stuff="stuff1" if kind == "delivery" else None)
+        rep, _eff = core.submit(req)
+        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible}
+        assert got == obstacles, (goal, rep.reason)
+        _verify(kc, core, req, rep)
+        if len(obstacles) == len(kc.robots()):
+            assert rep.status is SubmitStatus.REFUSED and rep.robot == ""
+        else:
+            assert rep.status is SubmitStatus.ASSIGNED and rep.robot not in obstacles
+
+
+def test_paper_site_hours() -> None:
+    kc, core = _fleet("paper")
+    # doorway121 (7-22 h) is nrlab04_1's way out of building1 at corridor17; at 23.5 h it is closed
+    core.robot_seen("nrlab04_1")
+    core.robots["nrlab04_1"].place = "corridor17"
+    rep, _ = core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="sidewalk1", robot="nrlab04_1", assigned_at=23.5))
+    [c] = rep.candidates
+    # the way out through doorway121 is cut by its hours (the other ways by a door and the elevators)
+    assert rep.status is SubmitStatus.REFUSED and Obstacle.HOURS in (c.obstacle, *c.also), c.reason
+    assert {Obstacle.DOOR, Obstacle.HOURS, Obstacle.ELEVATOR} == {c.obstacle, *c.also}
+    core.robots["nrlab04_1"].place = "corridor17"
+    rep, _ = core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="sidewalk1", robot="nrlab04_1", assigned_at=12.0))
+    assert rep.status is SubmitStatus.ASSIGNED, rep.reason
+
+
+def _random_tasks(kc: KnowledgeCore, seed: int, n: int) -> list[SubmitRequest]:
+    rng = random.Random(seed)
+    leaves = sorted({p.name for r in kc.robots() for p in kc.ondemand(r).places if p.is_leaf
+                     and not any(c in ("Doorway", "PassengerElevator", "FreightElevator", "Elevator")
+                                 for c in p.classes)})
+    out = []
+    for _ in range(n):
+        k = rng.choice(list(TaskKind))
+        if k is TaskKind.GUIDANCE:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
+        elif k is TaskKind.DELIVERY:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
+        else:
+            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=rng.random() < 0.5))
+    return out
+
+
+@pytest.mark.parametrize("site", ["paper", "skku", GEN])
+def test_tasks_go_only_to_robots_that_can_do_them(site: str) -> None:
+    kc, core = _fleet(site)
+    tasks = _random_tasks(kc, 7, 10)
+    statuses = set()
+    for req in tasks:
+        rep, _eff = core.submit(req)
+        statuses.add(rep.status)
+        _verify(kc, core, req, rep)
+    assert SubmitStatus.ASSIGNED in statuses
