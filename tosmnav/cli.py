@@ -103,7 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # Command modules: each has `register(subparsers, zenoh_args)` and sets `func` on its parsers.
-EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_deploy", "tosmnav.cmd_perception")
+EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_deploy", "tosmnav.cmd_perception",
+                               "tosmnav.cmd_fleet")
 
 
 def main(argv: list[str] | None = None) -> int:

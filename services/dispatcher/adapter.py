@@ -1,0 +1,202 @@
+"""Zenoh adapter of the fleet dispatcher.
+
+Declares the queryables `<ns>/fleet/submit` (tosm.SubmitRequest -> tosm.SubmitReply),
+`<ns>/fleet/allocate` (tosm.AllocateRequest -> tosm.AllocateReply), `<ns>/fleet/tasks`
+(tosm.TasksRequest -> tosm.TaskList), `<ns>/fleet/cancel` (tosm.FleetCancelRequest ->
+tosm.FleetCancelReply) and `<ns>/info/dispatcher/<instance>`; puts `<ns>/fleet/events/<task_id>`
+(tosm.FleetEvent). It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
+site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks,
+and follows `<ns>/robot/*/events`, `<ns>/robot/*/state`, `<ns>/knowledge/events` and the
+liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token).
+
+Callbacks never wait on the core: they queue work for one worker thread, which also sends the
+tasks to the gateways, so no zenoh thread is held while another waits for a reply.
+"""
+
+from __future__ import annotations
+
+import functools
+import queue
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from schemas import ErrorCode, Keys, PlanReply, PlanRequest, PlanStatus, ServiceInfo, TosmError, decode
+from schemas.fleet import fleet_events_key
+from schemas.robot import CancelRequest, RobotState, TaskEvent, TaskEventKind, TaskReply
+from services.common.bus import Publisher, serve, serve_info
+from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes, service_infos
+from services.common.logs import get_logger, kv
+
+from .config import DispatcherConfig
+from .core import DispatcherCore
+from .handlers import DispatcherHandlers
+from .obstacles import PlaceKinds
+from .site import PLACES_QUERY, place_kinds
+from .table import Effects
+
+__all__ = ["dispatcher_setup"]
+
+log = get_logger("dispatcher")
+
+
+def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event) -> tuple[tuple[str, ...],
+                                                                                            PlaceKinds]:
+    """The site's robots and place kinds, waiting for the knowledge service to come up."""
+    deadline = time.monotonic() + cfg.startup_timeout
+    knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
+    while True:
+        try:
+            body, _enc = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
+            return knowledge.robots(), place_kinds(body)
+        except TosmError as exc:
+            if exc.code not in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT) or time.monotonic() > deadline:
+                raise
+            log.info("waiting for the knowledge service", extra=kv(error=exc.message))
+            if stop.wait(0.5):
+                raise
+
+
+class _Worker:
+    """One thread that runs queued work in order (robot events, starts, cancels, liveliness)."""
+
+    def __init__(self) -> None:
+        self.q: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self.thread = threading.Thread(target=self._loop, name="dispatcher-worker", daemon=True)
+        self.thread.start()
+
+    def put(self, fn: Callable[[], None]) -> None:
+        self.q.put(fn)
+
+    def _loop(self) -> None:
+        while (fn := self.q.get()) is not None:
+            try:
+                fn()
+            except Exception as exc:  # noqa: BLE001 - the boundary: log it, keep dispatching
+                log.error("dispatcher work failed", extra=kv(error=repr(exc)))
+
+    def undeclare(self) -> None:
+        self.q.put(None)
+        self.thread.join(10.0)
+
+
+def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatcher",
+                     stop: threading.Event | None = None) -> Any:
+    def setup(session: Any, instance: str) -> list[Any]:
+        ns = keys.namespace
+        pub = Publisher(session)
+        t0, speed = time.monotonic(), (cfg.speedup if cfg.speedup > 0 else 1.0)
+
+        def clock() -> float:
+            return round((time.monotonic() - t0) * speed, 3)
+
+        def plan(req: PlanRequest) -> PlanReply:
+            try:
+                return request(session, keys.plan, req, PlanReply, cfg.timeout)
+            except TosmError as exc:
+                return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
+                                 reason=f"the planner did not plan it: {exc.message}")
+
+        robots, places = _site(session, keys, cfg, stop or threading.Event())
+        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts)
+        core.know_robots(robots)
+        worker = _Worker()
+        stale = threading.Event()
+
+        def refresh() -> None:
+            if stale.is_set():
+                stale.clear()
+                try:
+                    body, _e = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
+                    core.places = place_kinds(body)
+                except TosmError as exc:
+                    log.warning("could not refresh the site's places", extra=kv(error=exc.message))
+
+        def run(eff: Effects) -> None:  # called with the core's lock held
+            for ev in eff.events:
+                pub.put(fleet_events_key(ns, ev.task_id), ev)
+            for robot, tid in eff.starts:
+                worker.put(functools.partial(start, robot, tid, core.start_request(tid)))
+            for robot, tid in eff.cancels:
+                worker.put(functools.partial(cancel, robot, tid))
+
+        handlers = DispatcherHandlers(core, keys, run, before=refresh)
+
+        def start(robot: str, tid: str, req: PlanRequest) -> None:
+            try:
+                rep = request(session, keys.robot(robot, "task"), req, TaskReply, cfg.timeout)
+                ok, why = rep.accepted, rep.reason
+            except TosmError as exc:
+                ok, why = False, exc.message
+            log.info("task sent", extra=kv(robot=robot, task=tid, accepted=ok, reason=why))
+            handlers.apply(lambda: core.start_answer(robot, tid, ok, why))
+
+        def cancel(robot: str, tid: str) -> None:
+            try:
+                request(session, keys.robot(robot, "cancel"), CancelRequest(robot=robot, task_id=tid), TaskReply,
+                        cfg.timeout)
+            except TosmError as exc:
+                log.warning("cancel not delivered", extra=kv(robot=robot, task=tid, error=exc.message))
+
+        places_seen: dict[str, str] = {}
+        gateways: dict[str, tuple[str, ...]] = {}
+
+        def on_state(sample: Any) -> None:
+            try:
+                s = decode(bytes(sample.payload.to_bytes()), RobotState)
+            except TosmError:
+                return
+            if places_seen.get(s.robot) != s.place:
+                places_seen[s.robot] = s.place
+                worker.put(lambda: handlers.apply(lambda: core.robot_seen(s.robot, s.place)))
+
+        def on_event(sample: Any) -> None:
+            try:
+                ev = decode(bytes(sample.payload.to_bytes()), TaskEvent)
+            except TosmError:
+                return
+            if ev.final or ev.kind is TaskEventKind.ACCEPTED:
+                worker.put(lambda: handlers.apply(lambda: core.robot_event(ev)))
+
+        def gateway_up(inst: str) -> None:
+            infos = service_infos(session, keys, "gateway", inst, timeout=cfg.timeout)
+            names = tuple(r for i in infos for r in i.site.split(",") if r)
+            gateways[inst] = names
+            for r in names:
+                handlers.apply(functools.partial(core.robot_seen, r))
+
+        def gateway_down(inst: str) -> None:
+            for r in gateways.pop(inst, ()):
+                places_seen.pop(r, None)
+                handlers.apply(functools.partial(core.robot_lost, r,
+                                                 f"left the bus (gateway {inst}'s liveliness token is gone)"))
+
+        def on_token(sample: Any) -> None:
+            import zenoh
+
+            inst = str(sample.key_expr).rsplit("/", 1)[-1]
+            if sample.kind == zenoh.SampleKind.PUT:
+                worker.put(lambda: gateway_up(inst))
+            else:
+                worker.put(lambda: gateway_down(inst))
+
+        out: list[Any] = [
+            worker,
+            session.declare_subscriber(keys.events, lambda _s: stale.set()),
+            session.declare_subscriber(keys.robot("*", "state"), on_state),
+            session.declare_subscriber(keys.robot("*", "events"), on_event),
+            session.liveliness().declare_subscriber(f"{ns}/alive/gateway/*", on_token, history=True),
+        ]
+        out += [serve(session, keys, key, fn, service=service, instance=instance)
+                for key, fn in handlers.routes().items()]
+
+        def info() -> ServiceInfo:
+            with handlers.lock:
+                return ServiceInfo(service=service, instance=instance, site=",".join(core.live()))
+
+        out.append(serve_info(session, keys, service, instance, info))
+        log.info("dispatcher ready", extra=kv(robots=list(robots), places=len(places), speedup=speed))
+        return out
+
+    return setup

@@ -1,0 +1,17 @@
+"""The dispatcher's typed configuration (built by the CLI from flags)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["DispatcherConfig"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class DispatcherConfig:
+    # simulated seconds per wall second of the dispatcher's clock: the gateway's --speedup, so that
+    # estimates are in the seconds the robots report (0 or less: wall seconds)
+    speedup: float = 20.0
+    timeout: float = 30.0  # seconds to wait for the planner, the knowledge service and a gateway
+    startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
+    max_attempts: int = 3  # robots a task is started on before it is given up
