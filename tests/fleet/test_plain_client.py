@@ -76,6 +76,12 @@ def test_plain_client_submits_without_a_robot_and_sees_it_succeed(tmp_path: Path
         script = tmp_path / "client.py"
         script.write_text(CLIENT, encoding="utf-8")
         out = subprocess.run([sys.executable, str(script), ep, ns], capture_output=True, text=True, timeout=200)
+        # the same through the command line: a delivery outdoors (kirobot1 and nrlab02_1 cannot work there)
+        cli = subprocess.run([sys.executable, "-m", "tosmnav", "submit", "--task", "delivery", "--goal", "road8",
+                              "--stuff", "stuff1", "--connect", ep, "--namespace", ns],
+                             capture_output=True, text=True, timeout=200)
+        listing = subprocess.run([sys.executable, "-m", "tosmnav", "tasks", "--connect", ep, "--namespace", ns],
+                                 capture_output=True, text=True, timeout=60)
     logs = "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted((tmp_path / "logs").glob("*.log")))
     assert out.returncode == 0, out.stdout + out.stderr + logs
     lines = out.stdout.splitlines()
@@ -90,3 +96,8 @@ def test_plain_client_submits_without_a_robot_and_sees_it_succeed(tmp_path: Path
     assert ["smartcookie1", "False", "None", "area"] in cands, out.stderr
     live = {c[0]: float(c[2]) for c in cands if c[1] == "True"}
     assert status == "assigned" and robot == finals[0][2] == min(live, key=lambda r: live[r]), out.stderr
+    assert cli.returncode == 0, cli.stdout + cli.stderr + logs
+    assert "kirobot1       cannot: area road8" in cli.stdout and "nrlab02_1      cannot: area road8" in cli.stdout
+    assert cli.stdout.rstrip().splitlines()[-1].split()[4] == "succeeded", cli.stdout
+    assert listing.returncode == 0 and "2 tasks" in listing.stdout, listing.stdout + listing.stderr
+    assert listing.stdout.count("succeeded") == 2
