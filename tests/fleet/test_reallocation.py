@@ -7,7 +7,15 @@ import threading
 from typing import Any
 
 from schemas import Keys, TaskKind, decode
-from schemas.fleet import FleetEvent, FleetTaskState, SubmitReply, SubmitRequest, TaskList, TasksRequest, fleet_key
+from schemas.fleet import (
+    FleetEvent,
+    FleetTaskState,
+    SubmitReply,
+    SubmitRequest,
+    TaskList,
+    TasksRequest,
+    fleet_key,
+)
 from services.common.client import request
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
@@ -34,8 +42,7 @@ class Events:
 
     def wait(self, pred: Any, timeout: float = 60.0) -> FleetEvent:
         with self.cond:
-            got: list[FleetEvent] = []
-            ok = self.cond.wait_for(lambda: bool(got := [e for e in self.items if pred(e)]) or False, timeout)
+            ok = self.cond.wait_for(lambda: any(pred(e) for e in self.items), timeout)
             assert ok, [(e.task_id, e.state.value, e.robot, e.reason) for e in self.items]
             return [e for e in self.items if pred(e)][0]
 
