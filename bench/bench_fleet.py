@@ -1,0 +1,195 @@
+"""Fleet dispatcher benchmark: allocation latency per task, and the heuristic's gap to the exact method.
+
+    python -m bench.bench_fleet [--quick]
+
+- Latency: one task submitted to a fleet of 12 robots on the paper site (the site's four robots
+  and two copies of each, at random places of their areas), with the real planner in-process
+  (the planner service's warm caches, no bus): the dispatcher plans the task for every robot and
+  picks one. Target: median < 20 ms. The baseline, measured in the same run, is one plan for one
+  named robot (what a client that picks the robot itself pays); the ratio says what choosing costs.
+  Full mode adds the generated 10x site (x10) with 40 robots (target: median < 200 ms).
+- Gap: seeded random batches of 3-8 tasks for the paper site's 4 robots (at random places), each
+  allocated by the exact branch and bound and by regret insertion; the ratio of the makespans
+  (heuristic / exact: 1.0 is optimal) is reported as mean and worst, with the time of each method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import statistics
+import time
+from functools import cache
+from typing import Any
+
+from schemas import PlanReply, PlanRequest, TaskKind
+from schemas.fleet import AllocationMethod, SubmitRequest
+from services.dispatcher.batch import allocate_batch
+from services.dispatcher.core import DispatcherCore
+from services.dispatcher.costs import Costs
+from services.dispatcher.site import PLACES_QUERY, place_kinds
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+from services.planner.core import PlannerCore
+
+__all__ = ["run", "report", "fleet_site"]
+
+_TOSM = "https://w3id.org/tosmnav/tosm#"
+_ASSERTED = "urn:tosmnav:graph:asserted"
+
+
+def _ms(xs: list[float]) -> dict[str, float]:
+    xs = sorted(xs)
+    return {"p50_ms": round(statistics.median(xs) * 1e3, 2), "p90_ms": round(xs[int(0.9 * (len(xs) - 1))] * 1e3, 2),
+            "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
+
+
+def fleet_site(site: str, robots: int, seed: int = 0) -> tuple[KnowledgeCore, dict[str, str]]:
+    """The site with its robots copied until there are `robots` of them (each copy has the
+    original's class, velocity, footprint and working area), and a random start place for each."""
+    turtle = resolve_site(site).turtle
+    kc = KnowledgeCore(turtle, site_name=site)
+    base = kc.robots()
+    rng = random.Random(seed)
+    extra = []
+    for i in range(robots - len(base)):
+        src = base[i % len(base)]
+        q = f"CONSTRUCT {{ <{_TOSM}{src}> ?p ?o }} WHERE {{ GRAPH <{_ASSERTED}> {{ <{_TOSM}{src}> ?p ?o }} }}"
+        lines = kc.query(q).body.decode().splitlines()
+        name = f"{src}_c{i // len(base) + 2}"
+        extra += [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines
+                  if ln.strip() and "isLocatedAt" not in ln]
+        extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{kc.ondemand(src).located_at}> .")
+    if extra:
+        kc = KnowledgeCore(turtle + "\n" + "\n".join(extra) + "\n", site_name=f"{site}+{robots}")
+    starts = {}
+    for r in kc.robots():
+        db = kc.ondemand(r)
+        ok = sorted(p.name for p in db.places if p.is_leaf and p.name in db.can_working_at
+                    and not any(c in ("Doorway", "PassengerElevator", "FreightElevator") for c in p.classes))
+        starts[r] = rng.choice(ok)
+    return kc, starts
+
+
+def _task_pool(kc: KnowledgeCore, rng: random.Random, n: int) -> list[SubmitRequest]:
+    leaves = sorted({p.name for r in kc.robots()[:4] for p in kc.ondemand(r).places if p.is_leaf
+                     and p.name in kc.ondemand(r).can_working_at
+                     and not any(c in ("Doorway", "PassengerElevator", "FreightElevator") for c in p.classes)})
+    out = []
+    for _ in range(n):
+        k = rng.choice(list(TaskKind))
+        if k is TaskKind.GUIDANCE:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
+        elif k is TaskKind.DELIVERY:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
+        else:
+            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=k is TaskKind.PATROL))
+    return out
+
+
+def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
+    kc, starts = fleet_site(site, robots, seed)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    places = place_kinds(kc.query(PLACES_QUERY).body)
+    rng = random.Random(seed)
+    tasks = _task_pool(kc, rng, trials)
+    for r in kc.robots():  # warm the planner's per-robot models, as a running planner service has them
+        planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
+    fleet, one, assigned = [], [], 0
+    for t in tasks:
+        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places)
+        for r in kc.robots():
+            core.robot_seen(r, starts[r])
+        t0 = time.perf_counter()
+        rep, _eff = core.submit(t)
+        fleet.append(time.perf_counter() - t0)
+        assigned += rep.status.value == "assigned"
+        r = rep.robot or kc.robots()[0]
+        req = PlanRequest(robot=r, task=t.task, goal=t.goal, stuff=t.stuff, places=t.places, start=starts[r],
+                          return_home=t.return_home)
+        t0 = time.perf_counter()
+        planner.plan(req)
+        one.append(time.perf_counter() - t0)
+    f, o = _ms(fleet), _ms(one)
+    return {"site": site, "robots": len(kc.robots()), "submit": f, "one_plan": o, "assigned": assigned,
+            "tasks": len(tasks), "p50_over_one_plan": round(f["p50_ms"] / max(o["p50_ms"], 1e-3), 1)}
+
+
+def _gap(batches: int, seed: int) -> dict[str, Any]:
+    kc, _ = fleet_site("paper", 4, seed)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    places = place_kinds(kc.query(PLACES_QUERY).body)
+
+    @cache
+    def plan(req: PlanRequest) -> PlanReply:  # the map does not change in this run: one plan per request
+        return planner.plan(req)
+
+    rng = random.Random(seed)
+    pool = _task_pool(kc, rng, 40)
+    ratios, t_exact, t_regret, skipped, optimal = [], [], [], 0, 0
+    for b in range(batches):
+        r2 = random.Random(seed * 1000 + b)
+        tasks = r2.sample(pool, r2.randint(3, 8))
+        frees = []
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            frees.append((r, 0.0, r2.choice(sorted(p for p in db.can_working_at if not p.startswith("doorway")))))
+        reps = {}
+        for method, times in ((AllocationMethod.EXACT, t_exact), (AllocationMethod.REGRET, t_regret)):
+            costs = Costs(plan, dict(enumerate(tasks)), places=places, homes={})
+            t0 = time.perf_counter()
+            reps[method] = allocate_batch(costs, tasks, frees, now=0.0, force=method)
+            times.append(time.perf_counter() - t0)
+        ex, rg = reps[AllocationMethod.EXACT], reps[AllocationMethod.REGRET]
+        if ex.method is not AllocationMethod.EXACT or len(rg.unassignable) != len(ex.unassignable) \
+                or ex.makespan <= 0:
+            skipped += 1
+            continue
+        ratios.append(rg.makespan / ex.makespan)
+        optimal += abs(rg.makespan - ex.makespan) < 1e-6
+    return {"batches": batches, "compared": len(ratios), "skipped": skipped,
+            "makespan_ratio_mean": round(statistics.mean(ratios), 4) if ratios else None,
+            "makespan_ratio_worst": round(max(ratios), 4) if ratios else None,
+            "heuristic_optimal_share": round(optimal / len(ratios), 3) if ratios else None,
+            "exact": _ms(t_exact), "regret": _ms(t_regret),
+            "exact_p50_over_regret_p50": round(statistics.median(t_exact) / max(statistics.median(t_regret), 1e-9), 1)}
+
+
+def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
+    out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed)]}
+    if not quick:
+        out["latency"].append(_latency("x10", 40, 40, seed))
+    out["gap"] = _gap(40 if quick else 200, seed)
+    return out
+
+
+def report(res: dict[str, Any]) -> str:
+    lines = []
+    for lat in res["latency"]:
+        s, o = lat["submit"], lat["one_plan"]
+        target = 20.0 if lat["site"] == "paper" else 200.0
+        lines.append(f"{lat['site']}, {lat['robots']} robots: one task submitted p50 {s['p50_ms']} ms "
+                     f"(p90 {s['p90_ms']}, max {s['max_ms']}; target < {target:.0f} ms: "
+                     f"x{round(s['p50_ms'] / target, 2)} of it); one plan for a named robot p50 {o['p50_ms']} ms; "
+                     f"choosing costs x{lat['p50_over_one_plan']} one plan; {lat['assigned']}/{lat['tasks']} assigned")
+    g = res["gap"]
+    lines.append(f"heuristic (regret) makespan / exact makespan on {g['compared']} random batches of 3-8 tasks x 4 "
+                 f"robots: mean x{g['makespan_ratio_mean']}, worst x{g['makespan_ratio_worst']}, optimal in "
+                 f"{g['heuristic_optimal_share']} of them ({g['skipped']} skipped)")
+    lines.append(f"time per batch: exact p50 {g['exact']['p50_ms']} ms (max {g['exact']['max_ms']}), regret p50 "
+                 f"{g['regret']['p50_ms']} ms: exact x{g['exact_p50_over_regret_p50']} the heuristic")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true", help="print the raw figures")
+    a = ap.parse_args()
+    res = run(a.quick)
+    print(json.dumps(res, indent=2) if a.json else report(res))
+
+
+if __name__ == "__main__":
+    main()
