@@ -127,7 +127,10 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
 
     rng = random.Random(seed)
     pool = _task_pool(kc, rng, 40)
-    ratios, t_exact, t_regret, skipped, optimal = [], [], [], 0, 0
+    ratios: list[float] = []
+    t_exact: list[float] = []
+    t_regret: list[float] = []
+    skipped = optimal = 0
     for b in range(batches):
         r2 = random.Random(seed * 1000 + b)
         tasks = r2.sample(pool, r2.randint(3, 8))
