@@ -188,6 +188,9 @@ def run_demo(out: Path, *, port: int = 0) -> int:
         run_rows += r
         failures += f
         recordings.append(path)
+    from .demo_fleet import run_fleet_demo  # a dozen tasks submitted without robots, executed to the end
+
+    failures += run_fleet_demo(out)
     print("\nPlans over Zenoh beside the paper's figures:\n" + table(plan_rows))
     print("\nExecution on the simulated fleet:\n" + _table(RUN_HEADER, run_rows))
     for path in recordings:
