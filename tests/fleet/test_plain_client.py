@@ -70,7 +70,8 @@ def test_plain_client_submits_without_a_robot_and_sees_it_succeed(tmp_path: Path
     services = ["knowledge", "planner", "gateway", "dispatcher"]
     site = SiteProcesses(ep, services, site="paper", namespace=ns, log_dir=tmp_path / "logs",
                          extra_args={"gateway": ["--speedup", "0"], "dispatcher": ["--speedup", "0"]})
-    with site:
+    site.start()
+    try:
         with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
             wait_for_services(s, Keys(ns), services, 90.0, site.check_alive)
         script = tmp_path / "client.py"
@@ -82,8 +83,11 @@ def test_plain_client_submits_without_a_robot_and_sees_it_succeed(tmp_path: Path
                              capture_output=True, text=True, timeout=200)
         listing = subprocess.run([sys.executable, "-m", "tosmnav", "tasks", "--connect", ep, "--namespace", ns],
                                  capture_output=True, text=True, timeout=60)
+    finally:
+        codes = site.stop()
     logs = "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in sorted((tmp_path / "logs").glob("*.log")))
     assert out.returncode == 0, out.stdout + out.stderr + logs
+    assert set(codes.values()) == {0}, codes  # every service stopped on SIGINT with exit 0
     lines = out.stdout.splitlines()
     _, task_id, status, robot = lines[0].split()
     assert status in ("assigned", "queued")
