@@ -74,8 +74,10 @@ def test_lost_gateway_hands_its_running_task_to_another(endpoint: str, keys: Key
         wait_queryable(cs, fleet_key(ns, "submit"))
         rep = request(cs, fleet_key(ns, "submit"), SubmitRequest(task=TaskKind.GUIDANCE, goal="room111"),
                       SubmitReply, 60.0)
-        assert rep.robot == "nrlab04_1", rep.reason
-        events.wait(lambda e: e.task_id == rep.task_id and e.state is FleetTaskState.EXECUTING)
+        # nrlab04_1 is the only live robot: it gets the task now, or as soon as the dispatcher has seen it
+        assert rep.robot in ("nrlab04_1", ""), rep.reason
+        events.wait(lambda e: e.task_id == rep.task_id and e.state is FleetTaskState.EXECUTING
+                    and e.robot == "nrlab04_1")
         # gateway B with kirobot1 comes up, then A's token goes (its robots leave the bus)
         handles += gateway_setup(keys, GatewayConfig(robots=("kirobot1",), speedup=0.0))(gb, "gB")
         handles.append(gb.liveliness().declare_token(keys.alive("gateway", "gB")))
@@ -90,7 +92,8 @@ def test_lost_gateway_hands_its_running_task_to_another(endpoint: str, keys: Key
         tl = request(cs, fleet_key(ns, "tasks"), TasksRequest(task_ids=(rep.task_id,)), TaskList, 10.0)
         [t] = tl.tasks
         hist = [(h.state, h.robot) for h in t.history]
-        assert hist[0] == (FleetTaskState.ASSIGNED, "nrlab04_1") and hist[-1] == (FleetTaskState.SUCCEEDED, "kirobot1")
+        first = next(h for h in hist if h[0] is FleetTaskState.ASSIGNED)
+        assert first == (FleetTaskState.ASSIGNED, "nrlab04_1") and hist[-1] == (FleetTaskState.SUCCEEDED, "kirobot1")
         assert (FleetTaskState.EXECUTING, "kirobot1") in hist and t.attempts == 2
         assert "nrlab04_1" not in tl.robots
     finally:
