@@ -26,6 +26,7 @@ from typing import Any
 from schemas import PlanReply, PlanRequest, TaskKind
 from schemas.fleet import AllocationMethod, SubmitRequest
 from services.dispatcher.batch import allocate_batch
+from services.dispatcher.bounds import geometry_of
 from services.dispatcher.core import DispatcherCore
 from services.dispatcher.costs import Costs
 from services.dispatcher.site import PLACES_QUERY, place_kinds
@@ -96,15 +97,17 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
     tasks = _task_pool(kc, rng, trials)
     for r in kc.robots():  # warm the planner's per-robot models, as a running planner service has them
         planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
-    fleet, one, assigned = [], [], 0
+    geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}  # static: the adapter keeps it too
+    fleet, one, assigned, planned = [], [], 0, 0
     for t in tasks:
-        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places)
+        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
         for r in kc.robots():
             core.robot_seen(r, starts[r])
         t0 = time.perf_counter()
         rep, _eff = core.submit(t)
         fleet.append(time.perf_counter() - t0)
         assigned += rep.status.value == "assigned"
+        planned += sum(c.planned for c in rep.candidates)
         r = rep.robot or kc.robots()[0]
         req = PlanRequest(robot=r, task=t.task, goal=t.goal, stuff=t.stuff, places=t.places, start=starts[r],
                           return_home=t.return_home)
@@ -113,6 +116,7 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
         one.append(time.perf_counter() - t0)
     f, o = _ms(fleet), _ms(one)
     return {"site": site, "robots": len(kc.robots()), "submit": f, "one_plan": o, "assigned": assigned,
+            "robots_planned_per_task": round(planned / len(tasks), 1),
             "tasks": len(tasks), "p50_over_one_plan": round(f["p50_ms"] / max(o["p50_ms"], 1e-3), 1)}
 
 
@@ -175,7 +179,8 @@ def report(res: dict[str, Any]) -> str:
         lines.append(f"{lat['site']}, {lat['robots']} robots: one task submitted p50 {s['p50_ms']} ms "
                      f"(p90 {s['p90_ms']}, max {s['max_ms']}; target < {target:.0f} ms: "
                      f"x{round(s['p50_ms'] / target, 2)} of it); one plan for a named robot p50 {o['p50_ms']} ms; "
-                     f"choosing costs x{lat['p50_over_one_plan']} one plan; {lat['assigned']}/{lat['tasks']} assigned")
+                     f"choosing costs x{lat['p50_over_one_plan']} one plan; {lat['assigned']}/{lat['tasks']} assigned; "
+                     f"{lat['robots_planned_per_task']} robots planned per task (the rest bounded out)")
     g = res["gap"]
     lines.append(f"heuristic (regret) makespan / exact makespan on {g['compared']} random batches of 3-8 tasks x 4 "
                  f"robots: mean x{g['makespan_ratio_mean']}, worst x{g['makespan_ratio_worst']}, optimal in "

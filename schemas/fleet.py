@@ -62,6 +62,7 @@ class Candidate:
     subject: str = ""  # the place, door or elevator in the way, when the reason names one
     reason: str = ""
     also: tuple[Obstacle, ...] = ()  # further obstacles the reason names (other ways, each cut too)
+    planned: bool = True  # False: not asked, as it cannot finish before the chosen robot (`reason` says)
 
 
 @message("tosm.SubmitRequest")

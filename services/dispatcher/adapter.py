@@ -29,6 +29,7 @@ from services.common.bus import Publisher, serve, serve_info
 from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes, service_infos
 from services.common.logs import get_logger, kv
 
+from .bounds import Geometry, geometry_of
 from .config import DispatcherConfig
 from .core import DispatcherCore
 from .handlers import DispatcherHandlers
@@ -98,8 +99,17 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
                                  reason=f"the planner did not plan it: {exc.message}")
 
+        knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
+
+        def geometry(robot: str) -> Geometry | None:  # asked once per robot: velocity and coordinates are static
+            try:
+                return geometry_of(knowledge.ondemand(robot))
+            except TosmError as exc:
+                log.warning("no geometry for the lower bounds", extra=kv(robot=robot, error=exc.message))
+                return None
+
         robots, places = _site(session, keys, cfg, stop or threading.Event())
-        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts)
+        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
         core.know_robots(robots)
         worker = _Worker()
         stale = threading.Event()

@@ -11,7 +11,9 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
   it), at its place in that robot's queue: after every task of the same or a higher priority.
   Assigned tasks stay on their robot (no re-shuffling of the queues when new tasks arrive).
 - Its cost is the planner's optimal duration from where the robot will be when the tasks ahead
-  are done. Every robot of the site is asked; the reply lists each with its cost or obstacle.
+  are done. The reply lists every robot of the site with its cost, its obstacle, or (a live robot
+  whose straight-line lower bound is past the chosen finish) why it was not planned; a refusal
+  has asked every robot.
 - A robot that leaves the bus gives all its tasks back; a task its robot fails (or refuses) goes
   back without that robot; each is placed again, highest priority first, with an event saying why.
   No live robot able: `queued` until one comes; no robot at all (or `max_attempts`): `failed`.
@@ -21,9 +23,7 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable
 
 from schemas.fleet import (
     AllocateReply,
@@ -43,8 +43,10 @@ from schemas.messages import PlanRequest
 from schemas.robot import TaskEvent, TaskOutcome
 
 from .batch import allocate_batch
-from .costs import Costs, NoLeg, Planner, plan_request
+from .bounds import Geometry
+from .costs import NoLeg, Planner, plan_request
 from .obstacles import PlaceKinds
+from .placement import Option, Placement, RobotView, secs
 from .table import TERMINAL, Effects, Entry, TaskTable
 
 __all__ = ["DispatcherCore", "RobotView"]
@@ -52,33 +54,13 @@ __all__ = ["DispatcherCore", "RobotView"]
 _S = FleetTaskState
 
 
-@dataclass
-class RobotView:
-    robot: str
-    place: str = ""  # "" until known: the planner then uses the map's isLocatedAt
-    home: str = ""
-    live: bool = False
-    current: str | None = None  # the task it is starting or executing
-    queue: list[str] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class _Option:
-    cand: Candidate
-    queue: tuple[str, ...] = ()  # the robot's queue with the task in it
-    times: tuple[tuple[str, float, float, str, str, float], ...] = ()  # (tid, start, finish, from, end, dur)
-    delay: float = 0.0
-    ahead: int = 0  # tasks before it on the robot (the current one included)
-
-
-def _f(x: float | None) -> str:
-    return "?" if x is None else f"{x:.0f} s"
-
-
-class DispatcherCore:
+class DispatcherCore(Placement):
     def __init__(self, planner: Planner, *, clock: Callable[[], float], places: PlaceKinds | None = None,
-                 prefix: str = "t", max_attempts: int = 3) -> None:
+                 prefix: str = "t", max_attempts: int = 3,
+                 geometry: Callable[[str], Geometry | None] = lambda _r: None) -> None:
         self.planner = planner
+        self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
+        self._geo: dict[str, Geometry | None] = {}
         self.clock = clock
         self.places: PlaceKinds = places or {}
         self.table = TaskTable(prefix)
@@ -137,23 +119,18 @@ class DispatcherCore:
                                   reason=entry.reason, candidates=cands)
         return entry.reply, eff.extend(self._dispatch())
 
-    def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
-        if req.robot:
-            return [self.robots.get(req.robot, RobotView(robot=req.robot))]
-        return [self.robots[r] for r in sorted(self.robots)]
-
     def _place(self, entry: Entry, eff: Effects, *, why: str, previous: str = "") -> tuple[SubmitStatus,
                                                                                          tuple[Candidate, ...]]:
         """Choose a robot for a task and put it in that robot's queue (or the pool, or fail it)."""
         now = self.clock()
         costs = self._costs({entry.task_id: entry.request})
-        options = [self._option(entry, v, costs, now) for v in self._robots_for(entry.request)]
+        options = self._options(entry, costs, now)
         cands = tuple(o.cand for o in options)
         ok = [o for o in options if o.cand.feasible]
         if ok:
             dl = entry.request.deadline
 
-            def key(o: _Option) -> tuple[bool, float, float, str]:
+            def key(o: Option) -> tuple[bool, float, float, str]:
                 fin = o.cand.finish or 0.0
                 return (dl is not None and fin > dl + 1e-9, fin, o.delay, o.cand.robot)
 
@@ -165,7 +142,7 @@ class DispatcherCore:
             self._apply_times(best.times)
             reason = f"{why}: " + self._explain(best, cands)
             if dl is not None and (best.cand.finish or 0.0) > dl + 1e-9:
-                reason += f"; misses its deadline {_f(dl)} by {_f((best.cand.finish or 0.0) - dl)}: no robot finishes sooner"
+                reason += f"; misses its deadline {secs(dl)} by {secs((best.cand.finish or 0.0) - dl)}: no robot finishes sooner"
             eff.events.append(self.table.move(entry, _S.ASSIGNED, now, robot=robot, reason=reason, previous=previous))
             for tid, old in old_times.items():
                 e = self.table.get(tid)
@@ -187,92 +164,6 @@ class DispatcherCore:
             reason = f"{why}: no robot can do it: " + self._obstacles(cands)
         eff.events.append(self.table.move(entry, _S.FAILED, now, robot="", reason=reason, previous=previous))
         return SubmitStatus.REFUSED, cands
-
-    def _option(self, entry: Entry, v: RobotView, costs: Costs, now: float) -> _Option:
-        r = v.robot
-        if r in entry.excluded:
-            return _Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
-                                     reason=f"{r} already failed or refused this task"))
-        if r not in self.robots:
-            return _Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
-                                     reason=f"no robot {r} in the fleet (robots: {', '.join(sorted(self.robots))})"))
-        prio = entry.request.priority
-        pos = 0
-        for i, tid in enumerate(v.queue):
-            if self.table.get(tid).request.priority >= prio:
-                pos = i + 1
-        seq = (*v.queue[:pos], entry.task_id, *v.queue[pos:])
-        times = self._timeline(v, seq, costs, now, new=entry.task_id)
-        if isinstance(times, NoLeg):
-            c = times.candidate(r, v.place)
-            return _Option(c)
-        mine = next(t for t in times if t[0] == entry.task_id)
-        delay = sum(t[2] - (self.table.get(t[0]).estimate_finish or t[2]) for t in times[seq.index(entry.task_id) + 1:])
-        cand = Candidate(robot=r, feasible=v.live, start=mine[1], finish=mine[2], duration=mine[5],
-                         from_place=mine[3])
-        if not v.live:
-            cand = Candidate(robot=r, feasible=False, duration=mine[5], from_place=mine[3], obstacle=Obstacle.ROBOT,
-                             subject=r, reason=f"{r} is not on the bus (it could do it in {_f(mine[5])})")
-        return _Option(cand, queue=seq, times=times, delay=delay, ahead=pos + (v.current is not None))
-
-    def _timeline(self, v: RobotView, seq: tuple[str, ...] | list[str], costs: Costs, now: float,
-                  new: str = "") -> tuple[tuple[str, float, float, str, str, float], ...] | NoLeg:
-        """When and from where each task of a robot's queue would run (or why one cannot)."""
-        t, place = now, v.place
-        if v.current is not None:
-            cur = self.table.get(v.current)
-            t = max(now, cur.estimate_finish if cur.estimate_finish is not None else now)
-            place = cur.end_place or place
-        out = []
-        for tid in seq:
-            e = self.table.get(tid) if tid != new else None
-            if e is not None and e.from_place == place and e.estimate_start is not None \
-                    and e.estimate_finish is not None:  # unchanged start: reuse the estimate
-                d, end = e.estimate_finish - e.estimate_start, e.end_place
-            else:
-                if tid not in costs.tasks:
-                    costs.tasks[tid] = self.table.get(tid).request
-                leg = costs.leg(v.robot, place, tid)
-                if isinstance(leg, NoLeg):
-                    if tid != new:
-                        return NoLeg(Obstacle.ROUTE, tid, f"{tid}, behind it in {v.robot}'s queue, would have no plan "
-                                                         f"from {place or 'its place'}: {leg.reason}")
-                    return leg
-                d, end = leg.duration, leg.end
-            out.append((tid, t, t + d, place, end, d))
-            t, place = t + d, end
-        return tuple(out)
-
-    def _apply_times(self, times: tuple[tuple[str, float, float, str, str, float], ...]) -> None:
-        for tid, s, f, frm, end, _d in times:
-            e = self.table.get(tid)
-            e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
-
-    def _costs(self, tasks: Mapping[Any, SubmitRequest]) -> Costs:
-        return Costs(self.planner, dict(tasks), places=self.places,
-                     homes={r: v.home for r, v in self.robots.items() if v.home})
-
-    @staticmethod
-    def _explain(best: _Option, cands: tuple[Candidate, ...]) -> str:
-        c, ahead = best.cand, best.ahead
-        text = (f"{c.robot} finishes soonest, at {_f(c.finish)} ({_f(c.duration)} of plan from "
-                f"{c.from_place or 'where it is'}" + (f", after {ahead} task(s) ahead" if ahead else "") + ")")
-        others = [f"{o.robot} at {_f(o.finish)}" for o in cands if o.feasible and o.robot != c.robot]
-        if others:
-            text += "; then " + ", ".join(others)
-        if any(not o.feasible for o in cands):
-            text += "; cannot: " + DispatcherCore._obstacles(cands)
-        return text
-
-    @staticmethod
-    def _obstacles(cands: tuple[Candidate, ...]) -> str:
-        parts = []
-        for o in cands:
-            if o.feasible:
-                continue
-            kind = o.obstacle.value if o.obstacle else "other"
-            parts.append(f"{o.robot}: {kind}{' ' + o.subject if o.subject else ''} ({o.reason})")
-        return "; ".join(parts) or "no robots in the fleet"
 
     def _by_priority(self, tids: list[str]) -> list[str]:
         order = {tid: i for i, tid in enumerate(self.table.entries)}

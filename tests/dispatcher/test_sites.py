@@ -10,6 +10,7 @@ import pytest
 
 from schemas import OnDemandDatabase, PlanRequest, TaskKind
 from schemas.fleet import Obstacle, SubmitReply, SubmitRequest, SubmitStatus
+from services.dispatcher.bounds import geometry_of, lower_bound
 from services.dispatcher.core import DispatcherCore
 from services.dispatcher.site import PLACES_QUERY, ROBOTS_QUERY, place_kinds, robot_names
 from services.knowledge.core import KnowledgeCore
@@ -27,7 +28,8 @@ def _turtle(site: str) -> str:
 def _fleet(site: str) -> tuple[KnowledgeCore, DispatcherCore]:
     kc = KnowledgeCore(_turtle(site), site_name=site)
     core = DispatcherCore(PlannerCore(ondemand=kc.ondemand).plan, clock=lambda: 0.0,
-                          places=place_kinds(kc.query(PLACES_QUERY).body))
+                          places=place_kinds(kc.query(PLACES_QUERY).body),
+                          geometry=lambda r: geometry_of(kc.ondemand(r)))
     robots = robot_names(kc.query(ROBOTS_QUERY).body)
     assert list(robots) == kc.robots()
     core.know_robots(robots)
@@ -67,6 +69,11 @@ def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: Su
         if c.feasible:
             assert plan.status.value.startswith("solved"), (c, plan.reason)
             assert c.duration == pytest.approx(plan.duration)
+        elif not c.planned:  # skipped by the lower bound: it could not have finished sooner
+            assert rep.status is SubmitStatus.ASSIGNED and c.start is not None and c.obstacle is None
+            best = next(x for x in rep.candidates if x.robot == rep.robot)
+            if plan.status.value.startswith("solved"):
+                assert c.start + plan.duration >= (best.finish or 0.0) - 1e-6, (c, plan.duration, best)
         else:
             assert not plan.status.value.startswith("solved"), c
             assert c.obstacle is not None and c.reason
@@ -79,6 +86,7 @@ def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: Su
     else:
         assert rep.status is SubmitStatus.REFUSED
         assert {c.robot for c in rep.candidates} == set(kc.robots())
+        assert all(c.planned for c in rep.candidates)  # a refusal asks every robot
         for c in rep.candidates:
             assert f"{c.robot}: {c.obstacle.value if c.obstacle else ''}" in rep.reason
 
@@ -96,7 +104,7 @@ def test_paper_site_named_obstacles() -> None:
     for (kind, goal), obstacles in want.items():
         req = SubmitRequest(task=TaskKind(kind), goal=goal, stuff="stuff1" if kind == "delivery" else None)
         rep, _eff = core.submit(req)
-        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible}
+        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.planned}
         assert got == obstacles, (goal, rep.reason)
         _verify(kc, core, req, rep)
         if len(obstacles) == len(kc.robots()):
@@ -147,3 +155,22 @@ def test_tasks_go_only_to_robots_that_can_do_them(site: str) -> None:
         statuses.add(rep.status)
         _verify(kc, core, req, rep)
     assert SubmitStatus.ASSIGNED in statuses
+
+
+@pytest.mark.parametrize("site", ["paper", GEN])
+def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
+    """The bound that spares plans is admissible: on random tasks and starts it is at most the optimum."""
+    kc = KnowledgeCore(_turtle(site), site_name=site)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    rng = random.Random(3)
+    checked = 0
+    for req in _random_tasks(kc, 11, 40):
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            start = rng.choice(sorted(db.can_working_at))
+            plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
+                                            start=start, return_home=req.return_home))
+            if plan.status.value.startswith("solved"):
+                assert lower_bound(geometry_of(db), req, start) <= plan.duration, (r, req, start)
+                checked += 1
+    assert checked > 20

@@ -1,0 +1,197 @@
+"""Where a task would go on each robot, and what it would cost there: the dispatcher's options.
+
+A task's place in a robot's queue is after every task of the same or a higher priority; its cost
+is the planner's duration from where the robot will be when the tasks ahead are done. Live robots
+are planned in the order of a lower bound on their finish (`bounds.py`), and one whose bound is past
+the best finish found is not planned. Pure: the planner and the geometry are injected.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from schemas.fleet import Candidate, Obstacle, SubmitRequest
+
+from .bounds import Geometry, lower_bound
+from .costs import Costs, NoLeg, Planner
+from .obstacles import PlaceKinds
+from .table import Entry, TaskTable
+
+__all__ = ["RobotView", "Placement", "secs"]
+
+
+@dataclass
+class RobotView:
+    robot: str
+    place: str = ""  # "" until known: the planner then uses the map's isLocatedAt
+    home: str = ""
+    live: bool = False
+    current: str | None = None  # the task it is starting or executing
+    queue: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Option:
+    cand: Candidate
+    queue: tuple[str, ...] = ()  # the robot's queue with the task in it
+    times: tuple[tuple[str, float, float, str, str, float], ...] = ()  # (tid, start, finish, from, end, dur)
+    delay: float = 0.0
+    ahead: int = 0  # tasks before it on the robot (the current one included)
+
+
+def secs(x: float | None) -> str:
+    return "?" if x is None else f"{x:.0f} s"
+
+
+class Placement:
+    """The option-finding half of `DispatcherCore` (which sets these attributes)."""
+
+    planner: Planner
+    clock: Callable[[], float]
+    places: PlaceKinds
+    table: TaskTable
+    robots: dict[str, RobotView]
+    geometry: Callable[[str], Geometry | None]
+    _geo: dict[str, Geometry | None]
+
+    def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
+        if req.robot:
+            return [self.robots.get(req.robot, RobotView(robot=req.robot))]
+        return [self.robots[r] for r in sorted(self.robots)]
+
+    def _option(self, entry: Entry, v: RobotView, costs: Costs, now: float) -> Option:
+        r = v.robot
+        if r in entry.excluded:
+            return Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
+                                     reason=f"{r} already failed or refused this task"))
+        if r not in self.robots:
+            return Option(Candidate(robot=r, feasible=False, obstacle=Obstacle.ROBOT, subject=r,
+                                     reason=f"no robot {r} in the fleet (robots: {', '.join(sorted(self.robots))})"))
+        pos = self._pos(entry, v)
+        seq = (*v.queue[:pos], entry.task_id, *v.queue[pos:])
+        times = self._timeline(v, seq, costs, now, new=entry.task_id)
+        if isinstance(times, NoLeg):
+            c = times.candidate(r, v.place)
+            return Option(c)
+        mine = next(t for t in times if t[0] == entry.task_id)
+        delay = sum(t[2] - (self.table.get(t[0]).estimate_finish or t[2]) for t in times[seq.index(entry.task_id) + 1:])
+        cand = Candidate(robot=r, feasible=v.live, start=mine[1], finish=mine[2], duration=mine[5],
+                         from_place=mine[3])
+        if not v.live:
+            cand = Candidate(robot=r, feasible=False, duration=mine[5], from_place=mine[3], obstacle=Obstacle.ROBOT,
+                             subject=r, reason=f"{r} is not on the bus (it could do it in {secs(mine[5])})")
+        return Option(cand, queue=seq, times=times, delay=delay, ahead=pos + (v.current is not None))
+
+    def _options(self, entry: Entry, costs: Costs, now: float) -> list[Option]:
+        """Every robot's option. Live robots are planned in the order of a lower bound on their finish;
+        one whose bound is past the best finish so far is not planned (it cannot win). Robots off
+        the bus are planned only when no live robot can do the task (to tell queued from refused)."""
+        views = self._robots_for(entry.request)
+        live = [v for v in views if v.live and v.robot in self.robots and v.robot not in entry.excluded]
+        ranked = []
+        for v in live:
+            ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
+            t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
+            lb = t + lower_bound(self._geometry(v.robot), entry.request, place)
+            ranked.append((lb, v.robot, v, t, place))
+        ranked.sort(key=lambda x: (x[0], x[1]))
+        out: dict[str, Option] = {}
+        best: tuple[float, str] | None = None
+        for lb, r, v, t, place in ranked:
+            if best is not None and lb > best[0] + 1e-9:
+                out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
+                                           reason=f"not planned: {r} cannot finish before {secs(lb)} (straight lines "
+                                                  f"at its velocity), after {best[1]}'s {secs(best[0])}"))
+                continue
+            o = out[r] = self._option(entry, v, costs, now)
+            if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
+                best = (o.cand.finish, r)
+        for v in views:
+            if v.robot in out:
+                continue
+            if best is not None and not v.live and v.robot in self.robots and v.robot not in entry.excluded:
+                out[v.robot] = Option(Candidate(robot=v.robot, feasible=False, obstacle=Obstacle.ROBOT, subject=v.robot,
+                                                 reason=f"{v.robot} is not on the bus"))
+            else:
+                out[v.robot] = self._option(entry, v, costs, now)
+        return [out[v.robot] for v in views]
+
+    def _geometry(self, robot: str) -> Geometry | None:
+        if robot not in self._geo:
+            self._geo[robot] = self.geometry(robot)
+        return self._geo[robot]
+
+    def _pos(self, entry: Entry, v: RobotView) -> int:
+        """Where a task goes in a robot's queue: after every task of the same or a higher priority."""
+        pos = 0
+        for i, tid in enumerate(v.queue):
+            if self.table.get(tid).request.priority >= entry.request.priority:
+                pos = i + 1
+        return pos
+
+    def _origin(self, v: RobotView, now: float) -> tuple[float, str]:
+        """When and where a robot is free of its current task."""
+        if v.current is None:
+            return now, v.place
+        cur = self.table.get(v.current)
+        return max(now, cur.estimate_finish if cur.estimate_finish is not None else now), cur.end_place or v.place
+
+    def _timeline(self, v: RobotView, seq: tuple[str, ...] | list[str], costs: Costs, now: float,
+                  new: str = "") -> tuple[tuple[str, float, float, str, str, float], ...] | NoLeg:
+        """When and from where each task of a robot's queue would run (or why one cannot)."""
+        t, place = self._origin(v, now)
+        out = []
+        for tid in seq:
+            e = self.table.get(tid) if tid != new else None
+            if e is not None and e.from_place == place and e.estimate_start is not None \
+                    and e.estimate_finish is not None:  # unchanged start: reuse the estimate
+                d, end = e.estimate_finish - e.estimate_start, e.end_place
+            else:
+                if tid not in costs.tasks:
+                    costs.tasks[tid] = self.table.get(tid).request
+                leg = costs.leg(v.robot, place, tid)
+                if isinstance(leg, NoLeg):
+                    if tid != new:
+                        return NoLeg(Obstacle.ROUTE, tid, f"{tid}, behind it in {v.robot}'s queue, would have no plan "
+                                                         f"from {place or 'its place'}: {leg.reason}")
+                    return leg
+                d, end = leg.duration, leg.end
+            out.append((tid, t, t + d, place, end, d))
+            t, place = t + d, end
+        return tuple(out)
+
+    def _apply_times(self, times: tuple[tuple[str, float, float, str, str, float], ...]) -> None:
+        for tid, s, f, frm, end, _d in times:
+            e = self.table.get(tid)
+            e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
+
+    def _costs(self, tasks: Mapping[Any, SubmitRequest]) -> Costs:
+        return Costs(self.planner, dict(tasks), places=self.places,
+                     homes={r: v.home for r, v in self.robots.items() if v.home})
+
+    @staticmethod
+    def _explain(best: Option, cands: tuple[Candidate, ...]) -> str:
+        c, ahead = best.cand, best.ahead
+        text = (f"{c.robot} finishes soonest, at {secs(c.finish)} ({secs(c.duration)} of plan from "
+                f"{c.from_place or 'where it is'}" + (f", after {ahead} task(s) ahead" if ahead else "") + ")")
+        others = [f"{o.robot} at {secs(o.finish)}" for o in cands if o.feasible and o.robot != c.robot]
+        if others:
+            text += "; then " + ", ".join(others)
+        slower = [o.robot for o in cands if not o.planned]
+        if slower:
+            text += "; cannot finish sooner (by straight lines, not planned): " + ", ".join(slower)
+        if any(not o.feasible and o.planned for o in cands):
+            text += "; cannot: " + Placement._obstacles(cands)
+        return text
+
+    @staticmethod
+    def _obstacles(cands: tuple[Candidate, ...]) -> str:
+        parts = []
+        for o in cands:
+            if o.feasible or not o.planned:
+                continue
+            kind = o.obstacle.value if o.obstacle else "other"
+            parts.append(f"{o.robot}: {kind}{' ' + o.subject if o.subject else ''} ({o.reason})")
+        return "; ".join(parts) or "no robots in the fleet"
