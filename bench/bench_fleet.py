@@ -99,6 +99,7 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
         planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}  # static: the adapter keeps it too
     fleet, one, assigned, planned = [], [], 0, 0
+    by_kind: dict[str, list[float]] = {}
     for t in tasks:
         core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
         for r in kc.robots():
@@ -106,6 +107,7 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
         t0 = time.perf_counter()
         rep, _eff = core.submit(t)
         fleet.append(time.perf_counter() - t0)
+        by_kind.setdefault(t.task.value, []).append(fleet[-1])
         assigned += rep.status.value == "assigned"
         planned += sum(c.planned for c in rep.candidates)
         r = rep.robot or kc.robots()[0]
@@ -117,6 +119,7 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
     f, o = _ms(fleet), _ms(one)
     return {"site": site, "robots": len(kc.robots()), "submit": f, "one_plan": o, "assigned": assigned,
             "robots_planned_per_task": round(planned / len(tasks), 1),
+            "p50_ms_by_kind": {k: round(statistics.median(v) * 1e3, 2) for k, v in sorted(by_kind.items())},
             "tasks": len(tasks), "p50_over_one_plan": round(f["p50_ms"] / max(o["p50_ms"], 1e-3), 1)}
 
 
@@ -180,7 +183,8 @@ def report(res: dict[str, Any]) -> str:
                      f"(p90 {s['p90_ms']}, max {s['max_ms']}; target < {target:.0f} ms: "
                      f"x{round(s['p50_ms'] / target, 2)} of it); one plan for a named robot p50 {o['p50_ms']} ms; "
                      f"choosing costs x{lat['p50_over_one_plan']} one plan; {lat['assigned']}/{lat['tasks']} assigned; "
-                     f"{lat['robots_planned_per_task']} robots planned per task (the rest bounded out)")
+                     f"{lat['robots_planned_per_task']} robots planned per task (the rest bounded out); "
+                     f"p50 by kind (ms): {lat['p50_ms_by_kind']}")
     g = res["gap"]
     lines.append(f"heuristic (regret) makespan / exact makespan on {g['compared']} random batches of 3-8 tasks x 4 "
                  f"robots: mean x{g['makespan_ratio_mean']}, worst x{g['makespan_ratio_worst']}, optimal in "
