@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from services.dispatcher.reservations import ReservationTable
+from services.dispatcher.reservations import ReservationTable, Ticket
 
 
 class Clock:
@@ -87,7 +87,7 @@ def test_random_fleets_never_deadlock_never_share_and_keep_ticket_order(seed: in
     tickets = []
     held_for: dict[str, float] = {}
 
-    def granted(ts: list) -> None:  # type: ignore[type-arg]
+    def granted(ts: list[Ticket]) -> None:
         nonlocal n
         for t in ts:
             heapq.heappush(events, (clock.t + held_for[t.robot], n := n + 1, "leave", t.robot))
