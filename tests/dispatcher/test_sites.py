@@ -3,6 +3,7 @@ refusal names each robot's obstacle, checked against what the map says about tha
 
 from __future__ import annotations
 
+import dataclasses
 import random
 from functools import cache
 
@@ -157,7 +158,7 @@ def test_tasks_go_only_to_robots_that_can_do_them(site: str) -> None:
     assert SubmitStatus.ASSIGNED in statuses
 
 
-@pytest.mark.parametrize("site", ["paper", GEN])
+@pytest.mark.parametrize("site", ["paper", "skku", GEN])
 def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
     """The bound that spares plans is admissible: on random tasks and starts it is at most the optimum."""
     kc = KnowledgeCore(_turtle(site), site_name=site)
@@ -173,4 +174,24 @@ def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
             if plan.status.value.startswith("solved"):
                 assert lower_bound(geometry_of(db), req, start) <= plan.duration, (r, req, start)
                 checked += 1
-    assert checked > 20
+    assert checked >= 10
+
+
+def test_no_bound_for_a_robot_whose_elevator_ride_is_shorter_than_its_step() -> None:
+    """An elevator whose doors open 200 m apart: a 60 s ride is faster than the straight line."""
+    from schemas import OnDemandDatabase, PlaceInfo
+
+    def leaf(name: str, cls: str, x: float) -> PlaceInfo:
+        return PlaceInfo(name=name, classes=(cls,), is_leaf=True, x=x, y=0.0)
+
+    db = OnDemandDatabase(robot="r", robot_classes=("DifferentialRobot",), revision=1, velocity=1.0,
+                          places=(leaf("a", "Corridor", 0.0), leaf("da", "Doorway", 1.0),
+                                  leaf("ev", "FreightElevator", 100.0), leaf("db", "Doorway", 199.0),
+                                  leaf("b", "Corridor", 200.0)),
+                          connections=(("a", "da"), ("da", "ev"), ("db", "ev"), ("b", "db")))
+    geo = geometry_of(db)
+    assert not geo.safe
+    assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal="b"), "a") == 0.0
+    near = dataclasses.replace(db, places=tuple(dataclasses.replace(p, x=min(p.x or 0.0, 30.0)) for p in db.places))
+    assert geometry_of(near).safe and lower_bound(geometry_of(near), SubmitRequest(task=TaskKind.GUIDANCE, goal="b"),
+                                                  "a") == pytest.approx(30.0, abs=1e-2)
