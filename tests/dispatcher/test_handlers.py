@@ -63,3 +63,13 @@ def test_reusing_a_client_id_for_another_task_is_a_bad_request() -> None:
     reply = call(h.submit, Request(key="t/fleet/submit",
                                    payload=encode(SubmitRequest(task=TaskKind.GUIDANCE, goal="c", id="x"))))
     assert not reply.ok
+
+
+def test_allocate_answers_a_batch_from_a_plain_map() -> None:
+    from schemas.fleet import AllocateReply
+
+    h, ran = _handlers()
+    batch = {"tasks": [{"task": "guidance", "goal": "b", "id": "x"}, {"task": "guidance", "goal": "c"}]}
+    rep = decode(h.allocate(Request(key="t/fleet/allocate", payload=pack(batch))).payload, AllocateReply)
+    assert sorted(s.task for o in rep.orders for s in o.slots) == ["#1", "x"] and not ran
+    assert rep.method.value == "exact" and rep.objective.value == "deadlines_makespan_total"
