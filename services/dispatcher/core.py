@@ -123,6 +123,11 @@ class DispatcherCore(Placement):
                                                                                          tuple[Candidate, ...]]:
         """Choose a robot for a task and put it in that robot's queue (or the pool, or fail it)."""
         now = self.clock()
+        if entry.attempts >= self.max_attempts:
+            entry.estimate_start = entry.estimate_finish = None
+            eff.events.append(self.table.move(entry, _S.FAILED, now, robot="", previous=previous,
+                                              reason=f"{why}: given up after {entry.attempts} attempts"))
+            return SubmitStatus.REFUSED, ()
         costs = self._costs({entry.task_id: entry.request})
         options = self._options(entry, costs, now)
         cands = tuple(o.cand for o in options)
@@ -152,16 +157,13 @@ class DispatcherCore(Placement):
             return SubmitStatus.ASSIGNED, cands
         entry.estimate_start = entry.estimate_finish = None
         offline = [o for o in options if o.cand.obstacle is Obstacle.ROBOT and o.cand.duration is not None]
-        if offline and entry.attempts < self.max_attempts:
+        if offline:
             names = ", ".join(o.cand.robot for o in offline)
             reason = f"{why}: waiting for a robot that can do it to come back ({names})"
             if entry.state is not _S.QUEUED or entry.reason != reason or not entry.history:
                 eff.events.append(self.table.move(entry, _S.QUEUED, now, robot="", reason=reason, previous=previous))
             return SubmitStatus.QUEUED, cands
-        if entry.attempts >= self.max_attempts:
-            reason = f"{why}: given up after {entry.attempts} attempts"
-        else:
-            reason = f"{why}: no robot can do it: " + self._obstacles(cands)
+        reason = f"{why}: no robot can do it: " + self._obstacles(cands)
         eff.events.append(self.table.move(entry, _S.FAILED, now, robot="", reason=reason, previous=previous))
         return SubmitStatus.REFUSED, cands
 

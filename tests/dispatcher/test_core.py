@@ -192,3 +192,17 @@ def test_allocate_is_a_dry_run() -> None:
     assert set(slots) == {"x", "y", "z"}
     # optimal: r0 does two (10 + 10 s), r1 one (20 s): makespan 20 s
     assert reply.makespan == 20.0 and reply.method.value == "exact"
+
+
+def test_a_task_is_given_up_after_max_attempts() -> None:
+    clock = Clock()
+    core = DispatcherCore(_planner(), clock=clock, places={p: ("Room",) for p in PLACES}, max_attempts=1)
+    core.know_robots(["r0", "r1"])
+    core.robot_seen("r0", "a")
+    core.robot_seen("r1", "a")
+    rep, _ = core.submit(_go("b"))
+    core.start_answer("r0", rep.task_id, True)
+    eff = core.robot_event(_final("r0", rep.task_id, TaskOutcome.FAILED, "a", reason="stuck"))
+    # r1 could take it, but the one attempt allowed is used up
+    assert _states(eff) == [(rep.task_id, S.FAILED)] and "given up after 1 attempts" in eff.events[0].reason
+    assert eff.events[0].final and not eff.starts
