@@ -9,7 +9,7 @@
   named robot (what a client that picks the robot itself pays); the ratio says what choosing costs.
   Full mode adds the generated 10x site (x10) with 40 robots (target: median < 200 ms).
 - Gap: seeded random batches of 3-8 tasks for the paper site's 4 robots (at random places), each
-  allocated by the exact branch and bound and by regret insertion; the ratio of the makespans
+  allocated by the exact branch and bound and by regret insertion with relocation; the ratio of the makespans
   (heuristic / exact: 1.0 is optimal) is reported as mean and worst, with the time of each method.
 """
 
@@ -186,7 +186,7 @@ def report(res: dict[str, Any]) -> str:
                      f"{lat['robots_planned_per_task']} robots planned per task (the rest bounded out); "
                      f"p50 by kind (ms): {lat['p50_ms_by_kind']}")
     g = res["gap"]
-    lines.append(f"heuristic (regret) makespan / exact makespan on {g['compared']} random batches of 3-8 tasks x 4 "
+    lines.append(f"heuristic (regret insertion + relocation) makespan / exact makespan on {g['compared']} random batches of 3-8 tasks x 4 "
                  f"robots: mean x{g['makespan_ratio_mean']}, worst x{g['makespan_ratio_worst']}, optimal in "
                  f"{g['heuristic_optimal_share']} of them ({g['skipped']} skipped)")
     lines.append(f"time per batch: exact p50 {g['exact']['p50_ms']} ms (max {g['exact']['max_ms']}), regret p50 "

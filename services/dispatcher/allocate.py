@@ -15,6 +15,8 @@ so an assignment and an order are searched together:
 - `regret`: regret-based insertion. Each round, every unassigned task's best insertion (robot
   and position) is compared with its best on another robot; the task that would lose most by
   waiting (largest regret; a task only one robot can do first) is inserted at its best place.
+  Then `relocate` moves single tasks to their best place elsewhere while that improves the
+  objective (a local search; still no optimality proof).
 
 Both work on an abstract `LegFn(robot, start place, task) -> (duration, end place) | None`.
 """
@@ -25,7 +27,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
-__all__ = ["Job", "Free", "Schedule", "LegFn", "Value", "evaluate", "exact", "regret", "lower_bounds",
+__all__ = ["Job", "Free", "Schedule", "LegFn", "Value", "evaluate", "exact", "regret", "relocate", "lower_bounds",
            "EXACT_TASKS", "EXACT_ROBOTS", "INF"]
 
 LegFn = Callable[[str, str, int], tuple[float, str] | None]
@@ -178,6 +180,39 @@ def regret(robots: Sequence[Free], jobs: Sequence[Job], leg: LegFn,
         orders[robot], runs[robot] = seq, timed
         left.remove(j)
     return Schedule(orders=dict(runs), value=_value(runs, jobs)), sorted(stuck)
+
+
+def relocate(robots: Sequence[Free], jobs: Sequence[Job], leg: LegFn, sched: Schedule, rounds: int = 4) -> Schedule:
+    """Move one task at a time to the best place on any robot while the objective improves."""
+    by_robot = {f.robot: f for f in robots}
+    orders = {r: [s.job for s in seq] for r, seq in sched.orders.items()}
+    runs = dict(sched.orders)
+    value = sched.value
+    for _ in range(rounds):
+        better = False
+        for j in sorted(x for seq in orders.values() for x in seq):
+            home = next(r for r, seq in orders.items() if j in seq)
+            base = {**orders, home: [x for x in orders[home] if x != j]}
+            base_run = _run(by_robot[home], base[home], jobs, leg)
+            if base_run is None:
+                continue
+            for r in orders:
+                for pos in range(len(base[r]) + 1):
+                    cand = base[r][:pos] + [j] + base[r][pos:]
+                    timed = _run(by_robot[r], cand, jobs, leg)
+                    if timed is None:
+                        continue
+                    trial = {**runs, home: base_run, r: timed}
+                    val = _value(trial, jobs)
+                    if val < value and not all(math.isclose(a, b) for a, b in zip(val, value, strict=True)):
+                        orders, runs, value, better = {**base, r: cand}, trial, val, True
+                        break
+                else:
+                    continue
+                break
+        if not better:
+            break
+    return Schedule(orders=runs, value=value)
 
 
 def exact(robots: Sequence[Free], jobs: Sequence[Job], leg: LegFn, todo: Sequence[int] | None = None,

@@ -18,7 +18,7 @@ from schemas.fleet import (
     Unassignable,
 )
 
-from .allocate import EXACT_ROBOTS, EXACT_TASKS, Free, Job, Schedule, exact, lower_bounds, regret
+from .allocate import EXACT_ROBOTS, EXACT_TASKS, Free, Job, Schedule, exact, lower_bounds, regret, relocate
 from .costs import Costs, NoLeg
 
 __all__ = ["allocate_batch", "solve"]
@@ -34,6 +34,7 @@ def solve(frees: Sequence[Free], jobs: Sequence[Job], costs: Costs, todo: list[i
     small = len(todo) <= EXACT_TASKS and len(frees) <= EXACT_ROBOTS
     method = force or (AllocationMethod.EXACT if small else AllocationMethod.REGRET)
     first, stuck = regret(frees, jobs, costs.duration, todo)
+    first = relocate(frees, jobs, costs.duration, first)
     if method is AllocationMethod.REGRET:
         return first, method, stuck
     best = exact(frees, jobs, costs.duration, todo, incumbent=None if stuck else first)

@@ -9,7 +9,18 @@ from collections.abc import Sequence
 import pytest
 
 from schemas.fleet import AllocationMethod
-from services.dispatcher.allocate import INF, Free, Job, LegFn, Value, evaluate, exact, lower_bounds, regret
+from services.dispatcher.allocate import (
+    INF,
+    Free,
+    Job,
+    LegFn,
+    Value,
+    evaluate,
+    exact,
+    lower_bounds,
+    regret,
+    relocate,
+)
 from services.dispatcher.batch import allocate_batch
 from services.dispatcher.costs import Costs
 from tests.dispatcher.synthetic import instance
@@ -72,6 +83,12 @@ def test_regret_is_feasible_and_never_better_than_exact(seed: int) -> None:
     for seq in heur.orders.values():  # priorities never rise along a robot's order
         prios = [jobs[s.job].priority for s in seq]
         assert prios == sorted(prios, reverse=True)
+    moved = relocate(frees, jobs, leg, heur)  # the local search: never worse, never below the optimum
+    assert moved.value <= heur.value and (moved.value >= best.value or moved.value == pytest.approx(best.value))
+    assert sorted(s.job for seq in moved.orders.values() for s in seq) == sorted(
+        s.job for seq in heur.orders.values() for s in seq)
+    again = evaluate(frees, jobs, leg, {r: [s.job for s in seq] for r, seq in moved.orders.items()})
+    assert again is not None and again.value == pytest.approx(moved.value)
 
 
 def test_exact_respects_priorities_even_when_it_costs() -> None:
