@@ -5,7 +5,9 @@ Declares the queryables `<ns>/fleet/submit` (tosm.SubmitRequest -> tosm.SubmitRe
 (tosm.TasksRequest -> tosm.TaskList), `<ns>/fleet/cancel` (tosm.FleetCancelRequest ->
 tosm.FleetCancelReply) and `<ns>/info/dispatcher/<instance>`; puts `<ns>/fleet/events/<task_id>`
 (tosm.FleetEvent). It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
-site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks,
+site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks
+(every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
+known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
 and follows `<ns>/robot/*/events`, `<ns>/robot/*/state`, `<ns>/knowledge/events` and the
 liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token).
 
@@ -22,11 +24,28 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from schemas import ErrorCode, Keys, PlanReply, PlanRequest, PlanStatus, ServiceInfo, TosmError, decode
+from schemas import (
+    ErrorCode,
+    Keys,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    ServiceInfo,
+    TosmError,
+    decode,
+    encode,
+)
 from schemas.fleet import fleet_events_key
 from schemas.robot import CancelRequest, RobotState, TaskEvent, TaskEventKind, TaskReply
-from services.common.bus import Publisher, serve, serve_info
-from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes, service_infos
+from services.common.bus import Publisher, msgpack_encoding, serve, serve_info
+from services.common.client import (
+    SPARQL_QUERY,
+    KnowledgeClient,
+    NoReply,
+    raise_error_reply,
+    request,
+    request_bytes,
+)
 from services.common.logs import get_logger, kv
 
 from .bounds import Geometry, geometry_of
@@ -57,6 +76,38 @@ def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event
             log.info("waiting for the knowledge service", extra=kv(error=exc.message))
             if stop.wait(0.5):
                 raise
+
+
+def _ask_gateways(session: Any, key: str, msg: Any, timeout: float) -> list[tuple[str, TaskReply]]:
+    """Ask every gateway that answers `key` (each gateway answers for any robot name: only the one that
+    has the robot can accept), with the zid of each replier. Error replies are raised when nobody
+    answered well; no answer at all is NoReply (UNAVAILABLE)."""
+    import zenoh
+
+    ok: list[tuple[str, TaskReply]] = []
+    errs: list[bytes] = []
+    for r in session.get(key, payload=encode(msg), encoding=zenoh.Encoding(msgpack_encoding(msg.TYPE)),
+                         target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout):
+        zid = str(r.replier_id) if r.replier_id is not None else ""
+        if r.ok is not None:
+            try:
+                ok.append((zid, decode(bytes(r.ok.payload.to_bytes()), TaskReply)))
+            except TosmError:
+                continue
+        else:
+            errs.append(bytes(r.err.payload.to_bytes()))
+    if not ok and errs:
+        raise_error_reply(key, errs[0], timeout)
+    if not ok:
+        raise NoReply(f"no robot gateway answers {key}: is it running?", ErrorCode.UNAVAILABLE)
+    return ok
+
+
+def _pick(replies: list[tuple[str, TaskReply]], owner: str) -> TaskReply:
+    """The reply that counts: an acceptance, else the refusal of the gateway that has the robot."""
+    accepted = [m for _z, m in replies if m.accepted]
+    mine = [m for z, m in replies if owner and z == owner]
+    return (accepted or mine or [m for _z, m in replies])[0]
 
 
 class _Worker:
@@ -135,7 +186,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         def start(robot: str, tid: str, req: PlanRequest) -> None:
             try:
-                rep = request(session, keys.robot(robot, "task"), req, TaskReply, cfg.timeout)
+                rep = _pick(_ask_gateways(session, keys.robot(robot, "task"), req, cfg.timeout), owners.get(robot, ""))
                 ok, why = rep.accepted, rep.reason
             except TosmError as exc:
                 ok, why = False, exc.message
@@ -144,13 +195,13 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         def cancel(robot: str, tid: str) -> None:
             try:
-                request(session, keys.robot(robot, "cancel"), CancelRequest(robot=robot, task_id=tid), TaskReply,
-                        cfg.timeout)
+                _ask_gateways(session, keys.robot(robot, "cancel"), CancelRequest(robot=robot, task_id=tid), cfg.timeout)
             except TosmError as exc:
                 log.warning("cancel not delivered", extra=kv(robot=robot, task=tid, error=exc.message))
 
         places_seen: dict[str, str] = {}
-        gateways: dict[str, tuple[str, ...]] = {}
+        gateways: dict[str, tuple[str, ...]] = {}  # gateway instance -> its robots
+        owners: dict[str, str] = {}  # robot -> the zid of its gateway's session
 
         def on_state(sample: Any) -> None:
             try:
@@ -170,11 +221,20 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 worker.put(lambda: handlers.apply(lambda: core.robot_event(ev)))
 
         def gateway_up(inst: str) -> None:
-            infos = service_infos(session, keys, "gateway", inst, timeout=cfg.timeout)
-            names = tuple(r for i in infos for r in i.site.split(",") if r)
-            gateways[inst] = names
-            for r in names:
-                handlers.apply(functools.partial(core.robot_seen, r))
+            names: list[str] = []
+            for r in session.get(keys.info("gateway", inst), timeout=cfg.timeout):
+                if r.ok is None:
+                    continue
+                try:
+                    info = decode(bytes(r.ok.payload.to_bytes()), ServiceInfo)
+                except TosmError:
+                    continue
+                for robot in filter(None, info.site.split(",")):
+                    names.append(robot)
+                    owners[robot] = str(r.replier_id) if r.replier_id is not None else ""
+            gateways[inst] = tuple(names)
+            for robot in names:
+                handlers.apply(functools.partial(core.robot_seen, robot))
 
         def gateway_down(inst: str) -> None:
             for r in gateways.pop(inst, ()):

@@ -1,7 +1,7 @@
 """Zenoh adapter of the robot gateway.
 
-Declares, for each of its robots, the queryables `<ns>/robot/<robot>/task` (tosm.PlanRequest ->
-tosm.TaskReply) and `<ns>/robot/<robot>/cancel` (tosm.CancelRequest -> tosm.TaskReply), `<ns>/world/events`
+Declares the queryables `<ns>/robot/*/task` (tosm.PlanRequest -> tosm.TaskReply),
+`<ns>/robot/*/cancel` (tosm.CancelRequest -> tosm.TaskReply), `<ns>/world/events`
 (tosm.WorldEvent -> tosm.WorldAck) and `<ns>/info/gateway/<instance>` (liveliness: `<ns>/alive/gateway/*`); subscribes
 `<ns>/world/events` (puts of tosm.WorldEvent) and `<ns>/knowledge/events`; puts
 `<ns>/robot/<robot>/state` (tosm.RobotState) and `<ns>/robot/<robot>/events` (tosm.TaskEvent).

@@ -30,14 +30,8 @@ class GatewayHandlers:
         self.keys = keys
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
-        # one key per robot of this gateway, so that several gateways share a bus and each query
-        # reaches the gateway of its robot (a wildcard would let any gateway answer for any robot)
-        out: dict[str, Callable[[Request], Reply]] = {}
-        for r in sorted(self.fleet.drivers):
-            out[self.keys.robot(r, "task")] = self.task
-            out[self.keys.robot(r, "cancel")] = self.cancel
-        out[world_key(self.keys)] = self.world
-        return out
+        return {self.keys.robot("*", "task"): self.task, self.keys.robot("*", "cancel"): self.cancel,
+                world_key(self.keys): self.world}
 
     def _robot(self, req: Request, leaf: str) -> str:
         prefix, suffix = f"{self.keys.namespace}/robot/", f"/{leaf}"
