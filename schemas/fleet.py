@@ -15,7 +15,7 @@ from __future__ import annotations
 import enum
 
 from .base import Message, message, record
-from .keys import KeyInfo, register_key_rows
+from .keys import KeyInfo, KeyKind, register_key_rows
 from .messages import TaskKind
 
 __all__ = [
@@ -260,15 +260,15 @@ def fleet_key_rows(ns: str) -> tuple[KeyInfo, ...]:
     mp = "application/msgpack"
     d = "dispatcher"
     return (
-        KeyInfo(key=f"{ns}/fleet/submit", kind="queryable", payload="tosm.SubmitRequest -> tosm.SubmitReply",
+        KeyInfo(key=f"{ns}/fleet/submit", kind=KeyKind.QUERYABLE, payload="tosm.SubmitRequest -> tosm.SubmitReply",
                 encoding=mp, declared_by=d),
-        KeyInfo(key=f"{ns}/fleet/allocate", kind="queryable", payload="tosm.AllocateRequest -> tosm.AllocateReply",
+        KeyInfo(key=f"{ns}/fleet/allocate", kind=KeyKind.QUERYABLE, payload="tosm.AllocateRequest -> tosm.AllocateReply",
                 encoding=mp, declared_by=d),
-        KeyInfo(key=f"{ns}/fleet/tasks", kind="queryable", payload="(empty or tosm.TasksRequest) -> tosm.TaskList",
+        KeyInfo(key=f"{ns}/fleet/tasks", kind=KeyKind.QUERYABLE, payload="(empty or tosm.TasksRequest) -> tosm.TaskList",
                 encoding=mp, declared_by=d),
-        KeyInfo(key=f"{ns}/fleet/cancel", kind="queryable",
+        KeyInfo(key=f"{ns}/fleet/cancel", kind=KeyKind.QUERYABLE,
                 payload="tosm.FleetCancelRequest -> tosm.FleetCancelReply", encoding=mp, declared_by=d),
-        KeyInfo(key=f"{ns}/fleet/events/<task_id>", kind="put", payload="tosm.FleetEvent", encoding=mp,
+        KeyInfo(key=f"{ns}/fleet/events/<task_id>", kind=KeyKind.PUT, payload="tosm.FleetEvent", encoding=mp,
                 declared_by=d),
     )
 

@@ -21,14 +21,12 @@ quickly anyway.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from schemas.fleet import SubmitRequest
 from schemas.messages import OnDemandDatabase, TaskKind
-from services.planner.pddl import load_domain
 
 __all__ = ["Geometry", "geometry_of", "lower_bound"]
 
@@ -40,15 +38,15 @@ class Geometry:
     safe: bool = True  # every elevator ride lasts at least the planar step it replaces
 
 
-@functools.cache
-def fixed_durations() -> dict[str, float]:
-    """Seconds of each action of the planner's domain whose duration is a constant."""
-    out = {}
-    for a in load_domain().actions.values():
-        d = a.fixed_duration()
-        if d is not None:
-            out[a.name] = d
-    return out
+#: The fixed durations (s) of the planner's PDDL domain actions the bound relies on. The dispatcher
+#: meets the planner only over the bus, so they are stated here; tests/dispatcher/test_sites.py
+#: fails if they differ from the planner's domain.
+FIXED_DURATIONS: Mapping[str, float] = {"move_floor_using_elevator": 60.0, "get_stuff": 10.0, "give_stuff": 10.0,
+                                        "inspect_place": 60.0, "check": 2.0}
+
+
+def fixed_durations() -> Mapping[str, float]:
+    return FIXED_DURATIONS
 
 
 def geometry_of(db: OnDemandDatabase) -> Geometry:

@@ -4,14 +4,15 @@ Pure: the planner, the knowledge update and the on-demand database are injected 
 tests run it over the real cores in-process and the adapter wires the same code to
 `<ns>/planner/plan`, `<ns>/knowledge/update` and `<ns>/knowledge/ondemand/<robot>`.
 
-    result = Executive(driver, plan=planner.plan, update=knowledge_update, ondemand=db_of).run(request, "t1")
+    result = Executive(driver, plan=planner.plan, update=knowledge_update, ondemand=db_of,
+                       region_nodes=region_nodes).run(request, "t1")
 
 For each behavior of the plan, in order, its actions (`PlanReply.plan[i].actions`, with the
 navigation parameters of their places) go to the driver one by one; results go up action ->
 behavior -> task. After each behavior a `MapUpdate` tells the knowledge service where the robot
 is and what its sensing saw (door states). When an action fails, the failure goes to the map
 (PLACE_BLOCKED, DOOR_STATE closed), the robot backs out to the behavior's start place, and
-`services.planner.replan.apply_failure` turns the request into the next one from there, until
+`services.domain.replan.apply_failure` turns the request into the next one from there, until
 the task succeeds, the planner explains why there is no plan, or `max_replans` is spent.
 Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions.
 """
@@ -19,6 +20,7 @@ Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions
 from __future__ import annotations
 
 import dataclasses
+import enum
 import itertools
 import threading
 from collections.abc import Callable, Sequence
@@ -39,6 +41,7 @@ from schemas.messages import (
 from schemas.robot import (
     ActionResult,
     ActionStatus,
+    EventStatus,
     FailureReason,
     RobotState,
     TaskEvent,
@@ -46,8 +49,8 @@ from schemas.robot import (
     TaskOutcome,
     TaskResult,
 )
-from services.planner.replan import Failure, FailureKind, apply_failure
-from services.planner.taxonomy import is_a
+from services.domain.replan import Failure, FailureKind, RegionNodes, apply_failure
+from services.domain.taxonomy import is_a
 
 from .driver import Driver
 
@@ -78,9 +81,10 @@ def failure_of(behavior: Sequence[str], result: ActionResult) -> Failure:
 class Executive:
     def __init__(self, driver: Driver, *, plan: Callable[[PlanRequest], PlanReply],
                  update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
-                 emit: Callable[[TaskEvent], None] = lambda _e: None,
+                 region_nodes: RegionNodes, emit: Callable[[TaskEvent], None] = lambda _e: None,
                  on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
         self.driver = driver
+        self.region_nodes = region_nodes
         self.plan = plan
         self.update = update
         self.ondemand = ondemand
@@ -102,7 +106,7 @@ class Executive:
         except TosmError as exc:  # misuse below (an action the driver does not know, a corrupt map)
             result = run.result(TaskOutcome.FAILED, f"{exc.code.value}: {exc.message}")
         self.finished.set()
-        run.event(TaskEventKind.FINISHED, status=result.outcome.value, reason=result.reason, final=True, result=result)
+        run.event(TaskEventKind.FINISHED, status=result.outcome, reason=result.reason, final=True, result=result)
         return result
 
 
@@ -127,9 +131,12 @@ class _Run:
     def now(self) -> float:
         return self.ex.driver.state().sim_time
 
-    def event(self, kind: TaskEventKind, **kw: object) -> None:
+    def event(self, kind: TaskEventKind, status: enum.StrEnum | None = None, **kw: object) -> None:
+        """Emit a TaskEvent; `status` is any of the enums EventStatus gathers (a PlanStatus, ...)."""
         self.ex.emit(TaskEvent(robot=self.robot, task_id=self.task_id, seq=next(self.seq), kind=kind,
-                               sim_time=round(self.now(), 4), round=self.round, **kw))  # type: ignore[arg-type]
+                               sim_time=round(self.now(), 4), round=self.round,
+                               status=EventStatus(status.value) if status is not None else EventStatus.NONE,
+                               **kw))  # type: ignore[arg-type]
 
     def result(self, outcome: TaskOutcome, reason: str = "") -> TaskResult:
         return TaskResult(robot=self.robot, task_id=self.task_id, outcome=outcome, reason=reason,
@@ -144,10 +151,10 @@ class _Run:
         try:
             ack = self.ex.update(MapUpdate(changes=tuple(changes), source=f"robot_gateway/{self.robot}",
                                            request_id=f"{self.task_id}-{self.round}-{len(self.done)}"))
-            self.event(TaskEventKind.MAP_UPDATED, status="applied", revision=ack.revision,
+            self.event(TaskEventKind.MAP_UPDATED, status=EventStatus.APPLIED, revision=ack.revision,
                        reason=", ".join(f"{c.kind.value} {c.subject}" for c in changes))
         except TosmError as exc:  # the map could not take it: say so, keep executing
-            self.event(TaskEventKind.MAP_UPDATED, status="refused", reason=f"{exc.code.value}: {exc.message}")
+            self.event(TaskEventKind.MAP_UPDATED, status=EventStatus.REFUSED, reason=f"{exc.code.value}: {exc.message}")
 
     def located(self, place: str) -> MapChange:
         return MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=self.robot, place=place)
@@ -173,7 +180,7 @@ class _Run:
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"the planner did not answer: {exc.message}")
             self.plans += 1
-            self.event(TaskEventKind.PLANNED, status=reply.status.value, reason=reply.reason,
+            self.event(TaskEventKind.PLANNED, status=reply.status, reason=reply.reason,
                        subject=f"{len(reply.plan)} behaviors, {reply.duration:.1f} s")
             if reply.status not in SOLVED:
                 after = f" (after {self.round} re-plan{'s' if self.round != 1 else ''})" if self.round else ""
@@ -190,9 +197,9 @@ class _Run:
                 break
             try:
                 db = self.ex.ondemand(self.robot)
-                req = apply_failure(db, req, failed_at, failure, self.done)
+                req = apply_failure(db, req, failed_at, failure, self.done, region_nodes=self.ex.region_nodes)
                 if self.extra is not None:
-                    req = apply_failure(db, req, failed_at, self.extra, self.done)
+                    req = apply_failure(db, req, failed_at, self.extra, self.done, region_nodes=self.ex.region_nodes)
                     self.extra = None
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"cannot re-plan: {exc.message}")
@@ -218,14 +225,14 @@ class _Run:
                 res = d.execute(a, self.ex.on_state)
                 seen += res.observations
                 self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action=a.name,
-                           args=a.args, status=res.status.value, reason=res.message,
+                           args=a.args, status=res.status, reason=res.message,
                            subject=res.reason.value if res.reason else "")
                 if res.status is ActionStatus.FAILED:
                     failed = res
                     break
             if failed is None:
                 self.done.append(bp.behavior)
-                self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="success")
+                self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status=EventStatus.SUCCESS)
                 self.report([self.located(d.state().place), *seen])
                 continue
             if failed.reason is FailureReason.CANCELLED:
@@ -263,15 +270,15 @@ class _Run:
         d = self.ex.driver
         failure = failure_of(bp.behavior, failed)
         self.failures.append((failed.reason.value if failed.reason else "failed", failure.subject))
-        self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status="failed",
+        self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status=EventStatus.FAILED,
                    reason=failed.message, subject=failure.subject)
         self.event(TaskEventKind.FAILURE, behavior_index=i, behavior=bp.behavior, action=failed.action,
-                   args=failed.args, status=failure.kind.value, reason=failed.message, subject=failure.subject)
+                   args=failed.args, status=failure.kind, reason=failed.message, subject=failure.subject)
         back = start_place_of(bp.behavior, here)
         if d.state().place != back:
             res = d.execute(ActionStep(name="move_to", args=(back,)), self.ex.on_state)
             self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action="move_to",
-                       args=(back,), status=res.status.value, reason=res.message or f"backed out to {back}",
+                       args=(back,), status=res.status, reason=res.message or f"backed out to {back}",
                        subject=res.reason.value if res.reason else "")
             if res.status is ActionStatus.FAILED:
                 return self.boxed_in(failure, failed, res, back, tb, seen)

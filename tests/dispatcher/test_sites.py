@@ -195,3 +195,11 @@ def test_no_bound_for_a_robot_whose_elevator_ride_is_shorter_than_its_step() -> 
     near = dataclasses.replace(db, places=tuple(dataclasses.replace(p, x=min(p.x or 0.0, 30.0)) for p in db.places))
     assert geometry_of(near).safe and lower_bound(geometry_of(near), SubmitRequest(task=TaskKind.GUIDANCE, goal="b"),
                                                   "a") == pytest.approx(30.0, abs=1e-2)
+
+
+def test_the_bound_knows_the_planner_domain_durations() -> None:
+    from services.dispatcher.bounds import FIXED_DURATIONS
+    from services.planner.pddl import load_domain
+
+    domain = {a.name: a.fixed_duration() for a in load_domain().actions.values()}
+    assert {k: domain[k] for k in FIXED_DURATIONS} == dict(FIXED_DURATIONS)

@@ -8,10 +8,11 @@ from pathlib import Path
 import pytest
 
 from schemas.errors import ErrorCode, TosmError
-from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, SensorKind, TaskKind
+from services.domain.replan import Execution, Failure, FailureKind, apply_failure, replan_until_done
 from services.planner.behaviors import sensor_for
 from services.planner.core import PlannerCore
-from services.planner.replan import Execution, Failure, FailureKind, apply_failure, replan_until_done
+from services.planner.tasks import region_nodes
 from tests.planner.planner_worlds import mini
 
 
@@ -31,7 +32,8 @@ def test_doorway_behavior_checks_the_glass_door_with_ultrasonic() -> None:
         ("move_to", ("doorway14",), None), ("check_door", ("automaticdoor14",), "ultrasonic"),
         ("move_to", ("room14",), None)]
     assert sensor_for(None, "glass") == "ultrasonic" and sensor_for(None, "steel") == "depth"
-    assert sensor_for(None, "wood") == "depth" and sensor_for("ultrasonic", "wood") == "ultrasonic"
+    assert sensor_for(None, "wood") is SensorKind.DEPTH
+    assert sensor_for(SensorKind.ULTRASONIC, "wood") is SensorKind.ULTRASONIC
 
 
 @pytest.mark.parametrize("manip", [False, True])
@@ -47,10 +49,13 @@ def test_elevator_behavior_expands_to_the_papers_actions(manip: bool) -> None:
 
 def test_navigation_parameters_follow_the_kind_of_the_goal_place() -> None:
     r = core().plan(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r10"))
-    steps = {a.args[0]: a for b in r.plan for a in b.actions if a.name == "move_to"}
-    assert steps["r10"].max_speed == steps["r00"].max_speed  # both roads
-    assert steps["dw_lobby"].max_speed < steps["r00"].max_speed
-    assert steps["dw_lobby"].inflation < steps["r00"].inflation
+    speed = {a.args[0]: a.max_speed for b in r.plan for a in b.actions if a.name == "move_to"}
+    inflation = {a.args[0]: a.inflation for b in r.plan for a in b.actions if a.name == "move_to"}
+    road, doorway = speed["r00"], speed["dw_lobby"]
+    assert road is not None and doorway is not None and speed["r10"] == road  # both roads
+    assert doorway < road
+    road_inf, doorway_inf = inflation["r00"], inflation["dw_lobby"]
+    assert road_inf is not None and doorway_inf is not None and doorway_inf < road_inf
 
 
 def test_inspect_and_check_expand() -> None:
@@ -95,10 +100,10 @@ def test_no_route_reason_names_what_cuts_the_robot_off() -> None:
 
 
 def test_ondemand_errors_become_replies() -> None:
-    def unknown(robot: str, at: float | None):  # type: ignore[no-untyped-def]
+    def unknown(robot: str, at: float | None) -> OnDemandDatabase:
         raise TosmError(f"no robot {robot}", ErrorCode.UNKNOWN_ROBOT)
 
-    def broken(robot: str, at: float | None):  # type: ignore[no-untyped-def]
+    def broken(robot: str, at: float | None) -> OnDemandDatabase:
         raise TosmError("store unavailable", ErrorCode.UNAVAILABLE)
 
     req = PlanRequest(robot="ghost", task=TaskKind.GUIDANCE, goal="c12", request_id="q1")
@@ -130,12 +135,13 @@ def test_replan_cuts_the_connection_to_a_blocked_place_and_goes_around() -> None
     assert ("goto_place", "bot1", "r00", "r01") in first.behaviors or ("goto_place", "bot1", "r00", "r10") in \
         first.behaviors
     nxt = apply_failure(db, req, "r00", Failure(kind=FailureKind.BLOCKED, subject="r01"),
-                        done=first.behaviors[:1])
+                        done=first.behaviors[:1], region_nodes=region_nodes)
     assert nxt.start == "r00" and nxt.cut == (("r00", "r01"),)
     second = core().plan(nxt)
     assert second.status is PlanStatus.SOLVED_OPTIMAL
     assert all(not (b[0] == "goto_place" and {b[2], b[3]} == {"r00", "r01"}) for b in second.behaviors)
-    door = apply_failure(db, req, "c12", Failure(kind=FailureKind.DOOR_CLOSED, subject="automaticdoor14"))
+    door = apply_failure(db, req, "c12", Failure(kind=FailureKind.DOOR_CLOSED, subject="automaticdoor14"),
+                         region_nodes=region_nodes)
     assert door.blocked == ("doorway14",)
 
 
@@ -145,7 +151,7 @@ def test_replan_loop_until_no_route_with_a_reason() -> None:
     db = mini()
 
     def execute(reply: PlanReply) -> Execution:
-        done = []
+        done: list[tuple[str, ...]] = []
         for b in reply.behaviors:
             if b[0].startswith("goto") and b[3] in hidden:
                 return Execution(done=tuple(done), current=b[2], failure=Failure(kind=FailureKind.BLOCKED,
@@ -155,10 +161,31 @@ def test_replan_loop_until_no_route_with_a_reason() -> None:
 
     c = core(assigned_at=10.0)
     res = replan_until_done(c.plan, lambda: db, PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r11"),
-                            execute)
+                            execute, region_nodes=region_nodes)
     assert res.completed and len(res.replies) >= 2
     hidden |= {"r21", "r12"}  # now r11 is walled in
     res = replan_until_done(c.plan, lambda: db, PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r11"),
-                            execute)
+                            execute, region_nodes=region_nodes)
     assert not res.completed and res.replies[-1].status is PlanStatus.UNSOLVABLE
     assert "no route from" in res.reason and "is cut" in res.reason
+
+
+def test_a_region_patrol_continues_with_the_regions_usable_places_not_yet_checked() -> None:
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.PATROL, region="outdoor1", start="r00")
+    first = core().plan(req)
+    checks = [b[2] for b in first.behaviors if b[0] == "check"]
+    assert sorted(checks) == [f"r{x}{y}" for x in range(3) for y in range(3)]
+    cut_at = next(i for i, b in enumerate(first.behaviors) if b[0] == "check" and b[2] == checks[2])
+    done = first.behaviors[:cut_at + 1]
+    going = next(b for b in first.behaviors[cut_at + 1:] if b[0].startswith("goto"))
+    nxt = apply_failure(db, req, going[2], Failure(kind=FailureKind.BLOCKED, subject=going[3]), done,
+                        region_nodes=region_nodes)
+    base = dataclasses.replace(req, start=nxt.start, blocked=nxt.blocked, cut=nxt.cut, home=nxt.home)
+    assert set(nxt.places) == set(region_nodes(db, base, "outdoor1")) - set(checks[:3])
+    assert not set(nxt.places) & set(checks[:3]) and nxt.region == "outdoor1"
+    # a place the failure blocked (not merely cut off) is no planning node any more: not in the list
+    blocked = apply_failure(db, req, "c11", Failure(kind=FailureKind.BLOCKED, subject="r11"), done,
+                            region_nodes=region_nodes)
+    assert "r11" in blocked.blocked and "r11" not in blocked.places
+    assert core().plan(nxt).status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
