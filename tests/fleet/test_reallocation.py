@@ -24,6 +24,7 @@ from services.dispatcher.config import DispatcherConfig
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.planner.adapter import planner_setup
+from services.planner.tasks import region_nodes
 from services.robot_gateway.adapter import gateway_setup
 from services.robot_gateway.config import GatewayConfig
 from tests.conftest import wait_linked, wait_queryable
@@ -66,7 +67,8 @@ def test_lost_gateway_hands_its_running_task_to_another(endpoint: str, keys: Key
         handles += planner_setup(keys)(ps, "p1")
         wait_queryable(ga, keys.plan)
         # gateway A: nrlab04_1, slow enough (2x) to be killed mid-task; the dispatcher sees only it at first
-        a_handles += gateway_setup(keys, GatewayConfig(robots=("nrlab04_1",), speedup=2.0))(ga, "gA")
+        a_handles += gateway_setup(keys, GatewayConfig(robots=("nrlab04_1",), speedup=2.0),
+                                   region_nodes=region_nodes)(ga, "gA")
         token_a = ga.liveliness().declare_token(keys.alive("gateway", "gA"))
         handles += dispatcher_setup(keys, DispatcherConfig(speedup=2.0))(ds, "d1")
         events = Events()
@@ -79,7 +81,8 @@ def test_lost_gateway_hands_its_running_task_to_another(endpoint: str, keys: Key
         events.wait(lambda e: e.task_id == rep.task_id and e.state is FleetTaskState.EXECUTING
                     and e.robot == "nrlab04_1")
         # gateway B with kirobot1 comes up, then A's token goes (its robots leave the bus)
-        handles += gateway_setup(keys, GatewayConfig(robots=("kirobot1",), speedup=0.0))(gb, "gB")
+        handles += gateway_setup(keys, GatewayConfig(robots=("kirobot1",), speedup=0.0),
+                                 region_nodes=region_nodes)(gb, "gB")
         handles.append(gb.liveliness().declare_token(keys.alive("gateway", "gB")))
         token_a.undeclare()
         moved = events.wait(lambda e: e.task_id == rep.task_id and "nrlab04_1 left the bus" in e.reason)
