@@ -14,7 +14,7 @@ from schemas.fleet import (
     SubmitStatus,
     TasksRequest,
 )
-from schemas.robot import TaskEvent, TaskEventKind, TaskOutcome, TaskResult
+from schemas.robot import EventStatus, TaskEvent, TaskEventKind, TaskOutcome, TaskResult
 from services.dispatcher.core import DispatcherCore
 from services.dispatcher.table import Effects
 from tests.dispatcher.synthetic import TablePlanner
@@ -54,7 +54,7 @@ def _go(goal: str, **kw: object) -> SubmitRequest:
 
 def _final(robot: str, task_id: str, outcome: TaskOutcome, place: str, reason: str = "") -> TaskEvent:
     return TaskEvent(robot=robot, task_id=task_id, seq=9, kind=TaskEventKind.FINISHED, final=True,
-                     status=outcome.value, result=TaskResult(robot=robot, task_id=task_id, outcome=outcome,
+                     status=EventStatus(outcome.value), result=TaskResult(robot=robot, task_id=task_id, outcome=outcome,
                                                              place=place, reason=reason))
 
 
