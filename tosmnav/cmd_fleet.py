@@ -58,7 +58,8 @@ def cmd_dispatcher(args: argparse.Namespace) -> int:
 
     cfg = DispatcherConfig(speedup=args.speedup, timeout=args.timeout, max_attempts=args.max_attempts)
     keys = Keys(args.namespace)
-    return run_service("dispatcher", settings_from(args), keys, dispatcher_setup(keys, cfg))
+    stop = threading.Event()  # also ends the wait for the knowledge service at start (Ctrl-C)
+    return run_service("dispatcher", settings_from(args), keys, dispatcher_setup(keys, cfg, stop=stop), stop=stop)
 
 
 def format_reply(rep: Any) -> str:

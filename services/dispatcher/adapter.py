@@ -61,9 +61,10 @@ __all__ = ["dispatcher_setup"]
 log = get_logger("dispatcher")
 
 
-def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event) -> tuple[tuple[str, ...],
-                                                                                            PlaceKinds]:
-    """The site's robots and place kinds, waiting for the knowledge service to come up."""
+def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event
+          ) -> tuple[tuple[str, ...], PlaceKinds] | None:
+    """The site's robots and place kinds, waiting for the knowledge service to come up (None: asked
+    to stop while waiting)."""
     deadline = time.monotonic() + cfg.startup_timeout
     knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
     while True:
@@ -75,7 +76,7 @@ def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event
                 raise
             log.info("waiting for the knowledge service", extra=kv(error=exc.message))
             if stop.wait(0.5):
-                raise
+                return None
 
 
 def _ask_gateways(session: Any, key: str, msg: Any, timeout: float) -> list[tuple[str, TaskReply]]:
@@ -159,7 +160,10 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 log.warning("no geometry for the lower bounds", extra=kv(robot=robot, error=exc.message))
                 return None
 
-        robots, places = _site(session, keys, cfg, stop or threading.Event())
+        site = _site(session, keys, cfg, stop or threading.Event())
+        if site is None:
+            return []  # stopped before the knowledge service came up
+        robots, places = site
         core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
         core.know_robots(robots)
         worker = _Worker()
