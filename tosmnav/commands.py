@@ -101,7 +101,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 # what `tosmnav up` starts by default: enough for `tosmnav run` (a gateway) and map updates from sensors
-SITE_SERVICES = ("knowledge", "planner", "gateway", "perception")
+SITE_SERVICES = ("knowledge", "planner", "gateway", "perception", "dispatcher")
 
 
 class SiteProcesses:

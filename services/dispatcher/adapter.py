@@ -1,0 +1,276 @@
+"""Zenoh adapter of the fleet dispatcher.
+
+Declares the queryables `<ns>/fleet/submit` (tosm.SubmitRequest -> tosm.SubmitReply),
+`<ns>/fleet/allocate` (tosm.AllocateRequest -> tosm.AllocateReply), `<ns>/fleet/tasks`
+(tosm.TasksRequest -> tosm.TaskList), `<ns>/fleet/cancel` (tosm.FleetCancelRequest ->
+tosm.FleetCancelReply) and `<ns>/info/dispatcher/<instance>`; puts `<ns>/fleet/events/<task_id>`
+(tosm.FleetEvent). It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
+site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks
+(every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
+known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
+and follows `<ns>/robot/*/events`, `<ns>/robot/*/state`, `<ns>/knowledge/events` and the
+liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token).
+
+Callbacks never wait on the core: they queue work for one worker thread, which also sends the
+tasks to the gateways, so no zenoh thread is held while another waits for a reply.
+"""
+
+from __future__ import annotations
+
+import functools
+import queue
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from schemas import (
+    ErrorCode,
+    Keys,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    ServiceInfo,
+    TosmError,
+    decode,
+    encode,
+)
+from schemas.fleet import fleet_events_key
+from schemas.robot import CancelRequest, RobotState, TaskEvent, TaskEventKind, TaskReply
+from services.common.bus import Publisher, msgpack_encoding, serve, serve_info
+from services.common.client import (
+    SPARQL_QUERY,
+    KnowledgeClient,
+    NoReply,
+    raise_error_reply,
+    request,
+    request_bytes,
+)
+from services.common.logs import get_logger, kv
+
+from .bounds import Geometry, geometry_of
+from .config import DispatcherConfig
+from .core import DispatcherCore
+from .handlers import DispatcherHandlers
+from .obstacles import PlaceKinds
+from .site import PLACES_QUERY, place_kinds
+from .table import Effects
+
+__all__ = ["dispatcher_setup"]
+
+log = get_logger("dispatcher")
+
+
+def _site(session: Any, keys: Keys, cfg: DispatcherConfig, stop: threading.Event
+          ) -> tuple[tuple[str, ...], PlaceKinds] | None:
+    """The site's robots and place kinds, waiting for the knowledge service to come up (None: asked
+    to stop while waiting)."""
+    deadline = time.monotonic() + cfg.startup_timeout
+    knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
+    while True:
+        try:
+            body, _enc = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
+            return knowledge.robots(), place_kinds(body)
+        except TosmError as exc:
+            if exc.code not in (ErrorCode.UNAVAILABLE, ErrorCode.TIMEOUT) or time.monotonic() > deadline:
+                raise
+            log.info("waiting for the knowledge service", extra=kv(error=exc.message))
+            if stop.wait(0.5):
+                return None
+
+
+def _ask_gateways(session: Any, key: str, msg: Any, timeout: float) -> list[tuple[str, TaskReply]]:
+    """Ask every gateway that answers `key` (each gateway answers for any robot name: only the one that
+    has the robot can accept), with the zid of each replier. Error replies are raised when nobody
+    answered well; no answer at all is NoReply (UNAVAILABLE)."""
+    import zenoh
+
+    ok: list[tuple[str, TaskReply]] = []
+    errs: list[bytes] = []
+    for r in session.get(key, payload=encode(msg), encoding=zenoh.Encoding(msgpack_encoding(msg.TYPE)),
+                         target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout):
+        zid = str(r.replier_id) if r.replier_id is not None else ""
+        if r.ok is not None:
+            try:
+                ok.append((zid, decode(bytes(r.ok.payload.to_bytes()), TaskReply)))
+            except TosmError:
+                continue
+        else:
+            errs.append(bytes(r.err.payload.to_bytes()))
+    if not ok and errs:
+        raise_error_reply(key, errs[0], timeout)
+    if not ok:
+        raise NoReply(f"no robot gateway answers {key}: is it running?", ErrorCode.UNAVAILABLE)
+    return ok
+
+
+def _pick(replies: list[tuple[str, TaskReply]], owner: str) -> TaskReply:
+    """The reply that counts: an acceptance, else the refusal of the gateway that has the robot."""
+    accepted = [m for _z, m in replies if m.accepted]
+    mine = [m for z, m in replies if owner and z == owner]
+    return (accepted or mine or [m for _z, m in replies])[0]
+
+
+class _Worker:
+    """One thread that runs queued work in order (robot events, starts, cancels, liveliness)."""
+
+    def __init__(self) -> None:
+        self.q: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self.thread = threading.Thread(target=self._loop, name="dispatcher-worker", daemon=True)
+        self.thread.start()
+
+    def put(self, fn: Callable[[], None]) -> None:
+        self.q.put(fn)
+
+    def _loop(self) -> None:
+        while (fn := self.q.get()) is not None:
+            try:
+                fn()
+            except Exception as exc:  # noqa: BLE001 - the boundary: log it, keep dispatching
+                log.error("dispatcher work failed", extra=kv(error=repr(exc)))
+
+    def undeclare(self) -> None:
+        self.q.put(None)
+        self.thread.join(10.0)
+
+
+def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatcher",
+                     stop: threading.Event | None = None) -> Any:
+    def setup(session: Any, instance: str) -> list[Any]:
+        ns = keys.namespace
+        pub = Publisher(session)
+        t0, speed = time.monotonic(), (cfg.speedup if cfg.speedup > 0 else 1.0)
+
+        def clock() -> float:
+            return round((time.monotonic() - t0) * speed, 3)
+
+        def plan(req: PlanRequest) -> PlanReply:
+            try:
+                return request(session, keys.plan, req, PlanReply, cfg.timeout)
+            except TosmError as exc:
+                return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
+                                 reason=f"the planner did not plan it: {exc.message}")
+
+        knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
+
+        def geometry(robot: str) -> Geometry | None:  # asked once per robot: velocity and coordinates are static
+            try:
+                return geometry_of(knowledge.ondemand(robot))
+            except TosmError as exc:
+                log.warning("no geometry for the lower bounds", extra=kv(robot=robot, error=exc.message))
+                return None
+
+        site = _site(session, keys, cfg, stop or threading.Event())
+        if site is None:
+            return []  # stopped before the knowledge service came up
+        robots, places = site
+        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
+        core.know_robots(robots)
+        worker = _Worker()
+        stale = threading.Event()
+
+        def refresh() -> None:
+            if stale.is_set():
+                stale.clear()
+                try:
+                    body, _e = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
+                    core.places = place_kinds(body)
+                except TosmError as exc:
+                    log.warning("could not refresh the site's places", extra=kv(error=exc.message))
+
+        def run(eff: Effects) -> None:  # called with the core's lock held
+            for ev in eff.events:
+                pub.put(fleet_events_key(ns, ev.task_id), ev)
+            for robot, tid in eff.starts:
+                worker.put(functools.partial(start, robot, tid, core.start_request(tid)))
+            for robot, tid in eff.cancels:
+                worker.put(functools.partial(cancel, robot, tid))
+
+        handlers = DispatcherHandlers(core, keys, run, before=refresh)
+
+        def start(robot: str, tid: str, req: PlanRequest) -> None:
+            try:
+                rep = _pick(_ask_gateways(session, keys.robot(robot, "task"), req, cfg.timeout), owners.get(robot, ""))
+                ok, why = rep.accepted, rep.reason
+            except TosmError as exc:
+                ok, why = False, exc.message
+            log.info("task sent", extra=kv(robot=robot, task=tid, accepted=ok, reason=why))
+            handlers.apply(lambda: core.start_answer(robot, tid, ok, why))
+
+        def cancel(robot: str, tid: str) -> None:
+            try:
+                _ask_gateways(session, keys.robot(robot, "cancel"), CancelRequest(robot=robot, task_id=tid), cfg.timeout)
+            except TosmError as exc:
+                log.warning("cancel not delivered", extra=kv(robot=robot, task=tid, error=exc.message))
+
+        places_seen: dict[str, str] = {}
+        gateways: dict[str, tuple[str, ...]] = {}  # gateway instance -> its robots
+        owners: dict[str, str] = {}  # robot -> the zid of its gateway's session
+
+        def on_state(sample: Any) -> None:
+            try:
+                s = decode(bytes(sample.payload.to_bytes()), RobotState)
+            except TosmError:
+                return
+            if places_seen.get(s.robot) != s.place:
+                places_seen[s.robot] = s.place
+                worker.put(lambda: handlers.apply(lambda: core.robot_seen(s.robot, s.place)))
+
+        def on_event(sample: Any) -> None:
+            try:
+                ev = decode(bytes(sample.payload.to_bytes()), TaskEvent)
+            except TosmError:
+                return
+            if ev.final or ev.kind is TaskEventKind.ACCEPTED:
+                worker.put(lambda: handlers.apply(lambda: core.robot_event(ev)))
+
+        def gateway_up(inst: str) -> None:
+            names: list[str] = []
+            for r in session.get(keys.info("gateway", inst), timeout=cfg.timeout):
+                if r.ok is None:
+                    continue
+                try:
+                    info = decode(bytes(r.ok.payload.to_bytes()), ServiceInfo)
+                except TosmError:
+                    continue
+                for robot in filter(None, info.site.split(",")):
+                    names.append(robot)
+                    owners[robot] = str(r.replier_id) if r.replier_id is not None else ""
+            gateways[inst] = tuple(names)
+            for robot in names:
+                handlers.apply(functools.partial(core.robot_seen, robot))
+
+        def gateway_down(inst: str) -> None:
+            for r in gateways.pop(inst, ()):
+                places_seen.pop(r, None)
+                handlers.apply(functools.partial(core.robot_lost, r,
+                                                 f"left the bus (gateway {inst}'s liveliness token is gone)"))
+
+        def on_token(sample: Any) -> None:
+            import zenoh
+
+            inst = str(sample.key_expr).rsplit("/", 1)[-1]
+            if sample.kind == zenoh.SampleKind.PUT:
+                worker.put(lambda: gateway_up(inst))
+            else:
+                worker.put(lambda: gateway_down(inst))
+
+        out: list[Any] = [
+            worker,
+            session.declare_subscriber(keys.events, lambda _s: stale.set()),
+            session.declare_subscriber(keys.robot("*", "state"), on_state),
+            session.declare_subscriber(keys.robot("*", "events"), on_event),
+            session.liveliness().declare_subscriber(f"{ns}/alive/gateway/*", on_token, history=True),
+        ]
+        out += [serve(session, keys, key, fn, service=service, instance=instance)
+                for key, fn in handlers.routes().items()]
+
+        def info() -> ServiceInfo:
+            with handlers.lock:
+                return ServiceInfo(service=service, instance=instance, site=",".join(core.live()))
+
+        out.append(serve_info(session, keys, service, instance, info))
+        log.info("dispatcher ready", extra=kv(robots=list(robots), places=len(places), speedup=speed))
+        return out
+
+    return setup
