@@ -13,14 +13,11 @@ when nothing changed), as p50 over Zenoh beside the p50 of a whole plan.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import statistics
-import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from typing import Any
 
 from schemas import (
@@ -40,6 +37,7 @@ from schemas import (
     decode,
     encode,
 )
+from tosmnav.soak import cpu_burners
 
 from .site_procs import Site
 
@@ -70,18 +68,6 @@ class StressResult:
     @property
     def stale(self) -> int:
         return self.stale_revision + self.stale_route
-
-
-@contextlib.contextmanager
-def cpu_burners(n: int = 2) -> Iterator[list[subprocess.Popen[bytes]]]:
-    """`n` processes that spin (the load a shared CI machine has), stopped by pid."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield procs
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def _get(session: Any, key: str, msg: Any, reply_type: Any, timeout: float = 30.0) -> Any:

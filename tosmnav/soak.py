@@ -13,16 +13,31 @@ import argparse
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["soak", "main"]
+__all__ = ["soak", "main", "cpu_burners"]
+
+
+@contextmanager
+def cpu_burners(n: int = 2) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """`n` processes spinning on a core each, so that what runs beside them is starved as on a loaded
+    machine; killed by pid on exit. The soak runs, the shutdown tests and the benchmarks use it."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
 
 
 def soak(runs: int, burners: int, out: Path, timeout: float = 1800.0) -> int:
     out.mkdir(parents=True, exist_ok=True)
-    spin = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(burners)]
     passed = 0
-    try:
+    with cpu_burners(burners):
         for i in range(1, runs + 1):
             run_dir = out / f"run-{i:02d}"
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -36,11 +51,6 @@ def soak(runs: int, burners: int, out: Path, timeout: float = 1800.0) -> int:
             passed += code == 0
             verdict = "passed" if code == 0 else f"FAILED (exit {code}; see {run_dir / 'demo.out'})"
             print(f"run {i}/{runs}: {verdict} in {time.monotonic() - t0:.0f} s", flush=True)
-    finally:
-        for p in spin:
-            p.kill()
-        for p in spin:
-            p.wait()
     print(f"{passed} of {runs} runs passed beside {burners} CPU burners")
     return 0 if passed == runs else 1
 

@@ -103,8 +103,10 @@ def _stuff_place(model: PlanningModel, db: OnDemandDatabase, stuff: str) -> str 
     """Where the map has the stuff: the leaf place it is inside of, checked as a pickup place."""
     obj = next((o for o in db.objects if o.name == stuff), None)
     if obj is None:
+        near = difflib.get_close_matches(stuff.strip().lower(), [o.name for o in db.objects], n=3, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(near)}?" if near else ""
         return Refusal(PlanStatus.REFUSED, f"stuff {stuff} is not an object in {db.robot}'s on-demand database (the "
-                                           "map's objects where it may work); give `pickup` if it is elsewhere")
+                                           f"map's objects where it may work){hint}")
     if obj.inside is None:
         return Refusal(PlanStatus.REFUSED, f"the map does not say which place stuff {stuff} is in; give `pickup`")
     bad = _check_place(model, obj.inside, f"the place of {stuff},")

@@ -86,8 +86,8 @@ def test_1_delivery_across_hosts(site: Any) -> None:
                         "--count", "1")
             assert p.expect(lambda e: "ok" in e, 30)["ok"]
         return
-    # two robots on two hosts at once: a delivery (get_stuff where the robot is, give_stuff at the goal)
-    a = _task(net, ep, "nrlab04_1", "corridor21", "task-rb1", "--task", "delivery", "--stuff", "parcel1")
+    # two robots on two hosts at once: a delivery (stuff1 waits in corridor11, where nrlab04_1 is)
+    a = _task(net, ep, "nrlab04_1", "corridor21", "task-rb1", "--task", "delivery", "--stuff", "stuff1")
     b = _task(net, ep, "kirobot1", "corridor11", "task-rb2")
     behaviors: list[str] = []
     for p in (a, b):

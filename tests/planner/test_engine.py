@@ -105,6 +105,7 @@ def test_delivery_is_get_then_give_and_optimal() -> None:
 def test_unknown_stuff_is_refused_and_a_pickup_overrides_the_map() -> None:
     r = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cupp1", goal="c12"))
     assert r.status is PlanStatus.REFUSED and "stuff cupp1 is not an object" in r.reason
+    assert r.reason.endswith("; did you mean cup1?")
     r = core_for(mini()).plan(PlanRequest(robot="bot1", task=TaskKind.DELIVERY, stuff="cupp1", goal="c12",
                                           pickup="c11"))
     assert r.status is PlanStatus.REFUSED and "cupp1" in r.reason

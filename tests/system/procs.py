@@ -13,6 +13,9 @@ from typing import Any
 import zenoh
 
 from schemas import Keys
+from tosmnav.soak import cpu_burners
+
+__all__ = ["spawn", "stop", "wait_alive", "service", "cpu_burners"]
 
 
 def spawn(*argv: str) -> subprocess.Popen[bytes]:
@@ -60,17 +63,3 @@ def service(*argv: str) -> Iterator[subprocess.Popen[bytes]]:
         yield proc
     finally:
         stop(proc)
-
-
-@contextmanager
-def cpu_burners(n: int = 2) -> Iterator[list[subprocess.Popen[bytes]]]:
-    """`n` processes spinning on a core each, so that what runs beside them is starved as on a loaded
-    machine; killed by pid on exit."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield procs
-    finally:
-        for p in procs:
-            p.kill()
-        for p in procs:
-            p.wait()
