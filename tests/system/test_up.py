@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 from schemas import Keys
 from services.common.lifecycle import open_session
@@ -52,4 +53,17 @@ def test_up_reports_the_error_of_a_service_that_dies() -> None:
     assert out.returncode == 2
     assert "knowledge exited with code 2" in out.stderr
     assert "no site '/nonexistent/site.ttl': cannot read the file" in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_up_with_a_broken_site_file_prints_the_reason_with_its_line(tmp_path: Path) -> None:
+    from services.knowledge.sites import DATA_DIR
+
+    text = (DATA_DIR / "minimal.ttl").read_text()
+    bad = tmp_path / "site.ttl"
+    bad.write_text(text.replace("tosm:room11 rdf:type tosm:Office", "tosm:room11 rdf:type tosm:Ofice"))
+    line = next(i + 1 for i, t in enumerate(bad.read_text().splitlines()) if "tosm:Ofice" in t)
+    out = _cli("up", "--listen", f"tcp/127.0.0.1:{free_port()}", "--site", str(bad), "--services", "knowledge")
+    assert out.returncode == 2 and "knowledge exited with code 2" in out.stderr
+    assert f"{bad}:{line}: error: room11: unknown class tosm:Ofice; did you mean tosm:Office?" in out.stderr, out.stderr
     assert "Traceback" not in out.stderr
