@@ -34,9 +34,12 @@ def _zenoh_args(p: argparse.ArgumentParser, *, default_mode: str = "peer") -> No
                    help="debug | info | warning | error: threshold of the JSON log lines on stderr (default: info)")
 
 
-def task_args(p: argparse.ArgumentParser, task_default: str | None = None) -> None:
-    """The task of a PlanRequest, shared by `plan` and `run`."""
-    p.add_argument("--robot", required=True, help="the robot, e.g. kirobot1 (see `tosmnav robots`)")
+def task_args(p: argparse.ArgumentParser, task_default: str | None = None, *, robot_required: bool = True) -> None:
+    """The task of a PlanRequest, shared by `plan`, `run` and `submit` (where the robot is optional)."""
+    if robot_required:
+        p.add_argument("--robot", required=True, help="the robot, e.g. kirobot1 (see `tosmnav robots`)")
+    else:
+        p.add_argument("--robot", default="", help="a robot of the fleet (default: the dispatcher chooses)")
     p.add_argument("--task", required=task_default is None, default=task_default,
                    choices=("guidance", "delivery", "surveillance", "patrol"),
                    help=(f"(default: {task_default}) " if task_default else "")

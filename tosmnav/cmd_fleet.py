@@ -24,17 +24,9 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
 
     p = sub.add_parser("submit", help="give the fleet a task (the dispatcher picks the robot) and follow it")
     zenoh_args(p, default_mode="client")
-    p.add_argument("--robot", default="", help="a robot of the fleet (default: the dispatcher chooses)")
-    p.add_argument("--task", choices=("guidance", "delivery", "surveillance", "patrol"), default="delivery",
-                   help="(default: delivery) guidance: to --goal; delivery: --stuff to --goal; surveillance: "
-                        "--places; patrol: every leaf place of --region")
-    p.add_argument("--goal", help="the place to end at (guidance, delivery)")
-    p.add_argument("--stuff", help="the object to carry (delivery), e.g. stuff1; fetched where the map has it")
-    p.add_argument("--pickup", help="where to pick --stuff up, when not where the map has it")
-    p.add_argument("--places", default="", help="comma-separated places to inspect (surveillance)")
-    p.add_argument("--region", help="the place whose leaf places to patrol, e.g. outdoor1")
-    p.add_argument("--return-home", action="store_true", help="end where the chosen robot started")
-    p.add_argument("--assigned-at", type=float, help="the task's hour of the day (door and place hours)")
+    from tosmnav.cli import task_args
+
+    task_args(p, "delivery", robot_required=False)
     p.add_argument("--priority", type=int, default=0, help="higher first")
     p.add_argument("--id", default="", help="your id for the task: submitting it again does not add a task")
     p.add_argument("--deadline", type=float, help="latest finish, seconds on the dispatcher's clock")

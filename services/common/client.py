@@ -14,7 +14,6 @@ kept and patched from deltas; map updates; the robots the map knows; what a name
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import threading
 from typing import Any, TypeVar
@@ -49,10 +48,6 @@ _ZENOH_TIMEOUT = b"Timeout"  # the payload of the error reply zenoh itself gives
 _DESCRIBE = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#> SELECT ?k WHERE {{ VALUES ?k {{ tosm:Place tosm:Robot "
              "tosm:Object }} tosm:{name} a ?k }}")
 _ROBOTS = "SELECT DISTINCT ?r WHERE { GRAPH ?g { ?r a <https://w3id.org/tosmnav/tosm#Robot> } } ORDER BY ?r"
-
-
-def _head(db: OnDemandDatabase) -> OnDemandDatabase:
-    return dataclasses.replace(db, places=(), objects=(), connections=())
 
 
 class NoReply(TosmError):
@@ -147,9 +142,8 @@ class KnowledgeClient:
                                       msgpack_encoding(OnDemandRequest.TYPE), self.timeout)
         msg = decode_any(payload)
         if isinstance(msg, OnDemandDelta) and held is not None:
-            if not (msg.places or msg.removed_places or msg.objects or msg.removed_objects or msg.connections_added
-                    or msg.connections_removed) and msg.head == _head(held):
-                return held  # unchanged
+            if msg.revision == held.revision:
+                return held  # unchanged (a database is a function of its robot, revision and time)
             return patch(held, msg)
         if isinstance(msg, OnDemandDatabase):
             return msg
