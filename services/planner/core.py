@@ -29,13 +29,13 @@ from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatu
 from . import engine
 from .backends import Backend, BackendResult, PlanningTask, get_backend
 from .behaviors import plan_behaviors
+from .cache import CachedModel, ModelCache
 from .errors import BackendUnavailable, BadRequest, PlannerError
-from .model import PlanningModel, build_model, derive_model, explain_no_route
+from .model import PlanningModel, explain_no_route
 from .names import NameMap
 from .pddl import (
     PddlProblem,
     build_problem,
-    derive_static,
     domain_text,
     load_domain,
     name_map,
@@ -53,6 +53,14 @@ OnDemand = Callable[[str, float | None], OnDemandDatabase]
 _UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT_FOUND)
 
 
+def refusal(e: TosmError) -> Refusal:
+    """The one mapping of an error to a reply's status: REFUSED when the request names something
+    that is not there (an unknown robot or name, a back-end that is not installed), ERROR otherwise
+    (the knowledge service failed, a back-end broke); the reason is the error's message."""
+    refused = isinstance(e, BackendUnavailable) or e.code in _UNKNOWN
+    return Refusal(PlanStatus.REFUSED if refused else PlanStatus.ERROR, e.message)
+
+
 @dataclass(frozen=True)
 class Prepared:
     db: OnDemandDatabase
@@ -60,6 +68,7 @@ class Prepared:
     spec: TaskSpec
     problem: PddlProblem
     names: NameMap
+    cached: CachedModel | None = field(default=None, compare=False, repr=False)  # where the graph is kept
 
 
 @dataclass
@@ -73,55 +82,9 @@ class PlannerCore:
     # the map"); None: only the robot's database is known
     lookup: Lookup | None = None
     _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
-    # planning models and behavior graphs of recent (database, restrictions): a re-plan or the next
-    # task of the same robot at the same map revision reuses them (both are pure functions of the key)
-    _models: dict[tuple[Any, ...], tuple[OnDemandDatabase, PlanningModel, Any]] = field(default_factory=dict,
-                                                                                        repr=False)
-    # the newest (database, model, graph) per robot and restrictions, whatever the revision: the next
-    # revision's model, PDDL statics and graph are derived from it when only some places changed
-    _lineage: dict[tuple[Any, ...], tuple[OnDemandDatabase, PlanningModel, Any]] = field(default_factory=dict,
-                                                                                         repr=False)
-    _pending: dict[int, tuple[PlanningModel, Any, frozenset[str]]] = field(default_factory=dict, repr=False)
-
-    def _model(self, db: OnDemandDatabase, request: PlanRequest) -> tuple[PlanningModel, Any]:
-        key = (db.robot, db.revision, id(db), request.blocked, request.blocked_why, request.cut, request.assigned_at)
-        hit = self._models.get(key)
-        if hit is not None and hit[0] is db:
-            return hit[1], hit[2]
-        line = (db.robot, request.blocked, request.blocked_why, request.cut, request.assigned_at)
-        prev = self._lineage.get(line)
-        derived = derive_model(prev[1], prev[0], db, request) if prev is not None and prev[0] is not db else None
-        if prev is not None and derived is not None:
-            model, redo = derived
-            derive_static(prev[1], model, redo)
-            if prev[2] is not None:
-                self._pending[id(model)] = (model, prev[2], redo)  # the graph is derived when first needed
-                if len(self._pending) > 16:
-                    self._pending.pop(next(iter(self._pending)))
-        else:
-            model = build_model(db, request)
-        if len(self._models) >= 16:
-            self._models.pop(next(iter(self._models)))
-        self._models[key] = (db, model, None)
-        self._lineage[line] = (db, model, None)
-        if len(self._lineage) > 64:
-            self._lineage.pop(next(iter(self._lineage)))
-        return model, None
-
-    def _graph(self, db: OnDemandDatabase, request: PlanRequest, problem: PddlProblem) -> Any:
-        key = (db.robot, db.revision, id(db), request.blocked, request.blocked_why, request.cut, request.assigned_at)
-        hit = self._models.get(key)
-        if hit is None or hit[0] is not db:
-            return None
-        if hit[2] is None:
-            pending = self._pending.pop(id(hit[1]), None)
-            graph = (pending[1].derive(problem, load_domain(), pending[2]) if pending is not None
-                     and pending[0] is hit[1] else engine.BehaviorGraph.from_problem(problem, load_domain()))
-            self._models[key] = (db, hit[1], graph)
-            line = (db.robot, request.blocked, request.blocked_why, request.cut, request.assigned_at)
-            if self._lineage.get(line, (None,))[0] is db:
-                self._lineage[line] = (db, hit[1], graph)
-        return self._models[key][2]
+    # planning models and behavior graphs of recent (database, restrictions), derived from the
+    # previous revision's when only some places changed
+    _models: ModelCache = field(default_factory=ModelCache, repr=False)
 
     def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:
         """The database, model, task and problem of a request, or why there is none."""
@@ -129,17 +92,17 @@ class PlannerCore:
             try:
                 db = self.ondemand(request.robot, request.assigned_at)
             except TosmError as e:
-                return Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+                return refusal(e)
         if db.robot != request.robot:
             return Refusal(PlanStatus.ERROR, f"the on-demand database is for {db.robot}, not {request.robot}")
         if not db.velocity or db.velocity <= 0:
             return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
-        model, _graph = self._model(db, request)
-        spec = resolve_task(model, db, request, self.lookup)
+        cached = self._models.model(db, request)
+        spec = resolve_task(cached.model, db, request, self.lookup)
         if isinstance(spec, Refusal):
             return spec
-        problem = build_problem(model, spec)
-        return Prepared(db=db, model=model, spec=spec, problem=problem, names=name_map(problem))
+        problem = build_problem(cached.model, spec)
+        return Prepared(db=db, model=cached.model, spec=spec, problem=problem, names=name_map(problem), cached=cached)
 
     def _backend(self, name: str) -> Backend:
         if name not in self._backends:
@@ -154,18 +117,18 @@ class PlannerCore:
                                 f"at most {MAX_CHUNK} characters", ErrorCode.UNKNOWN_ROBOT)
             got = self.ondemand(request.robot, request.assigned_at)
             db: OnDemandDatabase | None = got
-            refusal = None
+            refused = None
             if request.min_revision is not None and got.revision < request.min_revision:
-                refusal = Refusal(PlanStatus.ERROR, f"stale: the knowledge service answered at revision {got.revision}, "
+                refused = Refusal(PlanStatus.ERROR, f"stale: the knowledge service answered at revision {got.revision}, "
                                   f"older than min_revision {request.min_revision}; an update with that revision "
                                   "was never acknowledged by it")
         except TosmError as e:
-            db, refusal = None, Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+            db, refused = None, refusal(e)
         t1 = self.clock()
         times = {"query": (t1 - t0) * 1e3, "problem": 0.0, "planning": 0.0, "validation": 0.0}
         base: dict[str, Any] = {"robot": request.robot, "task": request.task, "backend": request.backend,
                 "request_id": request.request_id, "timings_ms": times}
-        prep = refusal or self.prepare(request, db)
+        prep = refused or self.prepare(request, db)
         if isinstance(prep, Refusal):
             times["problem"] = (self.clock() - t1) * 1e3
             return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0, **base)
@@ -173,7 +136,8 @@ class PlannerCore:
         try:
             backend = self._backend(request.backend)
         except BackendUnavailable as e:
-            return PlanReply(status=PlanStatus.REFUSED, reason=e.message, **base)
+            no = refusal(e)
+            return PlanReply(status=no.status, reason=no.reason, **base)
         task = self._task(prep, request)
         t2 = self.clock()
         times["problem"] = (t2 - t1) * 1e3
@@ -182,7 +146,8 @@ class PlannerCore:
             try:
                 result = backend.solve(task)
             except PlannerError as e:
-                result = BackendResult(status=PlanStatus.ERROR, reason=e.message)
+                no = refusal(e)
+                result = BackendResult(status=no.status, reason=no.reason)
             if result.status is not PlanStatus.UNSOLVABLE:
                 break
             leg = result.unreachable or engine.solve(prep.spec, prep.problem, task.domain,
@@ -222,7 +187,8 @@ class PlannerCore:
         return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
                             domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
                             seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit,
-                            graph=self._graph(prep.db, request, prep.problem) if request.backend == "tosm" else None)
+                            graph=self._models.graph(prep.cached, prep.problem)
+                            if request.backend == "tosm" and prep.cached is not None else None)
 
     def _without(self, prep: Prepared, place: str) -> Prepared | None:
         """A surveillance or patrol without one place it cannot reach (None when the place is not one

@@ -15,7 +15,7 @@ import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from .pddl import ActionSchema, Domain, PddlProblem, load_domain
+from .pddl import ActionSchema, Domain, PddlProblem, load_domain, typed_list
 from .sexpr import SExpr
 
 __all__ = ["ValidationReport", "validate_plan", "PlanInvalid"]
@@ -87,10 +87,8 @@ class _World:
         return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
 
     def bindings(self, typed: SExpr) -> list[dict[str, str]]:
-        from .pddl import _typed_list  # the domain reader's own typed-list parser
-
         assert isinstance(typed, list)
-        vars_ = _typed_list(typed)
+        vars_ = typed_list(typed)
         pools = [self.of_type.get(t, []) for _, t in vars_]
         return [dict(zip([v for v, _ in vars_], combo, strict=True)) for combo in itertools.product(*pools)]
 
