@@ -3,16 +3,13 @@ stop them by pid. Multicast off; every process a peer of the knowledge service's
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import sys
-import threading
-import time
+import contextlib
 from pathlib import Path
 from typing import Any
 
 from schemas import Keys
 from services.common.zconfig import free_endpoint
+from tosmnav.processes import ProcessGroup, wait_for_services
 
 __all__ = ["Site", "has_command"]
 
@@ -36,22 +33,15 @@ class Site:
         self.planners = planners
         self.gateway = gateway
         self.store = store
-        self.log_dir = log_dir
-        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.group = ProcessGroup(log_dir=log_dir, keep_output=False)
+        self.procs = self.group.procs
         self.exit_codes: dict[str, int] = {}
         self.session: Any = None
 
     def _spawn(self, name: str, *argv: str) -> None:
-        out: Any = subprocess.DEVNULL
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - lives with the child
-        self.procs[name] = subprocess.Popen([sys.executable, "-m", "tosmnav", *argv, "--namespace",
-                                             self.keys.namespace], stdout=out, stderr=out)
+        self.group.spawn(name, *argv, "--namespace", self.keys.namespace)
 
     def __enter__(self) -> Site:
-        import contextlib
-
         from services.common.lifecycle import open_session
         from services.common.zconfig import ZenohSettings
 
@@ -80,51 +70,12 @@ class Site:
             self._spawn("gateway", "gateway", "--connect", self.endpoint, "--speedup", "0")
         session = session_factory(self.endpoint)
         want = {"knowledge": 1, "planner": self.planners, "gateway": 1 if self.gateway else 0}
-        self.wait_services(session, want)
+        wait_for_services(session, self.keys, want, 90.0, self.check_alive)
         return session
 
-    def wait_services(self, session: Any, want: dict[str, int], timeout: float = 90.0) -> None:
-        import zenoh
-
-        done = threading.Event()
-        seen: dict[str, set[str]] = {}
-        lock = threading.Lock()
-
-        def on_token(sample: Any) -> None:
-            parts = str(sample.key_expr).split("/")
-            with lock:
-                if sample.kind == zenoh.SampleKind.PUT:
-                    seen.setdefault(parts[-2], set()).add(parts[-1])
-                else:
-                    seen.get(parts[-2], set()).discard(parts[-1])
-                if all(len(seen.get(k, ())) >= n for k, n in want.items()):
-                    done.set()
-
-        sub = session.liveliness().declare_subscriber(self.keys.alive_all, on_token, history=True)
-        try:
-            deadline = time.monotonic() + timeout
-            while not done.wait(0.25):
-                self.check_alive()
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"services not up: want {want}, seen {seen}")
-        finally:
-            sub.undeclare()
-
     def check_alive(self) -> list[str]:
-        dead = [f"{n} (exit {p.returncode})" for n, p in self.procs.items() if p.poll() is not None]
-        if dead:
-            raise RuntimeError("process(es) died: " + ", ".join(dead))
-        return sorted(self.procs)
+        """The processes' names, sorted; TosmError naming the first that died."""
+        return self.group.check_alive()
 
     def stop(self) -> dict[str, int]:
-        codes = {}
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for n, p in self.procs.items():
-            try:
-                codes[n] = p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                codes[n] = p.wait()
-        return codes
+        return self.group.stop(timeout=20.0)

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import signal
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
@@ -26,6 +22,8 @@ from services.common.lifecycle import (
 )
 from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
+
+from .processes import ProcessGroup, wait_for_services
 
 __all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses", "no_reply"]
 
@@ -104,116 +102,34 @@ def cmd_router(args: argparse.Namespace) -> int:
 SITE_SERVICES = ("knowledge", "planner", "gateway", "perception", "dispatcher")
 
 
-class SiteProcesses:
+class SiteProcesses(ProcessGroup):
     """A router plus one process per service, all on this machine; stopped by SIGINT, by pid."""
 
     def __init__(self, endpoint: str, services: list[str], *, site: str = "paper", store: Path | None = None,
                  namespace: str = "tosm", log_dir: Path | None = None,
                  extra_args: dict[str, list[str]] | None = None) -> None:
+        super().__init__(log_dir=log_dir)
         self.endpoint = endpoint
         self.services = services
         self.site = site
         self.store = store
         self.namespace = namespace
-        self.log_dir = log_dir
         self.extra_args = extra_args or {}
-        self.procs: list[tuple[str, subprocess.Popen[bytes]]] = []
-        self.outputs: dict[str, IO[bytes]] = {}
-
-    def _spawn(self, name: str, argv: list[str]) -> None:
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            out: IO[bytes] = open(self.log_dir / f"{name}.log", "w+b")  # noqa: SIM115 - lives as long as the child
-        else:
-            out = tempfile.TemporaryFile()  # noqa: SIM115 - read back when the child dies
-        proc = subprocess.Popen([sys.executable, "-m", "tosmnav", *argv], stdout=out, stderr=out)
-        self.procs.append((name, proc))
-        self.outputs[name] = out
-
-    def output_tail(self, name: str, lines: int = 5) -> str:
-        """The last lines a child wrote (its error, when it died), the JSON log's `msg` where it is one."""
-        out = self.outputs.get(name)
-        if out is None:
-            return ""
-        size = os.fstat(out.fileno()).st_size
-        start = max(0, size - 16384)
-        # pread: the child shares this file's offset, which a seek here would move under it
-        tail = os.pread(out.fileno(), size - start, start).decode(errors="replace").splitlines()[-lines:]
-        return "\n".join(f"  {name}: {ln}" for ln in tail if ln.strip())
 
     def start(self) -> None:
         ns = ["--namespace", self.namespace]
-        self._spawn("router", ["router", "--listen", self.endpoint, *ns])
+        self.spawn("router", "router", "--listen", self.endpoint, *ns)
         for svc in self.services:
             argv = [svc, "--mode", "peer", "--connect", self.endpoint, *ns]
             if svc == "knowledge":
                 argv += ["--site", self.site]
                 if self.store is not None:
                     argv += ["--store", str(self.store)]
-            self._spawn(svc, argv + self.extra_args.get(svc, []))
-
-    def check_alive(self) -> None:
-        for name, proc in self.procs:
-            if proc.poll() is not None:
-                tail = self.output_tail(name)
-                raise TosmError(f"{name} exited with code {proc.returncode}" + (f":\n{tail}" if tail else ""),
-                                ErrorCode.UNAVAILABLE)
-
-    def stop(self, timeout: float = 15.0) -> dict[str, int]:
-        """SIGINT the services, then the router they talk through; SIGKILL what does not exit."""
-        codes: dict[str, int] = {}
-        services = [(n, p) for n, p in self.procs if n != "router"]
-        routers = [(n, p) for n, p in self.procs if n == "router"]
-        for group in (services, routers):
-            for _name, proc in group:
-                if proc.poll() is None:
-                    proc.send_signal(signal.SIGINT)
-            for name, proc in group:
-                try:
-                    codes[name] = proc.wait(timeout)
-                except subprocess.TimeoutExpired:
-                    log.warning("did not stop on SIGINT; killing", extra=kv(service=name, pid=proc.pid))
-                    proc.kill()
-                    codes[name] = proc.wait()
-        for out in self.outputs.values():
-            out.close()
-        return codes
+            self.spawn(svc, *argv, *self.extra_args.get(svc, []))
 
     def __enter__(self) -> SiteProcesses:
         self.start()
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-
-def wait_for_services(session: Any, keys: Keys, services: list[str], timeout: float,
-                      check: Any = None) -> list[str]:
-    """Wait (on liveliness, not sleeps) until every named service has a token; return the tokens."""
-    deadline = time.monotonic() + timeout
-    seen: set[str] = set()
-    ready = threading.Event()
-    lock = threading.Lock()
-
-    def on_token(sample: Any) -> None:
-        parts = str(sample.key_expr).split("/")
-        with lock:
-            if len(parts) >= 3:
-                seen.add(parts[-2])
-            if all(s in seen for s in services):
-                ready.set()
-
-    sub = session.liveliness().declare_subscriber(keys.alive_all, on_token, history=True)
-    try:
-        while not ready.wait(0.2):
-            if check is not None:
-                check()
-            if time.monotonic() > deadline:
-                missing = sorted(set(services) - seen)
-                raise TosmError(f"services not up after {timeout:.0f} s: {', '.join(missing)}", ErrorCode.TIMEOUT)
-    finally:
-        sub.undeclare()
-    return sorted(seen)
 
 
 def cmd_up(args: argparse.Namespace) -> int:

@@ -18,7 +18,7 @@ from schemas import Keys, TaskKind, TosmError, decode
 from schemas.fleet import FleetEvent, FleetTaskState, SubmitReply, SubmitRequest, SubmitStatus, fleet_key
 from services.common.client import request
 from services.common.lifecycle import open_session
-from services.common.zconfig import ZenohSettings
+from services.common.zconfig import ZenohSettings, free_port
 
 from .cmd_fleet import format_reply
 from .commands import SiteProcesses, wait_for_services
@@ -45,14 +45,6 @@ FLEET_TASKS: tuple[SubmitRequest, ...] = (
 )
 #: behind hingeddoor110, closed: no robot of the site can get there
 IMPOSSIBLE = SubmitRequest(task=TaskKind.GUIDANCE, goal="room123", id="guide-room123")
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class _Follower:
@@ -83,7 +75,7 @@ def run_fleet_demo(out: Path, *, port: int = 0, timeout: float = 600.0) -> int:
     was refused with every robot's obstacle)."""
     ns = "fleet"
     keys = Keys(ns)
-    endpoint = f"tcp/127.0.0.1:{port or _free_port()}"
+    endpoint = f"tcp/127.0.0.1:{port or free_port()}"
     print(f"\n=== fleet: router on {endpoint}, namespace {ns!r}, services {', '.join(SERVICES)}; "
           f"{len(FLEET_TASKS)} tasks submitted without a robot ===")
     procs = SiteProcesses(endpoint, SERVICES, site="paper", namespace=ns, log_dir=out / "logs" / ns,

@@ -6,7 +6,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from tests.conftest import free_port
 from tests.system.procs import wait_alive
 from tosmnav.cmd_deploy import write_secure_configs
 from tosmnav.deploy.layout import LayoutError, Restart, load_layout, parse_layout
+from tosmnav.processes import spawn
 
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "deploy"
@@ -107,8 +107,8 @@ name = "planner"
 host = "here"
 service = "planner"
 ''')
-    site = subprocess.Popen([sys.executable, "-m", "tosmnav", "site", "--layout", str(layout), "--host", "here",
-                             "--log-dir", str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    site = spawn("site", "--layout", str(layout), "--host", "here", "--log-dir", str(tmp_path / "logs"),
+                 out=subprocess.PIPE, err=subprocess.PIPE)
     keys = Keys("tosm")
     try:
         with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:

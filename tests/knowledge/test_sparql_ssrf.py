@@ -13,6 +13,7 @@ import pytest
 
 from schemas import ErrorCode, Keys, TosmError
 from services.common.bus import Request
+from services.common.zconfig import free_port
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.handlers import KnowledgeHandlers
 from services.knowledge.sites import resolve_site
@@ -71,11 +72,7 @@ def listener() -> Iterator[Listener]:
 
 
 def _closed_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+    return free_port()  # nothing listens on it
 
 
 def _message(fn, key: str, text: str) -> TosmError:

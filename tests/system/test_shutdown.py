@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -20,6 +19,7 @@ from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
 from tests.conftest import free_port
 from tests.system.procs import cpu_burners, wait_alive
+from tosmnav import processes
 
 BOUND = 5.0
 SERVICES = ("knowledge", "planner", "gateway", "perception")
@@ -46,7 +46,7 @@ def _start_delivery(session: Any, keys: Keys) -> threading.Event:
 def _spawn(logs: Path, name: str, *argv: str) -> subprocess.Popen[bytes]:
     """Output to a file, not a pipe: a full pipe nobody reads would stall the service itself."""
     with open(logs / f"{name}.log", "wb") as out:
-        return subprocess.Popen([sys.executable, "-m", "tosmnav", *argv], stdout=out, stderr=subprocess.STDOUT)
+        return processes.spawn(*argv, out=out)
 
 
 def _stop_within(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, tuple[int, float]]:

@@ -10,7 +10,6 @@ import argparse
 import importlib.util
 import re
 import shutil
-import signal
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -24,6 +23,7 @@ from services.common.zconfig import ZenohSettings
 from tests.conftest import free_port
 from tests.system.procs import wait_alive
 from tests.ux.docs_commands import ROOT, DocCommand, doc_commands
+from tosmnav import processes
 from tosmnav.cli import build_parser
 
 COMMANDS = doc_commands()
@@ -103,17 +103,12 @@ def _layout(tmp: Path, ep: str) -> Path:
 
 def _spawn(tmp: Path, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
     with open(tmp / f"{name}.log", "ab") as log:
-        return subprocess.Popen([sys.executable, "-m", "tosmnav", *argv], stdout=log, stderr=subprocess.STDOUT)
+        return processes.spawn(*argv, out=log)
 
 
 def _stop(proc: subprocess.Popen[bytes], timeout: float = 30.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        return proc.wait()
+    processes.interrupt(proc)
+    return processes.reap(proc, timeout)[0]
 
 
 def _cli(argv: list[str], timeout: float = 300) -> subprocess.CompletedProcess[str]:

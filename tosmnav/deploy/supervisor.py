@@ -8,7 +8,6 @@ Under systemd, either run the whole host (`tosmnav-site.service`) or one unit pe
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import threading
@@ -19,6 +18,7 @@ from typing import IO, Any
 
 from services.common.logs import get_logger, kv
 
+from ..processes import spawn, stop_processes
 from .layout import ProcessSpec, Restart
 
 __all__ = ["Supervisor", "Child"]
@@ -54,7 +54,7 @@ class Supervisor:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             c.log = open(self.log_dir / f"{c.spec.name}.log", "ab")  # noqa: SIM115 - lives with the child
             out = c.log
-        c.proc = subprocess.Popen([self.python, "-m", "tosmnav", *c.spec.argv()], stdout=out, stderr=out)
+        c.proc = spawn(*c.spec.argv(), out=out, python=self.python)
         c.starts += 1
         log.info("started", extra=kv(process=c.spec.name, pid=c.proc.pid, starts=c.starts))
         self.on_event("started", c.spec, {"pid": c.proc.pid, "starts": c.starts})
@@ -97,22 +97,11 @@ class Supervisor:
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:
         """SIGINT the services, then the routers they talk through; SIGKILL what does not exit."""
-        codes: dict[str, int] = {}
-        groups = ([c for c in self.children if c.spec.service != "router"],
-                  [c for c in self.children if c.spec.service == "router"])
-        for group in groups:
-            live = [c for c in group if c.proc is not None]
-            for c in live:
-                if c.proc is not None and c.proc.poll() is None:
-                    c.proc.send_signal(signal.SIGINT)
-            for c in live:
-                assert c.proc is not None
-                try:
-                    codes[c.spec.name] = c.proc.wait(timeout)
-                except subprocess.TimeoutExpired:
-                    log.warning("did not stop on SIGINT; killing", extra=kv(process=c.spec.name, pid=c.proc.pid))
-                    c.proc.kill()
-                    codes[c.spec.name] = c.proc.wait()
-                if c.log is not None:
-                    c.log.close()
+        live = [c for c in self.children if c.proc is not None]
+        groups = ([(c.spec.name, c.proc) for c in live if c.proc is not None and c.spec.service != "router"],
+                  [(c.spec.name, c.proc) for c in live if c.proc is not None and c.spec.service == "router"])
+        codes = stop_processes(groups, timeout)
+        for c in live:
+            if c.log is not None:
+                c.log.close()
         return codes
