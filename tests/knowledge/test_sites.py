@@ -23,6 +23,7 @@ from services.knowledge.sitegen import counts, generate, paper, skku
 from services.knowledge.sitegen.turtle import render
 from services.knowledge.sites import DATA_DIR, SiteNotFound, resolve_site
 from services.knowledge.terms import Lit
+from tosmnav.scenarios import LISTING_1, LISTING_2
 
 L = V.local
 
@@ -323,27 +324,9 @@ def test_committed_file_is_the_builders_output(name, builder):
 
 # ------------------------------------------------------------------------------------ routes
 
-LISTING1 = [
-    ("goto_place", "nrlab04_1", "corridor11", "corridor14"),
-    ("goto_place_through_doorway", "nrlab04_1", "corridor14", "corridor17", "doorway114"),
-    ("goto_place_through_doorway", "nrlab04_1", "corridor17", "sidewalk1", "doorway121"),
-    ("goto_place", "nrlab04_1", "sidewalk1", "sidewalk2"),
-    ("goto_place", "nrlab04_1", "sidewalk2", "sidewalk3"),
-    ("goto_place", "nrlab04_1", "sidewalk3", "sidewalk4"),
-    ("move_floor_using_elevator", "nrlab04_1", "sidewalk4", "corridor35", "doorway113", "doorway317", "elevator2"),
-    ("goto_place", "nrlab04_1", "corridor35", "corridor39"),
-    ("goto_place", "nrlab04_1", "corridor39", "corridor31"),
-    ("goto_place", "nrlab04_1", "corridor31", "corridor32"),
-]
-LISTING2 = [
-    ("goto_place", "kirobot1", "corridor11", "corridor13"),
-    ("goto_place", "kirobot1", "corridor13", "corridor16"),
-    ("goto_place", "kirobot1", "corridor16", "corridor15"),
-    ("move_floor_using_elevator", "kirobot1", "corridor15", "corridor35", "doorway115", "doorway317", "elevator2"),
-    ("goto_place", "kirobot1", "corridor35", "corridor39"),
-    ("goto_place", "kirobot1", "corridor39", "corridor31"),
-    ("goto_place", "kirobot1", "corridor31", "corridor32"),
-]
+# the paper's Listings (tosmnav.scenarios, the one copy) without get_stuff and give_stuff: the routes
+LISTING1 = [b for b in LISTING_1 if b[0].startswith(("goto", "move"))]
+LISTING2 = [b for b in LISTING_2 if b[0].startswith(("goto", "move"))]
 GET_GIVE = 20.0  # get_stuff + give_stuff, 10 s each (services/planner/domain.pddl)
 
 
