@@ -1,4 +1,4 @@
-"""Perception benchmark on seeded synthetic scenes (rendered by services/robot_gateway/sensors.py).
+"""Perception benchmark on seeded synthetic scenes (rendered by services/robot_gateway/sim/sensors.py).
 
     python -m bench.bench_perception [--quick]
 
@@ -32,7 +32,7 @@ from services.perception.core import PerceptionCore, naive_config
 from services.perception.detect import ArucoDetector
 from services.perception.doors import depth_door_state, ultrasonic_door_state
 from services.perception.position import METHODS, estimate
-from services.robot_gateway.sensors import (
+from services.robot_gateway.sim.sensors import (
     DEFAULT_INTRINSICS,
     SimBox,
     WorldView,

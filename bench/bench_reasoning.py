@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from services.knowledge import owlref
+from bench import owlref
 from services.knowledge.reasoner import Reasoner
 from services.knowledge.reasoner.rdfio import parse_turtle
 from services.knowledge.sites import resolve_site

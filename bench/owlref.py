@@ -1,4 +1,5 @@
-"""The Pellet reference: run Pellet (through owlready2 0.51) on T-box + A-box and return the entailed
+"""The Pellet reference (for the tests and the reasoning benchmark, not part of the knowledge
+service): run Pellet (through owlready2 0.51) on T-box + A-box and return the entailed
 individual facts as triples, to compare with the rule engine's closure.
 
 Offline / CI only (seconds, a JVM, ~1 GB at the paper's size). The traps it handles, from
@@ -28,11 +29,10 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from schemas import ErrorCode, TosmError
-
-from .reasoner.rdfio import parse_turtle, to_ntriples
-from .reasoner.schema import Schema, read_schema
-from .terms import Lit, Triple
-from .vocab import OWL, RDF_TYPE
+from services.knowledge.reasoner.rdfio import parse_turtle, to_ntriples
+from services.knowledge.reasoner.schema import Schema, read_schema
+from services.knowledge.terms import Lit, Triple
+from services.knowledge.vocab import OWL, RDF_TYPE
 
 __all__ = [
     "PelletError", "PelletStatus", "PelletRun", "java_problem", "pellet_entailments", "run_pellet",
@@ -203,10 +203,10 @@ def run_pellet(triples: Iterable[Triple], *, timeout_s: float, java_memory_mb: i
     with tempfile.TemporaryDirectory(prefix="tosmnav-pellet-") as tmp:
         src, dst = Path(tmp) / "in.nt", Path(tmp) / "out.json"
         src.write_text(to_ntriples(triples), encoding="utf-8")
-        cmd = [sys.executable, "-m", "services.knowledge.owlref", str(src), str(dst), str(java_memory_mb)]
+        cmd = [sys.executable, "-m", "bench.owlref", str(src), str(dst), str(java_memory_mb)]
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
-                                cwd=str(Path(__file__).resolve().parents[2]))
+                                cwd=str(Path(__file__).resolve().parents[1]))
         try:
             _, err = proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:

@@ -12,7 +12,7 @@ import numpy as np
 from schemas.messages import ChangeKind, MapUpdate, OnDemandDatabase
 from schemas.sensors import Pose
 from services.perception.core import FrameResult, PerceptionCore
-from services.robot_gateway.sensors import (
+from services.robot_gateway.sim.sensors import (
     DEFAULT_INTRINSICS,
     SimBox,
     WorldView,

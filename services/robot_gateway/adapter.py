@@ -101,7 +101,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                 return
             from schemas.sensors import sensor_key
 
-            from .camera import SensorRig
+            from .sim.camera import SensorRig
 
             rig = rigs.setdefault(s.robot, SensorRig(s.robot, cfg.camera_hz, cfg.seed or 0))
             if not rig.due(s):

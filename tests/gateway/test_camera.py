@@ -12,7 +12,7 @@ from schemas.robot import RobotState, WorldEvent, WorldEventKind
 from schemas.sensors import RgbdFrame
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
-from services.robot_gateway.camera import SensorRig
+from services.robot_gateway.sim.camera import SensorRig
 from services.robot_gateway.sim.fleet import build_sim_fleet
 
 

@@ -17,7 +17,7 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))
 from reasoner_fixture import site_turtle, tbox_triples  # noqa: E402
 
-from services.knowledge import owlref  # noqa: E402
+from bench import owlref  # noqa: E402
 from services.knowledge.reasoner import Reasoner  # noqa: E402
 from services.knowledge.reasoner.rdfio import parse_turtle  # noqa: E402
 from services.knowledge.vocab import iri, local  # noqa: E402

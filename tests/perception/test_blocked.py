@@ -10,7 +10,7 @@ from schemas import ChangeKind, MapUpdate
 from schemas.sensors import Pose
 from services.knowledge.core import KnowledgeCore
 from services.perception.core import PerceptionCore
-from services.robot_gateway.sensors import (
+from services.robot_gateway.sim.sensors import (
     DEFAULT_INTRINSICS,
     SimBox,
     encode_frame,

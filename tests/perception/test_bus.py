@@ -17,7 +17,7 @@ from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.perception.adapter import perception_setup
 from services.planner.adapter import planner_setup
-from services.robot_gateway.sensors import (
+from services.robot_gateway.sim.sensors import (
     DEFAULT_INTRINSICS,
     ping_ultrasonic,
     render_rgbd,

@@ -12,7 +12,7 @@ import pytest
 from schemas.sensors import Pose
 from services.perception.detect import ArucoDetector, DetectorSpec, make_detector, yolo_postprocess
 from services.perception.errors import DetectorError
-from services.robot_gateway.sensors import DEFAULT_INTRINSICS, SimBox, WorldView, render_arrays
+from services.robot_gateway.sim.sensors import DEFAULT_INTRINSICS, SimBox, WorldView, render_arrays
 from tests.perception.tiny_onnx import tiny_yolo
 
 LABELS = ("chair", "potted plant", "person")

@@ -13,7 +13,7 @@ from services.domain.frames import DEFAULT_MOUNT, world_to_camera
 from services.knowledge.core import KnowledgeCore
 from services.perception.core import PerceptionCore
 from services.perception.doors import depth_door_state, ultrasonic_door_state
-from services.robot_gateway.sensors import (
+from services.robot_gateway.sim.sensors import (
     DEFAULT_INTRINSICS,
     encode_frame,
     ping_ultrasonic,

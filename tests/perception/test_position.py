@@ -10,7 +10,7 @@ from schemas.sensors import CameraIntrinsics, Pose
 from services.domain.frames import DEFAULT_MOUNT, camera_to_world, world_to_camera
 from services.perception.detect import ArucoDetector
 from services.perception.position import band_position, estimate, paper_position
-from services.robot_gateway.sensors import DEFAULT_INTRINSICS, SimBox, WorldView, render_arrays
+from services.robot_gateway.sim.sensors import DEFAULT_INTRINSICS, SimBox, WorldView, render_arrays
 
 K = CameraIntrinsics(fx=500.0, fy=500.0, cx=330.0, cy=235.0, width=640, height=480)
 

@@ -18,7 +18,7 @@ from schemas.robot import RobotState
 from schemas.sensors import CameraIntrinsics, Pose, RgbdFrame, UltrasonicScan
 
 from .sensors import SimBox, ping_ultrasonic, render_rgbd, world_from_ondemand
-from .sim.world import World
+from .world import World
 
 __all__ = ["SensorRig"]
 
