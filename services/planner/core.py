@@ -48,7 +48,7 @@ from .validate import validate_plan
 __all__ = ["PlannerCore", "Prepared"]
 
 # Where databases come from: (robot, assigned_at) -> the robot's database at a revision no older
-# than any update acknowledged before the call (the adapter's RemoteOnDemand asks every time).
+# than any update acknowledged before the call (the adapter's KnowledgeClient asks every time).
 OnDemand = Callable[[str, float | None], OnDemandDatabase]
 _UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT_FOUND)
 
