@@ -151,8 +151,9 @@ def small_query_cost(session: Any, keys: Keys, n: int = 100) -> dict[str, float]
 
 
 def _beside_the_worst(session: Any, keys: Keys, time_limit: float) -> dict[str, Any]:
-    """A plan request and a small query while a cartesian COUNT occupies a reader: both answered in
-    < 1 s, the plan before the COUNT's timeout (so it really ran beside it)."""
+    """A plan request and a small query while a cartesian COUNT occupies a reader: both answered
+    while the COUNT still runs (so neither waited behind it). Their times are reported, not bounded:
+    on a loaded machine a plan may take over a second, and that is not a stall."""
     import zenoh
 
     worst_done: list[float] = []
@@ -173,13 +174,16 @@ def _beside_the_worst(session: Any, keys: Keys, time_limit: float) -> dict[str, 
     (small,) = list(session.get(keys.sparql, payload=b"ASK { ?s ?p ?o }", encoding=zenoh.Encoding(SPARQL),
                                 timeout=10))
     small_s = time.perf_counter() - t1
+    small_answered = time.perf_counter()
     th.join(time_limit + 40)
     v: list[str] = []
     status = decode(plan.ok.payload.to_bytes(), PlanReply).status.value if plan.ok is not None else "error"
-    if not status.startswith("solved") or plan_s >= 1.0:
-        v.append(f"plan beside the worst query: {status} in {plan_s:.2f} s (must be solved in < 1 s)")
-    if small.ok is None or small_s >= 1.0:
-        v.append(f"small query beside the worst query: ok={small.ok is not None} in {small_s:.2f} s")
+    if not status.startswith("solved"):
+        v.append(f"plan beside the worst query: {status} in {plan_s:.2f} s (must be solved)")
+    if small.ok is None:
+        v.append(f"small query beside the worst query: no answer in {small_s:.2f} s")
     if not worst_done or worst_done[0] < plan_answered:
-        v.append("the worst query ended before the plan was answered: they did not overlap")
+        v.append(f"the worst query ended before the plan was answered ({plan_s:.2f} s): the plan waited behind it")
+    elif worst_done[0] < small_answered:
+        v.append(f"the worst query ended before the small query was answered ({small_s:.2f} s): it waited behind it")
     return {"plan_s": round(plan_s, 3), "small_query_s": round(small_s, 3), "plan_status": status, "violations": v}

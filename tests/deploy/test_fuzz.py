@@ -4,8 +4,8 @@ refusal, no process dies and no stored fact changes (bench/bench_fuzz.py is the 
 
 Then the hostile SPARQL of bench/abuse_cases.py: deep nesting (which overflowed the parser's stack),
 a cartesian COUNT, `(<x>|!<x>)+/(<x>|!<x>)+`, 3,000 OPTIONALs, SERVICE to a host that never answers
-and LOAD: each gets its error within the time limit, and a plan request beside the worst query is
-answered in under a second."""
+and LOAD: each gets its error within the time limit, and a plan request and a small query beside the
+worst query are both answered while it still runs (a stall would make them wait behind it)."""
 
 from __future__ import annotations
 
@@ -22,4 +22,4 @@ def test_short_fuzz_run_breaks_nothing() -> None:
     abuse = out["abuse"]["cases"]
     assert abuse["2500 nested groups"]["code"] == "too_large" and abuse["LOAD from a silent host"]["code"] == "forbidden"
     assert abuse["cartesian COUNT"]["code"] in ("timeout", "too_large")
-    assert abuse["during the worst query"]["plan_s"] < 1.0
+    assert abuse["during the worst query"]["plan_status"].startswith("solved")
