@@ -5,9 +5,11 @@
 - Latency: one task submitted to a fleet of 12 robots on the paper site (the site's four robots
   and two copies of each, at random places of their areas), with the real planner in-process
   (the planner service's warm caches, no bus): the dispatcher plans the task for every robot and
-  picks one. Target: median < 20 ms. The baseline, measured in the same run, is one plan for one
-  named robot (what a client that picks the robot itself pays); the ratio says what choosing costs.
-  Full mode adds the generated 10x site (x10) with 40 robots (target: median < 200 ms).
+  picks one, planning only the robots whose lower bound (shortest distances along the connections
+  they may use, `services/dispatcher/bounds.py`) can still beat the best finish found. Target:
+  median < 20 ms. The baseline, measured in the same run, is one plan for one named robot (what a
+  client that picks the robot itself pays); the ratio says what choosing costs. Then the generated
+  10x site (x10) with 40 robots (target: median < 200 ms): 40 tasks, 12 in quick mode.
 - Gap: seeded random batches of 3-8 tasks for the paper site's 4 robots (at random places), each
   allocated by the exact branch and bound and by regret insertion with relocation; the ratio of the makespans
   (heuristic / exact: 1.0 is optimal) is reported as mean and worst, with the time of each method.
@@ -167,9 +169,8 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
 
 
 def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
-    out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed)]}
-    if not quick:
-        out["latency"].append(_latency("x10", 40, 40, seed))
+    out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed),
+                                       _latency("x10", 40, 12 if quick else 40, seed)]}
     out["gap"] = _gap(40 if quick else 200, seed)
     return out
 

@@ -1,34 +1,41 @@
 """A lower bound on what a task costs a robot, so that robots that cannot win need no plan.
 
-The planner's durations (its PDDL domain) are path lengths over planar distances divided by the
-robot's velocity, plus actions of fixed duration (an elevator ride, picking up, inspecting). By
-the triangle inequality a path that visits places in a given order is no shorter than the
-straight lines between them; an elevator ride replaces the planar step between the places before
-and after it, so the bound holds for a robot whose rides all last at least that step
-(`Geometry.safe`; for another robot the bound is 0). The bound below therefore never exceeds the
-planner's optimum (tests check it against the real planner):
+The planner's durations (its PDDL domain) are path lengths over the map's connections divided by
+the robot's velocity (each step a planar distance, a stair's longer), plus actions of fixed
+duration (an elevator ride, picking up, inspecting). Two bounds never exceed the planner's
+optimum, and the larger is used (tests check it against the real planner):
 
-- guidance: start -> goal; delivery: start -> pickup -> goal (wherever the stuff is picked up,
-  the way from start to goal is no shorter than the straight line);
-- surveillance and patrol of listed places: the nearest of them (a planner may skip a place it
-  cannot reach, so only one place is sure to be visited); a region patrol: 0;
-- plus the fixed actions every plan of the kind has: get and give the stuff, one inspection, one
-  check.
+- along the connections: the shortest path over every connection of the robot's database (a
+  superset of what it may use), each step its planar distance, steps into, out of or between an
+  elevator's doorways counted 0 (the 60 s ride replaces them). Robots whose databases have the same
+  connections share one graph (`Geometry.graph_key`), so a task costs one shortest-path search per
+  graph and place it names, not one per robot;
+- straight lines: by the triangle inequality no path is shorter, for a robot whose elevator rides
+  all last at least the planar step they replace (`Geometry.safe`; for another robot this bound is 0).
 
-A place the robot's geometry lacks (outside its database) gives 0: the planner answers those
-quickly anyway.
+Per task kind, with d the distance and a feasible plan (a partial plan does not do the task):
+guidance start -> goal; delivery start -> pickup -> goal (without a pickup, start -> goal), plus
+get and give; surveillance start -> each place in order (-> home), plus an inspection per place;
+patrol of listed places: the farthest place's start -> place (-> home), plus a check per place; a
+region patrol: 0. A place off the robot's graph (outside its area, unknown, or with no path)
+gives an infinite bound: no plan of the robot does the task.
 """
 
 from __future__ import annotations
 
+import hashlib
+import heapq
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 from schemas.fleet import SubmitRequest
 from schemas.messages import OnDemandDatabase, TaskKind
 
-__all__ = ["Geometry", "geometry_of", "lower_bound"]
+__all__ = ["Geometry", "geometry_of", "lower_bound", "shortest", "Distances", "FIXED_DURATIONS"]
+
+#: metres from a source place to every place reachable along the connections
+Distances = Mapping[str, float]
 
 
 @dataclass(frozen=True)
@@ -36,6 +43,9 @@ class Geometry:
     velocity: float
     xy: Mapping[str, tuple[float, float]]
     safe: bool = True  # every elevator ride lasts at least the planar step it replaces
+    # place -> ((neighbour, metres), ...): the connections, elevator steps at 0 (see the module doc)
+    graph: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict, compare=False)
+    graph_key: str = ""  # a digest of the graph: robots with equal keys share distances
 
 
 #: The fixed durations (s) of the planner's PDDL domain actions the bound relies on. The dispatcher
@@ -57,14 +67,74 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
         links.setdefault(b, set()).add(a)
     ride = fixed_durations().get("move_floor_using_elevator", 0.0) * db.velocity  # metres a ride stands for
     safe = True
+    lift: set[str] = set()  # elevators and their doorways: steps there are part of a fixed-time ride
     for p in db.places:
         if not any(c.endswith("Elevator") for c in p.classes):
             continue
+        lift.add(p.name)
+        lift.update(links.get(p.name, ()))
         ends = {q for dw in links.get(p.name, ()) for q in links.get(dw, ()) if q != p.name}
         pts = [xy[q] for q in ends if q in xy]
         if any(math.hypot(a[0] - b[0], a[1] - b[1]) > ride for a in pts for b in pts):
             safe = False
-    return Geometry(velocity=db.velocity, xy=xy, safe=safe)
+    ok = _static_usable(db)
+    graph: dict[str, list[tuple[str, float]]] = {n: [] for n in ok}
+    for a, b in sorted({(a, b) if a <= b else (b, a) for a, b in db.connections if a != b}):
+        if a not in ok or b not in ok:
+            continue
+        pa, pb = xy.get(a), xy.get(b)
+        w = 0.0 if a in lift or b in lift or pa is None or pb is None else \
+            max(0.0, math.hypot(pa[0] - pb[0], pa[1] - pb[1]) - 1e-4)  # below the planner's 0.1 mm rounding
+        graph[a].append((b, w))
+        graph[b].append((a, w))
+    frozen = {k: tuple(v) for k, v in graph.items()}
+    digest = hashlib.blake2b(repr(sorted(frozen.items())).encode(), digest_size=20).hexdigest()
+    return Geometry(velocity=db.velocity, xy=xy, safe=safe, graph=frozen, graph_key=digest)
+
+
+def _static_usable(db: OnDemandDatabase) -> frozenset[str]:
+    """Leaf places the robot may ever use, whatever the time and the doors: in its working area
+    (Rule 1: inside an asserted canWorkingAt place), not a stair it cannot climb, not narrower than
+    its footprint. Hours, doors, blocks and cuts only take more away."""
+    places = {p.name: p for p in db.places}
+    asserted = frozenset(db.can_working_at_asserted)
+    memo: dict[str, bool] = {}
+
+    def inside_area(n: str, seen: frozenset[str]) -> bool:
+        if n in memo:
+            return memo[n]
+        info = places.get(n)
+        memo[n] = n in asserted or bool(info) and any(
+            q not in seen and inside_area(q, seen | {q}) for q in info.inside)  # type: ignore[union-attr]
+        return memo[n]
+
+    working = set(db.can_working_at)
+    out = set()
+    for n, p in places.items():
+        if not p.is_leaf or not (n in working or inside_area(n, frozenset({n}))):
+            continue
+        if any(c == "Stair" or c.endswith("Stair") for c in p.classes) and not db.can_climb_stairs:
+            continue
+        if db.footprint is not None and p.entrance_size is not None and db.footprint > p.entrance_size:
+            continue
+        out.add(n)
+    return frozenset(out)
+
+
+def shortest(geo: Geometry, source: str) -> Distances:
+    """Dijkstra over the geometry's graph from `source` (undirected: also the distances *to* it)."""
+    dist = {source: 0.0}
+    heap = [(0.0, source)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        for v, w in geo.graph.get(u, ()):
+            nd = d + w
+            if nd < dist.get(v, math.inf):
+                dist[v] = nd
+                heapq.heappush(heap, (nd, v))
+    return dist
 
 
 def _path(geo: Geometry, stops: list[str | None]) -> float | None:
@@ -79,22 +149,60 @@ def _path(geo: Geometry, stops: list[str | None]) -> float | None:
     return sum(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(pts, pts[1:], strict=False))
 
 
-def lower_bound(geo: Geometry | None, task: SubmitRequest, start: str) -> float:
-    """Seconds the task takes the robot at least, from `start` ("" or unknown: 0)."""
-    if geo is None or geo.velocity <= 0 or not start or not geo.safe:
+def _straight(geo: Geometry, task: SubmitRequest, start: str, end: str | None) -> float:
+    """Metres by straight lines (0 for a robot whose rides may be shorter than their steps)."""
+    if not geo.safe:
         return 0.0
-    fixed = fixed_durations()
-    extra = 0.0
     if task.task is TaskKind.GUIDANCE:
         d = _path(geo, [start, task.goal])
     elif task.task is TaskKind.DELIVERY:
         d = _path(geo, [start, task.pickup, task.goal])
-        extra = fixed.get("get_stuff", 0.0) + fixed.get("give_stuff", 0.0)
+    elif task.task is TaskKind.SURVEILLANCE and task.places:
+        d = _path(geo, [start, *task.places, end])
     elif task.places:
-        legs = [_path(geo, [start, p]) for p in task.places]
-        d = None if any(x is None for x in legs) else min(x for x in legs if x is not None)
-        extra = fixed.get("inspect_place" if task.task is TaskKind.SURVEILLANCE else "check", 0.0)
+        legs = [_path(geo, [start, p, end]) for p in task.places]
+        d = None if any(x is None for x in legs) else max(x for x in legs if x is not None)
     else:
         d = None
+    return d or 0.0
+
+
+def _connected(dist: Callable[[str], Distances], task: SubmitRequest, start: str, end: str | None) -> float:
+    """Metres along the connections (0 where a place is off the graph)."""
+
+    def d(a: str | None, b: str | None) -> float:
+        if a is None or b is None:
+            return 0.0
+        return 0.0 if a == b else dist(b).get(a, math.inf)  # off the graph or no path: no feasible plan
+
+    if task.task is TaskKind.GUIDANCE:
+        return d(start, task.goal)
+    if task.task is TaskKind.DELIVERY:
+        return d(start, task.pickup) + d(task.pickup, task.goal) if task.pickup else d(start, task.goal)
+    if task.task is TaskKind.SURVEILLANCE and task.places:
+        stops = [start, *task.places, *([end] if end else [])]
+        return sum(d(a, b) for a, b in zip(stops, stops[1:], strict=False))
+    if task.places:
+        return max(d(p, start) + (d(p, end) if end else 0.0) for p in task.places)
+    return 0.0
+
+
+def lower_bound(geo: Geometry | None, task: SubmitRequest, start: str, *, home: str = "",
+                dist: Callable[[str], Distances] | None = None) -> float:
+    """Seconds the task takes the robot at least, from `start` ("" or unknown: 0). `home` is where a
+    `return_home` ends ("": the start); `dist(place)` gives the graph distances from a place
+    (memoised by the caller; by default computed here)."""
+    if geo is None or geo.velocity <= 0 or not start:
+        return 0.0
+    fixed = fixed_durations()
+    end = (home or start) if task.return_home else None
+    metres = max(_straight(geo, task, start, end),
+                 _connected(dist or (lambda s: shortest(geo, s)), task, start, end) if geo.graph else 0.0)
+    n = len(task.places)
+    extra = {TaskKind.DELIVERY: fixed.get("get_stuff", 0.0) + fixed.get("give_stuff", 0.0),
+             TaskKind.SURVEILLANCE: n * fixed.get("inspect_place", 0.0),
+             TaskKind.PATROL: n * fixed.get("check", 0.0)}.get(task.task, 0.0)
+    if task.task is TaskKind.PATROL and not task.places:
+        extra = 0.0
     # the planner rounds each distance to 0.1 mm: keep a margin below it
-    return 0.0 if d is None else max(0.0, (d / geo.velocity + extra) * (1 - 1e-6) - 1e-3)
+    return max(0.0, (metres / geo.velocity + extra) * (1 - 1e-6) - 1e-3)

@@ -23,7 +23,7 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 from schemas.fleet import (
     AllocateReply,
@@ -43,7 +43,7 @@ from schemas.messages import PlanRequest
 from schemas.robot import TaskEvent, TaskOutcome
 
 from .batch import allocate_batch
-from .bounds import Geometry
+from .bounds import Distances, Geometry
 from .costs import NoLeg, Planner, plan_request
 from .obstacles import PlaceKinds
 from .placement import Option, Placement, RobotView, secs
@@ -61,6 +61,8 @@ class DispatcherCore(Placement):
         self.planner = planner
         self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
         self._geo: dict[str, Geometry | None] = {}
+        self._graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]] = {}
+        self._dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]] = {}
         self.clock = clock
         self.places: PlaceKinds = places or {}
         self.table = TaskTable(prefix)

@@ -17,7 +17,7 @@ from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
 
 from .obstacles import PlaceKinds, classify
 
-__all__ = ["Planner", "Leg", "NoLeg", "Costs", "plan_request", "end_place", "MOVES"]
+__all__ = ["Planner", "Leg", "NoLeg", "Costs", "plan_request", "end_place", "pickup_place", "MOVES"]
 
 Planner = Callable[[PlanRequest], PlanReply]
 #: behaviors that move the robot: (r, from, to, ...)
@@ -31,6 +31,7 @@ _SOLVED = (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
 class Leg:
     duration: float
     end: str
+    pickup: str = ""  # a delivery's: where the plan gets the stuff ("" unknown)
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,17 @@ def end_place(task: SubmitRequest, start: str, home: str | None, reply: PlanRepl
     return start
 
 
+def pickup_place(start: str, reply: PlanReply) -> str:
+    """Where the plan's robot is when it gets the stuff ("" when that is the unnamed start)."""
+    at = start
+    for b in reply.behaviors:
+        if b and b[0] in MOVES and len(b) >= 4:
+            at = b[3]
+        elif b and b[0] == "get_stuff":
+            return at
+    return ""
+
+
 class Costs:
     """Memoised legs of one allocation: (robot, start place, task key) -> Leg or NoLeg.
 
@@ -90,7 +102,8 @@ class Costs:
         self.plans += 1
         out: Leg | NoLeg
         if reply.status in _SOLVED:
-            out = Leg(duration=reply.duration, end=end_place(task, start, home, reply))
+            out = Leg(duration=reply.duration, end=end_place(task, start, home, reply),
+                      pickup=pickup_place(start, reply) if task.task is TaskKind.DELIVERY else "")
         else:
             f = classify(reply, self.places)
             out = NoLeg(obstacle=f.obstacle, subject=f.subject, reason=reply.reason or reply.status.value, also=f.also)

@@ -8,14 +8,17 @@ the best finish found is not planned. Pure: the planner and the geometry are inj
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from schemas.fleet import Candidate, Obstacle, SubmitRequest
+from schemas.messages import TaskKind
 
-from .bounds import Geometry, lower_bound
-from .costs import Costs, NoLeg, Planner
+from .bounds import Distances, Geometry, lower_bound, shortest
+from .costs import Costs, Leg, NoLeg, Planner
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
 
@@ -55,6 +58,8 @@ class Placement:
     robots: dict[str, RobotView]
     geometry: Callable[[str], Geometry | None]
     _geo: dict[str, Geometry | None]
+    _graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]]
+    _dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]]
 
     def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
         if req.robot:
@@ -94,20 +99,31 @@ class Placement:
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
-            lb = t + lower_bound(self._geometry(v.robot), entry.request, place)
-            ranked.append((lb, v.robot, v, t, place))
+            ranked.append((t + self._bound(v, entry.request, place), v.robot, v, t, place))
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
-        for lb, r, v, t, place in ranked:
+        learnt = entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
+        while ranked:
+            lb, r, v, t, place = ranked.pop(0)
             if best is not None and lb > best[0] + 1e-9:
+                why = (f"no way along the places it may use (its area, stairs, widths) from {place or 'its place'}"
+                       if math.isinf(lb) else f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)")
                 out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
-                                           reason=f"not planned: {r} cannot finish before {secs(lb)} (straight lines "
-                                                  f"at its velocity), after {best[1]}'s {secs(best[0])}"))
+                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
             o = out[r] = self._option(entry, v, costs, now)
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
                 best = (o.cand.finish, r)
+            if not learnt and o.cand.feasible:
+                # where the stuff is (the same for every robot: the map's place of it): the others'
+                # bounds now go start -> stuff -> goal
+                leg = costs.leg(r, o.cand.from_place or "", entry.task_id)
+                if isinstance(leg, Leg) and leg.pickup:
+                    learnt = True
+                    task = dataclasses.replace(entry.request, pickup=leg.pickup)
+                    ranked = sorted(((t2 + self._bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
+                                    key=lambda x: (x[0], x[1]))
         for v in views:
             if v.robot in out:
                 continue
@@ -118,10 +134,33 @@ class Placement:
                 out[v.robot] = self._option(entry, v, costs, now)
         return [out[v.robot] for v in views]
 
+    def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
+        geo = self._geometry(v.robot)
+        return lower_bound(geo, task, place, home=v.home,
+                           dist=None if geo is None else (lambda src: self._distances(geo, src)))
+
     def _geometry(self, robot: str) -> Geometry | None:
+        """A robot's geometry, asked once; robots with equal graphs get the same graph object, so that
+        the distances from a place are computed once for all of them (equal digests, equal graphs)."""
         if robot not in self._geo:
-            self._geo[robot] = self.geometry(robot)
+            geo = self.geometry(robot)
+            if geo is not None and geo.graph_key:
+                shared = self._graphs.setdefault(geo.graph_key, geo.graph)
+                if shared is not geo.graph:
+                    geo = dataclasses.replace(geo, graph=shared)
+            self._geo[robot] = geo
         return self._geo[robot]
+
+    def _distances(self, geo: Geometry, source: str) -> Distances:
+        key = (geo.graph_key, source)
+        hit = self._dist.get(key)
+        if hit is not None and hit[0] is geo.graph:
+            return hit[1]
+        d = shortest(geo, source)
+        if len(self._dist) >= 512:
+            self._dist.pop(next(iter(self._dist)))
+        self._dist[key] = (geo.graph, d)
+        return d
 
     def _pos(self, entry: Entry, v: RobotView) -> int:
         """Where a task goes in a robot's queue: after every task of the same or a higher priority."""
@@ -181,7 +220,7 @@ class Placement:
             text += "; then " + ", ".join(others)
         slower = [o.robot for o in cands if not o.planned]
         if slower:
-            text += "; cannot finish sooner (by straight lines, not planned): " + ", ".join(slower)
+            text += "; cannot finish sooner (by shortest distances, not planned): " + ", ".join(slower)
         if any(not o.feasible and o.planned for o in cands):
             text += "; cannot: " + Placement._obstacles(cands)
         return text

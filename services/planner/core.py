@@ -72,6 +72,9 @@ class PlannerCore:
     # what a name is in the whole map (for refusals that tell "outside the robot's area" from "not in
     # the map"); None: only the robot's database is known
     lookup: Lookup | None = None
+    # models (and behavior graphs) kept: at least one per robot of the fleet, or a dispatcher that
+    # asks every robot in turn rebuilds each one every time
+    model_cache: int = 128
     _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
     # planning models and behavior graphs of recent (database, restrictions): a re-plan or the next
     # task of the same robot at the same map revision reuses them (both are pure functions of the key)
@@ -96,15 +99,15 @@ class PlannerCore:
             derive_static(prev[1], model, redo)
             if prev[2] is not None:
                 self._pending[id(model)] = (model, prev[2], redo)  # the graph is derived when first needed
-                if len(self._pending) > 16:
+                if len(self._pending) > self.model_cache:
                     self._pending.pop(next(iter(self._pending)))
         else:
             model = build_model(db, request)
-        if len(self._models) >= 16:
+        if len(self._models) >= self.model_cache:
             self._models.pop(next(iter(self._models)))
         self._models[key] = (db, model, None)
         self._lineage[line] = (db, model, None)
-        if len(self._lineage) > 64:
+        if len(self._lineage) > 2 * self.model_cache:
             self._lineage.pop(next(iter(self._lineage)))
         return model, None
 

@@ -75,7 +75,7 @@ def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: Su
         elif not c.planned:  # skipped by the lower bound: it could not have finished sooner
             assert rep.status is SubmitStatus.ASSIGNED and c.start is not None and c.obstacle is None
             best = next(x for x in rep.candidates if x.robot == rep.robot)
-            if plan.status.value.startswith("solved"):
+            if plan.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):  # a whole-task plan
                 assert c.start + plan.duration >= (best.finish or 0.0) - 1e-6, (c, plan.duration, best)
         else:  # no plan of the whole task (a partial one leaves places out)
             assert plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING), c
@@ -109,7 +109,10 @@ def test_paper_site_named_obstacles() -> None:
         req = SubmitRequest(task=TaskKind(kind), goal=goal, stuff="stuff1" if kind == "delivery" else None)
         rep, _eff = core.submit(req)
         got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.planned}
-        assert got == obstacles, (goal, rep.reason)
+        # a robot that cannot is planned and named, or (once another can) bounded out without a plan
+        unplanned = {c.robot for c in rep.candidates if not c.planned}
+        assert got == {r: o for r, o in obstacles.items() if r not in unplanned}, (goal, rep.reason)
+        assert set(obstacles) <= set(got) | unplanned, (goal, rep.reason)
         _verify(kc, core, req, rep)
         if len(obstacles) == len(kc.robots()):
             assert rep.status is SubmitStatus.REFUSED and rep.robot == ""
@@ -174,7 +177,8 @@ def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
             start = rng.choice(sorted(db.can_working_at))
             plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
                                             start=start, return_home=req.return_home))
-            if plan.status.value.startswith("solved"):
+            # a partial plan (a place skipped) does not do the task: the bound is for plans that do
+            if plan.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
                 assert lower_bound(geometry_of(db), req, start) <= plan.duration, (r, req, start)
                 checked += 1
     assert checked >= 10

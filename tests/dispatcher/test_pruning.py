@@ -1,0 +1,105 @@
+"""Pruning by lower bounds keeps the choice exact: the dispatcher that plans only robots that can
+still win picks the robot (and the finish) that planning every robot picks, on fleets with
+several robots of each kind, queues ahead, homes to return to, and deliveries whose stuff lies
+elsewhere; and the graph bound is admissible against the real planner with a home."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from bench.bench_fleet import fleet_site
+from schemas import PlanRequest, PlanStatus, TaskKind
+from schemas.fleet import SubmitRequest, SubmitStatus
+from services.dispatcher.bounds import geometry_of, lower_bound, shortest
+from services.dispatcher.core import DispatcherCore, RobotView
+from services.dispatcher.site import PLACES_QUERY, place_kinds
+from services.knowledge.core import KnowledgeCore
+from services.planner.core import PlannerCore
+
+
+class _PlansEveryRobot(DispatcherCore):
+    """The reference: no robot is ever bounded out (even one whose queue ends after the best finish)."""
+
+    def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
+        return -math.inf
+
+
+GEN = "gen:buildings=2,floors=2,rooms=4,grid=3x3,seed=3"
+_NOT_STOPS = ("Doorway", "PassengerElevator", "FreightElevator", "Elevator")
+
+
+def _tasks(kc: KnowledgeCore, rng: random.Random, n: int) -> list[SubmitRequest]:
+    leaves = sorted({p.name for r in kc.robots() for p in kc.ondemand(r).places if p.is_leaf
+                     and not any(c in _NOT_STOPS for c in p.classes)})
+    out = []
+    for _ in range(n):
+        k = rng.choice(list(TaskKind))
+        if k is TaskKind.GUIDANCE:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
+        elif k is TaskKind.DELIVERY:
+            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
+        else:
+            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=rng.random() < 0.5))
+    return out
+
+
+@pytest.mark.parametrize(("site", "robots"), [("paper", 12), (GEN, 10)])
+def test_pruned_choice_equals_planning_every_robot(site: str, robots: int) -> None:
+    kc, starts = fleet_site(site, robots, seed=2)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    places = place_kinds(kc.query(PLACES_QUERY).body)
+    geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
+    pruned = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
+    every = _PlansEveryRobot(planner.plan, clock=lambda: 0.0, places=places)
+    for core in (pruned, every):
+        for r in kc.robots():
+            core.robot_seen(r, starts[r])
+    spared = assigned = 0
+    for req in _tasks(kc, random.Random(5), 24):  # robots accumulate queues: later tasks start after others
+        a, _ = pruned.submit(req)
+        b, _ = every.submit(req)
+        assert all(c.planned for c in b.candidates)
+        assert (a.status, a.robot) == (b.status, b.robot), (req, a.reason, b.reason)
+        assert a.estimate_finish == pytest.approx(b.estimate_finish) if b.estimate_finish is not None \
+            else a.estimate_finish is None
+        spared += sum(not c.planned for c in a.candidates)
+        assigned += a.status is SubmitStatus.ASSIGNED
+    assert assigned >= 8 and spared >= 20  # the bound does spare plans
+
+
+@pytest.mark.parametrize("site", ["paper", GEN])
+def test_the_graph_bound_with_a_home_never_exceeds_the_plan(site: str) -> None:
+    kc, _ = fleet_site(site, 4, seed=0)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    rng = random.Random(9)
+    checked = tighter = 0
+    for req in _tasks(kc, rng, 30):
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
+            start, home = rng.choice(ok), rng.choice(ok)
+            plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
+                                            start=start, return_home=req.return_home,
+                                            home=home if req.return_home else None))
+            if plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+                continue
+            geo = geometry_of(db)
+            lb = lower_bound(geo, req, start, home=home)
+            assert lb <= plan.duration, (r, req, start, home, lb, plan.duration)
+            straight = lower_bound(geo.__class__(velocity=geo.velocity, xy=geo.xy, safe=geo.safe), req, start, home=home)
+            tighter += lb > straight + 1.0
+            checked += 1
+    assert checked >= 20 and tighter >= 1  # along the connections is tighter than straight lines somewhere
+
+
+def test_a_place_off_the_robot_graph_has_no_finite_bound() -> None:
+    kc, _ = fleet_site("paper", 4, seed=0)
+    db = kc.ondemand("smartcookie1")  # outdoor robot: rooms are outside its area
+    geo = geometry_of(db)
+    start = sorted(p for p in db.can_working_at if p in geo.graph)[0]
+    assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal="room311"), start) == float("inf")
+    assert shortest(geo, start)[start] == 0.0
+    assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal=start), start) == 0.0
