@@ -19,8 +19,10 @@ from schemas import ErrorCode, TosmError
 
 __all__ = ["CertError", "SiteCerts", "make_certs", "IDENTITIES", "ROUTER_NAME"]
 
-#: Who may connect: services, robots' gateways, perception, administrators and read-only clients.
-IDENTITIES: tuple[str, ...] = ("knowledge", "planner", "perception", "gateway", "admin", "reader")
+#: Who may connect: services, robots' gateways, perception, the fleet dispatcher, administrators,
+#: fleet operators (submit and cancel tasks) and read-only clients.
+IDENTITIES: tuple[str, ...] = ("knowledge", "planner", "perception", "gateway", "dispatcher", "admin", "operator",
+                               "reader")
 ROUTER_NAME = "router"
 
 

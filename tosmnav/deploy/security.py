@@ -5,8 +5,13 @@
 Who may do what (enforced by the router, default deny):
 * writers of the map — `perception`, `gateway`, `admin` — query `<ns>/knowledge/update`; only
   `admin` may also query `<ns>/knowledge/sparql-update` (SPARQL text never passes the read key);
-* any authenticated client queries `<ns>/knowledge/sparql` and `<ns>/planner/plan` and sees who is
-  alive (`<ns>/alive/**`, for `tosmnav status`);
+* any authenticated client queries `<ns>/knowledge/sparql`, `<ns>/planner/plan` and
+  `<ns>/fleet/tasks`, follows `<ns>/fleet/events/**` and sees who is alive (`<ns>/alive/**`, for
+  `tosmnav status`);
+* `operator` (and `admin`) may also submit, cancel and allocate fleet tasks (`<ns>/fleet/submit`,
+  `<ns>/fleet/cancel`, `<ns>/fleet/allocate`);
+* the dispatcher serves `<ns>/fleet/**`, asks the planner, the knowledge service and the gateways'
+  task keys, and follows the gateways' events, states and liveliness;
 * the services get exactly the keys they serve, publish and subscribe;
 * another site's router (CN `router`) is trusted: it enforces its own clients' ACL;
 * nothing else gets in: a session without a certificate or password is refused at the handshake.
@@ -26,7 +31,8 @@ from typing import Any
 
 from .certs import IDENTITIES, ROUTER_NAME
 
-__all__ = ["Auth", "CertPaths", "acl", "router_config", "client_config", "render", "WRITERS", "READ_KEYS"]
+__all__ = ["Auth", "CertPaths", "acl", "router_config", "client_config", "render", "WRITERS", "READ_KEYS",
+           "READ_TOPICS", "OPERATE_KEYS"]
 
 
 class Auth(enum.StrEnum):
@@ -35,7 +41,10 @@ class Auth(enum.StrEnum):
 
 
 WRITERS: tuple[str, ...] = ("perception", "gateway", "admin")
-READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "planner/plan")
+READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "planner/plan", "fleet/tasks")
+READ_TOPICS: tuple[str, ...] = ("fleet/events/**",)
+#: what an operator may ask besides reading: the fleet's writes
+OPERATE_KEYS: tuple[str, ...] = ("fleet/submit", "fleet/cancel", "fleet/allocate")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -111,6 +120,12 @@ def _service_rules(ns: str) -> dict[str, list[dict[str, Any]]]:
                            publish=["robot/**", "world/**", "sensors/**", tap],
                            subscribe=["planner/intent/**", "knowledge/events", "perception/**", "world/**"],
                            alive="gateway"),
+        "dispatcher": _grants("dispatcher", ns, serve=["fleet/**", "info/dispatcher/**"],
+                              ask=["planner/plan", "knowledge/sparql", "knowledge/ondemand/**", "robot/*/task",
+                                   "robot/*/cancel", "info/gateway/**"],
+                              publish=["fleet/events/**", tap],
+                              subscribe=["knowledge/events", "robot/*/events", "robot/*/state"], alive="dispatcher"),
+        "operator": _grants("operator", ns, ask=list(OPERATE_KEYS)),
         "admin": [_rule("admin_all", ["ingress", "egress"],
                         ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                          "liveliness_token", *_LIVE_READ], [f"{ns}/**"])],
@@ -121,7 +136,7 @@ def acl(namespace: str, auth: Auth, identities: Sequence[str] = IDENTITIES) -> d
     """The router's `access_control` section for a site under `namespace`."""
     ns = namespace
     per = _service_rules(ns)
-    read = _grants("reader", ns, ask=list(READ_KEYS))
+    read = _grants("reader", ns, ask=list(READ_KEYS), subscribe=list(READ_TOPICS))
     read += [_rule("reader_alive_in", ["ingress"], _LIVE_READ, [f"{ns}/alive/**"]),
              _rule("reader_alive_out", ["egress"], ["liveliness_token", "reply"], [f"{ns}/alive/**"])]
     field = "cert_common_names" if auth is Auth.MTLS else "usernames"
