@@ -39,6 +39,7 @@ class Obstacle(enum.StrEnum):
     DOOR = "door"  # a closed door, or a doorway the robot may not pass
     ELEVATOR = "elevator"  # an elevator the robot cannot open or use
     WIDTH = "width"  # an entrance narrower than the robot's footprint
+    STAIRS = "stairs"  # a stair on the way and a robot that cannot climb stairs
     HOURS = "hours"  # a place outside its hours at the task's time
     UNKNOWN_PLACE = "unknown_place"  # a place no robot of the site knows
     BLOCKED = "blocked"  # a place reported blocked

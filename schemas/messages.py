@@ -13,7 +13,8 @@ from .errors import ErrorCode
 
 __all__ = [
     "DoorState", "SensorKind",
-    "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ActionStep", "BehaviorPlan",
+    "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ObstacleKind", "PlanObstacle", "ActionStep",
+    "BehaviorPlan",
     "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "OnDemandDelta", "ChangeKind", "MapChange",
     "MapUpdate", "UpdateAck", "MapChanged", "BehaviorSequence", "QueryTap", "ReplyTap",
     "ServiceInfo",
@@ -115,8 +116,39 @@ class BehaviorPlan:
     actions: tuple[ActionStep, ...] = ()
 
 
+class ObstacleKind(enum.StrEnum):
+    """What keeps a robot from a plan, as a kind a program acts on (`PlanObstacle`)."""
+
+    AREA = "area"  # a place outside the robot's working area (places: it)
+    DOOR = "door"  # a closed door (places: the doorway, objects: the door), or a doorway it may not pass
+    ELEVATOR = "elevator"  # an elevator it cannot open, may not use, or that did not answer
+    WIDTH = "width"  # an entrance narrower than the robot's footprint
+    STAIRS = "stairs"  # a stair and a robot that cannot climb stairs
+    HOURS = "hours"  # a place outside its hours at the task's time
+    UNKNOWN_PLACE = "unknown_place"  # a name that is not a place the planner knows (outside the area, or not in the map)
+    STUFF = "stuff"  # the stuff to deliver is not where the robot may work (objects: it)
+    BLOCKED = "blocked"  # a place reported or found blocked
+    CUT = "cut"  # a connection removed for the request (places: its two ends)
+    NO_POSITION = "no_position"  # a place without a position on the map
+    NO_WAY = "no_way"  # no connection leads there at all (places: from, to)
+    TASK = "task"  # the task itself does not fit (no goal, a doorway as goal, a place listed twice, ...)
+    ROBOT = "robot"  # the robot: unknown, or without a velocity
+
+
+@record
+class PlanObstacle:
+    """One obstacle behind a refusal or a missing route, with the places and objects it names; the
+    reply's `reason` says the same for a person."""
+
+    kind: ObstacleKind
+    places: tuple[str, ...] = ()
+    objects: tuple[str, ...] = ()
+
+
 @message("tosm.PlanReply", volatile=("timings_ms",))
 class PlanReply(Message):
+    """A plan and its duration, or a status with a reason a person reads and `obstacles` a program reads."""
+
     status: PlanStatus
     robot: str
     task: TaskKind
@@ -131,6 +163,9 @@ class PlanReply(Message):
     pddl_valid: bool = False
     request_id: str = ""
     skipped: tuple[tuple[str, str], ...] = ()  # (place, why) of places a partial plan leaves out
+    # why there is no plan of the whole task (REFUSED, UNSOLVABLE; SOLVED_PARTIAL: why its first
+    # skipped place cannot be reached), in the order `reason` names them; the first one decides
+    obstacles: tuple[PlanObstacle, ...] = ()
 
 
 @message("tosm.BehaviorSequence")

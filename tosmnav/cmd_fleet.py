@@ -68,6 +68,8 @@ def format_reply(rep: Any) -> str:
     for c in rep.candidates:
         if c.feasible:
             lines.append(f"  {c.robot:<14} can: {s(c.duration)} from {c.from_place or '?'}, done at {s(c.finish)}")
+        elif not c.planned and c.obstacle is None:  # bounded out: it could not have finished sooner
+            lines.append(f"  {c.robot:<14} {c.reason}")
         else:
             kind = c.obstacle.value if c.obstacle else "other"
             lines.append(f"  {c.robot:<14} cannot: {kind}{' ' + c.subject if c.subject else ''} — {c.reason}")

@@ -29,10 +29,10 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from schemas.fleet import SubmitRequest
+from schemas.fleet import Obstacle, SubmitRequest
 from schemas.messages import OnDemandDatabase, TaskKind
 
-__all__ = ["Geometry", "geometry_of", "lower_bound", "shortest", "Distances", "FIXED_DURATIONS"]
+__all__ = ["Geometry", "geometry_of", "lower_bound", "shortest", "stops", "Distances", "FIXED_DURATIONS"]
 
 #: metres from a source place to every place reachable along the connections
 Distances = Mapping[str, float]
@@ -46,6 +46,10 @@ class Geometry:
     # place -> ((neighbour, metres), ...): the connections, elevator steps at 0 (see the module doc)
     graph: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict, compare=False)
     graph_key: str = ""  # a digest of the graph: robots with equal keys share distances
+    # leaf places of the database the robot may never use, and why: area, stairs or width
+    barred: Mapping[str, Obstacle] = field(default_factory=dict, compare=False)
+    # a barred place -> the usable places it connects (a barred doorway between two parts)
+    barred_links: Mapping[str, tuple[str, ...]] = field(default_factory=dict, compare=False)
 
 
 #: The fixed durations (s) of the planner's PDDL domain actions the bound relies on. The dispatcher
@@ -77,7 +81,7 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
         pts = [xy[q] for q in ends if q in xy]
         if any(math.hypot(a[0] - b[0], a[1] - b[1]) > ride for a in pts for b in pts):
             safe = False
-    ok = _static_usable(db)
+    ok, barred = _static_usable(db)
     graph: dict[str, list[tuple[str, float]]] = {n: [] for n in ok}
     for a, b in sorted({(a, b) if a <= b else (b, a) for a, b in db.connections if a != b}):
         if a not in ok or b not in ok:
@@ -89,10 +93,16 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
         graph[b].append((a, w))
     frozen = {k: tuple(v) for k, v in graph.items()}
     digest = hashlib.blake2b(repr(sorted(frozen.items())).encode(), digest_size=20).hexdigest()
-    return Geometry(velocity=db.velocity, xy=xy, safe=safe, graph=frozen, graph_key=digest)
+    around: dict[str, set[str]] = {}
+    for a, b in db.connections:
+        for x, y in ((a, b), (b, a)):
+            if x in barred and y in ok:
+                around.setdefault(x, set()).add(y)
+    return Geometry(velocity=db.velocity, xy=xy, safe=safe, graph=frozen, graph_key=digest, barred=barred,
+                    barred_links={k: tuple(sorted(v)) for k, v in around.items()})
 
 
-def _static_usable(db: OnDemandDatabase) -> frozenset[str]:
+def _static_usable(db: OnDemandDatabase) -> tuple[frozenset[str], dict[str, Obstacle]]:
     """Leaf places the robot may ever use, whatever the time and the doors: in its working area
     (Rule 1: inside an asserted canWorkingAt place), not a stair it cannot climb, not narrower than
     its footprint. Hours, doors, blocks and cuts only take more away."""
@@ -110,15 +120,19 @@ def _static_usable(db: OnDemandDatabase) -> frozenset[str]:
 
     working = set(db.can_working_at)
     out = set()
+    barred: dict[str, Obstacle] = {}
     for n, p in places.items():
-        if not p.is_leaf or not (n in working or inside_area(n, frozenset({n}))):
+        if not p.is_leaf:
             continue
-        if any(c == "Stair" or c.endswith("Stair") for c in p.classes) and not db.can_climb_stairs:
-            continue
-        if db.footprint is not None and p.entrance_size is not None and db.footprint > p.entrance_size:
-            continue
-        out.add(n)
-    return frozenset(out)
+        if not (n in working or inside_area(n, frozenset({n}))):
+            barred[n] = Obstacle.AREA
+        elif any(c == "Stair" or c.endswith("Stair") for c in p.classes) and not db.can_climb_stairs:
+            barred[n] = Obstacle.STAIRS
+        elif db.footprint is not None and p.entrance_size is not None and db.footprint > p.entrance_size:
+            barred[n] = Obstacle.WIDTH
+        else:
+            out.add(n)
+    return frozenset(out), barred
 
 
 def shortest(geo: Geometry, source: str) -> Distances:
@@ -185,6 +199,14 @@ def _connected(dist: Callable[[str], Distances], task: SubmitRequest, start: str
     if task.places:
         return max(d(p, start) + (d(p, end) if end else 0.0) for p in task.places)
     return 0.0
+
+
+def stops(task: SubmitRequest, start: str, home: str = "") -> list[str]:
+    """The places every plan of the task uses: start, goal, pickup, the listed places, home."""
+    out = [start, *(x for x in (task.goal, task.pickup) if x), *task.places]
+    if task.return_home and home:
+        out.append(home)
+    return [x for x in out if x]
 
 
 def lower_bound(geo: Geometry | None, task: SubmitRequest, start: str, *, home: str = "",

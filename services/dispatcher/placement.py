@@ -17,7 +17,7 @@ from typing import Any
 from schemas.fleet import Candidate, Obstacle, SubmitRequest
 from schemas.messages import TaskKind
 
-from .bounds import Distances, Geometry, lower_bound, shortest
+from .bounds import Distances, Geometry, lower_bound, shortest, stops
 from .costs import Costs, Leg, NoLeg, Planner
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
@@ -107,10 +107,13 @@ class Placement:
         while ranked:
             lb, r, v, t, place = ranked.pop(0)
             if best is not None and lb > best[0] + 1e-9:
-                why = (f"no way along the places it may use (its area, stairs, widths) from {place or 'its place'}"
-                       if math.isinf(lb) else f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)")
+                if math.isinf(lb):  # it cannot at all: say why from what the map says of it
+                    ob, subject, why = self._off_graph(v, entry.request, place)
+                else:
+                    ob, subject, why = None, "", f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)"
                 out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
-                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
+                                          obstacle=ob, subject=subject,
+                                          reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
             o = out[r] = self._option(entry, v, costs, now)
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
@@ -133,6 +136,37 @@ class Placement:
             else:
                 out[v.robot] = self._option(entry, v, costs, now)
         return [out[v.robot] for v in views]
+
+    def _off_graph(self, v: RobotView, task: SubmitRequest, place: str) -> tuple[Obstacle, str, str]:
+        """Why a robot with an infinite bound cannot do a task: the first place of it the robot may
+        never use (outside its area, a stair, too narrow, or not in the map), else no way between them."""
+        geo, r = self._geometry(v.robot), v.robot
+        if geo is None:
+            return Obstacle.ROUTE, "", "no way"
+        todo = stops(task, place, v.home)
+        for p in todo:
+            why = geo.barred.get(p)
+            if why is not None or p not in geo.graph:
+                return self._barred(r, p, why)
+        for a, b in zip(todo, todo[1:], strict=False):  # a barred place between two parts of its graph
+            near, far = self._distances(geo, a), self._distances(geo, b)
+            if b in near:
+                continue
+            for x in sorted(geo.barred_links):
+                ns = geo.barred_links[x]
+                if any(n in near for n in ns) and any(n in far for n in ns):
+                    return self._barred(r, x, geo.barred[x])
+        return Obstacle.ROUTE, "", f"no way from {place or 'its place'} along the places {r} may use (its area, " \
+                                   "stairs, widths)"
+
+    def _barred(self, r: str, p: str, why: Obstacle | None) -> tuple[Obstacle, str, str]:
+        if why is Obstacle.STAIRS:
+            return why, p, f"{p} is a stair and {r} cannot climb stairs"
+        if why is Obstacle.WIDTH:
+            return why, p, f"{p} is narrower than {r}'s footprint"
+        if why is Obstacle.AREA or p in self.places:
+            return Obstacle.AREA, p, f"{p} is outside {r}'s working area"
+        return Obstacle.UNKNOWN_PLACE, p, f"{p} is not a place of the map"
 
     def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
         geo = self._geometry(v.robot)
@@ -218,10 +252,10 @@ class Placement:
         others = [f"{o.robot} at {secs(o.finish)}" for o in cands if o.feasible and o.robot != c.robot]
         if others:
             text += "; then " + ", ".join(others)
-        slower = [o.robot for o in cands if not o.planned]
+        slower = [o.robot for o in cands if not o.planned and o.obstacle is None]
         if slower:
             text += "; cannot finish sooner (by shortest distances, not planned): " + ", ".join(slower)
-        if any(not o.feasible and o.planned for o in cands):
+        if any(not o.feasible and (o.planned or o.obstacle is not None) for o in cands):
             text += "; cannot: " + Placement._obstacles(cands)
         return text
 
@@ -229,7 +263,7 @@ class Placement:
     def _obstacles(cands: tuple[Candidate, ...]) -> str:
         parts = []
         for o in cands:
-            if o.feasible or not o.planned:
+            if o.feasible or (not o.planned and o.obstacle is None):
                 continue
             kind = o.obstacle.value if o.obstacle else "other"
             parts.append(f"{o.robot}: {kind}{' ' + o.subject if o.subject else ''} ({o.reason})")

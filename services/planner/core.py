@@ -24,13 +24,22 @@ from typing import Any
 
 from schemas.errors import ErrorCode, TosmError
 from schemas.keys import MAX_CHUNK, valid_chunk
-from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import (
+    ObstacleKind,
+    OnDemandDatabase,
+    PlanObstacle,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+)
 
 from . import engine
 from .backends import Backend, BackendResult, PlanningTask, get_backend
 from .behaviors import plan_behaviors
 from .errors import BackendUnavailable, BadRequest, PlannerError
-from .model import PlanningModel, build_model, derive_model, explain_no_route
+from .explain import no_route
+from .model import PlanningModel, build_model, derive_model
 from .names import NameMap
 from .pddl import (
     PddlProblem,
@@ -51,6 +60,14 @@ __all__ = ["PlannerCore", "Prepared"]
 # than any update acknowledged before the call (the adapter's RemoteOnDemand asks every time).
 OnDemand = Callable[[str, float | None], OnDemandDatabase]
 _UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT_FOUND)
+
+
+def _refusal(e: TosmError) -> Refusal:
+    """The knowledge service's error about a request: the robot or a name is unknown, or it failed."""
+    if e.code not in _UNKNOWN:
+        return Refusal(PlanStatus.ERROR, e.message)
+    kind = ObstacleKind.ROBOT if e.code is ErrorCode.UNKNOWN_ROBOT else ObstacleKind.UNKNOWN_PLACE
+    return Refusal(PlanStatus.REFUSED, e.message, (PlanObstacle(kind=kind),))
 
 
 @dataclass(frozen=True)
@@ -132,11 +149,12 @@ class PlannerCore:
             try:
                 db = self.ondemand(request.robot, request.assigned_at)
             except TosmError as e:
-                return Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+                return _refusal(e)
         if db.robot != request.robot:
             return Refusal(PlanStatus.ERROR, f"the on-demand database is for {db.robot}, not {request.robot}")
         if not db.velocity or db.velocity <= 0:
-            return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
+            return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map",
+                           (PlanObstacle(kind=ObstacleKind.ROBOT),))
         model, _graph = self._model(db, request)
         spec = resolve_task(model, db, request, self.lookup)
         if isinstance(spec, Refusal):
@@ -163,7 +181,7 @@ class PlannerCore:
                                   f"older than min_revision {request.min_revision}; an update with that revision "
                                   "was never acknowledged by it")
         except TosmError as e:
-            db, refusal = None, Refusal(PlanStatus.REFUSED if e.code in _UNKNOWN else PlanStatus.ERROR, e.message)
+            db, refusal = None, _refusal(e)
         t1 = self.clock()
         times = {"query": (t1 - t0) * 1e3, "problem": 0.0, "planning": 0.0, "validation": 0.0}
         base: dict[str, Any] = {"robot": request.robot, "task": request.task, "backend": request.backend,
@@ -171,7 +189,8 @@ class PlannerCore:
         prep = refusal or self.prepare(request, db)
         if isinstance(prep, Refusal):
             times["problem"] = (self.clock() - t1) * 1e3
-            return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0, **base)
+            return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0,
+                             obstacles=prep.obstacles, **base)
         base["revision"] = prep.db.revision
         try:
             backend = self._backend(request.backend)
@@ -181,6 +200,7 @@ class PlannerCore:
         t2 = self.clock()
         times["problem"] = (t2 - t1) * 1e3
         skipped: list[tuple[str, str]] = []
+        first: tuple[PlanObstacle, ...] = ()  # why the first skipped place (or the task) has no route
         while True:
             try:
                 result = backend.solve(task)
@@ -190,11 +210,13 @@ class PlannerCore:
                 break
             leg = result.unreachable or engine.solve(prep.spec, prep.problem, task.domain,
                                                      random.Random(self.seed), 0).unreachable
-            reason = explain_no_route(prep.model, *leg) if leg else result.reason
+            reason, lost = no_route(prep.model, *leg) if leg else (result.reason, ())
             partial = self._without(prep, leg[1]) if leg else None
             if partial is None:
                 times["planning"] = (self.clock() - t2) * 1e3
-                return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, skipped=tuple(skipped), **base)
+                return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, skipped=tuple(skipped),
+                                 obstacles=lost, **base)
+            first = first or lost
             skipped.append((leg[1], reason))  # type: ignore[index]
             prep = partial
             task = self._task(prep, request)
@@ -219,7 +241,8 @@ class PlannerCore:
                                         "skipped: " + ", ".join(p for p, _ in skipped), why) if x)
         return PlanReply(status=status, behaviors=result.behaviors, duration=round(report.duration, 6),
                          lower_bound=round(lb, 6) if lb is not None else None, reason=why,
-                         plan=plan, pddl_valid=True, skipped=tuple(skipped), **base)
+                         plan=plan, pddl_valid=True, skipped=tuple(skipped), obstacles=first if skipped else (),
+                         **base)
 
     def _task(self, prep: Prepared, request: PlanRequest) -> PlanningTask:
         return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),

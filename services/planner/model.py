@@ -7,7 +7,7 @@ Semantics (fixed here, used by the PDDL writer, the engine and the diagnosis):
   place by Rule 1), not `canNotGoThrough`, not blocked (`PlaceInfo.blocked` or
   `PlanRequest.blocked`), has a position (elevators excepted: their duration is fixed), and,
   for a doorway, holds no door whose state is "closed" unless it is an AutomaticDoor.
-  Rules 2-5 (hours, entrance size, elevators the robot cannot open) are re-checked here with
+  Rules 2-5 (hours, entrance size, elevators the robot cannot open) are re-checked (restrict.py) with
   the request's time, so that the reason can name them; they agree with the reasoner's.
 - Usable places are planning nodes (`leafplace`), `doorway`s or `elevator`s by class ancestry
   (`taxonomy.is_a`; PassengerElevator is an Elevator).
@@ -19,15 +19,16 @@ Semantics (fixed here, used by the PDDL writer, the engine and the diagnosis):
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo, PlanRequest
+from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo, PlanObstacle, PlanRequest
 from services.domain.taxonomy import is_a
 
-__all__ = ["PlanningModel", "build_model", "derive_model", "explain_no_route", "pair", "distance"]
+from .restrict import classify_place, explain_blocks
+
+__all__ = ["PlanningModel", "build_model", "derive_model", "pair", "distance"]
 
 
 def pair(a: str, b: str) -> tuple[str, str]:
@@ -63,6 +64,8 @@ class PlanningModel:
     doors: Mapping[str, tuple[ObjectInfo, ...]]  # doorway -> doors inside it (sorted by name)
     has_manipulator: bool
     working: frozenset[str] = frozenset()  # leaf places in the robot's working area (Rule 1)
+    # unusable leaf place -> its restrictions as obstacles (the same as `restricted` says)
+    obstacles: Mapping[str, tuple[PlanObstacle, ...]] = field(default_factory=dict)
 
     def usable(self, place: str) -> bool:
         return place in self.kind
@@ -72,10 +75,6 @@ class PlanningModel:
 
     def distance(self, a: str, b: str) -> float:
         return distance(self.places[a], self.places[b])
-
-
-def _num(v: float) -> str:
-    return repr(float(v))
 
 
 def _ancestry(places: Mapping[str, PlaceInfo]) -> dict[str, frozenset[str]]:
@@ -98,65 +97,12 @@ def _ancestry(places: Mapping[str, PlaceInfo]) -> dict[str, frozenset[str]]:
     return memo
 
 
-def _restriction(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], blocked: frozenset[str],
-                 at: float | None, doors: tuple[ObjectInfo, ...]) -> str | None:
-    r = db.robot
-    if p.name not in working:
-        return f"{p.name} is outside {r}'s working area"
-    if p.blocked or p.name in blocked:
-        return f"{p.name} is blocked"
-    if is_a(p.classes, "Stair") and not db.can_climb_stairs:
-        return f"{p.name} is a stair and {r} cannot climb stairs (tosm:canClimbStairs)"
-    why: list[str] = []
-    if at is not None and p.available_start is not None and at < p.available_start \
-            or at is not None and p.available_end is not None and at > p.available_end:
-        why.append(f"{p.name} is outside its hours {_num(p.available_start) if p.available_start is not None else '?'}"
-                   f"–{_num(p.available_end) if p.available_end is not None else '?'} at {_num(at)}")
-    if db.footprint is not None and p.entrance_size is not None and db.footprint > p.entrance_size:
-        why.append(f"{p.name} is narrower ({_num(p.entrance_size)} m) than {r}'s footprint ({_num(db.footprint)} m)")
-    if p.can_be_opened_by_robot is False and is_a(p.classes, "Elevator"):
-        why.append(f"{p.name} cannot be opened by the robot")
-    if not why and p.name in db.can_not_go_through:
-        why.append(f"{r} cannot go through {p.name}")
-    rule = next((w for n, w in db.can_not_go_through_why if n == p.name and w != "asserted"), None)
-    if why and rule is not None:
-        why[-1] += f" ({rule})"
-    for d in doors:
-        if d.state == "closed" and not is_a(d.classes, "AutomaticDoor"):
-            why.append(f"{p.name}'s door {d.name} is closed")
-    if p.x is None or p.y is None:
-        if not is_a(p.classes, "Elevator"):
-            why.append(f"{p.name} has no position on the map")
-    return "; ".join(why) if why else None
-
-
 def _door_map(db: OnDemandDatabase) -> dict[str, tuple[ObjectInfo, ...]]:
     doors: dict[str, list[ObjectInfo]] = {}
     for o in db.objects:
         if o.inside is not None and is_a(o.classes, "Door"):
             doors.setdefault(o.inside, []).append(o)
     return {k: tuple(sorted(v, key=lambda o: o.name)) for k, v in doors.items()}
-
-
-def _classify(db: OnDemandDatabase, p: PlaceInfo, working: frozenset[str], blocked: frozenset[str],
-              at: float | None, doors: tuple[ObjectInfo, ...]) -> tuple[str | None, str | None]:
-    """(kind, None) for a usable leaf place, (None, why) for an unusable one."""
-    why = _restriction(db, p, working, blocked, at, doors)
-    if why is not None:
-        return None, why
-    if is_a(p.classes, "Doorway"):
-        return "doorway", None
-    if is_a(p.classes, "Elevator"):
-        return "elevator", None
-    return "leafplace", None
-
-
-def _explain_blocks(restricted: dict[str, str], request: PlanRequest) -> None:
-    """A place the request avoids says why, when the request says (`PlanRequest.blocked_why`: what
-    the robot met there, e.g. an elevator that did not answer), instead of a bare "is blocked"."""
-    for name, why in request.blocked_why:
-        if restricted.get(name) == f"{name} is blocked":
-            restricted[name] = why
 
 
 def _usable_neighbours(u: str, links: Mapping[str, Iterable[str]], kind: Mapping[str, str],
@@ -180,16 +126,18 @@ def build_model(db: OnDemandDatabase, request: PlanRequest) -> PlanningModel:
     door_map = _door_map(db)
     kind: dict[str, str] = {}
     restricted: dict[str, str] = {}
+    obstacles: dict[str, tuple[PlanObstacle, ...]] = {}
     for name in sorted(places):
         p = places[name]
         if not p.is_leaf:
             continue
-        k, why = _classify(db, p, working, blocked, at, door_map.get(name, ()))
-        if why is not None:
-            restricted[name] = why
+        k, why = classify_place(db, p, working, blocked, at, door_map.get(name, ()))
+        if why:
+            restricted[name] = "; ".join(w for w, _o in why)
+            obstacles[name] = tuple(o for _w, o in why)
         elif k is not None:
             kind[name] = k
-    _explain_blocks(restricted, request)
+    explain_blocks(restricted, obstacles, places, door_map, request)
     cut = frozenset(pair(a, b) for a, b in request.cut)
     links: dict[str, set[str]] = {n: set() for n, p in places.items() if p.is_leaf}
     for a, b in db.connections:
@@ -203,7 +151,7 @@ def build_model(db: OnDemandDatabase, request: PlanRequest) -> PlanningModel:
         blocked=frozenset(n for n, p in places.items() if _is_blocked(n, p, restricted, working, blocked)),
         neighbours={k: _usable_neighbours(k, links, kind, cut) for k in kind},
         links={k: tuple(sorted(v)) for k, v in links.items()}, cut=cut, doors=door_map,
-        has_manipulator=db.has_manipulator, working=working)
+        has_manipulator=db.has_manipulator, working=working, obstacles=obstacles)
 
 
 def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatabase,
@@ -255,19 +203,21 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
         touched |= changed_links & set(links)
     blocked = frozenset(request.blocked)
     at = old.at_time
-    kind, restricted = dict(old.kind), dict(old.restricted)
+    kind, restricted, obstacles = dict(old.kind), dict(old.restricted), dict(old.obstacles)
     for name in touched:
         p = places[name]
         kind.pop(name, None)
         restricted.pop(name, None)
+        obstacles.pop(name, None)
         if not p.is_leaf:
             continue
-        k, why = _classify(db, p, old.working, blocked, at, door_map.get(name, ()))
-        if why is not None:
-            restricted[name] = why
+        k, why = classify_place(db, p, old.working, blocked, at, door_map.get(name, ()))
+        if why:
+            restricted[name] = "; ".join(w for w, _o in why)
+            obstacles[name] = tuple(o for _w, o in why)
         elif k is not None:
             kind[name] = k
-    _explain_blocks(restricted, request)
+    explain_blocks(restricted, obstacles, places, door_map, request)
     # neighbour lists change for touched places and for the places next to them
     redo = set(touched)
     for name in touched:
@@ -283,7 +233,7 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
     now = {n for n in touched if _is_blocked(n, places[n], restricted, old.working, blocked)}
     model = PlanningModel(
         robot=old.robot, velocity=old.velocity, at_time=at, places=places, kind=_ordered(kind),
-        restricted=_ordered(restricted), blocked=frozenset(still | now),
+        restricted=_ordered(restricted), obstacles=_ordered(obstacles), blocked=frozenset(still | now),
         neighbours=_ordered(neighbours), links=links, cut=old.cut, doors=door_map,
         has_manipulator=old.has_manipulator, working=old.working)
     return model, frozenset(redo)
@@ -323,96 +273,3 @@ def _ordered(d: Mapping[str, Any]) -> dict[str, Any]:
     return {k: d[k] for k in sorted(d)}
 
 
-def _spread(model: PlanningModel, source: str) -> set[str]:
-    """Places reachable from `source` over usable places and connections that are not cut."""
-    seen = {source}
-    todo = deque([source])
-    while todo:
-        u = todo.popleft()
-        for w in model.links.get(u, ()):
-            if w not in seen and model.usable(w) and pair(u, w) not in model.cut:
-                seen.add(w)
-                todo.append(w)
-    return seen
-
-
-def explain_no_route(model: PlanningModel, source: str, target: str, limit: int = 6) -> str:
-    """A reason a person can act on, naming the cut that matters: when lifting one restriction (a
-    restricted place, a cut connection) would open a route, each such restriction; otherwise the
-    fewest on one route (Dijkstra on the number of restrictions crossed)."""
-    head = f"no route from {source} to {target} for {model.robot}"
-    if target in model.restricted:
-        return f"{head}: {model.restricted[target]}"
-    near, far = _spread(model, source), _spread(model, target)
-    singles = sorted(_single_obstacles(model, near, far), key=str)
-    if singles:
-        phrases = [_obstacle(model, k) for k in singles]
-        if len(phrases) == 1:
-            return f"{head}: {phrases[0]}"
-        shown = "; ".join(phrases[:limit]) + (f"; and {len(phrases) - limit} more" if len(phrases) > limit else "")
-        return f"{head}: lifting any one of these would open a way: {shown}"
-    lift = _fewest_obstacles(model, source, target)
-    if lift is None:
-        return f"{head}: none of the {len(near)} places reachable from {source} connects towards {target}"
-    if not lift:
-        return (f"{head}: the places connect, but no behavior passes between them on the way (the PDDL "
-                "domain has no action for that step, e.g. from one doorway straight into another)")
-    phrases = [_obstacle(model, k) for k in lift]
-    shown = "; ".join(phrases[:limit]) + (f"; and {len(phrases) - limit} more" if len(phrases) > limit else "")
-    return f"{head}: every way is closed by at least {len(phrases)} obstacles; the fewest, on one way: {shown}"
-
-
-def _obstacle(model: PlanningModel, k: str | tuple[str, str]) -> str:
-    return f"the way between {k[0]} and {k[1]} is cut" if isinstance(k, tuple) else model.restricted[k]
-
-
-def _single_obstacles(model: PlanningModel, near: set[str], far: set[str]) -> set[str | tuple[str, str]]:
-    """Restrictions between the two reachable sets: lifting any one of them joins them."""
-    out: set[str | tuple[str, str]] = set()
-    for u in near:
-        for w in model.links.get(u, ()):
-            if pair(u, w) in model.cut and w in far:
-                out.add(pair(u, w))
-            elif w in model.restricted and any(x in far for x in model.links.get(w, ())):
-                out.add(w)
-    return out
-
-
-def _fewest_obstacles(model: PlanningModel, source: str, target: str) -> list[str | tuple[str, str]] | None:
-    """The obstacles on a route from `source` to `target` that crosses as few of them as possible
-    (ties: the fewest places), in route order; None when no route exists even with every
-    restriction lifted. Dijkstra on (obstacles, hops): entering a restricted place or crossing a
-    cut connection costs one obstacle."""
-    import heapq
-
-    best: dict[str, tuple[int, int]] = {source: (0, 0)}
-    prev: dict[str, str] = {}
-    heap: list[tuple[int, int, str]] = [(0, 0, source)]
-    while heap:
-        n_obs, hops, u = heapq.heappop(heap)
-        if (n_obs, hops) != best.get(u):
-            continue
-        if u == target:
-            break
-        for w in model.links.get(u, ()):
-            step = int(w in model.restricted and w != target) + int(pair(u, w) in model.cut)
-            if w not in model.restricted and not model.usable(w) and w != target:
-                continue  # not a place a route can use at all (not a leaf of the planning graph)
-            cost = (n_obs + step, hops + 1)
-            if cost < best.get(w, (1 << 30, 0)):
-                best[w] = cost
-                prev[w] = u
-                heapq.heappush(heap, (cost[0], cost[1], w))
-    if target not in best:
-        return None
-    route = [target]
-    while route[-1] != source:
-        route.append(prev[route[-1]])
-    route.reverse()
-    out: list[str | tuple[str, str]] = []
-    for u, w in zip(route, route[1:], strict=False):
-        if pair(u, w) in model.cut:
-            out.append(pair(u, w))
-        if w in model.restricted and w != target:
-            out.append(w)
-    return out

@@ -15,7 +15,7 @@ import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from schemas.messages import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import ObstacleKind, OnDemandDatabase, PlanObstacle, PlanRequest, PlanStatus, TaskKind
 from services.domain.taxonomy import is_a
 
 from .model import PlanningModel, build_model
@@ -49,6 +49,22 @@ class TaskSpec:
 class Refusal:
     status: PlanStatus
     reason: str
+    obstacles: tuple[PlanObstacle, ...] = ()  # the same as values (`PlanReply.obstacles`)
+
+
+def _task(reason: str, *names: str) -> Refusal:
+    """A request that does not fit the task (no goal, a place listed twice, ...)."""
+    return Refusal(PlanStatus.REFUSED, reason, (PlanObstacle(kind=ObstacleKind.TASK, places=names),))
+
+
+def unknown_kind(name: str, lookup: Lookup | None) -> PlanObstacle:
+    """The obstacle of a name that is not a place of the robot's database."""
+    kind = lookup(name) if lookup is not None else None
+    if kind == "place":
+        return PlanObstacle(kind=ObstacleKind.AREA, places=(name,))
+    if kind is not None:
+        return PlanObstacle(kind=ObstacleKind.TASK, places=(name,))
+    return PlanObstacle(kind=ObstacleKind.UNKNOWN_PLACE, places=(name,))
 
 
 def inside_region(model: PlanningModel, region: str) -> list[str]:
@@ -86,16 +102,18 @@ def _check_place(model: PlanningModel, name: str, role: str, lookup: Lookup | No
     r = model.robot
     info = model.places.get(name)
     if info is None:
-        return Refusal(PlanStatus.REFUSED, unknown_name(model, name, role, lookup))
+        return Refusal(PlanStatus.REFUSED, unknown_name(model, name, role, lookup), (unknown_kind(name, lookup),))
     if not info.is_leaf:
-        return Refusal(PlanStatus.REFUSED, f"{role} {name} is not a leaf place; name a place inside it")
+        return _task(f"{role} {name} is not a leaf place; name a place inside it", name)
     for cls in ("Doorway", "Elevator"):
         if is_a(info.classes, cls):
-            return Refusal(PlanStatus.REFUSED, f"{role} {name} is a {cls.lower()}; {r} cannot stop there")
+            return _task(f"{role} {name} is a {cls.lower()}; {r} cannot stop there", name)
     if name in model.blocked:
-        return Refusal(PlanStatus.UNSOLVABLE, f"{role} {name} is blocked")
+        return Refusal(PlanStatus.UNSOLVABLE, f"{role} {name} is blocked",
+                       model.obstacles.get(name, (PlanObstacle(kind=ObstacleKind.BLOCKED, places=(name,)),)))
     if name in model.restricted:
-        return Refusal(PlanStatus.REFUSED, f"{r} cannot work at {role} {name}: {model.restricted[name]}")
+        return Refusal(PlanStatus.REFUSED, f"{r} cannot work at {role} {name}: {model.restricted[name]}",
+                       tuple(model.obstacles.get(name, ())))
     return None
 
 
@@ -106,9 +124,11 @@ def _stuff_place(model: PlanningModel, db: OnDemandDatabase, stuff: str) -> str 
         near = difflib.get_close_matches(stuff.strip().lower(), [o.name for o in db.objects], n=3, cutoff=0.6)
         hint = f"; did you mean {' or '.join(near)}?" if near else ""
         return Refusal(PlanStatus.REFUSED, f"stuff {stuff} is not an object in {db.robot}'s on-demand database (the "
-                                           f"map's objects where it may work){hint}")
+                                           f"map's objects where it may work){hint}",
+                       (PlanObstacle(kind=ObstacleKind.STUFF, objects=(stuff,)),))
     if obj.inside is None:
-        return Refusal(PlanStatus.REFUSED, f"the map does not say which place stuff {stuff} is in; give `pickup`")
+        return Refusal(PlanStatus.REFUSED, f"the map does not say which place stuff {stuff} is in; give `pickup`",
+                       (PlanObstacle(kind=ObstacleKind.TASK, objects=(stuff,)),))
     bad = _check_place(model, obj.inside, f"the place of {stuff},")
     return bad if bad is not None else obj.inside
 
@@ -117,10 +137,11 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
                  lookup: Lookup | None = None) -> TaskSpec | Refusal:
     for name in {*req.blocked, *(n for c in req.cut for n in c)}:
         if name not in model.places and (lookup is None or lookup(name) != "place"):
-            return Refusal(PlanStatus.REFUSED, unknown_name(model, name, "blocked/cut entry", lookup))
+            return Refusal(PlanStatus.REFUSED, unknown_name(model, name, "blocked/cut entry", lookup),
+                           (unknown_kind(name, lookup),))
     start = req.start or db.located_at
     if start is None:
-        return Refusal(PlanStatus.REFUSED, f"where {req.robot} is is unknown: give `start`")
+        return _task(f"where {req.robot} is is unknown: give `start`")
     home = req.home if req.home and req.home != start else None
     if home is not None and (bad_home := _check_place(model, home, "home", lookup)):
         return bad_home
@@ -130,9 +151,9 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
     kind = req.task
     if kind is TaskKind.GUIDANCE or kind is TaskKind.DELIVERY:
         if req.goal is None:
-            return Refusal(PlanStatus.REFUSED, f"a {kind.value} task needs a goal")
+            return _task(f"a {kind.value} task needs a goal")
         if kind is TaskKind.DELIVERY and not req.stuff:
-            return Refusal(PlanStatus.REFUSED, "a delivery task needs the stuff to deliver")
+            return _task("a delivery task needs the stuff to deliver")
         pickup = req.pickup if kind is TaskKind.DELIVERY else None
         for place, role in ((req.goal, "goal"), (pickup, "pickup")):
             if place is not None and (bad := _check_place(model, place, role, lookup)):
@@ -151,10 +172,10 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
         return TaskSpec(kind=kind, robot=req.robot, start=start, goal=req.goal, stuff=req.stuff, pickup=where)
     if kind is TaskKind.SURVEILLANCE:
         if not req.places:
-            return Refusal(PlanStatus.REFUSED, "a surveillance task needs places to inspect")
+            return _task("a surveillance task needs places to inspect")
         twice = sorted({p for p in req.places if req.places.count(p) > 1})
         if twice:
-            return Refusal(PlanStatus.REFUSED, f"places listed twice: {', '.join(twice)}; list each once")
+            return _task(f"places listed twice: {', '.join(twice)}; list each once", *twice)
         for p in req.places:
             if bad := _check_place(model, p, "place", lookup):
                 return bad
@@ -169,7 +190,8 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
         todo = sorted(set(req.places))
     elif req.region is not None:
         if req.region not in model.places:
-            return Refusal(PlanStatus.REFUSED, unknown_name(model, req.region, "region", lookup))
+            return Refusal(PlanStatus.REFUSED, unknown_name(model, req.region, "region", lookup),
+                           (unknown_kind(req.region, lookup),))
         leaves = inside_region(model, req.region)
         todo = [n for n in leaves if model.is_node(n)]
         skipped = [n for n in leaves if n in model.restricted and not any(
@@ -178,9 +200,9 @@ def resolve_task(model: PlanningModel, db: OnDemandDatabase, req: PlanRequest,
             note = f"skipped {len(skipped)} places of {req.region} {req.robot} cannot use: " + ", ".join(skipped[:8]) \
                 + (", ..." if len(skipped) > 8 else "")
         if not todo:
-            return Refusal(PlanStatus.REFUSED, f"no place inside {req.region} that {req.robot} can check")
+            return _task(f"no place inside {req.region} that {req.robot} can check", req.region)
     else:
-        return Refusal(PlanStatus.REFUSED, "a patrol task needs a region or places")
+        return _task("a patrol task needs a region or places")
     return TaskSpec(kind=kind, robot=req.robot, start=start, places=tuple(todo), return_home=req.return_home,
                     home=home, note=note)
 

@@ -1,7 +1,7 @@
 """A planner over a random cost table, for testing the allocation search (not the planner).
 
 Places p0..pK with random travel times; a robot may be barred from some places (its reply then
-names the place as outside its working area, as the real planner does). Guidance ends at its
+names the place as outside its working area, in words and as an obstacle, as the real planner does). Guidance ends at its
 goal; a patrol of two places visits the nearer first, so where it ends depends on where it starts.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass, field
 
-from schemas import PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas import ObstacleKind, PlanObstacle, PlanReply, PlanRequest, PlanStatus, TaskKind
 from schemas.fleet import SubmitRequest
 
 
@@ -29,7 +29,8 @@ class TablePlanner:
         for p in wanted:
             if p in self.barred.get(r, frozenset()):
                 return PlanReply(status=PlanStatus.REFUSED, robot=r, task=req.task,
-                                 reason=f"{r} cannot work at goal {p}: {p} is outside {r}'s working area")
+                                 reason=f"{r} cannot work at goal {p}: {p} is outside {r}'s working area",
+                                 obstacles=(PlanObstacle(kind=ObstacleKind.AREA, places=(p,)),))
         if req.task is TaskKind.GUIDANCE:
             assert req.goal is not None
             d = self.travel[(r, start, req.goal)]

@@ -72,8 +72,12 @@ def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: Su
         if c.feasible:
             assert plan.status.value.startswith("solved"), (c, plan.reason)
             assert c.duration == pytest.approx(plan.duration)
+        elif not c.planned and c.obstacle is not None:  # bounded out: the map says it can never
+            assert rep.status is SubmitStatus.ASSIGNED and c.reason.startswith("not planned: ")
+            assert plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING), c
+            _check_obstacle(kc, kc.ondemand(c.robot), c.obstacle, c.subject)
         elif not c.planned:  # skipped by the lower bound: it could not have finished sooner
-            assert rep.status is SubmitStatus.ASSIGNED and c.start is not None and c.obstacle is None
+            assert rep.status is SubmitStatus.ASSIGNED and c.start is not None
             best = next(x for x in rep.candidates if x.robot == rep.robot)
             if plan.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):  # a whole-task plan
                 assert c.start + plan.duration >= (best.finish or 0.0) - 1e-6, (c, plan.duration, best)
@@ -108,11 +112,10 @@ def test_paper_site_named_obstacles() -> None:
     for (kind, goal), obstacles in want.items():
         req = SubmitRequest(task=TaskKind(kind), goal=goal, stuff="stuff1" if kind == "delivery" else None)
         rep, _eff = core.submit(req)
-        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.planned}
-        # a robot that cannot is planned and named, or (once another can) bounded out without a plan
-        unplanned = {c.robot for c in rep.candidates if not c.planned}
-        assert got == {r: o for r, o in obstacles.items() if r not in unplanned}, (goal, rep.reason)
-        assert set(obstacles) <= set(got) | unplanned, (goal, rep.reason)
+        # a robot that cannot is named with its obstacle, planned or (once another can, and the map
+        # says it can never) bounded out
+        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.obstacle is not None}
+        assert got == obstacles, (goal, rep.reason)
         _verify(kc, core, req, rep)
         if len(obstacles) == len(kc.robots()):
             assert rep.status is SubmitStatus.REFUSED and rep.robot == ""

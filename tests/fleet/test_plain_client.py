@@ -101,7 +101,8 @@ def test_plain_client_submits_without_a_robot_and_sees_it_succeed(tmp_path: Path
     live = {c[0]: float(c[2]) for c in cands if c[1] == "True"}
     assert status == "assigned" and robot == finals[0][2] == min(live, key=lambda r: live[r]), out.stderr
     assert cli.returncode == 0, cli.stdout + cli.stderr + logs
-    assert "kirobot1       cannot: area road8" in cli.stdout and "nrlab02_1      cannot: area road8" in cli.stdout
+    for r in ("kirobot1", "nrlab02_1"):  # named with its obstacle, planned or bounded out (road8 is off its area)
+        assert f"{r:<14} cannot: area road8" in cli.stdout, cli.stdout
     assert cli.stdout.rstrip().splitlines()[-1].split()[4] == "succeeded", cli.stdout
     assert listing.returncode == 0 and "2 tasks" in listing.stdout, listing.stdout + listing.stderr
     assert listing.stdout.count("succeeded") == 2
