@@ -58,7 +58,8 @@ def test_restrictions_on_the_way_name_their_places_and_doors() -> None:
     places = {p.name: p for p in db.places}
     assert o.kind is K.WIDTH and db.footprint is not None
     (p,) = o.places
-    assert places[p].entrance_size is not None and places[p].entrance_size < db.footprint
+    size = places[p].entrance_size
+    assert size is not None and size < db.footprint
     rep = _plan(robot="kirobot1", task=TaskKind.GUIDANCE, goal="room123")
     doors = [x for x in rep.obstacles if x.kind is K.DOOR]
     assert doors, rep.reason
