@@ -21,7 +21,7 @@ from .messages import TaskKind
 __all__ = [
     "SubmitStatus", "Obstacle", "Candidate", "SubmitRequest", "SubmitReply", "AllocateRequest", "Objective",
     "AllocationMethod", "Slot", "RobotOrder", "Unassignable", "AllocateReply", "FleetTaskState", "StateChange",
-    "FleetTask", "TasksRequest", "TaskList", "FleetEvent", "FleetCancelRequest", "FleetCancelReply",
+    "FleetTask", "StoredFleetTask", "TasksRequest", "TaskList", "FleetEvent", "FleetCancelRequest", "FleetCancelReply",
     "fleet_key_rows", "fleet_key", "fleet_events_key",
 ]
 
@@ -198,6 +198,21 @@ class FleetTask:
     reason: str = ""
     attempts: int = 0  # robots it was started on
     history: tuple[StateChange, ...] = ()
+
+
+@message("tosm.StoredFleetTask")
+class StoredFleetTask(Message):
+    """One task as the dispatcher keeps it in its durable store (not sent on the bus): the listed
+    task and what the dispatcher needs besides to go on after a restart."""
+
+    number: int  # its place in the order of submission (the n of its id `<prefix>-<n>`)
+    task: FleetTask
+    reply: SubmitReply | None = None  # the first submit's reply (a repeated client id gets it again)
+    excluded: tuple[str, ...] = ()  # robots that failed or refused it
+    from_place: str = ""
+    end_place: str = ""
+    seq: int = 0  # of its last event
+    cancelling: bool = False
 
 
 @message("tosm.TasksRequest")

@@ -7,6 +7,7 @@ import argparse
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 __all__ = ["register", "cmd_dispatcher", "cmd_submit", "cmd_tasks", "format_reply", "format_fleet_event"]
@@ -20,6 +21,8 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
                         "(0: wall seconds)")
     p.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the planner and gateways")
     p.add_argument("--max-attempts", type=int, default=3, help="robots a task is started on before it fails")
+    p.add_argument("--store", type=Path, default=None,
+                   help="keep the tasks in this SQLite file across restarts (default: in memory)")
     p.set_defaults(func=cmd_dispatcher)
 
     p = sub.add_parser("submit", help="give the fleet a task (the dispatcher picks the robot) and follow it")
@@ -51,7 +54,8 @@ def cmd_dispatcher(args: argparse.Namespace) -> int:
     from services.dispatcher.config import DispatcherConfig
     from tosmnav.commands import settings_from
 
-    cfg = DispatcherConfig(speedup=args.speedup, timeout=args.timeout, max_attempts=args.max_attempts)
+    cfg = DispatcherConfig(speedup=args.speedup, timeout=args.timeout, max_attempts=args.max_attempts,
+                           store=args.store)
     keys = Keys(args.namespace)
     stop = threading.Event()  # also ends the wait for the knowledge service at start (Ctrl-C)
     return run_service("dispatcher", settings_from(args), keys, dispatcher_setup(keys, cfg, stop=stop), stop=stop)

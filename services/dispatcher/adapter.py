@@ -11,6 +11,9 @@ known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
 and follows `<ns>/robot/*/events`, `<ns>/robot/*/state`, `<ns>/knowledge/events` and the
 liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token).
 
+With `DispatcherConfig.store` the tasks are kept in a SQLite file (`store.py`) and taken back at
+start: a restarted dispatcher lists the same tasks, and re-queues those that were running.
+
 Callbacks never wait on the core: they queue work for one worker thread, which also sends the
 tasks to the gateways, so no zenoh thread is held while another waits for a reply.
 """
@@ -54,6 +57,7 @@ from .core import DispatcherCore
 from .handlers import DispatcherHandlers
 from .obstacles import PlaceKinds
 from .site import PLACES_QUERY, place_kinds
+from .store import TaskStore
 from .table import Effects
 
 __all__ = ["dispatcher_setup"]
@@ -139,10 +143,11 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
     def setup(session: Any, instance: str) -> list[Any]:
         ns = keys.namespace
         pub = Publisher(session)
-        t0, speed = time.monotonic(), (cfg.speedup if cfg.speedup > 0 else 1.0)
+        store = TaskStore(cfg.store)  # the tasks of a previous run, and the clock goes on from their last change
+        t0, speed, since = time.monotonic(), (cfg.speedup if cfg.speedup > 0 else 1.0), store.last_time()
 
         def clock() -> float:
-            return round((time.monotonic() - t0) * speed, 3)
+            return round(since + (time.monotonic() - t0) * speed, 3)
 
         def plan(req: PlanRequest) -> PlanReply:
             try:
@@ -179,6 +184,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                     log.warning("could not refresh the site's places", extra=kv(error=exc.message))
 
         def run(eff: Effects) -> None:  # called with the core's lock held
+            store.save(core.stored(eff))  # durable before anyone hears of it
             for ev in eff.events:
                 pub.put(fleet_events_key(ns, ev.task_id), ev)
             for robot, tid in eff.starts:
@@ -255,7 +261,9 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             else:
                 worker.put(lambda: gateway_down(inst))
 
+        handlers.apply(lambda: core.restore(store.load()))
         out: list[Any] = [
+            store,  # closed last
             worker,
             session.declare_subscriber(keys.events, lambda _s: stale.set()),
             session.declare_subscriber(keys.robot("*", "state"), on_state),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 __all__ = ["DispatcherConfig"]
 
@@ -15,3 +16,4 @@ class DispatcherConfig:
     timeout: float = 30.0  # seconds to wait for the planner, the knowledge service and a gateway
     startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
     max_attempts: int = 3  # robots a task is started on before it is given up
+    store: Path | None = None  # the SQLite file that keeps the tasks across restarts (None: in memory)

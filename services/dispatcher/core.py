@@ -23,7 +23,7 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 from schemas.fleet import (
     AllocateReply,
@@ -33,6 +33,7 @@ from schemas.fleet import (
     FleetCancelRequest,
     FleetTaskState,
     Obstacle,
+    StoredFleetTask,
     SubmitReply,
     SubmitRequest,
     SubmitStatus,
@@ -103,6 +104,35 @@ class DispatcherCore(Placement):
 
     def live(self) -> list[str]:
         return sorted(r for r, v in self.robots.items() if v.live)
+
+    # ------------------------------------------------------------------------- durability
+
+    def restore(self, stored: Iterable[StoredFleetTask]) -> Effects:
+        """Take back the tasks of a previous run (from a durable store). Finished ones stay as they
+        ended; queued ones wait for robots again; a task that was assigned to or running on a robot
+        goes back to the pool, with an event saying why (a running one is also cancelled on its
+        robot: this dispatcher plans it again, from where the robots are now)."""
+        eff = Effects()
+        now = self.clock()
+        for e in self.table.load(stored):
+            if e.state in TERMINAL or e.state is _S.QUEUED:
+                continue
+            was, robot = e.state, e.robot
+            if was is _S.EXECUTING and robot:
+                eff.cancels.append((robot, e.task_id))
+            e.estimate_start = e.estimate_finish = None
+            e.cancelling = False
+            eff.events.append(self.table.move(e, _S.QUEUED, now, robot="", previous=robot,
+                                              reason=f"the dispatcher restarted: back in the pool (it was {was.value}"
+                                                     f"{' on ' + robot if robot else ''})"))
+        return eff
+
+    def stored(self, eff: Effects, *also: str) -> list[StoredFleetTask]:
+        """What a durable store must write after a call with effects `eff`: every task the call
+        touched (events, starts, cancels, `also`) and every unfinished one (estimates move silently)."""
+        touched = {ev.task_id for ev in eff.events} | {t for _r, t in eff.starts} | {t for _r, t in eff.cancels}
+        touched |= set(also)
+        return [e.stored() for e in self.table.entries.values() if e.task_id in touched or e.state not in TERMINAL]
 
     # ----------------------------------------------------------------------------- submit
 

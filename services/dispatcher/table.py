@@ -1,7 +1,8 @@
 """The dispatcher's task table: one entry per task, its state history, and the events it puts.
 
 Idempotent submission: a client id maps to one task; the same id with the same task returns that
-task, with a different task it is refused (a client bug, not a retry).
+task, with a different task it is refused (a client bug, not a retry). `Entry.stored()` is what a
+durable store keeps of a task (`tosm.StoredFleetTask`), `TaskTable.load` takes it back.
 """
 
 from __future__ import annotations
@@ -10,7 +11,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from schemas.errors import ErrorCode, TosmError
-from schemas.fleet import FleetEvent, FleetTask, FleetTaskState, StateChange, SubmitReply, SubmitRequest
+from schemas.fleet import (
+    FleetEvent,
+    FleetTask,
+    FleetTaskState,
+    StateChange,
+    StoredFleetTask,
+    SubmitReply,
+    SubmitRequest,
+)
 
 __all__ = ["Entry", "TaskTable", "TERMINAL", "Effects"]
 
@@ -52,11 +61,27 @@ class Entry:
     seq: int = 0
     cancelling: bool = False
 
+    number: int = 0  # order of submission
+
     def record(self) -> FleetTask:
         return FleetTask(task_id=self.task_id, request=self.request, state=self.state, robot=self.robot,
                          submitted_at=self.submitted_at, updated_at=self.updated_at,
                          estimate_start=self.estimate_start, estimate_finish=self.estimate_finish,
                          reason=self.reason, attempts=self.attempts, history=tuple(self.history))
+
+    def stored(self) -> StoredFleetTask:
+        return StoredFleetTask(number=self.number, task=self.record(), reply=self.reply,
+                               excluded=tuple(sorted(self.excluded)), from_place=self.from_place,
+                               end_place=self.end_place, seq=self.seq, cancelling=self.cancelling)
+
+    @staticmethod
+    def from_stored(s: StoredFleetTask) -> Entry:
+        t = s.task
+        return Entry(task_id=t.task_id, request=t.request, state=t.state, submitted_at=t.submitted_at, robot=t.robot,
+                     updated_at=t.updated_at, estimate_start=t.estimate_start, estimate_finish=t.estimate_finish,
+                     from_place=s.from_place, end_place=s.end_place, reason=t.reason, attempts=t.attempts,
+                     excluded=set(s.excluded), history=list(t.history), reply=s.reply, seq=s.seq,
+                     cancelling=s.cancelling, number=s.number)
 
 
 class TaskTable:
@@ -82,11 +107,21 @@ class TaskTable:
     def add(self, request: SubmitRequest, now: float) -> Entry:
         self._count += 1
         entry = Entry(task_id=f"{self.prefix}-{self._count}", request=request, state=FleetTaskState.QUEUED,
-                      submitted_at=now, updated_at=now)
+                      submitted_at=now, updated_at=now, number=self._count)
         self.entries[entry.task_id] = entry
         if request.id:
             self._by_client[request.id] = entry.task_id
         return entry
+
+    def load(self, stored: Iterable[StoredFleetTask]) -> list[Entry]:
+        """The tasks of a previous run, in the order they were submitted (new ids continue after them)."""
+        out = [Entry.from_stored(s) for s in sorted(stored, key=lambda s: s.number)]
+        for e in out:
+            self.entries[e.task_id] = e
+            if e.request.id:
+                self._by_client[e.request.id] = e.task_id
+            self._count = max(self._count, e.number)
+        return out
 
     def get(self, task_id: str) -> Entry:
         entry = self.entries.get(task_id)
