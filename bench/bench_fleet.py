@@ -31,7 +31,7 @@ from services.dispatcher.batch import allocate_batch
 from services.dispatcher.bounds import geometry_of
 from services.dispatcher.core import DispatcherCore
 from services.dispatcher.costs import Costs
-from services.dispatcher.site import PLACES_QUERY, place_kinds
+from services.dispatcher.site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore
@@ -100,10 +100,15 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
     for r in kc.robots():  # warm the planner's per-robot models, as a running planner service has them
         planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}  # static: the adapter keeps it too
+
+    def locate(stuff: str) -> str | None:  # as the adapter asks the knowledge service (here in-process)
+        q = stuff_query(stuff)
+        return stuff_place(kc.query(q).body) if q else None
+
     fleet, one, assigned, planned = [], [], 0, 0
     by_kind: dict[str, list[float]] = {}
     for t in tasks:
-        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
+        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get, locate=locate)
         for r in kc.robots():
             core.robot_seen(r, starts[r])
         t0 = time.perf_counter()

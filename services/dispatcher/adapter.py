@@ -56,7 +56,7 @@ from .config import DispatcherConfig
 from .core import DispatcherCore
 from .handlers import DispatcherHandlers
 from .obstacles import PlaceKinds
-from .site import PLACES_QUERY, place_kinds
+from .site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from .store import TaskStore
 from .table import Effects
 
@@ -165,11 +165,20 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 log.warning("no geometry for the lower bounds", extra=kv(robot=robot, error=exc.message))
                 return None
 
+        def locate(stuff: str) -> str | None:  # where the stuff is now: it bounds the robots of a delivery
+            q = stuff_query(stuff)
+            try:
+                return stuff_place(request_bytes(session, keys.sparql, q.encode(), SPARQL_QUERY, cfg.timeout)[0]) \
+                    if q else None
+            except TosmError:
+                return None  # no bound from it: the robots are planned
+
         site = _site(session, keys, cfg, stop or threading.Event())
         if site is None:
             return []  # stopped before the knowledge service came up
         robots, places = site
-        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
+        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry,
+                              locate=locate)
         core.know_robots(robots)
         worker = _Worker()
         stale = threading.Event()

@@ -16,15 +16,17 @@ optimum, and the larger is used (tests check it against the real planner):
 Per task kind, with d the distance and a feasible plan (a partial plan does not do the task):
 guidance start -> goal; delivery start -> pickup -> goal (without a pickup, start -> goal), plus
 get and give; surveillance start -> each place in order (-> home), plus an inspection per place;
-patrol of listed places: the farthest place's start -> place (-> home), plus a check per place; a
-region patrol: 0. A place off the robot's graph (outside its area, unknown, or with no path)
-gives an infinite bound: no plan of the robot does the task.
+patrol of listed places: the shortest order start -> places (-> home) (up to 6 places; above, the
+farthest place's start -> place (-> home)), plus a check per place; a region patrol: 0. A place off
+the robot's graph (outside its area, unknown, or with no path) gives an infinite bound: no plan of
+the robot does the task.
 """
 
 from __future__ import annotations
 
 import hashlib
 import heapq
+import itertools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -51,6 +53,9 @@ class Geometry:
     # a barred place -> the usable places it connects (a barred doorway between two parts)
     barred_links: Mapping[str, tuple[str, ...]] = field(default_factory=dict, compare=False)
 
+
+#: patrols of up to this many listed places are bounded by their best order (at most 720 orders)
+_ORDERS = 6
 
 #: The fixed durations (s) of the planner's PDDL domain actions the bound relies on. The dispatcher
 #: meets the planner only over the bus, so they are stated here; tests/dispatcher/test_sites.py
@@ -105,7 +110,7 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
 def _static_usable(db: OnDemandDatabase) -> tuple[frozenset[str], dict[str, Obstacle]]:
     """Leaf places the robot may ever use, whatever the time and the doors: in its working area
     (Rule 1: inside an asserted canWorkingAt place), not a stair it cannot climb, not narrower than
-    its footprint. Hours, doors, blocks and cuts only take more away."""
+    its footprint, not an elevator it cannot open. Hours, doors, blocks and cuts only take more away."""
     places = {p.name: p for p in db.places}
     asserted = frozenset(db.can_working_at_asserted)
     memo: dict[str, bool] = {}
@@ -130,6 +135,8 @@ def _static_usable(db: OnDemandDatabase) -> tuple[frozenset[str], dict[str, Obst
             barred[n] = Obstacle.STAIRS
         elif db.footprint is not None and p.entrance_size is not None and db.footprint > p.entrance_size:
             barred[n] = Obstacle.WIDTH
+        elif p.can_be_opened_by_robot is False and any(c.endswith("Elevator") for c in p.classes):
+            barred[n] = Obstacle.ELEVATOR
         else:
             out.add(n)
     return frozenset(out), barred
@@ -197,7 +204,13 @@ def _connected(dist: Callable[[str], Distances], task: SubmitRequest, start: str
         stops = [start, *task.places, *([end] if end else [])]
         return sum(d(a, b) for a, b in zip(stops, stops[1:], strict=False))
     if task.places:
-        return max(d(p, start) + (d(p, end) if end else 0.0) for p in task.places)
+        one = max(d(p, start) + (d(p, end) if end else 0.0) for p in task.places)
+        if len(task.places) > _ORDERS:
+            return one
+        # every plan visits the places in some order: the shortest order along the connections
+        return max(one, min(sum(d(a, b) for a, b in zip(chain, chain[1:], strict=False))
+                            for order in itertools.permutations(task.places)
+                            for chain in ([start, *order, *([end] if end else [])],)))
     return 0.0
 
 

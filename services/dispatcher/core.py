@@ -58,8 +58,10 @@ _S = FleetTaskState
 class DispatcherCore(Placement):
     def __init__(self, planner: Planner, *, clock: Callable[[], float], places: PlaceKinds | None = None,
                  prefix: str = "t", max_attempts: int = 3,
-                 geometry: Callable[[str], Geometry | None] = lambda _r: None) -> None:
+                 geometry: Callable[[str], Geometry | None] = lambda _r: None,
+                 locate: Callable[[str], str | None] = lambda _s: None) -> None:
         self.planner = planner
+        self.locate = locate  # where the map has a delivery's stuff now (None: unknown), for the bounds
         self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
         self._geo: dict[str, Geometry | None] = {}
         self._graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]] = {}

@@ -57,6 +57,7 @@ class Placement:
     table: TaskTable
     robots: dict[str, RobotView]
     geometry: Callable[[str], Geometry | None]
+    locate: Callable[[str], str | None]
     _geo: dict[str, Geometry | None]
     _graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]]
     _dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]]
@@ -95,20 +96,25 @@ class Placement:
         the bus are planned only when no live robot can do the task (to tell queued from refused)."""
         views = self._robots_for(entry.request)
         live = [v for v in views if v.live and v.robot in self.robots and v.robot not in entry.excluded]
+        task, learnt = entry.request, entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
+        if not learnt and len(live) > 1 and task.stuff:
+            # where the stuff is (the same for every robot: the map's place of it) bounds start -> stuff -> goal
+            where = self.locate(task.stuff)
+            if where:
+                task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
-            ranked.append((t + self._bound(v, entry.request, place), v.robot, v, t, place))
+            ranked.append((t + self._bound(v, task, place), v.robot, v, t, place))
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
-        learnt = entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
         while ranked:
             lb, r, v, t, place = ranked.pop(0)
             if best is not None and lb > best[0] + 1e-9:
                 if math.isinf(lb):  # it cannot at all: say why from what the map says of it
-                    ob, subject, why = self._off_graph(v, entry.request, place)
+                    ob, subject, why = self._off_graph(v, task, place)
                 else:
                     ob, subject, why = None, "", f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)"
                 out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
@@ -139,7 +145,8 @@ class Placement:
 
     def _off_graph(self, v: RobotView, task: SubmitRequest, place: str) -> tuple[Obstacle, str, str]:
         """Why a robot with an infinite bound cannot do a task: the first place of it the robot may
-        never use (outside its area, a stair, too narrow, or not in the map), else no way between them."""
+        never use (outside its area, a stair, too narrow, an elevator it cannot open, or not in the
+        map), else no way between them."""
         geo, r = self._geometry(v.robot), v.robot
         if geo is None:
             return Obstacle.ROUTE, "", "no way"
@@ -164,6 +171,8 @@ class Placement:
             return why, p, f"{p} is a stair and {r} cannot climb stairs"
         if why is Obstacle.WIDTH:
             return why, p, f"{p} is narrower than {r}'s footprint"
+        if why is Obstacle.ELEVATOR:
+            return why, p, f"{p} cannot be opened by {r}"
         if why is Obstacle.AREA or p in self.places:
             return Obstacle.AREA, p, f"{p} is outside {r}'s working area"
         return Obstacle.UNKNOWN_PLACE, p, f"{p} is not a place of the map"

@@ -2,7 +2,8 @@
 
 The robots of the site (instances of tosm:Robot, live or not, so that refusals can name them)
 and the kind of every place (to tell a doorway from an elevator, and a place outside a robot's
-area from one that does not exist). Pure: the adapter sends the query, these parse the JSON.
+area from one that does not exist), and where a delivery's stuff is (its pickup bounds the robots'
+costs). Pure: the adapter sends the query, these parse the JSON.
 """
 
 from __future__ import annotations
@@ -10,15 +11,30 @@ from __future__ import annotations
 import json
 
 from schemas.errors import ErrorCode, TosmError
+from schemas.keys import valid_chunk
 
 from .obstacles import PlaceKinds
 
-__all__ = ["ROBOTS_QUERY", "PLACES_QUERY", "robot_names", "place_kinds"]
+__all__ = ["ROBOTS_QUERY", "PLACES_QUERY", "robot_names", "place_kinds", "stuff_query", "stuff_place"]
 
 _TOSM = "https://w3id.org/tosmnav/tosm#"
 ROBOTS_QUERY = f"SELECT DISTINCT ?r WHERE {{ GRAPH ?g {{ ?r a <{_TOSM}Robot> }} }} ORDER BY ?r"
 PLACES_QUERY = (f"PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#> SELECT DISTINCT ?p ?c WHERE "
                 f"{{ GRAPH ?g {{ ?p a ?c }} . ?c rdfs:subClassOf* <{_TOSM}Place> }}")
+
+
+def stuff_query(stuff: str) -> str | None:
+    """Where the map has an object: the place the planner picks it up at (the first of its asserted
+    isInsideOf, as the on-demand database says). None for a name that is not a name."""
+    if not valid_chunk(stuff):
+        return None
+    return (f"SELECT ?p WHERE {{ GRAPH <urn:tosmnav:graph:asserted> {{ <{_TOSM}{stuff}> <{_TOSM}isInsideOf> ?p }} }} "
+            "ORDER BY ?p LIMIT 1")
+
+
+def stuff_place(body: bytes) -> str | None:
+    rows = [b for b in _rows(body) if "p" in b]
+    return _local(rows[0]["p"]["value"]) if rows else None
 
 
 def _local(iri: str) -> str:

@@ -15,7 +15,7 @@ from schemas import PlanRequest, PlanStatus, TaskKind
 from schemas.fleet import SubmitRequest, SubmitStatus
 from services.dispatcher.bounds import geometry_of, lower_bound, shortest
 from services.dispatcher.core import DispatcherCore, RobotView
-from services.dispatcher.site import PLACES_QUERY, place_kinds
+from services.dispatcher.site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from services.knowledge.core import KnowledgeCore
 from services.planner.core import PlannerCore
 
@@ -52,7 +52,11 @@ def test_pruned_choice_equals_planning_every_robot(site: str, robots: int) -> No
     planner = PlannerCore(ondemand=kc.ondemand)
     places = place_kinds(kc.query(PLACES_QUERY).body)
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
-    pruned = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
+    def locate(stuff: str) -> str | None:
+        q = stuff_query(stuff)
+        return stuff_place(kc.query(q).body) if q else None
+
+    pruned = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get, locate=locate)
     every = _PlansEveryRobot(planner.plan, clock=lambda: 0.0, places=places)
     for core in (pruned, every):
         for r in kc.robots():
