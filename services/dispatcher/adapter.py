@@ -158,7 +158,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
 
-        def geometry(robot: str) -> Geometry | None:  # asked once per robot: velocity and coordinates are static
+        def geometry(robot: str) -> Geometry | None:  # asked once per robot and map change
             try:
                 return geometry_of(knowledge.ondemand(robot))
             except TosmError as exc:
@@ -189,6 +189,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 try:
                     body, _e = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
                     core.places = place_kinds(body)
+                    core.forget_geometry()  # areas, widths and elevators may have changed: asked again when needed
                 except TosmError as exc:
                     log.warning("could not refresh the site's places", extra=kv(error=exc.message))
 

@@ -104,6 +104,10 @@ class DispatcherCore(Placement):
             self._place(self.table.get(tid), eff, why=f"{robot} {reason}", previous=robot)
         return eff.extend(self._dispatch())
 
+    def forget_geometry(self) -> None:
+        """The map changed: the robots' geometries (their graphs and what bars them) are asked again."""
+        self._geo, self._dist, self._graphs = {}, {}, {}
+
     def live(self) -> list[str]:
         return sorted(r for r, v in self.robots.items() if v.live)
 

@@ -185,14 +185,15 @@ class Placement:
     def _geometry(self, robot: str) -> Geometry | None:
         """A robot's geometry, asked once; robots with equal graphs get the same graph object, so that
         the distances from a place are computed once for all of them (equal digests, equal graphs)."""
-        if robot not in self._geo:
+        known = self._geo  # replaced, not cleared, when the map changes (another thread may do it)
+        if robot not in known:
             geo = self.geometry(robot)
             if geo is not None and geo.graph_key:
                 shared = self._graphs.setdefault(geo.graph_key, geo.graph)
                 if shared is not geo.graph:
                     geo = dataclasses.replace(geo, graph=shared)
-            self._geo[robot] = geo
-        return self._geo[robot]
+            known[robot] = geo
+        return known[robot]
 
     def _distances(self, geo: Geometry, source: str) -> Distances:
         key = (geo.graph_key, source)

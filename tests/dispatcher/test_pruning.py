@@ -13,7 +13,7 @@ import pytest
 from bench.bench_fleet import fleet_site
 from schemas import PlanRequest, PlanStatus, TaskKind
 from schemas.fleet import SubmitRequest, SubmitStatus
-from services.dispatcher.bounds import geometry_of, lower_bound, shortest
+from services.dispatcher.bounds import Geometry, geometry_of, lower_bound, shortest
 from services.dispatcher.core import DispatcherCore, RobotView
 from services.dispatcher.site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from services.knowledge.core import KnowledgeCore
@@ -107,3 +107,26 @@ def test_a_place_off_the_robot_graph_has_no_finite_bound() -> None:
     assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal="room311"), start) == float("inf")
     assert shortest(geo, start)[start] == 0.0
     assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal=start), start) == 0.0
+
+
+def test_a_map_change_asks_the_geometries_again() -> None:
+    """The bounds rest on what the map says of each robot (its area, widths, elevators): after a map
+    change (the adapter calls forget_geometry) they are asked again, once per robot."""
+    kc, starts = fleet_site("paper", 4, seed=0)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    asked: list[str] = []
+
+    def geometry(r: str) -> Geometry:
+        asked.append(r)
+        return geometry_of(kc.ondemand(r))
+
+    core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=place_kinds(kc.query(PLACES_QUERY).body),
+                          geometry=geometry)
+    for r in kc.robots():
+        core.robot_seen(r, starts[r])
+    core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="corridor21"))
+    core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="room311"))
+    assert sorted(asked) == sorted(kc.robots())  # once each
+    core.forget_geometry()
+    core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="corridor21"))
+    assert sorted(asked) == sorted(kc.robots() * 2)
