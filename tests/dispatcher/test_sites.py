@@ -56,6 +56,8 @@ def _check_obstacle(kc: KnowledgeCore, db: OnDemandDatabase, ob: Obstacle | None
         assert subject in site or any(o.name == subject and "Door" in " ".join(o.classes) for o in db.objects)
     elif ob is Obstacle.ELEVATOR:
         assert any(c.endswith("Elevator") for c in site[subject])
+    elif ob is Obstacle.STAIRS:
+        assert "Stair" in " ".join(places[subject].classes) and not db.can_climb_stairs
     elif ob is Obstacle.HOURS:
         assert places[subject].available_start is not None or places[subject].available_end is not None
     else:
