@@ -5,9 +5,11 @@
 - Latency: one task submitted to a fleet of 12 robots on the paper site (the site's four robots
   and two copies of each, at random places of their areas), with the real planner in-process
   (the planner service's warm caches, no bus): the dispatcher plans the task for every robot and
-  picks one. Target: median < 20 ms. The baseline, measured in the same run, is one plan for one
-  named robot (what a client that picks the robot itself pays); the ratio says what choosing costs.
-  Full mode adds the generated 10x site (x10) with 40 robots (target: median < 200 ms).
+  picks one, planning only the robots whose lower bound (shortest distances along the connections
+  they may use, `services/dispatcher/bounds.py`) can still beat the best finish found. Target:
+  median < 20 ms. The baseline, measured in the same run, is one plan for one named robot (what a
+  client that picks the robot itself pays); the ratio says what choosing costs. Then the generated
+  10x site (x10) with 40 robots (target: median < 200 ms): 40 tasks, 12 in quick mode.
 - Gap: seeded random batches of 3-8 tasks for the paper site's 4 robots (at random places), each
   allocated by the exact branch and bound and by regret insertion with relocation; the ratio of the makespans
   (heuristic / exact: 1.0 is optimal) is reported as mean and worst, with the time of each method.
@@ -29,7 +31,7 @@ from services.dispatcher.batch import allocate_batch
 from services.dispatcher.bounds import geometry_of
 from services.dispatcher.core import DispatcherCore
 from services.dispatcher.costs import Costs
-from services.dispatcher.site import PLACES_QUERY, place_kinds
+from services.dispatcher.site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore
@@ -98,10 +100,15 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
     for r in kc.robots():  # warm the planner's per-robot models, as a running planner service has them
         planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}  # static: the adapter keeps it too
+
+    def locate(stuff: str) -> str | None:  # as the adapter asks the knowledge service (here in-process)
+        q = stuff_query(stuff)
+        return stuff_place(kc.query(q).body) if q else None
+
     fleet, one, assigned, planned = [], [], 0, 0
     by_kind: dict[str, list[float]] = {}
     for t in tasks:
-        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get)
+        core = DispatcherCore(planner.plan, clock=lambda: 0.0, places=places, geometry=geometry.get, locate=locate)
         for r in kc.robots():
             core.robot_seen(r, starts[r])
         t0 = time.perf_counter()
@@ -167,9 +174,8 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
 
 
 def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
-    out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed)]}
-    if not quick:
-        out["latency"].append(_latency("x10", 40, 40, seed))
+    out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed),
+                                       _latency("x10", 40, 12 if quick else 40, seed)]}
     out["gap"] = _gap(40 if quick else 200, seed)
     return out
 

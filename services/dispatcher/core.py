@@ -23,7 +23,7 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 
 from schemas.fleet import (
     AllocateReply,
@@ -33,6 +33,7 @@ from schemas.fleet import (
     FleetCancelRequest,
     FleetTaskState,
     Obstacle,
+    StoredFleetTask,
     SubmitReply,
     SubmitRequest,
     SubmitStatus,
@@ -43,7 +44,7 @@ from schemas.messages import PlanRequest
 from schemas.robot import TaskEvent, TaskOutcome
 
 from .batch import allocate_batch
-from .bounds import Geometry
+from .bounds import Distances, Geometry
 from .costs import NoLeg, Planner, plan_request
 from .obstacles import PlaceKinds
 from .placement import Option, Placement, RobotView, secs
@@ -57,10 +58,14 @@ _S = FleetTaskState
 class DispatcherCore(Placement):
     def __init__(self, planner: Planner, *, clock: Callable[[], float], places: PlaceKinds | None = None,
                  prefix: str = "t", max_attempts: int = 3,
-                 geometry: Callable[[str], Geometry | None] = lambda _r: None) -> None:
+                 geometry: Callable[[str], Geometry | None] = lambda _r: None,
+                 locate: Callable[[str], str | None] = lambda _s: None) -> None:
         self.planner = planner
+        self.locate = locate  # where the map has a delivery's stuff now (None: unknown), for the bounds
         self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
         self._geo: dict[str, Geometry | None] = {}
+        self._graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]] = {}
+        self._dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]] = {}
         self.clock = clock
         self.places: PlaceKinds = places or {}
         self.table = TaskTable(prefix)
@@ -99,8 +104,41 @@ class DispatcherCore(Placement):
             self._place(self.table.get(tid), eff, why=f"{robot} {reason}", previous=robot)
         return eff.extend(self._dispatch())
 
+    def forget_geometry(self) -> None:
+        """The map changed: the robots' geometries (their graphs and what bars them) are asked again."""
+        self._geo, self._dist, self._graphs = {}, {}, {}
+
     def live(self) -> list[str]:
         return sorted(r for r, v in self.robots.items() if v.live)
+
+    # ------------------------------------------------------------------------- durability
+
+    def restore(self, stored: Iterable[StoredFleetTask]) -> Effects:
+        """Take back the tasks of a previous run (from a durable store). Finished ones stay as they
+        ended; queued ones wait for robots again; a task that was assigned to or running on a robot
+        goes back to the pool, with an event saying why (a running one is also cancelled on its
+        robot: this dispatcher plans it again, from where the robots are now)."""
+        eff = Effects()
+        now = self.clock()
+        for e in self.table.load(stored):
+            if e.state in TERMINAL or e.state is _S.QUEUED:
+                continue
+            was, robot = e.state, e.robot
+            if was is _S.EXECUTING and robot:
+                eff.cancels.append((robot, e.task_id))
+            e.estimate_start = e.estimate_finish = None
+            e.cancelling = False
+            eff.events.append(self.table.move(e, _S.QUEUED, now, robot="", previous=robot,
+                                              reason=f"the dispatcher restarted: back in the pool (it was {was.value}"
+                                                     f"{' on ' + robot if robot else ''})"))
+        return eff
+
+    def stored(self, eff: Effects, *also: str) -> list[StoredFleetTask]:
+        """What a durable store must write after a call with effects `eff`: every task the call
+        touched (events, starts, cancels, `also`) and every unfinished one (estimates move silently)."""
+        touched = {ev.task_id for ev in eff.events} | {t for _r, t in eff.starts} | {t for _r, t in eff.cancels}
+        touched |= set(also)
+        return [e.stored() for e in self.table.entries.values() if e.task_id in touched or e.state not in TERMINAL]
 
     # ----------------------------------------------------------------------------- submit
 

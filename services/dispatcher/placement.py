@@ -8,14 +8,17 @@ the best finish found is not planned. Pure: the planner and the geometry are inj
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from schemas.fleet import Candidate, Obstacle, SubmitRequest
+from schemas.messages import TaskKind
 
-from .bounds import Geometry, lower_bound
-from .costs import Costs, NoLeg, Planner
+from .bounds import Distances, Geometry, lower_bound, shortest, stops
+from .costs import Costs, Leg, NoLeg, Planner
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
 
@@ -54,7 +57,10 @@ class Placement:
     table: TaskTable
     robots: dict[str, RobotView]
     geometry: Callable[[str], Geometry | None]
+    locate: Callable[[str], str | None]
     _geo: dict[str, Geometry | None]
+    _graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]]
+    _dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]]
 
     def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
         if req.robot:
@@ -90,24 +96,43 @@ class Placement:
         the bus are planned only when no live robot can do the task (to tell queued from refused)."""
         views = self._robots_for(entry.request)
         live = [v for v in views if v.live and v.robot in self.robots and v.robot not in entry.excluded]
+        task, learnt = entry.request, entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
+        if not learnt and len(live) > 1 and task.stuff:
+            # where the stuff is (the same for every robot: the map's place of it) bounds start -> stuff -> goal
+            where = self.locate(task.stuff)
+            if where:
+                task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
-            lb = t + lower_bound(self._geometry(v.robot), entry.request, place)
-            ranked.append((lb, v.robot, v, t, place))
+            ranked.append((t + self._bound(v, task, place), v.robot, v, t, place))
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
-        for lb, r, v, t, place in ranked:
+        while ranked:
+            lb, r, v, t, place = ranked.pop(0)
             if best is not None and lb > best[0] + 1e-9:
+                if math.isinf(lb):  # it cannot at all: say why from what the map says of it
+                    ob, subject, why = self._off_graph(v, task, place)
+                else:
+                    ob, subject, why = None, "", f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)"
                 out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
-                                           reason=f"not planned: {r} cannot finish before {secs(lb)} (straight lines "
-                                                  f"at its velocity), after {best[1]}'s {secs(best[0])}"))
+                                          obstacle=ob, subject=subject,
+                                          reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
             o = out[r] = self._option(entry, v, costs, now)
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
                 best = (o.cand.finish, r)
+            if not learnt and o.cand.feasible:
+                # where the stuff is (the same for every robot: the map's place of it): the others'
+                # bounds now go start -> stuff -> goal
+                leg = costs.leg(r, o.cand.from_place or "", entry.task_id)
+                if isinstance(leg, Leg) and leg.pickup:
+                    learnt = True
+                    task = dataclasses.replace(entry.request, pickup=leg.pickup)
+                    ranked = sorted(((t2 + self._bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
+                                    key=lambda x: (x[0], x[1]))
         for v in views:
             if v.robot in out:
                 continue
@@ -118,10 +143,68 @@ class Placement:
                 out[v.robot] = self._option(entry, v, costs, now)
         return [out[v.robot] for v in views]
 
+    def _off_graph(self, v: RobotView, task: SubmitRequest, place: str) -> tuple[Obstacle, str, str]:
+        """Why a robot with an infinite bound cannot do a task: the first place of it the robot may
+        never use (outside its area, a stair, too narrow, an elevator it cannot open, or not in the
+        map), else no way between them."""
+        geo, r = self._geometry(v.robot), v.robot
+        if geo is None:
+            return Obstacle.ROUTE, "", "no way"
+        todo = stops(task, place, v.home)
+        for p in todo:
+            why = geo.barred.get(p)
+            if why is not None or p not in geo.graph:
+                return self._barred(r, p, why)
+        for a, b in zip(todo, todo[1:], strict=False):  # a barred place between two parts of its graph
+            near, far = self._distances(geo, a), self._distances(geo, b)
+            if b in near:
+                continue
+            for x in sorted(geo.barred_links):
+                ns = geo.barred_links[x]
+                if any(n in near for n in ns) and any(n in far for n in ns):
+                    return self._barred(r, x, geo.barred[x])
+        return Obstacle.ROUTE, "", f"no way from {place or 'its place'} along the places {r} may use (its area, " \
+                                   "stairs, widths)"
+
+    def _barred(self, r: str, p: str, why: Obstacle | None) -> tuple[Obstacle, str, str]:
+        if why is Obstacle.STAIRS:
+            return why, p, f"{p} is a stair and {r} cannot climb stairs"
+        if why is Obstacle.WIDTH:
+            return why, p, f"{p} is narrower than {r}'s footprint"
+        if why is Obstacle.ELEVATOR:
+            return why, p, f"{p} cannot be opened by {r}"
+        if why is Obstacle.AREA or p in self.places:
+            return Obstacle.AREA, p, f"{p} is outside {r}'s working area"
+        return Obstacle.UNKNOWN_PLACE, p, f"{p} is not a place of the map"
+
+    def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
+        geo = self._geometry(v.robot)
+        return lower_bound(geo, task, place, home=v.home,
+                           dist=None if geo is None else (lambda src: self._distances(geo, src)))
+
     def _geometry(self, robot: str) -> Geometry | None:
-        if robot not in self._geo:
-            self._geo[robot] = self.geometry(robot)
-        return self._geo[robot]
+        """A robot's geometry, asked once; robots with equal graphs get the same graph object, so that
+        the distances from a place are computed once for all of them (equal digests, equal graphs)."""
+        known = self._geo  # replaced, not cleared, when the map changes (another thread may do it)
+        if robot not in known:
+            geo = self.geometry(robot)
+            if geo is not None and geo.graph_key:
+                shared = self._graphs.setdefault(geo.graph_key, geo.graph)
+                if shared is not geo.graph:
+                    geo = dataclasses.replace(geo, graph=shared)
+            known[robot] = geo
+        return known[robot]
+
+    def _distances(self, geo: Geometry, source: str) -> Distances:
+        key = (geo.graph_key, source)
+        hit = self._dist.get(key)
+        if hit is not None and hit[0] is geo.graph:
+            return hit[1]
+        d = shortest(geo, source)
+        if len(self._dist) >= 512:
+            self._dist.pop(next(iter(self._dist)))
+        self._dist[key] = (geo.graph, d)
+        return d
 
     def _pos(self, entry: Entry, v: RobotView) -> int:
         """Where a task goes in a robot's queue: after every task of the same or a higher priority."""
@@ -179,10 +262,10 @@ class Placement:
         others = [f"{o.robot} at {secs(o.finish)}" for o in cands if o.feasible and o.robot != c.robot]
         if others:
             text += "; then " + ", ".join(others)
-        slower = [o.robot for o in cands if not o.planned]
+        slower = [o.robot for o in cands if not o.planned and o.obstacle is None]
         if slower:
-            text += "; cannot finish sooner (by straight lines, not planned): " + ", ".join(slower)
-        if any(not o.feasible and o.planned for o in cands):
+            text += "; cannot finish sooner (by shortest distances, not planned): " + ", ".join(slower)
+        if any(not o.feasible and (o.planned or o.obstacle is not None) for o in cands):
             text += "; cannot: " + Placement._obstacles(cands)
         return text
 
@@ -190,7 +273,7 @@ class Placement:
     def _obstacles(cands: tuple[Candidate, ...]) -> str:
         parts = []
         for o in cands:
-            if o.feasible or not o.planned:
+            if o.feasible or (not o.planned and o.obstacle is None):
                 continue
             kind = o.obstacle.value if o.obstacle else "other"
             parts.append(f"{o.robot}: {kind}{' ' + o.subject if o.subject else ''} ({o.reason})")

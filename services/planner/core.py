@@ -24,14 +24,23 @@ from typing import Any
 
 from schemas.errors import ErrorCode, TosmError
 from schemas.keys import MAX_CHUNK, valid_chunk
-from schemas.messages import OnDemandDatabase, PlanReply, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import (
+    ObstacleKind,
+    OnDemandDatabase,
+    PlanObstacle,
+    PlanReply,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+)
 
 from . import engine
 from .backends import Backend, BackendResult, PlanningTask, get_backend
 from .behaviors import plan_behaviors
 from .cache import CachedModel, ModelCache
 from .errors import BackendUnavailable, BadRequest, PlannerError
-from .model import PlanningModel, explain_no_route
+from .explain import no_route
+from .model import PlanningModel
 from .names import NameMap
 from .pddl import (
     PddlProblem,
@@ -56,9 +65,14 @@ _UNKNOWN = (ErrorCode.UNKNOWN_ROBOT, ErrorCode.UNKNOWN_INDIVIDUAL, ErrorCode.NOT
 def refusal(e: TosmError) -> Refusal:
     """The one mapping of an error to a reply's status: REFUSED when the request names something
     that is not there (an unknown robot or name, a back-end that is not installed), ERROR otherwise
-    (the knowledge service failed, a back-end broke); the reason is the error's message."""
-    refused = isinstance(e, BackendUnavailable) or e.code in _UNKNOWN
-    return Refusal(PlanStatus.REFUSED if refused else PlanStatus.ERROR, e.message)
+    (the knowledge service failed, a back-end broke); the reason is the error's message, and an
+    unknown robot or name is also said as an obstacle."""
+    if isinstance(e, BackendUnavailable):
+        return Refusal(PlanStatus.REFUSED, e.message)
+    if e.code not in _UNKNOWN:
+        return Refusal(PlanStatus.ERROR, e.message)
+    kind = ObstacleKind.ROBOT if e.code is ErrorCode.UNKNOWN_ROBOT else ObstacleKind.UNKNOWN_PLACE
+    return Refusal(PlanStatus.REFUSED, e.message, (PlanObstacle(kind=kind),))
 
 
 @dataclass(frozen=True)
@@ -81,10 +95,16 @@ class PlannerCore:
     # what a name is in the whole map (for refusals that tell "outside the robot's area" from "not in
     # the map"); None: only the robot's database is known
     lookup: Lookup | None = None
+    # models (and behavior graphs) kept: at least one per robot of the fleet, or a dispatcher that
+    # asks every robot in turn rebuilds each one every time
+    model_cache: int = 128
     _backends: dict[str, Backend] = field(default_factory=dict, repr=False)
     # planning models and behavior graphs of recent (database, restrictions), derived from the
     # previous revision's when only some places changed
-    _models: ModelCache = field(default_factory=ModelCache, repr=False)
+    _models: ModelCache = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._models = ModelCache(recent=self.model_cache, lines=2 * self.model_cache)
 
     def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:
         """The database, model, task and problem of a request, or why there is none."""
@@ -96,7 +116,8 @@ class PlannerCore:
         if db.robot != request.robot:
             return Refusal(PlanStatus.ERROR, f"the on-demand database is for {db.robot}, not {request.robot}")
         if not db.velocity or db.velocity <= 0:
-            return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map")
+            return Refusal(PlanStatus.REFUSED, f"{db.robot} has no positive velocity in the map",
+                           (PlanObstacle(kind=ObstacleKind.ROBOT),))
         cached = self._models.model(db, request)
         spec = resolve_task(cached.model, db, request, self.lookup)
         if isinstance(spec, Refusal):
@@ -131,7 +152,8 @@ class PlannerCore:
         prep = refused or self.prepare(request, db)
         if isinstance(prep, Refusal):
             times["problem"] = (self.clock() - t1) * 1e3
-            return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0, **base)
+            return PlanReply(status=prep.status, reason=prep.reason, revision=db.revision if db else 0,
+                             obstacles=prep.obstacles, **base)
         base["revision"] = prep.db.revision
         try:
             backend = self._backend(request.backend)
@@ -142,6 +164,7 @@ class PlannerCore:
         t2 = self.clock()
         times["problem"] = (t2 - t1) * 1e3
         skipped: list[tuple[str, str]] = []
+        first: tuple[PlanObstacle, ...] = ()  # why the first skipped place (or the task) has no route
         while True:
             try:
                 result = backend.solve(task)
@@ -152,11 +175,13 @@ class PlannerCore:
                 break
             leg = result.unreachable or engine.solve(prep.spec, prep.problem, task.domain,
                                                      random.Random(self.seed), 0).unreachable
-            reason = explain_no_route(prep.model, *leg) if leg else result.reason
+            reason, lost = no_route(prep.model, *leg) if leg else (result.reason, ())
             partial = self._without(prep, leg[1]) if leg else None
             if partial is None:
                 times["planning"] = (self.clock() - t2) * 1e3
-                return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, skipped=tuple(skipped), **base)
+                return PlanReply(status=PlanStatus.UNSOLVABLE, reason=reason, skipped=tuple(skipped),
+                                 obstacles=lost, **base)
+            first = first or lost
             skipped.append((leg[1], reason))  # type: ignore[index]
             prep = partial
             task = self._task(prep, request)
@@ -181,7 +206,8 @@ class PlannerCore:
                                         "skipped: " + ", ".join(p for p, _ in skipped), why) if x)
         return PlanReply(status=status, behaviors=result.behaviors, duration=round(report.duration, 6),
                          lower_bound=round(lb, 6) if lb is not None else None, reason=why,
-                         plan=plan, pddl_valid=True, skipped=tuple(skipped), **base)
+                         plan=plan, pddl_valid=True, skipped=tuple(skipped), obstacles=first if skipped else (),
+                         **base)
 
     def _task(self, prep: Prepared, request: PlanRequest) -> PlanningTask:
         return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),

@@ -56,6 +56,8 @@ def _check_obstacle(kc: KnowledgeCore, db: OnDemandDatabase, ob: Obstacle | None
         assert subject in site or any(o.name == subject and "Door" in " ".join(o.classes) for o in db.objects)
     elif ob is Obstacle.ELEVATOR:
         assert any(c.endswith("Elevator") for c in site[subject])
+    elif ob is Obstacle.STAIRS:
+        assert "Stair" in " ".join(places[subject].classes) and not db.can_climb_stairs
     elif ob is Obstacle.HOURS:
         assert places[subject].available_start is not None or places[subject].available_end is not None
     else:
@@ -72,10 +74,14 @@ def _verify(kc: KnowledgeCore, core: DispatcherCore, req: SubmitRequest, rep: Su
         if c.feasible:
             assert plan.status.value.startswith("solved"), (c, plan.reason)
             assert c.duration == pytest.approx(plan.duration)
+        elif not c.planned and c.obstacle is not None:  # bounded out: the map says it can never
+            assert rep.status is SubmitStatus.ASSIGNED and c.reason.startswith("not planned: ")
+            assert plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING), c
+            _check_obstacle(kc, kc.ondemand(c.robot), c.obstacle, c.subject)
         elif not c.planned:  # skipped by the lower bound: it could not have finished sooner
-            assert rep.status is SubmitStatus.ASSIGNED and c.start is not None and c.obstacle is None
+            assert rep.status is SubmitStatus.ASSIGNED and c.start is not None
             best = next(x for x in rep.candidates if x.robot == rep.robot)
-            if plan.status.value.startswith("solved"):
+            if plan.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):  # a whole-task plan
                 assert c.start + plan.duration >= (best.finish or 0.0) - 1e-6, (c, plan.duration, best)
         else:  # no plan of the whole task (a partial one leaves places out)
             assert plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING), c
@@ -108,7 +114,9 @@ def test_paper_site_named_obstacles() -> None:
     for (kind, goal), obstacles in want.items():
         req = SubmitRequest(task=TaskKind(kind), goal=goal, stuff="stuff1" if kind == "delivery" else None)
         rep, _eff = core.submit(req)
-        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.planned}
+        # a robot that cannot is named with its obstacle, planned or (once another can, and the map
+        # says it can never) bounded out
+        got = {c.robot: c.obstacle for c in rep.candidates if not c.feasible and c.obstacle is not None}
         assert got == obstacles, (goal, rep.reason)
         _verify(kc, core, req, rep)
         if len(obstacles) == len(kc.robots()):
@@ -174,7 +182,8 @@ def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
             start = rng.choice(sorted(db.can_working_at))
             plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
                                             start=start, return_home=req.return_home))
-            if plan.status.value.startswith("solved"):
+            # a partial plan (a place skipped) does not do the task: the bound is for plans that do
+            if plan.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
                 assert lower_bound(geometry_of(db), req, start) <= plan.duration, (r, req, start)
                 checked += 1
     assert checked >= 10
