@@ -101,7 +101,23 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 # what `tosmnav up` starts by default: enough for `tosmnav run` (a gateway) and map updates from sensors
-SITE_SERVICES = ("knowledge", "planner", "gateway", "perception", "dispatcher")
+SITE_SERVICES = ("knowledge", "planner", "gateway", "perception", "dispatcher", "console")
+CONSOLE_ADDRESS = "127.0.0.1:8080"
+
+
+def console_address(preferred: str = CONSOLE_ADDRESS) -> str:
+    """Where `up` puts the console: 127.0.0.1:8080, or a free loopback port when that one is taken."""
+    import socket
+
+    from services.common.zconfig import free_port
+
+    host, _, port = preferred.rpartition(":")
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, int(port)))
+            return preferred
+        except OSError:
+            return f"{host}:{free_port(host)}"
 
 
 class SiteProcesses:
@@ -226,12 +242,15 @@ def cmd_up(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     stop = threading.Event()
     install_stop_signals(stop)
-    site = SiteProcesses(endpoint, services, site=args.site, store=args.store, namespace=args.namespace)
+    console = console_address() if "console" in services else ""
+    site = SiteProcesses(endpoint, services, site=args.site, store=args.store, namespace=args.namespace,
+                         extra_args={"console": ["--http", console]} if console else None)
     site.start()
     try:
         with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
             wait_for_services(session, keys, services, 60.0, site.check_alive)
-        print(f"tosmnav site up on {endpoint}: {', '.join(services)} (Ctrl-C stops)", flush=True)
+        print(f"tosmnav site up on {endpoint}: {', '.join(services)} (Ctrl-C stops)"
+              + (f"; the console: http://{console}/" if console else ""), flush=True)
         while not stop.wait(0.5):
             site.check_alive()
     finally:
