@@ -12,12 +12,13 @@ keeps the newest `MAX_TASKS` tasks.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import itertools
 import threading
 from collections.abc import Callable
 from typing import Any
 
-from schemas import BehaviorSequence, MapChanged, Message
+from schemas import BehaviorSequence, ChangeKind, MapChanged, Message
 from schemas.fleet import FleetEvent
 from schemas.robot import RobotState, TaskEvent, TaskEventKind
 
@@ -61,13 +62,24 @@ class LiveState:
                 return [{"type": "fleet_event", "data": message_json(msg)}]
             if isinstance(msg, MapChanged):
                 self.revision = max(self.revision, msg.revision)
-                return [{"type": "map_changed", "data": message_json(msg)}]
+                return [{"type": "map_changed", "data": message_json(msg)}, *self._located(msg)]
         return []
 
     def _intent(self, msg: BehaviorSequence) -> dict[str, Any]:
         return {"robot": msg.robot, "status": msg.status.value, "revision": msg.revision,
                 "behaviors": [list(b) for b in msg.behaviors], "places": plan_places(msg.behaviors),
                 "duration": msg.duration, "reason": msg.reason}
+
+    def _located(self, msg: MapChanged) -> list[Event]:
+        """The map's word on where a robot is (a robot's own state names its place as of the
+        action's start until it reports again, and an idle robot does not)."""
+        out: list[Event] = []
+        for c in msg.changes:
+            pose = self.poses.get(c.subject)
+            if c.kind is ChangeKind.ROBOT_LOCATED and c.place and pose is not None and pose.place != c.place:
+                self.poses[c.subject] = pose = dataclasses.replace(pose, place=c.place)
+                out.append({"type": "robot_state", "data": message_json(pose)})
+        return out
 
     def _promote(self, msg: BehaviorSequence) -> Event:
         self.intents[msg.robot] = msg

@@ -69,7 +69,7 @@ function drawMap() {
     g.append(poly);
     if (p.centroid && (p.leaf && !p.doorway)) {
       const [cx, cy] = state.tf(...p.centroid);
-      g.append(el("svg:text", { x: cx, y: cy, "text-anchor": "middle", "font-size": state.unit * 0.55, fill: "#333" }, p.name));
+      g.append(el("svg:text", { x: cx, y: cy, "text-anchor": "middle", "font-size": state.unit * 0.9, fill: "#333" }, p.name));
     }
   }
   const go = el("svg:g", { id: "objects" }); svg.append(go);
@@ -117,7 +117,7 @@ function drawRobots() {
     mark.append(el("svg:polygon", { points: `${s},0 ${-s * 0.7},${s * 0.6} ${-s * 0.7},${-s * 0.6}`, fill: "#ff8f00", stroke: "#000", "stroke-width": state.unit * 0.15 }));
     mark.append(el("svg:title", {}, r.name));
     g.append(mark);
-    g.append(el("svg:text", { x: px + s, y: py - s, "font-size": state.unit * 0.9, fill: "#b35c00", "font-weight": "bold" }, r.name));
+    g.append(el("svg:text", { x: px + s, y: py - s, "font-size": state.unit * 1.3, fill: "#b35c00", "font-weight": "bold" }, r.name));
   }
 }
 
