@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import subprocess
+import sys
 import textwrap
 import threading
 import time
@@ -117,6 +120,35 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join([line(header), line(["-" * w for w in widths]), *(line(r) for r in rows)])
 
 
+def _start_console(endpoint: str, ns: str, out: Path) -> subprocess.Popen[bytes] | None:
+    """The operator's console beside the run, its URL printed; outside the checked services, so
+    that a console that cannot start (a slow machine, no free port) never fails the demo."""
+    url = f"127.0.0.1:{free_port()}"
+    try:
+        (out / "logs" / ns).mkdir(parents=True, exist_ok=True)
+        log_file = open(out / "logs" / ns / "console.log", "wb")  # noqa: SIM115 - the child writes it
+        proc = subprocess.Popen([sys.executable, "-m", "tosmnav", "console", "--mode", "peer", "--connect", endpoint,
+                                 "--namespace", ns, "--http", url], stdout=log_file, stderr=subprocess.STDOUT)
+        log_file.close()
+    except OSError as exc:
+        print(f"(the console did not start: {exc})")
+        return None
+    print(f"the console of this run, while it lasts: http://{url}/")
+    return proc
+
+
+def _stop_console(proc: subprocess.Popen[bytes] | None) -> None:
+    if proc is None:
+        return
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(15.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[str]], int, Path]:
     ns = "tosm" if site == "paper" else site
     keys = Keys(ns)
@@ -136,6 +168,7 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
     try:
         with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
             wait_for_services(session, keys, SERVICES, 180.0, procs.check_alive)
+            console = _start_console(endpoint, ns, out) if site == "paper" else None
             rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
             try:
                 service_infos(session, keys, timeout=5.0)
@@ -160,6 +193,7 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
                     print(f"\nSPARQL over Zenoh — places the map now knows are blocked: {', '.join(names) or 'none'}")
             finally:
                 rec.stop()
+                _stop_console(console)
         print(f"recorded {rec.summary()} to {rec_path}")
     finally:
         codes = procs.stop()

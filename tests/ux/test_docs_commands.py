@@ -27,7 +27,7 @@ from tests.ux.docs_commands import ROOT, DocCommand, doc_commands
 from tosmnav.cli import build_parser
 
 COMMANDS = doc_commands()
-SERVICES = ("router", "knowledge", "planner", "gateway", "perception")
+SERVICES = ("router", "knowledge", "planner", "gateway", "perception", "console")
 # named in the docs but not run by this test, and why
 NOT_RUN = {
     "demo": "the main job itself (minutes; ./run demo, python -m tosmnav.soak)",
@@ -85,6 +85,8 @@ def _concrete(argv: tuple[str, ...], tmp: Path, ep: str, layout: Path) -> list[s
             w = str(layout)
         elif prev == "--host" and w in ("NAME", "server", "robot1"):
             w = "all"
+        elif prev in ("--http", "--foxglove"):  # the console's ports: free ones, not the documented defaults
+            w = f"127.0.0.1:{free_port()}" if prev == "--http" else str(free_port())
         elif prev == "--out" and w == "docs/img":
             w = str(tmp / "img")
         elif w == "FILE.mcap":
@@ -141,6 +143,8 @@ def test_documented_services_start_and_stop(cmd: DocCommand, tmp_path: Path) -> 
         argv += ["--listen", ep]
     if name != "router" and "--connect" not in argv:
         argv += ["--connect", ep]
+    if name == "console" and "--http" not in argv:  # not the documented default port: tests run side by side
+        argv += ["--http", f"127.0.0.1:{free_port()}"]
     proc = _spawn(tmp_path, name, argv)
     others: list[subprocess.Popen[bytes]] = []
     try:
