@@ -156,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
 # Command modules: each has `register(subparsers, zenoh_args)` and sets `func` on its parsers.
 EXTENSIONS: tuple[str, ...] = ("tosmnav.cmd_render", "tosmnav.cmd_gateway", "tosmnav.cmd_deploy", "tosmnav.cmd_perception",
                                "tosmnav.cmd_site_info", "tosmnav.cmd_validate", "tosmnav.cmd_fleet",
-                               "tosmnav.cmd_console")
+                               "tosmnav.cmd_console", "tosmnav.cmd_info")
 
 
 # Long-running services: run as their own program, they end without the interpreter's teardown.

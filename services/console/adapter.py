@@ -203,6 +203,9 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
                                                                history=True))
         app = build_app(bus, live, hub, Access(cfg.tokens), loopback_only=cfg.host in ("127.0.0.1", "localhost", "::1"))
         handles.append(_Server(app, sock, hub, fox))
+        if not cfg.tokens and cfg.host not in ("127.0.0.1", "localhost", "::1"):
+            log.warning("the console listens beyond loopback without --auth: whoever reaches it may do everything",
+                        extra=kv(host=cfg.host))
         host, port = sock.getsockname()[:2]
         log.info("console serving", extra=kv(url=f"http://{host}:{port}/", auth=bool(cfg.tokens),
                                              foxglove=None if fox is None else f"ws://{cfg.host}:{fox.port}"))

@@ -124,6 +124,15 @@ class LiveState:
                     "behavior": self.behavior.get(name),
                     "plan": None if intent is None else self._intent(intent)}
 
+    def progress(self, robot: str, task_id: str) -> dict[str, int] | None:
+        """Which behavior of how many the robot is executing for this task (None when unknown)."""
+        with self._lock:
+            b = self.behavior.get(robot)
+            plan = self.intents.get(robot)
+            if b is None or b["task_id"] != task_id or b["index"] is None or plan is None:
+                return None
+            return {"behavior": int(b["index"]) + 1, "of": len(plan.behaviors)}
+
     def task_replans(self, task_id: str) -> list[dict[str, Any]]:
         with self._lock:
             return list(self.replans.get(task_id, ()))

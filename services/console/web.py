@@ -86,10 +86,14 @@ class _App:
 
     # -------------------------------------------------------------- checks
     def _guard(self, request: Request, role: Role | None) -> TosmError | None:
-        host = (request.headers.get("host") or "").rsplit(":", 1)[0] if "]" not in (request.headers.get("host") or "") \
-            else (request.headers.get("host") or "").rsplit("]", 1)[0] + "]"
-        if self.loopback_only and host not in ("127.0.0.1", "localhost", "[::1]"):
-            return TosmError(f"this console answers loopback names only, not Host {host[:60]!r}", ErrorCode.FORBIDDEN)
+        host_header = request.headers.get("host") or ""
+        try:
+            host = urllib.parse.urlsplit("//" + host_header).hostname or ""
+        except ValueError:
+            host = ""
+        if self.loopback_only and host not in ("127.0.0.1", "localhost", "::1"):
+            return TosmError(f"this console answers loopback names only, not Host {host_header[:60]!r}",
+                             ErrorCode.FORBIDDEN)
         origin = request.headers.get("origin")
         if request.method not in ("GET", "HEAD") and origin is not None:
             if urllib.parse.urlsplit(origin).netloc != request.headers.get("host"):
@@ -216,7 +220,8 @@ class _App:
 
     # -------------------------------------------------------------- tasks and plans
     def _with_replans(self, task: Any) -> dict[str, Any]:
-        return {**message_json(task), "replans": self.live.task_replans(task.task_id)}
+        return {**message_json(task), "replans": self.live.task_replans(task.task_id),
+                "progress": self.live.progress(task.robot, task.task_id) if task.robot else None}
 
     async def list_tasks(self, request: Request) -> Response:
         try:

@@ -122,6 +122,7 @@ def test_the_plan_is_the_intent_of_the_robots_task_not_of_a_cost_estimate() -> N
     assert live.robot("r1")["plan"]["places"][-1] == "corridor13"
     live.apply(_ev("r1", TaskEventKind.BEHAVIOR_STARTED, behavior_index=0, behavior=("goto_place", "r1")))
     assert live.robot("r1")["behavior"]["index"] == 0
+    assert live.progress("r1", "t-1") == {"behavior": 1, "of": 1} and live.progress("r1", "t-9") is None
     done = live.apply(_ev("r1", TaskEventKind.FINISHED, final=True, status=EventStatus.SUCCEEDED))
     assert done[-1] == {"type": "plan", "data": {"robot": "r1", "plan": None}}
     assert live.robot("r1")["plan"] is None and live.robot("r1")["behavior"] is None

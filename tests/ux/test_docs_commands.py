@@ -179,7 +179,7 @@ def test_documented_whole_sites_start_and_stop(tmp_path: Path) -> None:
         assert code == 0, f"{c}: " + (tmp_path / f"{argv[0]}.log").read_text()[-3000:]
 
 
-CLIENTS = ("status", "robots", "places", "plan", "run", "sparql", "record", "replay")
+CLIENTS = ("status", "robots", "places", "plan", "run", "sparql", "record", "replay", "info")
 
 
 def test_documented_clients_work_against_a_site(tmp_path: Path) -> None:
@@ -199,13 +199,16 @@ def test_documented_clients_work_against_a_site(tmp_path: Path) -> None:
         record = _spawn(tmp_path, "record", [*_concrete(recs[0].argv, tmp_path, ep, tmp_path), "--connect", ep])
         _wait_text(tmp_path / "record.log", "recording ", record)
         for c in runnable:
-            if c.argv[1] in ("record", "replay"):
+            if c.argv[1] in ("record", "replay", "info"):
                 continue
             out = _cli([*_concrete(c.argv, tmp_path, ep, tmp_path), "--connect", ep])
             assert out.returncode == 0, f"{c}:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"
             assert out.stdout.strip(), f"{c} printed nothing"
         assert _stop(record) == 0
         record = None
+        for c in [c for c in runnable if c.argv[1] == "info"]:  # the recording just made
+            out = _cli(_concrete(c.argv, tmp_path, ep, tmp_path))
+            assert out.returncode == 0 and "messages over" in out.stdout, f"{c}:\n{out.stderr[-2000:]}"
         replays = [c for c in runnable if c.argv[1] == "replay"]
         assert {("--check" in c.argv) for c in replays} == {True, False}
         for c in replays:

@@ -214,7 +214,7 @@ async function loadTasks() {
     const why = [t.reason].concat(t.replans.map((p) => `re-plan ${p.round}: ${p.reason || p.kind}`)).filter(Boolean).join("; ");
     const tr = el("tr", { "data-task": t.task_id });
     tr.append(el("td", {}, t.task_id), el("td", {}, r.task), el("td", {}, what), el("td", {}, t.robot || "—"),
-      el("td", { class: "state state-" + t.state }, t.state), el("td", {}, why));
+      el("td", { class: "state state-" + t.state }, t.state), el("td", {}, (t.progress ? `behavior ${t.progress.behavior} of ${t.progress.of}; ` : "") + why));
     const td = el("td");
     if (!["succeeded", "failed", "cancelled"].includes(t.state)) {
       const b = el("button", { type: "button", class: "cancel" }, "cancel");
@@ -278,7 +278,7 @@ function onEvent(type, d) {
     if (r && d.kind === "behavior_started") r.behavior = { task_id: d.task_id, index: d.behavior_index, behavior: d.behavior };
     if (r && d.final) r.behavior = null;
     soon();
-    if (d.kind === "replanning" || d.kind === "failure") scheduleTasks();
+    if (["replanning", "failure", "behavior_started"].includes(d.kind)) scheduleTasks();
   } else if (type === "fleet_event") { scheduleTasks(); loadRobots().catch(noteError); }
   else if (type === "map_changed") {
     if ((d.changes || []).some((c) => c.kind !== "robot_located")) loadMap().catch(noteError);
