@@ -71,6 +71,7 @@ class McapRecorder:
         self._viz_enabled = viz
         self._viz: Any = None
         self._conv: Any = None
+        self._bus_views: Any = None
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -83,8 +84,11 @@ class McapRecorder:
         if self._viz_enabled:
             # Foxglove's own schemas (protobuf) beside the msgpack channels, so a recording opens in
             # Foxglove without plugins; replay ignores them (their topics start with /viz/)
+            # and the bus's messages as JSON, task events as logs, robots as transforms (viz/bus_json.py)
+            from services.viz.bus_json import bus_views
             from services.viz.foxglove import FoxgloveViz, VizWriter
 
+            self._bus_views = bus_views
             self._viz = VizWriter(self._writer)
             self._conv = FoxgloveViz()
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
@@ -190,3 +194,4 @@ class McapRecorder:
             except DecodeError:
                 return
             self._viz.write(self._conv.viz_messages(item.topic, msg, item.log_time), item.log_time)
+            self._viz.write(self._bus_views(item.topic, msg, item.log_time), item.log_time)

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import enum
 import hmac
-import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from schemas import ErrorCode, Message, PlanRequest, TosmError
-from schemas.codec import from_wire, to_wire
+from schemas import ErrorCode, PlanRequest, TosmError
+from schemas.codec import from_wire
 from schemas.fleet import SubmitRequest
 from schemas.keys import valid_chunk
+from services.viz.bus_json import jsonable, message_json
 
 __all__ = ["Role", "Access", "parse_auth", "HTTP_STATUS", "http_status", "error_body", "jsonable",
            "message_json", "submit_from_json", "plan_from_json", "check_name", "MAX_BODY"]
@@ -107,24 +107,6 @@ class Access:
             return TosmError(f"a {role.name.lower()} may not do this: it needs the {needed.name.lower()} role",
                              ErrorCode.FORBIDDEN)
         return None
-
-
-def jsonable(value: Any) -> Any:
-    """A plain value JSON can carry: non-finite floats become null, bytes their length."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, bytes):
-        return {"bytes": len(value)}
-    return value
-
-
-def message_json(msg: Message | Any) -> Any:
-    """A message or record as JSON-ready data (its wire form: enums as values, tuples as lists)."""
-    return jsonable(to_wire(msg))
 
 
 def check_name(value: Any, field: str) -> None:

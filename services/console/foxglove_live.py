@@ -18,28 +18,18 @@ channels.
 
 from __future__ import annotations
 
-import json
-import math
 import threading
 import time
 from typing import Any
 
 import foxglove
-import foxglove.messages as fm
 
 from schemas import Message
-from schemas.fleet import FleetEvent
-from schemas.robot import RobotState, TaskEvent
+from services.viz.bus_json import bus_views
 from services.viz.foxglove import FoxgloveViz, VizMessage
 from services.viz.render import SiteModel
 
-from .core import message_json
-
-__all__ = ["FoxgloveLive", "SCHEMA_DIR"]
-
-from pathlib import Path
-
-SCHEMA_DIR = Path(__file__).parents[2] / "schemas" / "json"
+__all__ = ["FoxgloveLive"]
 
 
 def _now_ns() -> int:
@@ -79,11 +69,6 @@ class FoxgloveLive:
         for topic, sname, senc, sdata, menc, data in messages:
             self._channel(topic, menc, sname, senc, sdata).log(data, log_time=ns)
 
-    def _proto(self, topic: str, value: Any, ns: int) -> None:
-        schema = type(value).get_schema()
-        self._channel(topic, "protobuf", schema.name, schema.encoding, bytes(schema.data)).log(bytes(value.encode()),
-                                                                                                log_time=ns)
-
     def set_model(self, model: SiteModel) -> None:
         with self._lock:
             self._viz.model = model
@@ -97,32 +82,7 @@ class FoxgloveLive:
     def on_message(self, key: str, msg: Message) -> None:
         ns = _now_ns()
         with self._lock:
-            self._log_viz(self._viz.viz_messages(key, msg, ns), ns)
-            schema = SCHEMA_DIR / f"{msg.TYPE}.schema.json"
-            data = schema.read_bytes() if schema.is_file() and f"/{key}" not in self._channels else b""
-            self._channel(f"/{key}", "json", msg.TYPE, "jsonschema", data).log(
-                json.dumps(message_json(msg), allow_nan=False).encode(), log_time=ns)
-            if isinstance(msg, RobotState):
-                q = fm.Quaternion(x=0.0, y=0.0, z=math.sin(msg.yaw / 2), w=math.cos(msg.yaw / 2))
-                tf = fm.FrameTransform(timestamp=fm.Timestamp(sec=ns // 10**9, nsec=ns % 10**9), parent_frame_id="map",
-                                       child_frame_id=msg.robot, translation=fm.Vector3(x=msg.x, y=msg.y, z=msg.z),
-                                       rotation=q)
-                self._proto("/tf", fm.FrameTransforms(transforms=[tf]), ns)
-            elif isinstance(msg, TaskEvent | FleetEvent):
-                self._proto("/log", self._log(msg, ns), ns)
-
-    def _log(self, msg: TaskEvent | FleetEvent, ns: int) -> fm.Log:
-        ts = fm.Timestamp(sec=ns // 10**9, nsec=ns % 10**9)
-        if isinstance(msg, TaskEvent):
-            failed = msg.kind.value == "failure" or msg.status.value in ("failed", "no_plan", "unsolvable", "refused")
-            text = f"{msg.task_id} {msg.kind.value}" + (f" {' '.join(msg.behavior)}" if msg.behavior else "") \
-                + (f" {msg.status.value}" if msg.status.value else "") + (f" — {msg.reason}" if msg.reason else "")
-            return fm.Log(timestamp=ts, level=fm.LogLevel.Warning if failed else fm.LogLevel.Info, message=text,
-                          name=msg.robot, file="", line=0)
-        text = f"{msg.task_id} {msg.state.value}" + (f" {msg.robot}" if msg.robot else "") \
-            + (f" — {msg.reason}" if msg.reason else "")
-        level = fm.LogLevel.Warning if msg.state.value == "failed" else fm.LogLevel.Info
-        return fm.Log(timestamp=ts, level=level, message=text, name="fleet", file="", line=0)
+            self._log_viz([*self._viz.viz_messages(key, msg, ns), *bus_views(key, msg, ns)], ns)
 
     def stop(self) -> None:
         self.server.stop()

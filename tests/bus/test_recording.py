@@ -66,7 +66,7 @@ def test_a_killed_recorder_leaves_a_readable_file(tmp_path: Path, keys: Keys) ->
     rec._thread.join()  # noqa: SLF001
     assert rec._file is not None  # noqa: SLF001
     rec._file.close()  # noqa: SLF001
-    salvaged = read_recording(path)
+    salvaged = [r for r in read_recording(path) if r.topic.startswith(keys.namespace + "/")]  # not the JSON twins
     assert 0 < len(salvaged) < n  # complete chunks survive, the open one is lost
     assert all(r.data == payload for r in salvaged)
     assert read_metadata(path)["namespace"] == keys.namespace

@@ -48,3 +48,47 @@ def test_tasks_of_a_recording(tmp_path: Path) -> None:
     missing = subprocess.run([sys.executable, "-m", "tosmnav", "info", str(tmp_path / "none.mcap")],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "no recording" in missing.stderr
+
+
+def test_every_channel_of_a_new_recording_decodes_with_the_schemas_in_the_file(tmp_path: Path) -> None:
+    import json
+
+    import jsonschema
+    from mcap.reader import make_reader
+
+    from schemas import decode_any
+    from schemas.robot import RobotState
+    from tests.ux.test_foxglove import _decoder
+
+    path = tmp_path / "viz.mcap"
+    rec = McapRecorder(path, Keys(), metadata={"site": "paper"})
+    rec.start()
+    msgs = (("tosm/robot/kirobot1/state", RobotState(robot="kirobot1", x=1.0, y=2.0, z=0.0, yaw=1.2, place="corridor11")),
+            ("tosm/robot/kirobot1/events", TaskEvent(robot="kirobot1", task_id="t-1", seq=1,
+                                                     kind=TaskEventKind.FAILURE, reason="corridor12 is blocked")),
+            ("tosm/fleet/events/t-1", FleetEvent(task_id="t-1", seq=1, state=FleetTaskState.EXECUTING, at=3.0)))
+    for topic, msg in msgs:
+        rec.submit(topic, f"application/msgpack;{msg.TYPE}", encode(msg))
+    rec.stop()
+    seen: dict[str, list[object]] = {}
+    with open(path, "rb") as f:
+        for schema, channel, m in make_reader(f).iter_messages():
+            assert schema is not None, channel.topic
+            if channel.message_encoding == "msgpack":
+                doc: object = decode_any(m.data)
+            elif channel.message_encoding == "json":
+                assert schema.encoding == "jsonschema"
+                doc = json.loads(m.data)
+                jsonschema.validate(doc, json.loads(schema.data))
+            else:
+                assert channel.message_encoding == "protobuf"
+                doc = _decoder(schema).FromString(m.data)
+            seen.setdefault(channel.topic, []).append(doc)
+    assert {"/tosm/robot/kirobot1/state", "/tosm/robot/kirobot1/events", "/tosm/fleet/events/t-1", "/log", "/tf",
+            "/viz/robots/kirobot1"} <= set(seen), sorted(seen)
+    assert seen["/tosm/robot/kirobot1/state"][0] == {**json.loads(json.dumps(seen["/tosm/robot/kirobot1/state"][0])),
+                                                     "place": "corridor11", "yaw": 1.2}
+    logs = [str(getattr(x, "message", "")) for x in seen["/log"]]
+    assert logs == ["t-1 failure — corridor12 is blocked", "t-1 executing"]
+    tf = seen["/tf"][0]
+    assert [t.child_frame_id for t in tf.transforms] == ["kirobot1"]  # type: ignore[attr-defined]
