@@ -21,7 +21,7 @@ from schemas.fleet import SubmitRequest
 from schemas.keys import valid_chunk
 from services.viz.bus_json import jsonable, message_json
 
-__all__ = ["Role", "Access", "parse_auth", "HTTP_STATUS", "http_status", "error_body", "jsonable",
+__all__ = ["Role", "Access", "NoToken", "parse_auth", "HTTP_STATUS", "http_status", "error_body", "jsonable",
            "message_json", "submit_from_json", "plan_from_json", "check_name", "MAX_BODY"]
 
 MAX_BODY = 1 << 20  # bytes of a JSON request body (a task is a few hundred)
@@ -73,6 +73,12 @@ def parse_auth(specs: Iterable[str]) -> dict[str, Role]:
     return out
 
 
+class NoToken(TosmError):
+    """A request without a token the console knows (HTTP 401, where a weak role is 403)."""
+
+    code = ErrorCode.FORBIDDEN
+
+
 class Access:
     """Who a request is, from its `Authorization: Bearer TOKEN` header."""
 
@@ -101,8 +107,7 @@ class Access:
         """None when allowed; otherwise the error to answer with (no token: 401, too weak: 403)."""
         role = self.role(authorization)
         if role is None:
-            return TosmError("this console needs a token: send the header `Authorization: Bearer TOKEN`",
-                             ErrorCode.FORBIDDEN)
+            return NoToken("this console needs a token: send the header `Authorization: Bearer TOKEN`")
         if role < needed:
             return TosmError(f"a {role.name.lower()} may not do this: it needs the {needed.name.lower()} role",
                              ErrorCode.FORBIDDEN)

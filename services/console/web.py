@@ -41,6 +41,7 @@ from schemas.fleet import (
 from .core import (
     MAX_BODY,
     Access,
+    NoToken,
     Role,
     check_name,
     error_body,
@@ -74,8 +75,9 @@ class ConsoleBus(Protocol):
     def databases(self) -> tuple[dict[str, OnDemandDatabase], int]: ...
 
 
-def _error(exc: TosmError, status: int | None = None) -> JSONResponse:
-    return JSONResponse(error_body(exc.code, exc.message), status_code=status or http_status(exc.code))
+def _error(exc: TosmError) -> JSONResponse:
+    status = 401 if isinstance(exc, NoToken) else http_status(exc.code)  # 401: authenticate first
+    return JSONResponse(error_body(exc.code, exc.message), status_code=status)
 
 
 class _App:
@@ -124,8 +126,7 @@ class _App:
         async def run(request: Request) -> Response:
             denied = self._guard(request, role)
             if denied is not None:
-                no_token = self.access.role(request.headers.get("authorization")) is None
-                return _error(denied, 401 if no_token and denied.code is ErrorCode.FORBIDDEN else None)
+                return _error(denied)
             try:
                 return await fn(request)
             except TosmError as exc:

@@ -22,7 +22,15 @@ from schemas import (
 )
 from schemas.fleet import FleetEvent, FleetTaskState
 from schemas.robot import EventStatus, RobotState, TaskEvent, TaskEventKind
-from services.console.core import HTTP_STATUS, Access, Role, parse_auth, plan_from_json, submit_from_json
+from services.console.core import (
+    HTTP_STATUS,
+    Access,
+    NoToken,
+    Role,
+    parse_auth,
+    plan_from_json,
+    submit_from_json,
+)
 from services.console.live import MAX_TASKS, Hub, LiveState
 from services.console.sitemap import options
 from services.console.sparql import json_to_tsv, negotiate
@@ -43,6 +51,7 @@ def test_roles_from_tokens() -> None:
     assert a.role(f"Bearer {TOKEN}-r") is Role.READER and a.role(f"bearer {TOKEN}") is Role.ADMIN
     assert a.role(None) is None and a.role(f"Basic {TOKEN}") is None and a.role("Bearer wrong") is None
     assert a.check(f"Bearer {TOKEN}-r", Role.READER) is None
+    assert isinstance(a.check(None, Role.READER), NoToken) and isinstance(a.check("Bearer nope", Role.READER), NoToken)
     denied = a.check(f"Bearer {TOKEN}-r", Role.OPERATOR)
     assert denied is not None and denied.code is ErrorCode.FORBIDDEN and "operator" in denied.message
     assert Access().role(None) is Role.ADMIN  # no tokens: open, as a bus without ACL
