@@ -31,7 +31,7 @@ def summary(path: Path) -> list[str]:
     items = read_recording(path)
     meta = read_metadata(path)
     counts: collections.Counter[tuple[str, str]] = collections.Counter()
-    tasks: dict[str, str] = {}
+    tasks: dict[str, tuple[str, str, str, str]] = {}  # key -> task, robot, state, the rest
     for r in items:
         counts[(r.topic, r.schema or r.encoding)] += 1
         if not r.encoding.startswith("application/msgpack") or not (r.topic.endswith("/events") or "/fleet/events/" in r.topic):
@@ -43,11 +43,11 @@ def summary(path: Path) -> list[str]:
         if isinstance(msg, TaskEvent) and msg.final and msg.result is not None:
             res = msg.result
             tasks[f"{msg.robot}/{msg.task_id}"] = (
-                f"  {msg.task_id:<14} {msg.robot:<14} {res.outcome.value:<10} {len(res.behaviors_done)} behaviors, "
-                f"{res.replans} re-plans, {res.sim_duration:.0f} s simulated" + (f" — {res.reason}" if res.reason else ""))
+                msg.task_id, msg.robot, res.outcome.value, f"{len(res.behaviors_done)} behaviors, {res.replans} re-plans, "
+                f"{res.sim_duration:.0f} s simulated" + (f" — {res.reason}" if res.reason else ""))
         elif isinstance(msg, FleetEvent) and msg.final:
-            tasks[f"fleet/{msg.task_id}"] = (f"  {msg.task_id:<14} {msg.robot or '-':<14} {msg.state.value:<10} (fleet)"
-                                             + (f" — {msg.reason}" if msg.reason else ""))
+            tasks[f"fleet/{msg.task_id}"] = (msg.task_id, msg.robot or "-", msg.state.value,
+                                             "(fleet)" + (f" — {msg.reason}" if msg.reason else ""))
     span = (items[-1].log_time - items[0].log_time) / 1e9 if items else 0.0
     head = f"{path}: {len(items)} messages over {span:.1f} s"
     if meta:
@@ -57,7 +57,9 @@ def summary(path: Path) -> list[str]:
     for (topic, schema), n in sorted(counts.items()):
         lines.append(f"  {n:>7}  {topic:<{width}}  {schema}")
     lines.append(f"tasks that ended ({len(tasks)}):")
-    lines.extend(tasks[k] for k in sorted(tasks))
+    rows = [tasks[k] for k in sorted(tasks)]
+    w = [max((len(r[i]) for r in rows), default=0) for i in range(3)]
+    lines.extend(f"  {t:<{w[0]}}  {r:<{w[1]}}  {st:<{w[2]}}  {rest}" for t, r, st, rest in rows)
     return lines
 
 
