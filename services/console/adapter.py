@@ -1,7 +1,7 @@
 """The console on Zenoh: the bus calls the HTTP side makes, the subscriptions that feed the live
 state, the page's event streams and the Foxglove server, and the HTTP server's lifecycle.
 
-Declares (all under the namespace): subscribers on `robot/*/state`, `robot/*/events`,
+Declares (all under the namespace): `info/console/<instance>`, subscribers on `robot/*/state`, `robot/*/events`,
 `planner/intent/*`, `fleet/events/*`, `knowledge/events` and a liveliness subscriber on
 `alive/knowledge/*` (a new knowledge service may hold another map). It asks `knowledge/sparql`,
 `knowledge/sparql-update`, `knowledge/ondemand/<robot>`, `planner/plan` and `fleet/*`.
@@ -36,6 +36,7 @@ from schemas.fleet import (
     TasksRequest,
     fleet_key,
 )
+from services.common.bus import serve_info
 from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes
 from services.common.logs import get_logger, kv
 
@@ -166,7 +167,7 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
     """`run_service`'s setup: subscriptions, the HTTP server on `sock`, the Foxglove server."""
     from .web import build_app
 
-    def setup(session: Any, _instance: str) -> list[Any]:
+    def setup(session: Any, instance: str) -> list[Any]:
         live, hub = LiveState(), Hub()
         bus = ZenohConsoleBus(session, keys, cfg.timeout)
         fox = None
@@ -202,6 +203,7 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
         handles.append(session.liveliness().declare_subscriber(keys.alive("knowledge", "*"), on_knowledge,
                                                                history=True))
         app = build_app(bus, live, hub, Access(cfg.tokens), loopback_only=cfg.host in ("127.0.0.1", "localhost", "::1"))
+        handles.append(serve_info(session, keys, "console", instance))
         handles.append(_Server(app, sock, hub, fox))
         if not cfg.tokens and cfg.host not in ("127.0.0.1", "localhost", "::1"):
             log.warning("the console listens beyond loopback without --auth: whoever reaches it may do everything",

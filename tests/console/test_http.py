@@ -224,3 +224,10 @@ def test_a_task_from_submission_to_succeeded_on_the_event_stream(site: Site) -> 
         assert task["state"] == "succeeded" and task["robot"] == rep["robot"]
         late = c.post(f"/api/tasks/{rep['task_id']}/cancel")
         assert late.status_code == 409 and late.json()["cancelled"] is False
+
+
+def test_the_consoles_say_who_they_are_on_the_bus(site: Site) -> None:
+    from services.common.client import service_infos
+
+    infos = service_infos(site.session, site.keys, "console", timeout=10.0)
+    assert len(infos) == 2 and {i.service for i in infos} == {"console"}
