@@ -10,10 +10,14 @@ import re
 import shlex
 import shutil
 import subprocess
+import threading
+from typing import Any
 
 import pytest
 import rdflib
 
+from schemas import decode
+from schemas.fleet import FleetEvent, fleet_events_key
 from tests.console.conftest import Site
 from tests.ux.docs_commands import ROOT
 
@@ -30,6 +34,17 @@ def test_the_curl_examples(site: Site) -> None:
         pytest.skip("curl is not installed")
     lines = [ln for b in _blocks("sh") for ln in b.splitlines() if ln.startswith("curl ")]
     assert len(lines) == 4
+    finals: dict[str, str] = {}
+    ended = threading.Condition()
+
+    def on_event(sample: Any) -> None:
+        e = decode(bytes(sample.payload.to_bytes()), FleetEvent)
+        if e.final:
+            with ended:
+                finals[e.task_id] = e.state.value
+                ended.notify_all()
+
+    sub = site.session.declare_subscriber(fleet_events_key(site.keys.namespace, "*"), on_event)
     outs = []
     for ln in lines:
         argv = [w.replace(DOC_URL, site.url) for w in shlex.split(ln)]
@@ -42,6 +57,12 @@ def test_the_curl_examples(site: Site) -> None:
     rep = json.loads(submitted)
     assert rep["status"] in ("assigned", "queued"), rep
     assert rep["task_id"] in {t["task_id"] for t in json.loads(tasks)["tasks"]}
+    try:  # the robot's run ends before the next test reads the map
+        with ended:
+            assert ended.wait_for(lambda: rep["task_id"] in finals, 180), "the documented task did not end"
+        assert finals[rep["task_id"]] == "succeeded", finals
+    finally:
+        sub.undeclare()
 
 
 def test_the_sparqlwrapper_example(site: Site) -> None:
