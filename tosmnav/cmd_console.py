@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from schemas import ErrorCode, TosmError
@@ -22,6 +23,9 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
                         "Without any, whoever reaches the port may do everything, as on a bus without ACL")
     p.add_argument("--foxglove", type=int, default=None, metavar="PORT",
                    help="also run a Foxglove WebSocket server on this port (same host as --http)")
+    p.add_argument("--tls-cert", type=Path, default=None, metavar="PEM",
+                   help="serve HTTPS (and wss:// with --foxglove) with this certificate, e.g. one of `tosmnav certs`")
+    p.add_argument("--tls-key", type=Path, default=None, metavar="KEY", help="the certificate's private key (PKCS#8 PEM)")
     p.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for a service's reply")
     p.set_defaults(func=cmd_console)
 
@@ -41,12 +45,19 @@ def cmd_console(args: argparse.Namespace) -> int:
     from tosmnav.commands import settings_from
 
     host, port = parse_http(args.http)
+    if (args.tls_cert is None) != (args.tls_key is None):
+        raise TosmError("give --tls-cert and --tls-key together", ErrorCode.BAD_REQUEST)
+    for f in (args.tls_cert, args.tls_key):
+        if f is not None and not f.is_file():
+            raise TosmError(f"no file {f}", ErrorCode.NOT_FOUND)
     cfg = ConsoleConfig(host=host, port=port, tokens=parse_auth(args.auth), foxglove_port=args.foxglove,
-                        timeout=args.timeout)
+                        timeout=args.timeout, tls_cert=args.tls_cert, tls_key=args.tls_key)
     sock = bind(host, port)
     bound = sock.getsockname()[1]
     where = f"[{host}]" if ":" in host else host
-    print(f"tosmnav console on http://{where}:{bound}/" + (f" (Foxglove: ws://{where}:{args.foxglove})"
-                                                        if args.foxglove is not None else ""), flush=True)
+    tls = args.tls_cert is not None
+    print(f"tosmnav console on http{'s' if tls else ''}://{where}:{bound}/"
+          + (f" (Foxglove: ws{'s' if tls else ''}://{where}:{args.foxglove})" if args.foxglove is not None else ""),
+          flush=True)
     keys = Keys(args.namespace)
     return run_service("console", settings_from(args), keys, console_setup(keys, cfg, sock))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import socket
 import threading
+from pathlib import Path
 from typing import Any
 
 from schemas import (
@@ -56,6 +57,8 @@ class ConsoleConfig:
     tokens: dict[str, Role] = dataclasses.field(default_factory=dict)
     foxglove_port: int | None = None  # None: no Foxglove server
     timeout: float = 30.0  # seconds for a bus request (a submit plans every robot: up to 120)
+    tls_cert: Path | None = None  # PEM: HTTPS, and wss:// for Foxglove
+    tls_key: Path | None = None
 
 
 def bind(host: str, port: int) -> socket.socket:
@@ -143,12 +146,14 @@ def _read_map(bus: ZenohConsoleBus) -> None:
 class _Server:
     """The HTTP server (uvicorn, in its own thread) and the Foxglove server, stopped by `undeclare`."""
 
-    def __init__(self, app: Any, sock: socket.socket, hub: Hub, foxglove: Any) -> None:
+    def __init__(self, app: Any, sock: socket.socket, hub: Hub, foxglove: Any, cfg: ConsoleConfig) -> None:
         import uvicorn
 
         self.hub, self.foxglove, self.sock = hub, foxglove, sock
         config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off",
-                                timeout_graceful_shutdown=2, ws="none")
+                                timeout_graceful_shutdown=2, ws="none",
+                                ssl_certfile=str(cfg.tls_cert) if cfg.tls_cert else None,
+                                ssl_keyfile=str(cfg.tls_key) if cfg.tls_key else None)
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [sock]}, name="console-http",
                                        daemon=True)
@@ -174,7 +179,8 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
         if cfg.foxglove_port is not None:
             from .foxglove_live import FoxgloveLive
 
-            fox = FoxgloveLive(cfg.host, cfg.foxglove_port)
+            tls = (cfg.tls_cert.read_bytes(), cfg.tls_key.read_bytes()) if cfg.tls_cert and cfg.tls_key else None
+            fox = FoxgloveLive(cfg.host, cfg.foxglove_port, tls=tls)
             bus.on_model.append(fox.set_model)
         ns = keys.namespace
 
@@ -204,12 +210,13 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
                                                                history=True))
         app = build_app(bus, live, hub, Access(cfg.tokens), loopback_only=cfg.host in ("127.0.0.1", "localhost", "::1"))
         handles.append(serve_info(session, keys, "console", instance))
-        handles.append(_Server(app, sock, hub, fox))
+        handles.append(_Server(app, sock, hub, fox, cfg))
         if not cfg.tokens and cfg.host not in ("127.0.0.1", "localhost", "::1"):
             log.warning("the console listens beyond loopback without --auth: whoever reaches it may do everything",
                         extra=kv(host=cfg.host))
         host, port = sock.getsockname()[:2]
-        log.info("console serving", extra=kv(url=f"http://{host}:{port}/", auth=bool(cfg.tokens),
+        scheme = "https" if cfg.tls_cert else "http"
+        log.info("console serving", extra=kv(url=f"{scheme}://{host}:{port}/", auth=bool(cfg.tokens),
                                              foxglove=None if fox is None else f"ws://{cfg.host}:{fox.port}"))
         return handles
 

@@ -48,13 +48,14 @@ class _Listener(foxglove.ServerListener):
 class FoxgloveLive:
     """Thread-safe: bus callbacks from many threads call `on_message`."""
 
-    def __init__(self, host: str, port: int, *, name: str = "tosmnav") -> None:
+    def __init__(self, host: str, port: int, *, name: str = "tosmnav", tls: tuple[bytes, bytes] | None = None) -> None:
         self.context = foxglove.Context()
         self._lock = threading.Lock()
         self._viz = FoxgloveViz()
         self._channels: dict[str, foxglove.Channel] = {}
         self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context,
-                                            server_listener=_Listener(self))
+                                            server_listener=_Listener(self),
+                                            tls_cert=tls[0] if tls else None, tls_key=tls[1] if tls else None)
         self.port = int(self.server.port)
 
     def _channel(self, topic: str, encoding: str, schema_name: str, schema_encoding: str, data: bytes) -> foxglove.Channel:

@@ -9,7 +9,7 @@ import dataclasses
 import secrets
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ class Site:
     logs: Path
 
 
-def _wait_consoles(session: Any, keys: Keys, count: int, procs: SiteProcesses, timeout: float = 120.0) -> None:
+def _wait_consoles(session: Any, keys: Keys, count: int, check: Callable[[], None], timeout: float = 120.0) -> None:
     """Until `count` consoles have liveliness tokens (each binds its port before it declares one)."""
     seen: set[str] = set()
     cond = threading.Condition()
@@ -50,7 +50,7 @@ def _wait_consoles(session: Any, keys: Keys, count: int, procs: SiteProcesses, t
         deadline = time.monotonic() + timeout
         with cond:
             while len(seen) < count:
-                procs.check_alive()
+                check()
                 assert time.monotonic() < deadline, f"{len(seen)} of {count} consoles up after {timeout} s"
                 cond.wait(0.5)
     finally:
@@ -74,7 +74,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
     try:
         with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
             wait_for_services(session, keys, SERVICES, 240.0, procs.check_alive)
-            _wait_consoles(session, keys, 2, procs)
+            _wait_consoles(session, keys, 2, procs.check_alive)
             yield Site(endpoint, keys, f"http://127.0.0.1:{http}", f"http://127.0.0.1:{http_auth}", tokens, fox,
                        session, logs)
     finally:
