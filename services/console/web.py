@@ -121,6 +121,8 @@ class _App:
             return json.loads(raw)
         except (ValueError, UnicodeDecodeError) as exc:
             raise TosmError(f"the body is not JSON: {exc}", ErrorCode.DECODE_ERROR) from None
+        except RecursionError:
+            raise TosmError("the body nests too deeply to be a task", ErrorCode.DECODE_ERROR) from None
 
     def handler(self, role: Role | None, fn: Callable[[Request], Awaitable[Response]]) -> Callable[[Request], Awaitable[Response]]:
         async def run(request: Request) -> Response:

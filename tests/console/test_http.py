@@ -127,6 +127,8 @@ def _revision(site: Site) -> int:
     (json.dumps({"task": "guidance", "goal": "corridor11", "priority": "high"}).encode(), 400, None, "priority"),
     (json.dumps({"task": "guidance", "goal": "corridor11", "id": "a b"}).encode(), 400, "bad_request", "id"),
     (b"x" * (2 << 20), 413, "too_large", "bytes"),
+    (b"[" * 200_000 + b"]" * 200_000, 400, "decode_error", "nests"),
+    (json.dumps({"task": "guidance", "goal": "corridor11", "deadline": "tomorrow"}).encode(), 400, None, "deadline"),
 ])
 def test_bad_task_bodies_get_a_4xx_with_a_reason(site: Site, body: bytes, status: int, code: str | None,
                                                  words: str) -> None:
