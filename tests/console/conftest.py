@@ -1,7 +1,8 @@
 """One site of processes on loopback for the console's tests (router, knowledge, planner, a
 simulated fleet, the dispatcher), with two consoles: an open one (with a Foxglove server) and one
-with tokens. Session-scoped: starting a site costs seconds of CPU; each test leaves the map as it
-found it, or changes only what no other test reads."""
+with tokens. One for the package (tests/console), stopped when its tests are done: starting a site
+costs seconds of CPU; each test leaves the map as it found it, or changes only what no other test
+reads."""
 
 from __future__ import annotations
 
@@ -57,7 +58,7 @@ def _wait_consoles(session: Any, keys: Keys, count: int, check: Callable[[], Non
         sub.undeclare()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")  # stopped when the console's tests are done, not at the end of the run
 def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
     logs = tmp_path_factory.mktemp("console-site")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
