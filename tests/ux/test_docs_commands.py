@@ -27,7 +27,7 @@ from tosmnav import processes
 from tosmnav.cli import build_parser
 
 COMMANDS = doc_commands()
-SERVICES = ("router", "knowledge", "planner", "gateway", "perception")
+SERVICES = ("router", "knowledge", "planner", "gateway", "perception", "console")
 # named in the docs but not run by this test, and why
 NOT_RUN = {
     "demo": "the main job itself (minutes; ./run demo, python -m tosmnav.soak)",
@@ -85,6 +85,8 @@ def _concrete(argv: tuple[str, ...], tmp: Path, ep: str, layout: Path) -> list[s
             w = str(layout)
         elif prev == "--host" and w in ("NAME", "server", "robot1"):
             w = "all"
+        elif prev in ("--http", "--foxglove"):  # the console's ports: free ones, not the documented defaults
+            w = f"127.0.0.1:{free_port()}" if prev == "--http" else str(free_port())
         elif prev == "--out" and w == "docs/img":
             w = str(tmp / "img")
         elif w == "FILE.mcap":
@@ -136,6 +138,8 @@ def test_documented_services_start_and_stop(cmd: DocCommand, tmp_path: Path) -> 
         argv += ["--listen", ep]
     if name != "router" and "--connect" not in argv:
         argv += ["--connect", ep]
+    if name == "console" and "--http" not in argv:  # not the documented default port: tests run side by side
+        argv += ["--http", f"127.0.0.1:{free_port()}"]
     proc = _spawn(tmp_path, name, argv)
     others: list[subprocess.Popen[bytes]] = []
     try:
@@ -170,7 +174,7 @@ def test_documented_whole_sites_start_and_stop(tmp_path: Path) -> None:
         assert code == 0, f"{c}: " + (tmp_path / f"{argv[0]}.log").read_text()[-3000:]
 
 
-CLIENTS = ("status", "robots", "places", "plan", "run", "sparql", "record", "replay")
+CLIENTS = ("status", "robots", "places", "plan", "run", "sparql", "record", "replay", "info")
 
 
 def test_documented_clients_work_against_a_site(tmp_path: Path) -> None:
@@ -190,13 +194,16 @@ def test_documented_clients_work_against_a_site(tmp_path: Path) -> None:
         record = _spawn(tmp_path, "record", [*_concrete(recs[0].argv, tmp_path, ep, tmp_path), "--connect", ep])
         _wait_text(tmp_path / "record.log", "recording ", record)
         for c in runnable:
-            if c.argv[1] in ("record", "replay"):
+            if c.argv[1] in ("record", "replay", "info"):
                 continue
             out = _cli([*_concrete(c.argv, tmp_path, ep, tmp_path), "--connect", ep])
             assert out.returncode == 0, f"{c}:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"
             assert out.stdout.strip(), f"{c} printed nothing"
         assert _stop(record) == 0
         record = None
+        for c in [c for c in runnable if c.argv[1] == "info"]:  # the recording just made
+            out = _cli(_concrete(c.argv, tmp_path, ep, tmp_path))
+            assert out.returncode == 0 and "messages over" in out.stdout, f"{c}:\n{out.stderr[-2000:]}"
         replays = [c for c in runnable if c.argv[1] == "replay"]
         assert {("--check" in c.argv) for c in replays} == {True, False}
         for c in replays:
