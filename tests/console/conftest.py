@@ -36,7 +36,7 @@ class Site:
     logs: Path
 
 
-def _wait_consoles(session: Any, keys: Keys, count: int, check: Callable[[], None], timeout: float = 120.0) -> None:
+def _wait_consoles(session: Any, keys: Keys, count: int, check: Callable[[], object], timeout: float = 120.0) -> None:
     """Until `count` consoles have liveliness tokens (each binds its port before it declares one)."""
     seen: set[str] = set()
     cond = threading.Condition()
@@ -70,8 +70,8 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Site]:
              "console": ["--http", f"127.0.0.1:{http}", "--foxglove", str(fox)]}
     procs = SiteProcesses(endpoint, SERVICES, namespace=keys.namespace, log_dir=logs, extra_args=extra)
     procs.start()
-    procs._spawn("console-auth", ["console", "--mode", "peer", "--connect", endpoint, "--namespace", keys.namespace,
-                                  "--http", f"127.0.0.1:{http_auth}", *auth])
+    procs.spawn("console-auth", "console", "--mode", "peer", "--connect", endpoint, "--namespace", keys.namespace,
+                "--http", f"127.0.0.1:{http_auth}", *auth)
     try:
         with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
             wait_for_services(session, keys, SERVICES, 240.0, procs.check_alive)

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from mcap.reader import make_reader
+
 from schemas import Keys, encode
 from schemas.fleet import FleetEvent, FleetTaskState
 from schemas.robot import TaskEvent, TaskEventKind, TaskOutcome, TaskResult
@@ -17,7 +19,9 @@ GOLDEN = Path(__file__).parents[1] / "replay" / "golden" / "paper_flows.mcap"
 
 def test_the_golden_recording() -> None:
     lines = summary(GOLDEN)
-    assert lines[0].startswith(f"{GOLDEN}: 87 messages over ") and "namespace tosm" in lines[0]
+    with GOLDEN.open("rb") as f:  # the count the file itself holds, read by mcap's own reader
+        held = sum(1 for _ in make_reader(f).iter_messages())
+    assert lines[0].startswith(f"{GOLDEN}: {held} messages over ") and "namespace tosm" in lines[0]
     assert lines[1] == "channels (34):"
     assert any(ln.split() == ["8", "tosm/_tap/query/planner/plan", "tosm.QueryTap"] for ln in lines)
     assert lines[-1] == "tasks that ended (0):"
