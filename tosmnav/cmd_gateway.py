@@ -22,6 +22,9 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p.add_argument("--speedup", type=float, default=20.0, help="simulated seconds per second; 0 = flat out")
     p.add_argument("--tick", type=float, default=1.0, help="simulated seconds between state reports")
     p.add_argument("--max-replans", type=int, default=10, help="re-plans a task may take before it fails")
+    p.add_argument("--ros2-config", metavar="FILE", default=None,
+                   help="with --driver ros2: per-robot namespace, domain id, frames and the RMF door/lift topics "
+                        "(TOML or JSON; docs/ros2.md); its robots are the default --robots")
     p.add_argument("--camera-hz", type=float, default=0.0,
                    help="publish simulated RGB-D and ultrasonic frames at this rate of simulated time (0: off)")
     p.set_defaults(func=cmd_gateway)
@@ -52,7 +55,14 @@ def cmd_gateway(args: argparse.Namespace) -> int:
     if args.driver not in DRIVERS:  # now, not after waiting for the knowledge service
         raise DriverUnavailable(f"unknown driver {args.driver!r}; known: {', '.join(sorted(DRIVERS))}")
 
-    cfg = GatewayConfig(driver=args.driver, robots=tuple(r for r in args.robots.split(",") if r),
+    robots = tuple(r for r in args.robots.split(",") if r)
+    if args.ros2_config is not None:
+        if args.driver != "ros2":
+            raise DriverUnavailable(f"--ros2-config is for --driver ros2, not --driver {args.driver}")
+        from services.robot_gateway.ros2.config import load_site
+
+        robots = robots or tuple(load_site(args.ros2_config).robots)  # a bad file fails now, in one line
+    cfg = GatewayConfig(driver=args.driver, robots=robots, driver_config=args.ros2_config,
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
                         max_replans=args.max_replans, camera_hz=args.camera_hz)
     keys = Keys(args.namespace)

@@ -81,7 +81,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         sim = SimConfig(tick=cfg.tick, elevator_loss=scenario.elevator_loss,
                         pace=(lambda dt: time.sleep(dt / speed)) if speed > 0 else None)
         dbs = _load(cfg, source, stop or threading.Event())
-        bus = {} if cfg.driver == "sim" else {"session": session}  # drivers of real robots talk over the bus
+        bus = {} if cfg.driver == "sim" else {"session": session, "driver_config": cfg.driver_config}  # real robots
         fleet = load_fleet(cfg.driver, databases=dbs, seed=cfg.seed if cfg.seed is not None else scenario.seed,
                            start_hour=scenario.start_hour, config=sim, placements=scenario.placements,
                            events=scenario.events, **bus)

@@ -19,4 +19,5 @@ class GatewayConfig:
     max_replans: int = 10
     timeout: float = 30.0  # seconds to wait for the planner and knowledge services
     startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
+    driver_config: str | None = None  # the driver's own settings file (ros2: docs/ros2.md)
     camera_hz: float = 0.0  # simulated RGB-D + ultrasonic frames per simulated second (0: none)
