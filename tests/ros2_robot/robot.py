@@ -62,7 +62,7 @@ class Robot:
         self.goals: dict[bytes, dict[str, Any]] = {}
         self.results: dict[bytes, list[Any]] = {}  # get_result queries waiting for the end
         self.stall = self.silent = False
-        self.lift = {"floor": "L1", "session": "", "door": 2, "motion": 0}
+        self.lift: dict[str, Any] = {"floor": "L1", "session": "", "door": 2, "motion": 0}
         act = f"{self.ns}/navigate_to_pose/_action"
         self.h: list[Any] = []
         self.pose_pub = zenoh.ext.declare_advanced_publisher(
@@ -141,6 +141,7 @@ class Robot:
             self.s.put(self.feedback_key, wire.ser(T[f"{NAV}_FeedbackMessage"](goal_id=T[
                 "unique_identifier_msgs/msg/UUID"](uuid=np.frombuffer(gid, dtype=np.uint8).copy()), feedback=fb),
                 f"{NAV}_FeedbackMessage"), attachment=self.att())
+            self.report(event="feedback", x=self.x, y=self.y, silent=goal["silent"])
             if not goal["silent"]:
                 self.put_pose()
             if i >= self.steps:
