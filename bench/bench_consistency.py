@@ -20,6 +20,7 @@ import threading
 import time
 from typing import Any
 
+from bench import progress
 from schemas import (
     ChangeKind,
     ErrorReply,
@@ -157,6 +158,8 @@ def _check_cost(rounds: int) -> dict[str, float]:
 
 def run(quick: bool = False) -> dict[str, Any]:
     rounds = 150 if quick else 2500  # per client: 2 clients
+    progress.total(2)
+    progress.step(f"{rounds} update/plan rounds x 2 clients under load")
     res = stress(rounds)
     p = sorted(res.plan_ms)
     out: dict[str, Any] = {
@@ -166,6 +169,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "plan_after_ack_p99_ms": round(p[int(0.99 * (len(p) - 1))], 2) if p else None,
         "target": "0 stale plans", "target_met": res.stale == 0 and not res.errors,
     }
+    progress.step("the freshness check's cost")
     out.update(_check_cost(50 if quick else 300))
     return out
 

@@ -23,6 +23,7 @@ import time
 from functools import cache
 from typing import Any
 
+from bench import progress
 from schemas import PlanReply, PlanRequest, TaskKind
 from schemas.fleet import AllocationMethod, SubmitRequest
 from services.dispatcher.batch import allocate_batch
@@ -167,9 +168,13 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
 
 
 def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
+    progress.total(2 if quick else 3)
+    progress.step("latency paper, 12 robots")
     out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed)]}
     if not quick:
+        progress.step("latency x10, 40 robots")
         out["latency"].append(_latency("x10", 40, 40, seed))
+    progress.step("heuristic vs exact batches")
     out["gap"] = _gap(40 if quick else 200, seed)
     return out
 

@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from bench import progress
 from schemas import (
     ErrorReply,
     Keys,
@@ -237,9 +238,11 @@ def fuzz(session: Any, keys: Keys, n: int, *, seed: int = 0, gateway: bool = Fal
     rng = random.Random(seed)
     rep = FuzzReport()
     t0 = time.perf_counter()
+    progress.total(n)
     for key, payload, enc, cat in cases(rng, keys, gateway):
         if rep.sent >= n:
             break
+        progress.step(f"{cat} on {key}")
         rep.sent += 1
         label = key.split("/", 1)[1]
         label = label if not label.startswith(("robot/", "knowledge/ondemand/")) else label.rsplit("/", 1)[0] + "/*"

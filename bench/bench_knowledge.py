@@ -20,6 +20,7 @@ import statistics
 import time
 from typing import Any
 
+from bench import progress
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
@@ -103,7 +104,7 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
 def run(quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {}
     sizes = ["paper", "x10"] if quick else ["paper", "x10", "x100"]
-    for size in sizes:
+    for size in progress.cases(sizes):
         out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
     return out
 

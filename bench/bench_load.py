@@ -20,6 +20,7 @@ import threading
 import time
 from typing import Any
 
+from bench import progress
 from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
 from services.common.bus import msgpack_encoding
 
@@ -84,9 +85,13 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
 
     site = Site(planners=replicas)
     with site:
+        progress.total(3)
+        progress.step("warm the replicas")
         drive(site.session, site.keys.plan, clients=2, seconds=1.0)  # warm every replica's caches
+        progress.step("one robot alone (baseline)")
         # the baseline, in the same run: one robot asking alone
         base = drive(site.session, site.keys.plan, clients=1, seconds=2.0 if quick else 5.0, seed=1)
+        progress.step("many robots at once")
         out = drive(site.session, site.keys.plan, clients=robots or (8 if quick else 16),
                     seconds=seconds or (5.0 if quick else 20.0))
         out["alive"] = site.check_alive()

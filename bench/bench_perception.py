@@ -23,6 +23,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from bench import progress
 from bench.perception_scenes import PLACES, corridor_scene, drive_poses, run_drive, updates_of
 from schemas.sensors import DoorState, Pose
 from services.domain.frames import DEFAULT_MOUNT, camera_to_world, world_to_camera
@@ -163,12 +164,16 @@ def fps(frames: int, seed: int = 0) -> dict[str, Any]:
 
 
 def run(quick: bool = False) -> dict[str, Any]:
-    return {
-        "position": position_errors(30 if quick else 200),
-        "identity": identity(2 if quick else 4),
-        "doors": doors(3 if quick else 10),
-        "fps": fps(30 if quick else 80),
-    }
+    progress.total(4)
+    progress.step("position errors")
+    out: dict[str, Any] = {"position": position_errors(30 if quick else 200)}
+    progress.step("identity")
+    out["identity"] = identity(2 if quick else 4)
+    progress.step("doors")
+    out["doors"] = doors(3 if quick else 10)
+    progress.step("frames per second")
+    out["fps"] = fps(30 if quick else 80)
+    return out
 
 
 def main() -> None:

@@ -21,6 +21,7 @@ import statistics
 import time
 from typing import Any
 
+from bench import progress
 from schemas.messages import OnDemandDatabase, PlanRequest, TaskKind
 from services.planner.backends import get_backend
 from services.planner.core import PlannerCore
@@ -68,6 +69,7 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
     fd_timeout = fd_timeout or (20.0 if quick else 60.0)
     fd_missing = _fd_unavailable()
     out: dict[str, Any] = {}
+    progress.total(None)  # cases: every task of every size
     for size in sizes:
         params = SIZES[size]
         db = synthetic_db(**params, seed=7)
@@ -81,6 +83,7 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
         for name, req in _tasks(db, params["floors"], params["segments"], params["grid"]).items():
             if name == "patrol_outdoor" and size == "s15000":
                 continue  # 1800-place tour: not a target of this benchmark
+            progress.step(f"{size} {name}")
             row: dict[str, Any] = {"places": n_places}
             for be in ("tosm", "kairos", "fast-downward"):
                 if be == "kairos" and n_places > kairos_max_places:

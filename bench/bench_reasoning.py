@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bench import progress
 from services.knowledge import owlref
 from services.knowledge.reasoner import Reasoner
 from services.knowledge.reasoner.rdfio import parse_turtle
@@ -106,10 +107,14 @@ def run(quick: bool = False) -> dict[str, Any]:
     if not quick:
         sizes.append(("x100", 3, 21))
     out: dict[str, Any] = {"paper_pellet_ms": PAPER_MS, "sites": []}
+    pellet_sites = [("paper", 600.0)] + ([] if quick else [("x10", 900.0)])
+    progress.total(len(sizes) + len(pellet_sites))
     for name, n_mat, n_upd in sizes:
+        progress.step(f"materialise and update {name}")
         out["sites"].append(_bench_site(name, tbox, n_mat, n_upd))
     pellet = []
-    for name, timeout in [("paper", 600.0)] + ([] if quick else [("x10", 900.0)]):
+    for name, timeout in pellet_sites:
+        progress.step(f"Pellet {name}")
         triples = tbox + parse_turtle(resolve_site(name).turtle)
         run_ = owlref.run_pellet(triples, timeout_s=timeout, java_memory_mb=6000)
         entry: dict[str, Any] = {"site": name, "status": run_.status.value, "seconds": round(run_.seconds, 2),

@@ -26,6 +26,7 @@ import time
 import traceback
 from typing import Any
 
+from bench import progress
 from schemas import ChangeKind, MapChange, MapUpdate, PlanRequest, TaskKind, UpdateAck
 from schemas.robot import TaskOutcome, TaskResult, WorldEvent, WorldEventKind
 from services.knowledge.core import KnowledgeCore
@@ -150,7 +151,7 @@ def one_run(seed: int, turtle: str) -> dict[str, Any]:
 def run(quick: bool = False, runs: int | None = None) -> dict[str, Any]:
     n = runs if runs is not None else (50 if quick else 1000)
     turtle = resolve_site("paper").turtle
-    rows = [one_run(i, turtle) for i in range(n)]
+    rows = [one_run(i, turtle) for i in progress.cases(range(n), lambda i: f"delivery {i + 1}")]
     arrived = [r for r in rows if r["verdict"] == "arrived"]
     finished = [r for r in rows if "replans" in r]
     perturbed = [r for r in finished if r["failures"]]

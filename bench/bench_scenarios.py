@@ -21,6 +21,7 @@ from typing import Any
 
 import zenoh
 
+from bench import progress
 from schemas import (
     ChangeKind,
     DoorState,
@@ -190,8 +191,13 @@ def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
 
 def run(quick: bool = False) -> dict[str, Any]:
     repeats = 5 if quick else 21
-    out = {site: _site_run(site, repeats, kairos=True) for site in ("paper", "skku")}
+    progress.total(2 if quick else 3)
+    out = {}
+    for site in ("paper", "skku"):
+        progress.step(f"{site} scenarios")
+        out[site] = _site_run(site, repeats, kairos=True)
     if not quick:
+        progress.step("x100 over Zenoh")
         out["x100"] = _x100_over_zenoh(9)
     return out
 

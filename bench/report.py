@@ -1,8 +1,9 @@
-"""The benchmark report: Markdown plus PNG plots, from the results of `python -m bench`."""
+"""The benchmark report, from the results of `python -m bench`: Markdown tables (a benchmark's own
+`report()` text where it has one, its figures as tables where it has not) and an SVG plot of how
+costs grow with the map (bench/plot.py, no plotting library)."""
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 from pathlib import Path
@@ -72,45 +73,105 @@ def _figure9_section(sc: Any) -> list[str]:
 
 
 def _scaling_plot(results: dict[str, Any], out: Path) -> str | None:
-    try:
-        import matplotlib
+    from .plot import line_chart
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    series: list[tuple[str, list[tuple[float, float]]]] = []
     rz = _get(results, "bench_reasoning")
     if rz:
-        pts = [(s["asserted"], s["materialise_ms"]) for s in rz["sites"]]
-        ax.plot(*zip(*pts, strict=True), "o-", label="materialisation (rule engine)")
+        series.append(("materialisation (rule engine)", [(s["asserted"], s["materialise_ms"]) for s in rz["sites"]]))
     kn = _get(results, "bench_knowledge")
     if kn:
-        pts = [(r["asserted"], r["ondemand_ms"]) for r in kn.values()]
-        ax.plot(*zip(*pts, strict=True), "s-", label="on-demand database")
-        pts = [(r["asserted"], r["sparql_bundle_ms"]) for r in kn.values()]
-        ax.plot(*zip(*pts, strict=True), "^-", label="SPARQL on-demand bundle (Oxigraph)")
-        pts = [(r["asserted"], r["rdflib_bundle_ms"]) for r in kn.values() if "rdflib_bundle_ms" in r]
-        if pts:
-            ax.plot(*zip(*pts, strict=True), "v--", label="same bundle on rdflib")
+        series.append(("on-demand database", [(r["asserted"], r["ondemand_ms"]) for r in kn.values()]))
+        series.append(("SPARQL on-demand bundle (Oxigraph)", [(r["asserted"], r["sparql_bundle_ms"]) for r in kn.values()]))
+        rdf = [(r["asserted"], r["rdflib_bundle_ms"]) for r in kn.values() if "rdflib_bundle_ms" in r]
+        if rdf:
+            series.append(("same bundle on rdflib", rdf))
     pl = _get(results, "bench_planner")
     if pl:
-        pts = sorted((r["places"] * 20, r["tosm"]["planning_ms"] + r["tosm"].get("problem_ms", 0))
-                     for k, r in pl.items() if k.endswith("p2p_floors"))
+        pts = [(r["places"] * 20, r["tosm"]["planning_ms"] + r["tosm"].get("problem_ms", 0))
+               for k, r in pl.items() if k.endswith("p2p_floors")]
         if pts:
-            ax.plot(*zip(*pts, strict=True), "d-", label="point-to-point plan (x: 20 facts per place)")
-    ax.axhline(1346, color="grey", ls=":", label="paper: Pellet 1346 ms")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("map size (asserted facts)")
-    ax.set_ylabel("ms (median)")
-    ax.legend(fontsize=7)
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    path = out / "scaling.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+            series.append(("point-to-point plan (x: 20 facts per place)", pts))
+    if not series:
+        return None
+    svg = line_chart(series, title="How costs grow with the map", x_label="map size (asserted facts)",
+                     y_label="ms (median)", hlines=[("paper: Pellet 1346 ms", 1346.0)])
+    path = out / "scaling.svg"
+    path.write_text(svg, encoding="utf-8")
     return path.name
+
+
+# ------------------------------------------------------------------ a benchmark's figures as tables
+
+def _scalar(v: Any) -> bool:
+    return v is None or isinstance(v, (bool, int, float, str))
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)) and all(_scalar(x) for x in v):
+        v = ", ".join(_cell(x) for x in v)
+    text = str(v).replace("|", "\\|").replace("\n", " ")
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _flat(d: dict[str, Any], prefix: str = "", depth: int = 0) -> dict[str, Any]:
+    """Scalars (and short lists of them) of a dict, nested dicts' as `a.b`, two levels deep."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if _scalar(v) or (isinstance(v, list) and len(v) <= 6 and all(_scalar(x) for x in v)):
+            out[f"{prefix}{k}"] = v
+        elif isinstance(v, dict) and depth < 1:
+            out.update(_flat(v, f"{prefix}{k}.", depth + 1))
+    return out
+
+
+def _table(rows: dict[str, dict[str, Any]], head: str, width: int = 9) -> list[str]:
+    """One Markdown table per `width` columns, the row names repeated."""
+    cols: list[str] = []
+    for r in rows.values():
+        cols += [c for c in r if c not in cols]
+    lines: list[str] = []
+    for i in range(0, len(cols), width):
+        part = cols[i:i + width]
+        lines += [f"| {head} | " + " | ".join(part) + " |", "|---" * (len(part) + 1) + "|"]
+        lines += [f"| {name} | " + " | ".join(_cell(r.get(c)) for c in part) + " |" for name, r in rows.items()]
+        lines.append("")
+    return lines
+
+
+def figures(obj: Any, title: str = "", level: int = 3) -> list[str]:
+    """A result as tables: a dict of records is one table (a row each), a dict's own figures a
+    two-column table, lists of records a table with a row each; deeper parts get subsections."""
+    lines: list[str] = []
+    if isinstance(obj, list) and obj and all(isinstance(x, dict) for x in obj):
+        return _table({str(i + 1): _flat(x) for i, x in enumerate(obj)}, "#")
+    if not isinstance(obj, dict):
+        return [_cell(obj), ""]
+    records = {k: v for k, v in obj.items() if isinstance(v, dict) and v and all(
+        _scalar(x) or isinstance(x, (dict, list)) for x in v.values())}
+    if records and len(records) == len(obj) and len(records) > 1:
+        lines += _table({k: _flat(v) for k, v in records.items()}, "case")
+        for k, v in records.items():  # what the flat rows could not hold
+            rest = {kk: vv for kk, vv in v.items() if isinstance(vv, (list, dict)) and f"{kk}" not in _flat(v)
+                    and not any(c.startswith(f"{kk}.") for c in _flat(v))}
+            for kk, vv in rest.items():
+                if level <= 5 and vv:
+                    lines += [f"{'#' * level} {title}{k} / {kk}".strip(), "", *figures(vv, "", level + 1)]
+        return lines
+    own = _flat(obj)
+    if own:
+        lines += ["| figure | value |", "|---|---|", *[f"| {k} | {_cell(v)} |" for k, v in own.items()], ""]
+    for k, v in obj.items():
+        if isinstance(v, (dict, list)) and v and k not in own and not any(c.startswith(f"{k}.") for c in own):
+            if level <= 5:
+                lines += [f"{'#' * level} {title}{k}".strip(), "", *figures(v, f"{title}{k} / ", level + 1)]
+    return lines
 
 
 def write_report(results: dict[str, Any], modules: list[tuple[str, Any]], out: Path) -> Path:
@@ -140,9 +201,9 @@ def write_report(results: dict[str, Any], modules: list[tuple[str, Any]], out: P
             try:
                 lines += ["```", text_fn(res), "```", ""]
                 continue
-            except Exception:  # noqa: BLE001 - fall back to the raw figures
+            except Exception:  # noqa: BLE001 - fall back to the figures as tables
                 pass
-        lines += ["```json", json.dumps(res, indent=1, default=str)[:20000], "```", ""]
+        lines += figures(res)
     path = out / "REPORT.md"
     path.write_text("\n".join(lines))
     return path

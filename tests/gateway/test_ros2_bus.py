@@ -97,3 +97,67 @@ def _drive(server_session: Any, client_session: Any) -> None:
         h_.undeclare()
     robot.pose_pub.undeclare()
     robot.status_pub.undeclare()
+
+
+def test_the_driver_times_out_cancels_and_reports_doors_and_lifts_that_do_not_answer(
+        endpoint: str, server_session: Any, client_session: Any) -> None:
+    """Against the stand-in: a stalled goal times out and is cancelled on the robot; a task's
+    cancel during a goal cancels it too (triggered from Nav2's feedback); a door or lift whose
+    state never comes is DOOR_CLOSED / ELEVATOR_UNREACHABLE with what was seen."""
+    import dataclasses
+
+    import zenoh
+
+    from schemas.messages import ActionStep
+    from schemas.robot import ActionStatus, FailureReason
+    from services.knowledge.core import KnowledgeCore
+    from services.robot_gateway.ros2 import RmfConfig, build_fleet
+    from tests.gateway.fixtures import paper_turtle
+
+    db = KnowledgeCore(paper_turtle(), site_name="paper").ondemand("kirobot1")
+    c11 = next(p for p in db.places if p.name == "corridor11")
+    events: list[dict[str, Any]] = []
+    cfg = dataclasses.replace(CFG, rmf=RmfConfig(door_states="/nobody/door_states", lift_states="/nobody/lift_states",
+                                                 timeout=0.3))
+    with zenoh.open(zenoh_config(endpoint)) as rs:
+        wait_linked(rs, server_session)
+        robot = Robot(rs, "/kirobot1", 0, c11.x, c11.y, steps=3, report=lambda **kw: events.append(kw))
+        robot.put_pose()
+        fleet = build_fleet(databases=[db], session=client_session, configs={"kirobot1": cfg}, slack=0.5,
+                            slowness=0.0)
+        try:
+            drv = fleet.drivers["kirobot1"]
+            link = drv.link
+            assert _until(link, lambda: link.pose() is not None)
+            wait_queryable(client_session, link.keys["send_goal"])
+            wait_subscriber(rs, link.keys["feedback"])
+            ok = drv.execute(ActionStep(name="move_to", args=("corridor13",)))
+            assert ok.status is ActionStatus.SUCCESS and ok.place == "corridor13" and "feedbacks" in ok.message, ok
+
+            robot.stall = True
+            res = drv.execute(ActionStep(name="move_to", args=("corridor16",)))
+            assert (res.status, res.reason, res.subject) == (ActionStatus.FAILED, FailureReason.TIMEOUT, "corridor16")
+            assert "the goal was cancelled" in res.message
+            assert [e["ok"] for e in events if e["event"] == "cancel"] == [True]
+
+            robot.stall = True
+            res = drv.execute(ActionStep(name="move_to", args=("corridor16",)), lambda _state: drv.cancel())
+            assert res.reason is FailureReason.CANCELLED and "Nav2 goal was cancelled" in res.message
+            assert [e["ok"] for e in events if e["event"] == "cancel"] == [True, True]
+            drv.clear_cancel()
+
+            wait_subscriber(client_session, link.keys["door_requests"])
+            door = drv.execute(ActionStep(name="check_door", args=("hingeddoor302",)))
+            assert (door.reason, door.subject) == (FailureReason.DOOR_CLOSED, "hingeddoor302")
+            assert "no DoorState from its adapter" in door.message
+            lift = drv.execute(ActionStep(name="wait_until_opened", args=("elevator2",)))
+            assert (lift.reason, lift.subject) == (FailureReason.ELEVATOR_UNREACHABLE, "elevator2")
+            assert "was not at L1" in lift.message
+            passive = drv.execute(ActionStep(name="give_stuff", args=("stuff1",)))
+            assert passive.status is ActionStatus.SUCCESS and "not actuated" in passive.message
+        finally:
+            fleet.close()
+            for h_ in reversed(robot.h):
+                h_.undeclare()
+            robot.pose_pub.undeclare()
+            robot.status_pub.undeclare()
