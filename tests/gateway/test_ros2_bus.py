@@ -64,10 +64,20 @@ def _drive(server_session: Any, client_session: Any) -> None:
         wait_queryable(client_session, link.keys["send_goal"])
         wait_subscriber(server_session, link.keys["feedback"])
         fed: list[Any] = []
-        link.on_feedback = fed.append
+        fed_cv = threading.Condition()
+
+        def on_feedback(fb: Any) -> None:
+            with fed_cv:
+                fed.append(fb)
+                fed_cv.notify_all()
+
+        link.on_feedback = on_feedback
         h = link.send_goal(5.0, 7.0, 0.5, "map")
-        assert h.accepted and _until(link, lambda: h.done), h
-        assert h.status == GoalStatus.SUCCEEDED and h.feedbacks >= 3 and len(fed) >= 3
+        # the result (a query's reply) may overtake the last feedback (a sample on another key)
+        assert h.accepted and _until(link, lambda: h.done and h.feedbacks >= 3), h
+        with fed_cv:
+            assert fed_cv.wait_for(lambda: len(fed) >= 3, 10)
+        assert h.status == GoalStatus.SUCCEEDED
         assert fed[-1].distance_remaining == 0.0 and (fed[-1].pose.x, fed[-1].pose.y) == (5.0, 7.0)
         goal = next(e for e in events if e["event"] == "goal")
         assert (goal["x"], goal["y"], goal["frame"]) == (5.0, 7.0, "map")

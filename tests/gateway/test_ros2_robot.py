@@ -145,6 +145,8 @@ def test_a_delivery_through_an_elevator_and_a_door_then_a_cancel(tmp_path: Path,
             done = until(TaskEventKind.FINISHED, timeout=120)
             assert done.result is not None and done.result.outcome is TaskOutcome.SUCCEEDED, done
 
+            # the door is let close after the last move: that request may still be on its way
+            robot.until(lambda e: e["event"] == "door" and e["mode"] == 0)
             seen = robot.drain()
             goals = [e for e in seen if e["event"] == "goal"]
             room311 = next(p for p in paper_db.places if p.name == "room311")

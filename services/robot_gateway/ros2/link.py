@@ -255,13 +255,15 @@ class Ros2Link:
                      self._attachment().get("attachment", b""), 24 * 3600.0, on_result)
         return h
 
-    def cancel_goal(self, h: GoalHandle) -> bool:
-        """Ask Nav2 to cancel a goal; True if it is canceling (or already done)."""
+    def cancel_goal(self, h: GoalHandle, timeout: float = 2.0) -> bool:
+        """Ask Nav2 to cancel a goal; True if it is canceling (or already done). Short: it runs
+        when a task is cancelled or the gateway stops, which must not wait on a robot that is gone."""
         if h.done:
             return True
         try:
             code, goals = msgs.decode_cancel_reply(
-                self._call("cancel_goal", msgs.encode_cancel(h.goal_id, 0, self.cfg.distro), self.service_timeout),
+                self._call("cancel_goal", msgs.encode_cancel(h.goal_id, 0, self.cfg.distro),
+                           min(timeout, self.service_timeout)),
                 self.cfg.distro)
         except Ros2Error as exc:
             log.warning("cancel failed", extra=kv(goal=h.goal_id.hex(), error=exc.message))
