@@ -3,13 +3,15 @@
 A benchmark module marks its cases as it runs them: `for size in progress.cases(sizes): ...`, or
 `progress.total(n)` then `progress.step("label")` at the start of each. Run on its own (no
 reporter installed), these calls do nothing. The reporter is a rich live display on a terminal
-and one plain line per case otherwise (CI logs), at most one a second.
+and one plain line per case otherwise (CI logs): at most one a second, and one a minute during a
+long case.
 """
 
 from __future__ import annotations
 
 import contextvars
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sized
 from typing import Any, Protocol, TextIO, TypeVar
@@ -75,39 +77,60 @@ class PlainReporter:
     """Lines for logs: `[2/10] bench_planner 3/8 s150 p2p_floors (41 s)`, at most one a `every` seconds."""
 
     def __init__(self, out: TextIO = sys.stderr, every: float = 1.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, heartbeat: float | None = 60.0) -> None:
         self.out, self.every, self.clock = out, every, clock
         self.name, self.index, self.count = "", 0, 0
         self.n: int | None = None
         self.done = 0
         self.t0 = self.last = 0.0
+        self.label = ""
+        self.lock = threading.Lock()
+        self.stopped = threading.Event()
+        if heartbeat:  # a long case (Pellet on a big map: minutes) still shows a line now and then
+            threading.Thread(target=self._beat, args=(heartbeat,), daemon=True).start()
+
+    def _beat(self, every: float) -> None:
+        while not self.stopped.wait(every):
+            with self.lock:
+                if self.name and self.clock() - self.last >= every:
+                    self._line(f"[{self.index + 1}/{self.count}] {self.name} still on {self.label or 'its work'} "
+                               f"({self.clock() - self.t0:.0f} s)")
+                    self.last = self.clock()
 
     def module(self, name: str, index: int, count: int) -> None:
-        self.name, self.index, self.count, self.n, self.done = name, index, count, None, 0
-        self.t0 = self.clock()
-        self.last = -1e9
-        self._line(f"[{index + 1}/{count}] {name} ...")
+        with self.lock:
+            self.name, self.index, self.count, self.n, self.done, self.label = name, index, count, None, 0, ""
+            self.t0 = self.clock()
+            self.last = -1e9
+            self._line(f"[{index + 1}/{count}] {name} ...")
+            self.last = self.t0
 
     def total(self, n: int | None) -> None:
-        self.n, self.done = n, 0
+        with self.lock:
+            self.n, self.done = n, 0
 
     def step(self, label: str) -> None:
-        self.done += 1
-        now = self.clock()
-        if now - self.last >= self.every or (self.n is not None and self.done == self.n):
-            of = f"/{self.n}" if self.n else ""
-            self._line(f"[{self.index + 1}/{self.count}] {self.name} {self.done}{of} {label} ({now - self.t0:.0f} s)")
-            self.last = now
+        with self.lock:
+            self.done += 1
+            self.label = label
+            now = self.clock()
+            if now - self.last >= self.every or self.done == 1 or (self.n is not None and self.done == self.n):
+                of = f"/{self.n}" if self.n else ""
+                self._line(f"[{self.index + 1}/{self.count}] {self.name} {self.done}{of} {label} "
+                           f"({now - self.t0:.0f} s)")
+                self.last = now
 
     def module_done(self, name: str, ok: bool, seconds: float) -> None:
-        self._line(f"[{self.index + 1}/{self.count}] {name} {'ok' if ok else 'FAILED'} in {seconds:.1f} s")
+        with self.lock:
+            self._line(f"[{self.index + 1}/{self.count}] {name} {'ok' if ok else 'FAILED'} in {seconds:.1f} s")
+            self.name = ""
 
     def _line(self, text: str) -> None:
         self.out.write(text + "\n")
         self.out.flush()
 
     def close(self) -> None:
-        pass
+        self.stopped.set()
 
 
 class RichReporter:

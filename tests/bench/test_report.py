@@ -4,6 +4,7 @@ report: tables rather than JSON dumps, and a hand-written SVG plot that is well-
 from __future__ import annotations
 
 import io
+import threading
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ class Clock:
 
 def test_plain_lines_per_case_at_most_one_a_second() -> None:
     out, clock = io.StringIO(), Clock()
-    rep = progress.PlainReporter(out, every=1.0, clock=clock)
+    rep = progress.PlainReporter(out, every=1.0, clock=clock, heartbeat=None)
     with progress.installed(rep):
         rep.module("bench_x", 1, 4)
         progress.total(4)
@@ -33,6 +34,29 @@ def test_plain_lines_per_case_at_most_one_a_second() -> None:
         rep.module_done("bench_x", True, 2.0)
     assert out.getvalue().splitlines() == ["[2/4] bench_x ...", "[2/4] bench_x 1/4 a (0 s)", "[2/4] bench_x 3/4 c (2 s)",
                                            "[2/4] bench_x 4/4 d (2 s)", "[2/4] bench_x ok in 2.0 s"]
+
+
+def test_a_long_case_still_shows_a_line() -> None:
+    class Out(io.StringIO):
+        def __init__(self) -> None:
+            super().__init__()
+            self.still = threading.Event()
+
+        def write(self, text: str) -> int:
+            if "still on" in text:
+                self.still.set()
+            return super().write(text)
+
+    out = Out()
+    clock = Clock()
+    rep = progress.PlainReporter(out, clock=clock, heartbeat=0.01)
+    with progress.installed(rep):
+        rep.module("bench_reasoning", 1, 10)
+        progress.total(3)
+        progress.step("Pellet paper")
+        clock.t = 125.0  # two minutes in the same case
+        assert out.still.wait(10)
+    assert "[2/10] bench_reasoning still on Pellet paper (125 s)" in out.getvalue()
 
 
 def test_without_a_reporter_the_calls_do_nothing() -> None:
