@@ -145,32 +145,35 @@ def _table(rows: dict[str, dict[str, Any]], head: str, width: int = 9) -> list[s
     return lines
 
 
+def _short(v: Any) -> bool:
+    return _scalar(v) or (isinstance(v, list) and len(v) <= 6 and all(_scalar(x) for x in v))
+
+
 def figures(obj: Any, title: str = "", level: int = 3) -> list[str]:
-    """A result as tables: a dict of records is one table (a row each), a dict's own figures a
-    two-column table, lists of records a table with a row each; deeper parts get subsections."""
-    lines: list[str] = []
+    """A result as tables: cases with the same figures are one table (a row each), a dict's own
+    figures a two-column table, a list of records a table with a row each; the rest subsections."""
     if isinstance(obj, list) and obj and all(isinstance(x, dict) for x in obj):
         return _table({str(i + 1): _flat(x) for i, x in enumerate(obj)}, "#")
     if not isinstance(obj, dict):
         return [_cell(obj), ""]
-    records = {k: v for k, v in obj.items() if isinstance(v, dict) and v and all(
-        _scalar(x) or isinstance(x, (dict, list)) for x in v.values())}
-    if records and len(records) == len(obj) and len(records) > 1:
-        lines += _table({k: _flat(v) for k, v in records.items()}, "case")
-        for k, v in records.items():  # what the flat rows could not hold
-            rest = {kk: vv for kk, vv in v.items() if isinstance(vv, (list, dict)) and f"{kk}" not in _flat(v)
-                    and not any(c.startswith(f"{kk}.") for c in _flat(v))}
-            for kk, vv in rest.items():
-                if level <= 5 and vv:
-                    lines += [f"{'#' * level} {title}{k} / {kk}".strip(), "", *figures(vv, "", level + 1)]
-        return lines
-    own = _flat(obj)
+    lines: list[str] = []
+    if len(obj) > 1 and all(isinstance(v, dict) and v for v in obj.values()):
+        flats = {k: _flat(v) for k, v in obj.items()}
+        common = set.intersection(*(set(f) for f in flats.values()))
+        if common and all(2 * len(common) >= len(f) for f in flats.values()):  # alike: one table
+            lines += _table(flats, "case")
+            for k, v in obj.items():  # what the rows could not hold
+                for kk, vv in v.items():
+                    if isinstance(vv, (dict, list)) and vv and not any(c.startswith(f"{kk}.") or c == kk
+                                                                       for c in flats[k]) and level <= 5:
+                        lines += [f"{'#' * level} {title}{k} / {kk}", "", *figures(vv, "", level + 1)]
+            return lines
+    own = {k: v for k, v in obj.items() if _short(v)}
     if own:
         lines += ["| figure | value |", "|---|---|", *[f"| {k} | {_cell(v)} |" for k, v in own.items()], ""]
     for k, v in obj.items():
-        if isinstance(v, (dict, list)) and v and k not in own and not any(c.startswith(f"{k}.") for c in own):
-            if level <= 5:
-                lines += [f"{'#' * level} {title}{k}".strip(), "", *figures(v, f"{title}{k} / ", level + 1)]
+        if k not in own and isinstance(v, (dict, list)) and v and level <= 5:
+            lines += [f"{'#' * level} {title}{k}", "", *figures(v, f"{title}{k} / ", level + 1)]
     return lines
 
 

@@ -89,12 +89,12 @@ def test_figures_are_tables() -> None:
     lines = figures(res)
     assert lines[:4] == ["| case | asserted | ondemand_ms | sparql.p50_ms | sparql.p90_ms |", "|---|---|---|---|---|",
                          "| paper | 3339 | 1.25 | 2.5 | 4 |", "| x10 | 33390 | 9.5 | 20 | 31 |"]
-    nested = figures({"position": {"mean_m": 0.125, "runs": 30}, "fps": {"hz": 31.5}, "note": "a|b"})
-    assert nested[:2] == ["| figure | value |", "|---|---|"]  # not records alone: one figure per row
-    assert "| position.mean_m | 0.125 |" in nested and "| fps.hz | 31.5 |" in nested
-    assert "| note | a\\|b |" in nested  # a pipe in a value does not break the table
-    flat = figures({"rate": 0.9, "ok": True, "by_kind": {"a": 1, "b": 2}, "rows": [{"n": 1}, {"n": 2}]})
-    assert "| rate | 0.9 |" in flat and "| ok | yes |" in flat and "| by_kind.a | 1 |" in flat
+    unlike = figures({"position": {"mean_m": 0.125, "runs": 30}, "fps": {"hz": 31.5}})
+    assert unlike == ["### position", "", "| figure | value |", "|---|---|", "| mean_m | 0.125 |", "| runs | 30 |", "",
+                      "### fps", "", "| figure | value |", "|---|---|", "| hz | 31.5 |", ""]
+    flat = figures({"rate": 0.9, "ok": True, "note": "a|b", "by_kind": {"a": 1, "b": 2}, "rows": [{"n": 1}, {"n": 2}]})
+    assert flat[:5] == ["| figure | value |", "|---|---|", "| rate | 0.9 |", "| ok | yes |", "| note | a\\|b |"]
+    assert "### by_kind" in flat and "| a | 1 |" in flat
     assert "### rows" in flat and "| 2 | 2 |" in flat
 
 
