@@ -126,6 +126,7 @@ def test_the_driver_times_out_cancels_and_reports_doors_and_lifts_that_do_not_an
 
     db = KnowledgeCore(paper_turtle(), site_name="paper").ondemand("kirobot1")
     c11 = next(p for p in db.places if p.name == "corridor11")
+    assert c11.x is not None and c11.y is not None
     events: list[dict[str, Any]] = []
     cfg = dataclasses.replace(CFG, rmf=RmfConfig(door_states="/nobody/door_states", lift_states="/nobody/lift_states",
                                                  timeout=0.3))
