@@ -41,7 +41,7 @@ def _mark(kind: str, x: float, y: float, colour: str) -> str:
 
 def line_chart(series: Sequence[tuple[str, Sequence[tuple[float, float]]]], *, title: str, x_label: str,
                y_label: str, log_x: bool = True, log_y: bool = True,
-               hlines: Sequence[tuple[str, float]] = (), width: int = 720, height: int = 440) -> str:
+               hlines: Sequence[tuple[str, float]] = (), width: int = 900, height: int = 440) -> str:
     """`series`: (name, points) each; `hlines`: (name, y) reference lines. Points <= 0 on a log axis
     are left out (they have no place there)."""
     pts = [(n, sorted((x, y) for x, y in p if (x > 0 or not log_x) and (y > 0 or not log_y))) for n, p in series]
@@ -55,7 +55,7 @@ def line_chart(series: Sequence[tuple[str, Sequence[tuple[float, float]]]], *, t
         y0, y1 = (y0 / 2, y1 * 2) if log_y else (y0 - 1, y1 + 1)
     xt, yt = _ticks(x0, x1, log_x), _ticks(y0, y1, log_y)
     x0, x1, y0, y1 = min(xt[0], x0), max(xt[-1], x1), min(yt[0], y0), max(yt[-1], y1)
-    left, right, top, bottom = 70, 20, 40, 60
+    left, right, top, bottom = 70, 250, 40, 60  # the legend goes right of the plot
     pw, ph = width - left - right, height - top - bottom
 
     def fx(x: float) -> float:
@@ -94,12 +94,13 @@ def line_chart(series: Sequence[tuple[str, Sequence[tuple[float, float]]]], *, t
             out.append(f'<line x1="{left}" y1="{fy(y):.1f}" x2="{left + pw}" y2="{fy(y):.1f}" stroke="grey" '
                        'stroke-dasharray="3,3"/>')
             legend.append((name, "grey", "", True))
+    lx = left + pw + 12
     for i, (name, c, m, dashed) in enumerate(legend):
-        y = top + 14 + 15 * i
+        y = top + 14 + 16 * i
         dash = ' stroke-dasharray="3,3"' if dashed else ""
-        out.append(f'<line x1="{left + 10}" y1="{y - 4}" x2="{left + 30}" y2="{y - 4}" stroke="{c}"{dash}/>')
+        out.append(f'<line x1="{lx}" y1="{y - 4}" x2="{lx + 20}" y2="{y - 4}" stroke="{c}"{dash}/>')
         if m:
-            out.append(_mark(m, left + 20, y - 4, c))
-        out.append(f'<text x="{left + 36}" y="{y}">{escape(name)}</text>')
+            out.append(_mark(m, lx + 10, y - 4, c))
+        out.append(f'<text x="{lx + 26}" y="{y}">{escape(name)}</text>')
     out.append("</svg>")
     return "\n".join(out) + "\n"
