@@ -172,3 +172,16 @@ def test_the_driver_times_out_cancels_and_reports_doors_and_lifts_that_do_not_an
                 h_.undeclare()
             robot.pose_pub.undeclare()
             robot.status_pub.undeclare()
+
+
+def test_no_action_server_is_a_clear_error(client_session: Any) -> None:
+    import pytest
+
+    from services.robot_gateway.ros2 import Ros2Error
+
+    with Ros2Link(client_session, CFG, service_timeout=0.3) as link:
+        with pytest.raises(Ros2Error) as e:
+            link.send_goal(1.0, 2.0, 0.0)
+        assert "no answer from /kirobot1/navigate_to_pose/_action/send_goal" in e.value.message
+        assert "is Nav2's bt_navigator running in ROS_DOMAIN_ID 0?" in e.value.message
+        assert link.goals == {}

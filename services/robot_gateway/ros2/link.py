@@ -226,9 +226,16 @@ class Ros2Link:
         d = self.cfg.distro
         h = GoalHandle(goal_id=self.goal_ids())
         with self.changed:
+            for gid in [g for g, old in self.goals.items() if old.done]:  # ended goals: nothing more comes
+                del self.goals[gid]
             self.goals[h.goal_id] = h
-        reply = self._call("send_goal", msgs.encode_send_goal(h.goal_id, x, y, yaw, frame or self.cfg.frame_id,
-                                                              self.clock(), d), self.service_timeout)
+        try:
+            reply = self._call("send_goal", msgs.encode_send_goal(h.goal_id, x, y, yaw, frame or self.cfg.frame_id,
+                                                                  self.clock(), d), self.service_timeout)
+        except Ros2Error:
+            with self.changed:
+                self.goals.pop(h.goal_id, None)
+            raise
         h.accepted = msgs.decode_send_goal_reply(reply, d)
         if not h.accepted:
             with self.changed:
