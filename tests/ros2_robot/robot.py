@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 from typing import Any
@@ -34,8 +35,14 @@ def zenoh_config(connect: str) -> Any:
                                                "timestamping": {"enabled": True}}))
 
 
+_OUT = threading.Lock()
+
+
 def say(**kw: Any) -> None:
-    print(json.dumps(kw), flush=True)
+    """One JSON line on stdout, whole: the action server's, door and lift threads all report."""
+    with _OUT:
+        sys.stdout.write(json.dumps(kw) + "\n")
+        sys.stdout.flush()
 
 
 def stamp(ns: int) -> Any:
