@@ -103,10 +103,7 @@ def _drive(server_session: Any, client_session: Any) -> None:
         st = link.lifts["elevator2"]
         assert (st.session_id, st.door_state, st.motion_state) == ("kirobot1", LiftDoor.OPEN, 0)
         assert link.errors == 0
-    for h_ in reversed(robot.h):
-        h_.undeclare()
-    robot.pose_pub.undeclare()
-    robot.status_pub.undeclare()
+    robot.close()
 
 
 def test_the_driver_times_out_cancels_and_reports_doors_and_lifts_that_do_not_answer(
@@ -168,10 +165,7 @@ def test_the_driver_times_out_cancels_and_reports_doors_and_lifts_that_do_not_an
             assert passive.status is ActionStatus.SUCCESS and "not actuated" in passive.message
         finally:
             fleet.close()
-            for h_ in reversed(robot.h):
-                h_.undeclare()
-            robot.pose_pub.undeclare()
-            robot.status_pub.undeclare()
+            robot.close()
 
 
 def test_no_action_server_is_a_clear_error(client_session: Any) -> None:

@@ -160,7 +160,8 @@ def test_a_delivery_through_an_elevator_and_a_door_then_a_cancel(tmp_path: Path,
             assert lifts[0] == ("elevator2", 1, "L1", "kirobot1") and ("elevator2", 1, "L3", "kirobot1") in lifts
             assert lifts[-1][:2] == ("elevator2", 0)  # the session ended after leaving the cabin
             silent = [(e["x"], e["y"]) for e in seen if e["event"] == "feedback" and e["silent"]]
-            assert silent and any((st.x, st.y) in silent[:-1] for st in states), "no state from Nav2's feedback"
+            # AMCL never published these points: a state there came from Nav2's feedback
+            assert silent and any((st.x, st.y) in silent for st in states), "no state from Nav2's feedback"
             assert any(st.floor == 3 and st.place == "room311" for st in states)
 
             # a goal that does not end: the task's cancel reaches Nav2 as a cancel_goal

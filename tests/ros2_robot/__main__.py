@@ -45,10 +45,7 @@ def main() -> int:
 
         threading.Thread(target=commands, daemon=True).start()
         stop.wait()
-        for h in reversed(robot.h):
-            h.undeclare()
-        robot.pose_pub.undeclare()
-        robot.status_pub.undeclare()
+        robot.close()
     return 0
 
 

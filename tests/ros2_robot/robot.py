@@ -72,6 +72,7 @@ class Robot:
         self.lift: dict[str, Any] = {"floor": "L1", "session": "", "door": 2, "motion": 0}
         act = f"{self.ns}/navigate_to_pose/_action"
         self.h: list[Any] = []
+        self.threads: list[threading.Thread] = []
         self.pose_pub = zenoh.ext.declare_advanced_publisher(
             session, wire.topic(domain, f"{self.ns}/amcl_pose", POSE),
             cache=zenoh.ext.CacheConfig(max_samples=1), publisher_detection=True)
@@ -131,7 +132,9 @@ class Robot:
         self.reply(query, T[f"{NAV}_SendGoal_Response"](accepted=True, stamp=stamp(time.time_ns())),
                    f"{NAV}_SendGoal_Response")
         self.put_status()
-        threading.Thread(target=self.drive, args=(gid, goal), daemon=True).start()
+        t = threading.Thread(target=self.drive, args=(gid, goal), daemon=True)
+        self.threads.append(t)
+        t.start()
 
     def drive(self, gid: bytes, goal: dict[str, Any]) -> None:
         x0, y0 = self.x, self.y
@@ -219,5 +222,19 @@ class Robot:
             self.lift_state(r.lift_name, r.destination_floor)
         lf.update(floor=str(r.destination_floor), door=2, motion=0)
         self.lift_state(r.lift_name, lf["floor"])
+
+    def close(self) -> None:
+        """End every goal still moving, wait for their threads, then undeclare (in that order: a
+        thread must not publish on a publisher being undeclared)."""
+        with self.lock:
+            for g in self.goals.values():
+                if g["status"] == 2:
+                    g["status"] = 6  # aborted: the robot goes down
+        for t in self.threads:
+            t.join(10)
+        for h in reversed(self.h):
+            h.undeclare()
+        self.pose_pub.undeclare()
+        self.status_pub.undeclare()
 
 

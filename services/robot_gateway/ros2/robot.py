@@ -121,9 +121,12 @@ class Ros2Robot:
 
     # ---------------------------------------------------------------------------- waiting
     def _wait(self, until: Callable[[], bool], deadline: float, tick: Callable[[], None] | None = None) -> str:
-        """"done", "cancelled" or "timeout"; wakes on every change of the link."""
+        """"done", "cancelled" or "timeout"; wakes on every change of the link. `tick` runs first on
+        each wake, so what came with the end (the last feedback) is still passed on."""
         with self.link.changed:
             while True:
+                if tick is not None:
+                    tick()
                 if until():
                     return "done"
                 if self._cancel.is_set():
@@ -132,8 +135,6 @@ class Ros2Robot:
                 if left <= 0:
                     return "timeout"
                 self.link.changed.wait(min(left, 1.0))
-                if tick is not None:
-                    tick()
 
     def _wait_pose(self) -> tuple[bool, float]:
         """Wait (without end) for a first pose, saying every `pose_wait` s what is missing."""
