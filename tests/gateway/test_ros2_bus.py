@@ -47,8 +47,19 @@ def _drive(server_session: Any, client_session: Any) -> None:
         assert pose is not None and (pose.x, pose.y) == (2.0, 3.0)
 
         # what `ros2 node list` / `ros2 topic list` read: the tokens, as the design doc writes them
-        toks = {str(r.ok.key_expr) for r in server_session.liveliness().get("@ros2_lv/0/**", timeout=5)}
         zid = str(client_session.zid())
+        toks: set[str] = set()
+        seen = threading.Condition()
+
+        def on_token(sample: Any) -> None:
+            with seen:
+                toks.add(str(sample.key_expr))
+                seen.notify_all()
+
+        lv = server_session.liveliness().declare_subscriber("@ros2_lv/0/**", on_token, history=True)
+        with seen:  # ours are all there: the node and one per entity (6 for the action and pose, 4 for RMF)
+            assert seen.wait_for(lambda: len([t for t in toks if f"/{zid}/" in t]) == 1 + 10, 10), toks
+        lv.undeclare()
         assert f"@ros2_lv/0/{zid}/0/0/NN/%/%kirobot1/tosmnav_gateway" in toks
         pose_tok = next(t for t in toks if "%kirobot1%amcl_pose" in t)
         assert pose_tok.split("/")[5:] == ["MS", "%", "%kirobot1", "tosmnav_gateway", "%kirobot1%amcl_pose",

@@ -73,6 +73,8 @@ class Robot:
         act = f"{self.ns}/navigate_to_pose/_action"
         self.h: list[Any] = []
         self.threads: list[threading.Thread] = []
+        self.io = threading.Lock()  # every use of the session, so that close() knows none is under way
+        self.closed = False
         self.pose_pub = zenoh.ext.declare_advanced_publisher(
             session, wire.topic(domain, f"{self.ns}/amcl_pose", POSE),
             cache=zenoh.ext.CacheConfig(max_samples=1), publisher_detection=True)
@@ -103,19 +105,31 @@ class Robot:
         p = pose_stamped(self.x, self.y, 0.0, self.frame)
         msg = T[POSE](header=p.header, pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=p.pose, covariance=np.zeros(36)))
-        self.pose_pub.put(wire.ser(msg, POSE), attachment=self.att())
+        self.put(self.pose_pub, None, wire.ser(msg, POSE))
 
     def put_status(self) -> None:
         lst = [T["action_msgs/msg/GoalStatus"](goal_info=T["action_msgs/msg/GoalInfo"](
             goal_id=T["unique_identifier_msgs/msg/UUID"](uuid=np.frombuffer(g, dtype=np.uint8).copy()),
             stamp=stamp(0)), status=v["status"]) for g, v in list(self.goals.items())]
-        self.status_pub.put(wire.ser(T["action_msgs/msg/GoalStatusArray"](status_list=lst),
-                                     "action_msgs/msg/GoalStatusArray"), attachment=self.att())
+        self.put(self.status_pub, None, wire.ser(T["action_msgs/msg/GoalStatusArray"](status_list=lst),
+                                                 "action_msgs/msg/GoalStatusArray"))
 
     # ------------------------------------------------------------------------------ the action server
+    def put(self, target: Any, key: str | None, data: bytes) -> None:
+        """A sample on a publisher (key None) or the session; nothing once closing."""
+        with self.io:
+            if self.closed:
+                return
+            if key is None:
+                target.put(data, attachment=self.att())
+            else:
+                target.put(key, data, attachment=self.att())
+
     def reply(self, query: Any, msg: Any, typename: str) -> None:
         seq, _ts, gid = wire.read_att(query.attachment.to_bytes())
-        query.reply(query.key_expr, wire.ser(msg, typename), attachment=wire.att(seq, time.time_ns(), gid))
+        with self.io:
+            if not self.closed:
+                query.reply(query.key_expr, wire.ser(msg, typename), attachment=wire.att(seq, time.time_ns(), gid))
 
     def on_goal(self, query: Any) -> None:
         req = wire.de(query.payload.to_bytes(), f"{NAV}_SendGoal_Request")
@@ -148,9 +162,9 @@ class Robot:
                 navigation_time=T["builtin_interfaces/msg/Duration"](sec=i, nanosec=0),
                 estimated_time_remaining=T["builtin_interfaces/msg/Duration"](sec=self.steps - i, nanosec=0),
                 number_of_recoveries=0, distance_remaining=float(math.hypot(goal["x"] - self.x, goal["y"] - self.y)))
-            self.s.put(self.feedback_key, wire.ser(T[f"{NAV}_FeedbackMessage"](goal_id=T[
+            self.put(self.s, self.feedback_key, wire.ser(T[f"{NAV}_FeedbackMessage"](goal_id=T[
                 "unique_identifier_msgs/msg/UUID"](uuid=np.frombuffer(gid, dtype=np.uint8).copy()), feedback=fb),
-                f"{NAV}_FeedbackMessage"), attachment=self.att())
+                f"{NAV}_FeedbackMessage"))
             self.report(event="feedback", x=self.x, y=self.y, silent=goal["silent"])
             if not goal["silent"]:
                 self.put_pose()
@@ -195,17 +209,17 @@ class Robot:
     def on_door(self, sample: Any) -> None:
         r = wire.de(sample.payload.to_bytes(), "rmf_door_msgs/msg/DoorRequest")
         self.report(event="door", door=str(r.door_name), mode=int(r.requested_mode.value), by=str(r.requester_id))
-        self.s.put(self.door_key, wire.ser(T["rmf_door_msgs/msg/DoorState"](
+        self.put(self.s, self.door_key, wire.ser(T["rmf_door_msgs/msg/DoorState"](
             door_time=stamp(time.time_ns()), door_name=r.door_name, current_mode=r.requested_mode),
-            "rmf_door_msgs/msg/DoorState"), attachment=self.att())
+            "rmf_door_msgs/msg/DoorState"))
 
     def lift_state(self, name: str, dest: str) -> None:
         lf = self.lift
-        self.s.put(self.lift_key, wire.ser(T["rmf_lift_msgs/msg/LiftState"](
+        self.put(self.s, self.lift_key, wire.ser(T["rmf_lift_msgs/msg/LiftState"](
             lift_time=stamp(time.time_ns()), lift_name=name, available_floors=["L1", "L2", "L3"],
             current_floor=lf["floor"], destination_floor=dest, door_state=lf["door"], motion_state=lf["motion"],
             available_modes=np.array([1, 2], dtype=np.uint8), current_mode=2, session_id=lf["session"]),
-            "rmf_lift_msgs/msg/LiftState"), attachment=self.att())
+            "rmf_lift_msgs/msg/LiftState"))
 
     def on_lift(self, sample: Any) -> None:
         r = wire.de(sample.payload.to_bytes(), "rmf_lift_msgs/msg/LiftRequest")
@@ -232,6 +246,8 @@ class Robot:
                     g["status"] = 6  # aborted: the robot goes down
         for t in self.threads:
             t.join(10)
+        with self.io:
+            self.closed = True
         for h in reversed(self.h):
             h.undeclare()
         self.pose_pub.undeclare()
