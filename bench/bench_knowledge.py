@@ -9,18 +9,22 @@ Per site size (the paper's map, generated 10x and 100x maps):
   (working leaf places with geometry, connections, containment, untraversable places, objects) on
   our store (Oxigraph), and the same queries on rdflib (`rdflib_bundle_ms`) over the same triples;
 - `update_ms`: one typed map update end to end (validate, reason, commit to the store);
+- `gc_pauses`: the collector's longest pause and the update / on-demand p90 and p99 in one
+  process (no bus), with Python's default collector and with the service's `gcpolicy`;
 against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import statistics
 import time
 from typing import Any
 
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
+from services.knowledge import gcpolicy
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.ondemand import InfoCache, build_ondemand
@@ -100,11 +104,62 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
     return row
 
 
+def _pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    return round(xs[min(len(xs) - 1, int(q * len(xs)))], 2)
+
+
+def pauses(site: str, rounds: int) -> dict[str, Any]:
+    """In one process, a map update then a robot's on-demand database per round (robots in turn),
+    first with the collector as Python leaves it, then with the service's policy (`gcpolicy`:
+    the loaded map frozen, each request's survivors frozen after a young collection). Both phases
+    start warm (support counts built, each robot's database built once); the longest collector
+    pause and the p90/p99 of each call are reported side by side."""
+    core = KnowledgeCore(resolve_site(site).turtle, site_name=site)
+    doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
+    robots = core.robots()
+    state = [DoorState.OPEN]
+
+    def one_round(i: int, upd: list[float], od: list[float]) -> None:
+        state[0] = DoorState.CLOSED if state[0] is DoorState.OPEN else DoorState.OPEN
+        t = time.perf_counter()
+        core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=v.local(doors[i % len(doors)]),
+                                                state=state[0]),)))
+        upd.append((time.perf_counter() - t) * 1e3)
+        t = time.perf_counter()
+        core.ondemand(robots[i % len(robots)])
+        od.append((time.perf_counter() - t) * 1e3)
+
+    for i in range(len(robots)):  # warm: the support counts, every robot's first database
+        one_round(i, [], [])
+    out: dict[str, Any] = {"site": site, "rounds": rounds, "tracked_objects_before": len(gc.get_objects())}
+    for phase in ("collector_default", "gcpolicy"):
+        if phase == "gcpolicy":
+            gcpolicy.freeze_loaded()
+        upd: list[float] = []
+        od: list[float] = []
+        with gcpolicy.PauseMeter() as meter:
+            for i in range(rounds):
+                one_round(i, upd, od)
+                if phase == "gcpolicy":
+                    gcpolicy.settle()
+        t = time.perf_counter()
+        gc.collect()  # what a full collection costs whenever one comes due (every ~400k new survivors)
+        full_ms = (time.perf_counter() - t) * 1e3
+        out[phase] = {"full_collection_ms": round(full_ms, 1), "update_p90_ms": _pct(upd, 0.9), "update_p99_ms": _pct(upd, 0.99),
+                      "ondemand_p90_ms": _pct(od, 0.9), "ondemand_p99_ms": _pct(od, 0.99),
+                      "longest_gc_pause_ms": round(meter.longest_ms(), 2), "gc_runs": len(meter.pauses),
+                      "gen2_runs": sum(1 for g, _ms in meter.pauses if g == 2)}
+    gc.unfreeze()  # the benchmarks after this one run with the collector as Python leaves it
+    return out
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {}
     sizes = ["paper", "x10"] if quick else ["paper", "x10", "x100"]
     for size in sizes:
         out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
+    out["gc_pauses"] = pauses("x10" if quick else "x100", 40 if quick else 120)
     return out
 
 

@@ -19,6 +19,7 @@ from typing import Any
 from schemas import Keys, ServiceInfo
 from services.common.bus import Handler, Publisher, Reply, Request, call, serve, serve_info
 
+from . import gcpolicy
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
 from .reader_worker import Commit
@@ -65,6 +66,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         core.on_commit = pending.append  # called only under write_lock: every change is a write
         pool.start(core.revision)
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
+        gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -80,7 +82,9 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                 reply = call(handler, req)
                 commits = list(pending)
                 pending.clear()
-                return reply, pool.commit(commits)
+                seq = pool.commit(commits)
+                gcpolicy.settle()
+                return reply, seq
 
         def read(handler: Handler, req: Request) -> tuple[Reply, int]:
             numbered.seq = 0  # refused before it reached a reader: changes nothing, needs no number

@@ -1,0 +1,58 @@
+"""Keep the cyclic garbage collector's pauses independent of the map's size.
+
+The materialised map is a million-odd acyclic tuples, sets and dicts that live as long as the
+process. Left in the collector's oldest generation, every full collection walks all of them
+(0.85–1.1 s at the generated 100x site) and finds nothing. `freeze_loaded()` moves them to the
+permanent generation once they are built; `settle()` does the same after each state-changing
+request for what that request kept (an on-demand database, the changed facts), after a
+collection of the young generations so that garbage made by the request is not frozen with it.
+A frozen object is still freed by reference counting when the last reference goes; only a
+reference cycle among frozen objects would outlive its use, and the map's records hold none.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+__all__ = ["freeze_loaded", "settle", "PauseMeter"]
+
+
+def freeze_loaded() -> None:
+    """After loading: one full collection (what loading left behind), then freeze the rest."""
+    gc.collect()
+    gc.freeze()
+
+
+def settle() -> None:
+    """After a request that may have kept many new objects: collect the young generations (cheap:
+    only what is not frozen), then freeze what survived."""
+    gc.collect(1)
+    gc.freeze()
+
+
+@dataclass
+class PauseMeter:
+    """The collector's pauses while installed (`with PauseMeter() as m:`), in ms per generation."""
+
+    clock: Callable[[], float] = time.perf_counter
+    pauses: list[tuple[int, float]] = field(default_factory=list)
+    _start: float = 0.0
+
+    def _callback(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._start = self.clock()
+        else:
+            self.pauses.append((info["generation"], (self.clock() - self._start) * 1e3))
+
+    def __enter__(self) -> PauseMeter:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        gc.callbacks.remove(self._callback)
+
+    def longest_ms(self) -> float:
+        return max((ms for _g, ms in self.pauses), default=0.0)
