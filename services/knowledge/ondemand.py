@@ -6,6 +6,7 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from schemas import DoorState, ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind, TosmError
@@ -78,7 +79,7 @@ def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[s
 class InfoCache:
     """Per-individual PlaceInfo/ObjectInfo records, edge and connection lists, reused across robots
     and revisions; the core drops the entries of every subject an update touches. Each robot's
-    scope (`robot_scope`) and per-member relationship counts are kept too, until an update changes
+    scope (`robot_scope`) and its database as last built (`_View`) are kept too, until an update changes
     what a scope is made of (`drop_scopes`: types, containment, working area, connections)."""
 
     def __init__(self) -> None:
@@ -89,7 +90,7 @@ class InfoCache:
         self.specific: dict[frozenset[str], tuple[str, ...]] = {}  # _most_specific per set of classes
         # robot -> (leaves, places, objects, places by name, objects by name)
         self.scopes: dict[str, tuple[set[str], set[str], set[str], list[str], list[str]]] = {}
-        self.rel: dict[str, dict[str, int]] = {}  # robot -> member -> its relationships inside the scope
+        self.views: dict[str, _View] = {}  # robot -> its database as last built (see `_View`)
 
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
@@ -97,13 +98,12 @@ class InfoCache:
             self.objects.pop(s, None)
             self.edges.pop(s, None)
             self.links.pop(s, None)
-        for counts in self.rel.values():
-            for s in subjects:
-                counts.pop(s, None)
+        for view in self.views.values():
+            view.dirty |= subjects
 
     def drop_scopes(self) -> None:
         self.scopes.clear()
-        self.rel.clear()
+        self.views.clear()
 
     def clear(self) -> None:
         self.specific.clear()  # a SPARQL Update may change the T-box
@@ -182,19 +182,25 @@ def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:
     return tuple(o for p, objs in facts.predicates(s).items() if p != v.RDF_TYPE for o in objs if isinstance(o, str))
 
 
-def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None,
-                   why: Callable[[Triple], str | None] | None = None) -> OnDemandDatabase:
-    """The robot's on-demand database; `why` names what derived an inferred fact (the reasoner's
-    rule label), for `can_not_go_through_why` (None: not known, every entry "asserted")."""
-    cache = cache if cache is not None else InfoCache()
-    r = v.iri(robot)
-    if not facts.has_type(r, v.ROBOT):
-        known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
-        raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
-    scope = cache.scopes.get(robot)
-    if scope is None:
-        lv, pl, ob = robot_scope(facts, robot)
-        scope = cache.scopes[robot] = (lv, pl, ob, sorted(pl, key=v.local), sorted(ob, key=v.local))
+@dataclasses.dataclass
+class _View:
+    """One robot's database as last built, kept with its scope: the next build re-reads only the
+    members an update touched since (`dirty`), so its cost follows the change, not the map."""
+
+    places: list[PlaceInfo]
+    place_at: dict[str, int]
+    objects: list[ObjectInfo]
+    object_at: dict[str, int]
+    connections: tuple[tuple[str, str], ...]
+    can_working_at: tuple[str, ...]
+    asserted_work: tuple[str, ...]
+    rel: dict[str, int]  # member -> its relationships inside the scope
+    rel_total: int
+    dirty: set[str] = dataclasses.field(default_factory=set)
+
+
+def _view(facts: FactIndex, r: str, scope: tuple[set[str], set[str], set[str], list[str], list[str]],
+          cache: InfoCache) -> _View:
     leaves, places, objects, places_by_name, objects_by_name = scope
     place_infos = []
     for p in places_by_name:  # by name, as schemas.ondemand.patch orders them
@@ -218,23 +224,71 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         for q, pair in links:
             if q in places:
                 connections.add(pair)
-    asserted_work = sorted(v.local(x) for x in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(x, str))
+    members = places | objects | {r}
+    rel = {s: _relationships(facts, s, members, cache) for s in members}
+    return _View(places=place_infos, place_at={p: i for i, p in enumerate(places_by_name)},
+                 objects=object_infos, object_at={o: i for i, o in enumerate(objects_by_name)},
+                 connections=tuple(sorted(connections)),
+                 can_working_at=tuple(sorted(v.local(x) for x in leaves)),
+                 asserted_work=tuple(sorted(v.local(x) for x in facts.asserted_objects(r, v.CAN_WORKING_AT)
+                                            if isinstance(x, str))),
+                 rel=rel, rel_total=sum(rel.values()))
+
+
+def _relationships(facts: FactIndex, s: str, members: set[str], cache: InfoCache) -> int:
+    edges = cache.edges.get(s)
+    if edges is None:
+        edges = cache.edges[s] = _edges(facts, s)
+    return sum(1 for o in edges if o in members)
+
+
+def _refresh(facts: FactIndex, view: _View, members: set[str], cache: InfoCache) -> None:
+    """Re-read the touched members of a kept view (its scope is unchanged: `drop_scopes` would
+    have dropped it otherwise)."""
+    for s in view.dirty:
+        i = view.place_at.get(s)
+        if i is not None:
+            info = cache.places.get(s)
+            if info is None:
+                info = cache.places[s] = _place_info(facts, s, cache.specific)
+            view.places[i] = info
+        j = view.object_at.get(s)
+        if j is not None:
+            oinfo = cache.objects.get(s)
+            if oinfo is None:
+                oinfo = cache.objects[s] = _object_info(facts, s, cache.specific)
+            view.objects[j] = oinfo
+        old = view.rel.get(s)
+        if old is not None:
+            n = view.rel[s] = _relationships(facts, s, members, cache)
+            view.rel_total += n - old
+    view.dirty.clear()
+
+
+def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None,
+                   why: Callable[[Triple], str | None] | None = None) -> OnDemandDatabase:
+    """The robot's on-demand database; `why` names what derived an inferred fact (the reasoner's
+    rule label), for `can_not_go_through_why` (None: not known, every entry "asserted")."""
+    cache = cache if cache is not None else InfoCache()
+    r = v.iri(robot)
+    if not facts.has_type(r, v.ROBOT):
+        known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
+        raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
+    scope = cache.scopes.get(robot)
+    if scope is None:
+        lv, pl, ob = robot_scope(facts, robot)
+        scope = cache.scopes[robot] = (lv, pl, ob, sorted(pl, key=v.local), sorted(ob, key=v.local))
+    leaves, places, objects = scope[0], scope[1], scope[2]
+    view = cache.views.get(robot)
+    if view is None:
+        view = cache.views[robot] = _view(facts, r, scope, cache)
+    elif view.dirty:
+        _refresh(facts, view, places | objects | {r}, cache)
     cngt = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_GO_THROUGH) if x in leaves)
     cnrip = sorted(v.local(x) for x in facts.iris(r, v.CAN_NOT_ROTATE_IN_PLACE))
     located = sorted(v.local(x) for x in facts.iris(r, v.IS_LOCATED_AT))
     velocity = _float(facts, r, v.VELOCITY)
     manip = facts.value(r, v.HAS_MANIPULATOR)
-    members = places | objects | {r}
-    counts = cache.rel.setdefault(robot, {})
-    rel = 0
-    for s in members:
-        n = counts.get(s)
-        if n is None:
-            edges = cache.edges.get(s)
-            if edges is None:
-                edges = cache.edges[s] = _edges(facts, s)
-            n = counts[s] = sum(1 for o in edges if o in members)
-        rel += n
     return OnDemandDatabase(
         robot=robot,
         robot_classes=_most_specific(facts, facts.types(r)),
@@ -245,14 +299,14 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         can_climb_stairs=facts.value(r, v.CAN_CLIMB_STAIRS) is True,
         assigned_at=_float(facts, r, v.ASSIGNED_TASK_AT),
         located_at=located[0] if located else None,
-        can_working_at_asserted=tuple(asserted_work),
-        can_working_at=tuple(sorted(v.local(x) for x in leaves)),
+        can_working_at_asserted=view.asserted_work,
+        can_working_at=view.can_working_at,
         can_not_go_through=tuple(cngt),
         can_not_go_through_why=tuple((p, (why((r, v.CAN_NOT_GO_THROUGH, v.iri(p))) if why else None) or "asserted")
                                      for p in cngt),
         can_not_rotate_in_place=tuple(cnrip),
-        places=tuple(place_infos),
-        objects=tuple(object_infos),
-        connections=tuple(sorted(connections)),
-        relationships=rel,
+        places=tuple(view.places),
+        objects=tuple(view.objects),
+        connections=view.connections,
+        relationships=view.rel_total,
     )

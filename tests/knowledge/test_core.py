@@ -233,3 +233,21 @@ def test_a_delta_refuses_a_base_it_was_not_made_from(core: KnowledgeCore) -> Non
     stale = core.ondemand("kirobot1")
     with pytest.raises(TosmError):
         patch(stale, d)  # already at the delta's revision: base revision differs
+
+
+def test_kept_databases_stay_fresh_across_what_if_builds(core: KnowledgeCore) -> None:
+    """A database for a hypothetical task time is built on a changed map and undone: the kept
+    databases re-read what it touched, so the next real answer is a fresh build's."""
+    from services.knowledge.ondemand import build_ondemand
+
+    robots = core.robots()
+    for ch in (MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.CLOSED),
+               MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
+               MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=9.0)):
+        for r in robots:
+            core.ondemand(r)
+            what_if = core.ondemand(r, assigned_at=23.5)
+            assert what_if.assigned_at == 23.5
+        core.apply(MapUpdate(changes=(ch,)))
+        for r in robots:
+            assert core.ondemand(r) == build_ondemand(core.facts, r, core.revision, why=core.rule_of), (ch.kind, r)
