@@ -85,6 +85,7 @@ class Reasoner:
                 _check_triple(t)  # the slow, exact test (subclasses pass); it raises on anything else
         self._asserted.update(abox)
         conflicts = self._materialise(self._asserted)
+        self._program.replan_backward(written, self._fanout())
         if conflicts:
             raise InconsistentOntologyError(
                 f"the asserted facts are inconsistent: {conflicts[0].reason}"
@@ -298,6 +299,20 @@ class Reasoner:
             with _gc_paused():
                 self._support = self._count_support()
         return self._support
+
+    def _fanout(self) -> dict[tuple[str, bool], float]:
+        """The average number of objects per subject (True) and subjects per object (False) of each
+        indexed predicate, for ordering the re-derivation plans."""
+        out: dict[tuple[str, bool], float] = {}
+        for known_s, table in ((True, self._index.ps), (False, self._index.po)):
+            for p, d in table.items():
+                out[(p, known_s)] = sum(map(len, d.values())) / len(d) if d else 0.0
+        ps_preds, po_preds = self._index.indexed()
+        for p in ps_preds:
+            out.setdefault((p, True), 0.0)
+        for p in po_preds:
+            out.setdefault((p, False), 0.0)
+        return out
 
     def _count_support(self) -> dict[Triple, int]:
         """`_count(t, +1)` for every asserted fact at once, grouped by key."""

@@ -39,6 +39,10 @@ class Index:
         self.po: dict[str, dict[Any, set[Any]]] = {}
         self._ps_preds, self._po_preds = ps_preds, po_preds
 
+    def indexed(self) -> tuple[frozenset[str], frozenset[str]]:
+        """The predicates with a subject index and those with an object index."""
+        return self._ps_preds, self._po_preds
+
     def add(self, t: Triple) -> None:
         s, p, o = t
         self.facts.add(t)
@@ -211,7 +215,15 @@ def _run(index: Index, steps: tuple[Any, ...], i: int, env: list[Any], out: tupl
     return False
 
 
-def compile_plan(start: Atom, atoms: Iterable[Atom], builtins: Iterable[Builtin], out: Iterable[Atom]) -> Plan:
+#: The expected number of values a lookup yields: (predicate, subject known?) -> average fan-out;
+#: a lookup missing from it has no index to use.
+Fanout = dict[tuple[str, bool], float]
+
+
+def compile_plan(start: Atom, atoms: Iterable[Atom], builtins: Iterable[Builtin], out: Iterable[Atom],
+                 fanout: Fanout | None = None) -> Plan:
+    """`fanout` breaks ties between equally bound atoms by the facts' average fan-out (without it:
+    the rule's own order)."""
     slots: dict[Var, int] = {}
 
     def slot(v: Var) -> int:
@@ -254,9 +266,18 @@ def compile_plan(start: Atom, atoms: Iterable[Atom], builtins: Iterable[Builtin]
             return 1 if a.p == RDF_TYPE else 2  # a constant value (true) or a class: many subjects
         return 0
 
+    def cost(a: Atom) -> float:
+        if fanout is None:
+            return 0.0
+        s_known = not isinstance(a.s, Var) or a.s in bound
+        o_known = not isinstance(a.o, Var) or a.o in bound
+        if s_known and o_known:
+            return 0.0
+        return fanout.get((a.p, s_known), float("inf"))
+
     ready_tests()
     while todo_atoms:
-        best = max(todo_atoms, key=score)  # first among equals: the rule's own order
+        best = max(todo_atoms, key=lambda a: (score(a), -cost(a)))  # first among equals: the rule's order
         todo_atoms.remove(best)
         s_m = mode(best.s)
         if isinstance(best.s, Var):
@@ -317,6 +338,16 @@ class Program:
             for i, a in enumerate(c.body):
                 rest = c.body[:i] + c.body[i + 1:]
                 self.checks.setdefault(_atom_key(a), []).append(Trigger(c, compile_plan(a, rest, c.builtins, c.body)))
+
+    def replan_backward(self, rules: Iterable[Rule], fanout: Fanout) -> None:
+        """Re-derivation plans ordered by the facts' fan-out, once the facts are known: a head
+        canWorkingAt(r, lp) is re-derived from lp's few containers, not from the robot's
+        thousands of places (Rule 1 on a campus). Only lookups some plan already uses are taken."""
+        self.backward = {}
+        for r in rules:
+            for h in r.head:
+                self.backward.setdefault(_atom_key(h), []).append(
+                    Trigger(r, compile_plan(h, r.body, r.builtins, r.body, fanout)))
 
     def lookups(self) -> tuple[set[str], set[str]]:
         """Predicates whose subject index / object index some plan step uses."""
