@@ -4,14 +4,17 @@
 
 Per site size (the paper's map, generated 10x and 100x maps):
 - `ondemand_cold_ms`: the robot's on-demand database built from scratch (no cached records);
-- `ondemand_ms`: after a map update touching another part of the map (what a planner sees);
+- `ondemand_ms`: after a map update touching another part of the map (what a planner sees; the
+  robot's kept database re-reads what the update touched: warm caches, not a build);
 - `sparql_bundle_ms`: the paper's way — the on-demand knowledge as five SPARQL queries
   (working leaf places with geometry, connections, containment, untraversable places, objects) on
   our store (Oxigraph), and the same queries on rdflib (`rdflib_bundle_ms`) over the same triples;
 - `update_ms`: one typed map update end to end (validate, reason, commit to the store);
 - `gc_pauses`: the collector's longest pause and the update / on-demand p90 and p99 in one
   process (no bus), with Python's default collector and with the service's `gcpolicy`;
-against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map.
+against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map, one ratio per
+scope of ours (from nothing, after an update with warm caches, the SPARQL bundle). All in one
+process, no bus.
 """
 
 from __future__ import annotations
@@ -99,8 +102,13 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
         row["rdflib_bundle_ms"] = round(_median_ms(lambda: [list(g.query(q)) for q in queries], n), 1)
         row["rdflib_over_ours"] = round(row["rdflib_bundle_ms"] / row["sparql_bundle_ms"], 1)
     if site == "paper":
+        # the paper's 122-348 ms is one on-demand SPARQL query on its store (section 5.3); each ratio
+        # names our side's scope: a database from nothing, one after an update with warm caches,
+        # and the same knowledge as five SPARQL queries on our store
         row["paper_query_ms"] = [122, 348]
-        row["paper_over_ours"] = round(122 / row["ondemand_ms"], 1)
+        row["paper_over_ours_from_nothing"] = round(122 / row["ondemand_cold_ms"], 1)
+        row["paper_over_ours_after_update_warm"] = round(122 / row["ondemand_ms"], 1)
+        row["paper_over_ours_sparql_bundle"] = round(122 / row["sparql_bundle_ms"], 1)
     return row
 
 
@@ -163,12 +171,42 @@ def run(quick: bool = False) -> dict[str, Any]:
     return out
 
 
+def report(res: dict[str, Any]) -> str:
+    """The figures with the scope of each, for REPORT.md."""
+    lines = ["in one process, no bus; median ms"]
+    for size, row in res.items():
+        if size == "gc_pauses":
+            continue
+        line = (f"{size}: {row['asserted']} asserted, {row['inferred']} inferred, load {row['load_s']} s; on-demand "
+                f"from nothing {row['ondemand_cold_ms']} ms, after an update (warm caches) {row['ondemand_ms']} ms; "
+                f"SPARQL bundle {row['sparql_bundle_ms']} ms")
+        if "rdflib_bundle_ms" in row:
+            line += f" (rdflib, same queries and rows: {row['rdflib_bundle_ms']} ms, x{row['rdflib_over_ours']})"
+        line += f"; update {row['update_ms']} ms"
+        lines.append(line)
+        if "paper_over_ours_from_nothing" in row:
+            lines.append(f"    paper's 122 ms per query over ours: from nothing x{row['paper_over_ours_from_nothing']}, "
+                         f"after an update with warm caches x{row['paper_over_ours_after_update_warm']}, "
+                         f"SPARQL bundle x{row['paper_over_ours_sparql_bundle']}")
+    g = res.get("gc_pauses")
+    if g:
+        lines.append(f"collector pauses on {g['site']} ({g['rounds']} rounds of update + on-demand, one process; "
+                     f"{g['tracked_objects_before']} tracked objects):")
+        for phase in ("collector_default", "gcpolicy"):
+            x = g[phase]
+            lines.append(f"    {phase}: full collection {x['full_collection_ms']} ms, longest pause "
+                         f"{x['longest_gc_pause_ms']} ms; update p90/p99 {x['update_p90_ms']}/{x['update_p99_ms']} ms, "
+                         f"on-demand p90/p99 {x['ondemand_p90_ms']}/{x['ondemand_p99_ms']} ms")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    for size, row in run(args.quick).items():
-        print(f"{size:<6} {json.dumps(row)}")
+    res = run(args.quick)
+    print(report(res))
+    print(json.dumps(res))
 
 
 if __name__ == "__main__":

@@ -5,8 +5,10 @@
 Each replica's queryable is declared `complete`, and a `get` with the default target
 (`QueryTarget.BEST_MATCHING`) goes to one complete queryable only, so each request is answered
 once: the bench asks with `ConsolidationMode.NONE`, which would show a second answer, and counts
-requests with zero or several replies as errors. Reports throughput, p50/p99 latency, errors and
-how the requests spread over the replicas (by replier zid).
+requests with zero or several replies as errors. Reports throughput (all replies, and solved plans
+only: a refusal is cheap), p50/p99 latency, errors and how the requests spread over the replicas
+(by replier zid). The clients are threads of this one process on one Zenoh session, and the tasks
+are guidance only: outside client processes with mixed solvable tasks get fewer plans per second.
 """
 
 from __future__ import annotations
@@ -96,14 +98,22 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
         out["p50_over_one_robot"] = round(out["p50_ms"] / base["p50_ms"], 2)
     out.update(replicas=replicas, exit_codes=site.exit_codes,
                each_answered_once=out["errors"].get("answered_more_than_once", 0) == 0)
+    answered = sum(out["statuses"].values())
+    refused = sum(n for st, n in out["statuses"].items() if not st.startswith("solved"))
+    out["refused_share"] = round(refused / answered, 3) if answered else None
+    out["solved_per_s"] = round((answered - refused) / out["seconds"], 1) if out["seconds"] else None
+    out["scope"] = (f"clients: {out['clients']} threads of one bench process on one Zenoh session; planners: "
+                    f"{replicas} processes; guidance tasks only (random robot/goal pairs, some refused)")
     return out
 
 
 def report(res: dict[str, Any]) -> str:
     """The figures of a run, for bench/report/REPORT.md."""
     return "\n".join([
+        f"scope: {res.get('scope')}",
         f"{res['replicas']} planner replicas, {res['clients']} robots asking back to back for {res['seconds']} s",
-        f"answered {res['answered']}: {res['throughput_per_s']} plans/s, p50 {res['p50_ms']} ms, "
+        f"answered {res['answered']}: {res['throughput_per_s']} replies/s of which solved {res.get('solved_per_s')}/s "
+        f"(refused share {res.get('refused_share')}), p50 {res['p50_ms']} ms, "
         f"p99 {res['p99_ms']} ms, mean {res['mean_ms']} ms",
         f"errors: {res['error_count']} {res['errors']}; each request answered once: {res['each_answered_once']}",
         f"against one robot alone (same run): {res.get('baseline_one_robot')}; throughput x"

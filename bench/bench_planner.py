@@ -4,7 +4,8 @@
 
 Sites are `services.planner.synthetic.synthetic_db` of growing size (the lead adds the paper's
 scenarios). For each site and task: planning time of each back-end (median of runs), plan
-durations, and the ratios time(peer)/time(tosm) and duration(peer)/duration(tosm) for each peer
+durations, and the ratios request(peer)/request(tosm) (the whole `plan` call on both sides:
+query, problem, the back-end, validation) and duration(peer)/duration(tosm) for each peer
 (tosm is optimal except large patrols, where its lower bound is reported). Kairos plans our
 temporal PDDL and is skipped above `kairos_max_places` (its grounding grows fast); Fast Downward
 (lama-first on the cost compilation, `services/planner/classical.py`) runs as a subprocess with
@@ -89,22 +90,29 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
                     if fd_missing:
                         row[be] = {"status": "unavailable", "reason": fd_missing}
                     continue
-                runs, reply = [], None
+                runs, whole, reply = [], [], None
                 for _ in range(1 if be != "tosm" and not quick else repeats):
+                    t0 = time.perf_counter()
                     reply = (fd_core if be == "fast-downward" else core).plan(
                         PlanRequest(**{**req.__dict__, "backend": be}))
+                    whole.append((time.perf_counter() - t0) * 1e3)
                     runs.append(reply.timings_ms or {})
                 assert reply is not None
                 row[be] = {"status": reply.status.value, "duration_s": reply.duration,
                            "behaviors": len(reply.behaviors), "valid": reply.pddl_valid,
                            "lower_bound": reply.lower_bound,
                            **({"reason": reply.reason[:200]} if not reply.pddl_valid else {}),
+                           "request_ms": round(statistics.median(whole), 3),
                            **{f"{k}_ms": round(statistics.median(t[k] for t in runs), 3) for k in runs[0]}}
             for be, short in PEERS.items():
                 peer = row.get(be)
-                if not peer or not peer.get("valid") or row["tosm"]["planning_ms"] <= 0:
+                if not peer or not peer.get("valid") or row["tosm"]["request_ms"] <= 0:
                     continue
-                row[f"time_ratio_{short}_over_tosm"] = round(peer["planning_ms"] / row["tosm"]["planning_ms"], 2)
+                # whole request over whole request, the same problem: query, problem, the back-end's
+                # whole run (a Fast Downward subprocess: translate and search), validation. The
+                # back-ends' own search steps are not comparable: ours is `planning_ms`, theirs
+                # includes parsing and grounding, so no ratio is made of them.
+                row[f"request_ratio_{short}_over_tosm"] = round(peer["request_ms"] / row["tosm"]["request_ms"], 2)
                 if row["tosm"]["duration_s"]:
                     row[f"duration_ratio_{short}_over_tosm"] = round(peer["duration_s"] / row["tosm"]["duration_s"], 4)
             out[f"{size}/{name}"] = row
@@ -140,8 +148,9 @@ def report(res: dict[str, Any]) -> str:
     lines = []
     for key, row in res.items():
         t = row["tosm"]
-        line = (f"{key:28s} {row['places']:6d} places  tosm {t['planning_ms']:9.2f} ms (problem {t['problem_ms']:8.2f}, "
-                f"valid {t['validation_ms']:7.2f}) {t['duration_s']:9.1f} s {t['status']}")
+        line = (f"{key:28s} {row['places']:6d} places  tosm request {t['request_ms']:9.2f} ms (search "
+                f"{t['planning_ms']:8.2f}, problem {t['problem_ms']:8.2f}, valid {t['validation_ms']:7.2f}) "
+                f"{t['duration_s']:9.1f} s {t['status']}")
         if "after_map_change_ms" in t:
             line += f"; whole request after a map change {t['after_map_change_ms']:.1f} ms"
         for be, short in PEERS.items():
@@ -151,8 +160,9 @@ def report(res: dict[str, Any]) -> str:
             if not p["valid"]:
                 line += f" | {short} {p['status']}: {p.get('reason', '')[:60]}"
                 continue
-            line += (f" | {short} {p['planning_ms']:9.2f} ms {p['duration_s']:9.1f} s "
-                     f"x{row.get(f'time_ratio_{short}_over_tosm', float('nan'))} time, "
+            line += (f" | {short} request {p['request_ms']:9.2f} ms (its whole run {p['planning_ms']:9.2f}) "
+                     f"{p['duration_s']:9.1f} s x{row.get(f'request_ratio_{short}_over_tosm', float('nan'))} "
+                     "request time, "
                      f"x{row.get(f'duration_ratio_{short}_over_tosm', float('nan'))} duration")
         lines.append(line)
     missing = next((r["fast-downward"]["reason"] for r in res.values()

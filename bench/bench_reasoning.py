@@ -35,6 +35,7 @@ from services.knowledge.vocab import (
 PAPER_MS = 1346.0
 TARGET_MATERIALISE_MS = 20.0
 TARGET_UPDATE_MS = 1.0
+TARGET_LEAF_RATIO = 5.0  # the leaf-place move at 100x costs less than 5x its cost at 1x
 TBOX = Path(__file__).resolve().parents[1] / "services" / "knowledge" / "ontology" / "tosm.ttl"
 
 
@@ -121,22 +122,37 @@ def run(quick: bool = False) -> dict[str, Any]:
             entry["only_ours"], entry["only_pellet"] = len(ours - run_.facts), len(run_.facts - ours)
         pellet.append(entry)
     out["pellet"] = pellet
+    leaf = "leaf place leaves its floor (closure + Rule 1)"
+    by_site = {x["site"]: x["updates"].get(leaf, {}).get("median_ms") for x in out["sites"]}
+    big = "x100" if by_site.get("x100") else "x10"
+    if by_site.get("paper") and by_site.get(big):
+        out["leaf_move"] = {"site": big, "ratio_over_paper": round(by_site[big] / by_site["paper"], 2),
+                            "target_ratio": TARGET_LEAF_RATIO}
     return out
 
 
 def _report(res: dict[str, Any]) -> str:
     lines = ["Reasoning benchmark (median wall ms)", ""]
     pellet_ms = {p["site"]: p["seconds"] * 1e3 for p in res["pellet"] if p["status"] == "ok"}
+    lines.insert(1, "ours: in process, the Reasoner built from parsed triples (parsing apart); Pellet here: a child "
+                    "process (JVM start, load, reason), set against our parse + materialise; the paper's Pellet: "
+                    "its published figure, another machine")
     for s in res["sites"]:
         mat = s["materialise_ms"]
-        vs = f", Pellet {pellet_ms[s['site']]:.0f} ms here = {pellet_ms[s['site']] / mat:.0f}x" if s["site"] in pellet_ms else ""
+        whole = mat + s["parse_ms"]
+        vs = (f", Pellet's child process here {pellet_ms[s['site']]:.0f} ms over our parse + materialise "
+              f"{whole:.0f} ms = {pellet_ms[s['site']] / whole:.0f}x") if s["site"] in pellet_ms else ""
         ok = "" if s["site"] != "paper" else f"  [target < {TARGET_MATERIALISE_MS:.0f} ms: {'met' if mat < TARGET_MATERIALISE_MS else 'MISSED'}]"
         lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms "
-                     f"(paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}; first update "
+                     f"(the paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}; first update "
                      f"{s.get('first_update_ms', float('nan')):.2f} ms (builds the support counts)")
         for label, u in s["updates"].items():
             flag = "" if s["site"] != "paper" else f"  [target < {TARGET_UPDATE_MS:g} ms: {'met' if u['median_ms'] < TARGET_UPDATE_MS else 'MISSED'}]"
             lines.append(f"    update {label}: {u['median_ms']:.3f} ms ({u['inferred_changed']} inferred facts change){flag}")
+    lm = res.get("leaf_move")
+    if lm:
+        lines.append(f"leaf-place move on {lm['site']} over the paper map: x{lm['ratio_over_paper']} "
+                     f"[target < {lm['target_ratio']:g}x: {'met' if lm['ratio_over_paper'] < lm['target_ratio'] else 'MISSED'}]")
     lines.append("")
     for p in res["pellet"]:
         extra = f", closure equal to ours: {p.get('closure_equal')}" if "closure_equal" in p else ""

@@ -2,12 +2,17 @@
 
     python -m bench.bench_scenarios [--quick]
 
-Three measurements per scenario, all in this run:
-- the planner core in-process: on-demand query, problem generation, planning, validation (median);
+Measurements per scenario, all in this run:
+- the planner core in-process, warm: on-demand query (a cache hit), problem generation, planning,
+  validation and the whole `plan` call (median);
+- in-process from nothing: the on-demand database built with no cached records, and a whole plan
+  by a fresh planner (no model, statics or graph kept);
 - the whole request over Zenoh on loopback (client -> planner queryable -> knowledge on-demand ->
   reply), warm (the planner holds the robot's on-demand database of this revision) and cold (right
   after a map change, so the database is fetched again), median and p90;
-- Kairos on the same PDDL (`backend="kairos"`): time and plan duration against ours.
+- Kairos on the same PDDL (`backend="kairos"`): its whole request in process against ours (the
+  same scope on both sides), and its plan's duration against ours;
+- the paper's whole task (Figure 9) over our whole request over Zenoh, warm and cold.
 The paper's pipeline (Pellet, SPARQL, POPF) took 746–1426 ms per task (Figure 9).
 """
 
@@ -27,6 +32,7 @@ from schemas import (
     Keys,
     MapChange,
     MapUpdate,
+    OnDemandDatabase,
     PlanReply,
     PlanRequest,
     TaskKind,
@@ -60,13 +66,40 @@ def _bus_plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
 
 
 def _in_process(core: PlannerCore, sc: Scenario, repeats: int) -> dict[str, Any]:
+    """Warm (the planner holds this revision's database and model: `query` is a cache hit) medians
+    of each step and of the whole `plan` call."""
     parts: dict[str, list[float]] = {}
     reply = core.plan(sc.request)
+    whole = []
     for _ in range(repeats):
+        t0 = time.perf_counter()
         reply = core.plan(sc.request)
+        whole.append((time.perf_counter() - t0) * 1e3)
         for k, v in (reply.timings_ms or {}).items():
             parts.setdefault(k, []).append(v)
-    return {"reply": reply, **{k: statistics.median(v) for k, v in parts.items()}}
+    return {"reply": reply, "request": statistics.median(whole), **{k: statistics.median(v) for k, v in parts.items()}}
+
+
+def _from_nothing(kc: KnowledgeCore, sc: Scenario, repeats: int) -> dict[str, float]:
+    """Cold, in process: the robot's on-demand database built with no cached records, and a whole
+    plan by a fresh planner on a fresh database (no model, statics or graph kept)."""
+    from services.knowledge.ondemand import InfoCache, build_ondemand
+
+    robot = sc.request.robot
+    query, whole = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        db = build_ondemand(kc.facts, robot, kc.revision, InfoCache(), kc.rule_of)
+        query.append((time.perf_counter() - t0) * 1e3)
+        def held(_robot: str, _at: float | None, db: OnDemandDatabase = db) -> OnDemandDatabase:
+            return db
+
+        fresh = PlannerCore(ondemand=held)
+        t0 = time.perf_counter()
+        fresh.plan(sc.request)
+        whole.append((time.perf_counter() - t0) * 1e3)
+    return {"query_from_nothing_ms": round(statistics.median(query), 2),
+            "request_fresh_planner_ms": round(statistics.median(whole), 2)}
 
 
 def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
@@ -81,15 +114,17 @@ def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
                                "duration_s": round(reply.duration, 1), "status": reply.status.value,
                                "paper_behaviors": sc.paper_behaviors, "paper_duration_s": sc.paper_duration,
                                "paper_ms": sc.paper_ms,
-                               **{f"{k}_ms": round(v, 3) for k, v in ip.items()}}
+                               **{f"{k}_ms": round(v, 3) for k, v in ip.items()},
+                               **_from_nothing(kc, sc, max(3, repeats // 3))}
         if reply.lower_bound:
             row["gap_to_lower_bound_pct"] = round(100 * (reply.duration / reply.lower_bound - 1), 2)
         if kairos:
             kreq = PlanRequest(**{**sc.request.__dict__, "backend": "kairos"})
             t0 = time.perf_counter()
             kr = core.plan(kreq)
-            row["kairos_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
+            row["kairos_ms"] = round((time.perf_counter() - t0) * 1e3, 1)  # the whole request, in process
             row["kairos_status"] = kr.status.value
+            row["kairos_request_over_tosm_request"] = round(row["kairos_ms"] / row["request_ms"], 1)
             if kr.behaviors and reply.duration:
                 row["kairos_duration_ratio"] = round(kr.duration / reply.duration, 3)
         out[sc.name] = row
@@ -120,9 +155,10 @@ def _site_run(site: str, repeats: int, kairos: bool) -> dict[str, Any]:
             row.update(bus_warm_p50_ms=round(_pct(warm, 0.5), 2), bus_warm_p90_ms=round(_pct(warm, 0.9), 2),
                        bus_cold_p50_ms=round(_pct(cold, 0.5), 2))
             paper = PAPER_TOTAL_MS.get(sc.name)
-            if paper:
+            if paper:  # the paper's whole task (Figure 9) over our whole request over Zenoh: warm, right after a map change
                 row["paper_total_ms"] = paper
-                row["speedup_vs_paper"] = round(paper / row["bus_warm_p50_ms"], 1)
+                row["paper_over_bus_warm"] = round(paper / row["bus_warm_p50_ms"], 1)
+                row["paper_over_bus_after_change"] = round(paper / row["bus_cold_p50_ms"], 1)
         # re-plan after a blocked road (Figure 8): the update, then the plan from road2
         deliv = next((s for s in scenarios if s.blocked_after), None)
         if deliv is not None:

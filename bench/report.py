@@ -8,6 +8,8 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from .scopes import scope_table
+
 __all__ = ["write_report"]
 
 
@@ -39,9 +41,11 @@ def _figure9_section(sc: Any) -> list[str]:
     if not sc:
         return ["## Figure 9: not measured (bench_scenarios failed or was not run)", ""]
     lines = ["## Figure 9: the paper's scenarios", "",
-             "| scenario | behaviors (paper) | duration s (paper) | in-process query / problem / planning / validation ms "
-             "| paper query / problem / planning ms | over Zenoh warm p50 / p90 ms | cold p50 ms | paper total ms "
-             "| Kairos ms, duration ratio |", "|---|---|---|---|---|---|---|---|---|"]
+             "| scenario | behaviors (paper) | duration s (paper) | in-process warm query (cache hit) / problem / planning "
+             "/ validation ms | query from nothing / fresh planner's whole request ms "
+             "| paper query / problem / planning ms | over Zenoh warm p50 / p90 ms | after a map change p50 ms "
+             "| paper total ms | Kairos whole request ms (ours), duration ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     notes: list[str] = []
     for site, rows in sc.items():
         for name, r in rows.items():
@@ -52,9 +56,11 @@ def _figure9_section(sc: Any) -> list[str]:
             lines.append(
                 f"| {site}/{name} | {r['behaviors']} ({r.get('paper_behaviors') or '—'}) | {r['duration_s']}{gap} "
                 f"({r.get('paper_duration_s') or '—'}) | {r.get('query_ms', 0):.2f} / {r.get('problem_ms', 0):.2f} / "
-                f"{r.get('planning_ms', 0):.2f} / {r.get('validation_ms', 0):.2f} | {pm} | "
+                f"{r.get('planning_ms', 0):.2f} / {r.get('validation_ms', 0):.2f} | "
+                f"{r.get('query_from_nothing_ms', '—')} / {r.get('request_fresh_planner_ms', '—')} | {pm} | "
                 f"{r.get('bus_warm_p50_ms', '—')} / {r.get('bus_warm_p90_ms', '—')} | {r.get('bus_cold_p50_ms', '—')} | "
-                f"{r.get('paper_total_ms', '—')} | {r.get('kairos_ms', '—')}, {r.get('kairos_duration_ratio', '—')} |")
+                f"{r.get('paper_total_ms', '—')} | {r.get('kairos_ms', '—')} ({r.get('request_ms', 0):.2f}), "
+                f"{r.get('kairos_duration_ratio', '—')} |")
         x = rows.get("guidance") if site == "x100" else None
         if x:
             notes.append(f"On the generated 100x map ({x['places']} places for the robot), a point-to-point guidance "
@@ -86,11 +92,12 @@ def _scaling_plot(results: dict[str, Any], out: Path) -> str | None:
         ax.plot(*zip(*pts, strict=True), "o-", label="materialisation (rule engine)")
     kn = _get(results, "bench_knowledge")
     if kn:
-        pts = [(r["asserted"], r["ondemand_ms"]) for r in kn.values()]
-        ax.plot(*zip(*pts, strict=True), "s-", label="on-demand database")
-        pts = [(r["asserted"], r["sparql_bundle_ms"]) for r in kn.values()]
+        sizes = [r for r in kn.values() if "asserted" in r]  # the sites, not the pause figures
+        pts = [(r["asserted"], r["ondemand_cold_ms"]) for r in sizes]
+        ax.plot(*zip(*pts, strict=True), "s-", label="on-demand database from nothing")
+        pts = [(r["asserted"], r["sparql_bundle_ms"]) for r in sizes]
         ax.plot(*zip(*pts, strict=True), "^-", label="SPARQL on-demand bundle (Oxigraph)")
-        pts = [(r["asserted"], r["rdflib_bundle_ms"]) for r in kn.values() if "rdflib_bundle_ms" in r]
+        pts = [(r["asserted"], r["rdflib_bundle_ms"]) for r in sizes if "rdflib_bundle_ms" in r]
         if pts:
             ax.plot(*zip(*pts, strict=True), "v--", label="same bundle on rdflib")
     pl = _get(results, "bench_planner")
@@ -118,6 +125,7 @@ def write_report(results: dict[str, Any], modules: list[tuple[str, Any]], out: P
              f"Run {results['started']}, {'quick' if results['quick'] else 'full'} mode, {os.cpu_count()} cores, "
              f"Python {platform.python_version()}. Every figure is measured in this run; ratios compare against "
              "peers measured in the same run or the paper's published figures.", ""]
+    lines += scope_table()
     lines += ["| benchmark | status | seconds |", "|---|---|---|"]
     for name, b in results["benches"].items():
         lines.append(f"| {name} | {'ok' if b['ok'] else 'FAILED: ' + b['error'][:120]} | {b['seconds']} |")

@@ -1,0 +1,46 @@
+"""What each ratio of the report compares: both sides' scope, for the table at the top of REPORT.md.
+
+A ratio is only made of like things (whole request against whole request, one step against the
+same step, the same query and rows); where the scopes differ anyway (a published figure from
+another machine), the row says so.
+"""
+
+from __future__ import annotations
+
+__all__ = ["RATIO_SCOPES", "scope_table"]
+
+#: (ratio key, benchmark, our side, their side)
+RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
+    ("paper_over_ours_from_nothing", "bench_knowledge",
+     "a robot's on-demand database built with no cached records, in process", "the paper's 122 ms per on-demand query"),
+    ("paper_over_ours_after_update_warm", "bench_knowledge",
+     "the same database after an update elsewhere: warm caches, only touched members re-read",
+     "the paper's 122 ms per on-demand query"),
+    ("paper_over_ours_sparql_bundle", "bench_knowledge",
+     "the on-demand knowledge as five SPARQL queries on our store, in process", "the paper's 122 ms per query"),
+    ("rdflib_over_ours", "bench_knowledge", "the five SPARQL queries on Oxigraph, in process",
+     "the same queries and rows on rdflib, same process"),
+    ("gc_pauses", "bench_knowledge", "update / on-demand p90, p99 and the collector's longest pause with gcpolicy",
+     "the same rounds with Python's default collector, same process"),
+    ("materialise vs Pellet", "bench_reasoning", "parse + materialise, in process",
+     "Pellet in a child process (JVM start, load, reason), same machine"),
+    ("materialise vs the paper", "bench_reasoning", "materialise from parsed triples, in process",
+     "the paper's published 1346 ms (another machine)"),
+    ("leaf_move.ratio_over_paper", "bench_reasoning", "the leaf-place move at 10x/100x", "the same move at 1x"),
+    ("request_ratio_<peer>_over_tosm", "bench_planner", "our whole plan call (query, problem, search, validation)",
+     "the same call with the peer back-end (its whole run: a Fast Downward subprocess, Kairos in process)"),
+    ("kairos_request_over_tosm_request", "bench_scenarios", "our whole plan call in process, warm",
+     "the same call with Kairos, in process"),
+    ("paper_over_bus_warm / _after_change", "bench_scenarios",
+     "our whole request over Zenoh (client, planner, knowledge), warm / right after a map change",
+     "the paper's whole task (Figure 9)"),
+    ("throughput_over_one_robot", "bench_load", "N client threads of one process, guidance only (refusals counted)",
+     "one client thread, same run"),
+)
+
+
+def scope_table() -> list[str]:
+    lines = ["## What each ratio compares", "", "| ratio | benchmark | our side | their side |", "|---|---|---|---|"]
+    lines += [f"| `{k}` | {b} | {ours} | {theirs} |" for k, b, ours, theirs in RATIO_SCOPES]
+    lines += ["", "Figure 9's in-process query column is a cache hit (warm); the database from nothing is beside it.", ""]
+    return lines
