@@ -6,7 +6,9 @@ Full materialisation (Reasoner construction from T-box + A-box triples, parsing 
 support counts that updates need are built by the first update, reported apart as first_update_ms)
 and incremental updates (median of N) on the paper site and the generated 10x / 100x sites; Pellet
 (through owlready2, in a child process with a time limit) on 1x and, unless --quick, 10x, with its
-closure compared to ours. `run(quick)` returns the numbers as a dict for the lead's report.
+closure compared to ours; and an independent SPARQL fixpoint of the ontology's axioms and rules
+(`services/knowledge/fixpoint.py`) on 1x, 10x and, unless --quick, 100x, compared the same way.
+`run(quick)` returns the numbers as a dict for the lead's report.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from services.knowledge import owlref
+from services.knowledge.fixpoint import compare, fixpoint_closure
 from services.knowledge.reasoner import Reasoner
 from services.knowledge.reasoner.rdfio import parse_turtle
 from services.knowledge.sites import resolve_site
@@ -101,6 +104,20 @@ def _bench_site(name: str, tbox: list[Triple], n_mat: int, n_upd: int) -> dict[s
     return res
 
 
+def _fixpoint(name: str, tbox: list[Triple]) -> dict[str, Any]:
+    """Our closure against the naive SPARQL fixpoint of the ontology's axioms and rules."""
+    turtle = resolve_site(name).turtle
+    t0 = time.perf_counter()
+    theirs, rounds = fixpoint_closure(TBOX.read_text(encoding="utf-8"), turtle)
+    seconds = time.perf_counter() - t0
+    r = Reasoner(tbox + parse_turtle(turtle))
+    ours = owlref.engine_facts(r, r.schema)
+    only_ours, only_theirs = compare(ours, owlref.individual_facts(theirs, r.schema))
+    return {"site": name, "facts": len(ours), "closure_equal": not only_ours and not only_theirs,
+            "only_ours": len(only_ours), "only_fixpoint": len(only_theirs), "rounds": rounds,
+            "fixpoint_s": round(seconds, 1)}
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     tbox = parse_turtle(TBOX.read_text(encoding="utf-8"))
     sizes = [("paper", 21 if quick else 51, 41 if quick else 201), ("x10", 5 if quick else 11, 21 if quick else 101)]
@@ -122,6 +139,7 @@ def run(quick: bool = False) -> dict[str, Any]:
             entry["only_ours"], entry["only_pellet"] = len(ours - run_.facts), len(run_.facts - ours)
         pellet.append(entry)
     out["pellet"] = pellet
+    out["fixpoint"] = [_fixpoint(name, tbox) for name in (("paper", "x10") if quick else ("paper", "x10", "x100"))]
     leaf = "leaf place leaves its floor (closure + Rule 1)"
     by_site = {x["site"]: x["updates"].get(leaf, {}).get("median_ms") for x in out["sites"]}
     big = "x100" if by_site.get("x100") else "x10"
@@ -153,6 +171,10 @@ def _report(res: dict[str, Any]) -> str:
     if lm:
         lines.append(f"leaf-place move on {lm['site']} over the paper map: x{lm['ratio_over_paper']} "
                      f"[target < {lm['target_ratio']:g}x: {'met' if lm['ratio_over_paper'] < lm['target_ratio'] else 'MISSED'}]")
+    for f in res.get("fixpoint", ()):
+        lines.append(f"SPARQL fixpoint {f['site']}: closure equal to ours: {f['closure_equal']} ({f['facts']} facts, "
+                     f"only ours {f['only_ours']}, only the fixpoint's {f['only_fixpoint']}; {f['rounds']} rounds, "
+                     f"{f['fixpoint_s']} s)")
     lines.append("")
     for p in res["pellet"]:
         extra = f", closure equal to ours: {p.get('closure_equal')}" if "closure_equal" in p else ""

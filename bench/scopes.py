@@ -26,6 +26,8 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
      "Pellet in a child process (JVM start, load, reason), same machine"),
     ("materialise vs the paper", "bench_reasoning", "materialise from parsed triples, in process",
      "the paper's published 1346 ms (another machine)"),
+    ("fixpoint closure_equal", "bench_reasoning", "the engine's closure (asserted + inferred individual facts)",
+     "a naive SPARQL fixpoint of the ontology's axioms and rules in Oxigraph, same site"),
     ("leaf_move.ratio_over_paper", "bench_reasoning", "the leaf-place move at 10x/100x", "the same move at 1x"),
     ("request_ratio_<peer>_over_tosm", "bench_planner", "our whole plan call (query, problem, search, validation)",
      "the same call with the peer back-end (its whole run: a Fast Downward subprocess, Kairos in process)"),
