@@ -41,9 +41,46 @@ class PlanInvalid(Exception):
 
 
 class _World:
-    def __init__(self, domain: Domain, problem: PddlProblem) -> None:
+    def __init__(self, domain: Domain, problem: PddlProblem, state: set[Atom] | None = None) -> None:
         self.domain, self.problem = domain, problem
         self._of_type: dict[str, list[str]] | None = None
+        # the simulated state and its atoms by predicate (kept in step by `apply`): a quantifier
+        # guarded by an atom of its variable visits the objects in that atom's facts, not every
+        # object of the type, so validation follows the plan, not the map
+        self.state = state
+        self.by_pred: dict[str, set[Atom]] = {}
+        for a in state or ():
+            self.by_pred.setdefault(a[0], set()).add(a)
+
+        self.by_arg: dict[tuple[str, int], dict[str, set[Atom]]] = {}  # (predicate, place) -> value -> facts
+
+    def apply(self, dels: set[Atom], adds: set[Atom]) -> None:
+        assert self.state is not None
+        self.state -= dels
+        self.state |= adds
+        for a in dels:
+            self.by_pred.get(a[0], set()).discard(a)
+            for (p, k), table in self.by_arg.items():
+                if p == a[0] and k < len(a):
+                    table.get(a[k], set()).discard(a)
+        for a in adds:
+            self.by_pred.setdefault(a[0], set()).add(a)
+            for (p, k), table in self.by_arg.items():
+                if p == a[0] and k < len(a):
+                    table.setdefault(a[k], set()).add(a)
+
+    def _facts(self, pred: str, want: list[tuple[int, str]]) -> set[Atom]:
+        """The facts of `pred` with the value at one of the `want` places (all of them if none)."""
+        if not want:
+            return self.by_pred.get(pred, set())
+        k, val = want[0]
+        table = self.by_arg.get((pred, k))
+        if table is None:
+            table = self.by_arg[(pred, k)] = {}
+            for a in self.by_pred.get(pred, ()):
+                if k < len(a):
+                    table.setdefault(a[k], set()).add(a)
+        return table.get(val, set())
 
     @property
     def of_type(self) -> dict[str, list[str]]:
@@ -81,10 +118,35 @@ class _World:
             return not self.holds(f[1], b, state) or self.holds(f[2], b, state)
         if head in ("exists", "forall"):
             test = any if head == "exists" else all
-            return test(self.holds(f[2], {**b, **nb}, state) for nb in self.bindings(f[1]))
+            guard = f[2] if head == "exists" else _antecedent(f[2])
+            pool = self.guarded(f[1], guard, b, state)
+            return test(self.holds(f[2], {**b, **nb}, state) for nb in (self.bindings(f[1]) if pool is None else pool))
         if head == "=":
             return self.term(f[1], b) == self.term(f[2], b)
         return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
+
+    def guarded(self, typed: SExpr, guard: SExpr | None, b: Mapping[str, str],
+                state: frozenset[Atom] | set[Atom]) -> list[dict[str, str]] | None:
+        """The bindings of a one-variable quantifier that can make `guard` (a formula that must hold
+        for the body to matter) true: the objects at the variable's place in the facts of one of
+        its positive atoms, of the variable's type. None: no such atom (every object is tried)."""
+        from .pddl import _typed_list
+
+        if state is not self.state or guard is None or not isinstance(typed, list):
+            return None
+        vars_ = _typed_list(typed)
+        if len(vars_) != 1:
+            return None
+        var, typ = vars_[0]
+        atom = next((a for a in _conjuncts(guard) if var in a[1:]), None)
+        if atom is None:
+            return None
+        pos = atom.index(var)
+        want = [(k, self.term(x, b)) for k, x in enumerate(atom) if k and x != var and (not x.startswith("?") or x in b)]
+        found = {fact[pos] for fact in self._facts(atom[0], want)
+                 if len(fact) == len(atom) and all(fact[k] == val for k, val in want)}
+        objects, subtype = self.problem.objects, self.domain.subtype
+        return [{var: x} for x in sorted(found) if x in objects and subtype(objects[x], typ)]
 
     def bindings(self, typed: SExpr) -> list[dict[str, str]]:
         from .pddl import _typed_list  # the domain reader's own typed-list parser
@@ -133,8 +195,13 @@ class _World:
             if str(e[1]).lower() == when:
                 self.effects(e[2], b, when, state, when, adds, dels)
         elif head == "forall":
-            for nb in self.bindings(e[1]):
-                self.effects(e[2], {**b, **nb}, when, state, timed, adds, dels)
+            body = e[2]
+            cond = body[1] if isinstance(body, list) and body[:1] == ["when"] else None
+            if isinstance(cond, list) and cond[:1] == ["at"] and len(cond) == 3:
+                cond = cond[2]
+            pool = self.guarded(e[1], cond, b, state)
+            for nb in self.bindings(e[1]) if pool is None else pool:
+                self.effects(body, {**b, **nb}, when, state, timed, adds, dels)
         elif head == "when":
             cond = e[1]
             if isinstance(cond, list) and cond[:1] == ["at"]:
@@ -148,6 +215,25 @@ class _World:
                 dels.add((str(e[1][0]), *(self.term(x, b) for x in e[1][1:])))
             else:
                 adds.add((str(e[0]), *(self.term(x, b) for x in e[1:])))
+
+
+def _conjuncts(f: SExpr) -> list[list[str]]:
+    """The positive atoms every model of `f` makes true (`f` itself, or the atoms of an `and`)."""
+    if not isinstance(f, list) or not f or not isinstance(f[0], str):
+        return []
+    head = f[0].lower()
+    if head == "and":
+        return [a for g in f[1:] for a in _conjuncts(g)]
+    if head in ("or", "not", "imply", "exists", "forall", "=", "at", "when"):
+        return []
+    return [f] if all(isinstance(x, str) for x in f) else []  # type: ignore[list-item]
+
+
+def _antecedent(f: SExpr) -> SExpr | None:
+    """For `forall x (imply A B)`: A (an object that falsifies A satisfies the body)."""
+    if isinstance(f, list) and len(f) == 3 and isinstance(f[0], str) and f[0].lower() == "imply":
+        return f[1]
+    return None
 
 
 def _bind(world: _World, schema: ActionSchema, args: Sequence[str]) -> dict[str, str]:
@@ -168,8 +254,8 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
                   domain: Domain | None = None, tolerance: float = 1e-6) -> ValidationReport:
     """Simulate `behaviors` ((action, *args) each) from the problem's init; check the goal."""
     domain = domain or load_domain()
-    world = _World(domain, problem)
     state: set[Atom] = set(problem.init)
+    world = _World(domain, problem, state)
     step_durs: list[float] = []
     try:
         binds = []
@@ -207,8 +293,7 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
             adds: set[Atom] = set()
             dels: set[Atom] = set()
             world.effects(schema.effect, b, when, state, None, adds, dels)
-            state -= dels
-            state |= adds
+            world.apply(dels, adds)
             for j in sorted(running):
                 sj, bj = binds[j]
                 for w, cond in sj.conditions:
