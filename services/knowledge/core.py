@@ -30,9 +30,9 @@ from .facts import FactIndex
 from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
 from .reader_worker import Commit
-from .reasoner import Reasoner
+from .reasoner import ENGINE_MARK, Reasoner
 from .store import QueryResult, TripleStore, scratch_update
-from .terms import Triple
+from .terms import Lit, Triple
 from .updates import UpdateError, plan_changes
 
 __all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH", "UpdateEvaluator"]
@@ -44,6 +44,21 @@ TBOX_PATH = Path(__file__).parent / "ontology" / "tosm.ttl"
 
 def tbox_turtle() -> str:
     return TBOX_PATH.read_text(encoding="utf-8")
+
+
+def _in_memory_forms(stored: list[Triple], raw: list[Triple], asserted: list[Triple],
+                     tbox: list[Triple]) -> list[Triple] | None:
+    """The stored inferred facts with the literals the engine holds. An inferred literal is a copy
+    of an asserted or T-box one (rules compare values, axioms copy them); the store keeps values,
+    so each asserted literal's stored form names its in-memory form. None when one stored form
+    stands for two in-memory literals (then the map is reasoned again)."""
+    forms: dict[Lit, Lit] = {o: o for _s, _p, o in tbox if isinstance(o, Lit)}  # the engine reads these as stored
+    for (_s, _p, o), (_s2, _p2, c) in zip(raw, asserted if len(asserted) == len(raw) else (), strict=False):
+        if isinstance(o, Lit) and isinstance(c, Lit) and forms.setdefault(o, c) != c:
+            return None
+    if len(asserted) != len(raw):
+        return None  # two stored facts became one in-memory fact: pair them no further
+    return [(s, p, forms.get(o, o)) if isinstance(o, Lit) else (s, p, o) for s, p, o in stored]
 
 
 class KnowledgeCore:
@@ -71,19 +86,30 @@ class KnowledgeCore:
         # literal in the canonical form of its property's range, the form typed updates write too.
         literals = Literals(tbox_triples)
         try:
-            asserted = list(dict.fromkeys(literals.all(self.store.triples(v.G_ASSERTED))))
+            raw = list(self.store.triples(v.G_ASSERTED))
+            asserted = list(dict.fromkeys(literals.all(raw)))
         except LiteralError as exc:
             raise TosmError(f"the site {self.site_name} cannot be loaded: {exc.message}", exc.code) from None
         self._tbox = frozenset(tbox_triples)
         self._literals = literals
-        self.reasoner = Reasoner([*tbox_triples, *asserted])
+        # A store whose inferred graph this engine's code wrote (same mark) starts from it without
+        # materialising again; under another mark (or none) the map is reasoned and the graph repaired.
+        stored_inf = None if fresh else list(literals.all(self.store.triples(v.G_INFERRED)))
+        closure = (_in_memory_forms(stored_inf, raw, asserted, tbox_triples)
+                   if stored_inf is not None and self.store.closure_mark() == ENGINE_MARK else None)
+        self.started_from_closure = closure is not None
+        if closure is not None:
+            self.reasoner = Reasoner([*tbox_triples, *asserted], closure=closure)
+        else:
+            self.reasoner = Reasoner([*tbox_triples, *asserted])
         inferred = self.reasoner.inferred()
         if fresh:
-            self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True)
-        else:
-            stored_inf = set(literals.all(self.store.triples(v.G_INFERRED)))
-            if stored_inf != set(inferred):
-                self.store.commit(revision=self.revision, inferred_add=inferred, replace_inferred=True)
+            self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True,
+                              closure=ENGINE_MARK)
+        elif not self.started_from_closure:
+            same = stored_inf is not None and set(stored_inf) == set(inferred)
+            self.store.commit(revision=self.revision, inferred_add=() if same else inferred,
+                              replace_inferred=not same, closure=ENGINE_MARK)
         self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}

@@ -24,6 +24,7 @@ __all__ = ["TripleStore", "QueryResult", "G_META", "SparqlError", "scratch_updat
 G_META = "urn:tosmnav:graph:meta"
 _REVISION = "urn:tosmnav:revision"
 _SITE = "urn:tosmnav:site"
+_CLOSURE = "urn:tosmnav:closure"  # the engine mark the inferred graph was computed under
 _ACKS = "urn:tosmnav:acks"  # the acks of recent requests: <acks> <acks> "json" in the meta graph
 
 
@@ -127,6 +128,13 @@ class TripleStore:
         return [str(q.object.value) for q in self._store.quads_for_pattern(
             ox.NamedNode(_ACKS), ox.NamedNode(_ACKS), None, ox.NamedNode(G_META)) if isinstance(q.object, ox.Literal)]
 
+    def closure_mark(self) -> str | None:
+        """The engine mark (`reasoner.ENGINE_MARK`) the inferred graph was computed under, if any."""
+        for q in self._store.quads_for_pattern(ox.NamedNode(_CLOSURE), None, None, ox.NamedNode(G_META)):
+            if isinstance(q.object, ox.Literal):
+                return str(q.object.value)
+        return None
+
     def site(self) -> str | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_SITE), None, None, ox.NamedNode(G_META)):
             if isinstance(q.object, ox.Literal):
@@ -137,7 +145,8 @@ class TripleStore:
     def commit(self, *, revision: int, site: str | None = None,
                asserted_add: Iterable[Triple] = (), asserted_remove: Iterable[Triple] = (),
                inferred_add: Iterable[Triple] = (), inferred_remove: Iterable[Triple] = (),
-               replace_inferred: bool = False, ack_add: Iterable[str] = (), ack_remove: Iterable[str] = ()) -> None:
+               replace_inferred: bool = False, ack_add: Iterable[str] = (), ack_remove: Iterable[str] = (),
+               closure: str | None = None) -> None:
         """Apply one change as a single SPARQL Update request (one transaction), with the ack of the
         request that made it (so that a retry after a crash between commit and reply finds it)."""
         ops: list[str] = []
@@ -161,6 +170,9 @@ class TripleStore:
             ops.append(f"INSERT DATA {{ {data(G_META, acks)} }}")
         ops.append(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_REVISION}> ?p ?o }} }}")
         ops.append(f'INSERT DATA {{ GRAPH <{G_META}> {{ <{_REVISION}> <{_REVISION}> "{revision}"^^<{XSD}integer> }} }}')
+        if closure is not None:
+            ops.append(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_CLOSURE}> ?p ?o }} }}")
+            ops.append(f'INSERT DATA {{ GRAPH <{G_META}> {{ <{_CLOSURE}> <{_CLOSURE}> "{closure}" }} }}')
         if site is not None:
             esc = site.replace("\\", "\\\\").replace('"', '\\"')
             ops.append(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_SITE}> ?p ?o }} }}")

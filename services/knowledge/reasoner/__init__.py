@@ -7,7 +7,7 @@
     r.rules                        # compiled SWRL rules (label, text, atoms)
 """
 
-from .engine import Reasoner
+from .engine import ENGINE_MARK, Reasoner
 from .errors import (
     InconsistentOntologyError,
     NotAssertedError,
@@ -19,7 +19,7 @@ from .errors import (
 from .model import Atom, Builtin, Conflict, ConflictKind, Delta, Rule, RuleOrigin, Var
 
 __all__ = [
-    "Reasoner", "Delta", "Conflict", "ConflictKind", "Rule", "RuleOrigin", "Atom", "Builtin", "Var",
+    "Reasoner", "ENGINE_MARK", "Delta", "Conflict", "ConflictKind", "Rule", "RuleOrigin", "Atom", "Builtin", "Var",
     "ReasonerError", "SchemaChangeError", "RuleCompileError", "UnsupportedAxiomError",
     "InconsistentOntologyError", "NotAssertedError",
 ]

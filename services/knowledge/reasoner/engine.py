@@ -15,7 +15,9 @@ import collections
 import contextlib
 import dataclasses
 import gc
+import hashlib
 from collections.abc import Iterable, Iterator
+from pathlib import Path
 from typing import Any
 
 from ..terms import Lit, Term, Triple
@@ -27,7 +29,20 @@ from .plans import Index, Program, key_of
 from .schema import Schema, is_schema_triple, read_schema
 from .swrl import read_rules
 
-__all__ = ["Reasoner"]
+__all__ = ["Reasoner", "ENGINE_MARK"]
+
+
+def _engine_mark() -> str:
+    """A digest of the engine's code: a closure stored under another mark is reasoned again."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for f in sorted([*here.glob("*.py"), here.parent / "literals.py", here.parent / "terms.py"]):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:32]
+
+
+ENGINE_MARK = _engine_mark()
 
 
 @contextlib.contextmanager
@@ -44,11 +59,14 @@ def _gc_paused() -> Iterator[None]:
 
 
 class Reasoner:
-    def __init__(self, triples: Iterable[Triple]) -> None:
+    def __init__(self, triples: Iterable[Triple], *, closure: Iterable[Triple] | None = None) -> None:
+        """`closure`: the inferred facts of these triples as this engine computed them before (a
+        store's inferred graph written under the same `ENGINE_MARK`), taken as they are instead of
+        materialising again; the caller vouches for them."""
         with _gc_paused():
-            self._build(triples)
+            self._build(triples, closure)
 
-    def _build(self, triples: Iterable[Triple]) -> None:
+    def _build(self, triples: Iterable[Triple], closure: Iterable[Triple] | None = None) -> None:
         schema, tbox, abox = read_schema(triples)
         self.schema: Schema = schema
         self._tbox = frozenset(tbox)
@@ -84,7 +102,12 @@ class Reasoner:
                     t[2].__class__ is not str and t[2].__class__ is not Lit):
                 _check_triple(t)  # the slow, exact test (subclasses pass); it raises on anything else
         self._asserted.update(abox)
-        conflicts = self._materialise(self._asserted)
+        if closure is None:
+            conflicts = self._materialise(self._asserted)
+        else:
+            self._index.add_all(self._asserted)
+            self._index.add_all(t for t in closure if t not in self._asserted)
+            conflicts = []
         self._program.replan_backward(written, self._fanout())
         if conflicts:
             raise InconsistentOntologyError(
