@@ -160,9 +160,11 @@ def _report(res: dict[str, Any]) -> str:
         whole = mat + s["parse_ms"]
         vs = (f", Pellet's child process here {pellet_ms[s['site']]:.0f} ms over our parse + materialise "
               f"{whole:.0f} ms = {pellet_ms[s['site']] / whole:.0f}x") if s["site"] in pellet_ms else ""
+        # the paper's figure is for its 1x map: set against ours on that map only
+        paper = f"the paper's Pellet {PAPER_MS:.0f} ms on its map = {PAPER_MS / mat:.0f}x" if s["site"] == "paper" else ""
         ok = "" if s["site"] != "paper" else f"  [target < {TARGET_MATERIALISE_MS:.0f} ms: {'met' if mat < TARGET_MATERIALISE_MS else 'MISSED'}]"
-        lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms "
-                     f"(the paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}; first update "
+        lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms"
+                     f"{' (' + (paper + vs).lstrip(', ') + ')' if paper or vs else ''}{ok}; first update "
                      f"{s.get('first_update_ms', float('nan')):.2f} ms (builds the support counts)")
         for label, u in s["updates"].items():
             flag = "" if s["site"] != "paper" else f"  [target < {TARGET_UPDATE_MS:g} ms: {'met' if u['median_ms'] < TARGET_UPDATE_MS else 'MISSED'}]"
