@@ -8,6 +8,7 @@ import random
 import pytest
 
 from services.planner.pddl import PddlProblem
+from services.planner.sexpr import SExpr
 from services.planner.validate import _World, validate_plan
 from tests.planner.test_validate import REQUESTS, core, prepared
 
@@ -52,7 +53,7 @@ def test_a_delivery_visits_fewer_objects_than_the_map_has(monkeypatch: pytest.Mo
     visits = {"n": 0}
     real = _World.holds
 
-    def counting(self: _World, f: object, b: dict[str, str], state: set[tuple[str, ...]]) -> bool:
+    def counting(self: _World, f: SExpr, b: dict[str, str], state: set[tuple[str, ...]]) -> bool:
         visits["n"] += 1
         return real(self, f, b, state)
 
