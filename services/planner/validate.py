@@ -40,47 +40,86 @@ class PlanInvalid(Exception):
         self.step, self.reason = step, reason
 
 
-class _World:
-    def __init__(self, domain: Domain, problem: PddlProblem, state: set[Atom] | None = None) -> None:
-        self.domain, self.problem = domain, problem
-        self._of_type: dict[str, list[str]] | None = None
-        # the simulated state and its atoms by predicate (kept in step by `apply`): a quantifier
-        # guarded by an atom of its variable visits the objects in that atom's facts, not every
-        # object of the type, so validation follows the plan, not the map
-        self.state = state
-        self.by_pred: dict[str, set[Atom]] = {}
-        for a in state or ():
-            self.by_pred.setdefault(a[0], set()).add(a)
+class _State:
+    """The initial facts (shared with the problem, not copied) with the plan's changes on top."""
 
-        self.by_arg: dict[tuple[str, int], dict[str, set[Atom]]] = {}  # (predicate, place) -> value -> facts
+    __slots__ = ("base", "added", "deleted")
+
+    def __init__(self, base: frozenset[Atom]) -> None:
+        self.base = base
+        self.added: set[Atom] = set()
+        self.deleted: set[Atom] = set()
+
+    def __contains__(self, a: object) -> bool:
+        return a in self.added or (a in self.base and a not in self.deleted)
 
     def apply(self, dels: set[Atom], adds: set[Atom]) -> None:
-        assert self.state is not None
-        self.state -= dels
-        self.state |= adds
+        """Deletes first, then adds (as `state - dels | adds`)."""
         for a in dels:
-            self.by_pred.get(a[0], set()).discard(a)
-            for (p, k), table in self.by_arg.items():
-                if p == a[0] and k < len(a):
-                    table.get(a[k], set()).discard(a)
+            self.added.discard(a)
+            if a in self.base:
+                self.deleted.add(a)
         for a in adds:
-            self.by_pred.setdefault(a[0], set()).add(a)
-            for (p, k), table in self.by_arg.items():
-                if p == a[0] and k < len(a):
-                    table.setdefault(a[k], set()).add(a)
+            self.deleted.discard(a)
+            if a not in self.base:
+                self.added.add(a)
 
-    def _facts(self, pred: str, want: list[tuple[int, str]]) -> set[Atom]:
-        """The facts of `pred` with the value at one of the `want` places (all of them if none)."""
-        if not want:
-            return self.by_pred.get(pred, set())
-        k, val = want[0]
-        table = self.by_arg.get((pred, k))
+
+class _Index:
+    """A problem's initial facts by predicate and by (predicate, place, value), each built when
+    first asked for."""
+
+    def __init__(self, init: frozenset[Atom]) -> None:
+        self.init = init
+        self._by_pred: dict[str, list[Atom]] = {}
+        self._by_arg: dict[tuple[str, int], dict[str, list[Atom]]] = {}
+
+    def of(self, pred: str) -> list[Atom]:
+        hit = self._by_pred.get(pred)
+        if hit is None:
+            hit = self._by_pred[pred] = [a for a in self.init if a[0] == pred]
+        return hit
+
+    def with_value(self, pred: str, k: int, val: str) -> list[Atom]:
+        table = self._by_arg.get((pred, k))
         if table is None:
-            table = self.by_arg[(pred, k)] = {}
-            for a in self.by_pred.get(pred, ()):
+            table = self._by_arg[(pred, k)] = {}
+            for a in self.of(pred):
                 if k < len(a):
-                    table.setdefault(a[k], set()).add(a)
-        return table.get(val, set())
+                    table.setdefault(a[k], []).append(a)
+        return table.get(val, [])
+
+
+_INDEXES: dict[int, _Index] = {}  # by id of a problem's init (kept with it, so the id is not reused)
+
+
+def _index_of(init: frozenset[Atom]) -> _Index:
+    hit = _INDEXES.get(id(init))
+    if hit is None or hit.init is not init:
+        if len(_INDEXES) >= 32:
+            _INDEXES.pop(next(iter(_INDEXES)))
+        hit = _INDEXES[id(init)] = _Index(init)
+    return hit
+
+
+class _World:
+    def __init__(self, domain: Domain, problem: PddlProblem, state: _State | None = None) -> None:
+        self.domain, self.problem = domain, problem
+        self._of_type: dict[str, list[str]] | None = None
+        # the simulated state: a quantifier guarded by an atom of its variable visits the objects
+        # in that atom's facts (the initial ones indexed once per problem, the plan's changes on
+        # top), not every object of the type, so validation follows the plan, not the map
+        self.state = state
+
+    def _facts(self, pred: str, want: list[tuple[int, str]]) -> list[Atom]:
+        """The facts of `pred` now with the value at the first of the `want` places (all if none)."""
+        st = self.state
+        assert st is not None
+        base = _index_of(st.base)
+        cands = base.with_value(pred, *want[0]) if want else base.of(pred)
+        out = [a for a in cands if a not in st.deleted] if st.deleted else list(cands)
+        out += [a for a in st.added if a[0] == pred]
+        return out
 
     @property
     def of_type(self) -> dict[str, list[str]]:
@@ -104,7 +143,7 @@ class _World:
             raise PlanInvalid(None, f"unsupported term {x!r}")
         return b[x] if x.startswith("?") else x
 
-    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom]) -> bool:
+    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom] | _State) -> bool:
         if not isinstance(f, list) or not f:
             raise PlanInvalid(None, f"unsupported formula {f!r}")
         head = f[0].lower() if isinstance(f[0], str) else ""
@@ -126,7 +165,7 @@ class _World:
         return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
 
     def guarded(self, typed: SExpr, guard: SExpr | None, b: Mapping[str, str],
-                state: frozenset[Atom] | set[Atom]) -> list[dict[str, str]] | None:
+                state: frozenset[Atom] | set[Atom] | _State) -> list[dict[str, str]] | None:
         """The bindings of a one-variable quantifier that can make `guard` (a formula that must hold
         for the body to matter) true: the objects at the variable's place in the facts of one of
         its positive atoms, of the variable's type. None: no such atom (every object is tried)."""
@@ -184,7 +223,7 @@ class _World:
             raise PlanInvalid(None, f"({' '.join(key)}) is undefined")
         return self.problem.fluents[key]
 
-    def effects(self, e: SExpr, b: Mapping[str, str], when: str, state: set[Atom],
+    def effects(self, e: SExpr, b: Mapping[str, str], when: str, state: set[Atom] | _State,
                 timed: str | None, adds: set[Atom], dels: set[Atom]) -> None:
         assert isinstance(e, list) and e
         head = e[0].lower() if isinstance(e[0], str) else ""
@@ -254,7 +293,7 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
                   domain: Domain | None = None, tolerance: float = 1e-6) -> ValidationReport:
     """Simulate `behaviors` ((action, *args) each) from the problem's init; check the goal."""
     domain = domain or load_domain()
-    state: set[Atom] = set(problem.init)
+    state = _State(problem.init)
     world = _World(domain, problem, state)
     step_durs: list[float] = []
     try:
@@ -293,7 +332,7 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
             adds: set[Atom] = set()
             dels: set[Atom] = set()
             world.effects(schema.effect, b, when, state, None, adds, dels)
-            world.apply(dels, adds)
+            state.apply(dels, adds)
             for j in sorted(running):
                 sj, bj = binds[j]
                 for w, cond in sj.conditions:
