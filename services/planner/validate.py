@@ -40,10 +40,86 @@ class PlanInvalid(Exception):
         self.step, self.reason = step, reason
 
 
+class _State:
+    """The initial facts (shared with the problem, not copied) with the plan's changes on top."""
+
+    __slots__ = ("base", "added", "deleted")
+
+    def __init__(self, base: frozenset[Atom]) -> None:
+        self.base = base
+        self.added: set[Atom] = set()
+        self.deleted: set[Atom] = set()
+
+    def __contains__(self, a: object) -> bool:
+        return a in self.added or (a in self.base and a not in self.deleted)
+
+    def apply(self, dels: set[Atom], adds: set[Atom]) -> None:
+        """Deletes first, then adds (as `state - dels | adds`)."""
+        for a in dels:
+            self.added.discard(a)
+            if a in self.base:
+                self.deleted.add(a)
+        for a in adds:
+            self.deleted.discard(a)
+            if a not in self.base:
+                self.added.add(a)
+
+
+class _Index:
+    """A problem's initial facts by predicate and by (predicate, place, value), each built when
+    first asked for."""
+
+    def __init__(self, init: frozenset[Atom]) -> None:
+        self.init = init
+        self._by_pred: dict[str, list[Atom]] = {}
+        self._by_arg: dict[tuple[str, int], dict[str, list[Atom]]] = {}
+
+    def of(self, pred: str) -> list[Atom]:
+        hit = self._by_pred.get(pred)
+        if hit is None:
+            hit = self._by_pred[pred] = [a for a in self.init if a[0] == pred]
+        return hit
+
+    def with_value(self, pred: str, k: int, val: str) -> list[Atom]:
+        table = self._by_arg.get((pred, k))
+        if table is None:
+            table = self._by_arg[(pred, k)] = {}
+            for a in self.of(pred):
+                if k < len(a):
+                    table.setdefault(a[k], []).append(a)
+        return table.get(val, [])
+
+
+_INDEXES: dict[int, _Index] = {}  # by id of a problem's init (kept with it, so the id is not reused)
+
+
+def _index_of(init: frozenset[Atom]) -> _Index:
+    hit = _INDEXES.get(id(init))
+    if hit is None or hit.init is not init:
+        if len(_INDEXES) >= 32:
+            _INDEXES.pop(next(iter(_INDEXES)))
+        hit = _INDEXES[id(init)] = _Index(init)
+    return hit
+
+
 class _World:
-    def __init__(self, domain: Domain, problem: PddlProblem) -> None:
+    def __init__(self, domain: Domain, problem: PddlProblem, state: _State | None = None) -> None:
         self.domain, self.problem = domain, problem
         self._of_type: dict[str, list[str]] | None = None
+        # the simulated state: a quantifier guarded by an atom of its variable visits the objects
+        # in that atom's facts (the initial ones indexed once per problem, the plan's changes on
+        # top), not every object of the type, so validation follows the plan, not the map
+        self.state = state
+
+    def _facts(self, pred: str, want: list[tuple[int, str]]) -> list[Atom]:
+        """The facts of `pred` now with the value at the first of the `want` places (all if none)."""
+        st = self.state
+        assert st is not None
+        base = _index_of(st.base)
+        cands = base.with_value(pred, *want[0]) if want else base.of(pred)
+        out = [a for a in cands if a not in st.deleted] if st.deleted else list(cands)
+        out += [a for a in st.added if a[0] == pred]
+        return out
 
     @property
     def of_type(self) -> dict[str, list[str]]:
@@ -67,7 +143,7 @@ class _World:
             raise PlanInvalid(None, f"unsupported term {x!r}")
         return b[x] if x.startswith("?") else x
 
-    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom]) -> bool:
+    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom] | _State) -> bool:
         if not isinstance(f, list) or not f:
             raise PlanInvalid(None, f"unsupported formula {f!r}")
         head = f[0].lower() if isinstance(f[0], str) else ""
@@ -81,10 +157,33 @@ class _World:
             return not self.holds(f[1], b, state) or self.holds(f[2], b, state)
         if head in ("exists", "forall"):
             test = any if head == "exists" else all
-            return test(self.holds(f[2], {**b, **nb}, state) for nb in self.bindings(f[1]))
+            guard = f[2] if head == "exists" else _antecedent(f[2])
+            pool = self.guarded(f[1], guard, b, state)
+            return test(self.holds(f[2], {**b, **nb}, state) for nb in (self.bindings(f[1]) if pool is None else pool))
         if head == "=":
             return self.term(f[1], b) == self.term(f[2], b)
         return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
+
+    def guarded(self, typed: SExpr, guard: SExpr | None, b: Mapping[str, str],
+                state: frozenset[Atom] | set[Atom] | _State) -> list[dict[str, str]] | None:
+        """The bindings of a one-variable quantifier that can make `guard` (a formula that must hold
+        for the body to matter) true: the objects at the variable's place in the facts of one of
+        its positive atoms, of the variable's type. None: no such atom (every object is tried)."""
+        if state is not self.state or guard is None or not isinstance(typed, list):
+            return None
+        vars_ = typed_list(typed)
+        if len(vars_) != 1:
+            return None
+        var, typ = vars_[0]
+        atom = next((a for a in _conjuncts(guard) if var in a[1:]), None)
+        if atom is None:
+            return None
+        pos = atom.index(var)
+        want = [(k, self.term(x, b)) for k, x in enumerate(atom) if k and x != var and (not x.startswith("?") or x in b)]
+        found = {fact[pos] for fact in self._facts(atom[0], want)
+                 if len(fact) == len(atom) and all(fact[k] == val for k, val in want)}
+        objects, subtype = self.problem.objects, self.domain.subtype
+        return [{var: x} for x in sorted(found) if x in objects and subtype(objects[x], typ)]
 
     def bindings(self, typed: SExpr) -> list[dict[str, str]]:
         assert isinstance(typed, list)
@@ -120,7 +219,7 @@ class _World:
             raise PlanInvalid(None, f"({' '.join(key)}) is undefined")
         return self.problem.fluents[key]
 
-    def effects(self, e: SExpr, b: Mapping[str, str], when: str, state: set[Atom],
+    def effects(self, e: SExpr, b: Mapping[str, str], when: str, state: set[Atom] | _State,
                 timed: str | None, adds: set[Atom], dels: set[Atom]) -> None:
         assert isinstance(e, list) and e
         head = e[0].lower() if isinstance(e[0], str) else ""
@@ -131,8 +230,13 @@ class _World:
             if str(e[1]).lower() == when:
                 self.effects(e[2], b, when, state, when, adds, dels)
         elif head == "forall":
-            for nb in self.bindings(e[1]):
-                self.effects(e[2], {**b, **nb}, when, state, timed, adds, dels)
+            body = e[2]
+            cond = body[1] if isinstance(body, list) and body[:1] == ["when"] else None
+            if isinstance(cond, list) and cond[:1] == ["at"] and len(cond) == 3:
+                cond = cond[2]
+            pool = self.guarded(e[1], cond, b, state)
+            for nb in self.bindings(e[1]) if pool is None else pool:
+                self.effects(body, {**b, **nb}, when, state, timed, adds, dels)
         elif head == "when":
             cond = e[1]
             if isinstance(cond, list) and cond[:1] == ["at"]:
@@ -146,6 +250,25 @@ class _World:
                 dels.add((str(e[1][0]), *(self.term(x, b) for x in e[1][1:])))
             else:
                 adds.add((str(e[0]), *(self.term(x, b) for x in e[1:])))
+
+
+def _conjuncts(f: SExpr) -> list[list[str]]:
+    """The positive atoms every model of `f` makes true (`f` itself, or the atoms of an `and`)."""
+    if not isinstance(f, list) or not f or not isinstance(f[0], str):
+        return []
+    head = f[0].lower()
+    if head == "and":
+        return [a for g in f[1:] for a in _conjuncts(g)]
+    if head in ("or", "not", "imply", "exists", "forall", "=", "at", "when"):
+        return []
+    return [f] if all(isinstance(x, str) for x in f) else []  # type: ignore[list-item]
+
+
+def _antecedent(f: SExpr) -> SExpr | None:
+    """For `forall x (imply A B)`: A (an object that falsifies A satisfies the body)."""
+    if isinstance(f, list) and len(f) == 3 and isinstance(f[0], str) and f[0].lower() == "imply":
+        return f[1]
+    return None
 
 
 def _bind(world: _World, schema: ActionSchema, args: Sequence[str]) -> dict[str, str]:
@@ -166,8 +289,8 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
                   domain: Domain | None = None, tolerance: float = 1e-6) -> ValidationReport:
     """Simulate `behaviors` ((action, *args) each) from the problem's init; check the goal."""
     domain = domain or load_domain()
-    world = _World(domain, problem)
-    state: set[Atom] = set(problem.init)
+    state = _State(problem.init)
+    world = _World(domain, problem, state)
     step_durs: list[float] = []
     try:
         binds = []
@@ -205,8 +328,7 @@ def validate_plan(problem: PddlProblem, behaviors: Sequence[Sequence[str]], *,
             adds: set[Atom] = set()
             dels: set[Atom] = set()
             world.effects(schema.effect, b, when, state, None, adds, dels)
-            state -= dels
-            state |= adds
+            state.apply(dels, adds)
             for j in sorted(running):
                 sj, bj = binds[j]
                 for w, cond in sj.conditions:
