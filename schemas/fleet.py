@@ -22,7 +22,9 @@ __all__ = [
     "SubmitStatus", "Obstacle", "Candidate", "SubmitRequest", "SubmitReply", "AllocateRequest", "Objective",
     "AllocationMethod", "Slot", "RobotOrder", "Unassignable", "AllocateReply", "FleetTaskState", "StateChange",
     "FleetTask", "TasksRequest", "TaskList", "FleetEvent", "FleetCancelRequest", "FleetCancelReply",
-    "fleet_key_rows", "fleet_key", "fleet_events_key",
+    "fleet_key_rows", "fleet_key", "fleet_events_key", "ReserveStatus", "Holder", "ReserveRequest",
+    "ReserveReply", "ReleaseRequest", "ReleaseReply", "ReservationEvent", "SharedResource", "ResourcesReply",
+    "reservation_events_key", "reservation_key_rows",
 ]
 
 
@@ -274,3 +276,120 @@ def fleet_key_rows(ns: str) -> tuple[KeyInfo, ...]:
 
 
 register_key_rows(60, fleet_key_rows)
+
+
+# ---------------------------------------------------------------- shared places, reserved in time
+class ReserveStatus(enum.StrEnum):
+    GRANTED = "granted"  # every resource of the chain is the robot's until it releases them
+    WAITING = "waiting"  # queued: `reason`, `holders` and `ahead` say for whom; a grant comes as an event
+    TIMED_OUT = "timed_out"  # waited past its timeout and withdrawn (re-plan, e.g. another elevator)
+    WITHDRAWN = "withdrawn"  # the robot gave up (released while waiting, cancelled, or lost from the bus)
+
+
+@record
+class Holder:
+    resource: str
+    robot: str
+    since: float
+    until: float  # its expected release
+
+
+@message("tosm.ReserveRequest")
+class ReserveRequest(Message):
+    """Ask for a chain of shared places at once (all or nothing), holding none.
+
+    The same robot asking again for the same chain while it waits gets its place in the queue back
+    (a poll), never a second ticket. `expected`: seconds it expects to hold the chain; `timeout`:
+    seconds it is willing to wait. Names that are not shared places are ignored (granted)."""
+
+    robot: str
+    resources: tuple[str, ...]
+    expected: float = 60.0
+    timeout: float = 600.0
+    task_id: str = ""
+    ticket: int = 0  # asking again for this ticket (a poll): never queues anew; an ended one says how it ended
+
+
+@message("tosm.ReserveReply")
+class ReserveReply(Message):
+    robot: str
+    status: ReserveStatus
+    resources: tuple[str, ...] = ()  # the shared places of the chain (what is reserved)
+    ticket: int = 0
+    asked_at: float = 0.0
+    granted_at: float | None = None
+    reason: str = ""  # why it waits: who holds what since when, how many ahead; or why it stopped waiting
+    holders: tuple[Holder, ...] = ()
+    ahead: int = 0  # requests before it in the queue for the same places
+    expected_wait: float = 0.0  # seconds it can expect to wait from now
+
+
+@message("tosm.ReleaseRequest")
+class ReleaseRequest(Message):
+    """Give back shared places (default: all the robot holds), or stop waiting for them."""
+
+    robot: str
+    resources: tuple[str, ...] = ()
+
+
+@message("tosm.ReleaseReply")
+class ReleaseReply(Message):
+    robot: str
+    released: tuple[str, ...] = ()
+    withdrawn: bool = False  # a waiting request of the robot was withdrawn
+    granted: tuple[str, ...] = ()  # robots whose waiting request was granted as a result
+
+
+@message("tosm.ReservationEvent")
+class ReservationEvent(Message):
+    """A reservation changed: asked (waiting, with why), granted, released, timed out or withdrawn."""
+
+    robot: str
+    ticket: int
+    status: ReserveStatus
+    at: float
+    resources: tuple[str, ...] = ()
+    reason: str = ""
+    waited: float = 0.0  # seconds between the ask and this event
+    holders: tuple[Holder, ...] = ()
+    ahead: int = 0
+    released: bool = False  # the robot gave the resources back (status: granted)
+
+
+@record
+class SharedResource:
+    name: str
+    why: str  # why it takes one robot at a time
+    holder: str = ""
+    since: float | None = None
+    waiting: int = 0
+
+
+@message("tosm.ResourcesReply")
+class ResourcesReply(Message):
+    """The site's shared places, who holds each and how many wait for it."""
+
+    resources: tuple[SharedResource, ...]
+    now: float = 0.0
+
+
+def reservation_events_key(ns: str, robot: str) -> str:
+    return fleet_key(ns, f"reservations/{robot}")
+
+
+def reservation_key_rows(ns: str) -> tuple[KeyInfo, ...]:
+    mp = "application/msgpack"
+    d = "dispatcher"
+    return (
+        KeyInfo(key=f"{ns}/fleet/reserve", kind=KeyKind.QUERYABLE, payload="tosm.ReserveRequest -> tosm.ReserveReply",
+                encoding=mp, declared_by=d),
+        KeyInfo(key=f"{ns}/fleet/release", kind=KeyKind.QUERYABLE, payload="tosm.ReleaseRequest -> tosm.ReleaseReply",
+                encoding=mp, declared_by=d),
+        KeyInfo(key=f"{ns}/fleet/resources", kind=KeyKind.QUERYABLE, payload="(empty) -> tosm.ResourcesReply",
+                encoding=mp, declared_by=d),
+        KeyInfo(key=f"{ns}/fleet/reservations/<robot>", kind=KeyKind.PUT, payload="tosm.ReservationEvent",
+                encoding=mp, declared_by=d),
+    )
+
+
+register_key_rows(61, reservation_key_rows)

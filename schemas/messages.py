@@ -165,6 +165,7 @@ class PlaceInfo:
     available_end: float | None = None
     can_be_opened_by_robot: bool | None = None
     blocked: bool = False
+    single_robot: bool = False  # tosm:singleRobot: one robot at a time (reserved before entering)
 
 
 @record

@@ -33,6 +33,7 @@ class FailureReason(enum.StrEnum):
     ELEVATOR_UNREACHABLE = "elevator_unreachable"  # subject: the elevator
     TIMEOUT = "timeout"  # subject: the action's target
     CANCELLED = "cancelled"
+    OCCUPIED = "occupied"  # subject: the single-robot place (car, narrow doorway) another robot is in
 
 
 @record
@@ -88,6 +89,10 @@ class TaskEventKind(enum.StrEnum):
     MAP_UPDATED = "map_updated"
     FAILURE = "failure"  # an action failed: reason, subject
     REPLANNING = "replanning"
+    WAITING = "waiting"  # for a shared place (subject: the places; reason: who holds them, since when, how many ahead)
+    RESERVED = "reserved"  # the shared places of the next stretch are the robot's (status: granted, or unreserved
+    # when no reservation service is on the bus and the robot goes on alone)
+    RELEASED = "released"  # given back after leaving them
     FINISHED = "finished"
 
 
@@ -117,7 +122,8 @@ class TaskResult:
 class EventStatus(enum.StrEnum):
     """A TaskEvent's `status`, by its kind: planned -> the plan's PlanStatus; action_done and
     behavior_done -> the ActionStatus; failure -> the failure's kind (what the re-plan avoids);
-    map_updated -> applied or refused; finished -> the TaskOutcome. NONE where a kind has none."""
+    map_updated -> applied or refused; finished -> the TaskOutcome; reserved -> granted or unreserved;
+    waiting -> timed_out when the wait ended by its timeout. NONE where a kind has none."""
 
     NONE = ""
     SOLVED_OPTIMAL = "solved_optimal"
@@ -135,6 +141,9 @@ class EventStatus(enum.StrEnum):
     SUCCEEDED = "succeeded"
     NO_PLAN = "no_plan"
     CANCELLED = "cancelled"
+    GRANTED = "granted"  # reserved: a reservation granted
+    TIMED_OUT = "timed_out"  # waiting / replanning: a reservation that waited past its timeout
+    UNRESERVED = "unreserved"  # reserved: no reservation service answered; the robot went on without one
 
 
 @message("tosm.TaskEvent")

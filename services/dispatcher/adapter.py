@@ -3,8 +3,11 @@
 Declares the queryables `<ns>/fleet/submit` (tosm.SubmitRequest -> tosm.SubmitReply),
 `<ns>/fleet/allocate` (tosm.AllocateRequest -> tosm.AllocateReply), `<ns>/fleet/tasks`
 (tosm.TasksRequest -> tosm.TaskList), `<ns>/fleet/cancel` (tosm.FleetCancelRequest ->
-tosm.FleetCancelReply) and `<ns>/info/dispatcher/<instance>`; puts `<ns>/fleet/events/<task_id>`
-(tosm.FleetEvent). It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
+tosm.FleetCancelReply), the reservation service's `<ns>/fleet/reserve` (tosm.ReserveRequest ->
+tosm.ReserveReply), `<ns>/fleet/release` (tosm.ReleaseRequest -> tosm.ReleaseReply) and
+`<ns>/fleet/resources` (-> tosm.ResourcesReply), and `<ns>/info/dispatcher/<instance>`; puts
+`<ns>/fleet/events/<task_id>` (tosm.FleetEvent) and `<ns>/fleet/reservations/<robot>`
+(tosm.ReservationEvent). A plan's cost includes the expected waits for the shared places it passes. It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
 site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks
 (every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
 known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
@@ -17,6 +20,7 @@ tasks to the gateways, so no zenoh thread is held while another waits for a repl
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import queue
 import threading
@@ -35,9 +39,16 @@ from schemas import (
     decode,
     encode,
 )
-from schemas.fleet import fleet_events_key
+from schemas.fleet import (
+    ReleaseRequest,
+    ReservationEvent,
+    ReserveRequest,
+    fleet_events_key,
+    fleet_key,
+    reservation_events_key,
+)
 from schemas.robot import CancelRequest, RobotState, TaskEvent, TaskEventKind, TaskReply
-from services.common.bus import Publisher, msgpack_encoding, serve, serve_info
+from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve, serve_info
 from services.common.client import (
     SPARQL_QUERY,
     KnowledgeClient,
@@ -53,6 +64,8 @@ from .config import DispatcherConfig
 from .core import DispatcherCore
 from .handlers import DispatcherHandlers
 from .obstacles import PlaceKinds
+from .resources import chains, shared_resources
+from .sharing import ResourceService
 from .site import PLACES_QUERY, place_kinds
 from .table import Effects
 
@@ -111,6 +124,40 @@ def _pick(replies: list[tuple[str, TaskReply]], owner: str) -> TaskReply:
     return (accepted or mine or [m for _z, m in replies])[0]
 
 
+def _sharing(knowledge: KnowledgeClient, robots: tuple[str, ...], clock: Callable[[], float]) -> ResourceService:
+    """The reservation service over the site's shared places (read once, from every robot's database)."""
+    dbs = []
+    for r in robots:
+        try:
+            dbs.append(knowledge.ondemand(r))
+        except TosmError as exc:
+            log.warning("no database for the shared places", extra=kv(robot=r, error=exc.message))
+    shared = shared_resources(dbs)
+    log.info("shared places", extra=kv(count=len(shared), places=sorted(shared)))
+    return ResourceService(shared, clock)
+
+
+class _Expiry:
+    """Withdraws the reservation requests that waited past their timeout, a few times a second."""
+
+    def __init__(self, tick: Callable[[], None], period: float = 0.2) -> None:
+        self.stop = threading.Event()
+        self.tick, self.period = tick, period
+        self.thread = threading.Thread(target=self._loop, name="reservation-expiry", daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        while not self.stop.wait(self.period):
+            try:
+                self.tick()
+            except Exception as exc:  # noqa: BLE001 - the boundary: log it, keep expiring
+                log.error("reservation expiry failed", extra=kv(error=repr(exc)))
+
+    def undeclare(self) -> None:
+        self.stop.set()
+        self.thread.join(5.0)
+
+
 class _Worker:
     """One thread that runs queued work in order (robot events, starts, cancels, liveliness)."""
 
@@ -164,7 +211,17 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         if site is None:
             return []  # stopped before the knowledge service came up
         robots, places = site
-        core = DispatcherCore(plan, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
+        sharing = _sharing(knowledge, robots, clock)
+
+        def plan_with_waits(req: PlanRequest) -> PlanReply:
+            """The planner's plan, its duration with the expected waits for the shared places it passes."""
+            rep = plan(req)
+            if rep.status is PlanStatus.ERROR or not rep.behaviors or not sharing.shared:
+                return rep
+            wait = sum(sharing.expected_wait(c)[0] for _i, c in chains(rep, sharing.shared))
+            return dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
+
+        core = DispatcherCore(plan_with_waits, clock=clock, places=places, max_attempts=cfg.max_attempts, geometry=geometry)
         core.know_robots(robots)
         worker = _Worker()
         stale = threading.Event()
@@ -240,9 +297,16 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             for robot in names:
                 handlers.apply(functools.partial(core.robot_seen, robot))
 
+        def put_reservations(events: list[ReservationEvent]) -> None:
+            for e in events:
+                pub.put(reservation_events_key(ns, e.robot), e)
+                log.info("reservation", extra=kv(robot=e.robot, status=e.status.value, resources=list(e.resources),
+                                                 released=e.released, reason=e.reason))
+
         def gateway_down(inst: str) -> None:
             for r in gateways.pop(inst, ()):
                 places_seen.pop(r, None)
+                put_reservations(sharing.robot_lost(r, f"{r} left the bus (gateway {inst}'s liveliness token is gone)"))
                 handlers.apply(functools.partial(core.robot_lost, r,
                                                  f"left the bus (gateway {inst}'s liveliness token is gone)"))
 
@@ -264,6 +328,24 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         ]
         out += [serve(session, keys, key, fn, service=service, instance=instance)
                 for key, fn in handlers.routes().items()]
+
+        def reserve(req: Request) -> Reply:
+            rep, evs = sharing.reserve(decode(req.payload, ReserveRequest))
+            put_reservations(evs)
+            return Reply(ok=True, payload=encode(rep), encoding=msgpack_encoding(rep.TYPE))
+
+        def release(req: Request) -> Reply:
+            rep, evs = sharing.release(decode(req.payload, ReleaseRequest))
+            put_reservations(evs)
+            return Reply(ok=True, payload=encode(rep), encoding=msgpack_encoding(rep.TYPE))
+
+        def resources(_req: Request) -> Reply:
+            rep = sharing.resources()
+            return Reply(ok=True, payload=encode(rep), encoding=msgpack_encoding(rep.TYPE))
+
+        out += [serve(session, keys, fleet_key(ns, leaf), fn, service=service, instance=instance)
+                for leaf, fn in (("reserve", reserve), ("release", release), ("resources", resources))]
+        out.append(_Expiry(lambda: put_reservations(sharing.expire())))
 
         def info() -> ServiceInfo:
             with handlers.lock:

@@ -142,6 +142,7 @@ def _place_info(facts: FactIndex, p: str, memo: dict[frozenset[str], tuple[str, 
         available_end=_float(facts, p, v.AVAILABLE_END_TIME),
         can_be_opened_by_robot=opened if isinstance(opened, bool) else None,
         blocked=facts.value(p, v.IS_BLOCKED) is True,
+        single_robot=facts.value(p, v.SINGLE_ROBOT) is True,
     )
 
 

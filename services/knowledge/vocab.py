@@ -85,6 +85,7 @@ MATERIAL: Final = iri("material")  # xsd:string: glass | wood | steel
 SENSING: Final = iri("sensingModality")  # xsd:string implied by material: ultrasonic | depth
 DOOR_STATE: Final = iri("doorState")  # xsd:string: open | closed | ajar | unknown
 IS_BLOCKED: Final = iri("isBlocked")  # xsd:boolean
+SINGLE_ROBOT: Final = iri("singleRobot")  # xsd:boolean: one robot at a time
 HAS_MANIPULATOR: Final = iri("hasManipulator")  # xsd:boolean
 CAN_CLIMB_STAIRS: Final = iri("canClimbStairs")  # xsd:boolean, absent: false
 # explicitModel

@@ -5,7 +5,9 @@ Declares the queryables `<ns>/robot/*/task` (tosm.PlanRequest -> tosm.TaskReply)
 (tosm.WorldEvent -> tosm.WorldAck) and `<ns>/info/gateway/<instance>` (liveliness: `<ns>/alive/gateway/*`); subscribes
 `<ns>/world/events` (puts of tosm.WorldEvent) and `<ns>/knowledge/events`; puts
 `<ns>/robot/<robot>/state` (tosm.RobotState) and `<ns>/robot/<robot>/events` (tosm.TaskEvent).
-It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan`.
+It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan`, and,
+when the dispatcher's reservation service answers, `<ns>/fleet/resources`, `<ns>/fleet/reserve` and
+`<ns>/fleet/release` (subscribing `<ns>/fleet/reservations/*` for the grants).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from .driver import load_fleet
 from .handlers import GatewayHandlers, world_key
 from .sim.robot import SimConfig
 from .sim.scenario import SimScenario, load_scenario
+from .reservation_client import ReservationClient
 from .tasks import TaskRunner
 
 __all__ = ["gateway_setup"]
@@ -81,7 +84,8 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         sim = SimConfig(tick=cfg.tick, elevator_loss=scenario.elevator_loss,
                         pace=(lambda dt: time.sleep(dt / speed)) if speed > 0 else None)
         dbs = _load(cfg, source, stop or threading.Event())
-        bus = {} if cfg.driver == "sim" else {"session": session}  # drivers of real robots talk over the bus
+        # drivers of real robots talk over the bus; the simulator is told how strict its shared places are
+        bus: dict[str, Any] = {"exclusive": cfg.exclusive} if cfg.driver == "sim" else {"session": session}
         fleet = load_fleet(cfg.driver, databases=dbs, seed=cfg.seed if cfg.seed is not None else scenario.seed,
                            start_hour=scenario.start_hour, config=sim, placements=scenario.placements,
                            events=scenario.events, **bus)
@@ -114,10 +118,16 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
             pub.put(sensor_key(keys.namespace, s.robot, "rgbd"), frame)
             pub.put(sensor_key(keys.namespace, s.robot, "ultrasonic"), ping)
 
+        reservations = ReservationClient(session, keys, timeout=cfg.timeout) if cfg.reservations else None
+        if reservations is None:
+            log.info("reservations are off: robots do not reserve shared places")
+        else:
+            out.append(reservations)
         runner = TaskRunner(fleet, plan=plan, update=update, ondemand=lambda r: source(r, None),
                             region_nodes=region_nodes,
                             emit=lambda e: pub.put(keys.robot(e.robot, "events"), e),
-                            on_state=on_state, max_replans=cfg.max_replans)
+                            on_state=on_state, max_replans=cfg.max_replans, reservations=reservations,
+                            reservation_timeout=cfg.reservation_timeout)
         handlers = GatewayHandlers(runner, fleet, keys)
 
         def on_world(sample: Any) -> None:

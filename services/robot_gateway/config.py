@@ -20,3 +20,6 @@ class GatewayConfig:
     timeout: float = 30.0  # seconds to wait for the planner and knowledge services
     startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
     camera_hz: float = 0.0  # simulated RGB-D + ultrasonic frames per simulated second (0: none)
+    reservations: bool = True  # reserve shared places through <ns>/fleet/reserve when a service answers
+    reservation_timeout: float = 600.0  # simulated seconds a robot waits for a shared place, then re-plans
+    exclusive: str = "refuse"  # the simulator's single-robot places: refuse | count (comparisons only) | off

@@ -15,6 +15,12 @@ is and what its sensing saw (door states). When an action fails, the failure goe
 `services.domain.replan.apply_failure` turns the request into the next one from there, until
 the task succeeds, the planner explains why there is no plan, or `max_replans` is spent.
 Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions.
+
+Shared places (elevator cars, narrow doorways, single-robot places) are reserved stretch by
+stretch through the injected `reservations` (`reserve.py`): the robot waits for them where it
+stands, in free space, and gives them back after leaving them. A wait past its timeout makes the
+robot re-plan without the busy places (another elevator, say), or, when there is no other way,
+ask again from where it is. Without `reservations` the robot moves as if alone.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import threading
 from collections.abc import Callable, Sequence
 
 from schemas.errors import TosmError
+from schemas.fleet import ReserveStatus
 from schemas.messages import (
     ActionStep,
     BehaviorPlan,
@@ -53,6 +60,7 @@ from services.domain.replan import Failure, FailureKind, RegionNodes, apply_fail
 from services.domain.taxonomy import is_a
 
 from .driver import Driver
+from .reserve import Keeper, Reservations
 
 __all__ = ["Executive", "failure_of", "start_place_of"]
 
@@ -69,6 +77,8 @@ def start_place_of(behavior: Sequence[str], here: str) -> str:
 
 def failure_of(behavior: Sequence[str], result: ActionResult) -> Failure:
     """The re-planner's view of a failed action."""
+    if result.reason is FailureReason.OCCUPIED:  # another robot in a single-robot place: go another way
+        return Failure(kind=FailureKind.BLOCKED, subject=result.subject)
     if result.reason is FailureReason.DOOR_CLOSED:
         return Failure(kind=FailureKind.DOOR_CLOSED, subject=result.subject)
     elevator = behavior[6] if behavior[0] == "move_floor_using_elevator" and len(behavior) > 6 else ""
@@ -82,8 +92,11 @@ class Executive:
     def __init__(self, driver: Driver, *, plan: Callable[[PlanRequest], PlanReply],
                  update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
                  region_nodes: RegionNodes, emit: Callable[[TaskEvent], None] = lambda _e: None,
-                 on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
+                 on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10,
+                 reservations: Reservations | None = None, reservation_timeout: float = 600.0) -> None:
         self.driver = driver
+        self.reservations = reservations
+        self.reservation_timeout = reservation_timeout
         self.region_nodes = region_nodes
         self.plan = plan
         self.update = update
@@ -105,9 +118,23 @@ class Executive:
             result = run.execute()
         except TosmError as exc:  # misuse below (an action the driver does not know, a corrupt map)
             result = run.result(TaskOutcome.FAILED, f"{exc.code.value}: {exc.message}")
+        finally:
+            try:
+                run.keeper.release()
+            except TosmError as exc:  # the service went away: its holds go with the robot's liveliness
+                run.event(TaskEventKind.RELEASED, status=EventStatus.FAILED, reason=exc.message)
         self.finished.set()
         run.event(TaskEventKind.FINISHED, status=result.outcome, reason=result.reason, final=True, result=result)
         return result
+
+
+@dataclasses.dataclass(frozen=True)
+class _Busy:
+    """A reservation waited past its timeout, at `at` (a leaf place in free space)."""
+
+    at: str
+    resources: tuple[str, ...]
+    reason: str
 
 
 @dataclasses.dataclass
@@ -127,6 +154,13 @@ class _Run:
         self.planned = 0.0
         self.t0 = self.now()
         self.extra: Failure | None = None  # a second failure met while backing out
+        idle = getattr(self.ex.driver, "idle", None)
+        self.keeper = Keeper(self.ex.reservations, self.robot, self.task_id, self._keeper_event,
+                             idle if callable(idle) else (lambda _s: None), self.ex._cancel,
+                             timeout=self.ex.reservation_timeout)
+
+    def _keeper_event(self, kind: TaskEventKind, status: EventStatus | None, **kw: object) -> None:
+        self.event(kind, status=status, **kw)
 
     def now(self) -> float:
         return self.ex.driver.state().sim_time
@@ -171,12 +205,18 @@ class _Run:
                                                    f"{self.request.start}")
         req = dataclasses.replace(self.request, start=here)
         self.report([self.located(here)])
+        again: PlanRequest | None = None  # after a reservation timeout: the same way, asked again
         for rnd in range(self.ex.max_replans + 1):
             self.round = rnd
             if self.ex._cancel.is_set():
                 return self.result(TaskOutcome.CANCELLED, "cancelled before planning")
             try:
                 reply = self.ex.plan(req)
+                if again is not None and reply.status not in SOLVED:  # no other way: wait again
+                    self.event(TaskEventKind.PLANNED, status=reply.status, reason=reply.reason,
+                               subject="no way around the busy places; asking for them again")
+                    req, reply = again, self.ex.plan(again)
+                again = None
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"the planner did not answer: {exc.message}")
             self.plans += 1
@@ -192,6 +232,11 @@ class _Run:
                 return outcome
             if outcome is None:
                 return self.result(TaskOutcome.SUCCEEDED)
+            if isinstance(outcome, _Busy):
+                if self.round == self.ex.max_replans:
+                    break
+                req, again = self.around(req, outcome)
+                continue
             failed_at, failure = outcome
             if self.round == self.ex.max_replans:
                 break
@@ -208,11 +253,34 @@ class _Run:
         return self.result(TaskOutcome.NO_PLAN, f"gave up after {self.ex.max_replans} re-plans; failures: "
                            + ", ".join(f"{r} {s}" for r, s in self.failures))
 
-    def behaviors(self, plan: Sequence[BehaviorPlan]) -> None | tuple[str, Failure] | TaskResult:
-        """Run the behaviors; None when all succeeded, (start place, failure) or a final result."""
+    def around(self, req: PlanRequest, busy: _Busy) -> tuple[PlanRequest, PlanRequest]:
+        """After a reservation timeout: a request without the busy places, and the same one from here."""
+        db = self.ex.ondemand(self.robot)
+        base = apply_failure(db, req, busy.at, Failure(kind=FailureKind.BLOCKED, subject=busy.resources[0]), self.done,
+                             region_nodes=self.ex.region_nodes)
+        same = dataclasses.replace(base, blocked=req.blocked, blocked_why=req.blocked_why, cut=req.cut)
+        why = dict(req.blocked_why)
+        why.update({r: f"{r} is busy: {busy.reason}" for r in busy.resources})
+        avoid = dataclasses.replace(same, blocked=tuple(sorted({*req.blocked, *busy.resources})),
+                                    blocked_why=tuple(sorted(why.items())))
+        self.failures.append(("reservation_timeout", ", ".join(busy.resources)))
+        self.event(TaskEventKind.REPLANNING, subject=busy.at, status=EventStatus.TIMED_OUT,
+                   reason=f"waited too long for {', '.join(busy.resources)} ({busy.reason}); re-planning from "
+                          f"{busy.at} without them")
+        return avoid, same
+
+    def behaviors(self, plan: Sequence[BehaviorPlan]) -> None | tuple[str, Failure] | TaskResult | _Busy:
+        """Run the behaviors; None when all succeeded, (start place, failure), a reservation that timed
+        out, or a final result."""
         d = self.ex.driver
+        self.keeper.plan(plan)
         for i, bp in enumerate(plan):
             here = d.state().place
+            grant = self.keeper.before(i)
+            if grant is not None and grant.status is ReserveStatus.WITHDRAWN:
+                return self.result(TaskOutcome.CANCELLED, f"cancelled while waiting: {grant.reason}")
+            if grant is not None and grant.status is ReserveStatus.TIMED_OUT:
+                return _Busy(at=here, resources=grant.resources, reason=grant.reason)
             tb = self.now()
             self.event(TaskEventKind.BEHAVIOR_STARTED, behavior_index=i, behavior=bp.behavior)
             seen: list[MapChange] = []
@@ -233,6 +301,7 @@ class _Run:
             if failed is None:
                 self.done.append(bp.behavior)
                 self.event(TaskEventKind.BEHAVIOR_DONE, behavior_index=i, behavior=bp.behavior, status=EventStatus.SUCCESS)
+                self.keeper.after(i)
                 self.report([self.located(d.state().place), *seen])
                 continue
             if failed.reason is FailureReason.CANCELLED:
@@ -246,6 +315,7 @@ class _Run:
         """Backing out failed too: re-plan from where the robot stands if it may stop there, else say
         why no plan can move it (both ways are cut)."""
         self.lost += self.now() - tb
+        self.keeper.release()
         here = self.ex.driver.state().place
         changes = [self.located(here), *seen]
         if res.reason is FailureReason.CANCELLED:
@@ -275,7 +345,7 @@ class _Run:
         self.event(TaskEventKind.FAILURE, behavior_index=i, behavior=bp.behavior, action=failed.action,
                    args=failed.args, status=failure.kind, reason=failed.message, subject=failure.subject)
         back = start_place_of(bp.behavior, here)
-        if d.state().place != back:
+        if d.state().place != back:  # backing out goes through what the robot holds: release after
             res = d.execute(ActionStep(name="move_to", args=(back,)), self.ex.on_state)
             self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action="move_to",
                        args=(back,), status=res.status, reason=res.message or f"backed out to {back}",
@@ -283,8 +353,9 @@ class _Run:
             if res.status is ActionStatus.FAILED:
                 return self.boxed_in(failure, failed, res, back, tb, seen)
         self.lost += self.now() - tb
+        self.keeper.release()
         changes = [self.located(d.state().place), *seen]
-        if failure.kind is FailureKind.BLOCKED:
+        if failure.kind is FailureKind.BLOCKED and failed.reason is not FailureReason.OCCUPIED:
             changes.append(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject=failure.subject))
         self.report(changes)
         return back, failure

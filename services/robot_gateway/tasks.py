@@ -18,6 +18,7 @@ from services.domain.replan import RegionNodes
 
 from .driver import Fleet
 from .executive import Executive
+from .reserve import Reservations
 
 __all__ = ["TaskRunner"]
 
@@ -33,11 +34,13 @@ class TaskRunner:
     def __init__(self, fleet: Fleet, *, plan: Callable[[PlanRequest], PlanReply],
                  update: Callable[[MapUpdate], UpdateAck], ondemand: Callable[[str], OnDemandDatabase],
                  region_nodes: RegionNodes, emit: Callable[[TaskEvent], None] = lambda _e: None,
-                 on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10) -> None:
+                 on_state: Callable[[RobotState], None] | None = None, max_replans: int = 10,
+                 reservations: Reservations | None = None, reservation_timeout: float = 600.0) -> None:
         self.fleet = fleet
         self._make = lambda driver: Executive(driver, plan=plan, update=update, ondemand=ondemand,
                                               region_nodes=region_nodes, emit=emit, on_state=on_state,
-                                              max_replans=max_replans)
+                                              max_replans=max_replans, reservations=reservations,
+                                              reservation_timeout=reservation_timeout)
         self._tasks: dict[str, _Task] = {}  # robot -> current or last task
         self._counts: dict[str, int] = {}
         self._results: dict[str, TaskResult] = {}

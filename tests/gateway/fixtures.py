@@ -16,6 +16,7 @@ from services.planner.tasks import region_nodes
 from services.robot_gateway.executive import Executive
 from services.robot_gateway.sim.fleet import SimFleet, build_sim_fleet
 from services.robot_gateway.sim.robot import SimConfig
+from services.robot_gateway.sim.world import Exclusive
 from services.robot_gateway.tasks import TaskRunner
 
 
@@ -53,8 +54,12 @@ class Site:
 
 
 def paper_site(*, seed: int = 1, placements: Mapping[str, str] | None = None, events: Iterable[WorldEvent] = (),
-               config: SimConfig | None = None, start_hour: float | None = None) -> Site:
-    kc = KnowledgeCore(paper_turtle(), site_name="paper")
+               config: SimConfig | None = None, start_hour: float | None = None,
+               exclusive: Exclusive = Exclusive.OFF, turtle: str | None = None) -> Site:
+    """The paper site's fleet in-process. Unpaced robots each run on their own clock, so the order
+    in which their threads happen to run is not their simulated order: one-robot-at-a-time places
+    are not enforced (`Exclusive.OFF`) unless a test asks, as the paced bus runs do."""
+    kc = KnowledgeCore(turtle or paper_turtle(), site_name="paper")
     fleet = build_sim_fleet(databases=[kc.ondemand(r) for r in kc.robots()], seed=seed, placements=placements,
-                            events=events, config=config, start_hour=start_hour)
+                            events=events, config=config, start_hour=start_hour, exclusive=exclusive)
     return Site(kc=kc, planner=PlannerCore(ondemand=kc.ondemand, clock=lambda: 0.0), fleet=fleet)

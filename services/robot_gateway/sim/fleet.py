@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from schemas.messages import OnDemandDatabase
 from schemas.robot import WorldAck, WorldEvent, WorldEventKind
 
-from ..errors import ScenarioError
+from ..errors import DriverError, ScenarioError
 from .kinematics import Kinematics
 from .robot import SimConfig, SimRobot
-from .world import SiteMap, World
+from .world import Exclusive, SiteMap, World
 
 __all__ = ["SimFleet", "build_sim_fleet", "robot_rng"]
 
@@ -49,13 +49,14 @@ class SimFleet:
 
 def build_sim_fleet(*, databases: Iterable[OnDemandDatabase], seed: int = 0, start_hour: float | None = None,
                     config: SimConfig | None = None, placements: Mapping[str, str] | None = None,
-                    events: Iterable[WorldEvent] = (), robots: Iterable[str] | None = None) -> SimFleet:
+                    events: Iterable[WorldEvent] = (), robots: Iterable[str] | None = None,
+                    exclusive: Exclusive | str = Exclusive.REFUSE) -> SimFleet:
     dbs = list(databases)
     if not dbs:
         raise ScenarioError("a simulated fleet needs the on-demand database of at least one robot")
     hour = start_hour if start_hour is not None else next((d.assigned_at for d in dbs if d.assigned_at is not None),
                                                           10.0)
-    world = World(SiteMap.from_databases(dbs), start_hour=float(hour))
+    world = World(SiteMap.from_databases(dbs), start_hour=float(hour), exclusive=Exclusive(exclusive))
     wanted = set(robots) if robots is not None else None
     drivers: dict[str, SimRobot] = {}
     for db in dbs:
@@ -66,8 +67,11 @@ def build_sim_fleet(*, databases: Iterable[OnDemandDatabase], seed: int = 0, sta
             raise ScenarioError(f"{db.robot} has no start place on the simulated map (isLocatedAt {db.located_at!r});"
                                 " give one in the scenario's robots section")
         kin = Kinematics.from_classes(db.robot_classes, float(db.velocity), db.footprint)
-        drivers[db.robot] = SimRobot(db.robot, kin, world, place=place, rng=robot_rng(seed, db.robot),
-                                    config=config or SimConfig())
+        try:
+            drivers[db.robot] = SimRobot(db.robot, kin, world, place=place, rng=robot_rng(seed, db.robot),
+                                        config=config or SimConfig())
+        except DriverError as exc:
+            raise ScenarioError(f"{db.robot} cannot start at {place}: {exc.message}") from None
     for ev in events:
         ack = SimFleet(drivers, world).world_event(ev)
         if not ack.applied:

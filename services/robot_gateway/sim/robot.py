@@ -6,6 +6,10 @@ robot senses: a blocked place within `sense_range` of its way stops it (BLOCKED)
 it (CANCELLED). Doors are sensed by `check_door`; wireless elevator calls can go unanswered
 (the world's communication state, plus a seeded per-call loss). Nothing here reads a wall clock:
 `pace(dt)` is the only link to real time (the adapter sleeps dt / speed-up; tests pass nothing).
+
+Places that take one robot at a time are claimed in the world as the robot starts moving into
+them and given back when it arrives somewhere else: a move into one that another robot is in
+fails (OCCUPIED), unless the world only counts such violations (`World.exclusive`).
 """
 
 from __future__ import annotations
@@ -64,7 +68,10 @@ class SimRobot:
         self.t = 0.0
         self.elevator: str | None = None
         self._busy = False
-        self._place_at(place)
+        self._claimed: set[str] = set()  # shared places this robot is in (or entering)
+        why = self._place_at(place)
+        if why:
+            raise DriverError(why)
 
     # ------------------------------------------------------------------ protocol
     def cancel(self) -> None:
@@ -90,8 +97,13 @@ class SimRobot:
             return f"{self.robot} is executing a task; it can be placed only when idle"
         if place not in self.world.site.places:
             return f"{place} is not a leaf place of the simulated map"
-        self._place_at(place)
-        return ""
+        return self._place_at(place)
+
+    def idle(self, seconds: float) -> None:
+        """Let simulated time pass where the robot stands (a wait its executive measured elsewhere,
+        e.g. for a reservation); not paced, as the wait already took its real time."""
+        if seconds > 0:
+            self.t += seconds
 
     def execute(self, action: ActionStep, on_progress: Progress | None = None) -> ActionResult:
         fn = _ACTIONS.get(action.name)
@@ -105,6 +117,7 @@ class SimRobot:
             obs: tuple[MapChange, ...] = fn(self, action) or ()  # type: ignore[assignment]
         except _Stop as stop:
             self._settle()
+            self._keep_only(self._place, *((self.elevator,) if self.elevator else ()))
             return ActionResult(action=action.name, args=action.args, status=ActionStatus.FAILED, reason=stop.reason,
                                 subject=stop.subject, message=stop.message, started=round(t0, 4),
                                 ended=round(self.t, 4), place=self._place, observations=getattr(stop, "obs", ()))
@@ -115,11 +128,34 @@ class SimRobot:
                             place=self._place, observations=tuple(obs))
 
     # ------------------------------------------------------------------ mechanics
-    def _place_at(self, place: str) -> None:
+    def _place_at(self, place: str) -> str:
         p = self.world.site.place(place)
+        why = self.world.enter(self.robot, place, self.t)
+        if why:
+            return why
         with self._lock:
             self._pose = (p.x, p.y, p.z, getattr(self, "_pose", (0, 0, 0, 0.0))[3])
             self._place = place
+        self._claimed.add(place)
+        self._keep_only(place)
+        return ""
+
+    def _claim(self, place: str) -> None:
+        """About to move into `place`: take it, or stop (OCCUPIED) when another robot is in it."""
+        if place in self._claimed:
+            return
+        why = self.world.enter(self.robot, place, self.t)
+        if why:
+            raise _Stop(FailureReason.OCCUPIED, place, why)
+        if place in self.world.site.shared:
+            self._claimed.add(place)
+
+    def _keep_only(self, *places: str) -> None:
+        """Arrived: give back the shared places the robot has left."""
+        for p in list(self._claimed):
+            if p not in places:
+                self.world.leave(self.robot, p)
+                self._claimed.discard(p)
 
     def _set(self, pose: Pose, place: str | None = None) -> None:
         with self._lock:
@@ -171,12 +207,15 @@ class SimRobot:
             done += dt
             self._tick(dt)
 
-    def _move(self, dest: PlaceGeo, speed: float | None) -> None:
+    def _move(self, dest: PlaceGeo, speed: float | None, *, keep: tuple[str, ...] = ()) -> None:
+        if dest.name != self._place:
+            self._claim(dest.name)
         x, y, _z, yaw = self._pose
         self._drive(plan_motion(self.kin, Pose(x=x, y=y, yaw=yaw), dest.x, dest.y, speed), dest, dest.name)
         with self._lock:
             self._pose = (dest.x, dest.y, dest.z, self._pose[3])
             self._place = dest.name
+        self._keep_only(dest.name, *keep)
 
     def _radio(self, ev: str, what: str) -> None:
         for attempt in range(self.cfg.call_attempts):
@@ -231,10 +270,12 @@ class SimRobot:
 
     def a_enter_elevator(self, a: ActionStep) -> None:
         ev = self.world.site.place(_arg(a, 0))
+        self._claim(ev.name)
         x, y, _z, yaw = self._pose
         self._drive(plan_motion(self.kin, Pose(x=x, y=y, yaw=yaw), ev.x, ev.y, a.max_speed), None, ev.name)
         self._set(Pose(x=ev.x, y=ev.y, yaw=self._pose[3]), ev.name)
         self.elevator = ev.name
+        self._keep_only(ev.name)
 
     def a_select_floor(self, a: ActionStep) -> None:
         self._radio(_arg(a, 0), "floor selection")

@@ -8,7 +8,11 @@ centroids, boundaries and heights, doors in doorways, connections. `World` adds 
   of the day being `start_hour + t / 3600`) unless an event closes (locks) them;
 - elevators answer wireless calls unless an event cut their communication (the driver adds the
   seeded per-call loss);
-- places get blocked and cleared by events (road3's boxes).
+- places get blocked and cleared by events (road3's boxes);
+- places that take one robot at a time (`services.domain.shared`: elevator cars, doorways narrower
+  than two robots, `tosm:singleRobot` places) hold one robot: `enter` refuses a second one
+  (`Exclusive.REFUSE`, the default: a failed move), or lets it in and records the violation
+  (`Exclusive.COUNT`, for measuring what reservations prevent), or does not look (`Exclusive.OFF`).
 
 Scheduled events (`at` set) are evaluated against the asking robot's own simulated clock. Live
 events (`at` None, e.g. from the `<ns>/world/events` key) take effect at once for every robot and
@@ -18,6 +22,7 @@ stay in force for their subject until another live event about it. Thread-safe.
 from __future__ import annotations
 
 import bisect
+import enum
 import math
 import threading
 from collections.abc import Iterable, Mapping
@@ -26,8 +31,23 @@ from dataclasses import dataclass, field
 from schemas.messages import OnDemandDatabase
 from schemas.robot import WorldAck, WorldEvent, WorldEventKind
 from services.domain.geometry import contains
+from services.domain.shared import shared_places
 
-__all__ = ["PlaceGeo", "DoorGeo", "SiteMap", "World"]
+__all__ = ["PlaceGeo", "DoorGeo", "SiteMap", "World", "Exclusive", "Violation"]
+
+
+class Exclusive(enum.StrEnum):
+    REFUSE = "refuse"  # a second robot may not enter: its move fails (OCCUPIED)
+    COUNT = "count"  # it enters, and the violation is recorded (reservations-off comparisons only)
+    OFF = "off"
+
+
+@dataclass(frozen=True)
+class Violation:
+    place: str
+    robot: str  # the robot that entered
+    holder: str  # the robot already in it
+    t: float  # the entering robot's simulated time
 
 
 @dataclass(frozen=True)
@@ -60,9 +80,11 @@ class SiteMap:
     doors: Mapping[str, DoorGeo]
     links: Mapping[str, frozenset[str]]
     blocked: frozenset[str] = frozenset()
+    shared: Mapping[str, str] = field(default_factory=dict)  # place -> why it takes one robot at a time
 
     @classmethod
-    def from_databases(cls, dbs: Iterable[OnDemandDatabase]) -> SiteMap:
+    def from_databases(cls, databases: Iterable[OnDemandDatabase]) -> SiteMap:
+        dbs = list(databases)
         places: dict[str, PlaceGeo] = {}
         doors: dict[str, DoorGeo] = {}
         links: dict[str, set[str]] = {}
@@ -82,7 +104,7 @@ class SiteMap:
                 links.setdefault(a, set()).add(b)
                 links.setdefault(b, set()).add(a)
         return cls(places=places, doors=doors, links={k: frozenset(v) for k, v in links.items()},
-                   blocked=frozenset(blocked))
+                   blocked=frozenset(blocked), shared=shared_places(dbs))
 
     def place(self, name: str) -> PlaceGeo:
         from ..errors import DriverError
@@ -128,8 +150,35 @@ class World:
     start_hour: float = 10.0  # the hour of the day at simulated time 0
     _timeline: list[tuple[float, int, WorldEvent]] = field(default_factory=list, repr=False)
     _live: dict[tuple[str, str], WorldEvent] = field(default_factory=dict, repr=False)
+    exclusive: Exclusive = Exclusive.REFUSE
+    violations: list[Violation] = field(default_factory=list)
     _seq: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _occupants: dict[str, set[str]] = field(default_factory=dict, repr=False)  # shared place -> robots in it
+
+    # ----------------------------------------------------------------- one robot at a time
+    def enter(self, robot: str, place: str, t: float) -> str:
+        """A robot starts entering `place`: "" when it may, else why not (another robot is in it)."""
+        if place not in self.site.shared or self.exclusive is Exclusive.OFF:
+            return ""
+        with self._lock:
+            inside = self._occupants.setdefault(place, set())
+            others = sorted(inside - {robot})
+            if others and self.exclusive is Exclusive.REFUSE:
+                return (f"{others[0]} is in {place} ({self.site.shared[place]}): {robot} may not enter "
+                        f"at t={t:.1f} s")
+            if others and self.exclusive is Exclusive.COUNT:
+                self.violations.append(Violation(place=place, robot=robot, holder=others[0], t=round(t, 3)))
+            inside.add(robot)
+        return ""
+
+    def leave(self, robot: str, place: str) -> None:
+        with self._lock:
+            self._occupants.get(place, set()).discard(robot)
+
+    def occupants(self, place: str) -> tuple[str, ...]:
+        with self._lock:
+            return tuple(sorted(self._occupants.get(place, ())))
 
     def hour(self, t: float) -> float:
         return (self.start_hour + t / 3600.0) % 24.0
