@@ -36,9 +36,9 @@ from services.domain.replan import RegionNodes
 from .config import GatewayConfig
 from .driver import load_fleet
 from .handlers import GatewayHandlers, world_key
+from .reservation_client import ReservationClient
 from .sim.robot import SimConfig
 from .sim.scenario import SimScenario, load_scenario
-from .reservation_client import ReservationClient
 from .tasks import TaskRunner
 
 __all__ = ["gateway_setup"]

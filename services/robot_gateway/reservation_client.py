@@ -9,6 +9,7 @@ reservations, as a robot alone does; that is logged when it starts and when it e
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Callable, Collection, Sequence
 from typing import Any
@@ -106,8 +107,7 @@ class ReservationClient:
                                  expected_wait=rep.expected_wait))
             key = (robot, rep.ticket)
             with self._cond:
-                self._cond.wait_for(lambda: cancelled.is_set() or (
-                    key in self._events and self._events[key].status is not ReserveStatus.WAITING), self.poll)
+                self._cond.wait_for(functools.partial(self._over, key, cancelled), self.poll)
                 ev = self._events.get(key)
             if cancelled.is_set():
                 self.release(robot, names)
@@ -123,6 +123,10 @@ class ReservationClient:
             waited = (rep.granted_at or rep.asked_at) - rep.asked_at
             return Grant(status=rep.status, resources=rep.resources, waited=round(waited, 3), reason=rep.reason)
         return Grant(status=rep.status, resources=rep.resources or names, reason=rep.reason)
+
+    def _over(self, key: tuple[str, int], cancelled: threading.Event) -> bool:
+        e = self._events.get(key)
+        return cancelled.is_set() or (e is not None and e.status is not ReserveStatus.WAITING)
 
     def _ended(self, ev: ReservationEvent, rep: ReserveReply) -> Grant:
         with self._cond:
