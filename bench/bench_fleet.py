@@ -46,10 +46,12 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
 
 
-def fleet_site(site: str, robots: int, seed: int = 0) -> tuple[KnowledgeCore, dict[str, str]]:
-    """The site with its robots copied until there are `robots` of them (each copy has the
-    original's class, velocity, footprint and working area), and a random start place for each."""
-    turtle = resolve_site(site).turtle
+def fleet_site(site: str, robots: int, seed: int = 0, extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
+    """The site (plus the `extra` Turtle) with its robots copied until there are `robots` of them
+    (each copy has the original's class, velocity, footprint and working area), and a random start
+    place for each, none of them shared (a car, a doorway, a single-robot place) nor the same twice
+    while there are places enough."""
+    turtle = resolve_site(site).turtle + extra
     kc = KnowledgeCore(turtle, site_name=site)
     base = kc.robots()
     rng = random.Random(seed)
@@ -64,12 +66,13 @@ def fleet_site(site: str, robots: int, seed: int = 0) -> tuple[KnowledgeCore, di
         extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{kc.ondemand(src).located_at}> .")
     if extra:
         kc = KnowledgeCore(turtle + "\n" + "\n".join(extra) + "\n", site_name=f"{site}+{robots}")
-    starts = {}
+    starts: dict[str, str] = {}
     for r in kc.robots():
         db = kc.ondemand(r)
-        ok = sorted(p.name for p in db.places if p.is_leaf and p.name in db.can_working_at
+        ok = sorted(p.name for p in db.places if p.is_leaf and p.name in db.can_working_at and not p.single_robot
                     and not any(c in ("Doorway", "PassengerElevator", "FreightElevator") for c in p.classes))
-        starts[r] = rng.choice(ok)
+        free = [p for p in ok if p not in starts.values()]
+        starts[r] = rng.choice(free or ok)
     return kc, starts
 
 
