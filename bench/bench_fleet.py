@@ -46,12 +46,12 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
 
 
-def fleet_site(site: str, robots: int, seed: int = 0, extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
-    """The site (plus the `extra` Turtle) with its robots copied until there are `robots` of them
+def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
+    """The site (plus the `turtle_extra` Turtle) with its robots copied until there are `robots` of them
     (each copy has the original's class, velocity, footprint and working area), and a random start
     place for each, none of them shared (a car, a doorway, a single-robot place) nor the same twice
     while there are places enough."""
-    turtle = resolve_site(site).turtle + extra
+    turtle = resolve_site(site).turtle + turtle_extra
     kc = KnowledgeCore(turtle, site_name=site)
     base = kc.robots()
     rng = random.Random(seed)

@@ -210,7 +210,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
     single = SINGLE_ROBOT.get(site, "")
     extra = (f'<{_T}{single}> <{_T}singleRobot> "true"^^<http://www.w3.org/2001/XMLSchema#boolean> .\n'
              if single else "")
-    kc, starts = fleet_site(site, robots, seed, extra=extra)
+    kc, starts = fleet_site(site, robots, seed, turtle_extra=extra)
     todo = tasks_for(kc, tasks, seed, avoid=(single,) if single else ())
     names = kc.robots()
     dbs = [kc.ondemand(r) for r in names]
