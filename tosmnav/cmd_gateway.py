@@ -24,6 +24,12 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p.add_argument("--max-replans", type=int, default=10, help="re-plans a task may take before it fails")
     p.add_argument("--camera-hz", type=float, default=0.0,
                    help="publish simulated RGB-D and ultrasonic frames at this rate of simulated time (0: off)")
+    p.add_argument("--no-reservations", action="store_true",
+                   help="do not reserve shared places (cars, narrow doorways, single-robot places) at the dispatcher")
+    p.add_argument("--reservation-timeout", type=float, default=600.0,
+                   help="simulated seconds a robot waits for a shared place before it re-plans")
+    p.add_argument("--exclusive", choices=("refuse", "count", "off"), default="refuse",
+                   help="the simulator's shared places: refuse a second robot (default), count it, or ignore")
     p.set_defaults(func=cmd_gateway)
 
     p = sub.add_parser("run", help="start a task on a robot and print its progress until it ends")
@@ -54,7 +60,9 @@ def cmd_gateway(args: argparse.Namespace) -> int:
 
     cfg = GatewayConfig(driver=args.driver, robots=tuple(r for r in args.robots.split(",") if r),
                         scenario=args.scenario, seed=args.seed, speedup=args.speedup, tick=args.tick,
-                        max_replans=args.max_replans, camera_hz=args.camera_hz)
+                        max_replans=args.max_replans, camera_hz=args.camera_hz,
+                        reservations=not args.no_reservations, reservation_timeout=args.reservation_timeout,
+                        exclusive=args.exclusive)
     keys = Keys(args.namespace)
     stop = threading.Event()  # one flag: SIGINT also ends the wait for the knowledge service at start
     return run_service("gateway", settings_from(args), keys, gateway_setup(keys, cfg, stop=stop, region_nodes=region_nodes),
