@@ -4,9 +4,8 @@
 
 Each run (`fleet_run.run_fleet`) submits seeded tasks of all four kinds without robots and runs
 them to the end on one simulated world: tasks per simulated hour against a bound (the makespan
-cannot be shorter than the longest task's cheapest plan, nor than the cheapest plans summed over
-the robots: the bound ignores waiting, so the ratio says what sharing the building and the queue
-cost), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
+if no robot ever waited or stood idle: the plans the robots ran, summed over the robots, and never
+less than the longest one; the ratio says what sharing the building and the queue cost), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
 (must be 0) and unfinished tasks (a deadlock would leave some: must be 0). The same run with
 reservations off (the simulator counting instead of refusing) is the baseline: its count of
 two robots at once in a car, a narrow doorway or a single-robot place is what the reservations

@@ -13,7 +13,8 @@ cancelled) once that robot executes its first task: the dispatcher must hand its
 The dead robot is taken out of the world (it would otherwise stand in a shared place for ever).
 
 Measured: tasks finished per simulated hour (dispatcher clock, the gateways' simulated seconds)
-against a bound, the waits per shared place (every wait must come with its reason), refusals by
+against a bound (the plans the robots ran, each from where its robot was, summed over the robots,
+and never less than the longest: the makespan if no robot ever waited or stood idle), the waits per shared place (every wait must come with its reason), refusals by
 the simulator (with reservations: must be 0), and, with `reservations=False` and the simulator in
 counting mode, how many times two robots were in one shared place at once.
 """
@@ -108,7 +109,7 @@ class FleetRun:
     failed: list[tuple[str, str, str]] = field(default_factory=list)  # (task, robot, reason) of feasible tasks
     unfinished: int = 0  # feasible tasks without a final event by the timeout (a deadlock would show here)
     makespan: float = 0.0  # dispatcher seconds from the first submit to the last finish
-    bound: float = 0.0  # makespan lower bound: max(longest cheapest task, sum of cheapest tasks / robots)
+    bound: float = 0.0  # the makespan without waiting: max(longest plan, sum of the plans run / robots)
     waits: dict[str, list[float]] = field(default_factory=dict)  # shared place -> each wait (s)
     unexplained_waits: int = 0
     refusals: int = 0  # moves the simulator refused (a second robot in a shared place)
@@ -157,6 +158,7 @@ class _Follow:
         self.reservations: list[ReservationEvent] = []
         self.refusals: list[TaskEvent] = []
         self.executing: dict[str, str] = {}  # robot -> a task it executes
+        self.planned: dict[str, float] = {}  # gateway task id -> the planned duration of its first plan
 
     def on_fleet(self, sample: Any) -> None:
         e = decode(bytes(sample.payload.to_bytes()), FleetEvent)
@@ -178,6 +180,9 @@ class _Follow:
         if e.kind is TaskEventKind.ACTION_DONE and e.subject == "occupied":
             with self.cond:
                 self.refusals.append(e)
+        if e.final and e.result is not None and e.result.outcome.value == "succeeded":
+            with self.cond:
+                self.planned[e.task_id] = e.result.planned_duration
 
     def wait(self, pred: Any, timeout: float) -> bool:
         with self.cond:
@@ -257,9 +262,6 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
                     t0 = rep.estimate_start or 0.0
             feasible = {r.task_id for r in replies if r.status is not SubmitStatus.REFUSED}
             out.refused = len(replies) - len(feasible)
-            best = [min((c.duration for c in r.candidates if c.feasible and c.duration is not None), default=0.0)
-                    for r in replies if r.task_id in feasible]
-            out.bound = max(max(best, default=0.0), sum(best) / max(1, len(names)))
             if kill and token_b is not None:
                 follow.wait(lambda: kill in follow.executing, timeout)
                 token_b.undeclare()
@@ -281,6 +283,8 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
             out.succeeded += 1
         else:
             out.failed.append((tid, end.robot, end.reason))
+    planned = list(follow.planned.values())  # each finished task's plan, from where its robot was, no waits
+    out.bound = round(max(max(planned, default=0.0), sum(planned) / max(1, len(names))), 1)
     ends = [e.at for e in follow.final.values()]
     out.makespan = round(max(ends, default=0.0) - (t0 or 0.0), 1)
     out.moved = sum(1 for e in follow.fleet if kill and e.previous_robot == kill)
