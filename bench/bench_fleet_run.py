@@ -42,7 +42,7 @@ def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
             run_fleet("paper", robots=12, tasks=60, seed=seed, speedup=speed, reservations=False)]
     if not quick:
         runs.append(run_fleet("paper", robots=12, tasks=60, seed=seed, speedup=speed, kill="kirobot1_c2"))
-        runs.append(run_fleet("x10", robots=40, tasks=200, seed=seed, speedup=60.0, timeout=3600.0))
+        runs.append(run_fleet("x10", robots=40, tasks=200, seed=seed, speedup=100.0, tick=4.0, timeout=3600.0))
     return {"runs": [_row(r) for r in runs]}
 
 
