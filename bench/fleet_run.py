@@ -116,6 +116,7 @@ class FleetRun:
     violations: int = 0  # counting mode: times a second robot was let into a shared place
     still_held: int = 0  # reservations held or waiting when the run ended
     moved: int = 0  # tasks re-assigned from the killed robot
+    busy_share: float = 0.0  # executing time over robots x makespan (what is left: idle, or queued work not sent)
     killed: str = ""
     wall_s: float = 0.0
 
@@ -288,6 +289,14 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
     ends = [e.at for e in follow.final.values()]
     out.makespan = round(max(ends, default=0.0) - (t0 or 0.0), 1)
     out.moved = sum(1 for e in follow.fleet if kill and e.previous_robot == kill)
+    began: dict[str, float] = {}
+    busy = 0.0
+    for e in follow.fleet:
+        if e.state is FleetTaskState.EXECUTING:
+            began[e.task_id] = e.at
+        elif e.task_id in began and e.state is not FleetTaskState.EXECUTING:
+            busy += e.at - began.pop(e.task_id)
+    out.busy_share = round(busy / (len(names) * out.makespan), 3) if out.makespan > 0 else 0.0
     for e in follow.reservations:
         if e.status is ReserveStatus.WAITING and not ("held by" in e.reason or "ahead" in e.reason):
             out.unexplained_waits += 1
