@@ -29,7 +29,8 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p.add_argument("--reservation-timeout", type=float, default=600.0,
                    help="simulated seconds a robot waits for a shared place before it re-plans")
     p.add_argument("--exclusive", choices=("refuse", "count", "off"), default="refuse",
-                   help="the simulator's shared places: refuse a second robot (default), count it, or ignore")
+                   help="the simulator's shared places: refuse a second robot (default), count it, or ignore "
+                        "(always ignored at --speedup 0, where robots do not run in simulated order)")
     p.set_defaults(func=cmd_gateway)
 
     p = sub.add_parser("run", help="start a task on a robot and print its progress until it ends")

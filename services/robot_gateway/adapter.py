@@ -85,7 +85,12 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                         pace=(lambda dt: time.sleep(dt / speed)) if speed > 0 else None)
         dbs = _load(cfg, source, stop or threading.Event())
         # drivers of real robots talk over the bus; the simulator is told how strict its shared places are
-        bus: dict[str, Any] = {"exclusive": cfg.exclusive} if cfg.driver == "sim" else {"session": session}
+        # (unpaced, speed-up 0, the robots' threads do not run in simulated order, so the simulator cannot
+        # tell which robot entered a shared place first: it does not enforce them then)
+        exclusive = cfg.exclusive if speed > 0 else "off"
+        if exclusive != cfg.exclusive:
+            log.info("unpaced simulation: shared places are not enforced by the simulator")
+        bus: dict[str, Any] = {"exclusive": exclusive} if cfg.driver == "sim" else {"session": session}
         fleet = load_fleet(cfg.driver, databases=dbs, seed=cfg.seed if cfg.seed is not None else scenario.seed,
                            start_hour=scenario.start_hour, config=sim, placements=scenario.placements,
                            events=scenario.events, **bus)
