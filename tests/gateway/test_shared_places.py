@@ -152,3 +152,12 @@ def test_without_reservations_a_robot_runs_as_before() -> None:
     b = paper_site(exclusive=Exclusive.REFUSE).executive("kirobot1", reservations=None).run(UP, "solo")
     assert a.outcome is b.outcome is TaskOutcome.SUCCEEDED
     assert (a.sim_duration, a.behaviors_done) == (b.sim_duration, b.behaviors_done)
+
+
+def test_two_robots_may_not_start_in_one_car() -> None:
+    import pytest
+
+    from services.robot_gateway.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="cannot start at elevator2: kirobot1 is in elevator2"):
+        paper_site(exclusive=Exclusive.REFUSE, placements={"kirobot1": "elevator2", "nrlab02_1": "elevator2"})
