@@ -291,11 +291,11 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
     out.moved = sum(1 for e in follow.fleet if kill and e.previous_robot == kill)
     began: dict[str, float] = {}
     busy = 0.0
-    for e in follow.fleet:
-        if e.state is FleetTaskState.EXECUTING:
-            began[e.task_id] = e.at
-        elif e.task_id in began and e.state is not FleetTaskState.EXECUTING:
-            busy += e.at - began.pop(e.task_id)
+    for fe in follow.fleet:
+        if fe.state is FleetTaskState.EXECUTING:
+            began[fe.task_id] = fe.at
+        elif fe.task_id in began:
+            busy += fe.at - began.pop(fe.task_id)
     out.busy_share = round(busy / (len(names) * out.makespan), 3) if out.makespan > 0 else 0.0
     for e in follow.reservations:
         if e.status is ReserveStatus.WAITING and not ("held by" in e.reason or "ahead" in e.reason):
