@@ -33,7 +33,7 @@ def _row(r: FleetRun) -> dict[str, Any]:
             "tasks_per_sim_hour": r.per_hour, "bound_tasks_per_sim_hour": r.bound_per_hour,
             "mean_wait_s": r.mean_waits(), "waits": sum(len(v) for v in r.waits.values()),
             "unexplained_waits": r.unexplained_waits, "refusals": r.refusals, "violations": r.violations,
-            "killed": r.killed, "moved": r.moved, "busy_share": r.busy_share, "wall_s": r.wall_s}
+            "killed": r.killed, "moved": r.moved, "busy_share": r.busy_share, "sim_kept_up": r.kept_up, "wall_s": r.wall_s}
 
 
 def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
@@ -59,7 +59,7 @@ def report(res: dict[str, Any]) -> str:
             f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
             f"{r['waits']} reservations, mean wait (s) of the busiest {dict(busiest)}; unexplained waits "
             f"{r['unexplained_waits']}; refusals {r['refusals']}; two robots at once {r['violations']}; robots busy "
-            f"{r['busy_share']} of the time; "
+            f"{r['busy_share']} of the time; simulation kept up x{r['sim_kept_up']} with the dispatcher's clock; "
             f"{r['wall_s']} s wall")
     on = [r for r in res["runs"] if r["reservations"] and not r["killed"]]
     off = [r for r in res["runs"] if not r["reservations"]]

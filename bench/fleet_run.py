@@ -76,6 +76,7 @@ class _Shared:
 
     world: World | None = None
     starts: dict[str, str] = field(default_factory=dict)
+    drivers: dict[str, SimRobot] = field(default_factory=dict)
 
 
 _RUN = _Shared()  # the current run's world (one run at a time per process)
@@ -92,6 +93,7 @@ def shared_sim_fleet(*, databases: list[OnDemandDatabase], seed: int = 0, config
         kin = Kinematics.from_classes(db.robot_classes, float(db.velocity), db.footprint)
         out[db.robot] = SimRobot(db.robot, kin, world, place=_RUN.starts.get(db.robot) or str(db.located_at),
                                  rng=robot_rng(seed, db.robot), config=config or SimConfig())
+    _RUN.drivers.update(out)
     return SimFleet(drivers=out, world=world)
 
 
@@ -116,6 +118,8 @@ class FleetRun:
     violations: int = 0  # counting mode: times a second robot was let into a shared place
     still_held: int = 0  # reservations held or waiting when the run ended
     moved: int = 0  # tasks re-assigned from the killed robot
+    kept_up: float = 0.0  # robots' simulated seconds per dispatcher second while executing (< 1: the simulation
+    # lagged behind the speed-up under load, and the dispatcher's clock, which tasks per hour use, ran ahead)
     busy_share: float = 0.0  # executing time over robots x makespan (what is left: idle, or queued work not sent)
     killed: str = ""
     wall_s: float = 0.0
@@ -224,6 +228,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
     _RUN.world = World(SiteMap.from_databases(dbs), start_hour=float(dbs[0].assigned_at or 10.0),
                        exclusive=exclusive)
     _RUN.starts = starts
+    _RUN.drivers = {}
     world = _RUN.world
     keys = Keys(f"fleetrun{seed}")
     ns = keys.namespace
@@ -288,6 +293,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
     out.bound = round(max(max(planned, default=0.0), sum(planned) / max(1, len(names))), 1)
     ends = [e.at for e in follow.final.values()]
     out.makespan = round(max(ends, default=0.0) - (t0 or 0.0), 1)
+
     out.moved = sum(1 for e in follow.fleet if kill and e.previous_robot == kill)
     began: dict[str, float] = {}
     busy = 0.0
@@ -297,6 +303,8 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
         elif fe.task_id in began:
             busy += fe.at - began.pop(fe.task_id)
     out.busy_share = round(busy / (len(names) * out.makespan), 3) if out.makespan > 0 else 0.0
+    sims = sum(d.t for r, d in _RUN.drivers.items() if r != kill)  # a robot's clock runs only while it works
+    out.kept_up = round(sims / busy, 3) if busy > 0 else 0.0
     for e in follow.reservations:
         if e.status is ReserveStatus.WAITING and not ("held by" in e.reason or "ahead" in e.reason):
             out.unexplained_waits += 1
