@@ -128,6 +128,12 @@ class Executive:
         return result
 
 
+def _without(req: PlanRequest, places: set[str]) -> PlanRequest:
+    """The request with the places avoided for being busy allowed again."""
+    return dataclasses.replace(req, blocked=tuple(p for p in req.blocked if p not in places),
+                               blocked_why=tuple((p, w) for p, w in req.blocked_why if p not in places))
+
+
 @dataclasses.dataclass(frozen=True)
 class _Busy:
     """A reservation waited past its timeout, at `at` (a leaf place in free space)."""
@@ -205,18 +211,18 @@ class _Run:
                                                    f"{self.request.start}")
         req = dataclasses.replace(self.request, start=here)
         self.report([self.located(here)])
-        again: PlanRequest | None = None  # after a reservation timeout: the same way, asked again
+        busy: set[str] = set()  # places avoided since a reservation for them timed out
         for rnd in range(self.ex.max_replans + 1):
             self.round = rnd
             if self.ex._cancel.is_set():
                 return self.result(TaskOutcome.CANCELLED, "cancelled before planning")
             try:
                 reply = self.ex.plan(req)
-                if again is not None and reply.status not in SOLVED:  # no other way: wait again
+                if busy and reply.status not in SOLVED:  # no way around the busy places: wait for them again
                     self.event(TaskEventKind.PLANNED, status=reply.status, reason=reply.reason,
                                subject="no way around the busy places; asking for them again")
-                    req, reply = again, self.ex.plan(again)
-                again = None
+                    req, busy = _without(req, busy), set()
+                    reply = self.ex.plan(req)
             except TosmError as exc:
                 return self.result(TaskOutcome.FAILED, f"the planner did not answer: {exc.message}")
             self.plans += 1
@@ -235,7 +241,8 @@ class _Run:
             if isinstance(outcome, _Busy):
                 if self.round == self.ex.max_replans:
                     break
-                req, again = self.around(req, outcome)
+                req = self.around(req, outcome)
+                busy |= set(outcome.resources) - set(self.request.blocked)
                 continue
             failed_at, failure = outcome
             if self.round == self.ex.max_replans:
@@ -253,8 +260,8 @@ class _Run:
         return self.result(TaskOutcome.NO_PLAN, f"gave up after {self.ex.max_replans} re-plans; failures: "
                            + ", ".join(f"{r} {s}" for r, s in self.failures))
 
-    def around(self, req: PlanRequest, busy: _Busy) -> tuple[PlanRequest, PlanRequest]:
-        """After a reservation timeout: a request without the busy places, and the same one from here."""
+    def around(self, req: PlanRequest, busy: _Busy) -> PlanRequest:
+        """After a reservation timeout: the request from here, without the busy places."""
         db = self.ex.ondemand(self.robot)
         base = apply_failure(db, req, busy.at, Failure(kind=FailureKind.BLOCKED, subject=busy.resources[0]), self.done,
                              region_nodes=self.ex.region_nodes)
@@ -267,7 +274,7 @@ class _Run:
         self.event(TaskEventKind.REPLANNING, subject=busy.at, status=EventStatus.TIMED_OUT,
                    reason=f"waited too long for {', '.join(busy.resources)} ({busy.reason}); re-planning from "
                           f"{busy.at} without them")
-        return avoid, same
+        return avoid
 
     def behaviors(self, plan: Sequence[BehaviorPlan]) -> None | tuple[str, Failure] | TaskResult | _Busy:
         """Run the behaviors; None when all succeeded, (start place, failure), a reservation that timed
