@@ -32,7 +32,7 @@ def _row(r: FleetRun) -> dict[str, Any]:
             "failures": r.failed[:5], "makespan_s": r.makespan, "bound_s": round(r.bound, 1),
             "tasks_per_sim_hour": r.per_hour, "bound_tasks_per_sim_hour": r.bound_per_hour,
             "mean_wait_s": r.mean_waits(), "waits": sum(len(v) for v in r.waits.values()),
-            "unexplained_waits": r.unexplained_waits, "refusals": r.refusals, "violations": r.violations,
+            "unexplained_waits": r.unexplained_waits, "timeouts": r.timeouts, "refusals": r.refusals, "violations": r.violations,
             "killed": r.killed, "moved": r.moved, "busy_share": r.busy_share, "sim_kept_up": r.kept_up, "wall_s": r.wall_s}
 
 
@@ -58,7 +58,7 @@ def report(res: dict[str, Any]) -> str:
             f"{r['tasks_per_sim_hour']} tasks per simulated hour (bound {r['bound_tasks_per_sim_hour']}: "
             f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
             f"{r['waits']} reservations, mean wait (s) of the busiest {dict(busiest)}; unexplained waits "
-            f"{r['unexplained_waits']}; refusals {r['refusals']}; two robots at once {r['violations']}; robots busy "
+            f"{r['unexplained_waits']}; {r['timeouts']} timed out; refusals {r['refusals']}; two robots at once {r['violations']}; robots busy "
             f"{r['busy_share']} of the time; simulation kept up x{r['sim_kept_up']} with the dispatcher's clock; "
             f"{r['wall_s']} s wall")
     on = [r for r in res["runs"] if r["reservations"] and not r["killed"]]

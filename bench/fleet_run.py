@@ -114,6 +114,7 @@ class FleetRun:
     bound: float = 0.0  # the makespan without waiting: max(longest plan, sum of the plans run / robots)
     waits: dict[str, list[float]] = field(default_factory=dict)  # shared place -> each wait (s)
     unexplained_waits: int = 0
+    timeouts: int = 0  # reservations that waited past their timeout (the robot re-planned)
     refusals: int = 0  # moves the simulator refused (a second robot in a shared place)
     violations: int = 0  # counting mode: times a second robot was let into a shared place
     still_held: int = 0  # reservations held or waiting when the run ended
@@ -311,6 +312,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
         if e.status is ReserveStatus.GRANTED and not e.released:
             for r in e.resources:
                 out.waits.setdefault(r, []).append(e.waited)
+    out.timeouts = sum(1 for e in follow.reservations if e.status is ReserveStatus.TIMED_OUT)
     out.refusals = len(follow.refusals)
     out.violations = len(world.violations)
     granted = sum(1 for e in follow.reservations if e.status is ReserveStatus.GRANTED and not e.released)
