@@ -1,7 +1,7 @@
 """Console benchmark: event latency from the bus to an open page, and the console's memory under
 a steady stream of events.
 
-    python -m bench.bench_console [--quick]
+    python -m bench.bench_console [--quick] [--seconds 1800]
 
 Twelve robots (the fleet scenario's count) each put a `tosm.RobotState` at 10 Hz for 5 s (quick)
 or 300 s (full); the console (services/console, its real Zenoh adapter and HTTP server, in this
@@ -9,8 +9,8 @@ process) fans them out as Server-Sent Events to a client reading `/api/events`. 
 its send time, so latency is the time from the put to the event's arrival at the client. Target:
 p99 < 100 ms. The baseline, measured in the same run, is a plain Zenoh subscriber on the same
 key (what the bus alone costs); the ratio says what the console adds. Memory: the process's
-resident size in the run's second half against its first (flat: a ratio near 1; the full mode's
-five minutes, not the thirty the issue names).
+resident size in the run's second half against its first (flat: a ratio near 1); `--seconds 1800`
+runs the thirty minutes of events.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ def _stats(xs: list[float]) -> dict[str, Any]:
             "mean_ms": round(statistics.fmean(xs) * 1e3, 2) if xs else None}
 
 
-def run(quick: bool = False) -> dict[str, Any]:
-    seconds = 5.0 if quick else 300.0
+def run(quick: bool = False, seconds: float | None = None) -> dict[str, Any]:
+    seconds = seconds if seconds is not None else 5.0 if quick else 300.0
     ep = f"tcp/127.0.0.1:{free_port()}"
     keys = Keys("bench_console")
     sse: list[float] = []
@@ -135,7 +135,10 @@ def report(res: dict[str, Any]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    print(report(run(quick=ap.parse_args().quick)))
+    ap.add_argument("--seconds", type=float, default=None,
+                    help="how long the robots put their states (default 5 s quick, 300 s full; 1800 for the 30 minutes)")
+    args = ap.parse_args()
+    print(report(run(quick=args.quick, seconds=args.seconds)))
 
 
 if __name__ == "__main__":
