@@ -88,6 +88,14 @@ class Keys:
     def plan(self) -> str:
         return self._k("planner", "plan")
 
+    def plan_robot(self, robot: str) -> str:
+        """One robot's plans, declared only by the replica that owns the robot (routing by robot)."""
+        return self._k("planner", "plan", robot)
+
+    def planner_replica(self, instance: str) -> str:
+        """A planner replica's liveliness token; the live ones are the members ownership is hashed over."""
+        return self._k("planner", "replica", instance)
+
     def intent(self, robot: str) -> str:
         return self._k("planner", "intent", robot)
 
@@ -148,6 +156,11 @@ class Keys:
                     declared_by="knowledge"),
             KeyInfo(key=f"{ns}/planner/plan", kind=KeyKind.QUERYABLE, payload="tosm.PlanRequest -> tosm.PlanReply",
                     encoding=mp, declared_by="planner"),
+            KeyInfo(key=f"{ns}/planner/plan/<robot>", kind=KeyKind.QUERYABLE,
+                    payload="tosm.PlanRequest -> tosm.PlanReply (the robot's owner only; `plan` forwards here)",
+                    encoding=mp, declared_by="planner (the replica owning <robot>)"),
+            KeyInfo(key=f"{ns}/planner/replica/<instance>", kind=KeyKind.LIVELINESS, payload="(token, no payload)",
+                    encoding="-", declared_by="planner (each replica)"),
             KeyInfo(key=f"{ns}/planner/intent/<robot>", kind=KeyKind.PUT, payload="tosm.BehaviorSequence",
                     encoding=mp, declared_by="planner"),
             KeyInfo(key=f"{ns}/alive/<service>/<instance>", kind=KeyKind.LIVELINESS, payload="(token, no payload)",

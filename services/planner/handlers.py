@@ -1,4 +1,10 @@
-"""Request -> Reply functions of the planner (bus-free; the adapter and replay call them)."""
+"""Request -> Reply functions of the planner (bus-free; the adapter and replay call them).
+
+With replicas, `plan` (the key every client uses) first offers the request to `forward`, which
+hands it to the robot's owning replica and returns its reply, or None when this replica should
+serve it (it owns the robot, or the owner is gone mid-change); `plan_owned` (the owner's
+`plan/<robot>`) always serves, so a request makes at most one hop and is answered once.
+"""
 
 from __future__ import annotations
 
@@ -11,17 +17,20 @@ from services.common.bus import Reply, Request, msgpack_encoding
 
 from .core import PlannerCore
 
-__all__ = ["PlannerHandlers"]
+__all__ = ["PlannerHandlers", "Forward"]
 
-
+# (robot, the request as received) -> the owner's reply, or None: serve it here
+Forward = Callable[[str, Request], "Reply | None"]
 
 
 class PlannerHandlers:
     def __init__(self, core: PlannerCore, keys: Keys,
-                 on_intent: Callable[[str, BehaviorSequence], None] = lambda _k, _m: None) -> None:
+                 on_intent: Callable[[str, BehaviorSequence], None] = lambda _k, _m: None,
+                 forward: Forward | None = None) -> None:
         self.core = core
         self.keys = keys
         self.on_intent = on_intent
+        self.forward = forward
         self._revisions: dict[str, int] = {}
         self._lock = threading.Lock()
 
@@ -34,7 +43,19 @@ class PlannerHandlers:
         return {self.keys.plan: self.plan}
 
     def plan(self, req: Request) -> Reply:
+        """The shared key: the owner's reply when another replica owns the robot, else served here."""
         request = decode(req.payload, PlanRequest)
+        if self.forward is not None:
+            owned = self.forward(request.robot, req)
+            if owned is not None:
+                return owned
+        return self._serve(request)
+
+    def plan_owned(self, req: Request) -> Reply:
+        """`plan/<robot>` of an owned robot: always served here (never forwarded again)."""
+        return self._serve(decode(req.payload, PlanRequest))
+
+    def _serve(self, request: PlanRequest) -> Reply:
         reply: PlanReply = self.core.plan(request)
         with self._lock:
             rev = self._revisions.get(request.robot, 0) + 1
