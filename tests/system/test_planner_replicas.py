@@ -48,15 +48,16 @@ class Taps:
             self.seen.append((tap.key, tap.qid.rsplit("-", 1)[0], robot))
             self._cond.notify_all()
 
-    def drain(self, shared: int, owners: dict[str, str], timeout: float = 30.0) -> list[tuple[str, str, str]]:
+    def drain(self, shared: int, owners: dict[str, str], timeout: float = 30.0,
+              until: int = 0) -> list[tuple[str, str, str]]:
         """The taps of `shared` requests on `plan` and of the `plan/<robot>` requests they were
         forwarded as (one per `plan` reply by a replica not owning the robot; the two taps come
-        from two processes, in either order)."""
+        from two processes, in either order), or of `until` direct `plan/<robot>` requests."""
 
         def complete() -> bool:
             plan = [(i, r) for k, i, r in self.seen if k == KEYS.plan]
             forwarded = sum(i != owners[r] for i, r in plan)
-            return len(plan) >= shared and len(self.seen) - len(plan) >= forwarded
+            return len(plan) >= shared and len(self.seen) - len(plan) >= max(forwarded, until)
 
         with self._cond:
             assert self._cond.wait_for(complete, timeout), sorted(Counter(self.seen).items())
@@ -171,6 +172,16 @@ def test_two_replicas_share_robots_answer_once_and_take_over_a_killed_one(
     assert _replicas(session, 1, timeout=LEASE_MS / 1e3 + 10) == {survivor}
     took = time.monotonic() - t0
     assert took < LEASE_MS / 1e3 + 2, f"the killed replica's token went after {took:.1f} s"
+    moved = sorted(r for r, o in owners.items() if o == victim)
+    for robot in moved:  # the survivor declares the moved robots' keys (nobody else can answer them)
+        _wait_reachable(session, KEYS.plan_robot(robot))
+        req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal="corridor11")
+        (r,) = list(session.get(KEYS.plan_robot(robot), payload=encode(req), timeout=60.0))
+        assert r.ok is not None and decode(r.ok.payload.to_bytes(), PlanReply).robot == robot
+    took = time.monotonic() - t0
+    assert took < LEASE_MS / 1e3 + 5, f"the killed replica's robots moved after {took:.1f} s"
+    direct = taps.drain(0, {}, until=len(moved))
+    assert sorted((k.rsplit("/", 1)[-1], i) for k, i, _r in direct) == [(r, survivor) for r in moved]
     assert _plan_all(session, robots, 2) == dict.fromkeys(robots, 2)
     after = taps.drain(len(robots) * 2, dict.fromkeys(robots, survivor))
     assert {inst for _key, inst, _robot in after} == {survivor}
