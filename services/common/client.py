@@ -149,6 +149,12 @@ class KnowledgeClient:
             return msg
         raise TosmError(f"the knowledge service answered {robot}'s database with a {msg.TYPE}", ErrorCode.INTERNAL)
 
+    def retain(self, robots: frozenset[str]) -> None:
+        """Forget the databases held for robots not in `robots` (a planner replica's own robots)."""
+        with self._lock:
+            for key in [k for k in self._cache if k[0] not in robots]:
+                del self._cache[key]
+
     def describe(self, name: str) -> str | None:
         """What a name is in the whole map ("place", "robot", "object") or None, by SPARQL: the
         planner asks only when a request names something outside the robot's database."""

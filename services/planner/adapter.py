@@ -11,7 +11,8 @@ so the ones already live are seen at once). Ownership is rendezvous hashing over
 (services/planner/ownership.py): when a replica joins or its token goes (a clean stop, or a
 killed one within the liveliness lease) every replica recomputes it, and each re-declares only
 the robots that moved. The robots are those the map knows (asked once the knowledge service
-answers) and any a request names.
+answers, then every `refresh` seconds; a name a request makes up adds no queryable). Each
+replica keeps only its own robots' models and databases.
 
 A request on the shared `plan` for a robot owned elsewhere is sent to `plan/<robot>` once (one
 hop, `forward_timeout`); when no replica answers there (the owner is gone or not declared yet,
@@ -23,6 +24,7 @@ declaring the same robot still answer it once.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -50,11 +52,11 @@ class PlannerReplica:
 
     def __init__(self, session: Any, keys: Keys, instance: str, serve_owned: Handler, *,
                  robots: Callable[[], tuple[str, ...]] | None = None, service: str = "planner",
-                 forward_timeout: float = FORWARD_TIMEOUT, workers: int = 4,
+                 forward_timeout: float = FORWARD_TIMEOUT, workers: int = 4, refresh: float = 30.0,
                  on_owned: Callable[[frozenset[str]], None] = lambda _o: None) -> None:
         self.session, self.keys, self.instance = session, keys, instance
         self.serve_owned, self.robots_source, self.service = serve_owned, robots, service
-        self.forward_timeout = forward_timeout
+        self.forward_timeout, self.refresh = forward_timeout, refresh
         self.on_owned = on_owned
         self._lock = threading.Lock()
         self._members: set[str] = {instance}
@@ -123,22 +125,11 @@ class PlannerReplica:
     def _in_step(self) -> bool:
         return frozenset(self._owned) == owned_by(self.instance, self._robots, self._members)
 
-    def learn(self, robot: str) -> None:
-        """A robot a request named: count it among the robots to share out."""
-        if not valid_chunk(robot):
-            return
-        with self._lock:
-            if robot in self._robots:
-                return
-            self._robots.add(robot)
-        self._dirty.set()
-
     # forwarding ----------------------------------------------------------------------------------
     def forward(self, robot: str, req: Request) -> Reply | None:
         """The owner's reply to `req`, or None when this replica is to serve it."""
         if not valid_chunk(robot):
             return None  # the core refuses the name with a reason
-        self.learn(robot)
         with self._lock:
             own = owner(robot, self._members)
             if own is None or own == self.instance or robot in self._owned:
@@ -165,11 +156,13 @@ class PlannerReplica:
 
     # re-balancing --------------------------------------------------------------------------------
     def _rebalance_loop(self) -> None:
-        fetched = self.robots_source is None
+        """Re-balance on each membership change; ask the map's robots until it answers, then every
+        `refresh` seconds (robots added to the map at run time get their owner within that)."""
+        due = time.monotonic() if self.robots_source is not None else float("inf")
         while not self._stop.is_set():
-            if not fetched:
-                fetched = self._fetch_robots()
-            if not self._dirty.wait(0.5 if not fetched else 5.0):
+            if self.robots_source is not None and time.monotonic() >= due:
+                due = time.monotonic() + (self.refresh if self._fetch_robots() else 0.5)
+            if not self._dirty.wait(max(0.05, min(due - time.monotonic(), 5.0))):
                 continue
             self._dirty.clear()
             if self._stop.is_set():
@@ -184,8 +177,10 @@ class PlannerReplica:
             log.info("robots not known yet", extra=kv(error=exc.message))
             return False
         with self._lock:
-            self._robots.update(n for n in names if valid_chunk(n))
-        self._dirty.set()
+            new = {n for n in names if valid_chunk(n)} - self._robots
+            self._robots |= new
+        if new:
+            self._dirty.set()
         return True
 
     def _rebalance(self) -> None:
@@ -241,6 +236,12 @@ def planner_setup(keys: Keys, service: str = "planner", *, forward_timeout: floa
         replica = PlannerReplica(session, keys, instance, handlers.plan_owned, robots=source.robots,
                                  service=service, forward_timeout=forward_timeout)
         handlers.forward = replica.forward
+
+        def on_owned(robots: frozenset[str]) -> None:  # memory per replica falls as replicas join
+            core.retain_models(robots)
+            source.retain(robots)
+
+        replica.on_owned = on_owned
         # forwarding waits on another replica: off zenoh's callback threads, apart from owned work
         pool = _Pool("plan-shared", 8)
         out: list[Any] = [pool, serve(session, keys, keys.plan, handlers.plan, service=service, instance=instance,

@@ -72,6 +72,22 @@ class ModelCache:
             _put(self._lines, line, entry, self._lines_size)
             return entry
 
+    def retain(self, robots: frozenset[str]) -> int:
+        """Drop the models of every robot not in `robots` (a replica keeps only those it owns);
+        how many entries went."""
+        with self._lock:
+            gone = 0
+            for table in (self._recent, self._lines):
+                for key in [k for k in table if k[0] not in robots]:
+                    del table[key]
+                    gone += 1
+            return gone
+
+    def robots(self) -> frozenset[str]:
+        """The robots that have a model here."""
+        with self._lock:
+            return frozenset(str(k[0]) for k in self._lines)
+
     def graph(self, entry: CachedModel, problem: PddlProblem) -> BehaviorGraph:
         """The behavior graph of `entry`'s model (`problem` is one of its problems)."""
         with self._lock:

@@ -86,6 +86,14 @@ class PlannerCore:
     # previous revision's when only some places changed
     _models: ModelCache = field(default_factory=ModelCache, repr=False)
 
+    def retain_models(self, robots: frozenset[str]) -> int:
+        """Keep only `robots`' planning models (a replica's own robots); how many entries went."""
+        return self._models.retain(robots)
+
+    def cached_robots(self) -> frozenset[str]:
+        """The robots whose planning models are held."""
+        return self._models.robots()
+
     def prepare(self, request: PlanRequest, db: OnDemandDatabase | None = None) -> Prepared | Refusal:
         """The database, model, task and problem of a request, or why there is none."""
         if db is None:

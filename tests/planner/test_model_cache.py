@@ -91,3 +91,26 @@ def test_concurrent_queries_share_one_model_and_answer_alike() -> None:
 def test_one_mapping_of_errors_to_statuses(error: TosmError, status: PlanStatus) -> None:
     got = refusal(error)
     assert (got.status, got.reason) == (status, error.message)
+
+
+def test_retain_keeps_only_the_named_robots_models() -> None:
+    cache, db = ModelCache(), mini()
+    other = dataclasses.replace(db, robot="bot2")
+    a = cache.model(db, REQ)
+    cache.model(other, dataclasses.replace(REQ, robot="bot2"))
+    cache.model(other, dataclasses.replace(REQ, robot="bot2", blocked=("c12",)))
+    assert cache.robots() == {"bot1", "bot2"}
+    assert cache.retain(frozenset({"bot1"})) == 4  # bot2's two lines, each in both tables
+    assert cache.robots() == {"bot1"}
+    assert cache.model(db, REQ) is a  # the kept robot still hits
+    assert cache.retain(frozenset()) == 2 and cache.robots() == frozenset()
+
+
+def test_the_core_retains_its_robots_models() -> None:
+    db = mini()
+    core = PlannerCore(ondemand=lambda robot, _at: dataclasses.replace(db, robot=robot))
+    core.plan(REQ)
+    core.plan(dataclasses.replace(REQ, robot="bot2"))
+    assert core.cached_robots() == {"bot1", "bot2"}
+    core.retain_models(frozenset({"bot2"}))
+    assert core.cached_robots() == {"bot2"}
