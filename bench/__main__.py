@@ -19,7 +19,7 @@ from typing import Any
 from .report import write_report
 
 MODULES = ("bench_knowledge", "bench_reasoning", "bench_scenarios", "bench_planner", "bench_reliability",
-           "bench_perception", "bench_load", "bench_fuzz", "bench_consistency", "bench_fleet")
+           "bench_perception", "bench_load", "bench_scaleout", "bench_fuzz", "bench_consistency", "bench_fleet")
 
 
 def _bar(i: int, n: int, label: str, t0: float) -> None:

@@ -18,6 +18,7 @@ import random
 import statistics
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
@@ -29,8 +30,10 @@ GOALS = ("corridor21", "corridor12", "corridor13", "corridor22", "corridor31", "
 ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
 
 
-def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0) -> dict[str, Any]:
-    """`clients` threads, each a robot asking for plans back to back for `seconds`."""
+def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
+          robot_key: Callable[[str], str] | None = None) -> dict[str, Any]:
+    """`clients` threads, each a robot asking for plans back to back for `seconds` (on `plan_key`,
+    or on `robot_key(robot)`: a client that routes by robot itself)."""
     import zenoh
 
     lat: list[float] = []
@@ -47,7 +50,8 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
             req = PlanRequest(robot=rng.choice(ROBOTS), task=TaskKind.GUIDANCE, goal=rng.choice(GOALS),
                               request_id=f"c{i}")
             t0 = time.perf_counter()
-            replies = list(session.get(plan_key, payload=encode(req), encoding=enc, timeout=10.0,
+            key = plan_key if robot_key is None else robot_key(req.robot)
+            replies = list(session.get(key, payload=encode(req), encoding=enc, timeout=10.0,
                                        consolidation=zenoh.ConsolidationMode.NONE))
             dt = time.perf_counter() - t0
             with lock:

@@ -1,0 +1,104 @@
+"""Planner load sharing: throughput with 1 and 2 planner replicas, each pinned to its own core.
+
+    python -m bench.bench_scaleout [--quick] [--clients 8] [--seconds 15]
+
+Replicas own robots by rendezvous hashing over their liveliness tokens and declare
+`<ns>/planner/plan/<robot>` for them; a request on the shared `<ns>/planner/plan` that reaches a
+replica not owning its robot is forwarded to the owner once. Measured in one run on one machine:
+one replica, then two, each replica's threads pinned (`os.sched_setaffinity`) to a core of its
+own, many concurrent clients asking (a) the shared key and (b) `plan/<robot>` directly. The
+ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
+while robots outnumber replicas (each robot's plans stay on one replica, so one robot alone does
+not go faster), less the forwarding hop for requests sent to the shared key.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from bench.bench_load import ROBOTS, drive
+
+__all__ = ["run", "report", "pin"]
+
+
+def pin(pid: int, core: int) -> int:
+    """Pin every thread of process `pid` to `core` (threads it starts later inherit it); how many."""
+    tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, {core})
+        except ProcessLookupError:  # a thread that ended meanwhile
+            continue
+    return len(tids)
+
+
+def _measure(replicas: int, cores: list[int], clients: int, seconds: float) -> dict[str, Any]:
+    from bench.site_procs import Site
+    from services.common.matching import wait_queryable
+
+    site = Site(planners=replicas)
+    with site:
+        for i in range(replicas):
+            pin(site.procs[f"planner{i + 1}"].pid, cores[i % len(cores)])
+        for robot in ROBOTS:  # every robot has its owner's queryable before the clock starts
+            wait_queryable(site.session, site.keys.plan_robot(robot), timeout=60.0)
+        drive(site.session, site.keys.plan, clients=len(ROBOTS), seconds=1.0)  # warm the owners' caches
+        shared = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2)
+        direct = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
+                       robot_key=site.keys.plan_robot)
+        alive = site.check_alive()
+    keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica")
+    return {"replicas": replicas, "alive": alive, "shared_key": {k: shared[k] for k in keep},
+            "by_robot_key": {k: direct[k] for k in keep}}
+
+
+def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None) -> dict[str, Any]:
+    cores = sorted(os.sched_getaffinity(0))
+    clients = clients or (8 if quick else 16)
+    seconds = seconds or (4.0 if quick else 15.0)
+    one = _measure(1, cores, clients, seconds)
+    two = _measure(2, cores, clients, seconds)
+    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "one": one, "two": two,
+                           "load_average": list(os.getloadavg())}
+    for leg in ("shared_key", "by_robot_key"):
+        a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
+        out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
+    out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in ("shared_key", "by_robot_key"))
+    return out
+
+
+def report(res: dict[str, Any]) -> str:
+    """The figures of a run, for bench/report/REPORT.md."""
+    lines = [f"planner replicas pinned to cores {res['cores'][:2]}, {res['clients']} clients for {res['seconds']} s "
+             f"each leg (load average at the end {res['load_average']})"]
+    for leg, what in (("shared_key", "on the shared plan key (forwarded to the owner)"),
+                      ("by_robot_key", "on plan/<robot> (clients route by robot)")):
+        o, t = res["one"][leg], res["two"][leg]
+        lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
+                     f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
+                     f"x{res[f'{leg}_two_over_one']}")
+    lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--clients", type=int, default=None)
+    ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument("--out", type=Path, default=None, help="also write the result as JSON here")
+    a = ap.parse_args()
+    res = run(a.quick, clients=a.clients, seconds=a.seconds)
+    text = json.dumps(res, indent=2)
+    if a.out is not None:
+        a.out.write_text(text)
+    print(text)
+    print(report(res))
+
+
+if __name__ == "__main__":
+    main()
