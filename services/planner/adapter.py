@@ -159,9 +159,14 @@ class PlannerReplica:
         """Re-balance on each membership change; ask the map's robots until it answers, then every
         `refresh` seconds (robots added to the map at run time get their owner within that)."""
         due = time.monotonic() if self.robots_source is not None else float("inf")
+        retry = 0.25  # doubled on each failed ask (knowledge not up yet, or an ACL that denies it)
         while not self._stop.is_set():
             if self.robots_source is not None and time.monotonic() >= due:
-                due = time.monotonic() + (self.refresh if self._fetch_robots() else 0.5)
+                if self._fetch_robots(quiet=retry > 2.0):
+                    retry, wait = 0.25, self.refresh
+                else:
+                    retry = wait = min(retry * 2, self.refresh)
+                due = time.monotonic() + wait
             if not self._dirty.wait(max(0.05, min(due - time.monotonic(), 5.0))):
                 continue
             self._dirty.clear()
@@ -169,12 +174,12 @@ class PlannerReplica:
                 return
             self._rebalance()
 
-    def _fetch_robots(self) -> bool:
+    def _fetch_robots(self, quiet: bool = False) -> bool:
         assert self.robots_source is not None
         try:
             names = self.robots_source()
-        except TosmError as exc:  # knowledge not up yet: ask again on the next turn
-            log.info("robots not known yet", extra=kv(error=exc.message))
+        except TosmError as exc:  # knowledge not up yet: ask again later
+            (log.debug if quiet else log.info)("robots not known yet", extra=kv(error=exc.message))
             return False
         with self._lock:
             new = {n for n in names if valid_chunk(n)} - self._robots
