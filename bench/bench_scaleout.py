@@ -15,12 +15,14 @@ not go faster), less the forwarding hop for requests sent to the shared key.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 from pathlib import Path
 from typing import Any
 
 from bench.bench_load import ROBOTS, drive
+from services.planner.ownership import assign
 
 __all__ = ["run", "report", "pin"]
 
@@ -42,8 +44,12 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float) -> d
 
     site = Site(planners=replicas)
     with site:
-        for i in range(replicas):
-            pin(site.procs[f"planner{i + 1}"].pid, cores[i % len(cores)])
+        pids = [site.procs[f"planner{i + 1}"].pid for i in range(replicas)]
+        for i, pid in enumerate(pids):
+            pin(pid, cores[i % len(cores)])
+        host = os.uname().nodename.split(".")[0]  # instance ids are <host>-<pid> (lifecycle.instance_id)
+        owners = assign(ROBOTS, [f"{host}-{pid}" for pid in pids])
+        split = sorted(collections.Counter(owners.values()).values(), reverse=True)
         for robot in ROBOTS:  # every robot has its owner's queryable before the clock starts
             wait_queryable(site.session, site.keys.plan_robot(robot), timeout=60.0)
         drive(site.session, site.keys.plan, clients=len(ROBOTS), seconds=1.0)  # warm the owners' caches
@@ -52,7 +58,7 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float) -> d
                        robot_key=site.keys.plan_robot)
         alive = site.check_alive()
     keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica")
-    return {"replicas": replicas, "alive": alive, "shared_key": {k: shared[k] for k in keep},
+    return {"replicas": replicas, "alive": alive, "robots_per_replica": split, "shared_key": {k: shared[k] for k in keep},
             "by_robot_key": {k: direct[k] for k in keep}}
 
 
@@ -81,6 +87,8 @@ def report(res: dict[str, Any]) -> str:
         lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
+    lines.append(f"robots per replica with 2 replicas: {res['two']['robots_per_replica']} of {len(ROBOTS)} "
+                 "(rendezvous hashing evens out as robots outnumber replicas; with 4 robots a 3:1 split is common)")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
