@@ -28,6 +28,8 @@ from schemas import (
     OnDemandDatabase,
     OnDemandDelta,
     OnDemandRequest,
+    PlanReply,
+    PlanRequest,
     ServiceInfo,
     TosmError,
     UpdateAck,
@@ -39,7 +41,7 @@ from schemas.ondemand import patch
 
 from .bus import msgpack_encoding
 
-__all__ = ["request", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "NoReply",
+__all__ = ["request", "request_plan", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "NoReply",
            "SPARQL_QUERY"]
 
 M = TypeVar("M", bound=Message)
@@ -82,6 +84,21 @@ def request(session: Any, key: str, message: Message, reply_type: type[M], timeo
     """Send `message` to the queryable on `key` and decode its reply as `reply_type`."""
     payload, _enc = request_bytes(session, key, encode(message), msgpack_encoding(message.TYPE), timeout)
     return decode(payload, reply_type)
+
+
+def request_plan(session: Any, keys: Keys, req: PlanRequest, timeout: float) -> PlanReply:
+    """A plan asked of the robot's owning planner replica on `plan/<robot>` (one hop less than the
+    shared `plan`, which forwards there), or of `plan` when no replica declares the robot right
+    now (an ownership change, a planner without replicas). A timeout is raised, not re-asked."""
+    from schemas.keys import valid_chunk
+
+    if valid_chunk(req.robot):
+        try:
+            return request(session, keys.plan_robot(req.robot), req, PlanReply, timeout)
+        except NoReply as exc:
+            if exc.code is not ErrorCode.UNAVAILABLE:
+                raise
+    return request(session, keys.plan, req, PlanReply, timeout)
 
 
 def service_infos(session: Any, keys: Keys, service: str = "*", instance: str = "*",

@@ -4,6 +4,7 @@ token but no queryable (gone mid-change) is served by the replica that got the r
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import cache
@@ -11,6 +12,7 @@ from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, PlanReply, PlanRequest, TaskKind, decode, encode
 from services.common.bus import Request, msgpack_encoding
+from services.common.client import request_plan
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
 from services.knowledge.adapter import knowledge_setup
@@ -18,7 +20,7 @@ from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.adapter import PlannerReplica, planner_setup
 from services.planner.ownership import assign
-from tests.conftest import wait_linked, wait_queryable
+from tests.conftest import wait_linked, wait_queryable, wait_subscriber
 
 ROBOTS = ("kirobot1", "nrlab02_1", "nrlab04_1", "smartcookie1")
 
@@ -41,8 +43,12 @@ def _replica(endpoint: str, server: Any, keys: Keys, instance: str) -> Iterator[
                 h.undeclare()
 
 
+def _plan(robot: str) -> PlanRequest:
+    return PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal="corridor11")
+
+
 def _request(robot: str) -> Request:
-    req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal="corridor11")
+    req = _plan(robot)
     return Request(key="", payload=encode(req), encoding=msgpack_encoding(req.TYPE))
 
 
@@ -68,6 +74,15 @@ def _two(endpoint: str, server_session: Any, client_session: Any, keys: Keys, a:
         assert b.owned() == {r for r, o in owners.items() if o == "p2"}
         for robot in ROBOTS:
             wait_queryable(client_session, keys.plan_robot(robot))
+            # a client routing by robot is answered on plan/<robot> (the owner's tap says so)
+            tapped = threading.Event()
+            tap_key = keys.tap("reply", keys.plan_robot(robot))
+            sub = client_session.declare_subscriber(tap_key, lambda _s, e=tapped: e.set())
+            wait_subscriber(a.session, tap_key)
+            wait_subscriber(b.session, tap_key)
+            assert request_plan(client_session, keys, _plan(robot), 30.0).robot == robot
+            assert tapped.wait(10.0)
+            sub.undeclare()
             mine, theirs = (a, b) if owners[robot] == "p1" else (b, a)
             assert mine.forward(robot, _request(robot)) is None  # its own: served where it arrived
             reply = theirs.forward(robot, _request(robot))  # not its own: the owner answers
@@ -85,6 +100,8 @@ def _two(endpoint: str, server_session: Any, client_session: Any, keys: Keys, a:
         assert haunted  # these ids give the ghost robots
         for robot in haunted:
             assert a.forward(robot, _request(robot)) is None and b.forward(robot, _request(robot)) is None
+            # a client routing by robot finds no plan/<robot> and asks the shared key instead
+            assert request_plan(client_session, keys, _plan(robot), 30.0).robot == robot
         assert a.owned() | b.owned() == set(ROBOTS) - set(haunted)
         ghost.undeclare()
         assert a.wait_settled(2, 30.0) and b.wait_settled(2, 30.0)
