@@ -247,7 +247,7 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
             skipped.append(f"{rep.key} (stopped when recorded)")  # and replaying it here has no limit
             continue
         expected_revision.clear()
-        if rep.ok and rep.key == keys.plan:
+        if rep.ok and (rep.key == keys.plan or rep.key.startswith(keys.plan + "/")):  # plan or plan/<robot>
             try:
                 expected_revision["rev"] = decode(rep.payload, PlanReply).revision
             except DecodeError:

@@ -40,7 +40,7 @@ class PlannerHandlers:
         return cls(PlannerCore(ondemand=knowledge.ondemand, lookup=knowledge.describe), keys)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
-        return {self.keys.plan: self.plan}
+        return {self.keys.plan: self.plan, self.keys.plan_robot("*"): self.plan_owned}
 
     def plan(self, req: Request) -> Reply:
         """The shared key: the owner's reply when another replica owns the robot, else served here."""

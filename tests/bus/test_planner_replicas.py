@@ -107,3 +107,16 @@ def _two(endpoint: str, server_session: Any, client_session: Any, keys: Keys, a:
         assert a.wait_settled(2, 30.0) and b.wait_settled(2, 30.0)
         assert a.owned() | b.owned() == set(ROBOTS) and not a.owned() & b.owned()
 
+
+
+def test_replay_finds_the_owned_key_among_the_routes() -> None:
+    """Replay (tosmnav.replay_check) answers a recorded `plan/<robot>` reply with `plan_owned`."""
+    from services.common.bus import call
+    from services.planner.handlers import PlannerHandlers
+
+    keys = Keys("tosm")
+    handlers = PlannerHandlers.local(KnowledgeCore(_site(), site_name="paper"), keys)
+    routes = handlers.routes()
+    assert routes[keys.plan_robot("*")] == handlers.plan_owned
+    got = call(routes[keys.plan_robot("*")], _request("kirobot1"))
+    assert got.ok and decode(got.payload, PlanReply).robot == "kirobot1"
