@@ -5,8 +5,10 @@
 Each replica's queryable is declared `complete`, and a `get` with the default target
 (`QueryTarget.BEST_MATCHING`) goes to one complete queryable only, so each request is answered
 once: the bench asks with `ConsolidationMode.NONE`, which would show a second answer, and counts
-requests with zero or several replies as errors. Reports throughput, p50/p99 latency, errors and
-how the requests spread over the replicas (by replier zid).
+requests with zero or several replies as errors. Reports throughput (all replies, and solved plans
+only: a refusal is cheap), p50/p99 latency, errors and how the requests spread over the replicas
+(by replier zid). The clients are threads of this one process on one Zenoh session, and the tasks
+are guidance only: outside client processes with mixed solvable tasks get fewer plans per second.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from bench import progress
 from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
 from services.common.bus import msgpack_encoding
 
@@ -88,9 +91,13 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
 
     site = Site(planners=replicas)
     with site:
+        progress.total(3)
+        progress.step("warm the replicas")
         drive(site.session, site.keys.plan, clients=2, seconds=1.0)  # warm every replica's caches
+        progress.step("one robot alone (baseline)")
         # the baseline, in the same run: one robot asking alone
         base = drive(site.session, site.keys.plan, clients=1, seconds=2.0 if quick else 5.0, seed=1)
+        progress.step("many robots at once")
         out = drive(site.session, site.keys.plan, clients=robots or (8 if quick else 16),
                     seconds=seconds or (5.0 if quick else 20.0))
         out["alive"] = site.check_alive()
@@ -100,14 +107,22 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
         out["p50_over_one_robot"] = round(out["p50_ms"] / base["p50_ms"], 2)
     out.update(replicas=replicas, exit_codes=site.exit_codes,
                each_answered_once=out["errors"].get("answered_more_than_once", 0) == 0)
+    answered = sum(out["statuses"].values())
+    refused = sum(n for st, n in out["statuses"].items() if not st.startswith("solved"))
+    out["refused_share"] = round(refused / answered, 3) if answered else None
+    out["solved_per_s"] = round((answered - refused) / out["seconds"], 1) if out["seconds"] else None
+    out["scope"] = (f"clients: {out['clients']} threads of one bench process on one Zenoh session; planners: "
+                    f"{replicas} processes; guidance tasks only (random robot/goal pairs, some refused)")
     return out
 
 
 def report(res: dict[str, Any]) -> str:
     """The figures of a run, for bench/report/REPORT.md."""
     return "\n".join([
+        f"scope: {res.get('scope')}",
         f"{res['replicas']} planner replicas, {res['clients']} robots asking back to back for {res['seconds']} s",
-        f"answered {res['answered']}: {res['throughput_per_s']} plans/s, p50 {res['p50_ms']} ms, "
+        f"answered {res['answered']}: {res['throughput_per_s']} replies/s of which solved {res.get('solved_per_s')}/s "
+        f"(refused share {res.get('refused_share')}), p50 {res['p50_ms']} ms, "
         f"p99 {res['p99_ms']} ms, mean {res['mean_ms']} ms",
         f"errors: {res['error_count']} {res['errors']}; each request answered once: {res['each_answered_once']}",
         f"against one robot alone (same run): {res.get('baseline_one_robot')}; throughput x"

@@ -6,7 +6,9 @@ Full materialisation (Reasoner construction from T-box + A-box triples, parsing 
 support counts that updates need are built by the first update, reported apart as first_update_ms)
 and incremental updates (median of N) on the paper site and the generated 10x / 100x sites; Pellet
 (through owlready2, in a child process with a time limit) on 1x and, unless --quick, 10x, with its
-closure compared to ours. `run(quick)` returns the numbers as a dict for the lead's report.
+closure compared to ours; and an independent SPARQL fixpoint of the ontology's axioms and rules
+(`services/knowledge/fixpoint.py`) on 1x, 10x and, unless --quick, 100x, compared the same way.
+`run(quick)` returns the numbers as a dict for the lead's report.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bench import owlref
+from bench import owlref, progress
+from services.knowledge.fixpoint import compare, fixpoint_closure
 from services.knowledge.reasoner import Reasoner
 from services.knowledge.reasoner.rdfio import parse_turtle
 from services.knowledge.sites import resolve_site
@@ -35,6 +38,7 @@ from services.knowledge.vocab import (
 PAPER_MS = 1346.0
 TARGET_MATERIALISE_MS = 20.0
 TARGET_UPDATE_MS = 1.0
+TARGET_LEAF_RATIO = 5.0  # the leaf-place move at 100x costs less than 5x its cost at 1x
 TBOX = Path(__file__).resolve().parents[1] / "services" / "knowledge" / "ontology" / "tosm.ttl"
 
 
@@ -100,16 +104,34 @@ def _bench_site(name: str, tbox: list[Triple], n_mat: int, n_upd: int) -> dict[s
     return res
 
 
+def _fixpoint(name: str, tbox: list[Triple]) -> dict[str, Any]:
+    """Our closure against the naive SPARQL fixpoint of the ontology's axioms and rules."""
+    turtle = resolve_site(name).turtle
+    t0 = time.perf_counter()
+    theirs, rounds = fixpoint_closure(TBOX.read_text(encoding="utf-8"), turtle)
+    seconds = time.perf_counter() - t0
+    r = Reasoner(tbox + parse_turtle(turtle))
+    ours = owlref.engine_facts(r, r.schema)
+    only_ours, only_theirs = compare(ours, owlref.individual_facts(theirs, r.schema))
+    return {"site": name, "facts": len(ours), "closure_equal": not only_ours and not only_theirs,
+            "only_ours": len(only_ours), "only_fixpoint": len(only_theirs), "rounds": rounds,
+            "fixpoint_s": round(seconds, 1)}
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     tbox = parse_turtle(TBOX.read_text(encoding="utf-8"))
     sizes = [("paper", 21 if quick else 51, 41 if quick else 201), ("x10", 5 if quick else 11, 21 if quick else 101)]
     if not quick:
         sizes.append(("x100", 3, 21))
     out: dict[str, Any] = {"paper_pellet_ms": PAPER_MS, "sites": []}
+    pellet_sites = [("paper", 600.0)] + ([] if quick else [("x10", 900.0)])
+    progress.total(len(sizes) + len(pellet_sites))
     for name, n_mat, n_upd in sizes:
+        progress.step(f"materialise and update {name}")
         out["sites"].append(_bench_site(name, tbox, n_mat, n_upd))
     pellet = []
-    for name, timeout in [("paper", 600.0)] + ([] if quick else [("x10", 900.0)]):
+    for name, timeout in pellet_sites:
+        progress.step(f"Pellet {name}")
         triples = tbox + parse_turtle(resolve_site(name).turtle)
         run_ = owlref.run_pellet(triples, timeout_s=timeout, java_memory_mb=6000)
         entry: dict[str, Any] = {"site": name, "status": run_.status.value, "seconds": round(run_.seconds, 2),
@@ -121,22 +143,44 @@ def run(quick: bool = False) -> dict[str, Any]:
             entry["only_ours"], entry["only_pellet"] = len(ours - run_.facts), len(run_.facts - ours)
         pellet.append(entry)
     out["pellet"] = pellet
+    out["fixpoint"] = [_fixpoint(name, tbox) for name in (("paper", "x10") if quick else ("paper", "x10", "x100"))]
+    leaf = "leaf place leaves its floor (closure + Rule 1)"
+    by_site = {x["site"]: x["updates"].get(leaf, {}).get("median_ms") for x in out["sites"]}
+    big = "x100" if by_site.get("x100") else "x10"
+    if by_site.get("paper") and by_site.get(big):
+        out["leaf_move"] = {"site": big, "ratio_over_paper": round(by_site[big] / by_site["paper"], 2),
+                            "target_ratio": TARGET_LEAF_RATIO}
     return out
 
 
 def _report(res: dict[str, Any]) -> str:
     lines = ["Reasoning benchmark (median wall ms)", ""]
     pellet_ms = {p["site"]: p["seconds"] * 1e3 for p in res["pellet"] if p["status"] == "ok"}
+    lines.insert(1, "ours: in process, the Reasoner built from parsed triples (parsing apart); Pellet here: a child "
+                    "process (JVM start, load, reason), set against our parse + materialise; the paper's Pellet: "
+                    "its published figure, another machine")
     for s in res["sites"]:
         mat = s["materialise_ms"]
-        vs = f", Pellet {pellet_ms[s['site']]:.0f} ms here = {pellet_ms[s['site']] / mat:.0f}x" if s["site"] in pellet_ms else ""
+        whole = mat + s["parse_ms"]
+        vs = (f", Pellet's child process here {pellet_ms[s['site']]:.0f} ms over our parse + materialise "
+              f"{whole:.0f} ms = {pellet_ms[s['site']] / whole:.0f}x") if s["site"] in pellet_ms else ""
+        # the paper's figure is for its 1x map: set against ours on that map only
+        paper = f"the paper's Pellet {PAPER_MS:.0f} ms on its map = {PAPER_MS / mat:.0f}x" if s["site"] == "paper" else ""
         ok = "" if s["site"] != "paper" else f"  [target < {TARGET_MATERIALISE_MS:.0f} ms: {'met' if mat < TARGET_MATERIALISE_MS else 'MISSED'}]"
-        lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms "
-                     f"(paper's Pellet {PAPER_MS:.0f} ms = {PAPER_MS / mat:.0f}x{vs}){ok}; first update "
+        lines.append(f"{s['site']}: {s['asserted']} asserted -> {s['inferred']} inferred; materialise {mat:.2f} ms"
+                     f"{' (' + (paper + vs).lstrip(', ') + ')' if paper or vs else ''}{ok}; first update "
                      f"{s.get('first_update_ms', float('nan')):.2f} ms (builds the support counts)")
         for label, u in s["updates"].items():
             flag = "" if s["site"] != "paper" else f"  [target < {TARGET_UPDATE_MS:g} ms: {'met' if u['median_ms'] < TARGET_UPDATE_MS else 'MISSED'}]"
             lines.append(f"    update {label}: {u['median_ms']:.3f} ms ({u['inferred_changed']} inferred facts change){flag}")
+    lm = res.get("leaf_move")
+    if lm:
+        lines.append(f"leaf-place move on {lm['site']} over the paper map: x{lm['ratio_over_paper']} "
+                     f"[target < {lm['target_ratio']:g}x: {'met' if lm['ratio_over_paper'] < lm['target_ratio'] else 'MISSED'}]")
+    for f in res.get("fixpoint", ()):
+        lines.append(f"SPARQL fixpoint {f['site']}: closure equal to ours: {f['closure_equal']} ({f['facts']} facts, "
+                     f"only ours {f['only_ours']}, only the fixpoint's {f['only_fixpoint']}; {f['rounds']} rounds, "
+                     f"{f['fixpoint_s']} s)")
     lines.append("")
     for p in res["pellet"]:
         extra = f", closure equal to ours: {p.get('closure_equal')}" if "closure_equal" in p else ""

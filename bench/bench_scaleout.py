@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from bench import progress
 from bench.bench_load import ROBOTS, drive
 from services.planner.ownership import assign
 
@@ -53,7 +54,9 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float) -> d
         for robot in ROBOTS:  # every robot has its owner's queryable before the clock starts
             wait_queryable(site.session, site.keys.plan_robot(robot), timeout=60.0)
         drive(site.session, site.keys.plan, clients=len(ROBOTS), seconds=1.0)  # warm the owners' caches
+        progress.step(f"{replicas} replica(s), shared key")
         shared = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2)
+        progress.step(f"{replicas} replica(s), plan/<robot>")
         direct = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
                        robot_key=site.keys.plan_robot)
         alive = site.check_alive()
@@ -66,6 +69,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     cores = sorted(os.sched_getaffinity(0))
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
+    progress.total(4)
     one = _measure(1, cores, clients, seconds)
     two = _measure(2, cores, clients, seconds)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "one": one, "two": two,

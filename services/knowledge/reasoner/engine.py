@@ -15,7 +15,9 @@ import collections
 import contextlib
 import dataclasses
 import gc
+import hashlib
 from collections.abc import Iterable, Iterator
+from pathlib import Path
 from typing import Any
 
 from ..terms import Lit, Term, Triple
@@ -27,7 +29,20 @@ from .plans import Index, Program, key_of
 from .schema import Schema, is_schema_triple, read_schema
 from .swrl import read_rules
 
-__all__ = ["Reasoner"]
+__all__ = ["Reasoner", "ENGINE_MARK"]
+
+
+def _engine_mark() -> str:
+    """A digest of the engine's code: a closure stored under another mark is reasoned again."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for f in sorted([*here.glob("*.py"), here.parent / "literals.py", here.parent / "terms.py"]):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:32]
+
+
+ENGINE_MARK = _engine_mark()
 
 
 @contextlib.contextmanager
@@ -44,11 +59,14 @@ def _gc_paused() -> Iterator[None]:
 
 
 class Reasoner:
-    def __init__(self, triples: Iterable[Triple]) -> None:
+    def __init__(self, triples: Iterable[Triple], *, closure: Iterable[Triple] | None = None) -> None:
+        """`closure`: the inferred facts of these triples as this engine computed them before (a
+        store's inferred graph written under the same `ENGINE_MARK`), taken as they are instead of
+        materialising again; the caller vouches for them."""
         with _gc_paused():
-            self._build(triples)
+            self._build(triples, closure)
 
-    def _build(self, triples: Iterable[Triple]) -> None:
+    def _build(self, triples: Iterable[Triple], closure: Iterable[Triple] | None = None) -> None:
         schema, tbox, abox = read_schema(triples)
         self.schema: Schema = schema
         self._tbox = frozenset(tbox)
@@ -84,7 +102,13 @@ class Reasoner:
                     t[2].__class__ is not str and t[2].__class__ is not Lit):
                 _check_triple(t)  # the slow, exact test (subclasses pass); it raises on anything else
         self._asserted.update(abox)
-        conflicts = self._materialise(self._asserted)
+        if closure is None:
+            conflicts = self._materialise(self._asserted)
+        else:
+            self._index.add_all(self._asserted)
+            self._index.add_all(t for t in closure if t not in self._asserted)
+            conflicts = []
+        self._program.replan_backward(written, self._fanout())
         if conflicts:
             raise InconsistentOntologyError(
                 f"the asserted facts are inconsistent: {conflicts[0].reason}"
@@ -298,6 +322,20 @@ class Reasoner:
             with _gc_paused():
                 self._support = self._count_support()
         return self._support
+
+    def _fanout(self) -> dict[tuple[str, bool], float]:
+        """The average number of objects per subject (True) and subjects per object (False) of each
+        indexed predicate, for ordering the re-derivation plans."""
+        out: dict[tuple[str, bool], float] = {}
+        for known_s, table in ((True, self._index.ps), (False, self._index.po)):
+            for p, d in table.items():
+                out[(p, known_s)] = sum(map(len, d.values())) / len(d) if d else 0.0
+        ps_preds, po_preds = self._index.indexed()
+        for p in ps_preds:
+            out.setdefault((p, True), 0.0)
+        for p in po_preds:
+            out.setdefault((p, False), 0.0)
+        return out
 
     def _count_support(self) -> dict[Triple, int]:
         """`_count(t, +1)` for every asserted fact at once, grouped by key."""
