@@ -99,8 +99,8 @@ def test_figures_are_tables() -> None:
 
 
 def test_the_report_has_tables_and_a_well_formed_svg(tmp_path: Path) -> None:
-    kn = {"paper": {"asserted": 3339, "ondemand_ms": 1.2, "sparql_bundle_ms": 4.0},
-          "x10": {"asserted": 33390, "ondemand_ms": 10.1, "sparql_bundle_ms": 30.5}}
+    kn = {"paper": {"asserted": 3339, "ondemand_cold_ms": 9.0, "ondemand_ms": 1.2, "sparql_bundle_ms": 4.0},
+          "x10": {"asserted": 33390, "ondemand_cold_ms": 80.0, "ondemand_ms": 10.1, "sparql_bundle_ms": 30.5}}
 
     class Mod:
         pass
@@ -111,7 +111,7 @@ def test_the_report_has_tables_and_a_well_formed_svg(tmp_path: Path) -> None:
     path = write_report(results, [("bench_knowledge", Mod()), ("bench_fleet", Mod())], tmp_path)
     text = path.read_text()
     assert "```json" not in text
-    assert "| paper | 3339 | 1.2 | 4 |" in text
+    assert "| paper | 3339 | 9 | 1.2 | 4 |" in text
     assert "FAILED: RuntimeError: no planner" in text
     assert "![scaling](scaling.svg)" in text
     svg = ET.parse(tmp_path / "scaling.svg").getroot()
