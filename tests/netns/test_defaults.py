@@ -72,7 +72,7 @@ def test_a_default_up_cannot_be_reached_from_another_host(net: Net) -> None:
 
 
 _CLIENT = textwrap.dedent("""\
-    import json, sys, zenoh
+    import json, sys, threading, zenoh
     conf = zenoh.Config.from_file(sys.argv[1])
     conf.insert_json5("connect/exit_on_failure", "true")
     conf.insert_json5("connect/timeout_ms", "15000")
@@ -80,6 +80,10 @@ _CLIENT = textwrap.dedent("""\
         conf.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": sys.argv[3]}))
     try:
         with zenoh.open(conf) as s:
+            up = threading.Event()  # the knowledge service's liveliness token: it answers from then on
+            sub = s.liveliness().declare_subscriber("tosm/alive/knowledge/*", lambda _t: up.set(), history=True)
+            up.wait(90)
+            sub.undeclare()
             q = "SELECT (COUNT(*) AS ?n) WHERE { ?r a <https://w3id.org/tosmnav/tosm#Robot> }"
             for _ in range(60):
                 rs = list(s.get("tosm/knowledge/sparql", payload=q.encode(), timeout=5))
