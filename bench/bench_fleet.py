@@ -26,8 +26,9 @@ from functools import cache
 from typing import Any
 
 from bench import progress
+from bench.fleet_tasks import random_tasks, task_places
 from schemas import PlanReply, PlanRequest, TaskKind
-from schemas.fleet import AllocationMethod, SubmitRequest
+from schemas.fleet import AllocationMethod
 from services.dispatcher.batch import allocate_batch
 from services.dispatcher.bounds import geometry_of
 from services.dispatcher.core import DispatcherCore
@@ -79,20 +80,6 @@ def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") ->
     return kc, starts
 
 
-def _task_pool(kc: KnowledgeCore, rng: random.Random, n: int) -> list[SubmitRequest]:
-    leaves = sorted({p.name for r in kc.robots()[:4] for p in kc.ondemand(r).places if p.is_leaf
-                     and p.name in kc.ondemand(r).can_working_at
-                     and not any(c in ("Doorway", "PassengerElevator", "FreightElevator") for c in p.classes)})
-    out = []
-    for _ in range(n):
-        k = rng.choice(list(TaskKind))
-        if k is TaskKind.GUIDANCE:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
-        elif k is TaskKind.DELIVERY:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
-        else:
-            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=k is TaskKind.PATROL))
-    return out
 
 
 def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
@@ -100,7 +87,7 @@ def _latency(site: str, robots: int, trials: int, seed: int) -> dict[str, Any]:
     planner = PlannerCore(ondemand=kc.ondemand)
     places = place_kinds(kc.query(PLACES_QUERY).body)
     rng = random.Random(seed)
-    tasks = _task_pool(kc, rng, trials)
+    tasks = random_tasks(task_places(kc, kc.robots()[:4], in_area=True), rng, trials, patrols_return=True)
     for r in kc.robots():  # warm the planner's per-robot models, as a running planner service has them
         planner.plan(PlanRequest(robot=r, task=TaskKind.GUIDANCE, goal=starts[r], start=starts[r]))
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}  # static: the adapter keeps it too
@@ -144,7 +131,7 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
         return planner.plan(req)
 
     rng = random.Random(seed)
-    pool = _task_pool(kc, rng, 40)
+    pool = random_tasks(task_places(kc, kc.robots()[:4], in_area=True), rng, 40, patrols_return=True)
     ratios: list[float] = []
     t_exact: list[float] = []
     t_regret: list[float] = []

@@ -11,12 +11,12 @@ import random
 import pytest
 
 from bench.bench_fleet import fleet_site
+from bench.fleet_tasks import random_tasks, task_places
 from schemas import PlanRequest, PlanStatus, TaskKind
 from schemas.fleet import SubmitRequest, SubmitStatus
 from services.dispatcher.bounds import Geometry, geometry_of, lower_bound, shortest
 from services.dispatcher.core import DispatcherCore, RobotView
 from services.dispatcher.site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
-from services.knowledge.core import KnowledgeCore
 from services.planner.core import PlannerCore
 
 
@@ -28,22 +28,8 @@ class _PlansEveryRobot(DispatcherCore):
 
 
 GEN = "gen:buildings=2,floors=2,rooms=4,grid=3x3,seed=3"
-_NOT_STOPS = ("Doorway", "PassengerElevator", "FreightElevator", "Elevator")
 
 
-def _tasks(kc: KnowledgeCore, rng: random.Random, n: int) -> list[SubmitRequest]:
-    leaves = sorted({p.name for r in kc.robots() for p in kc.ondemand(r).places if p.is_leaf
-                     and not any(c in _NOT_STOPS for c in p.classes)})
-    out = []
-    for _ in range(n):
-        k = rng.choice(list(TaskKind))
-        if k is TaskKind.GUIDANCE:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
-        elif k is TaskKind.DELIVERY:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
-        else:
-            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=rng.random() < 0.5))
-    return out
 
 
 @pytest.mark.parametrize(("site", "robots"), [("paper", 12), (GEN, 10)])
@@ -62,7 +48,7 @@ def test_pruned_choice_equals_planning_every_robot(site: str, robots: int) -> No
         for r in kc.robots():
             core.robot_seen(r, starts[r])
     spared = assigned = 0
-    for req in _tasks(kc, random.Random(5), 24):  # robots accumulate queues: later tasks start after others
+    for req in random_tasks(task_places(kc), random.Random(5), 24):  # robots accumulate queues: later tasks start after others
         a, _ = pruned.submit(req)
         b, _ = every.submit(req)
         assert all(c.planned for c in b.candidates)
@@ -80,7 +66,7 @@ def test_the_graph_bound_with_a_home_never_exceeds_the_plan(site: str) -> None:
     planner = PlannerCore(ondemand=kc.ondemand)
     rng = random.Random(9)
     checked = tighter = 0
-    for req in _tasks(kc, rng, 30):
+    for req in random_tasks(task_places(kc), rng, 30):
         for r in kc.robots():
             db = kc.ondemand(r)
             ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))

@@ -9,6 +9,7 @@ from functools import cache
 
 import pytest
 
+from bench.fleet_tasks import random_tasks, task_places
 from schemas import OnDemandDatabase, PlanRequest, PlanStatus, TaskKind
 from schemas.fleet import Obstacle, SubmitReply, SubmitRequest, SubmitStatus
 from services.dispatcher.bounds import geometry_of, lower_bound
@@ -140,27 +141,12 @@ def test_paper_site_hours() -> None:
     assert rep.status is SubmitStatus.ASSIGNED, rep.reason
 
 
-def _random_tasks(kc: KnowledgeCore, seed: int, n: int) -> list[SubmitRequest]:
-    rng = random.Random(seed)
-    leaves = sorted({p.name for r in kc.robots() for p in kc.ondemand(r).places if p.is_leaf
-                     and not any(c in ("Doorway", "PassengerElevator", "FreightElevator", "Elevator")
-                                 for c in p.classes)})
-    out = []
-    for _ in range(n):
-        k = rng.choice(list(TaskKind))
-        if k is TaskKind.GUIDANCE:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves)))
-        elif k is TaskKind.DELIVERY:
-            out.append(SubmitRequest(task=k, goal=rng.choice(leaves), stuff="stuff1"))
-        else:
-            out.append(SubmitRequest(task=k, places=tuple(rng.sample(leaves, 2)), return_home=rng.random() < 0.5))
-    return out
 
 
 @pytest.mark.parametrize("site", ["paper", "skku", GEN])
 def test_tasks_go_only_to_robots_that_can_do_them(site: str) -> None:
     kc, core = _fleet(site)
-    tasks = _random_tasks(kc, 7, 10)
+    tasks = random_tasks(task_places(kc), random.Random(7), 10)
     statuses = set()
     for req in tasks:
         rep, _eff = core.submit(req)
@@ -176,7 +162,7 @@ def test_the_lower_bound_never_exceeds_the_plan(site: str) -> None:
     planner = PlannerCore(ondemand=kc.ondemand)
     rng = random.Random(3)
     checked = 0
-    for req in _random_tasks(kc, 11, 40):
+    for req in random_tasks(task_places(kc), random.Random(11), 40):
         for r in kc.robots():
             db = kc.ondemand(r)
             start = rng.choice(sorted(db.can_working_at))
