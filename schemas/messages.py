@@ -95,6 +95,10 @@ class PlanRequest(Message):
     # is made on a revision no older than the newest the knowledge service had acknowledged when the
     # request reached the planner. PlanReply.revision says which revision was used.
     min_revision: int | None = None
+    # (shared place, expected wait in s) for places taken one robot at a time (elevator cars, narrow
+    # doorways, single-robot places), as the reservation service predicts; the plan minimises
+    # duration + waits (a busy car is avoided when another one is free). Each >= 0, a place once.
+    waits: tuple[tuple[str, float], ...] = ()
 
 
 @record
@@ -166,6 +170,9 @@ class PlanReply(Message):
     # why there is no plan of the whole task (REFUSED, UNSOLVABLE; SOLVED_PARTIAL: why its first
     # skipped place cannot be reached), in the order `reason` names them; the first one decides
     obstacles: tuple[PlanObstacle, ...] = ()
+    # the expected waits (PlanRequest.waits) the plan incurs, in s; `duration` is the time moving
+    # and acting without them. The plan minimises duration + wait, and `lower_bound` bounds that sum.
+    wait: float = 0.0
 
 
 @message("tosm.BehaviorSequence")

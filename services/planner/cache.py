@@ -5,13 +5,18 @@ A model and its graph are pure functions of a robot's database and the request's
 at the same revision reuses them; at a new revision the model (with its PDDL statics) is derived
 from the newest one of the same robot and restrictions when only some places changed, and its
 graph from that model's graph when it is first needed. One lock guards both tables.
+
+Expected waits (`PlanRequest.waits`) change edge costs, not the model: the model's line leaves
+them out (a new wait every few seconds must not rebuild the model), and the graph is keyed by
+them instead: each entry keeps its plain graph and a few weighted ones, by the positive waits at
+its places, each derived from the plain graph around the waited places.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from schemas.messages import OnDemandDatabase, PlanRequest
 
@@ -33,10 +38,16 @@ class CachedModel:
     # derived from it rather than built (None: built from the problem)
     derive_from: BehaviorGraph | None = None
     redo: frozenset[str] = frozenset()
+    # relevant waits (`waits.relevant`) -> the graph with those waits, the most recent last
+    weighted: dict[tuple[tuple[str, float], ...], BehaviorGraph] = field(default_factory=dict)
+
+
+WEIGHTED = 8  # weighted graphs kept per model (waits change as robots come and go)
 
 
 def _line(request: PlanRequest) -> tuple[Hashable, ...]:
-    """What a model depends on besides the database: the robot and the request's restrictions."""
+    """What a model depends on besides the database: the robot and the request's restrictions (not
+    the waits: they weigh the graph, `ModelCache.graph`)."""
     return (request.robot, request.blocked, request.blocked_why, request.cut, request.assigned_at)
 
 
@@ -88,14 +99,24 @@ class ModelCache:
         with self._lock:
             return frozenset(str(k[0]) for k in self._lines)
 
-    def graph(self, entry: CachedModel, problem: PddlProblem) -> BehaviorGraph:
-        """The behavior graph of `entry`'s model (`problem` is one of its problems)."""
+    def graph(self, entry: CachedModel, problem: PddlProblem,
+              waits: tuple[tuple[str, float], ...] = ()) -> BehaviorGraph:
+        """The behavior graph of `entry`'s model (`problem` is one of its problems), its behaviors
+        costing their expected waits too when `waits` (relevant ones, `waits.relevant`) are given."""
         with self._lock:
             if entry.graph is None:
                 base, entry.derive_from = entry.derive_from, None
                 entry.graph = (base.derive(problem, load_domain(), entry.redo) if base is not None
                                else BehaviorGraph.from_problem(problem, load_domain()))
-            return entry.graph
+            if not waits:
+                return entry.graph
+            hit = entry.weighted.pop(waits, None)
+            if hit is None:
+                hit = entry.graph.derive(problem, load_domain(), [p for p, _w in waits], dict(waits))
+            entry.weighted[waits] = hit
+            while len(entry.weighted) > WEIGHTED:
+                entry.weighted.pop(next(iter(entry.weighted)))
+            return hit
 
 
 def _put(table: dict[tuple[Hashable, ...], CachedModel], key: tuple[Hashable, ...], entry: CachedModel,

@@ -10,6 +10,9 @@ Every plan is checked by `validate.validate_plan` against the generated problem 
 leaves (`pddl_valid`); a plan that fails is answered with ERROR and the validator's reason.
 Replies depend only on the request and the database (the RNG is seeded), except `timings_ms`
 = {"query", "problem", "planning", "validation"} in milliseconds from the injected clock.
+`request.waits` (expected waits at shared places, `waits.py`) weigh the tosm engine's graph, so its
+plan is optimal for duration + waits; the reply's `duration` is the validated plan's own and
+`wait` the waits it incurs. Other back-ends plan on durations alone (their reason says so).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from .behaviors import plan_behaviors
 from .cache import CachedModel, ModelCache
 from .errors import BackendUnavailable, BadRequest, PlannerError
 from .explain import no_route
+from .graph import BehaviorGraph
 from .model import PlanningModel
 from .names import NameMap
 from .pddl import (
@@ -53,6 +57,7 @@ from .pddl import (
 )
 from .tasks import Lookup, Refusal, TaskSpec, resolve_task
 from .validate import validate_plan
+from .waits import check_waits, plan_wait, relevant
 
 __all__ = ["PlannerCore", "Prepared"]
 
@@ -144,6 +149,11 @@ class PlannerCore:
             if not valid_chunk(request.robot):  # it names a key of the knowledge service: refuse before asking
                 raise TosmError(f"robot {request.robot[:80]!r} is not a robot name: letters, digits, '_', '.', '-', "
                                 f"at most {MAX_CHUNK} characters", ErrorCode.UNKNOWN_ROBOT)
+            bad = check_waits(request.waits)
+            if bad is not None:
+                return PlanReply(status=PlanStatus.REFUSED, robot=request.robot, task=request.task,
+                                 backend=request.backend, request_id=request.request_id, reason=bad,
+                                 obstacles=(PlanObstacle(kind=ObstacleKind.TASK),))
             got = self.ondemand(request.robot, request.assigned_at)
             db: OnDemandDatabase | None = got
             refused = None
@@ -208,6 +218,11 @@ class PlannerCore:
         lb = result.lower_bound
         status: PlanStatus = result.status
         why = result.reason
+        waits = dict(relevant(request.waits, prep.problem.objects))
+        wait = plan_wait(result.behaviors, waits)
+        if waits and backend.name != "tosm":
+            why = "; ".join(x for x in (why, f"the {backend.name} back-end plans on durations alone: the expected "
+                                             f"waits ({wait:g} s on this plan) did not choose the route") if x)
         if skipped:
             status = PlanStatus.SOLVED_PARTIAL
             why = "; ".join(x for x in (f"partial: {len(skipped)} of the places cannot be reached and were "
@@ -215,14 +230,17 @@ class PlannerCore:
         return PlanReply(status=status, behaviors=result.behaviors, duration=round(report.duration, 6),
                          lower_bound=round(lb, 6) if lb is not None else None, reason=why,
                          plan=plan, pddl_valid=True, skipped=tuple(skipped), obstacles=first if skipped else (),
-                         **base)
+                         wait=round(wait, 6), **base)
 
     def _task(self, prep: Prepared, request: PlanRequest) -> PlanningTask:
+        graph: BehaviorGraph | None = None
+        if request.backend == "tosm":
+            waits = relevant(request.waits, prep.problem.objects)
+            graph = (self._models.graph(prep.cached, prep.problem, waits) if prep.cached is not None
+                     else BehaviorGraph.from_problem(prep.problem, load_domain(), dict(waits)) if waits else None)
         return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
                             domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
-                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit,
-                            graph=self._models.graph(prep.cached, prep.problem)
-                            if request.backend == "tosm" and prep.cached is not None else None)
+                            seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit, graph=graph)
 
     def _without(self, prep: Prepared, place: str) -> Prepared | None:
         """A surveillance or patrol without one place it cannot reach (None when the place is not one

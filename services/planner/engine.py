@@ -129,7 +129,9 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
             mat[i][j] = dist[b]
             if i != j:
                 paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
-    # symmetrise exact ties of floating sums (costs are symmetric by construction)
+    # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
+    # single-robot places are not, as only entering one waits: the smaller of the two is a lower
+    # bound, and the tour is then optimal only if its real cost meets it, checked below)
     for i in range(n):
         for j in range(i + 1, n):
             mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
@@ -158,10 +160,14 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
             cost += check
     extra = check * len(checks)
     lb = tour.lower_bound + extra
-    status = PlanStatus.SOLVED_OPTIMAL if tour.optimal else PlanStatus.SOLVED_SATISFICING
+    optimal = tour.optimal and cost <= lb + 1e-9 * max(1.0, lb)
+    status = PlanStatus.SOLVED_OPTIMAL if optimal else PlanStatus.SOLVED_SATISFICING
     gap = (cost - lb) / lb * 100.0 if lb > 0 else 0.0
     note = spec.note
-    if not tour.optimal:
-        note = "; ".join(x for x in (note, f"heuristic patrol order of {len(checks)} places, within "
-                                     f"{gap:.1f} % of the 1-tree lower bound") if x)
+    if not optimal:
+        what = (f"heuristic patrol order of {len(checks)} places, within {gap:.1f} % of the 1-tree lower bound"
+                if not tour.optimal else
+                f"patrol order of {len(checks)} places optimal with each leg's wait the smaller of its two "
+                f"directions (one-way waits at single-robot places), within {gap:.1f} % of that lower bound")
+        note = "; ".join(x for x in (note, what) if x)
     return EngineResult(status, tuple(out), round(cost, 9), round(min(lb, cost), 9), note=note)

@@ -8,7 +8,9 @@ duration the domain gives it, computed with the same arithmetic as the PDDL expr
   the three distances / velocity;
 - `move_floor_using_elevator r a b dwa dwb ev` when a-dwa-ev-dwb-b (dwa != dwb): the domain's 60 s.
 Between two nodes only the cheapest behavior is kept (ties: the smaller behavior tuple), and
-Dijkstra breaks ties by node name, so paths are deterministic.
+Dijkstra breaks ties by node name, so paths are deterministic. With expected waits at shared places
+(`waits.py`) a behavior costs its duration plus its wait, and the cheapest is chosen on that sum
+(two elevators between the same floors: the free one wins).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from .pddl import Domain, PddlProblem
+from .waits import Waits, behavior_wait
 
 __all__ = ["Edge", "BehaviorGraph"]
 
@@ -32,7 +35,8 @@ class Edge:
 class _Rows:
     """Each node's cheapest movement behaviors to its neighbours (one row of the graph)."""
 
-    def __init__(self, problem: PddlProblem, domain: Domain) -> None:
+    def __init__(self, problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> None:
+        self.waits = waits or {}
         self.kind = problem.objects
         (self.robot,) = problem.objects_of("robot")
         self.v = problem.fluents[("velocity", self.robot)]
@@ -53,7 +57,13 @@ class _Rows:
         kind, dist, v, robot, nbrs, elevator = self.kind, self.dist, self.v, self.robot, self.nbrs, self.elevator
         best: dict[str, Edge] = {}
 
+        waits = self.waits
+
         def offer(e: Edge) -> None:
+            if waits:
+                w = behavior_wait(e.behavior, waits)
+                if w:
+                    e = Edge(e.to, e.cost + w, e.behavior)
             old = best.get(e.to)
             if old is None or (e.cost, e.behavior) < (old.cost, old.behavior):
                 best[e.to] = e
@@ -90,16 +100,17 @@ class BehaviorGraph:
         self.adj = adj
 
     @staticmethod
-    def from_problem(problem: PddlProblem, domain: Domain) -> BehaviorGraph:
-        rows = _Rows(problem, domain)
+    def from_problem(problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> BehaviorGraph:
+        rows = _Rows(problem, domain, waits)
         return BehaviorGraph({a: rows.row(a) for a in problem.objects_of("leafplace")})
 
-    def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str]) -> BehaviorGraph:
-        """`from_problem(problem, domain)` from this graph of an earlier problem of the same robot,
-        when only the places in `redo` changed kind, neighbours or geometry: a node's edges reach
-        at most four places out (node, doorway, elevator, doorway, node), so the rows of nodes
-        within four steps of a changed place are redone."""
-        rows = _Rows(problem, domain)
+    def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str],
+               waits: Waits | None = None) -> BehaviorGraph:
+        """`from_problem(problem, domain, waits)` from this graph of an earlier problem of the same
+        robot, when only the places in `redo` changed kind, neighbours, geometry or wait: a node's
+        edges reach at most four places out (node, doorway, elevator, doorway, node), so the rows of
+        nodes within four steps of a changed place are redone."""
+        rows = _Rows(problem, domain, waits)
         near = set(redo)
         frontier = set(redo)
         # over the new connections suffice: on a path from a node to a changed place, the first

@@ -49,14 +49,15 @@ _change = MapChange(kind=ChangeKind.OBJECT_ADDED, subject="chair9", object_class
                     x=1.5, y=-2.25, z=8.0)
 SAMPLES: list[Any] = [
     ErrorReply(code=ErrorCode.UNKNOWN_ROBOT, message="unknown robot 'r2d2'", key="tosm/planner/plan"),
-    PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, goal="corridor32", stuff="stuff1", start="corridor11"),
+    PlanRequest(robot="nrlab04_1", task=TaskKind.DELIVERY, goal="corridor32", stuff="stuff1", start="corridor11",
+                waits=(("elevator1", 42.5), ("doorway115", 0.0))),
     PlanReply(status=PlanStatus.SOLVED_OPTIMAL, robot="kirobot1", task=TaskKind.GUIDANCE,
               behaviors=(("goto_place", "kirobot1", "corridor32", "corridor31"),), duration=12.5,
               timings_ms={"query": 0.4, "planning": 1.1}, revision=3,
               plan=(BehaviorPlan(behavior=("goto_place", "kirobot1", "corridor32", "corridor31"), start=0.0,
                                  duration=12.5, actions=(ActionStep(name="navigate", args=("corridor31",),
                                                                     max_speed=0.5, inflation=0.3),)),),
-              pddl_valid=True),
+              pddl_valid=True, wait=4.0),
     BehaviorSequence(robot="kirobot1", revision=2, status=PlanStatus.SOLVED_OPTIMAL,
                      behaviors=(("goto_place", "kirobot1", "a", "b"),), duration=3.0, task=TaskKind.GUIDANCE),
     OnDemandRequest(robot="kirobot1", assigned_at=10.0, since=3),
