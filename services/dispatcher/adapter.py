@@ -227,8 +227,9 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         sharing = _sharing(knowledge, robots, clock)
 
         def plan_with_waits(req: PlanRequest) -> PlanReply:
-            """The planner's plan, its duration with the expected waits for the shared places it passes."""
-            rep = plan(req)
+            """The planner's plan, chosen with the expected wait of every busy shared place
+            (`PlanRequest.waits`), its duration with the expected waits of the stretches it reserves."""
+            rep = plan(dataclasses.replace(req, waits=sharing.waits()) if sharing.shared and not req.waits else req)
             if rep.status is PlanStatus.ERROR or not rep.behaviors or not sharing.shared:
                 return rep
             wait = sum(sharing.expected_wait(c)[0] for _i, c in chains(rep, sharing.shared))

@@ -145,6 +145,19 @@ class ResourceService:
         with self.lock:
             return self.table.expected_wait(chain)
 
+    def waits(self) -> tuple[tuple[str, float], ...]:
+        """(shared place, expected wait in s) of every place held or queued for, as a plan request's
+        `waits`: the planner weighs them, so a plan may take a free elevator instead of a busy one.
+        Rounded up to the second, so that the planner's weighted graphs are reused within a second."""
+        with self.lock:
+            busy = set(self.table.holds).union(*(t.resources for t in self.table.waiting)) & self.shared.keys()
+            out = []
+            for place in sorted(busy):
+                wait, _why = self.table.expected_wait([place])
+                if wait > 0:
+                    out.append((place, float(math.ceil(wait - 1e-9))))
+            return tuple(out)
+
     # ------------------------------------------------------------------ time and loss
     def expire(self) -> list[ReservationEvent]:
         with self.lock:
