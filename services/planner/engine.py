@@ -7,7 +7,10 @@
   (optimal for a fixed order);
 - patrol: a tour over the shortest-path metric closure of the start and the places to check
   (`tsp.solve_tour`: exact up to `exact_limit` places, else heuristic with a 1-tree lower
-  bound); `check` at the first arrival at each place.
+  bound); `check` at the first arrival at each place. Expected waits (`waits.py`) make legs
+  one-way: the exact tour is then Held-Karp over the directed costs (`_directed_tour`).
+
+Every cost is duration + expected waits when the request has waits (the graph carries them).
 """
 
 from __future__ import annotations
@@ -16,12 +19,14 @@ import random
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from schemas.messages import PlanStatus, TaskKind
 
 from .graph import BehaviorGraph, Edge
 from .pddl import Domain, PddlProblem
 from .tasks import TaskSpec
-from .tsp import solve_tour
+from .tsp import Tour, held_karp, solve_tour
 
 __all__ = ["EngineResult", "solve"]
 
@@ -112,6 +117,19 @@ def _open_at_home(tour: Any, h: int, real: float, mat: list[list[float]]) -> Any
     return type(tour)(tuple(path), cost, tour.lower_bound, False)
 
 
+def _directed_tour(mat: list[list[float]], h: int, closed: bool) -> Tour:
+    """The exact tour over one-way costs (waits at the places entered): Held-Karp takes each leg in
+    its direction. An open path to home `h` is a closed tour whose only way back to the start is from
+    `h`, for free."""
+    d = np.array(mat, dtype=float)
+    if h:
+        d[1:, 0] = float(d.sum()) + 1.0
+        d[h, 0] = 0.0
+        closed = True
+    order, cost = held_karp(d, closed)
+    return Tour(order, round(cost, 9), round(cost, 9), True)
+
+
 def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
     home = spec.home_place if spec.return_home else spec.start
     nodes = [spec.start] + [p for p in spec.places if p not in (spec.start, home)]
@@ -129,20 +147,24 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
             mat[i][j] = dist[b]
             if i != j:
                 paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
-    # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
-    # single-robot places are not, as only entering one waits: the smaller of the two is a lower
-    # bound, and the tour is then optimal only if its real cost meets it, checked below)
-    for i in range(n):
-        for j in range(i + 1, n):
-            mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
     h = len(nodes) - 1 if home != spec.start else 0
-    free_return = None
-    if h:
-        free_return = mat[0][h]
-        mat[0][h] = mat[h][0] = 0.0
-    tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
-    if h:
-        tour = _open_at_home(tour, h, free_return or 0.0, mat)
+    one_way = any(abs(mat[i][j] - mat[j][i]) > 1e-6 * max(1.0, mat[i][j]) for i in range(n) for j in range(i))
+    if one_way and n - 1 <= exact_limit:
+        tour = _directed_tour(mat, h, spec.return_home)
+    else:
+        # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
+        # places entered are not, and beyond the exact limit the smaller of the two directions makes
+        # a lower bound: the tour is optimal only if its real cost meets it, checked below)
+        for i in range(n):
+            for j in range(i + 1, n):
+                mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
+        free_return = None
+        if h:
+            free_return = mat[0][h]
+            mat[0][h] = mat[h][0] = 0.0
+        tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
+        if h:
+            tour = _open_at_home(tour, h, free_return or 0.0, mat)
     r = spec.robot
     check = _fixed(domain, "check")
     out: list[tuple[str, ...]] = []

@@ -218,3 +218,66 @@ def _bellman_ford(edges: list[tuple[str, str, float, tuple[str, ...]]], waits: d
         if not changed:
             break
     return dist
+
+
+@pytest.mark.parametrize("closed", [True, False])
+@pytest.mark.parametrize("exact_limit", [13, 2])
+def test_patrol_with_one_way_waits_against_brute_force(closed: bool, exact_limit: int) -> None:
+    """Waits at places a patrol enters are one-way (leaving is free): the tour is checked against every
+    order of the places, each leg the weighted shortest path (a guidance plan with the same waits).
+    Exact: Held-Karp over the one-way costs; beyond the exact limit a valid lower bound."""
+    import itertools
+
+    db = mini()
+    core = PlannerCore(ondemand=lambda _r, _a: db, exact_limit=exact_limit)
+    places = ("r02", "r11", "r20", "r22")
+    rng = random.Random(5)
+    for trial in range(6):
+        waits = tuple((p, float(rng.choice((0, 3, 8, 15, 40)))) for p in ("r01", "r10", "r11", "r12", "r21", "r22"))
+        rep = core.plan(PlanRequest(robot="bot1", task=TaskKind.PATROL, places=places, return_home=closed,
+                                    start="r00", waits=waits))
+        assert rep.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING), rep.reason
+
+        def leg(a: str, b: str, waits: tuple[tuple[str, float], ...] = waits) -> float:
+            g = core.plan(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, start=a, goal=b, waits=waits))
+            return g.duration + g.wait
+
+        best = math.inf
+        for order in itertools.permutations(places):
+            stops = ("r00", *order, *(("r00",) if closed else ()))
+            best = min(best, sum(leg(a, b) for a, b in zip(stops, stops[1:], strict=False)) + 4 * 2.0)  # check: 2 s
+        total = rep.duration + rep.wait
+        assert rep.lower_bound is not None and rep.lower_bound <= best + 1e-6 <= total + 2e-6
+        assert total == pytest.approx(rep.lower_bound) or rep.status is PlanStatus.SOLVED_SATISFICING
+        if exact_limit >= len(places):
+            assert rep.status is PlanStatus.SOLVED_OPTIMAL, rep.reason
+            assert total == pytest.approx(best, abs=1e-6), (trial, waits)
+
+
+def test_a_pddl_backend_reports_the_wait_and_says_it_did_not_weigh_it(core: PlannerCore) -> None:
+    pytest.importorskip("kairos")
+    rep = plan(core, "c23", (("ev2", 100.0),), backend="kairos")
+    assert rep.status is PlanStatus.SOLVED_SATISFICING and rep.pddl_valid  # type: ignore[attr-defined]
+    assert "plans on durations alone" in rep.reason  # type: ignore[attr-defined]
+    assert rep.wait == plan_wait(rep.behaviors, {"ev2": 100.0})  # type: ignore[attr-defined]
+
+
+def test_patrol_to_another_home_with_one_way_waits_is_the_best_path() -> None:
+    import itertools
+
+    db = mini()
+    core = PlannerCore(ondemand=lambda _r, _a: db)
+    places = ("r02", "r11", "r20")
+    waits = (("r11", 15.0), ("r20", 3.0), ("r21", 40.0), ("r12", 8.0))
+    rep = core.plan(PlanRequest(robot="bot1", task=TaskKind.PATROL, places=places, return_home=True, start="r00",
+                                home="r22", waits=waits))
+    assert rep.status is PlanStatus.SOLVED_OPTIMAL, rep.reason
+    assert rep.behaviors[-1][3] == "r22"
+
+    def leg(a: str, b: str) -> float:
+        g = core.plan(PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, start=a, goal=b, waits=waits))
+        return g.duration + g.wait
+
+    best = min(sum(leg(a, b) for a, b in zip(stops, stops[1:], strict=False))
+               for order in itertools.permutations(places) for stops in [("r00", *order, "r22")]) + 3 * 2.0
+    assert rep.duration + rep.wait == pytest.approx(best) == pytest.approx(rep.lower_bound)
