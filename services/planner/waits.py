@@ -18,6 +18,7 @@ from services.domain.shared import MOVING, passed_by
 __all__ = ["Waits", "check_waits", "relevant", "entered", "behavior_wait", "plan_wait"]
 
 Waits = Mapping[str, float]
+_MOVING = frozenset(MOVING)
 
 
 def check_waits(waits: object) -> str | None:
@@ -52,8 +53,17 @@ def entered(behavior: Sequence[str]) -> tuple[str, ...]:
 
 
 def behavior_wait(behavior: Sequence[str], waits: Waits) -> float:
-    """The expected wait before `behavior`: the largest wait of the places it enters (0 for none)."""
-    return max((waits.get(p, 0.0) for p in entered(behavior)), default=0.0)
+    """The expected wait before `behavior`: the largest wait of the places it enters (0 for none).
+    A movement behavior's arguments after robot and from are what it enters (`entered`, in another
+    order): read in place, as the graph asks this for every behavior it offers."""
+    if len(behavior) < 4 or behavior[0] not in _MOVING:
+        return 0.0
+    w = 0.0
+    for p in behavior[3:]:
+        x = waits.get(p)
+        if x is not None and x > w:
+            w = x
+    return w
 
 
 def plan_wait(behaviors: Sequence[Sequence[str]], waits: Waits) -> float:

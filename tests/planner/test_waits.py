@@ -14,7 +14,7 @@ from services.planner.core import PlannerCore
 from services.planner.graph import BehaviorGraph
 from services.planner.pddl import load_domain
 from services.planner.synthetic import synthetic_db
-from services.planner.waits import behavior_wait, check_waits, plan_wait
+from services.planner.waits import behavior_wait, check_waits, entered, plan_wait
 from tests.planner.planner_worlds import mini
 
 
@@ -132,6 +132,9 @@ def test_behavior_wait_is_the_largest_of_the_places_entered() -> None:
     assert behavior_wait(("goto_place", "r", "room", "c2"), waits) == 0.0  # leaving is free
     assert behavior_wait(("check", "r", "c1"), waits) == 0.0
     assert plan_wait([("goto_place", "r", "c2", "room"), ("goto_place", "r", "room", "c1")], waits) == 54.0
+    for b in [("move_floor_using_elevator", "r", "a", "t", "d1", "d2", "e"), ("goto_place_through_doorways", "r", "a",
+              "t", "d1", "d2"), ("goto_place_through_doorway", "r", "a", "t", "d1"), ("goto_place", "r", "a", "t")]:
+        assert sorted(entered(b)) == sorted(b[3:])  # what behavior_wait reads in place
 
 
 def test_weighted_graph_derived_equals_built_on_synthetic_sites() -> None:
