@@ -4,7 +4,8 @@
 
 Sites are `services.planner.synthetic.synthetic_db` of growing size (the lead adds the paper's
 scenarios). For each site and task: planning time of each back-end (median of runs), plan
-durations, and the ratios request(peer)/request(tosm) (the whole `plan` call on both sides:
+durations, the cost of expected waits (`PlanRequest.waits`, new at every plan) over the same
+request without, and the ratios request(peer)/request(tosm) (the whole `plan` call on both sides:
 query, problem, the back-end, validation) and duration(peer)/duration(tosm) for each peer
 (tosm is optimal except large patrols, where its lower bound is reported). Kairos plans our
 temporal PDDL and is skipped above `kairos_max_places` (its grounding grows fast); Fast Downward
@@ -144,6 +145,27 @@ def run(quick: bool = False, kairos_max_places: int = 400, fd_timeout: float | N
                 moving.plan(req)
                 after.append((time.perf_counter() - t0) * 1e3)
             out[f"{size}/{name}"]["tosm"]["after_map_change_ms"] = round(statistics.median(after), 2)
+            # expected waits at the elevators, new ones every plan (as the dispatcher asks): the model
+            # is reused, the weighted graph derived around the cars; against the same plan without
+            cars = [p.name for p in db.places if p.is_leaf and any("Elevator" in c for c in p.classes)]
+
+            def unchanged(_robot: str, _assigned_at: float | None, db: OnDemandDatabase = db) -> OnDemandDatabase:
+                return db
+
+            still = PlannerCore(ondemand=unchanged, clock=time.perf_counter)
+            still.plan(req)
+            plain, waited = [], []
+            for _ in range(3 if quick else 7):
+                t0 = time.perf_counter()
+                still.plan(req)
+                plain.append((time.perf_counter() - t0) * 1e3)
+                waits = tuple((c, float(rng.randint(1, 120))) for c in cars)
+                t0 = time.perf_counter()
+                still.plan(dataclasses.replace(req, waits=waits))
+                waited.append((time.perf_counter() - t0) * 1e3)
+            t = out[f"{size}/{name}"]["tosm"]
+            t["plain_ms"], t["new_waits_ms"] = round(statistics.median(plain), 2), round(statistics.median(waited), 2)
+            t["new_waits_over_plain"] = round(t["new_waits_ms"] / max(t["plain_ms"], 1e-6), 2)
     return out
 
 
@@ -156,6 +178,9 @@ def report(res: dict[str, Any]) -> str:
                 f"{t['duration_s']:9.1f} s {t['status']}")
         if "after_map_change_ms" in t:
             line += f"; whole request after a map change {t['after_map_change_ms']:.1f} ms"
+        if "new_waits_ms" in t:
+            line += (f"; with new elevator waits {t['new_waits_ms']:.1f} ms (x{t['new_waits_over_plain']} the same "
+                     f"request without, {t['plain_ms']:.1f} ms)")
         for be, short in PEERS.items():
             p = row.get(be)
             if not p or p["status"] == "unavailable":
