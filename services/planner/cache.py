@@ -9,7 +9,7 @@ graph from that model's graph when it is first needed. One lock guards both tabl
 Expected waits (`PlanRequest.waits`) change edge costs, not the model: the model's line leaves
 them out (a new wait every few seconds must not rebuild the model), and the graph is keyed by
 them instead: each entry keeps its plain graph and a few weighted ones, by the positive waits at
-its places, each derived from the plain graph around the waited places.
+its places, each weighed from the plain graph around the waited places (`BehaviorGraph.weigh`).
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ class ModelCache:
                 return entry.graph
             hit = entry.weighted.pop(waits, None)
             if hit is None:
-                hit = entry.graph.derive(problem, load_domain(), [p for p, _w in waits], dict(waits))
+                hit = entry.graph.weigh(problem, load_domain(), dict(waits))
             entry.weighted[waits] = hit
             while len(entry.weighted) > WEIGHTED:
                 entry.weighted.pop(next(iter(entry.weighted)))

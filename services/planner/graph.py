@@ -104,13 +104,29 @@ class BehaviorGraph:
         rows = _Rows(problem, domain, waits)
         return BehaviorGraph({a: rows.row(a) for a in problem.objects_of("leafplace")})
 
-    def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str],
-               waits: Waits | None = None) -> BehaviorGraph:
-        """`from_problem(problem, domain, waits)` from this graph of an earlier problem of the same
-        robot, when only the places in `redo` changed kind, neighbours, geometry or wait: a node's
-        edges reach at most four places out (node, doorway, elevator, doorway, node), so the rows of
-        nodes within four steps of a changed place are redone."""
+    def weigh(self, problem: PddlProblem, domain: Domain, waits: Waits) -> BehaviorGraph:
+        """`from_problem(problem, domain, waits)` from this graph of the same problem without waits:
+        only the rows of nodes with a behavior entering a waited place are redone. A car is entered
+        from two steps away (node, doorway, car), a doorway from three (the far doorway of a car),
+        a leaf place from four (node, doorway, car, doorway, it)."""
         rows = _Rows(problem, domain, waits)
+        near: set[str] = set()
+        for place in waits:
+            radius = {"elevator": 2, "doorway": 3}.get(rows.kind.get(place, ""), 4)
+            seen, frontier = {place}, {place}
+            for _ in range(radius):
+                nxt = {v for u in frontier for v in rows.nbrs.get(u, ())} - seen
+                seen |= nxt
+                frontier = nxt
+            near |= seen
+        return BehaviorGraph({a: rows.row(a) if a in near else row for a, row in self.adj.items()})
+
+    def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str]) -> BehaviorGraph:
+        """`from_problem(problem, domain)` from this graph of an earlier problem of the same robot,
+        when only the places in `redo` changed kind, neighbours or geometry: a node's edges reach
+        at most four places out (node, doorway, elevator, doorway, node), so the rows of nodes
+        within four steps of a changed place are redone."""
+        rows = _Rows(problem, domain)
         near = set(redo)
         frontier = set(redo)
         # over the new connections suffice: on a path from a node to a changed place, the first

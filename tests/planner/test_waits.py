@@ -138,20 +138,22 @@ def test_behavior_wait_is_the_largest_of_the_places_entered() -> None:
 
 
 def test_weighted_graph_derived_equals_built_on_synthetic_sites() -> None:
-    """The cache derives a weighted graph from the plain one around the waited places; it must be the
-    graph built from scratch with those waits."""
+    """The cache weighs the plain graph around the waited places (cars, doorways, leaf places); it must
+    be the graph built from scratch with those waits."""
     rng = random.Random(3)
     core = PlannerCore(ondemand=lambda _r, _a: db)
-    for seed in range(4):
-        db = synthetic_db(floors=2, segments=6, seed=seed)
+    for seed in range(8):
+        db = synthetic_db(floors=2 + seed % 2, segments=6, seed=seed)
         prep = core.prepare(PlanRequest(robot=db.robot, task=TaskKind.GUIDANCE, goal=db.located_at))
         assert not isinstance(prep, tuple) and hasattr(prep, "problem")
         problem = prep.problem  # type: ignore[union-attr]
-        shared = [o for o, k in problem.objects.items() if k in ("doorway", "elevator", "leafplace")]
-        waits = {p: round(rng.uniform(0, 90), 3) for p in rng.sample(shared, min(6, len(shared)))}
+        waits: dict[str, float] = {}
+        for kind in ("doorway", "elevator", "leafplace"):  # some of each kind, each entered differently
+            of = sorted(o for o, k in problem.objects.items() if k == kind)
+            waits.update({p: round(rng.uniform(0, 90), 3) for p in rng.sample(of, min(3, len(of)))})
         plain = BehaviorGraph.from_problem(problem, load_domain())
         built = BehaviorGraph.from_problem(problem, load_domain(), waits)
-        derived = plain.derive(problem, load_domain(), list(waits), waits)
+        derived = plain.weigh(problem, load_domain(), waits)
         assert derived.adj == built.adj
         assert built.adj != plain.adj or not any(
             behavior_wait(e.behavior, waits) for row in plain.adj.values() for e in row)
