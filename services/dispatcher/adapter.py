@@ -23,7 +23,6 @@ tasks to the gateways, so no zenoh thread is held while another waits for a repl
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import queue
 import threading
@@ -67,8 +66,8 @@ from .config import DispatcherConfig
 from .core import DispatcherCore
 from .handlers import DispatcherHandlers
 from .obstacles import PlaceKinds
-from .resources import chains, shared_resources
-from .sharing import ResourceService
+from .resources import shared_resources
+from .sharing import ResourceService, planning_with_waits
 from .site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
 from .store import TaskStore
 from .table import Effects
@@ -226,14 +225,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         robots, places = site
         sharing = _sharing(knowledge, robots, clock)
 
-        def plan_with_waits(req: PlanRequest) -> PlanReply:
-            """The planner's plan, chosen with the expected wait of every busy shared place
-            (`PlanRequest.waits`), its duration with the expected waits of the stretches it reserves."""
-            rep = plan(dataclasses.replace(req, waits=sharing.waits()) if sharing.shared and not req.waits else req)
-            if rep.status is PlanStatus.ERROR or not rep.behaviors or not sharing.shared:
-                return rep
-            wait = sum(sharing.expected_wait(c)[0] for _i, c in chains(rep, sharing.shared))
-            return dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
+        plan_with_waits = planning_with_waits(plan, sharing)
 
         core = DispatcherCore(plan_with_waits, clock=clock, places=places, max_attempts=cfg.max_attempts,
                               geometry=geometry, locate=locate)

@@ -10,6 +10,7 @@ serves it and puts the events on `<ns>/fleet/reservations/<robot>`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Iterable, Mapping
@@ -27,10 +28,12 @@ from schemas.fleet import (
     ResourcesReply,
     SharedResource,
 )
+from schemas.messages import PlanReply, PlanRequest, PlanStatus
 
 from .reservations import ReservationTable, Ticket
+from .resources import chains
 
-__all__ = ["ResourceService", "BadReservation", "Stats"]
+__all__ = ["ResourceService", "BadReservation", "Stats", "planning_with_waits"]
 
 
 class BadReservation(TosmError, ValueError):
@@ -241,3 +244,20 @@ class ResourceService:
         return ReserveReply(robot=robot, status=status, resources=tuple(resources), ticket=ticket, asked_at=asked,
                             granted_at=granted, reason=reason, holders=self._holders(resources), ahead=ahead,
                             expected_wait=round(wait, 3))
+
+
+def planning_with_waits(plan: Callable[[PlanRequest], PlanReply],
+                        sharing: ResourceService) -> Callable[[PlanRequest], PlanReply]:
+    """The dispatcher's planner: each request asks with the expected wait of every busy shared place
+    (`ResourceService.waits`, unless the request brings its own), so the plan may take a free car
+    instead of a busy one; the reply's duration then adds the expected waits of the stretches the
+    chosen plan reserves (the reservation table's view of that plan, what a task's cost needs)."""
+
+    def planned(req: PlanRequest) -> PlanReply:
+        rep = plan(dataclasses.replace(req, waits=sharing.waits()) if sharing.shared and not req.waits else req)
+        if rep.status is PlanStatus.ERROR or not rep.behaviors or not sharing.shared:
+            return rep
+        wait = sum(sharing.expected_wait(c)[0] for _i, c in chains(rep, sharing.shared))
+        return dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
+
+    return planned

@@ -3,11 +3,13 @@ through a free elevator when the one it would take is held (a generated site wit
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from schemas.fleet import ReleaseRequest, ReserveRequest, ReserveStatus
-from schemas.messages import PlanRequest, PlanStatus, TaskKind
-from services.dispatcher.sharing import ResourceService
+from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
+from services.dispatcher.sharing import ResourceService, planning_with_waits
 from services.domain.shared import shared_places
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
@@ -70,3 +72,33 @@ def test_a_held_car_sends_the_plan_through_the_free_one(knowledge: KnowledgeCore
     svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(first, *other), expected=1))
     cars, d, w = plan()
     assert (cars, d, w) == (free, duration, 1.0)
+
+
+def test_the_dispatchers_planner_asks_with_the_waits_and_costs_the_chosen_stretches(knowledge: KnowledgeCore) -> None:
+    t = [0.0]
+    svc = ResourceService(shared_places([knowledge.ondemand(r) for r in knowledge.robots()]), clock=lambda: t[0])
+    core = PlannerCore(ondemand=knowledge.ondemand, lookup=knowledge.describe)
+    asked: list[PlanRequest] = []
+
+    def plan(req: PlanRequest) -> PlanReply:
+        asked.append(req)
+        return core.plan(req)
+
+    planned = planning_with_waits(plan, svc)
+    req = PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, goal="corridor1_2_1", start="corridor1_1_1")
+    free = planned(req)
+    assert asked[-1].waits == () and free.wait == 0.0
+    (car,) = _cars(free.behaviors)
+    svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(car,), expected=300))
+    detour = planned(req)
+    assert dict(asked[-1].waits)[car] == 300.0  # the held car's wait went to the planner
+    assert _cars(detour.behaviors) != [car] and detour.duration == core.plan(req).duration  # nothing to wait for
+    # every car held: the planner waits for the one free soonest, and the cost has that wait
+    others = sorted(p for p in svc.shared if p.startswith("elevator") and p != car)
+    svc.reserve(ReserveRequest(robot="nrlab02_1", resources=tuple(others), expected=40))
+    waits = planned(req)
+    assert _cars(waits.behaviors)[0] in others and waits.wait == 40.0
+    assert waits.duration == pytest.approx(core.plan(dataclasses.replace(req, waits=svc.waits())).duration + 40.0)
+    # a request that brings its own waits keeps them
+    planned(dataclasses.replace(req, waits=((car, 1.0),)))
+    assert asked[-1].waits == ((car, 1.0),)
