@@ -8,7 +8,9 @@ duration the domain gives it, computed with the same arithmetic as the PDDL expr
   the three distances / velocity;
 - `move_floor_using_elevator r a b dwa dwb ev` when a-dwa-ev-dwb-b (dwa != dwb): the domain's 60 s.
 Between two nodes only the cheapest behavior is kept (ties: the smaller behavior tuple), and
-Dijkstra breaks ties by node name, so paths are deterministic.
+Dijkstra breaks ties by node name, so paths are deterministic. With expected waits at shared places
+(`waits.py`) a behavior costs its duration plus its wait, and the cheapest is chosen on that sum
+(two elevators between the same floors: the free one wins).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from .pddl import Domain, PddlProblem
+from .waits import Waits, behavior_wait
 
 __all__ = ["Edge", "BehaviorGraph"]
 
@@ -32,7 +35,8 @@ class Edge:
 class _Rows:
     """Each node's cheapest movement behaviors to its neighbours (one row of the graph)."""
 
-    def __init__(self, problem: PddlProblem, domain: Domain) -> None:
+    def __init__(self, problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> None:
+        self.waits = waits or {}
         self.kind = problem.objects
         (self.robot,) = problem.objects_of("robot")
         self.v = problem.fluents[("velocity", self.robot)]
@@ -53,7 +57,13 @@ class _Rows:
         kind, dist, v, robot, nbrs, elevator = self.kind, self.dist, self.v, self.robot, self.nbrs, self.elevator
         best: dict[str, Edge] = {}
 
+        waits = self.waits
+
         def offer(e: Edge) -> None:
+            if waits:
+                w = behavior_wait(e.behavior, waits)
+                if w:
+                    e = Edge(e.to, e.cost + w, e.behavior)
             old = best.get(e.to)
             if old is None or (e.cost, e.behavior) < (old.cost, old.behavior):
                 best[e.to] = e
@@ -90,9 +100,26 @@ class BehaviorGraph:
         self.adj = adj
 
     @staticmethod
-    def from_problem(problem: PddlProblem, domain: Domain) -> BehaviorGraph:
-        rows = _Rows(problem, domain)
+    def from_problem(problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> BehaviorGraph:
+        rows = _Rows(problem, domain, waits)
         return BehaviorGraph({a: rows.row(a) for a in problem.objects_of("leafplace")})
+
+    def weigh(self, problem: PddlProblem, domain: Domain, waits: Waits) -> BehaviorGraph:
+        """`from_problem(problem, domain, waits)` from this graph of the same problem without waits:
+        only the rows of nodes with a behavior entering a waited place are redone. A car is entered
+        from two steps away (node, doorway, car), a doorway from three (the far doorway of a car),
+        a leaf place from four (node, doorway, car, doorway, it)."""
+        rows = _Rows(problem, domain, waits)
+        near: set[str] = set()
+        for place in waits:
+            radius = {"elevator": 2, "doorway": 3}.get(rows.kind.get(place, ""), 4)
+            seen, frontier = {place}, {place}
+            for _ in range(radius):
+                nxt = {v for u in frontier for v in rows.nbrs.get(u, ())} - seen
+                seen |= nxt
+                frontier = nxt
+            near |= seen
+        return BehaviorGraph({a: rows.row(a) if a in near else row for a, row in self.adj.items()})
 
     def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str]) -> BehaviorGraph:
         """`from_problem(problem, domain)` from this graph of an earlier problem of the same robot,
