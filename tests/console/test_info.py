@@ -19,10 +19,12 @@ GOLDEN = Path(__file__).parents[1] / "replay" / "golden" / "paper_flows.mcap"
 
 def test_the_golden_recording() -> None:
     lines = summary(GOLDEN)
-    with GOLDEN.open("rb") as f:  # the count the file itself holds, read by mcap's own reader
-        held = sum(1 for _ in make_reader(f).iter_messages())
+    with GOLDEN.open("rb") as f:  # what the file itself holds, read by mcap's own reader
+        reader = make_reader(f)
+        held = sum(1 for _ in reader.iter_messages())
+        channels = len(reader.get_summary().channels)  # type: ignore[union-attr]
     assert lines[0].startswith(f"{GOLDEN}: {held} messages over ") and "namespace tosm" in lines[0]
-    assert lines[1] == "channels (34):"
+    assert lines[1] == f"channels ({channels}):"
     assert any(ln.split() == ["8", "tosm/_tap/query/planner/plan", "tosm.QueryTap"] for ln in lines)
     assert lines[-1] == "tasks that ended (0):"
 
