@@ -91,7 +91,7 @@ def test_the_dispatchers_planner_asks_with_the_waits_and_costs_the_chosen_stretc
     (car,) = _cars(free.behaviors)
     svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(car,), expected=300))
     detour = planned(req)
-    assert dict(asked[-1].waits)[car] == 300.0  # the held car's wait went to the planner
+    assert dict[str, float](asked[-1].waits)[car] == 300.0  # the held car's wait went to the planner
     assert _cars(detour.behaviors) != [car] and detour.duration == core.plan(req).duration  # nothing to wait for
     # every car held: the planner waits for the one free soonest, and the cost has that wait
     others = sorted(p for p in svc.shared if p.startswith("elevator") and p != car)

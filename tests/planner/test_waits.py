@@ -5,12 +5,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import random
+from collections.abc import Callable
 
 import pytest
 
 from schemas import decode, encode
 from schemas.messages import ObstacleKind, OnDemandDatabase, PlaceInfo, PlanRequest, PlanStatus, TaskKind
-from services.planner.core import PlannerCore
+from services.planner.core import PlannerCore, Prepared
 from services.planner.graph import BehaviorGraph
 from services.planner.pddl import load_domain
 from services.planner.synthetic import synthetic_db
@@ -145,8 +146,8 @@ def test_weighted_graph_derived_equals_built_on_synthetic_sites() -> None:
     for seed in range(8):
         db = synthetic_db(floors=2 + seed % 2, segments=6, seed=seed)
         prep = core.prepare(PlanRequest(robot=db.robot, task=TaskKind.GUIDANCE, goal=db.located_at))
-        assert not isinstance(prep, tuple) and hasattr(prep, "problem")
-        problem = prep.problem  # type: ignore[union-attr]
+        assert isinstance(prep, Prepared), prep
+        problem = prep.problem
         waits: dict[str, float] = {}
         for kind in ("doorway", "elevator", "leafplace"):  # some of each kind, each entered differently
             of = sorted(o for o, k in problem.objects.items() if k == kind)
@@ -159,6 +160,10 @@ def test_weighted_graph_derived_equals_built_on_synthetic_sites() -> None:
             behavior_wait(e.behavior, waits) for row in plain.adj.values() for e in row)
 
 
+def _serving(db: OnDemandDatabase) -> Callable[[str, float | None], OnDemandDatabase]:
+    return lambda _r, _a: db
+
+
 def test_engine_is_optimal_for_duration_plus_waits_against_an_oracle() -> None:
     """Dijkstra on the weighted graph against Bellman-Ford over every behavior (not only the cheapest
     per pair) with its wait added."""
@@ -166,9 +171,11 @@ def test_engine_is_optimal_for_duration_plus_waits_against_an_oracle() -> None:
     compared = detoured = 0
     for seed in range(3):
         db = synthetic_db(floors=3, segments=5, seed=seed)
-        core = PlannerCore(ondemand=lambda _r, _a, d=db: d)
+        core = PlannerCore(ondemand=_serving(db))
         prep = core.prepare(PlanRequest(robot=db.robot, task=TaskKind.GUIDANCE, goal=db.located_at))
-        problem = prep.problem  # type: ignore[union-attr]
+        assert isinstance(prep, Prepared), prep
+        problem = prep.problem
+        assert db.located_at is not None
         nodes = problem.objects_of("leafplace")
         shared = [o for o, k in problem.objects.items() if k in ("doorway", "elevator", "leafplace")]
         waits = {p: round(rng.uniform(0, 120), 3) for p in rng.sample(shared, min(8, len(shared)))}
