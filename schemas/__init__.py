@@ -10,5 +10,6 @@ from .messages import __all__ as _messages_all
 __all__ = ["REGISTRY", "Message", "decode", "decode_any", "encode", "DecodeError", "ErrorCode", "TosmError", "Keys",
            *_messages_all]
 from . import fleet as _fleet  # noqa: E402,F401  (fleet dispatcher messages and keys)
+from . import replica as _replica  # noqa: E402,F401  (knowledge read replicas)
 from . import robot as _robot  # noqa: E402,F401  (robot gateway messages and keys)
 from . import sensors as _sensors  # noqa: E402,F401  (RGB-D, ultrasonic, perception reports)

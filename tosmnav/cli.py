@@ -11,7 +11,7 @@ from pathlib import Path
 
 from schemas import TosmError
 from services.common.zconfig import ConfigError
-from services.knowledge.config import add_sparql_flags
+from services.knowledge.config import add_replica_flags, add_sparql_flags
 
 from . import commands
 
@@ -86,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--site", default="paper", help="paper | skku | x10 | x100 | gen:... | FILE.ttl")
     p.add_argument("--store", type=Path, default=None, help="persist the map in this directory (RocksDB)")
     add_sparql_flags(p)
+    add_replica_flags(p)
 
     p = sub.add_parser("planner", help="run the planner service")
     _zenoh_args(p)

@@ -8,7 +8,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
@@ -24,6 +24,9 @@ from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
 from .processes import ProcessGroup, wait_for_services
+
+if TYPE_CHECKING:
+    from services.knowledge.sparql_limits import SparqlLimits
 
 __all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses", "no_reply"]
 
@@ -62,6 +65,8 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
         limits, readers = sparql_settings(args)
     except ValueError as exc:
         raise TosmError(str(exc), ErrorCode.BAD_REQUEST) from None
+    if args.replica:
+        return _knowledge_replica(args, limits)
     site = resolve_site(args.site)
     t0 = time.perf_counter()
     core = KnowledgeCore(site.turtle, site_name=args.site, store_path=args.store)
@@ -70,6 +75,20 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     return run_service("knowledge", settings_from(args), keys,
                        knowledge_setup(core, keys, limits=limits, readers=readers))
+
+
+def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits) -> int:
+    from schemas.replica import REPLICA_SERVICE
+    from services.knowledge.replica_adapter import replica_setup
+
+    if args.store is not None:
+        raise TosmError("a read replica keeps its map in memory (the primary's --store is the durable one); "
+                        "drop --store", ErrorCode.BAD_REQUEST)
+    if not (args.replica_wait >= 0 and args.replica_check > 0):
+        raise TosmError("--replica-wait must be >= 0 and --replica-check > 0 seconds", ErrorCode.BAD_REQUEST)
+    keys = Keys(args.namespace)
+    return run_service(REPLICA_SERVICE, settings_from(args), keys,
+                       replica_setup(keys, limits=limits, wait_s=args.replica_wait, check_s=args.replica_check))
 
 
 def cmd_planner(args: argparse.Namespace) -> int:

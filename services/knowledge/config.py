@@ -7,7 +7,7 @@ import argparse
 
 from .sparql_limits import SparqlLimits
 
-__all__ = ["add_sparql_flags", "sparql_settings"]
+__all__ = ["add_sparql_flags", "add_replica_flags", "sparql_settings"]
 
 _D = SparqlLimits()
 
@@ -32,6 +32,19 @@ def add_sparql_flags(p: argparse.ArgumentParser) -> None:
                    help="an endpoint SERVICE may call (exact, or a prefix ending in / or #); SERVICE is off without it")
     g.add_argument("--sparql-allow-load", action="append", default=[], metavar="IRI",
                    help="a source LOAD may fetch (exact, or a prefix ending in / or #); LOAD is off without it")
+
+
+def add_replica_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("read replica (the map comes from the primary: --site and --store do not apply)")
+    g.add_argument("--replica", action="store_true",
+                   help="run a read replica of the namespace's knowledge service (the primary): it loads the "
+                        "primary's map, follows its MapChanged deltas and answers reads on "
+                        "<ns>/knowledge/replica/<instance>/...; writes are refused")
+    g.add_argument("--replica-wait", type=float, default=1.0, metavar="S",
+                   help="how long a read with min_revision waits for the replica to get there before it goes "
+                        "to the primary (default 1)")
+    g.add_argument("--replica-check", type=float, default=2.0, metavar="S",
+                   help="with no delta for this long, ask the primary's revision and catch up if behind (default 2)")
 
 
 def sparql_settings(args: argparse.Namespace) -> tuple[SparqlLimits, int]:

@@ -126,6 +126,11 @@ class KnowledgeCore:
         with self._lock:
             return self.store.query(text, accept=accept, max_result_bytes=max_result_bytes)
 
+    def query_at(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> tuple[QueryResult, int]:
+        """A query's result and the revision it was answered at (a read replica states it)."""
+        with self._lock:
+            return self.store.query(text, accept=accept, max_result_bytes=max_result_bytes), self.revision
+
     def ondemand(self, robot: str, assigned_at: float | None = None,
                  min_revision: int | None = None) -> OnDemandDatabase:
         """The robot's on-demand database at the current revision. With `assigned_at` (hours of the

@@ -1,0 +1,58 @@
+"""Knowledge read replicas: their keys and the status they report.
+
+A replica declares its own keys, `<ns>/knowledge/replica/<instance>/...`, never the primary's
+shared ones: Zenoh gives a query to one complete queryable, so a replica on the shared keys would
+take reads (and read-your-writes promises) from the primary at random. Clients that want to
+spread reads pick a replica by its key; everything else keeps asking the primary.
+"""
+
+from __future__ import annotations
+
+from .base import Message, message
+from .keys import KeyInfo, KeyKind, register_key_rows
+
+__all__ = ["ReplicaStatus", "replica_key", "replica_key_rows", "REPLICA_SERVICE"]
+
+REPLICA_SERVICE = "knowledge-replica"  # the service name of a replica (liveliness, info)
+
+
+def replica_key(namespace: str, instance: str, leaf: str) -> str:
+    """`<ns>/knowledge/replica/<instance>/<leaf>`: sparql, ondemand/<robot>, update, sparql-update, status."""
+    return f"{namespace}/knowledge/replica/{instance}/{leaf}"
+
+
+@message("tosm.ReplicaStatus")
+class ReplicaStatus(Message):
+    """Where a knowledge read replica stands: its revision, and how often it had to catch up."""
+
+    instance: str
+    primary: str  # the key its writes go to (the primary's update key)
+    revision: int
+    applied: int = 0  # deltas (MapChanged) applied since the last snapshot
+    catch_ups: int = 0  # snapshots loaded after the first (a missed delta, a lag, a change it cannot replay)
+    last_catch_up: str = ""  # why the last one happened
+    forwarded: int = 0  # reads sent on to the primary (min_revision not reached in time)
+
+
+def replica_key_rows(ns: str) -> tuple[KeyInfo, ...]:
+    mp = "application/msgpack"
+    base = f"{ns}/knowledge/replica/<instance>"
+    d = "knowledge --replica"
+    return (
+        KeyInfo(key=f"{base}/sparql", kind=KeyKind.QUERYABLE,
+                payload="SPARQL 1.1 query (UTF-8 text); selector min_revision=N waits briefly, then forwards",
+                encoding="as knowledge/sparql, with `;revision=N` (the replica's) or `;forwarded` in the reply "
+                         "encoding", declared_by=d),
+        KeyInfo(key=f"{base}/ondemand/<robot>", kind=KeyKind.QUERYABLE,
+                payload="as knowledge/ondemand/<robot> (min_revision waits briefly, then forwards)",
+                encoding=mp, declared_by=d),
+        KeyInfo(key=f"{base}/update", kind=KeyKind.QUERYABLE,
+                payload="refused (forbidden): the error names the primary's key", encoding=mp, declared_by=d),
+        KeyInfo(key=f"{base}/sparql-update", kind=KeyKind.QUERYABLE,
+                payload="refused (forbidden): the error names the primary's key", encoding=mp, declared_by=d),
+        KeyInfo(key=f"{base}/status", kind=KeyKind.QUERYABLE, payload="-> tosm.ReplicaStatus", encoding=mp,
+                declared_by=d),
+    )
+
+
+register_key_rows(15, replica_key_rows)

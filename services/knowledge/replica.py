@@ -1,0 +1,119 @@
+"""A knowledge read replica's core: a map loaded from the primary's snapshot that follows the
+primary's revision log (its MapChanged deltas), without a bus (replica_adapter.py is the Zenoh side).
+
+A delta is replayed through the same reasoning as on the primary (`KnowledgeCore.apply`), so the
+replica's revision after it is the primary's. What a delta cannot carry is caught up from a new
+snapshot instead: a gap in the revisions (a missed delta), a revision made by a SPARQL update (its
+MapChanged has no typed changes), a delta that does not apply here, or a primary found ahead with
+no delta arriving. Reads go on at the old revision while a snapshot loads; the swap is atomic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections.abc import Callable
+
+from schemas import MapChanged, MapUpdate, OnDemandDatabase, OnDemandDelta, TosmError
+
+from .core import KnowledgeCore
+from .store import QueryResult
+
+__all__ = ["Snapshot", "Follower"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Snapshot:
+    """The primary's map at one revision: its T-box and asserted graphs as N-Triples."""
+
+    revision: int
+    site: str
+    tbox: str
+    asserted: str
+
+
+def _load(snap: Snapshot) -> KnowledgeCore:
+    core = KnowledgeCore(snap.asserted, site_name=snap.site, tbox=snap.tbox)  # in memory: the primary is durable
+    core.revision = snap.revision
+    return core
+
+
+class Follower:
+    """The replica's map and its place in the primary's log. `fetch` gets a snapshot (it may block,
+    and raise a TosmError when the primary does not answer)."""
+
+    def __init__(self, fetch: Callable[[], Snapshot]) -> None:
+        self._fetch = fetch
+        self._cond = threading.Condition()
+        self.core = _load(fetch())
+        self.applied = 0
+        self.catch_ups = 0
+        self.last_catch_up = ""
+        self.forwarded = 0
+
+    @property
+    def revision(self) -> int:
+        return self.core.revision
+
+    @property
+    def site(self) -> str:
+        return self.core.site_name
+
+    def follow(self, event: MapChanged) -> str | None:
+        """Apply one delta of the log; None when done (or already held), else why a catch-up is due."""
+        with self._cond:
+            rev = self.core.revision
+            if event.revision <= rev:
+                return None  # in the snapshot already
+            if event.revision > rev + 1:
+                return f"missed delta: held revision {rev}, the next delta seen is {event.revision}"
+            if not event.changes:
+                return (f"revision {event.revision} ({event.source or 'no source'}) has no typed changes to replay "
+                        "(a SPARQL update)")
+            try:
+                self.core.apply(MapUpdate(changes=event.changes, source=event.source))
+            except TosmError as exc:
+                return f"revision {event.revision} did not apply on the replica: {exc.message}"
+            self.applied += 1
+            self._cond.notify_all()
+            return None
+
+    def behind(self, primary_revision: int) -> str | None:
+        """Why a catch-up is due when the primary says it is at `primary_revision` (None: it is not)."""
+        rev = self.core.revision
+        if primary_revision > rev:
+            return f"behind: the primary is at revision {primary_revision}, the replica at {rev} with no delta coming"
+        return None
+
+    def catch_up(self, reason: str) -> tuple[int, int]:
+        """Load a new snapshot (reads go on meanwhile) and swap it in; (old, new) revision."""
+        core = _load(self._fetch())
+        with self._cond:
+            old = self.core.revision
+            if core.revision >= old:
+                self.core = core
+                self.applied = 0
+            self.catch_ups += 1
+            self.last_catch_up = reason
+            self._cond.notify_all()
+            return old, self.core.revision
+
+    def wait_for(self, min_revision: int, timeout: float) -> bool:
+        """True once the replica holds `min_revision` (at most `timeout` seconds)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self.core.revision >= min_revision, timeout)
+
+    def count_forward(self) -> None:
+        with self._cond:
+            self.forwarded += 1
+
+    # ------------------------------------------------------------------ reads, each at a stated revision
+    def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> tuple[QueryResult, int]:
+        return self.core.query_at(text, accept=accept, max_result_bytes=max_result_bytes)
+
+    def ondemand(self, robot: str, assigned_at: float | None, since: int | None,
+                 min_revision: int | None) -> OnDemandDatabase | OnDemandDelta:
+        core = self.core
+        if since is None:
+            return core.ondemand(robot, assigned_at, min_revision)
+        return core.ondemand_since(robot, since, assigned_at, min_revision)

@@ -1,0 +1,196 @@
+"""Zenoh adapter of a knowledge read replica (`tosmnav knowledge --replica`).
+
+Declares `<ns>/knowledge/replica/<instance>/{sparql,ondemand/*,update,sparql-update,status}` and
+`<ns>/info/knowledge-replica/<instance>` (queryables), subscribes to `<ns>/knowledge/events`, and
+holds `<ns>/alive/knowledge-replica/<instance>`. It never declares the primary's keys: Zenoh gives
+a query to one complete queryable, and the primary's keys keep read-your-writes for every client.
+
+The snapshot is what the primary already serves: CONSTRUCT queries of its T-box and asserted
+graphs between two asks of its revision (`info/knowledge/*`), retried until the two agree. The
+replica reasons the snapshot itself. A read with `min_revision` newer than the replica waits up
+to `wait_s` for the delta, then goes to the primary (which answers STALE if it has not got there
+either). Writes are refused with an error naming the primary's keys.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+from schemas import (
+    DecodeError,
+    ErrorCode,
+    Keys,
+    MapChanged,
+    OnDemandRequest,
+    ServiceInfo,
+    TosmError,
+    decode,
+    encode,
+)
+from schemas.keys import valid_chunk
+from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
+from services.common.bus import Reply, Request, msgpack_encoding, serve, serve_info
+from services.common.client import SPARQL_QUERY, request_bytes, service_infos
+from services.common.logs import get_logger, kv
+
+from . import vocab as v
+from .handlers import _param, _text
+from .replica import Follower, Snapshot
+from .sparql_limits import SparqlLimits
+
+__all__ = ["replica_setup"]
+
+log = get_logger("knowledge-replica")
+
+_GRAPH = "CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ ?s ?p ?o }} }}"
+SNAPSHOT_TRIES = 10
+
+
+class _Stop:
+    def __init__(self, stop: threading.Event, q: queue.SimpleQueue[MapChanged | None],
+                 executor: ThreadPoolExecutor) -> None:
+        self.stop, self.q, self.executor = stop, q, executor
+
+    def undeclare(self) -> None:
+        self.stop.set()
+        self.q.put(None)
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+def _min_revision(req: Request) -> int | None:
+    raw = _param(req, "min_revision")
+    if not raw:
+        return None
+    try:
+        return int(raw)
+    except ValueError:
+        raise TosmError(f"selector parameter min_revision={raw!r} is not a revision number", ErrorCode.BAD_REQUEST) from None
+
+
+def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: float = 1.0, check_s: float = 2.0,
+                  timeout_s: float = 30.0) -> Any:
+    lim = limits or SparqlLimits()
+
+    def setup(session: Any, instance: str) -> list[Any]:
+        def rk(leaf: str) -> str:
+            return replica_key(keys.namespace, instance, leaf)
+
+        def primary_info() -> ServiceInfo:
+            infos = service_infos(session, keys, "knowledge", timeout=timeout_s)
+            if not infos:
+                raise TosmError(f"no knowledge primary answers {keys.info('knowledge', '*')}: start it first",
+                                ErrorCode.UNAVAILABLE)
+            return max(infos, key=lambda i: i.revision)
+
+        def construct(graph: str) -> str:
+            body, _enc = request_bytes(session, keys.sparql, _GRAPH.format(g=graph).encode(), SPARQL_QUERY, timeout_s)
+            return body.decode("utf-8")
+
+        def fetch() -> Snapshot:
+            for _ in range(SNAPSHOT_TRIES):
+                before = primary_info()
+                tbox, asserted = construct(v.G_TBOX), construct(v.G_ASSERTED)
+                after = primary_info()
+                if before.revision == after.revision:
+                    return Snapshot(revision=after.revision, site=after.site, tbox=tbox, asserted=asserted)
+            raise TosmError(f"the primary's map changed during each of {SNAPSHOT_TRIES} snapshots; try again when "
+                            "it is quieter", ErrorCode.UNAVAILABLE)
+
+        events: queue.SimpleQueue[MapChanged | None] = queue.SimpleQueue()
+
+        def on_event(sample: Any) -> None:
+            try:
+                events.put(decode(bytes(sample.payload.to_bytes()), MapChanged))
+            except DecodeError as exc:
+                log.warning("undecodable MapChanged ignored", extra=kv(key=str(sample.key_expr), error=exc.message))
+
+        sub = session.declare_subscriber(keys.events, on_event)  # before the snapshot: no delta falls between
+        follower = Follower(fetch)
+        log.info("replica loaded", extra=kv(instance=instance, revision=follower.revision, site=follower.site))
+        stop = threading.Event()
+
+        def catch_up(reason: str) -> None:
+            log.warning("catching up from the primary", extra=kv(instance=instance, reason=reason))
+            old, new = follower.catch_up(reason)
+            log.info("caught up", extra=kv(instance=instance, reason=reason, revision_before=old, revision=new))
+
+        def follow() -> None:
+            while not stop.is_set():
+                try:
+                    ev = events.get(timeout=check_s)
+                except queue.Empty:
+                    ev = None
+                    if stop.is_set():
+                        return
+                try:
+                    if ev is None:
+                        if stop.is_set():
+                            return
+                        reason = follower.behind(primary_info().revision)
+                    else:
+                        reason = follower.follow(ev)
+                    if reason is not None:
+                        catch_up(reason)
+                except TosmError as exc:  # the primary did not answer: try again at the next check
+                    log.warning("cannot reach the primary", extra=kv(instance=instance, error=exc.message))
+
+        threading.Thread(target=follow, daemon=True, name="replica-follow").start()
+
+        def fresh(min_revision: int | None) -> bool:
+            """False when the asker wants a revision this replica did not reach in time."""
+            if min_revision is None or follower.wait_for(min_revision, wait_s):
+                return True
+            follower.count_forward()
+            log.info("forwarding a read to the primary",
+                     extra=kv(instance=instance, min_revision=min_revision, revision=follower.revision))
+            return False
+
+        def sparql(req: Request) -> Reply:
+            text = _text(req, "SPARQL query", lim)
+            accept = _param(req, "accept") or _param(req, "format")
+            if not fresh(_min_revision(req)):
+                sel = keys.sparql + (f"?{req.parameters}" if req.parameters else "")
+                body, enc = request_bytes(session, sel, req.payload, SPARQL_QUERY, timeout_s)
+                return Reply(ok=True, payload=body, encoding=f"{enc};forwarded")
+            result, rev = follower.query(text, accept, lim.max_result_bytes)
+            return Reply(ok=True, payload=result.body, encoding=f"{result.media_type};revision={rev}")
+
+        def ondemand(req: Request) -> Reply:
+            robot = req.key.rsplit("/", 1)[-1] if req.key.startswith(rk("ondemand/")) else ""
+            if not valid_chunk(robot):
+                raise TosmError(f"ask {rk('ondemand/<robot>')} with one robot name", ErrorCode.BAD_REQUEST)
+            r = decode(req.payload, OnDemandRequest) if req.payload else OnDemandRequest(robot=robot)
+            if r.robot != robot:
+                raise TosmError(f"payload robot {r.robot!r} differs from key robot {robot!r}", ErrorCode.BAD_REQUEST)
+            if not fresh(r.min_revision):
+                body, enc = request_bytes(session, keys.ondemand(robot), req.payload,
+                                          msgpack_encoding(OnDemandRequest.TYPE), timeout_s)
+                return Reply(ok=True, payload=body, encoding=enc)
+            db = follower.ondemand(robot, r.assigned_at, r.since, r.min_revision)
+            return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))
+
+        def refuse(req: Request) -> Reply:
+            raise TosmError(f"{instance} is a read replica of the knowledge service and takes no writes: send them "
+                            f"to the primary, {keys.update} (typed) or {keys.sparql_update} (SPARQL)",
+                            ErrorCode.FORBIDDEN)
+
+        def status(_req: Request) -> Reply:
+            msg = ReplicaStatus(instance=instance, primary=keys.update, revision=follower.revision,
+                                applied=follower.applied, catch_ups=follower.catch_ups,
+                                last_catch_up=follower.last_catch_up, forwarded=follower.forwarded)
+            return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
+
+        # reads that wait for a delta wait off Zenoh's callback thread, which delivers the deltas
+        pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="replica")
+        out: list[Any] = [sub, _Stop(stop, events, pool)]
+        for leaf, fn, ex in (("sparql", sparql, pool), ("ondemand/*", ondemand, pool), ("update", refuse, None),
+                             ("sparql-update", refuse, None), ("status", status, None)):
+            out.append(serve(session, keys, rk(leaf), fn, service=REPLICA_SERVICE, instance=instance, executor=ex))
+        out.append(serve_info(session, keys, REPLICA_SERVICE, instance, lambda: ServiceInfo(
+            service=REPLICA_SERVICE, instance=instance, site=follower.site, revision=follower.revision)))
+        return out
+
+    return setup
