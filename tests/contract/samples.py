@@ -42,6 +42,7 @@ from schemas import (
     UpdateAck,
     encode,
 )
+from schemas.replica import ReplicaStatus
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -81,6 +82,8 @@ SAMPLES: list[Any] = [
     ReplyTap(qid="host-1-1", key="tosm/knowledge/sparql", ok=True, payload=b'{"boolean":true}',
              encoding="application/sparql-results+json", service="knowledge"),
     ServiceInfo(service="knowledge", instance="host-1", site="paper", version="0.1.0", revision=0),
+    ReplicaStatus(instance="host-2", primary="tosm/knowledge/update", revision=7, applied=3, catch_ups=1,
+                  last_catch_up="missed delta: held revision 3, the next delta seen is 5", forwarded=2),
 ]
 
 _NONE = type(None)
