@@ -70,6 +70,33 @@ def _min_revision(req: Request) -> int | None:
         raise TosmError(f"selector parameter min_revision={raw!r} is not a revision number", ErrorCode.BAD_REQUEST) from None
 
 
+def _wait(req: Request, most: float) -> float:
+    raw = _param(req, "wait")
+    if not raw:
+        return most
+    try:
+        asked = float(raw)
+    except ValueError:
+        asked = float("nan")
+    if not asked >= 0:
+        raise TosmError(f"selector parameter wait={raw!r} is not a number of seconds", ErrorCode.BAD_REQUEST)
+    return min(asked, most)
+
+
+def _wait_primary(session: Any, keys: Keys, timeout: float) -> None:
+    """Until a primary's liveliness token is seen (a replica may start first, or just before its
+    session's routes are known), at most `timeout` seconds."""
+    seen = threading.Event()
+    token = session.liveliness().declare_subscriber(keys.alive("knowledge", "*"), lambda _s: seen.set(),
+                                                    history=True)
+    try:
+        if not seen.wait(timeout):
+            raise TosmError(f"no knowledge primary is live on {keys.alive('knowledge', '*')} after {timeout:g} s: "
+                            "start it first (a replica follows the namespace's primary)", ErrorCode.UNAVAILABLE)
+    finally:
+        token.undeclare()
+
+
 def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: float = 1.0, check_s: float = 2.0,
                   timeout_s: float = 30.0) -> Any:
     lim = limits or SparqlLimits()
@@ -108,6 +135,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
                 log.warning("undecodable MapChanged ignored", extra=kv(key=str(sample.key_expr), error=exc.message))
 
         sub = session.declare_subscriber(keys.events, on_event)  # before the snapshot: no delta falls between
+        _wait_primary(session, keys, timeout_s)
         follower = Follower(fetch)
         log.info("replica loaded", extra=kv(instance=instance, revision=follower.revision, site=follower.site))
         stop = threading.Event()
@@ -139,9 +167,10 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
 
         threading.Thread(target=follow, daemon=True, name="replica-follow").start()
 
-        def fresh(min_revision: int | None) -> bool:
-            """False when the asker wants a revision this replica did not reach in time."""
-            if min_revision is None or follower.wait_for(min_revision, wait_s):
+        def fresh(req: Request, min_revision: int | None) -> bool:
+            """False when the asker wants a revision this replica did not reach in time (the
+            replica's wait, or less when the asker says `wait=S`)."""
+            if min_revision is None or follower.wait_for(min_revision, _wait(req, wait_s)):
                 return True
             follower.count_forward()
             log.info("forwarding a read to the primary",
@@ -151,7 +180,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
         def sparql(req: Request) -> Reply:
             text = _text(req, "SPARQL query", lim)
             accept = _param(req, "accept") or _param(req, "format")
-            if not fresh(_min_revision(req)):
+            if not fresh(req, _min_revision(req)):
                 sel = keys.sparql + (f"?{req.parameters}" if req.parameters else "")
                 body, enc = request_bytes(session, sel, req.payload, SPARQL_QUERY, timeout_s)
                 return Reply(ok=True, payload=body, encoding=f"{enc};forwarded")
@@ -165,7 +194,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
             r = decode(req.payload, OnDemandRequest) if req.payload else OnDemandRequest(robot=robot)
             if r.robot != robot:
                 raise TosmError(f"payload robot {r.robot!r} differs from key robot {robot!r}", ErrorCode.BAD_REQUEST)
-            if not fresh(r.min_revision):
+            if not fresh(req, r.min_revision):
                 body, enc = request_bytes(session, keys.ondemand(robot), req.payload,
                                           msgpack_encoding(OnDemandRequest.TYPE), timeout_s)
                 return Reply(ok=True, payload=body, encoding=enc)

@@ -1,0 +1,183 @@
+"""A knowledge primary and a read replica as processes behind a router.
+
+The replica starts after several updates (typed and a SPARQL update) and holds the primary's
+facts; a read on the replica with the `min_revision` of an ack the primary gave sees that update;
+a SPARQL update (which its MapChanged cannot carry) is caught up from a snapshot and the replica's
+status says why; a revision nobody has reached is forwarded to the primary, which answers STALE;
+writes to the replica are refused with the primary's key in the error.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from schemas import (
+    ChangeKind,
+    ErrorCode,
+    ErrorReply,
+    Keys,
+    MapChange,
+    MapUpdate,
+    OnDemandDatabase,
+    OnDemandRequest,
+    UpdateAck,
+    decode,
+    encode,
+)
+from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
+from services.common.client import service_infos
+from services.common.lifecycle import open_session
+from services.common.zconfig import ZenohSettings, free_endpoint
+from services.knowledge import vocab as v
+from tests.system.procs import spawn, stop, wait_alive
+
+NS = "t_kreplica"
+KEYS = Keys(NS)
+T = "https://w3id.org/tosmnav/tosm#"
+_GRAPH = "CONSTRUCT { ?s ?p ?o } WHERE { GRAPH <%s> { ?s ?p ?o } }"
+_COUNT = "SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }"
+
+
+def _get(s: Any, key: str, payload: bytes) -> Any:
+    replies = list(s.get(key, payload=payload, timeout=30))
+    assert len(replies) == 1, key
+    return replies[0]
+
+
+def _ok(s: Any, key: str, payload: bytes) -> tuple[bytes, str]:
+    r = _get(s, key, payload)
+    assert r.ok is not None, decode(r.err.payload.to_bytes(), ErrorReply)
+    return bytes(r.ok.payload.to_bytes()), str(r.ok.encoding)
+
+
+def _err(s: Any, key: str, payload: bytes) -> ErrorReply:
+    r = _get(s, key, payload)
+    assert r.err is not None, f"{key} answered {r.ok.payload.to_bytes()[:200]!r}"
+    return decode(r.err.payload.to_bytes(), ErrorReply)
+
+
+def _box(name: str, x: float) -> bytes:
+    return encode(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=name, object_class="Box",
+                                               place="road1", x=x, y=0.0, z=0.0),), source="test"))
+
+
+def _update(s: Any, payload: bytes) -> int:
+    body, _enc = _ok(s, KEYS.update, payload)
+    return decode(body, UpdateAck).revision
+
+
+def _lines(body: bytes) -> list[str]:
+    return sorted(ln for ln in body.decode().splitlines() if ln.strip() and "_:" not in ln)
+
+
+class Site:
+    def __init__(self, session: Any, replica: str) -> None:
+        self.s = session
+        self.replica = replica
+
+    def rk(self, leaf: str) -> str:
+        return replica_key(NS, self.replica, leaf)
+
+    def status(self) -> ReplicaStatus:
+        return decode(_ok(self.s, self.rk("status"), b"")[0], ReplicaStatus)
+
+
+@pytest.fixture(scope="module")
+def site() -> Iterator[Site]:
+    ep = free_endpoint()
+    zen = ("--namespace", NS, "--mode", "peer", "--connect", ep)
+    procs: list[subprocess.Popen[bytes]] = [spawn("router", "--listen", ep, "--namespace", NS)]
+    try:
+        with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
+            wait_alive(s, KEYS, "router", proc=procs[0])
+            procs.append(spawn("knowledge", "--site", "paper", *zen))
+            wait_alive(s, KEYS, "knowledge", proc=procs[1])
+            for i in range(5):  # before the replica exists: it must get these from the snapshot
+                _update(s, _box(f"early{i}", 0.1 * i))
+            _ok(s, KEYS.sparql_update, f'INSERT DATA {{ <{T}corridor11> <{T}hasName> "c11" }}'.encode())
+            procs.append(spawn("knowledge", "--replica", "--replica-wait", "20", "--replica-check", "30", *zen))
+            wait_alive(s, KEYS, REPLICA_SERVICE, proc=procs[2])
+            (info,) = service_infos(s, KEYS, REPLICA_SERVICE)
+            yield Site(s, info.instance)
+    finally:
+        for p in reversed(procs):
+            code, out = stop(p)
+            assert code == 0, out[-3000:]
+
+
+def test_a_replica_started_after_updates_has_the_primary_facts(site: Site) -> None:
+    s = site.s
+    (primary,) = service_infos(s, KEYS, "knowledge")
+    st = site.status()
+    assert st.revision == primary.revision == 6 and st.catch_ups == 0
+    for graph in (v.G_ASSERTED, v.G_INFERRED):
+        q = (_GRAPH % graph).encode()
+        mine, enc = _ok(s, site.rk("sparql"), q)
+        assert enc.endswith(";revision=6")
+        theirs = _ok(s, KEYS.sparql, q)[0]
+        assert _lines(mine) == _lines(theirs) and len(_lines(mine)) > 100
+    assert _ok(s, site.rk("sparql"), _COUNT.encode())[0] == _ok(s, KEYS.sparql, _COUNT.encode())[0]
+    assert f"<{T}early4>".encode() in _ok(s, site.rk("sparql"), (_GRAPH % v.G_ASSERTED).encode())[0]
+
+
+def test_a_read_at_the_acked_revision_sees_the_update(site: Site) -> None:
+    s = site.s
+    for i in range(5):
+        rev = _update(s, _box(f"late{i}", 0.2 + 0.1 * i))
+        ask = f"ASK {{ GRAPH ?g {{ <{T}late{i}> a ?c }} }}".encode()
+        r = list(s.get(f"{site.rk('sparql')}?min_revision={rev}", payload=ask, timeout=30))
+        assert len(r) == 1 and r[0].ok is not None
+        enc = str(r[0].ok.encoding)
+        assert "forwarded" not in enc and int(enc.rsplit("=", 1)[1]) >= rev
+        assert b"true" in bytes(r[0].ok.payload.to_bytes())
+        req = OnDemandRequest(robot="kirobot1", min_revision=rev)
+        db = decode(_ok(s, site.rk("ondemand/kirobot1"), encode(req))[0], OnDemandDatabase)
+        assert db.revision >= rev
+    st = site.status()
+    assert st.applied >= 5 and st.forwarded == 0
+
+
+def test_a_sparql_update_is_caught_up_and_the_status_says_so(site: Site) -> None:
+    s = site.s
+    before = site.status().catch_ups
+    body, _ = _ok(s, KEYS.sparql_update, f'INSERT DATA {{ <{T}corridor12> <{T}hasName> "c12" }}'.encode())
+    rev = decode(body, UpdateAck).revision
+    ask = f'ASK {{ GRAPH ?g {{ <{T}corridor12> <{T}hasName> "c12" }} }}'.encode()
+    mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev}", ask)
+    assert b"true" in mine and enc.endswith(f";revision={rev}")
+    st = site.status()
+    assert st.catch_ups == before + 1 and "SPARQL update" in st.last_catch_up and st.revision == rev
+
+
+def test_a_revision_nobody_has_is_forwarded_and_refused_stale(site: Site) -> None:
+    s = site.s
+    far = 10**9
+    req = OnDemandRequest(robot="kirobot1", min_revision=far)
+    before = site.status().forwarded
+    err = _err(s, site.rk("ondemand/kirobot1") + "?wait=0.2", encode(req))  # less than the replica's 20 s
+    assert err.code is ErrorCode.STALE and "not acknowledged" in err.message
+    assert site.status().forwarded == before + 1
+
+
+@pytest.mark.parametrize("leaf", ["update", "sparql-update"])
+def test_writes_to_the_replica_are_refused_naming_the_primary(site: Site, leaf: str) -> None:
+    s = site.s
+    rev = site.status().revision
+    payload = _box("nope", 0.5) if leaf == "update" else f"INSERT DATA {{ <{T}x> <{T}y> <{T}z> }}".encode()
+    err = _err(s, site.rk(leaf), payload)
+    assert err.code is ErrorCode.FORBIDDEN and KEYS.update in err.message and "read replica" in err.message
+    assert site.status().revision == rev
+    assert b"nope" not in _ok(s, KEYS.sparql, (_GRAPH % v.G_ASSERTED).encode())[0]
+
+
+def test_bad_reads_get_clear_errors(site: Site) -> None:
+    s = site.s
+    assert _err(s, f"{site.rk('sparql')}?min_revision=soon", b"ASK {}").code is ErrorCode.BAD_REQUEST
+    assert _err(s, f"{site.rk('sparql')}?min_revision=1;wait=-1", b"ASK {}").code is ErrorCode.BAD_REQUEST
+    assert _err(s, site.rk("sparql"), b"").code is ErrorCode.DECODE_ERROR
+    wrong = encode(OnDemandRequest(robot="other"))
+    assert _err(s, site.rk("ondemand/kirobot1"), wrong).code is ErrorCode.BAD_REQUEST
