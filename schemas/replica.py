@@ -17,7 +17,8 @@ REPLICA_SERVICE = "knowledge-replica"  # the service name of a replica (liveline
 
 
 def replica_key(namespace: str, instance: str, leaf: str) -> str:
-    """`<ns>/knowledge/replica/<instance>/<leaf>`: sparql, ondemand/<robot>, update, sparql-update, status."""
+    """`<ns>/knowledge/replica/<instance>/<leaf>`: sparql, ondemand/<robot>, update, sparql-update, status,
+    events."""
     return f"{namespace}/knowledge/replica/{instance}/{leaf}"
 
 
@@ -52,6 +53,8 @@ def replica_key_rows(ns: str) -> tuple[KeyInfo, ...]:
                 payload="refused (forbidden): the error names the primary's key", encoding=mp, declared_by=d),
         KeyInfo(key=f"{base}/status", kind=KeyKind.QUERYABLE, payload="-> tosm.ReplicaStatus", encoding=mp,
                 declared_by=d),
+        KeyInfo(key=f"{base}/events", kind=KeyKind.PUT, payload="tosm.ReplicaStatus, after each catch-up from a "
+                "snapshot (`last_catch_up` says why)", encoding=mp, declared_by=d),
     )
 
 

@@ -1,8 +1,8 @@
 """Zenoh adapter of a knowledge read replica (`tosmnav knowledge --replica`).
 
 Declares `<ns>/knowledge/replica/<instance>/{sparql,ondemand/*,update,sparql-update,status}` and
-`<ns>/info/knowledge-replica/<instance>` (queryables), subscribes to `<ns>/knowledge/events`, and
-holds `<ns>/alive/knowledge-replica/<instance>`. It never declares the primary's keys: Zenoh gives
+`<ns>/info/knowledge-replica/<instance>` (queryables), subscribes to `<ns>/knowledge/events`, puts
+its status on `<ns>/knowledge/replica/<instance>/events` after each catch-up, and holds `<ns>/alive/knowledge-replica/<instance>`. It never declares the primary's keys: Zenoh gives
 a query to one complete queryable, and the primary's keys keep read-your-writes for every client.
 
 The snapshot is what the primary already serves: CONSTRUCT queries of its T-box and asserted
@@ -32,7 +32,7 @@ from schemas import (
 )
 from schemas.keys import valid_chunk
 from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
-from services.common.bus import Reply, Request, msgpack_encoding, serve, serve_info
+from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve, serve_info
 from services.common.client import SPARQL_QUERY, request_bytes, service_infos
 from services.common.logs import get_logger, kv
 
@@ -139,11 +139,18 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
         follower = Follower(fetch)
         log.info("replica loaded", extra=kv(instance=instance, revision=follower.revision, site=follower.site))
         stop = threading.Event()
+        pub = Publisher(session)
+
+        def current() -> ReplicaStatus:
+            return ReplicaStatus(instance=instance, primary=keys.update, revision=follower.revision,
+                                 applied=follower.applied, catch_ups=follower.catch_ups,
+                                 last_catch_up=follower.last_catch_up, forwarded=follower.forwarded)
 
         def catch_up(reason: str) -> None:
             log.warning("catching up from the primary", extra=kv(instance=instance, reason=reason))
             old, new = follower.catch_up(reason)
             log.info("caught up", extra=kv(instance=instance, reason=reason, revision_before=old, revision=new))
+            pub.put(rk("events"), current())
 
         def follow() -> None:
             while not stop.is_set():
@@ -207,9 +214,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
                             ErrorCode.FORBIDDEN)
 
         def status(_req: Request) -> Reply:
-            msg = ReplicaStatus(instance=instance, primary=keys.update, revision=follower.revision,
-                                applied=follower.applied, catch_ups=follower.catch_ups,
-                                last_catch_up=follower.last_catch_up, forwarded=follower.forwarded)
+            msg = current()
             return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
 
         # reads that wait for a delta wait off Zenoh's callback thread, which delivers the deltas

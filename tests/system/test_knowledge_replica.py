@@ -10,6 +10,7 @@ writes to the replica are refused with the primary's key in the error.
 from __future__ import annotations
 
 import subprocess
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -21,6 +22,7 @@ from schemas import (
     ErrorReply,
     Keys,
     MapChange,
+    MapChanged,
     MapUpdate,
     OnDemandDatabase,
     OnDemandRequest,
@@ -181,3 +183,32 @@ def test_bad_reads_get_clear_errors(site: Site) -> None:
     assert _err(s, site.rk("sparql"), b"").code is ErrorCode.DECODE_ERROR
     wrong = encode(OnDemandRequest(robot="other"))
     assert _err(s, site.rk("ondemand/kirobot1"), wrong).code is ErrorCode.BAD_REQUEST
+
+
+def test_a_gap_in_the_log_is_caught_up_from_a_snapshot(site: Site) -> None:
+    """A delta the replica never got (here: the next one it sees is far ahead) makes it load a
+    snapshot; the deltas after that apply on it as before."""
+    s = site.s
+    st = site.status()
+    caught: list[ReplicaStatus] = []
+    cond = threading.Condition()
+
+    def on_status(sample: Any) -> None:
+        with cond:
+            caught.append(decode(bytes(sample.payload.to_bytes()), ReplicaStatus))
+            cond.notify_all()
+
+    sub = s.declare_subscriber(site.rk("events"), on_status)
+    try:
+        s.put(KEYS.events, encode(MapChanged(revision=st.revision + 5, changes=(), source="test")))
+        with cond:
+            assert cond.wait_for(lambda: caught, 30)
+        assert caught[0].catch_ups == st.catch_ups + 1 and caught[0].last_catch_up.startswith("missed delta")
+        assert caught[0].revision == st.revision  # the primary's snapshot: the forged revision never was
+    finally:
+        sub.undeclare()
+    rev = _update(s, _box("aftergap", 0.9))
+    ask = f"ASK {{ GRAPH ?g {{ <{T}aftergap> a ?c }} }}".encode()
+    mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev}", ask)
+    assert b"true" in mine and enc.endswith(f";revision={rev}")
+    assert site.status().catch_ups == st.catch_ups + 1
