@@ -142,11 +142,12 @@ def test_documented_services_start_and_stop(cmd: DocCommand, tmp_path: Path) -> 
         argv += ["--http", f"127.0.0.1:{free_port()}"]
     proc = _spawn(tmp_path, name, argv)
     others: list[subprocess.Popen[bytes]] = []
+    replica = name == "knowledge" and "--replica" in argv  # a read replica follows a primary
     try:
-        if name in ("gateway", "perception"):  # they ask the knowledge service for the map
-            others.append(_spawn(tmp_path, "knowledge", ["knowledge", "--connect", ep]))
+        if name in ("gateway", "perception") or replica:  # they ask the knowledge service for the map
+            others.append(_spawn(tmp_path, "primary" if replica else "knowledge", ["knowledge", "--connect", ep]))
         with open_session(ZenohSettings(connect=(ep,))) as s:
-            wait_alive(s, Keys(), name, timeout=180, proc=proc)
+            wait_alive(s, Keys(), "knowledge-replica" if replica else name, timeout=180, proc=proc)
     finally:
         code = _stop(proc)
         for p in [*others, *([router] if router else [])]:
