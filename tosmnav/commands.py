@@ -66,7 +66,7 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise TosmError(str(exc), ErrorCode.BAD_REQUEST) from None
     if args.replica:
-        return _knowledge_replica(args, limits)
+        return _knowledge_replica(args, limits, readers)
     site = resolve_site(args.site)
     t0 = time.perf_counter()
     core = KnowledgeCore(site.turtle, site_name=args.site, store_path=args.store)
@@ -77,7 +77,7 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
                        knowledge_setup(core, keys, limits=limits, readers=readers))
 
 
-def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits) -> int:
+def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits, readers: int) -> int:
     from schemas.replica import REPLICA_SERVICE
     from services.knowledge.replica_adapter import replica_setup
 
@@ -88,7 +88,8 @@ def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits) -> int:
         raise TosmError("--replica-wait must be >= 0 and --replica-check > 0 seconds", ErrorCode.BAD_REQUEST)
     keys = Keys(args.namespace)
     return run_service(REPLICA_SERVICE, settings_from(args), keys,
-                       replica_setup(keys, limits=limits, wait_s=args.replica_wait, check_s=args.replica_check))
+                       replica_setup(keys, limits=limits, readers=readers, wait_s=args.replica_wait,
+                                     check_s=args.replica_check))
 
 
 def cmd_planner(args: argparse.Namespace) -> int:

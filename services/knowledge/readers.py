@@ -250,12 +250,17 @@ class ReaderPool:
                 self._cond.wait(min(left, 0.5))
 
     def _run(self, msg: tuple[Any, ...], timeout: float, what: str) -> tuple[Any, int]:
+        value, seq, _rev = self._run_at(msg, timeout, what)
+        return value, seq
+
+    def _run_at(self, msg: tuple[Any, ...], timeout: float, what: str) -> tuple[Any, int, int]:
         deadline = self._clock() + timeout
         reader = self._take(deadline, what)
         job = _Job(next(self._jobs))
         reader.job = job
         with self.order:
             seq = next(self._seq)
+            revision = self.revision or 0  # the reader has every change numbered before this
             reader.send((msg[0], job.id, *msg[1:]))
         finished = job.done.wait(max(deadline - self._clock(), 0.0))
         if not finished:
@@ -270,13 +275,30 @@ class ReaderPool:
             self._cond.notify_all()
         if job.error is not None:
             raise TosmError(job.error[1], job.error[0])
-        return job.value, seq
+        return job.value, seq, revision
 
     def query(self, text: str, *, accept: str = "", timeout: float, max_result_bytes: int | None = None,
               ) -> tuple[QueryResult, int]:
         """The query's result (on the map at the returned sequence number), or a typed error."""
         (media_type, body, form), seq = self._run(("query", text, accept, max_result_bytes), timeout, "query")
         return QueryResult(media_type, body, form), seq
+
+    def query_at(self, text: str, *, accept: str = "", timeout: float, max_result_bytes: int | None = None,
+                 ) -> tuple[QueryResult, int]:
+        """The query's result and the revision of the map it ran on (a read replica states it)."""
+        (media_type, body, form), _seq, revision = self._run_at(("query", text, accept, max_result_bytes), timeout,
+                                                                "query")
+        return QueryResult(media_type, body, form), revision
+
+    def reload(self, revision: int) -> None:
+        """Start again from the snapshot callable's map at `revision` (a replica that caught up):
+        every reader is replaced; a query running on one is answered `unavailable`."""
+        with self.order:
+            self.revision = revision
+            with self._cond:
+                readers = list(self._readers)
+        for r in readers:
+            r.kill()  # its reading thread starts a reader from the new snapshot
 
     def update_changes(self, text: str, timeout: float) -> tuple[list[Triple], list[Triple]]:
         """What a SPARQL Update would add and remove, computed by a reader at the current revision

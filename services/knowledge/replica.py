@@ -17,6 +17,7 @@ from collections.abc import Callable
 from schemas import MapChanged, MapUpdate, OnDemandDatabase, OnDemandDelta, TosmError
 
 from .core import KnowledgeCore
+from .reader_worker import Commit
 from .store import QueryResult
 
 __all__ = ["Snapshot", "Follower"]
@@ -35,6 +36,7 @@ class Snapshot:
 def _load(snap: Snapshot) -> KnowledgeCore:
     core = KnowledgeCore(snap.asserted, site_name=snap.site, tbox=snap.tbox)  # in memory: the primary is durable
     core.revision = snap.revision
+    core.store.commit(revision=snap.revision)  # a reader process started from its dump states it too
     return core
 
 
@@ -42,10 +44,16 @@ class Follower:
     """The replica's map and its place in the primary's log. `fetch` gets a snapshot (it may block,
     and raise a TosmError when the primary does not answer)."""
 
-    def __init__(self, fetch: Callable[[], Snapshot]) -> None:
+    def __init__(self, fetch: Callable[[], Snapshot], *, on_commit: Callable[[Commit], None] = lambda _c: None,
+                 on_swap: Callable[[KnowledgeCore], None] = lambda _c: None) -> None:
+        """`on_commit` gets each applied delta's triples before a waiter for its revision wakes (the
+        reader processes follow through it); `on_swap` gets the new map after a catch-up."""
         self._fetch = fetch
         self._cond = threading.Condition()
+        self._on_commit = on_commit
+        self._on_swap = on_swap
         self.core = _load(fetch())
+        self.core.on_commit = on_commit
         self.applied = 0
         self.catch_ups = 0
         self.last_catch_up = ""
@@ -91,8 +99,10 @@ class Follower:
         with self._cond:
             old = self.core.revision
             if core.revision >= old:
+                core.on_commit = self._on_commit
                 self.core = core
                 self.applied = 0
+                self._on_swap(core)
             self.catch_ups += 1
             self.last_catch_up = reason
             self._cond.notify_all()

@@ -5,7 +5,8 @@ Declares `<ns>/knowledge/replica/<instance>/{sparql,ondemand/*,update,sparql-upd
 its status on `<ns>/knowledge/replica/<instance>/events` after each catch-up, and holds `<ns>/alive/knowledge-replica/<instance>`. It never declares the primary's keys: Zenoh gives
 a query to one complete queryable, and the primary's keys keep read-your-writes for every client.
 
-The snapshot is what the primary already serves: CONSTRUCT queries of its T-box and asserted
+SPARQL runs in reader processes (readers.py) with the primary's limits, time limit included. The
+snapshot is what the primary already serves: CONSTRUCT queries of its T-box and asserted
 graphs between two asks of its revision (`info/knowledge/*`), retried until the two agree. The
 replica reasons the snapshot itself. A read with `min_revision` newer than the replica waits up
 to `wait_s` for the delta, then goes to the primary (which answers STALE if it has not got there
@@ -38,6 +39,8 @@ from services.common.logs import get_logger, kv
 
 from . import vocab as v
 from .handlers import _param, _text
+from .reader_worker import Commit
+from .readers import ReaderPool
 from .replica import Follower, Snapshot
 from .sparql_limits import SparqlLimits
 
@@ -50,14 +53,17 @@ SNAPSHOT_TRIES = 10
 
 
 class _Stop:
+    """Stops following, the read threads and the reader processes (undeclared after the queryables)."""
+
     def __init__(self, stop: threading.Event, q: queue.SimpleQueue[MapChanged | None],
-                 executor: ThreadPoolExecutor) -> None:
-        self.stop, self.q, self.executor = stop, q, executor
+                 executor: ThreadPoolExecutor, pool: ReaderPool) -> None:
+        self.stop, self.q, self.executor, self.pool = stop, q, executor, pool
 
     def undeclare(self) -> None:
         self.stop.set()
         self.q.put(None)
         self.executor.shutdown(wait=False, cancel_futures=True)
+        self.pool.close()
 
 
 def _min_revision(req: Request) -> int | None:
@@ -68,6 +74,18 @@ def _min_revision(req: Request) -> int | None:
         return int(raw)
     except ValueError:
         raise TosmError(f"selector parameter min_revision={raw!r} is not a revision number", ErrorCode.BAD_REQUEST) from None
+
+
+def _timeout(req: Request, limit: float) -> float:
+    """The site's query time limit, or less when the asker says `timeout=S` (as on the primary)."""
+    raw = _param(req, "timeout")
+    try:
+        asked = float(raw) if raw else limit
+    except ValueError:
+        asked = float("nan")
+    if not asked > 0:
+        raise TosmError(f"selector parameter timeout={raw!r} is not a positive number of seconds", ErrorCode.BAD_REQUEST)
+    return min(asked, limit)
 
 
 def _wait(req: Request, most: float) -> float:
@@ -97,8 +115,8 @@ def _wait_primary(session: Any, keys: Keys, timeout: float) -> None:
         token.undeclare()
 
 
-def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: float = 1.0, check_s: float = 2.0,
-                  timeout_s: float = 30.0) -> Any:
+def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: int = 2, wait_s: float = 1.0,
+                  check_s: float = 2.0, timeout_s: float = 30.0) -> Any:
     lim = limits or SparqlLimits()
 
     def setup(session: Any, instance: str) -> list[Any]:
@@ -136,7 +154,14 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
 
         sub = session.declare_subscriber(keys.events, on_event)  # before the snapshot: no delta falls between
         _wait_primary(session, keys, timeout_s)
-        follower = Follower(fetch)
+        def to_readers(commit: Commit) -> None:
+            pool.commit([commit])
+
+        follower = Follower(fetch, on_commit=to_readers, on_swap=lambda core: pool.reload(core.revision))
+        # SPARQL runs in reader processes, as on the primary: time limits, and no query holds up a delta
+        pool = ReaderPool(lambda: follower.core.snapshot(), size=readers)
+        pool.start(follower.revision)
+        pool.wait_ready(readers, 60)
         log.info("replica loaded", extra=kv(instance=instance, revision=follower.revision, site=follower.site))
         stop = threading.Event()
         pub = Publisher(session)
@@ -191,7 +216,8 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
                 sel = keys.sparql + (f"?{req.parameters}" if req.parameters else "")
                 body, enc = request_bytes(session, sel, req.payload, SPARQL_QUERY, timeout_s)
                 return Reply(ok=True, payload=body, encoding=f"{enc};forwarded")
-            result, rev = follower.query(text, accept, lim.max_result_bytes)
+            result, rev = pool.query_at(text, accept=accept, timeout=_timeout(req, lim.timeout_s),
+                                        max_result_bytes=lim.max_result_bytes)
             return Reply(ok=True, payload=result.body, encoding=f"{result.media_type};revision={rev}")
 
         def ondemand(req: Request) -> Reply:
@@ -218,9 +244,9 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, wait_s: flo
             return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
 
         # reads that wait for a delta wait off Zenoh's callback thread, which delivers the deltas
-        pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="replica")
-        out: list[Any] = [sub, _Stop(stop, events, pool)]
-        for leaf, fn, ex in (("sparql", sparql, pool), ("ondemand/*", ondemand, pool), ("update", refuse, None),
+        threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="replica")
+        out: list[Any] = [sub, _Stop(stop, events, threads, pool)]
+        for leaf, fn, ex in (("sparql", sparql, threads), ("ondemand/*", ondemand, threads), ("update", refuse, None),
                              ("sparql-update", refuse, None), ("status", status, None)):
             out.append(serve(session, keys, rk(leaf), fn, service=REPLICA_SERVICE, instance=instance, executor=ex))
         out.append(serve_info(session, keys, REPLICA_SERVICE, instance, lambda: ServiceInfo(

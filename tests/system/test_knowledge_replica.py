@@ -212,3 +212,16 @@ def test_a_gap_in_the_log_is_caught_up_from_a_snapshot(site: Site) -> None:
     mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev}", ask)
     assert b"true" in mine and enc.endswith(f";revision={rev}")
     assert site.status().catch_ups == st.catch_ups + 1
+
+
+def test_an_overrun_query_is_stopped_and_deltas_go_on(site: Site) -> None:
+    """SPARQL on the replica runs in its reader processes, with the time limit: a query over it is
+    answered `timeout` and holds up neither the deltas nor the next read."""
+    s = site.s
+    cartesian = b"SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+    slow = list(s.get(site.rk("sparql") + "?timeout=0.5", payload=cartesian, timeout=30))
+    assert len(slow) == 1 and slow[0].err is not None
+    assert decode(slow[0].err.payload.to_bytes(), ErrorReply).code is ErrorCode.TIMEOUT
+    rev = _update(s, _box("afterslow", 1.1))
+    mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev}", f"ASK {{ GRAPH ?g {{ <{T}afterslow> a ?c }} }}".encode())
+    assert b"true" in mine and enc.endswith(f";revision={rev}")
