@@ -212,7 +212,13 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
         def sparql(req: Request) -> Reply:
             text = _text(req, "SPARQL query", lim)
             accept = _param(req, "accept") or _param(req, "format")
-            if not fresh(req, _min_revision(req)):
+            wanted = _min_revision(req)
+            if not fresh(req, wanted):
+                primary = primary_info().revision  # the primary's SPARQL takes no min_revision: check it here
+                if wanted is not None and primary < wanted:
+                    raise TosmError(f"the map is at revision {primary} on the primary and {follower.revision} here; "
+                                    f"revision {wanted} was asked for, which the primary has not acknowledged",
+                                    ErrorCode.STALE)
                 sel = keys.sparql + (f"?{req.parameters}" if req.parameters else "")
                 body, enc = request_bytes(session, sel, req.payload, SPARQL_QUERY, timeout_s)
                 return Reply(ok=True, payload=body, encoding=f"{enc};forwarded")

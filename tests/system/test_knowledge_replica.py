@@ -141,6 +141,14 @@ def test_a_read_at_the_acked_revision_sees_the_update(site: Site) -> None:
         assert db.revision >= rev
     st = site.status()
     assert st.applied >= 5 and st.forwarded == 0
+    for i in range(5):  # no wait: served here if the delta is in, else by the primary; never without the update
+        rev = _update(s, _box(f"nowait{i}", 0.3 + 0.1 * i))
+        ask = f"ASK {{ GRAPH ?g {{ <{T}nowait{i}> a ?c }} }}".encode()
+        mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev};wait=0", ask)
+        assert b"true" in mine and (enc.endswith(";forwarded") or int(enc.rsplit("=", 1)[1]) >= rev), enc
+        req = OnDemandRequest(robot="kirobot1", min_revision=rev)
+        db = decode(_ok(s, site.rk("ondemand/kirobot1") + "?wait=0", encode(req))[0], OnDemandDatabase)
+        assert db.revision >= rev
 
 
 def test_a_sparql_update_is_caught_up_and_the_status_says_so(site: Site) -> None:
@@ -162,7 +170,9 @@ def test_a_revision_nobody_has_is_forwarded_and_refused_stale(site: Site) -> Non
     before = site.status().forwarded
     err = _err(s, site.rk("ondemand/kirobot1") + "?wait=0.2", encode(req))  # less than the replica's 20 s
     assert err.code is ErrorCode.STALE and "not acknowledged" in err.message
-    assert site.status().forwarded == before + 1
+    err = _err(s, f"{site.rk('sparql')}?min_revision={far};wait=0.2", b"ASK { ?s ?p ?o }")
+    assert err.code is ErrorCode.STALE and "not acknowledged" in err.message
+    assert site.status().forwarded == before + 2
 
 
 @pytest.mark.parametrize("leaf", ["update", "sparql-update"])
