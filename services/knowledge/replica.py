@@ -20,7 +20,7 @@ from .core import KnowledgeCore
 from .reader_worker import Commit
 from .store import QueryResult
 
-__all__ = ["Snapshot", "Follower"]
+__all__ = ["Snapshot", "Follower", "read_graph", "PAGE"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -31,6 +31,24 @@ class Snapshot:
     site: str
     tbox: str
     asserted: str
+
+
+PAGE = 100_000  # triples per CONSTRUCT page of a snapshot (~10 MB: under the primary's result limit)
+_PAGE = "CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ ?s ?p ?o }} }} ORDER BY ?s ?p ?o LIMIT {n} OFFSET {k}"
+
+
+def read_graph(run: Callable[[str], bytes], graph: str, page: int = PAGE) -> str:
+    """A named graph of the primary as N-Triples, in ordered pages of `page` triples, so that a
+    campus map (40 MB at 100x) stays under the primary's result size limit; `run` sends one query."""
+    parts: list[str] = []
+    offset = 0
+    while True:
+        body = run(_PAGE.format(g=graph, n=page, k=offset)).decode("utf-8")
+        got = sum(1 for line in body.splitlines() if line.strip())
+        parts.append(body)
+        if got < page:
+            return "\n".join(parts)
+        offset += page
 
 
 def _load(snap: Snapshot) -> KnowledgeCore:

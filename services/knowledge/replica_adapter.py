@@ -6,8 +6,8 @@ its status on `<ns>/knowledge/replica/<instance>/events` after each catch-up, an
 a query to one complete queryable, and the primary's keys keep read-your-writes for every client.
 
 SPARQL runs in reader processes (readers.py) with the primary's limits, time limit included. The
-snapshot is what the primary already serves: CONSTRUCT queries of its T-box and asserted
-graphs between two asks of its revision (`info/knowledge/*`), retried until the two agree. The
+snapshot is what the primary already serves: CONSTRUCT queries (in ordered pages) of its T-box and
+asserted graphs between two asks of its revision (`info/knowledge/*`), retried until the two agree. The
 replica reasons the snapshot itself. A read with `min_revision` newer than the replica waits up
 to `wait_s` for the delta, then goes to the primary (which answers STALE if it has not got there
 either). Writes are refused with an error naming the primary's keys.
@@ -41,14 +41,13 @@ from . import vocab as v
 from .handlers import _param, _text
 from .reader_worker import Commit
 from .readers import ReaderPool
-from .replica import Follower, Snapshot
+from .replica import Follower, Snapshot, read_graph
 from .sparql_limits import SparqlLimits
 
 __all__ = ["replica_setup"]
 
 log = get_logger("knowledge-replica")
 
-_GRAPH = "CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ ?s ?p ?o }} }}"
 SNAPSHOT_TRIES = 10
 
 
@@ -130,9 +129,11 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
                                 ErrorCode.UNAVAILABLE)
             return max(infos, key=lambda i: i.revision)
 
+        def sparql_primary(text: str) -> bytes:
+            return request_bytes(session, keys.sparql, text.encode(), SPARQL_QUERY, timeout_s)[0]
+
         def construct(graph: str) -> str:
-            body, _enc = request_bytes(session, keys.sparql, _GRAPH.format(g=graph).encode(), SPARQL_QUERY, timeout_s)
-            return body.decode("utf-8")
+            return read_graph(sparql_primary, graph)
 
         def fetch() -> Snapshot:
             for _ in range(SNAPSHOT_TRIES):

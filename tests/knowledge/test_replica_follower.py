@@ -9,7 +9,7 @@ from functools import cache
 from schemas import ChangeKind, MapChange, MapChanged, MapUpdate
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
-from services.knowledge.replica import Follower, Snapshot
+from services.knowledge.replica import Follower, Snapshot, read_graph
 from services.knowledge.sites import resolve_site
 
 _GRAPH = "CONSTRUCT { ?s ?p ?o } WHERE { GRAPH <%s> { ?s ?p ?o } }"
@@ -105,3 +105,20 @@ def test_wait_for_is_bounded() -> None:
     r = Follower(p.snapshot)
     assert r.wait_for(0, 0.0)
     assert not r.wait_for(1, 0.01)
+
+
+def test_a_graph_read_in_pages_is_the_whole_graph() -> None:
+    p = Primary()
+    p.box("box1", 0.1)
+    queries: list[str] = []
+
+    def run(text: str) -> bytes:
+        queries.append(text)
+        return p.core.query(text).body
+
+    whole = _graph(p.core, v.G_ASSERTED)
+    paged = read_graph(run, v.G_ASSERTED, page=97)
+    assert sorted(ln for ln in paged.splitlines() if ln.strip() and "_:" not in ln) == whole
+    assert len(queries) == len(whole) // 97 + 1 and "OFFSET 97" in queries[1]
+    snap = Snapshot(revision=1, site="paper", tbox=read_graph(run, v.G_TBOX, page=50), asserted=paged)
+    assert _facts(Follower(lambda: snap).core) == _facts(p.core)
