@@ -112,6 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
     _zenoh_args(p, default_mode="client")
     p.add_argument("query", help="query text, or @FILE")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the reply")
+    p.add_argument("--replica", default="", metavar="INSTANCE",
+                   help="ask this knowledge read replica (`tosmnav status` lists them) instead of the primary")
+    p.add_argument("--min-revision", type=int, default=None, metavar="N",
+                   help="with --replica: answer from revision N or later (e.g. an update's ack), waiting briefly "
+                        "or forwarding to the primary")
 
     p = sub.add_parser("plan", help="request a plan (or write its PDDL with --emit-pddl)")
     _zenoh_args(p, default_mode="client")

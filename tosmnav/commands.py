@@ -269,14 +269,27 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
         # the service stops the query a little before we give up, so that its timeout error reaches us
-        selector = f"{keys.sparql}?timeout={args.timeout * 0.9:g}"
+        key = keys.sparql
+        if args.replica:  # a read replica's key; --min-revision: never a map older than that
+            from schemas.keys import valid_chunk
+            from schemas.replica import replica_key
+
+            if not valid_chunk(args.replica):
+                raise TosmError(f"--replica {args.replica!r} is not an instance name (see `tosmnav status`)",
+                                ErrorCode.BAD_REQUEST)
+            key = replica_key(keys.namespace, args.replica, "sparql")
+        selector = f"{key}?timeout={args.timeout * 0.9:g}"
+        if args.min_revision is not None:
+            selector += f";min_revision={args.min_revision}"
         try:
-            payload, _enc = request_bytes(session, selector, text.encode(), SPARQL_QUERY, args.timeout)
+            payload, enc = request_bytes(session, selector, text.encode(), SPARQL_QUERY, args.timeout)
         except NoReply:
-            raise no_reply(session, keys, keys.sparql, args.timeout) from None
+            raise no_reply(session, keys, key, args.timeout) from None
         except TosmError as exc:
             return _fail(exc)
     sys.stdout.write(payload.decode() + "\n")
+    if args.replica:  # where the answer came from, beside (not in) the result
+        print(f"answered {enc.partition(';')[2] or 'by ' + key}", file=sys.stderr)
     return 0
 
 

@@ -9,7 +9,9 @@ writes to the replica are refused with the primary's key in the error.
 
 from __future__ import annotations
 
+import json
 import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -77,9 +79,10 @@ def _lines(body: bytes) -> list[str]:
 
 
 class Site:
-    def __init__(self, session: Any, replica: str) -> None:
+    def __init__(self, session: Any, replica: str, endpoint: str) -> None:
         self.s = session
         self.replica = replica
+        self.endpoint = endpoint
 
     def rk(self, leaf: str) -> str:
         return replica_key(NS, self.replica, leaf)
@@ -104,7 +107,7 @@ def site() -> Iterator[Site]:
             procs.append(spawn("knowledge", "--replica", "--replica-wait", "20", "--replica-check", "30", *zen))
             wait_alive(s, KEYS, REPLICA_SERVICE, proc=procs[2])
             (info,) = service_infos(s, KEYS, REPLICA_SERVICE)
-            yield Site(s, info.instance)
+            yield Site(s, info.instance, ep)
     finally:
         for p in reversed(procs):
             code, out = stop(p)
@@ -235,3 +238,17 @@ def test_an_overrun_query_is_stopped_and_deltas_go_on(site: Site) -> None:
     rev = _update(s, _box("afterslow", 1.1))
     mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={rev}", f"ASK {{ GRAPH ?g {{ <{T}afterslow> a ?c }} }}".encode())
     assert b"true" in mine and enc.endswith(f";revision={rev}")
+
+
+def test_the_sparql_command_asks_a_replica_at_a_revision(site: Site) -> None:
+    rev = _update(site.s, _box("fromcli", 1.3))
+    ask = f"ASK {{ GRAPH ?g {{ <{T}fromcli> a ?c }} }}"
+    out = subprocess.run([sys.executable, "-m", "tosmnav", "sparql", ask, "--replica", site.replica,
+                          "--min-revision", str(rev), "--namespace", NS, "--connect", site.endpoint],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["boolean"] is True
+    assert f"revision={rev}" in out.stderr or "forwarded" in out.stderr
+    bad = subprocess.run([sys.executable, "-m", "tosmnav", "sparql", ask, "--replica", "no/such",
+                          "--namespace", NS, "--connect", site.endpoint], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "not an instance name" in bad.stderr
