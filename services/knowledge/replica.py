@@ -109,6 +109,9 @@ class Follower:
         rev = self.core.revision
         if primary_revision > rev:
             return f"behind: the primary is at revision {primary_revision}, the replica at {rev} with no delta coming"
+        if primary_revision < rev:  # its deltas would all look old here and be skipped
+            return (f"the primary is at revision {primary_revision}, older than the replica's {rev} "
+                    "(restarted without its store?)")
         return None
 
     def catch_up(self, reason: str) -> tuple[int, int]:
@@ -116,11 +119,10 @@ class Follower:
         core = _load(self._fetch())
         with self._cond:
             old = self.core.revision
-            if core.revision >= old:
-                core.on_commit = self._on_commit
-                self.core = core
-                self.applied = 0
-                self._on_swap(core)
+            core.on_commit = self._on_commit
+            self.core = core  # the primary's map is the truth, also when it went back (a primary without a store)
+            self.applied = 0
+            self._on_swap(core)
             self.catch_ups += 1
             self.last_catch_up = reason
             self._cond.notify_all()

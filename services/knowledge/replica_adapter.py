@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -155,6 +156,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
 
         sub = session.declare_subscriber(keys.events, on_event)  # before the snapshot: no delta falls between
         _wait_primary(session, keys, timeout_s)
+
         def to_readers(commit: Commit) -> None:
             pool.commit([commit])
 
@@ -179,20 +181,19 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
             pub.put(rk("events"), current())
 
         def follow() -> None:
+            next_check = time.monotonic() + check_s
             while not stop.is_set():
                 try:
-                    ev = events.get(timeout=check_s)
+                    ev = events.get(timeout=max(next_check - time.monotonic(), 0.0))
                 except queue.Empty:
                     ev = None
-                    if stop.is_set():
-                        return
+                if stop.is_set():
+                    return
                 try:
-                    if ev is None:
-                        if stop.is_set():
-                            return
+                    reason = follower.follow(ev) if ev is not None else None
+                    if reason is None and time.monotonic() >= next_check:  # also while deltas come in
+                        next_check = time.monotonic() + check_s
                         reason = follower.behind(primary_info().revision)
-                    else:
-                        reason = follower.follow(ev)
                     if reason is not None:
                         catch_up(reason)
                 except TosmError as exc:  # the primary did not answer: try again at the next check

@@ -98,6 +98,9 @@ def test_behind_only_when_the_primary_is_ahead() -> None:
     r = Follower(p.snapshot)
     assert r.behind(0) is None
     assert "behind" in (r.behind(3) or "")
+    p.box("box1", 0.1)
+    r.catch_up("test")
+    assert "older than the replica" in (r.behind(0) or "")  # a primary that restarted without its store
 
 
 def test_wait_for_is_bounded() -> None:
