@@ -252,3 +252,46 @@ def test_the_sparql_command_asks_a_replica_at_a_revision(site: Site) -> None:
     bad = subprocess.run([sys.executable, "-m", "tosmnav", "sparql", ask, "--replica", "no/such",
                           "--namespace", NS, "--connect", site.endpoint], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "not an instance name" in bad.stderr
+
+
+def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
+    """The periodic check of the primary's revision: a primary that came back at an older revision
+    (no --store) would make every delta look old; the replica loads its map again and says why."""
+    ns = "t_kreplica_restart"
+    keys = Keys(ns)
+    ep = free_endpoint()
+    zen = ("--namespace", ns, "--mode", "peer", "--connect", ep)
+    procs: list[subprocess.Popen[bytes]] = [spawn("router", "--listen", ep, "--namespace", ns)]
+    try:
+        with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
+            wait_alive(s, keys, "router", proc=procs[0])
+            procs.append(spawn("knowledge", "--site", "paper", *zen))
+            wait_alive(s, keys, "knowledge", proc=procs[1])
+            for i in range(3):
+                _ok(s, keys.update, _box(f"gone{i}", 0.1 * i))
+            procs.append(spawn("knowledge", "--replica", "--replica-check", "1", *zen))
+            wait_alive(s, keys, REPLICA_SERVICE, proc=procs[2])
+            (info,) = service_infos(s, keys, REPLICA_SERVICE)
+            caught: list[ReplicaStatus] = []
+            cond = threading.Condition()
+
+            def on_status(sample: Any) -> None:
+                with cond:
+                    caught.append(decode(bytes(sample.payload.to_bytes()), ReplicaStatus))
+                    cond.notify_all()
+
+            sub = s.declare_subscriber(replica_key(ns, info.instance, "events"), on_status)
+            code, out = stop(procs[1])
+            assert code == 0, out[-2000:]
+            procs[1] = spawn("knowledge", "--site", "paper", *zen)  # a new map at revision 0
+            wait_alive(s, keys, "knowledge", proc=procs[1])
+            with cond:
+                assert cond.wait_for(lambda: caught, 60)
+            sub.undeclare()
+            assert caught[0].revision == 0 and "older than the replica's 3" in caught[0].last_catch_up
+            q = f"ASK {{ GRAPH ?g {{ <{T}gone0> ?p ?o }} }}".encode()
+            assert b"false" in _ok(s, replica_key(ns, info.instance, "sparql"), q)[0]
+    finally:
+        for p in reversed(procs):
+            code, out = stop(p)
+            assert code == 0, out[-3000:]
