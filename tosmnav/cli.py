@@ -11,7 +11,7 @@ from pathlib import Path
 
 from schemas import TosmError
 from services.common.zconfig import ConfigError
-from services.knowledge.config import add_sparql_flags
+from services.knowledge.config import add_replica_flags, add_sparql_flags
 
 from . import commands
 
@@ -86,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--site", default="paper", help="paper | skku | x10 | x100 | gen:... | FILE.ttl")
     p.add_argument("--store", type=Path, default=None, help="persist the map in this directory (RocksDB)")
     add_sparql_flags(p)
+    add_replica_flags(p)
 
     p = sub.add_parser("planner", help="run the planner service")
     _zenoh_args(p)
@@ -111,6 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
     _zenoh_args(p, default_mode="client")
     p.add_argument("query", help="query text, or @FILE")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the reply")
+    p.add_argument("--replica", default="", metavar="INSTANCE",
+                   help="ask this knowledge read replica (`tosmnav status` lists them) instead of the primary")
+    p.add_argument("--min-revision", type=int, default=None, metavar="N",
+                   help="with --replica: answer from revision N or later (e.g. an update's ack), waiting briefly "
+                        "or forwarding to the primary")
 
     p = sub.add_parser("plan", help="request a plan (or write its PDDL with --emit-pddl)")
     _zenoh_args(p, default_mode="client")

@@ -8,7 +8,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
@@ -24,6 +24,9 @@ from services.common.logs import get_logger, kv, setup_logging
 from services.common.zconfig import ZenohSettings, parse_override
 
 from .processes import ProcessGroup, wait_for_services
+
+if TYPE_CHECKING:
+    from services.knowledge.sparql_limits import SparqlLimits
 
 __all__ = ["dispatch", "settings_from", "wait_for_services", "SiteProcesses", "no_reply"]
 
@@ -62,6 +65,8 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
         limits, readers = sparql_settings(args)
     except ValueError as exc:
         raise TosmError(str(exc), ErrorCode.BAD_REQUEST) from None
+    if args.replica:
+        return _knowledge_replica(args, limits, readers)
     site = resolve_site(args.site)
     t0 = time.perf_counter()
     core = KnowledgeCore(site.turtle, site_name=args.site, store_path=args.store)
@@ -70,6 +75,21 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     return run_service("knowledge", settings_from(args), keys,
                        knowledge_setup(core, keys, limits=limits, readers=readers))
+
+
+def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits, readers: int) -> int:
+    from schemas.replica import REPLICA_SERVICE
+    from services.knowledge.replica_adapter import replica_setup
+
+    if args.store is not None:
+        raise TosmError("a read replica keeps its map in memory (the primary's --store is the durable one); "
+                        "drop --store", ErrorCode.BAD_REQUEST)
+    if not (args.replica_wait >= 0 and args.replica_check > 0):
+        raise TosmError("--replica-wait must be >= 0 and --replica-check > 0 seconds", ErrorCode.BAD_REQUEST)
+    keys = Keys(args.namespace)
+    return run_service(REPLICA_SERVICE, settings_from(args), keys,
+                       replica_setup(keys, limits=limits, readers=readers, wait_s=args.replica_wait,
+                                     check_s=args.replica_check))
 
 
 def cmd_planner(args: argparse.Namespace) -> int:
@@ -249,14 +269,27 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
         # the service stops the query a little before we give up, so that its timeout error reaches us
-        selector = f"{keys.sparql}?timeout={args.timeout * 0.9:g}"
+        key = keys.sparql
+        if args.replica:  # a read replica's key; --min-revision: never a map older than that
+            from schemas.keys import valid_chunk
+            from schemas.replica import replica_key
+
+            if not valid_chunk(args.replica):
+                raise TosmError(f"--replica {args.replica!r} is not an instance name (see `tosmnav status`)",
+                                ErrorCode.BAD_REQUEST)
+            key = replica_key(keys.namespace, args.replica, "sparql")
+        selector = f"{key}?timeout={args.timeout * 0.9:g}"
+        if args.min_revision is not None:
+            selector += f";min_revision={args.min_revision}"
         try:
-            payload, _enc = request_bytes(session, selector, text.encode(), SPARQL_QUERY, args.timeout)
+            payload, enc = request_bytes(session, selector, text.encode(), SPARQL_QUERY, args.timeout)
         except NoReply:
-            raise no_reply(session, keys, keys.sparql, args.timeout) from None
+            raise no_reply(session, keys, key, args.timeout) from None
         except TosmError as exc:
             return _fail(exc)
     sys.stdout.write(payload.decode() + "\n")
+    if args.replica:  # where the answer came from, beside (not in) the result
+        print(f"answered {enc.partition(';')[2] or 'by ' + key}", file=sys.stderr)
     return 0
 
 
