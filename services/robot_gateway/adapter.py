@@ -8,6 +8,8 @@ Declares the queryables `<ns>/robot/*/task` (tosm.PlanRequest -> tosm.TaskReply)
 It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan`, and,
 when the dispatcher's reservation service answers, `<ns>/fleet/resources`, `<ns>/fleet/reserve` and
 `<ns>/fleet/release` (subscribing `<ns>/fleet/reservations/*` for the grants).
+At start it tells the map (`<ns>/knowledge/update`, ROBOT_LOCATED) where each robot stands when
+that is not the map's isLocatedAt, so plans made before the robot's first task start there.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ import time
 from typing import Any
 
 from schemas import (
+    ChangeKind,
     ErrorCode,
     Keys,
+    MapChange,
     MapUpdate,
     PlanReply,
     PlanRequest,
@@ -71,6 +75,23 @@ class _Closer:
             log.warning("tasks still running at shutdown", extra=kv(robots=left))
 
 
+def _report_places(fleet: Any, dbs: Any, update: Any, instance: str) -> None:
+    """Tell the map where the robots stand when that is not its isLocatedAt: every plan made before a
+    robot's first task (the dispatcher's costs, which plan from the map's place while it has no state
+    of the robot) would otherwise start from the wrong place, and, on a site of several buildings, pick
+    a robot that cannot reach the task from where it really is."""
+    changes = tuple(MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=db.robot, place=place)
+                    for db in dbs if db.robot in fleet.drivers
+                    and (place := fleet.drivers[db.robot].state().place) and place != db.located_at)
+    if not changes:
+        return
+    try:
+        ack = update(MapUpdate(changes=changes, source=f"robot_gateway/{instance}", request_id=f"{instance}-start"))
+        log.info("robots located", extra=kv(robots=[c.subject for c in changes], revision=ack.revision))
+    except TosmError as exc:  # the map keeps the old places until each robot's first task reports its own
+        log.warning("could not report where the robots stand", extra=kv(error=exc.message))
+
+
 def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                   stop: threading.Event | None = None, *, region_nodes: RegionNodes) -> Any:
     """`region_nodes`: how the planner lists a region's nodes (a region patrol's re-plan needs it;
@@ -98,6 +119,8 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
 
         def update(u: MapUpdate) -> UpdateAck:
             return source.update(u)
+
+        _report_places(fleet, dbs, update, instance)
 
         def plan(r: PlanRequest) -> PlanReply:
             return request(session, keys.plan, r, PlanReply, cfg.timeout)
