@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
-from services.common.client import SPARQL_QUERY, NoReply, request, request_bytes, service_infos
+from services.common.client import SPARQL_QUERY, NoReply, request_bytes, request_plan, service_infos
 from services.common.lifecycle import (
     ShutdownWatchdog,
     install_stop_signals,
@@ -261,7 +261,7 @@ def cmd_sparql(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from schemas import PlanReply, PlanRequest, TaskKind
+    from schemas import PlanRequest, TaskKind
 
     req = PlanRequest(robot=args.robot, task=TaskKind(args.task), goal=args.goal, stuff=args.stuff,
                       pickup=args.pickup, places=tuple(p for p in args.places.split(",") if p), region=args.region,
@@ -279,7 +279,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
         try:
-            reply = request(session, keys.plan, req, PlanReply, args.timeout)
+            reply = request_plan(session, keys, req, args.timeout)
         except NoReply:
             raise no_reply(session, keys, keys.plan, args.timeout) from None
         except TosmError as exc:

@@ -7,7 +7,7 @@ tosm.FleetCancelReply), the reservation service's `<ns>/fleet/reserve` (tosm.Res
 tosm.ReserveReply), `<ns>/fleet/release` (tosm.ReleaseRequest -> tosm.ReleaseReply) and
 `<ns>/fleet/resources` (-> tosm.ResourcesReply), and `<ns>/info/dispatcher/<instance>`; puts
 `<ns>/fleet/events/<task_id>` (tosm.FleetEvent) and `<ns>/fleet/reservations/<robot>`
-(tosm.ReservationEvent). A plan's cost includes the expected waits for the shared places it passes. It asks `<ns>/planner/plan` for every cost, `<ns>/knowledge/sparql` for the
+(tosm.ReservationEvent). A plan's cost includes the expected waits for the shared places it passes. It asks `<ns>/planner/plan/<robot>` (the robot's planner replica; `<ns>/planner/plan` when none declares it) for every cost, `<ns>/knowledge/sparql` for the
 site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks
 (every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
 known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
@@ -57,8 +57,8 @@ from services.common.client import (
     KnowledgeClient,
     NoReply,
     raise_error_reply,
-    request,
     request_bytes,
+    request_plan,
 )
 from services.common.logs import get_logger, kv
 
@@ -198,7 +198,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         def plan(req: PlanRequest) -> PlanReply:
             try:
-                return request(session, keys.plan, req, PlanReply, cfg.timeout)
+                return request_plan(session, keys, req, cfg.timeout)
             except TosmError as exc:
                 return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
                                  reason=f"the planner did not plan it: {exc.message}")

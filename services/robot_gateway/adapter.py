@@ -5,7 +5,8 @@ Declares the queryables `<ns>/robot/*/task` (tosm.PlanRequest -> tosm.TaskReply)
 (tosm.WorldEvent -> tosm.WorldAck) and `<ns>/info/gateway/<instance>` (liveliness: `<ns>/alive/gateway/*`); subscribes
 `<ns>/world/events` (puts of tosm.WorldEvent) and `<ns>/knowledge/events`; puts
 `<ns>/robot/<robot>/state` (tosm.RobotState) and `<ns>/robot/<robot>/events` (tosm.TaskEvent).
-It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan`, and,
+It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan/<robot>` (the robot's planner replica;
+`<ns>/planner/plan` when none declares it), and,
 when the dispatcher's reservation service answers, `<ns>/fleet/resources`, `<ns>/fleet/reserve` and
 `<ns>/fleet/release` (subscribing `<ns>/fleet/reservations/*` for the grants).
 At start it tells the map (`<ns>/knowledge/update`, ROBOT_LOCATED) where each robot stands when
@@ -33,7 +34,7 @@ from schemas import (
 )
 from schemas.robot import WorldEvent
 from services.common.bus import Publisher, serve, serve_info
-from services.common.client import KnowledgeClient, request
+from services.common.client import KnowledgeClient, request_plan
 from services.common.logs import get_logger, kv
 from services.domain.replan import RegionNodes
 
@@ -123,7 +124,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         _report_places(fleet, dbs, update, instance)
 
         def plan(r: PlanRequest) -> PlanReply:
-            return request(session, keys.plan, r, PlanReply, cfg.timeout)
+            return request_plan(session, keys, r, cfg.timeout)
 
         rigs: dict[str, Any] = {}
 
