@@ -5,14 +5,16 @@
 Who may do what (enforced by the router, default deny):
 * writers of the map — `perception`, `gateway`, `admin` — query `<ns>/knowledge/update`; only
   `admin` may also query `<ns>/knowledge/sparql-update` (SPARQL text never passes the read key);
-* any authenticated client queries `<ns>/knowledge/sparql`, `<ns>/planner/plan` and
-  `<ns>/fleet/tasks`, follows `<ns>/fleet/events/**` and sees who is alive (`<ns>/alive/**`, for
+* any authenticated client queries `<ns>/knowledge/sparql`, `<ns>/planner/plan` (and the robot's
+  replica, `<ns>/planner/plan/<robot>`) and `<ns>/fleet/tasks`, follows `<ns>/fleet/events/**` and sees who is alive (`<ns>/alive/**`, for
   `tosmnav status`);
 * `operator` (and `admin`) may also submit, cancel and allocate fleet tasks (`<ns>/fleet/submit`,
   `<ns>/fleet/cancel`, `<ns>/fleet/allocate`);
 * the dispatcher serves `<ns>/fleet/**`, asks the planner, the knowledge service and the gateways'
   task keys, and follows the gateways' events, states and liveliness;
-* the services get exactly the keys they serve, publish and subscribe;
+* the services get exactly the keys they serve, publish and subscribe; planner replicas declare
+  `<ns>/planner/plan/<robot>` for the robots they own, forward the shared key there and follow each
+  other's tokens on `<ns>/planner/replica/**`;
 * another site's router (CN `router`) is trusted: it enforces its own clients' ACL;
 * nothing else gets in: a session without a certificate or password is refused at the handshake.
 
@@ -41,7 +43,8 @@ class Auth(enum.StrEnum):
 
 
 WRITERS: tuple[str, ...] = ("perception", "gateway", "admin")
-READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "planner/plan", "fleet/tasks")
+#: `planner/plan/*` is the same plan asked of the robot's planner replica (routing by robot)
+READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "planner/plan", "planner/plan/*", "fleet/tasks")
 READ_TOPICS: tuple[str, ...] = ("fleet/events/**",)
 #: what an operator may ask besides reading: the fleet's writes
 OPERATE_KEYS: tuple[str, ...] = ("fleet/submit", "fleet/cancel", "fleet/allocate")
@@ -104,24 +107,36 @@ def _grants(who: str, ns: str, *, serve: Sequence[str] = (), ask: Sequence[str] 
     return out
 
 
+def _replicas(ns: str) -> list[dict[str, Any]]:
+    """Planner replicas: each declares its token under `planner/replica/` and follows the others'
+    (ownership of the robots is hashed over the live ones)."""
+    k = [f"{ns}/planner/replica/**"]
+    return [_rule("planner_replica_token", ["ingress"], ["liveliness_token"], k),
+            _rule("planner_replica_in", ["ingress"], _LIVE_READ, k),
+            _rule("planner_replica_out", ["egress"], ["liveliness_token", "reply"], k)]
+
+
 def _service_rules(ns: str) -> dict[str, list[dict[str, Any]]]:
     tap = "_tap/**"
     return {
         "knowledge": _grants("knowledge", ns, serve=["knowledge/**", "info/knowledge/**"],
                              publish=["knowledge/events", tap], alive="knowledge"),
-        "planner": _grants("planner", ns, serve=["planner/plan", "info/planner/**"], ask=["knowledge/ondemand/**"],
-                           publish=["planner/intent/**", tap], subscribe=["knowledge/events"], alive="planner"),
+        "planner": [*_grants("planner", ns, serve=["planner/plan", "planner/plan/*", "info/planner/**"],
+                             ask=["knowledge/ondemand/**", "planner/plan/*"], publish=["planner/intent/**", tap],
+                             subscribe=["knowledge/events"], alive="planner"),
+                    *_replicas(ns)],
         "perception": _grants("perception", ns, serve=["perception/**", "info/perception/**"],
                               ask=["knowledge/update", "knowledge/ondemand/**"],
                               publish=["perception/**", tap], subscribe=["sensors/**", "robot/**", "knowledge/events"],
                               alive="perception"),
         "gateway": _grants("gateway", ns, serve=["robot/**", "world/**", "info/gateway/**"],
-                           ask=["knowledge/update", "knowledge/ondemand/**", "planner/plan", "knowledge/sparql"],
+                           ask=["knowledge/update", "knowledge/ondemand/**", "planner/plan", "planner/plan/*",
+                                "knowledge/sparql"],
                            publish=["robot/**", "world/**", "sensors/**", tap],
                            subscribe=["planner/intent/**", "knowledge/events", "perception/**", "world/**"],
                            alive="gateway"),
         "dispatcher": _grants("dispatcher", ns, serve=["fleet/**", "info/dispatcher/**"],
-                              ask=["planner/plan", "knowledge/sparql", "knowledge/ondemand/**", "robot/*/task",
+                              ask=["planner/plan", "planner/plan/*", "knowledge/sparql", "knowledge/ondemand/**", "robot/*/task",
                                    "robot/*/cancel", "info/gateway/**"],
                               publish=["fleet/events/**", tap],
                               subscribe=["knowledge/events", "robot/*/events", "robot/*/state"], alive="dispatcher"),
