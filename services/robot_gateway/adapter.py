@@ -9,8 +9,9 @@ It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/pla
 `<ns>/planner/plan` when none declares it), and,
 when the dispatcher's reservation service answers, `<ns>/fleet/resources`, `<ns>/fleet/reserve` and
 `<ns>/fleet/release` (subscribing `<ns>/fleet/reservations/*` for the grants).
-At start it tells the map (`<ns>/knowledge/update`, ROBOT_LOCATED) where each robot stands when
-that is not the map's isLocatedAt, so plans made before the robot's first task start there.
+At start, and when a world event places a robot, it tells the map (`<ns>/knowledge/update`,
+ROBOT_LOCATED) where each robot stands when that is not the map's isLocatedAt, so plans made
+before the robot's next task start there.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from schemas import (
     UpdateAck,
     decode,
 )
-from schemas.robot import WorldEvent
+from schemas.robot import WorldAck, WorldEvent, WorldEventKind
 from services.common.bus import Publisher, serve, serve_info
 from services.common.client import KnowledgeClient, request_plan
 from services.common.logs import get_logger, kv
@@ -158,11 +159,23 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                             emit=lambda e: pub.put(keys.robot(e.robot, "events"), e),
                             on_state=on_state, max_replans=cfg.max_replans, reservations=reservations,
                             reservation_timeout=cfg.reservation_timeout)
-        handlers = GatewayHandlers(runner, fleet, keys)
+        def placed(ev: WorldEvent, ack: WorldAck) -> None:
+            """A robot put somewhere else by a world event: the map and the robot's state say so."""
+            d = fleet.drivers.get(ev.subject)
+            if ack.applied and ev.kind is WorldEventKind.ROBOT_PLACED and d is not None:
+                try:
+                    _report_places(fleet, [source(ev.subject, None)], update, instance)
+                except TosmError as exc:  # the robot's next task reports its place itself
+                    log.warning("could not report a placed robot", extra=kv(robot=ev.subject, error=exc.message))
+                pub.put(keys.robot(d.robot, "state"), d.state())
+
+        handlers = GatewayHandlers(runner, fleet, keys, on_world=placed)
 
         def on_world(sample: Any) -> None:
             try:
-                ack = fleet.world_event(decode(sample.payload.to_bytes(), WorldEvent))
+                ev = decode(sample.payload.to_bytes(), WorldEvent)
+                ack = fleet.world_event(ev)
+                placed(ev, ack)
             except TosmError as exc:
                 log.warning("bad world event", extra=kv(error=exc.message))
                 return

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 from schemas import ErrorCode, Keys, PlanRequest, TosmError, decode, encode
 from schemas.keys import valid_chunk
-from schemas.robot import CancelRequest, WorldEvent
+from schemas.robot import CancelRequest, WorldAck, WorldEvent
 from services.common.bus import Reply, Request, msgpack_encoding
 
 from .driver import Fleet
@@ -24,7 +24,9 @@ def _reply(msg: object) -> Reply:
 
 
 class GatewayHandlers:
-    def __init__(self, runner: TaskRunner, fleet: Fleet, keys: Keys) -> None:
+    def __init__(self, runner: TaskRunner, fleet: Fleet, keys: Keys,
+                 on_world: Callable[[WorldEvent, WorldAck], None] = lambda _e, _a: None) -> None:
+        self.on_world = on_world  # told of every world event and how it ended (a placed robot: the map hears)
         self.runner = runner
         self.fleet = fleet
         self.keys = keys
@@ -56,4 +58,7 @@ class GatewayHandlers:
         return _reply(self.runner.cancel(creq))
 
     def world(self, req: Request) -> Reply:
-        return _reply(self.fleet.world_event(decode(req.payload, WorldEvent)))
+        ev = decode(req.payload, WorldEvent)
+        ack = self.fleet.world_event(ev)
+        self.on_world(ev, ack)
+        return _reply(ack)

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from schemas import Keys, PlanReply, PlanRequest, TaskKind
+import zenoh
+
+from schemas import Keys, PlanReply, PlanRequest, TaskKind, decode, encode
+from schemas.robot import WorldAck, WorldEvent, WorldEventKind
 from services.common.client import KnowledgeClient, request
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings
@@ -50,6 +53,34 @@ def test_gateway_reports_where_its_robots_stand(endpoint: str, keys: Keys) -> No
                           PlanReply, 30.0)
             assert rep.status.value.startswith("solved"), rep.reason
             assert rep.plan[0].behavior[2] == "corridor32", rep.plan[0].behavior
+        finally:
+            for h in reversed(handles):
+                h.undeclare()
+
+
+def test_a_placed_robot_is_located_in_the_map(endpoint: str, keys: Keys) -> None:
+    """A world event that puts an idle robot elsewhere (the operator carried it) reaches the map too."""
+    kc = KnowledgeCore(paper_turtle(), site_name="paper")
+    handles: list[Any] = []
+    with open_session(ZenohSettings(mode="peer", listen=(endpoint,))) as ks, \
+            open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as gs, \
+            open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as cs:
+        for s in (gs, cs):
+            wait_linked(s, ks)
+        try:
+            handles += knowledge_setup(kc, keys)(ks, "k1")
+            wait_queryable(gs, keys.ondemand("kirobot1"))
+            handles += gateway_setup(keys, GatewayConfig(speedup=0.0, robots=("kirobot1",)),
+                                     region_nodes=region_nodes)(gs, "g1")
+            world = f"{keys.namespace}/world/events"
+            wait_queryable(cs, world)
+            ev = WorldEvent(kind=WorldEventKind.ROBOT_PLACED, subject="kirobot1", place="room124")
+            (r,) = list(cs.get(world, payload=encode(ev), encoding=zenoh.Encoding("application/msgpack"),
+                               timeout=20.0))
+            assert r.ok is not None, r.err.payload.to_bytes()
+            assert decode(r.ok.payload.to_bytes(), WorldAck).applied
+            # the reply comes after the update was acknowledged
+            assert KnowledgeClient(cs, keys, timeout=20.0)("kirobot1", None).located_at == "room124"
         finally:
             for h in reversed(handles):
                 h.undeclare()
