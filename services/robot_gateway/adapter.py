@@ -5,9 +5,13 @@ Declares the queryables `<ns>/robot/*/task` (tosm.PlanRequest -> tosm.TaskReply)
 (tosm.WorldEvent -> tosm.WorldAck) and `<ns>/info/gateway/<instance>` (liveliness: `<ns>/alive/gateway/*`); subscribes
 `<ns>/world/events` (puts of tosm.WorldEvent) and `<ns>/knowledge/events`; puts
 `<ns>/robot/<robot>/state` (tosm.RobotState) and `<ns>/robot/<robot>/events` (tosm.TaskEvent).
-It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan`, and,
+It gets `<ns>/knowledge/ondemand/<robot>`, `<ns>/knowledge/update` and `<ns>/planner/plan/<robot>` (the robot's planner replica;
+`<ns>/planner/plan` when none declares it), and,
 when the dispatcher's reservation service answers, `<ns>/fleet/resources`, `<ns>/fleet/reserve` and
 `<ns>/fleet/release` (subscribing `<ns>/fleet/reservations/*` for the grants).
+At start, and when a world event places a robot, it tells the map (`<ns>/knowledge/update`,
+ROBOT_LOCATED) where each robot stands when that is not the map's isLocatedAt, so plans made
+before the robot's next task start there.
 """
 
 from __future__ import annotations
@@ -17,8 +21,10 @@ import time
 from typing import Any
 
 from schemas import (
+    ChangeKind,
     ErrorCode,
     Keys,
+    MapChange,
     MapUpdate,
     PlanReply,
     PlanRequest,
@@ -27,9 +33,9 @@ from schemas import (
     UpdateAck,
     decode,
 )
-from schemas.robot import WorldEvent
+from schemas.robot import WorldAck, WorldEvent, WorldEventKind
 from services.common.bus import Publisher, serve, serve_info
-from services.common.client import KnowledgeClient, request
+from services.common.client import KnowledgeClient, request_plan
 from services.common.logs import get_logger, kv
 from services.domain.replan import RegionNodes
 
@@ -71,6 +77,23 @@ class _Closer:
             log.warning("tasks still running at shutdown", extra=kv(robots=left))
 
 
+def _report_places(fleet: Any, dbs: Any, update: Any, instance: str) -> None:
+    """Tell the map where the robots stand when that is not its isLocatedAt: every plan made before a
+    robot's first task (the dispatcher's costs, which plan from the map's place while it has no state
+    of the robot) would otherwise start from the wrong place, and, on a site of several buildings, pick
+    a robot that cannot reach the task from where it really is."""
+    changes = tuple(MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=db.robot, place=place)
+                    for db in dbs if db.robot in fleet.drivers
+                    and (place := fleet.drivers[db.robot].state().place) and place != db.located_at)
+    if not changes:
+        return
+    try:
+        ack = update(MapUpdate(changes=changes, source=f"robot_gateway/{instance}", request_id=f"{instance}-start"))
+        log.info("robots located", extra=kv(robots=[c.subject for c in changes], revision=ack.revision))
+    except TosmError as exc:  # the map keeps the old places until each robot's first task reports its own
+        log.warning("could not report where the robots stand", extra=kv(error=exc.message))
+
+
 def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                   stop: threading.Event | None = None, *, region_nodes: RegionNodes) -> Any:
     """`region_nodes`: how the planner lists a region's nodes (a region patrol's re-plan needs it;
@@ -99,8 +122,10 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         def update(u: MapUpdate) -> UpdateAck:
             return source.update(u)
 
+        _report_places(fleet, dbs, update, instance)
+
         def plan(r: PlanRequest) -> PlanReply:
-            return request(session, keys.plan, r, PlanReply, cfg.timeout)
+            return request_plan(session, keys, r, cfg.timeout)
 
         rigs: dict[str, Any] = {}
 
@@ -134,11 +159,23 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
                             emit=lambda e: pub.put(keys.robot(e.robot, "events"), e),
                             on_state=on_state, max_replans=cfg.max_replans, reservations=reservations,
                             reservation_timeout=cfg.reservation_timeout)
-        handlers = GatewayHandlers(runner, fleet, keys)
+        def placed(ev: WorldEvent, ack: WorldAck) -> None:
+            """A robot put somewhere else by a world event: the map and the robot's state say so."""
+            d = fleet.drivers.get(ev.subject)
+            if ack.applied and ev.kind is WorldEventKind.ROBOT_PLACED and d is not None:
+                try:
+                    _report_places(fleet, [source(ev.subject, None)], update, instance)
+                except TosmError as exc:  # the robot's next task reports its place itself
+                    log.warning("could not report a placed robot", extra=kv(robot=ev.subject, error=exc.message))
+                pub.put(keys.robot(d.robot, "state"), d.state())
+
+        handlers = GatewayHandlers(runner, fleet, keys, on_world=placed)
 
         def on_world(sample: Any) -> None:
             try:
-                ack = fleet.world_event(decode(sample.payload.to_bytes(), WorldEvent))
+                ev = decode(sample.payload.to_bytes(), WorldEvent)
+                ack = fleet.world_event(ev)
+                placed(ev, ack)
             except TosmError as exc:
                 log.warning("bad world event", extra=kv(error=exc.message))
                 return
