@@ -16,6 +16,7 @@ runs the thirty minutes of events.
 from __future__ import annotations
 
 import argparse
+import array
 import json
 import statistics
 import threading
@@ -52,14 +53,33 @@ def _stats(xs: list[float]) -> dict[str, Any]:
             "mean_ms": round(statistics.fmean(xs) * 1e3, 2) if xs else None}
 
 
+class _Samples:
+    """Latencies in an array allocated before the run: the benchmark's own figures must not grow the
+    process whose memory it measures (216,000 floats in a list are ~7 MB, as much as a leak would be)."""
+
+    def __init__(self, n: int) -> None:
+        self._a = array.array("d", bytes(8 * n))
+        self.n = 0
+
+    def append(self, x: float) -> None:
+        if self.n < len(self._a):
+            self._a[self.n] = x
+            self.n += 1
+
+    def __len__(self) -> int:
+        return self.n
+
+    def values(self) -> list[float]:
+        return self._a[: self.n].tolist()
+
+
 def run(quick: bool = False, seconds: float | None = None) -> dict[str, Any]:
     seconds = seconds if seconds is not None else 5.0 if quick else 300.0
     ep = f"tcp/127.0.0.1:{free_port()}"
     keys = Keys("bench_console")
-    sse: list[float] = []
-    bus: list[float] = []
     lock = threading.Lock()
     total = int(seconds * HZ) * ROBOTS
+    sse, bus = _Samples(total), _Samples(total)
     all_in = threading.Event()
     with open_session(ZenohSettings(mode="peer", listen=(ep,))) as pub_s, \
             open_session(ZenohSettings(mode="peer", connect=(ep,))) as console_s, \
@@ -116,7 +136,7 @@ def run(quick: bool = False, seconds: float | None = None) -> dict[str, Any]:
     first = statistics.fmean(r for _t, r in rss[:half]) if half else float("nan")
     second = statistics.fmean(r for _t, r in rss[half:]) if half else float("nan")
     with lock:
-        s, b = _stats(sse), _stats(bus)
+        s, b = _stats(sse.values()), _stats(bus.values())
     return {"robots": ROBOTS, "hz": HZ, "seconds": seconds, "sent": total, "sse": s, "bus": b,
             "p99_over_bus_p99": round(s["p99_ms"] / b["p99_ms"], 2) if b["p99_ms"] else None,
             "lost": total - s["n"], "rss_first_half_kib": round(first), "rss_second_half_kib": round(second),
