@@ -152,16 +152,19 @@ class SiteProcesses(ProcessGroup):
         self.namespace = namespace
         self.extra_args = extra_args or {}
 
-    def start(self) -> None:
-        ns = ["--namespace", self.namespace]
-        self.spawn("router", "router", "--listen", self.endpoint, *ns)
-        for svc in self.services:
-            argv = [svc, "--mode", "peer", "--connect", self.endpoint, *ns]
-            if svc == "knowledge":
-                argv += ["--site", self.site]
-                if self.store is not None:
-                    argv += ["--store", str(self.store)]
-            self.spawn(svc, *argv, *self.extra_args.get(svc, []))
+    def start(self, services: list[str] | None = None) -> None:
+        """The router, then `services` (default: all of them); the rest can follow with `start_service`."""
+        self.spawn("router", "router", "--listen", self.endpoint, "--namespace", self.namespace)
+        for svc in self.services if services is None else services:
+            self.start_service(svc)
+
+    def start_service(self, svc: str) -> None:
+        argv = [svc, "--mode", "peer", "--connect", self.endpoint, "--namespace", self.namespace]
+        if svc == "knowledge":
+            argv += ["--site", self.site]
+            if self.store is not None:
+                argv += ["--store", str(self.store)]
+        self.spawn(svc, *argv, *self.extra_args.get(svc, []))
 
     def __enter__(self) -> SiteProcesses:
         self.start()

@@ -160,17 +160,22 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
     extra = {"gateway": ["--speedup", "0", "--camera-hz", "0.1"] + (["--scenario", "road3"] if site == "paper" else []),
              "perception": ["--robots", ",".join(robots)]}
     procs = SiteProcesses(endpoint, SERVICES, site=site, namespace=ns, log_dir=out / "logs" / ns, extra_args=extra)
-    procs.start()
+    # the gateway tells the map where its robots really stand when it starts (a map update): the recorder
+    # is attached before it, so that the recording holds every change from the site's first revision
+    procs.start([s for s in SERVICES if s != "gateway"])
     rec_path = out / f"demo-{ns}.mcap"
     plan_rows: list[list[str]] = []
     run_rows: list[list[str]] = []
     failures = 0
     try:
         with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
-            wait_for_services(session, keys, SERVICES, 180.0, procs.check_alive)
+            wait_for_services(session, keys, [s for s in SERVICES if s != "gateway"], 180.0, procs.check_alive)
             console = _start_console(endpoint, ns, out) if site == "paper" else None
             rec = McapRecorder(rec_path, keys, metadata={"site": site}).attach(session)
             try:
+                service_infos(session, keys, timeout=5.0)  # the knowledge service at its first revision
+                procs.start_service("gateway")
+                wait_for_services(session, keys, ["gateway"], 180.0, procs.check_alive)
                 service_infos(session, keys, timeout=5.0)
                 for sc in scenarios:
                     t0 = time.perf_counter()

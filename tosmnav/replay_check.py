@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -229,6 +229,7 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
         return get
 
     routes = routes_factory(keys, site, planner_ondemand)
+    first_qid = _first_qids(queries.values())
     diffs: list[Difference] = []
     skipped: list[str] = []
     checked = 0
@@ -237,7 +238,10 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
             continue
         asked = queries.get((rep.service, rep.qid))
         if asked is None:
-            diffs.append(Difference(rep.key, rep.qid, "reply without its query in the recording"))
+            if _asked_before_recording(rep.qid, first_qid):
+                skipped.append(rep.key)  # a read in flight when the recorder attached: nothing to check it with
+            else:
+                diffs.append(Difference(rep.key, rep.qid, "reply without its query in the recording"))
             continue
         handler = next((h for pat, h in routes.items() if keymatch(pat, rep.key) or pat == rep.key), None)
         if handler is None:
@@ -259,3 +263,27 @@ def check_recording(path: Path | str, *, routes_factory: Callable[..., dict[str,
         if d:
             diffs.append(Difference(rep.key, rep.qid, d))
     return CheckResult(checked, tuple(diffs), tuple(sorted(set(skipped))))
+
+
+def _qid_parts(qid: str) -> tuple[str, int] | None:
+    """(process instance, sequence number) of a qid `<instance>-<n>`; None for another form."""
+    instance, _, n = qid.rpartition("-")
+    return (instance, int(n)) if instance and n.isdigit() else None
+
+
+def _first_qids(taps: Iterable[QueryTap]) -> dict[str, int]:
+    """The first recorded query number of each process: its queries are numbered in arrival order."""
+    first: dict[str, int] = {}
+    for tap in taps:
+        parts = _qid_parts(tap.qid)
+        if parts is not None and parts[1] < first.get(parts[0], 1 << 62):
+            first[parts[0]] = parts[1]
+    return first
+
+
+def _asked_before_recording(qid: str, first: dict[str, int]) -> bool:
+    """A reply whose query the process numbered before the first one the recording holds was asked
+    before the recorder attached (and answered after): not a lost query. A later number is one the
+    recording lost."""
+    parts = _qid_parts(qid)
+    return parts is not None and parts[0] in first and parts[1] < first[parts[0]]

@@ -8,7 +8,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from schemas import PlanReply, ReplyTap, decode, encode
+from schemas import PlanReply, QueryTap, ReplyTap, decode, encode
 from tests.replay.flows import GOLDEN, record_flows
 from tosmnav.replay_check import check_recording
 
@@ -29,6 +29,9 @@ def test_a_fresh_recording_replays_without_differences(tmp_path: Path) -> None:
     assert result.ok, "\n".join(map(str, result.differences))
 
 
+DROP = b""  # what `alter` returns to leave a message out
+
+
 def _rewrite(src: Path, dst: Path, alter: Callable[[str, bytes], bytes | None]) -> int:
     changed = 0
     with open(src, "rb") as f, open(dst, "wb") as out:
@@ -45,6 +48,9 @@ def _rewrite(src: Path, dst: Path, alter: Callable[[str, bytes], bytes | None]) 
                                                           schemas.get(channel.schema_id, 0), channel.metadata)
             data = msg.data
             new = alter(channel.topic, data)
+            if new == DROP:
+                changed += 1
+                continue
             if new is not None:
                 data, changed = new, changed + 1
             w.add_message(channels[channel.id], log_time=msg.log_time, data=data, publish_time=msg.publish_time)
@@ -113,3 +119,43 @@ def test_replay_check_exits_3_on_a_recording_it_cannot_check(tmp_path: Path) -> 
     assert out.returncode == 3, out
     assert out.stdout == "" and "DIFF" not in out.stderr
     assert out.stderr.startswith(f"tosmnav replay: cannot check {dst}: the recording starts mid-session")
+
+
+def _sparql_qids(src: Path) -> list[tuple[str, int]]:
+    """(instance, number) of the knowledge service's SPARQL queries in `src`, in order."""
+    with open(src, "rb") as f:
+        qids = [decode(m.data, QueryTap).qid for _s, ch, m in make_reader(f).iter_messages(log_time_order=True)
+                if ch.topic.endswith("/_tap/query/knowledge/sparql")]
+    return [(q.rpartition("-")[0], int(q.rpartition("-")[2])) for q in qids]
+
+
+def test_a_read_asked_before_the_recorder_attached_is_skipped_and_a_lost_one_is_a_difference(tmp_path: Path) -> None:
+    """A reply whose query the service numbered before the first query in the recording was in flight
+    when recording began: skipped. A reply whose query is missing from the middle was lost: a difference."""
+    src = sorted(GOLDEN.glob("*.mcap"))[0]
+    qids = _sparql_qids(src)
+    assert len(qids) >= 3, qids
+    (instance, first), (_i, middle) = qids[0], qids[len(qids) // 2]
+
+    def drop_up_to_first(topic: str, data: bytes) -> bytes | None:
+        """Every query the knowledge process received up to its first SPARQL query, on any key."""
+        if "/_tap/query/" not in topic:
+            return None
+        head, _, n = decode(data, QueryTap).qid.rpartition("-")
+        return DROP if head == instance and int(n) <= first else None
+
+    early = tmp_path / "early.mcap"
+    assert _rewrite(src, early, drop_up_to_first) >= 1
+    result = check_recording(early)
+    assert result.differences == (), "\n".join(map(str, result.differences))
+    assert any(k.endswith("knowledge/sparql") for k in result.skipped), result.skipped
+
+    def drop_middle(topic: str, data: bytes) -> bytes | None:
+        if topic.endswith("/_tap/query/knowledge/sparql") and decode(data, QueryTap).qid.endswith(f"-{middle}"):
+            return DROP
+        return None
+
+    lost = tmp_path / "lost.mcap"
+    assert _rewrite(src, lost, drop_middle) == 1
+    (d,) = check_recording(lost).differences
+    assert d.key.endswith("knowledge/sparql") and "without its query" in d.detail
