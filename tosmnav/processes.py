@@ -36,7 +36,9 @@ def spawn(*argv: str, out: Output = None, err: Output | str = "out",
     if err == "out":
         err = subprocess.STDOUT if out == subprocess.PIPE else out
     assert not isinstance(err, str)
-    return subprocess.Popen([python, "-m", "tosmnav", *argv], stdout=out, stderr=err)
+    # unbuffered: a child's last lines reach its log even when it has to be killed
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([python, "-m", "tosmnav", *argv], stdout=out, stderr=err, env=env)
 
 
 def interrupt(proc: subprocess.Popen[bytes]) -> None:
