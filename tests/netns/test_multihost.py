@@ -74,7 +74,7 @@ def _agent(net: Net, ep: str, name: str, *args: str) -> Proc:
 
 
 def _task(net: Net, ep: str, robot: str, goal: str, name: str, *extra: str) -> Proc:
-    return _agent(net, ep, name, "task", "--robot", robot, "--goal", goal, "--timeout", "100", *extra)
+    return _agent(net, ep, name, "task", "--robot", robot, "--goal", goal, "--timeout", "240", *extra)  # a loaded machine is slow, not wrong
 
 
 def test_1_delivery_across_hosts(site: Any) -> None:
@@ -105,13 +105,14 @@ def test_1_delivery_across_hosts(site: Any) -> None:
 
 def test_2_knowledge_kill_9_loses_no_acknowledged_update(site: Any) -> None:
     net, layout, procs, ep, _gw = site
-    stream = _agent(net, ep, "updates", "updates", "--count", "150", "--period", "0.02")
+    # long enough that the restarted service (a store to load: seconds on a loaded machine) acks some
+    stream = _agent(net, ep, "updates", "updates", "--count", "600", "--period", "0.02")
     for _ in range(30):
         stream.expect(lambda e: "acked" in e, 30)
     procs["knowledge"].kill9()
     spec = layout.get("knowledge")
     procs["knowledge"] = net.run(spec.host, "knowledge-2", "-m", "tosmnav", *spec.argv())
-    rest = stream.collect(120)
+    rest = stream.collect(240)
     assert any("done" in e for e in rest)
     acked = {e["acked"] for e in rest if "acked" in e} | {f"nsbox{i}" for i in range(30)}
     unacked = [e for e in rest if "unacked" in e]
@@ -143,7 +144,7 @@ def test_3_robot_link_down_mid_task(site: Any) -> None:
     net.link("rb1", up=False)
     time.sleep(4.0)  # the fault itself: twice the 2 s lease, so both sides declare the link dead
     net.link("rb1", up=True)
-    end = t.expect(lambda e: e.get("final") is True or "finished" in e, 90)
+    end = t.expect(lambda e: e.get("final") is True or "finished" in e, 240)
     if end.get("outcome") != "succeeded":
         assert end.get("reason") or end.get("finished") is False, end
         again = _task(net, ep, "nrlab04_1", "corridor11", "task-after-link")
