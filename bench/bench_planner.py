@@ -2,7 +2,7 @@
 
     python -m bench.bench_planner [--quick]
 
-Sites are `services.planner.synthetic.synthetic_db` of growing size (the lead adds the paper's
+Sites are `services.planner.synthetic.synthetic_db` of growing size (bench_scenarios adds the paper's
 scenarios). For each site and task: planning time of each back-end (median of runs), plan
 durations, the cost of expected waits (`PlanRequest.waits`, new at every plan) over the same
 request without, and the ratios request(peer)/request(tosm) (the whole `plan` call on both sides:

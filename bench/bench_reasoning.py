@@ -8,7 +8,7 @@ and incremental updates (median of N) on the paper site and the generated 10x / 
 (through owlready2, in a child process with a time limit) on 1x and, unless --quick, 10x, with its
 closure compared to ours; and an independent SPARQL fixpoint of the ontology's axioms and rules
 (`services/knowledge/fixpoint.py`) on 1x, 10x and, unless --quick, 100x, compared the same way.
-`run(quick)` returns the numbers as a dict for the lead's report.
+`run(quick)` returns the numbers as a dict for the benchmark report (bench/report.py).
 """
 
 from __future__ import annotations
