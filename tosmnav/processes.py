@@ -8,6 +8,7 @@ benchmarks' loopback sites and the system tests all start and stop processes thr
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -27,6 +28,7 @@ __all__ = ["spawn", "interrupt", "reap", "stop_processes", "ProcessGroup", "Serv
 log = get_logger("procs")
 
 Output = IO[bytes] | int | None  # a file, subprocess.PIPE / DEVNULL, or None: inherit
+STACK_DUMP_WAIT = 2.0  # seconds given to a stuck child to print its stacks before SIGKILL
 
 
 def spawn(*argv: str, out: Output = None, err: Output | str = "out",
@@ -53,7 +55,12 @@ def reap(proc: subprocess.Popen[bytes], timeout: float, name: str = "") -> tuple
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        log.warning("did not stop on SIGINT; killing", extra=kv(process=name or str(proc.args), pid=proc.pid))
+        log.warning("did not stop on SIGINT; its threads' stacks are in its output; killing",
+                    extra=kv(process=name or str(proc.args), pid=proc.pid))
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(signal.SIGUSR1)  # a service prints every thread's stack (services.common.lifecycle)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(STACK_DUMP_WAIT)
         proc.kill()
         out, _ = proc.communicate()
     return proc.returncode, out or b""

@@ -2,14 +2,23 @@
 then shut down in order within a bound: withdraw the token (no new work is sent to us), undeclare
 what setup declared in reverse (workers stop and are joined with timeouts), close the session.
 
-Two things made shutdown slow or stuck on a loaded machine. A process-directed SIGINT may be
-taken by any thread, and zenoh runs many; Python runs its handler only in the main thread, and
-only when that thread wakes, so a main thread asleep in `Event.wait()` without a timeout could
-sleep through the signal for good. The main thread therefore waits in short slices. And a stuck
-teardown (a callback that never returns, a worker that ignores its stop) must not hold the
-process: a watchdog that needs no GIL dumps every thread's stack and exits 1 when the budget is
-spent, so the cause is in the log instead of a SIGKILL from whoever waited. What is left, the
-interpreter's teardown, is skipped (`end_process`).
+Three things made shutdown slow or stuck on a loaded machine.
+- A process-directed SIGINT may be taken by any thread, and zenoh runs many; Python runs its
+  handler only in the main thread, and only when that thread wakes, so a main thread asleep in
+  `Event.wait()` without a timeout could sleep through the signal for good.
+- A Python handler runs between two bytecodes of the main thread, wherever that thread is. One
+  that called `stop.set()` deadlocked, now and then, the main thread it interrupted inside
+  `stop.wait()`: `Event.wait` holds the event's own (non-reentrant) lock for a few bytecodes per
+  slice, and `set()` takes it. The process then hung with nothing logged until a SIGKILL. So the
+  Python handlers do nothing: the signal's C handler writes its number to a wakeup pipe
+  (`signal.set_wakeup_fd`), and a thread of ours reads the pipe, logs and sets the stop events
+  in ordinary thread context.
+- A stuck teardown (a callback that never returns, a worker that ignores its stop) must not hold
+  the process: a watchdog that needs no GIL dumps every thread's stack and exits 1 when the budget
+  is spent, so the cause is in the log instead of a SIGKILL from whoever waited.
+What is left, the interpreter's teardown, is skipped (`end_process`). `kill -USR1 <pid>` prints
+every thread's stack of a running service (faulthandler, no GIL needed), for a service that
+looks stuck.
 """
 
 from __future__ import annotations
@@ -59,18 +68,64 @@ def open_session(settings: ZenohSettings) -> Iterator[Any]:
         session.close()
 
 
-def install_stop_signals(stop: threading.Event) -> None:
-    def handler(signum: int, _frame: Any) -> None:
-        stop.set()
-        log.info("stopping", extra=kv(signal=signal.Signals(signum).name))
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+
+class _StopSignals:
+    """The wakeup pipe, the thread that reads it, and the events a stop signal sets."""
+
+    def __init__(self) -> None:
+        self.events: list[threading.Event] = []
+        self._lock = threading.Lock()
+        self._write_fd = -1
+
+    def install(self, stop: threading.Event) -> None:
+        with self._lock:
+            if stop not in self.events:
+                self.events.append(stop)
+            if self._write_fd < 0:
+                read_fd, self._write_fd = os.pipe()
+                os.set_blocking(self._write_fd, False)
+                threading.Thread(target=self._watch, args=(read_fd,), daemon=True, name="stop-signals").start()
+        signal.set_wakeup_fd(self._write_fd, warn_on_full_buffer=False)
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, _noted_by_the_pipe)
+        with contextlib.suppress(RuntimeError, ValueError, OSError):  # stderr without a file descriptor (a test's capture)
+            faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
+
+    def _watch(self, read_fd: int) -> None:
+        while True:
+            try:
+                data = os.read(read_fd, 64)
+            except InterruptedError:
+                continue
+            for signum in data:
+                if signum in STOP_SIGNALS:
+                    log.info("stopping", extra=kv(signal=signal.Signals(signum).name))
+                    with self._lock:
+                        events = list(self.events)
+                    for ev in events:
+                        ev.set()
+
+
+def _noted_by_the_pipe(_signum: int, _frame: Any) -> None:
+    """The Python half of a stop signal: nothing. Its C half has written the signal's number to
+    the wakeup pipe, which `_StopSignals._watch` reads (see the module's docstring for why a
+    handler must not set an event itself)."""
+
+
+_STOP_SIGNALS = _StopSignals()
+
+
+def install_stop_signals(stop: threading.Event) -> None:
+    """SIGINT and SIGTERM set `stop` (from a thread of ours, never inside a signal handler);
+    SIGUSR1 prints every thread's stack. Call it from the main thread."""
+    _STOP_SIGNALS.install(stop)
 
 
 def wait_for_stop(stop: threading.Event, timeout: float | None = None) -> bool:
-    """`stop.wait(timeout)` in slices of STOP_POLL, so that a signal taken by another thread is
-    handled within a slice; True when stopped."""
+    """`stop.wait(timeout)` in slices of STOP_POLL (a bound on how long any wait of the main
+    thread lasts, whoever sets the event); True when stopped."""
     deadline = None if timeout is None else time.monotonic() + timeout
     while True:
         left = STOP_POLL if deadline is None else min(STOP_POLL, deadline - time.monotonic())

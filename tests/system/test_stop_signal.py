@@ -1,5 +1,7 @@
-"""The cause of slow shutdowns: a process-directed SIGINT may be taken by any thread (zenoh runs
-many), while Python runs its handler only in the main thread when that thread wakes up."""
+"""The causes of slow or stuck shutdowns: a process-directed SIGINT may be taken by any thread
+(zenoh runs many), while Python runs its handler only in the main thread when that thread wakes
+up; and a handler that set the stop event could deadlock the main thread it interrupted inside
+that event's wait."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ def restore_handlers() -> Iterator[None]:
     yield
     signal.signal(signal.SIGINT, saved[0])
     signal.signal(signal.SIGTERM, saved[1])
+    signal.set_wakeup_fd(-1)
 
 
 def _asleep_in_wait(main: threading.Thread) -> bool:
@@ -78,3 +81,52 @@ def test_a_stuck_teardown_ends_with_exit_1_and_every_threads_stack() -> None:
     assert out.returncode == 1
     assert time.monotonic() - t0 < 30
     assert "Timeout (0:00:00.500000)!" in out.stderr and "in wait" in out.stderr, out.stderr
+
+
+_WAITER = """
+import sys, threading
+sys.path.insert(0, sys.argv[1])
+from services.common.lifecycle import install_stop_signals
+stop = threading.Event()
+install_stop_signals(stop)
+print("ready", flush=True)
+for i in range(int(sys.argv[2])):
+    while not stop.wait(1e-5):  # the main thread inside stop.wait() nearly all the time
+        pass
+    stop.clear()
+    print(i, flush=True)
+"""
+
+
+def test_stop_signals_never_deadlock_a_main_thread_inside_stop_wait() -> None:
+    """A handler that called stop.set() hung this loop within a few hundred to a few thousand signals (the signal
+    landed while Event.wait held the event's lock); each signal must now end one wait."""
+    import select
+    import subprocess
+
+    rounds = 20000
+    root = str(Path(__file__).resolve().parents[2])
+    child = subprocess.Popen([sys.executable, "-c", _WAITER, root, str(rounds)], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    assert child.stdout is not None and child.stderr is not None
+    out = child.stdout
+
+    def line(timeout: float) -> str:
+        ready, _, _ = select.select([out], [], [], timeout)
+        return out.readline().strip() if ready else ""
+
+    try:
+        assert line(60.0) == "ready"
+        for i in range(rounds):
+            child.send_signal(signal.SIGINT)
+            got = line(20.0)  # a hung child shows here; a live one answers in well under 1 ms
+            if got != str(i):
+                child.send_signal(signal.SIGUSR1)  # every thread's stack, for the failure message
+                time.sleep(1.0)
+                child.kill()
+                pytest.fail(f"signal {i}: the waiting main thread did not wake ({got!r}):\n{child.stderr.read()[-3000:]}")
+        assert child.wait(30) == 0
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
