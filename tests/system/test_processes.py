@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -58,4 +59,20 @@ def test_a_child_that_ignores_sigint_is_killed_after_the_timeout() -> None:
     assert proc.stdout is not None and proc.stdout.readline() == b"up\n"
     proc.send_signal(2)
     code, _out = reap(proc, 0.5, "stubborn")
-    assert code == -9
+    assert code == -signal.SIGUSR1  # asked for its stacks, which a plain process takes as the end
+
+
+def test_a_stuck_service_prints_every_threads_stack_before_it_is_killed() -> None:
+    stuck = ("import sys, threading, time\n"
+             f"sys.path.insert(0, {str(Path(__file__).resolve().parents[2])!r})\n"
+             "from services.common.lifecycle import install_stop_signals\n"
+             "install_stop_signals(threading.Event())  # SIGINT sets an event nobody looks at\n"
+             "print('up', flush=True)\n"
+             "def stuck_here(): time.sleep(3600)\n"
+             "stuck_here()\n")
+    proc = subprocess.Popen([sys.executable, "-c", stuck], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    assert proc.stdout is not None and proc.stdout.readline() == b"up\n"
+    proc.send_signal(signal.SIGINT)
+    code, out = reap(proc, 0.5, "stuck")
+    assert code == -signal.SIGKILL
+    assert b"in stuck_here" in out, out.decode(errors="replace")
