@@ -10,6 +10,7 @@ only when every run passed; each failed run's output stays in its directory.
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import time
@@ -17,7 +18,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["soak", "main", "cpu_burners"]
+__all__ = ["soak", "main", "cpu_burners", "slowest_shutdown"]
+
+SHUTDOWN_TARGET_MS = 5000.0  # every service stops within 5 s of its stop signal, beside the burners
 
 
 @contextmanager
@@ -34,9 +37,26 @@ def cpu_burners(n: int = 2) -> Iterator[list[subprocess.Popen[bytes]]]:
             p.wait()
 
 
+def slowest_shutdown(run_dir: Path) -> tuple[float, str]:
+    """The longest `shutdown_ms` any service logged under `run_dir` ("stopped" lines of
+    services.common.lifecycle), and which log it is in; (0.0, "") when none stopped cleanly."""
+    worst = (0.0, "")
+    for log in sorted(run_dir.rglob("*.log")):
+        for line in log.read_text(errors="replace").splitlines():
+            if '"shutdown_ms"' not in line:
+                continue
+            try:
+                ms = float(json.loads(line)["shutdown_ms"])
+            except (ValueError, KeyError, TypeError):
+                continue
+            if ms > worst[0]:
+                worst = (ms, str(log.relative_to(run_dir)))
+    return worst
+
+
 def soak(runs: int, burners: int, out: Path, timeout: float = 1800.0) -> int:
     out.mkdir(parents=True, exist_ok=True)
-    passed = 0
+    passed, worst = 0, 0.0
     with cpu_burners(burners):
         for i in range(1, runs + 1):
             run_dir = out / f"run-{i:02d}"
@@ -48,10 +68,17 @@ def soak(runs: int, burners: int, out: Path, timeout: float = 1800.0) -> int:
                                           stdout=log, stderr=subprocess.STDOUT, timeout=timeout).returncode
                 except subprocess.TimeoutExpired:
                     code = -1
-            passed += code == 0
+            ms, where = slowest_shutdown(run_dir)
+            slow = ms > SHUTDOWN_TARGET_MS
+            passed += code == 0 and not slow
             verdict = "passed" if code == 0 else f"FAILED (exit {code}; see {run_dir / 'demo.out'})"
-            print(f"run {i}/{runs}: {verdict} in {time.monotonic() - t0:.0f} s", flush=True)
-    print(f"{passed} of {runs} runs passed beside {burners} CPU burners")
+            if slow:
+                verdict = f"FAILED (a shutdown over {SHUTDOWN_TARGET_MS / 1e3:.0f} s)"
+            worst = max(worst, ms)
+            print(f"run {i}/{runs}: {verdict} in {time.monotonic() - t0:.0f} s; slowest shutdown {ms:.0f} ms"
+                  + (f" ({where})" if where else ""), flush=True)
+    print(f"{passed} of {runs} runs passed beside {burners} CPU burners; slowest shutdown {worst:.0f} ms "
+          f"(target < {SHUTDOWN_TARGET_MS:.0f} ms)")
     return 0 if passed == runs else 1
 
 
