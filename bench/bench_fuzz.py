@@ -55,6 +55,7 @@ KNOWN_PLACES = ("corridor11", "corridor21", "road3", "hingeddoor102", "building1
 DUMP_Q = "CONSTRUCT { ?s ?p ?o } WHERE { { ?s ?p ?o } UNION { GRAPH ?g { ?s ?p ?o } } }"
 SPARQL = "application/sparql-query"
 MP = "application/msgpack"
+DUMP_ATTEMPTS = 5  # the fuzz site's SPARQL time limit is short; a full dump may overrun it under load
 
 
 @dataclass
@@ -283,9 +284,18 @@ def dump(session: Any, keys: Keys) -> tuple[frozenset[str], int]:
     """Every stored triple (N-Triples lines, all graphs) and the knowledge service's revision."""
     import zenoh
 
-    (r,) = list(session.get(keys.sparql, payload=DUMP_Q.encode(), encoding=zenoh.Encoding(SPARQL), timeout=30))
+    from schemas import ErrorCode, ErrorReply, ServiceInfo
+
+    for _attempt in range(DUMP_ATTEMPTS):
+        (r,) = list(session.get(keys.sparql, payload=DUMP_Q.encode(), encoding=zenoh.Encoding(SPARQL), timeout=30))
+        if r.ok is not None:
+            break
+        err = decode(r.err.payload.to_bytes(), ErrorReply)
+        if err.code is not ErrorCode.TIMEOUT:  # the site's short time limit, on a loaded machine: ask again
+            raise RuntimeError(f"the dump of every triple was refused: {err.code.value}: {err.message}")
+    else:
+        raise RuntimeError(f"the dump of every triple overran the time limit {DUMP_ATTEMPTS} times")
     lines = frozenset(x for x in r.ok.payload.to_bytes().decode().splitlines() if x.strip())
-    from schemas import ServiceInfo
 
     revs = [decode(x.ok.payload.to_bytes(), ServiceInfo).revision for x in session.get(keys.info("knowledge", "*"),
                                                                                       timeout=10) if x.ok]
