@@ -24,7 +24,8 @@ def main() -> int:
     a = ap.parse_args()
     conf = zenoh_config(a.connect)
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    interrupted: list[int] = []  # the handler takes no lock (one that set `stop` could deadlock stop.wait)
+    signal.signal(signal.SIGINT, lambda signum, _frame: interrupted.append(signum))
     with zenoh.open(conf) as session:
         robot = Robot(session, a.namespace, a.domain, a.x, a.y, a.steps)
         robot.put_pose()
@@ -44,7 +45,8 @@ def main() -> int:
             stop.set()
 
         threading.Thread(target=commands, daemon=True).start()
-        stop.wait()
+        while not (stop.wait(0.2) or interrupted):  # in slices: a SIGINT may be taken by a zenoh thread
+            pass
         robot.close()
     return 0
 
