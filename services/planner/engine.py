@@ -130,12 +130,22 @@ def _directed_tour(mat: list[list[float]], h: int, closed: bool) -> Tour:
     return Tour(order, round(cost, 9), round(cost, 9), True)
 
 
-def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
+@dataclass(frozen=True)
+class _Tour:
+    """A patrol's order over `nodes` (the start first), with each leg's path."""
+
+    nodes: tuple[str, ...]
+    tour: Tour
+    h: int  # the index of home when it is not the start, else 0
+    paths: dict[tuple[int, int], list[Edge]]
+
+
+def _patrol_tour(spec: TaskSpec, g: BehaviorGraph, rng: random.Random, exact_limit: int) -> _Tour | tuple[str, str]:
+    """The tour, or the leg that has no route: shortest paths between the places, then the TSP."""
     home = spec.home_place if spec.return_home else spec.start
     nodes = [spec.start] + [p for p in spec.places if p not in (spec.start, home)]
     if home != spec.start:
         nodes.append(home)  # an open path start -> ... -> home: a tour with a free home-start edge
-    checks = set(spec.places)
     n = len(nodes)
     mat = [[0.0] * n for _ in range(n)]
     paths: dict[tuple[int, int], list[Edge]] = {}
@@ -143,7 +153,7 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
         dist, pred = g.dijkstra(a, nodes)
         for j, b in enumerate(nodes):
             if b not in dist:
-                return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(a, b))
+                return (a, b)
             mat[i][j] = dist[b]
             if i != j:
                 paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
@@ -165,6 +175,19 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
         tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
         if h:
             tour = _open_at_home(tour, h, free_return or 0.0, mat)
+    return _Tour(tuple(nodes), tour, h, paths)
+
+
+def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
+    # the tour is a pure function of the graph (one revision's), the places and the RNG's state:
+    # kept on the graph, so the same patrol at the same revision is not solved again
+    key = ("patrol", spec.start, spec.places, spec.return_home, spec.home_place, exact_limit, hash(rng.getstate()))
+    found = g.tours.get(key, lambda: _patrol_tour(spec, g, rng, exact_limit))
+    if not isinstance(found, _Tour):
+        return EngineResult(PlanStatus.UNSOLVABLE, unreachable=found)
+    nodes, tour, h, paths = found.nodes, found.tour, found.h, found.paths
+    n = len(nodes)
+    checks = set(spec.places)
     r = spec.robot
     check = _fixed(domain, "check")
     out: list[tuple[str, ...]] = []

@@ -18,11 +18,15 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
+from .memo import Memo
 from .pddl import Domain, PddlProblem
 from .waits import Waits, behavior_wait
 
 __all__ = ["Edge", "BehaviorGraph"]
+
+PATROL_TOURS = 8  # patrol tours kept per graph (a few regions and place lists per revision)
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,9 @@ class _Rows:
 class BehaviorGraph:
     def __init__(self, adj: dict[str, list[Edge]]) -> None:
         self.adj = adj
+        # patrol tours over this graph (`engine._patrol`): the shortest-path matrix of the places,
+        # their paths and the tour depend only on the graph, the places and the seed
+        self.tours: Memo[Any] = Memo(PATROL_TOURS)
 
     @staticmethod
     def from_problem(problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> BehaviorGraph:

@@ -17,7 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tsp_local import local, neighbours
+
 __all__ = ["Tour", "solve_tour", "held_karp", "one_tree_bound", "tour_cost"]
+
+NEIGHBOURS = 10  # nearest others each node's moves are tried towards
 
 
 @dataclass(frozen=True)
@@ -71,79 +75,6 @@ def held_karp(d: np.ndarray, closed: bool) -> tuple[tuple[int, ...], float]:
     return (0, *reversed(order)), cost
 
 
-def _try_two_opt(d: list[list[float]], t: list[int], a: int) -> tuple[int, ...]:
-    """Best 2-opt move on an edge at `a` (to its successor or predecessor); the touched nodes."""
-    n = len(t)
-    i = t.index(a)
-    best = (-1e-9, -1, -1)
-    for side in (0, -1):  # edge (t[i], t[i+1]) or (t[i-1], t[i])
-        x = (i + side) % n
-        u, v = t[x], t[(x + 1) % n]
-        duv = d[u][v]
-        for y in range(n):
-            if y == x or (y + 1) % n == x or (x + 1) % n == y:
-                continue
-            c, e = t[y], t[(y + 1) % n]
-            delta = d[u][c] + d[v][e] - duv - d[c][e]
-            if delta < best[0]:
-                best = (delta, x, y)
-    if best[1] < 0:
-        return ()
-    x, y = sorted(best[1:])
-    touched = (t[x], t[(x + 1) % n], t[y], t[(y + 1) % n])
-    t[x + 1:y + 1] = reversed(t[x + 1:y + 1])
-    return touched
-
-
-def _try_or_opt(d: list[list[float]], t: list[int], a: int) -> tuple[int, ...]:
-    """Best move of a segment of 1-3 nodes starting at `a` elsewhere (either way round)."""
-    n = len(t)
-    i = t.index(a)
-    r = t[i - 1:] + t[:i - 1] if i else t[-1:] + t[:-1]  # r[0] is a's predecessor, r[1] is a
-    best = (1e-9, 0, 0, False)
-    for length in (1, 2, 3):
-        if length > n - 3:
-            break
-        p, s0, s1, q = r[0], r[1], r[length], r[length + 1]
-        gain = d[p][s0] + d[s1][q] - d[p][q]
-        if gain <= best[0]:
-            continue
-        rest = [p] + r[length + 1:]
-        for k in range(1, len(rest)):
-            u, w = rest[k], rest[(k + 1) % len(rest)]
-            duw = d[u][w]
-            fwd = gain - (d[u][s0] + d[s1][w] - duw)
-            rev = gain - (d[u][s1] + d[s0][w] - duw)
-            if fwd > best[0]:
-                best = (fwd, length, k, False)
-            if rev > best[0]:
-                best = (rev, length, k, True)
-    if not best[1]:
-        return ()
-    _, length, k, flip = best
-    seg = r[1:length + 1]
-    rest = [r[0]] + r[length + 1:]
-    t[:] = rest[:k + 1] + (seg[::-1] if flip else seg) + rest[k + 1:]
-    return (r[0], r[length + 1], seg[0], seg[-1], rest[k], rest[(k + 1) % len(rest)])
-
-
-def _local(d: list[list[float]], t: list[int], active: Sequence[int] | None = None) -> list[int]:
-    """2-opt and Or-opt to a local optimum, re-checking only nodes near a change (don't-look bits)."""
-    queue = list(active if active is not None else t)
-    queued = set(queue)
-    guard = 50 * len(t) * len(t)
-    while queue and guard > 0:
-        guard -= 1
-        a = queue.pop()
-        queued.discard(a)
-        touched = _try_two_opt(d, t, a) or _try_or_opt(d, t, a)
-        for x in touched:
-            if x not in queued:
-                queued.add(x)
-                queue.append(x)
-    return t
-
-
 def _cycle_cost(d: list[list[float]], t: list[int]) -> float:
     return sum(d[t[i]][t[(i + 1) % len(t)]] for i in range(len(t)))
 
@@ -161,19 +92,22 @@ def _nearest(d: list[list[float]], first: int, rng: random.Random | None) -> lis
 
 
 def _ils(d: list[list[float]], rng: random.Random, kicks: int) -> list[int]:
-    best = _local(d, _nearest(d, 0, None))
+    """Nearest-neighbour starts to local optima, then double-bridge kicks from the best; each kick's
+    local search starts at the eight nodes the kick touched."""
+    n = len(d)
+    nbr = neighbours(d, min(NEIGHBOURS, n - 1))
+    best = local(d, nbr, _nearest(d, 0, None))
     best_c = _cycle_cost(d, best)
-    for s in range(1, 4):
-        t = _local(d, _nearest(d, rng.randrange(len(d)), rng if s > 1 else None))
+    for s in range(1, 3):
+        t = local(d, nbr, _nearest(d, rng.randrange(n), rng if s > 1 else None))
         if (c := _cycle_cost(d, t)) < best_c - 1e-9:
             best, best_c = t, c
     cur, cur_c = best[:], best_c
-    n = len(d)
     for _ in range(kicks if n >= 8 else 0):
         a, b, c = sorted(rng.sample(range(1, n), 3))
         kicked = cur[:a] + cur[b:c] + cur[a:b] + cur[c:]
         ends = {cur[a - 1], cur[a], cur[b - 1], cur[b], cur[c - 1], cur[c % n]}
-        t = _local(d, kicked, sorted(ends))
+        t = local(d, nbr, kicked, sorted(ends))
         tc = _cycle_cost(d, t)
         if tc < cur_c - 1e-9:
             cur, cur_c = t, tc
@@ -182,57 +116,66 @@ def _ils(d: list[list[float]], rng: random.Random, kicks: int) -> list[int]:
     return best
 
 
-def _mst_one_tree(d: np.ndarray) -> tuple[float, np.ndarray]:
-    """Cost and degrees of the minimum 1-tree: an MST of nodes 1.. plus node 0's two cheapest edges."""
-    n = d.shape[0]
-    deg = np.zeros(n, dtype=np.int64)
-    if n < 3:
-        return float(d[0, 1:].sum() * 2), deg + 2
-    sub = d[1:, 1:]
-    m = n - 1
-    in_tree = np.zeros(m, dtype=bool)
-    in_tree[0] = True
-    best = sub[0].copy()
-    link = np.zeros(m, dtype=np.int64)
+def _one_tree(d: list[list[float]], pi: list[float]) -> tuple[float, list[int]]:
+    """Cost and degrees of the minimum 1-tree under penalties `pi` (edge i-j costs
+    d[i][j] + pi[i] + pi[j]): Prim's MST of nodes 1.. plus node 0's two cheapest edges."""
+    n = len(d)
+    deg = [0] * n
+    row, p1 = d[1], pi[1]
+    best = [row[j] + pi[j] + p1 for j in range(n)]
+    link = [1] * n
+    left = list(range(2, n))
     total = 0.0
-    for _ in range(m - 1):
-        cand = np.where(in_tree, np.inf, best)
-        v = int(cand.argmin())
-        total += float(cand[v])
-        deg[v + 1] += 1
-        deg[link[v] + 1] += 1
-        in_tree[v] = True
-        closer = sub[v] < best
-        best = np.where(closer, sub[v], best)
-        link = np.where(closer, v, link)
-    two = np.argsort(d[0, 1:], kind="stable")[:2]
-    total += float(d[0, 1:][two].sum())
+    while left:
+        k = min(left, key=best.__getitem__)
+        total += best[k]
+        deg[k] += 1
+        deg[link[k]] += 1
+        left.remove(k)
+        row, pk = d[k], pi[k]
+        for j in left:
+            c = row[j] + pi[j] + pk
+            if c < best[j]:
+                best[j] = c
+                link[j] = k
+    row, p0 = d[0], pi[0]
+    two = sorted(range(1, n), key=lambda j: (row[j] + pi[j], j))[:2]
+    for j in two:
+        total += row[j] + pi[j] + p0
+        deg[j] += 1
     deg[0] = 2
-    deg[two + 1] += 1
     return total, deg
 
 
-def one_tree_bound(d: np.ndarray, upper: float, iterations: int = 100) -> float:
-    """Held-Karp lower bound of the tour length (Held and Karp 1971, Volgenant-Jonker steps)."""
-    n = d.shape[0]
+def one_tree_bound(d: Sequence[Sequence[float]], upper: float, iterations: int = 100) -> float:
+    """Held-Karp lower bound of the tour length (Held and Karp 1971): subgradient ascent on the
+    1-tree with Volgenant-Jonker's smoothed direction (half the last step's), the step halved after
+    five steps without a better bound; stops when it meets `upper` (the tour is then optimal)."""
+    n = len(d)
     if n <= 3:
         return upper
-    pi = np.zeros(n)
-    best, lam, stale = -np.inf, 2.0, 0
+    dl = [list(map(float, r)) for r in d]
+    pi = [0.0] * n
+    best, lam, stale = -float("inf"), 1.0, 0
+    last: list[float] | None = None
     for _ in range(iterations):
-        cost, deg = _mst_one_tree(d + pi[:, None] + pi[None, :])
-        bound = cost - 2.0 * float(pi.sum())
+        cost, deg = _one_tree(dl, pi)
+        bound = cost - 2.0 * sum(pi)
         if bound > best + 1e-9:
             best, stale = bound, 0
         else:
             stale += 1
-            if stale >= 10:
+            if stale >= 5:
                 lam, stale = lam / 2.0, 0
-        g = (deg - 2).astype(float)
-        norm = float(g @ g)
+        g = [float(x - 2) for x in deg]
+        if last is not None:
+            g = [0.5 * x + 0.5 * y for x, y in zip(g, last, strict=True)]
+        last = g
+        norm = sum(x * x for x in g)
         if norm == 0.0 or lam < 1e-6 or upper - bound <= 1e-9:
             break
-        pi = pi + lam * (upper - bound) / norm * g
+        step = lam * (upper - bound) / norm
+        pi = [p + step * x for p, x in zip(pi, g, strict=True)]
     return min(float(best), upper)
 
 
@@ -256,7 +199,7 @@ def solve_tour(d_in: Sequence[Sequence[float]], closed: bool, rng: random.Random
     dl = d.tolist()
     cyc = _ils(dl, rng, kicks)
     cost = _cycle_cost(dl, cyc)
-    lb = one_tree_bound(d, cost)
+    lb = one_tree_bound(dl, cost)
     k = cyc.index(0)
     cyc = cyc[k:] + cyc[:k]
     if not closed:
