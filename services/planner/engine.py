@@ -131,17 +131,18 @@ def _directed_tour(mat: list[list[float]], h: int, closed: bool) -> Tour:
 
 
 @dataclass(frozen=True)
-class _Tour:
-    """A patrol's order over `nodes` (the start first), with each leg's path."""
+class _Legs:
+    """A patrol's places (the start first, home last when it is another place), their
+    shortest-path costs and each leg's path."""
 
     nodes: tuple[str, ...]
-    tour: Tour
-    h: int  # the index of home when it is not the start, else 0
+    mat: tuple[tuple[float, ...], ...]
     paths: dict[tuple[int, int], list[Edge]]
+    h: int  # the index of home when it is not the start, else 0
 
 
-def _patrol_tour(spec: TaskSpec, g: BehaviorGraph, rng: random.Random, exact_limit: int) -> _Tour | tuple[str, str]:
-    """The tour, or the leg that has no route: shortest paths between the places, then the TSP."""
+def _legs(spec: TaskSpec, g: BehaviorGraph) -> _Legs | tuple[str, str]:
+    """The places' shortest paths, or the leg that has no route."""
     home = spec.home_place if spec.return_home else spec.start
     nodes = [spec.start] + [p for p in spec.places if p not in (spec.start, home)]
     if home != spec.start:
@@ -158,34 +159,39 @@ def _patrol_tour(spec: TaskSpec, g: BehaviorGraph, rng: random.Random, exact_lim
             if i != j:
                 paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
     h = len(nodes) - 1 if home != spec.start else 0
+    return _Legs(tuple(nodes), tuple(map(tuple, mat)), paths, h)
+
+
+def _tour(mat_in: tuple[tuple[float, ...], ...], h: int, closed: bool, rng: random.Random, exact_limit: int) -> Tour:
+    """The order over the places: a pure function of the costs (and the RNG's state)."""
+    mat = [list(row) for row in mat_in]
+    n = len(mat)
     one_way = any(abs(mat[i][j] - mat[j][i]) > 1e-6 * max(1.0, mat[i][j]) for i in range(n) for j in range(i))
     if one_way and n - 1 <= exact_limit:
-        tour = _directed_tour(mat, h, spec.return_home)
-    else:
-        # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
-        # places entered are not, and beyond the exact limit the smaller of the two directions makes
-        # a lower bound: the tour is optimal only if its real cost meets it, checked below)
-        for i in range(n):
-            for j in range(i + 1, n):
-                mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
-        free_return = None
-        if h:
-            free_return = mat[0][h]
-            mat[0][h] = mat[h][0] = 0.0
-        tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
-        if h:
-            tour = _open_at_home(tour, h, free_return or 0.0, mat)
-    return _Tour(tuple(nodes), tour, h, paths)
+        return _directed_tour(mat, h, closed)
+    # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
+    # places entered are not, and beyond the exact limit the smaller of the two directions makes
+    # a lower bound: the tour is optimal only if its real cost meets it, checked by the caller)
+    for i in range(n):
+        for j in range(i + 1, n):
+            mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
+    free_return = None
+    if h:
+        free_return = mat[0][h]
+        mat[0][h] = mat[h][0] = 0.0
+    tour = solve_tour(mat, closed, rng, exact_limit=exact_limit)
+    return _open_at_home(tour, h, free_return or 0.0, mat) if h else tour
 
 
 def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
-    # the tour is a pure function of the graph (one revision's), the places and the RNG's state:
-    # kept on the graph, so the same patrol at the same revision is not solved again
-    key = ("patrol", spec.start, spec.places, spec.return_home, spec.home_place, exact_limit, hash(rng.getstate()))
-    found = g.tours.get(key, lambda: _patrol_tour(spec, g, rng, exact_limit))
-    if not isinstance(found, _Tour):
-        return EngineResult(PlanStatus.UNSOLVABLE, unreachable=found)
-    nodes, tour, h, paths = found.nodes, found.tour, found.h, found.paths
+    # the legs are kept on this revision's graph by the places; the tour by the legs' costs, on the
+    # graphs derived from this one too, so a patrol is solved again only when its costs change
+    legs = g.legs.get(("patrol", spec.start, spec.places, spec.return_home, spec.home_place), lambda: _legs(spec, g))
+    if not isinstance(legs, _Legs):
+        return EngineResult(PlanStatus.UNSOLVABLE, unreachable=legs)
+    key = (legs.mat, legs.h, spec.return_home, exact_limit, hash(rng.getstate()))
+    tour = g.tours.get(key, lambda: _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
+    nodes, h, paths = legs.nodes, legs.h, legs.paths
     n = len(nodes)
     checks = set(spec.places)
     r = spec.robot

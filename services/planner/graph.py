@@ -26,7 +26,7 @@ from .waits import Waits, behavior_wait
 
 __all__ = ["Edge", "BehaviorGraph"]
 
-PATROL_TOURS = 8  # patrol tours kept per graph (a few regions and place lists per revision)
+PATROL_TOURS = 16  # patrols kept per graph (a few regions and place lists, with and without waits)
 
 
 @dataclass(frozen=True)
@@ -100,11 +100,13 @@ class _Rows:
 
 
 class BehaviorGraph:
-    def __init__(self, adj: dict[str, list[Edge]]) -> None:
+    def __init__(self, adj: dict[str, list[Edge]], tours: Memo[Any] | None = None) -> None:
         self.adj = adj
-        # patrol tours over this graph (`engine._patrol`): the shortest-path matrix of the places,
-        # their paths and the tour depend only on the graph, the places and the seed
-        self.tours: Memo[Any] = Memo(PATROL_TOURS)
+        # patrols over this graph (`engine._patrol`): the places' shortest-path matrix and paths,
+        # by the places (this graph's own), and tours by their matrix, shared with the graphs
+        # derived from this one (a change elsewhere leaves a patrol's matrix, so its tour, as it was)
+        self.legs: Memo[Any] = Memo(PATROL_TOURS)
+        self.tours: Memo[Any] = tours if tours is not None else Memo(PATROL_TOURS)
 
     @staticmethod
     def from_problem(problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> BehaviorGraph:
@@ -126,7 +128,7 @@ class BehaviorGraph:
                 seen |= nxt
                 frontier = nxt
             near |= seen
-        return BehaviorGraph({a: rows.row(a) if a in near else row for a, row in self.adj.items()})
+        return BehaviorGraph({a: rows.row(a) if a in near else row for a, row in self.adj.items()}, self.tours)
 
     def derive(self, problem: PddlProblem, domain: Domain, redo: Iterable[str]) -> BehaviorGraph:
         """`from_problem(problem, domain)` from this graph of an earlier problem of the same robot,
@@ -148,7 +150,7 @@ class BehaviorGraph:
         adj = {}
         for a in problem.objects_of("leafplace"):
             adj[a] = rows.row(a) if a in near or a not in self.adj else self.adj[a]
-        return BehaviorGraph(adj)
+        return BehaviorGraph(adj, self.tours)
 
     def dijkstra(self, source: str, targets: Iterable[str] | None = None
                  ) -> tuple[dict[str, float], dict[str, tuple[str, Edge]]]:

@@ -1,0 +1,209 @@
+"""Patrol on the paper map (5.3.4: smartcookie1 checks every leaf place of outdoor1 from road1 and
+returns): where the time of one plan goes, and the whole request over Zenoh.
+
+    python -m bench.bench_patrol [--quick]
+
+All in this run, on the same request:
+- the tour: its duration and lower bound against the target (no longer than 615 s);
+- in process, a plan right after a map change (a door elsewhere opened or closed: a new revision,
+  so a new behavior graph with no tour kept), median, and its steps: the places' shortest paths
+  (the cost matrix), the tour heuristic, the 1-tree bound, and the core's query, problem and
+  validation timings; then the same plan warm (the tour kept on the revision's graph);
+- over Zenoh on loopback (client -> planner -> knowledge -> reply): warm and right after a map
+  change, p50 and p90, against the target (p50 < 20 ms) and against the bus floor, a round trip
+  to an empty queryable on the same sessions;
+- Kairos on the same request in process (its whole request against ours right after a change,
+  the same scope) and its plan's duration against ours.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import statistics
+import time
+from typing import Any
+
+import zenoh
+
+from bench import progress
+from schemas import ChangeKind, DoorState, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, decode, encode
+from services.common.lifecycle import open_session
+from services.common.matching import wait_queryable
+from services.common.zconfig import ZenohSettings, free_port
+from services.knowledge import vocab as v
+from services.knowledge.adapter import knowledge_setup
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+from services.planner import tsp
+from services.planner.adapter import planner_setup
+from services.planner.core import PlannerCore
+from services.planner.graph import BehaviorGraph
+from services.planner.pddl import load_domain
+from services.planner.tasks import Refusal
+from services.planner.tsp_local import local, neighbours
+from tosmnav.scenarios import SCENARIOS
+
+__all__ = ["run", "TARGET_P50_MS", "TARGET_TOUR_S"]
+
+TARGET_P50_MS = 20.0  # over Zenoh (issue 18)
+TARGET_TOUR_S = 615.0  # the tour before this solver (and Kairos' is 23 % longer)
+
+
+def _pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(q * (len(xs) - 1) + 0.5))]
+
+
+def _doors(kc: KnowledgeCore) -> list[str]:
+    return sorted(v.local(d) for d in kc.facts.instances(v.DOOR) if not kc.facts.has_type(d, v.GATE))
+
+
+def _change(i: int, doors: list[str]) -> MapUpdate:
+    return MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=doors[i % len(doors)],
+                                        state=DoorState.OPEN if i % 2 else DoorState.CLOSED),))
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _steps(core: PlannerCore, req: PlanRequest, repeats: int) -> dict[str, float]:
+    """The patrol's own steps on the request's graph, each timed alone (medians)."""
+    prep = core.prepare(req)
+    assert not isinstance(prep, Refusal)
+    graph = BehaviorGraph.from_problem(prep.problem, load_domain())
+    spec = prep.spec
+    nodes = [spec.start, *(p for p in spec.places if p != spec.start)]
+    matrix, heuristic, bound = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        rows = [graph.dijkstra(a, nodes)[0] for a in nodes]
+        mat = [[row[b] for b in nodes] for row in rows]
+        matrix.append(_ms(t0))
+        t0 = time.perf_counter()
+        cyc = tsp._ils(mat, random.Random(core.seed), 100)
+        heuristic.append(_ms(t0))
+        t0 = time.perf_counter()
+        tsp.one_tree_bound(mat, tsp._cycle_cost(mat, cyc))
+        bound.append(_ms(t0))
+    nn = local(mat, neighbours(mat, tsp.NEIGHBOURS), tsp._nearest(mat, 0, None))
+    return {"places": len(nodes), "matrix_ms": round(statistics.median(matrix), 2),
+            "tour_heuristic_ms": round(statistics.median(heuristic), 2),
+            "lower_bound_ms": round(statistics.median(bound), 2),
+            "nearest_neighbour_local_optimum_s": round(tsp._cycle_cost(mat, nn), 2)}
+
+
+def _in_process(kc: KnowledgeCore, req: PlanRequest, repeats: int) -> dict[str, Any]:
+    core = PlannerCore(ondemand=kc.ondemand)
+    doors = _doors(kc)
+    first = core.plan(req)
+    after: list[float] = []
+    parts: dict[str, list[float]] = {}
+    for i in range(repeats):
+        kc.apply(_change(i, doors))
+        t0 = time.perf_counter()
+        reply = core.plan(req)
+        after.append(_ms(t0))
+        for k, x in (reply.timings_ms or {}).items():
+            parts.setdefault(k, []).append(x)
+    warm = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        core.plan(req)
+        warm.append(_ms(t0))
+    kairos = []
+    kreq = PlanRequest(**{**req.__dict__, "backend": "kairos"})
+    kr = core.plan(kreq)
+    for _ in range(max(1, repeats // 3)):
+        t0 = time.perf_counter()
+        kr = core.plan(kreq)
+        kairos.append(_ms(t0))
+    after_p50 = statistics.median(after)
+    row: dict[str, Any] = {
+        "status": first.status.value, "behaviors": len(first.behaviors),
+        "tour_s": round(first.duration, 2), "lower_bound_s": round(first.lower_bound or 0.0, 2),
+        "gap_to_lower_bound_pct": round(100 * (first.duration / (first.lower_bound or first.duration) - 1), 2),
+        "target_tour_s": TARGET_TOUR_S, "tour_target_met": first.duration <= TARGET_TOUR_S + 1e-9,
+        "after_change_p50_ms": round(after_p50, 2),
+        **{f"after_change_{k}_ms": round(statistics.median(x), 2) for k, x in parts.items()},
+        "warm_p50_ms": round(statistics.median(warm), 2),
+        **_steps(core, req, max(3, repeats // 3)),
+        "kairos_ms": round(statistics.median(kairos), 1), "kairos_status": kr.status.value,
+        "kairos_request_over_tosm_after_change": round(statistics.median(kairos) / after_p50, 2),
+    }
+    if kr.behaviors and first.duration:
+        row["kairos_tour_over_tosm"] = round(kr.duration / first.duration, 3)
+    return row
+
+
+def _bus_plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
+    (r,) = list(session.get(keys.plan, payload=encode(req), encoding=zenoh.Encoding("application/msgpack"),
+                            timeout=30))
+    return decode(r.ok.payload.to_bytes(), PlanReply)
+
+
+def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    doors = _doors(kc)
+    keys = Keys("benchpatrol")
+    floor_key = "benchpatrol/floor"
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
+        handles = knowledge_setup(kc, keys)(svc, "k") + planner_setup(keys)(svc, "p")
+        echo = svc.declare_queryable(floor_key, lambda q: q.reply(floor_key, b""))
+        for key in (keys.plan, keys.update, floor_key):
+            wait_queryable(cli, key)
+        floor = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            list(cli.get(floor_key, timeout=10))
+            floor.append(_ms(t0))
+        _bus_plan(cli, keys, req)
+        warm, after = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            _bus_plan(cli, keys, req)
+            warm.append(_ms(t0))
+        for i in range(repeats):
+            list(cli.get(keys.update, payload=encode(_change(i, doors)), timeout=10))
+            t0 = time.perf_counter()
+            reply = _bus_plan(cli, keys, req)
+            after.append(_ms(t0))
+        echo.undeclare()
+        for h in handles:
+            h.undeclare()
+    floor_p50 = _pct(floor, 0.5)
+    return {"status": reply.status.value, "bus_floor_p50_ms": round(floor_p50, 2),
+            "warm_p50_ms": round(_pct(warm, 0.5), 2), "warm_p90_ms": round(_pct(warm, 0.9), 2),
+            "after_change_p50_ms": round(_pct(after, 0.5), 2), "after_change_p90_ms": round(_pct(after, 0.9), 2),
+            "target_p50_ms": TARGET_P50_MS,
+            "warm_target_met": _pct(warm, 0.5) < TARGET_P50_MS,
+            "after_change_target_met": _pct(after, 0.5) < TARGET_P50_MS,
+            "warm_over_bus_floor": round(_pct(warm, 0.5) / floor_p50, 1),
+            "after_change_over_bus_floor": round(_pct(after, 0.5) / floor_p50, 1)}
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    repeats = 7 if quick else 25
+    req = next(s for s in SCENARIOS if s.name == "patrol").request
+    progress.total(2)
+    progress.step("paper patrol in process")
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    out = {"in_process": _in_process(kc, req, repeats)}
+    progress.step("paper patrol over Zenoh")
+    out["over_zenoh"] = _over_zenoh(req, repeats)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    for name, row in run(args.quick).items():
+        print(f"{name:<12} {json.dumps(row)}")
+
+
+if __name__ == "__main__":
+    main()
