@@ -38,6 +38,13 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
      "the paper's whole task (Figure 9)"),
     ("throughput_over_one_robot", "bench_load", "N client threads of one process, guidance only (refusals counted)",
      "one client thread, same run"),
+    ("kairos_request_over_tosm_after_change", "bench_patrol",
+     "our whole plan call in process right after a map change elsewhere (new revision, the tour kept by its costs)",
+     "the same patrol with Kairos, in process"),
+    ("kairos_tour_over_tosm", "bench_patrol", "our patrol's duration", "Kairos' plan's duration, same request"),
+    ("warm_over_bus_floor / after_change_over_bus_floor", "bench_patrol",
+     "our whole patrol request over Zenoh, warm / right after a map change elsewhere",
+     "a round trip to an empty queryable on the same sessions"),
 )
 
 
