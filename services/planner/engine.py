@@ -133,12 +133,16 @@ def _directed_tour(mat: list[list[float]], h: int, closed: bool) -> Tour:
 @dataclass(frozen=True)
 class _Legs:
     """A patrol's places (the start first, home last when it is another place), their
-    shortest-path costs and each leg's path."""
+    shortest-path costs and each place's shortest-path tree (a leg's path is walked when the tour
+    uses it: a tour uses n of the n^2 legs)."""
 
     nodes: tuple[str, ...]
     mat: tuple[tuple[float, ...], ...]
-    paths: dict[tuple[int, int], list[Edge]]
+    preds: tuple[dict[str, tuple[str, Edge]], ...]
     h: int  # the index of home when it is not the start, else 0
+
+    def path(self, i: int, j: int) -> list[Edge]:
+        return BehaviorGraph.walk(self.preds[i], self.nodes[i], self.nodes[j])
 
 
 def _legs(spec: TaskSpec, g: BehaviorGraph) -> _Legs | tuple[str, str]:
@@ -149,17 +153,16 @@ def _legs(spec: TaskSpec, g: BehaviorGraph) -> _Legs | tuple[str, str]:
         nodes.append(home)  # an open path start -> ... -> home: a tour with a free home-start edge
     n = len(nodes)
     mat = [[0.0] * n for _ in range(n)]
-    paths: dict[tuple[int, int], list[Edge]] = {}
+    preds = []
     for i, a in enumerate(nodes):
         dist, pred = g.dijkstra(a, nodes)
         for j, b in enumerate(nodes):
             if b not in dist:
                 return (a, b)
             mat[i][j] = dist[b]
-            if i != j:
-                paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
+        preds.append(pred)
     h = len(nodes) - 1 if home != spec.start else 0
-    return _Legs(tuple(nodes), tuple(map(tuple, mat)), paths, h)
+    return _Legs(tuple(nodes), tuple(map(tuple, mat)), tuple(preds), h)
 
 
 def _tour(mat_in: tuple[tuple[float, ...], ...], h: int, closed: bool, rng: random.Random, exact_limit: int) -> Tour:
@@ -191,7 +194,7 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
         return EngineResult(PlanStatus.UNSOLVABLE, unreachable=legs)
     key = (legs.mat, legs.h, spec.return_home, exact_limit, hash(rng.getstate()))
     tour = g.tours.get(key, lambda: _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
-    nodes, h, paths = legs.nodes, legs.h, legs.paths
+    nodes, h = legs.nodes, legs.h
     n = len(nodes)
     checks = set(spec.places)
     r = spec.robot
@@ -203,7 +206,7 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
         out.append(("check", r, spec.start))
         cost += check
     for i, j in zip(order, order[1:], strict=False):
-        for e in paths[(i, j)]:
+        for e in legs.path(i, j):
             out.append(e.behavior)
             cost += e.cost
         if nodes[j] in checks and j != 0:
