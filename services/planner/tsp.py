@@ -147,35 +147,46 @@ def _one_tree(d: list[list[float]], pi: list[float]) -> tuple[float, list[int]]:
     return total, deg
 
 
-def one_tree_bound(d: Sequence[Sequence[float]], upper: float, iterations: int = 100) -> float:
-    """Held-Karp lower bound of the tour length (Held and Karp 1971): subgradient ascent on the
-    1-tree with Volgenant-Jonker's smoothed direction (half the last step's), the step halved after
-    five steps without a better bound; stops when it meets `upper` (the tour is then optimal)."""
-    n = len(d)
-    if n <= 3:
-        return upper
-    dl = [list(map(float, r)) for r in d]
-    pi = [0.0] * n
-    best, lam, stale = -float("inf"), 1.0, 0
+def _ascent(d: list[list[float]], upper: float, iterations: int, pi: list[float], lam: float,
+            smooth: bool) -> tuple[float, list[float]]:
+    """Subgradient ascent from penalties `pi`: the best bound and its penalties."""
+    best, best_pi, stale = -float("inf"), pi, 0
     last: list[float] | None = None
     for _ in range(iterations):
-        cost, deg = _one_tree(dl, pi)
+        cost, deg = _one_tree(d, pi)
         bound = cost - 2.0 * sum(pi)
         if bound > best + 1e-9:
-            best, stale = bound, 0
+            best, best_pi, stale = bound, pi, 0
         else:
             stale += 1
             if stale >= 5:
                 lam, stale = lam / 2.0, 0
+        if all(x == 2 for x in deg) or lam < 1e-6 or upper - bound <= 1e-9:
+            break  # the 1-tree is a tour (so the bound is its length), or no step is left
         g = [float(x - 2) for x in deg]
-        if last is not None:
+        if smooth and last is not None:
             g = [0.5 * x + 0.5 * y for x, y in zip(g, last, strict=True)]
         last = g
         norm = sum(x * x for x in g)
-        if norm == 0.0 or lam < 1e-6 or upper - bound <= 1e-9:
+        if norm == 0.0:
             break
         step = lam * (upper - bound) / norm
         pi = [p + step * x for p, x in zip(pi, g, strict=True)]
+    return best, best_pi
+
+
+def one_tree_bound(d: Sequence[Sequence[float]], upper: float, iterations: int = 100) -> float:
+    """Held-Karp lower bound of the tour length (Held and Karp 1971): subgradient ascent on the
+    1-tree with Volgenant-Jonker's smoothed direction (half the last step's), the step halved after
+    five steps without a better bound; when that ends within 0.1 % of `upper`, plain steps from
+    its best penalties try to close the gap (which proves the tour optimal)."""
+    n = len(d)
+    if n <= 3:
+        return upper
+    dl = [list(map(float, r)) for r in d]
+    best, pi = _ascent(dl, upper, iterations, [0.0] * n, 1.0, True)
+    if 1e-9 < upper - best <= 1e-3 * upper:
+        best = max(best, _ascent(dl, upper, iterations, pi, 0.5, False)[0])
     return min(float(best), upper)
 
 
