@@ -8,7 +8,9 @@
 - patrol: a tour over the shortest-path metric closure of the start and the places to check
   (`tsp.solve_tour`: exact up to `exact_limit` places, else heuristic with a 1-tree lower
   bound); `check` at the first arrival at each place. Expected waits (`waits.py`) make legs
-  one-way: the exact tour is then Held-Karp over the directed costs (`_directed_tour`).
+  one-way: the exact tour is then Held-Karp over the directed costs (`_directed_tour`). The
+  places' shortest paths are kept on the graph (one revision's), the tour by its cost matrix on
+  the graphs derived from it, so a re-plan or a map change elsewhere does not solve it again.
 
 Every cost is duration + expected waits when the request has waits (the graph carries them).
 """

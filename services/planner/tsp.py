@@ -4,9 +4,12 @@
 a tour through an extra node joined to node 0 at cost 0 and to every other node at a cost `big`
 larger than any path (so an optimal tour uses the 0-edge and exactly one `big` edge).
 Exact: Held-Karp dynamic programming, vectorised with numpy, up to `exact_limit` nodes besides
-the start. Larger: nearest-neighbour starts, 2-opt and Or-opt, and seeded double-bridge kicks
-(iterated local search; the RNG is injected), with a Held-Karp 1-tree lower bound improved by
-subgradient steps, so the gap is known.
+the start. Larger: nearest-neighbour starts, 2-opt and Or-opt over neighbour lists
+(`tsp_local.py`), and seeded double-bridge kicks (iterated local search; the RNG is injected),
+with a Held-Karp 1-tree lower bound improved by subgradient steps, so the gap is known.
+On the paper's patrol (40 places) this finds the optimum that an exact circuit search confirms;
+established solvers on the same matrix (LKH through elkai, OR-Tools routing, fast-tsp) found the
+same tour or a longer one, none with a bound, so none is a dependency.
 """
 
 from __future__ import annotations

@@ -12,12 +12,13 @@ import random
 import numpy as np
 import pytest
 
-from schemas import ChangeKind, DoorState, MapChange, MapUpdate, PlanReply, PlanRequest, PlanStatus
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate, PlanReply, PlanRequest, PlanStatus, TaskKind
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore, Prepared
 from services.planner.memo import Memo
+from services.planner.synthetic import synthetic_db
 from services.planner.tasks import inside_region
 from services.planner.tsp import held_karp, one_tree_bound, solve_tour, tour_cost
 from services.planner.tsp_local import local, neighbours
@@ -173,3 +174,13 @@ def test_the_memo_keeps_the_most_recent_values() -> None:
     assert got == [1, 2, 1, 3, 2]
     assert calls == ["a", "bb", "ccc", "bb"]  # "bb" was the least recently used when "ccc" came
     assert (memo.hits, memo.misses, len(memo)) == (1, 4, 2)
+
+
+def test_a_patrol_whose_bound_meets_its_tour_is_proven_optimal() -> None:
+    """The 6 x 7 road grid's 39 places: beyond Held-Karp's limit, the 1-tree bound meets the tour."""
+    db = synthetic_db(floors=3, segments=10, grid=(6, 7))
+    core = PlannerCore(ondemand=lambda _robot, _at: db)
+    r = core.plan(PlanRequest(robot=db.robot, task=TaskKind.PATROL, region="outdoor1", start="road0_0",
+                              return_home=True))
+    assert r.status is PlanStatus.SOLVED_OPTIMAL and r.pddl_valid, r.reason
+    assert len(_checked(r)) == 39 and r.lower_bound == pytest.approx(r.duration)
