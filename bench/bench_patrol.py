@@ -8,9 +8,10 @@ All in this run, on the same request:
 - in process, a plan right after a map change (a door elsewhere opened or closed: a new revision,
   so a new behavior graph with no tour kept), median, and its steps: the places' shortest paths
   (the cost matrix), the tour heuristic, the 1-tree bound, and the core's query, problem and
-  validation timings; then the same plan warm (the tour kept on the revision's graph);
-- over Zenoh on loopback (client -> planner -> knowledge -> reply): warm and right after a map
-  change, p50 and p90, against the target (p50 < 20 ms) and against the bus floor, a round trip
+  validation timings; then the same plan warm (the tour kept on the revision's graph); and new
+  patrols (the region's places less one, a different one each: a tour solved from nothing);
+- over Zenoh on loopback (client -> planner -> knowledge -> reply): warm, right after a map
+  change and new patrols, p50 and p90, against the target (p50 < 20 ms) and against the bus floor, a round trip
   to an empty queryable on the same sessions;
 - Kairos on the same request in process (its whole request against ours right after a change,
   the same scope) and its plan's duration against ours.
@@ -69,6 +70,16 @@ def _ms(t0: float) -> float:
     return (time.perf_counter() - t0) * 1e3
 
 
+def _new_patrols(core: PlannerCore, req: PlanRequest, count: int) -> list[PlanRequest]:
+    """Patrols of the region's places less one (a different one each): new cost matrices, so
+    each is a tour solved from nothing (no kept tour fits)."""
+    prep = core.prepare(req)
+    assert not isinstance(prep, Refusal)
+    places = [p for p in prep.spec.places if p != req.start]
+    return [PlanRequest(**{**req.__dict__, "region": None, "places": tuple(places[:k] + places[k + 1:])})
+            for k in range(min(count, len(places)))]
+
+
 def _steps(core: PlannerCore, req: PlanRequest, repeats: int) -> dict[str, float]:
     """The patrol's own steps on the request's graph, each timed alone (medians)."""
     prep = core.prepare(req)
@@ -113,6 +124,11 @@ def _in_process(kc: KnowledgeCore, req: PlanRequest, repeats: int) -> dict[str, 
         t0 = time.perf_counter()
         core.plan(req)
         warm.append(_ms(t0))
+    new = []
+    for other in _new_patrols(core, req, repeats):
+        t0 = time.perf_counter()
+        core.plan(other)
+        new.append(_ms(t0))
     kairos = []
     kreq = PlanRequest(**{**req.__dict__, "backend": "kairos"})
     kr = core.plan(kreq)
@@ -129,6 +145,7 @@ def _in_process(kc: KnowledgeCore, req: PlanRequest, repeats: int) -> dict[str, 
         "after_change_p50_ms": round(after_p50, 2),
         **{f"after_change_{k}_ms": round(statistics.median(x), 2) for k, x in parts.items()},
         "warm_p50_ms": round(statistics.median(warm), 2),
+        "new_tour_p50_ms": round(statistics.median(new), 2),
         **_steps(core, req, max(3, repeats // 3)),
         "kairos_ms": round(statistics.median(kairos), 1), "kairos_status": kr.status.value,
         "kairos_request_over_tosm_after_change": round(statistics.median(kairos) / after_p50, 2),
@@ -171,6 +188,11 @@ def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
             t0 = time.perf_counter()
             reply = _bus_plan(cli, keys, req)
             after.append(_ms(t0))
+        new = []
+        for other in _new_patrols(PlannerCore(ondemand=kc.ondemand), req, repeats):
+            t0 = time.perf_counter()
+            _bus_plan(cli, keys, other)
+            new.append(_ms(t0))
         echo.undeclare()
         for h in handles:
             h.undeclare()
@@ -178,9 +200,11 @@ def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
     return {"status": reply.status.value, "bus_floor_p50_ms": round(floor_p50, 2),
             "warm_p50_ms": round(_pct(warm, 0.5), 2), "warm_p90_ms": round(_pct(warm, 0.9), 2),
             "after_change_p50_ms": round(_pct(after, 0.5), 2), "after_change_p90_ms": round(_pct(after, 0.9), 2),
+            "new_tour_p50_ms": round(_pct(new, 0.5), 2),
             "target_p50_ms": TARGET_P50_MS,
             "warm_target_met": _pct(warm, 0.5) < TARGET_P50_MS,
             "after_change_target_met": _pct(after, 0.5) < TARGET_P50_MS,
+            "new_tour_target_met": _pct(new, 0.5) < TARGET_P50_MS,
             "warm_over_bus_floor": round(_pct(warm, 0.5) / floor_p50, 1),
             "after_change_over_bus_floor": round(_pct(after, 0.5) / floor_p50, 1)}
 
