@@ -30,7 +30,9 @@ from .pddl import Domain, PddlProblem
 from .tasks import TaskSpec
 from .tsp import Tour, held_karp, solve_tour
 
-__all__ = ["EngineResult", "solve"]
+__all__ = ["EngineResult", "solve", "KEEP_PLACES"]
+
+KEEP_PLACES = 200  # patrols of up to this many places keep their legs and tour (`_patrol`)
 
 
 @dataclass(frozen=True)
@@ -191,11 +193,15 @@ def _tour(mat_in: tuple[tuple[float, ...], ...], h: int, closed: bool, rng: rand
 def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
     # the legs are kept on this revision's graph by the places; the tour by the legs' costs, on the
     # graphs derived from this one too, so a patrol is solved again only when its costs change
-    legs = g.legs.get(("patrol", spec.start, spec.places, spec.return_home, spec.home_place), lambda: _legs(spec, g))
+    # (up to KEEP_PLACES places: a larger patrol's trees and matrix would hold too much memory)
+    keep = len(spec.places) <= KEEP_PLACES
+    legs = (g.legs.get(("patrol", spec.start, spec.places, spec.return_home, spec.home_place), lambda: _legs(spec, g))
+            if keep else _legs(spec, g))
     if not isinstance(legs, _Legs):
         return EngineResult(PlanStatus.UNSOLVABLE, unreachable=legs)
     key = (legs.mat, legs.h, spec.return_home, exact_limit, hash(rng.getstate()))
-    tour = g.tours.get(key, lambda: _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
+    tour = (g.tours.get(key, lambda: _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
+            if keep else _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
     nodes, h = legs.nodes, legs.h
     n = len(nodes)
     checks = set(spec.places)

@@ -16,6 +16,7 @@ from schemas import ChangeKind, DoorState, MapChange, MapUpdate, PlanReply, Plan
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
+from services.planner import engine
 from services.planner.core import PlannerCore, Prepared
 from services.planner.memo import Memo
 from services.planner.synthetic import synthetic_db
@@ -184,3 +185,20 @@ def test_a_patrol_whose_bound_meets_its_tour_is_proven_optimal() -> None:
                               return_home=True))
     assert r.status is PlanStatus.SOLVED_OPTIMAL and r.pddl_valid, r.reason
     assert len(_checked(r)) == 39 and r.lower_bound == pytest.approx(r.duration)
+
+
+def test_a_patrol_above_the_keep_limit_is_solved_the_same_and_keeps_nothing(
+        kc: KnowledgeCore, monkeypatch: pytest.MonkeyPatch) -> None:
+    first = PlannerCore(ondemand=kc.ondemand)
+    kept = first.plan(PATROL)
+    held = first.prepare(PATROL)
+    assert isinstance(held, Prepared) and held.cached is not None and held.cached.graph is not None
+    assert (len(held.cached.graph.legs), len(held.cached.graph.tours)) == (1, 1)
+    _same(first.plan(PATROL), kept)
+    assert held.cached.graph.tours.hits == 1
+    monkeypatch.setattr(engine, "KEEP_PLACES", 10)
+    core = PlannerCore(ondemand=kc.ondemand)
+    _same(core.plan(PATROL), kept)
+    prep = core.prepare(PATROL)
+    assert isinstance(prep, Prepared) and prep.cached is not None and prep.cached.graph is not None
+    assert len(prep.cached.graph.legs) == 0 and len(prep.cached.graph.tours) == 0
