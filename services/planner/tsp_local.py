@@ -83,15 +83,18 @@ class _Search:
             if length > n - 3:
                 break
             for first in ((i,) if length == 1 else (i, i - length + 1)):
-                inside = [t[(first + k) % n] for k in range(length)]
+                if length == 1:
+                    inside: tuple[int, ...] = (a,)
+                else:
+                    inside = tuple(t[(first + k) % n] for k in range(length))
                 s0, s1 = inside[0], inside[-1]
-                p, q = t[(first - 1) % n], t[(first + length) % n]
-                gain = d[p][s0] + d[s1][q] - d[p][q]
+                p, q = t[first - 1], t[(first + length) % n]
+                dp = d[p]
+                gain = dp[s0] + d[s1][q] - dp[q]
                 if gain <= best:
                     continue
                 d0, d1 = d[s0], d[s1]
-                for end in (s0, s1) if length > 1 else (s0,):
-                    dend = d[end]
+                for end, dend in ((s0, d0), (s1, d1)) if length > 1 else ((s0, d0),):
                     for u in nbr[end]:
                         if dend[u] >= gain:
                             break
