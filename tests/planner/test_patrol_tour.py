@@ -28,8 +28,9 @@ from tosmnav.scenarios import SCENARIOS
 PATROL = next(s for s in SCENARIOS if s.name == "patrol").request
 CHECK_S = 2.0  # the domain's fixed `check`
 # The tour of 5.3.4 over its 40 places: 534.973083 s of driving, the optimum (a CP-SAT circuit
-# model on the same matrix at 0.01 s resolution proves nothing shorter than 534.94 s exists) plus
-# a check per place. The previous solver's bound was 606.993071 s.
+# model of the same matrix in units of 0.0001 s proves 534.973 optimal, so nothing is shorter by
+# more than its 0.002 s of rounding) plus a check per place. The previous solver's bound was
+# 606.993071 s.
 PAPER_TOUR_S = 534.973083 + 40 * CHECK_S
 PREVIOUS_BOUND_S = 606.993071
 
