@@ -8,7 +8,9 @@
 - patrol: a tour over the shortest-path metric closure of the start and the places to check
   (`tsp.solve_tour`: exact up to `exact_limit` places, else heuristic with a 1-tree lower
   bound); `check` at the first arrival at each place. Expected waits (`waits.py`) make legs
-  one-way: the exact tour is then Held-Karp over the directed costs (`_directed_tour`).
+  one-way: the exact tour is then Held-Karp over the directed costs (`_directed_tour`). The
+  places' shortest paths are kept on the graph (one revision's), the tour by its cost matrix on
+  the graphs derived from it, so a re-plan or a map change elsewhere does not solve it again.
 
 Every cost is duration + expected waits when the request has waits (the graph carries them).
 """
@@ -28,7 +30,9 @@ from .pddl import Domain, PddlProblem
 from .tasks import TaskSpec
 from .tsp import Tour, held_karp, solve_tour
 
-__all__ = ["EngineResult", "solve"]
+__all__ = ["EngineResult", "solve", "KEEP_PLACES"]
+
+KEEP_PLACES = 200  # patrols of up to this many places keep their legs and tour (`_patrol`)
 
 
 @dataclass(frozen=True)
@@ -130,41 +134,77 @@ def _directed_tour(mat: list[list[float]], h: int, closed: bool) -> Tour:
     return Tour(order, round(cost, 9), round(cost, 9), True)
 
 
-def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
+@dataclass(frozen=True)
+class _Legs:
+    """A patrol's places (the start first, home last when it is another place), their
+    shortest-path costs and each place's shortest-path tree (a leg's path is walked when the tour
+    uses it: a tour uses n of the n^2 legs)."""
+
+    nodes: tuple[str, ...]
+    mat: tuple[tuple[float, ...], ...]
+    preds: tuple[dict[str, tuple[str, Edge]], ...]
+    h: int  # the index of home when it is not the start, else 0
+
+    def path(self, i: int, j: int) -> list[Edge]:
+        return BehaviorGraph.walk(self.preds[i], self.nodes[i], self.nodes[j])
+
+
+def _legs(spec: TaskSpec, g: BehaviorGraph) -> _Legs | tuple[str, str]:
+    """The places' shortest paths, or the leg that has no route."""
     home = spec.home_place if spec.return_home else spec.start
     nodes = [spec.start] + [p for p in spec.places if p not in (spec.start, home)]
     if home != spec.start:
         nodes.append(home)  # an open path start -> ... -> home: a tour with a free home-start edge
-    checks = set(spec.places)
     n = len(nodes)
     mat = [[0.0] * n for _ in range(n)]
-    paths: dict[tuple[int, int], list[Edge]] = {}
+    preds = []
     for i, a in enumerate(nodes):
         dist, pred = g.dijkstra(a, nodes)
         for j, b in enumerate(nodes):
             if b not in dist:
-                return EngineResult(PlanStatus.UNSOLVABLE, unreachable=(a, b))
+                return (a, b)
             mat[i][j] = dist[b]
-            if i != j:
-                paths[(i, j)] = BehaviorGraph.walk(pred, a, b)
+        preds.append(pred)
     h = len(nodes) - 1 if home != spec.start else 0
+    return _Legs(tuple(nodes), tuple(map(tuple, mat)), tuple(preds), h)
+
+
+def _tour(mat_in: tuple[tuple[float, ...], ...], h: int, closed: bool, rng: random.Random, exact_limit: int) -> Tour:
+    """The order over the places: a pure function of the costs (and the RNG's state)."""
+    mat = [list(row) for row in mat_in]
+    n = len(mat)
     one_way = any(abs(mat[i][j] - mat[j][i]) > 1e-6 * max(1.0, mat[i][j]) for i in range(n) for j in range(i))
     if one_way and n - 1 <= exact_limit:
-        tour = _directed_tour(mat, h, spec.return_home)
-    else:
-        # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
-        # places entered are not, and beyond the exact limit the smaller of the two directions makes
-        # a lower bound: the tour is optimal only if its real cost meets it, checked below)
-        for i in range(n):
-            for j in range(i + 1, n):
-                mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
-        free_return = None
-        if h:
-            free_return = mat[0][h]
-            mat[0][h] = mat[h][0] = 0.0
-        tour = solve_tour(mat, spec.return_home, rng, exact_limit=exact_limit)
-        if h:
-            tour = _open_at_home(tour, h, free_return or 0.0, mat)
+        return _directed_tour(mat, h, closed)
+    # symmetrise exact ties of floating sums (durations are symmetric by construction; waits at
+    # places entered are not, and beyond the exact limit the smaller of the two directions makes
+    # a lower bound: the tour is optimal only if its real cost meets it, checked by the caller)
+    for i in range(n):
+        for j in range(i + 1, n):
+            mat[i][j] = mat[j][i] = min(mat[i][j], mat[j][i])
+    free_return = None
+    if h:
+        free_return = mat[0][h]
+        mat[0][h] = mat[h][0] = 0.0
+    tour = solve_tour(mat, closed, rng, exact_limit=exact_limit)
+    return _open_at_home(tour, h, free_return or 0.0, mat) if h else tour
+
+
+def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random, exact_limit: int) -> EngineResult:
+    # the legs are kept on this revision's graph by the places; the tour by the legs' costs, on the
+    # graphs derived from this one too, so a patrol is solved again only when its costs change
+    # (up to KEEP_PLACES places: a larger patrol's trees and matrix would hold too much memory)
+    keep = len(spec.places) <= KEEP_PLACES
+    legs = (g.legs.get(("patrol", spec.start, spec.places, spec.return_home, spec.home_place), lambda: _legs(spec, g))
+            if keep else _legs(spec, g))
+    if not isinstance(legs, _Legs):
+        return EngineResult(PlanStatus.UNSOLVABLE, unreachable=legs)
+    key = (legs.mat, legs.h, spec.return_home, exact_limit, hash(rng.getstate()))
+    tour = (g.tours.get(key, lambda: _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
+            if keep else _tour(legs.mat, legs.h, spec.return_home, rng, exact_limit))
+    nodes, h = legs.nodes, legs.h
+    n = len(nodes)
+    checks = set(spec.places)
     r = spec.robot
     check = _fixed(domain, "check")
     out: list[tuple[str, ...]] = []
@@ -174,7 +214,7 @@ def _patrol(spec: TaskSpec, g: BehaviorGraph, domain: Domain, rng: random.Random
         out.append(("check", r, spec.start))
         cost += check
     for i, j in zip(order, order[1:], strict=False):
-        for e in paths[(i, j)]:
+        for e in legs.path(i, j):
             out.append(e.behavior)
             cost += e.cost
         if nodes[j] in checks and j != 0:
