@@ -14,6 +14,7 @@ kept and patched from deltas; map updates; the robots the map knows; what a name
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 from typing import Any, TypeVar
@@ -40,8 +41,9 @@ from schemas import (
 from schemas.ondemand import patch
 
 from .bus import msgpack_encoding
+from .replica_reads import ReplicaReads
 
-__all__ = ["request", "request_plan", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "NoReply",
+__all__ = ["request", "request_plan", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "Read", "NoReply",
            "SPARQL_QUERY"]
 
 M = TypeVar("M", bound=Message)
@@ -116,6 +118,14 @@ def service_infos(session: Any, keys: Keys, service: str = "*", instance: str = 
     return out
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Read:
+    """An on-demand database and the key that answered it."""
+
+    db: OnDemandDatabase
+    key: str
+
+
 class KnowledgeClient:
     """The knowledge service as seen by the services that ask it, read-your-writes: every
     `ondemand` call asks for the change since the revision held (`OnDemandRequest.since`), so the
@@ -125,38 +135,66 @@ class KnowledgeClient:
     MapChanged events are not trusted for freshness: they are not ordered with acks, and whoever
     may publish could forge a revision."""
 
-    def __init__(self, session: Any, keys: Keys, timeout: float = 5.0) -> None:
+    def __init__(self, session: Any, keys: Keys, timeout: float = 5.0, *,
+                 replicas: ReplicaReads | None = None) -> None:
+        """With `replicas`, on-demand reads go to the robot's read replica (the primary when none is
+        live), each with `min_revision` at least the newest revision this client holds or had
+        acknowledged, so a replica never answers from before what this client saw or wrote; for
+        another client's writes pass their ack's revision as `min_revision`."""
         self.session = session
         self.keys = keys
         self.timeout = timeout
+        self.replicas = replicas
         self._cache: dict[tuple[str, float | None], OnDemandDatabase] = {}
         self._lock = threading.Lock()
+        self._floor = 0  # the newest revision this client got in an ack or a database
 
     def __call__(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
         return self.ondemand(robot, assigned_at)
 
     def ondemand(self, robot: str, assigned_at: float | None = None,
                  min_revision: int | None = None) -> OnDemandDatabase:
+        return self.read(robot, assigned_at, min_revision).db
+
+    def read(self, robot: str, assigned_at: float | None = None, min_revision: int | None = None) -> Read:
+        """A robot's database and the key that answered it (a replica's or the primary's)."""
         with self._lock:
             held = self._cache.get((robot, assigned_at))
         try:
-            db = self._fetch(robot, assigned_at, held, min_revision)
+            got = self._fetch(robot, assigned_at, held, min_revision)
         except TosmError as exc:
             if held is None or exc.code is not ErrorCode.BAD_REQUEST:
                 raise
-            db = self._fetch(robot, assigned_at, None, min_revision)  # the delta did not fit: ask for all
+            got = self._fetch(robot, assigned_at, None, min_revision)  # the delta did not fit: ask for all
         with self._lock:
-            self._cache[(robot, assigned_at)] = db
+            self._cache[(robot, assigned_at)] = got.db
+            self._floor = max(self._floor, got.db.revision)
             if len(self._cache) > 4096:
                 self._cache.pop(next(iter(self._cache)))
-        return db
+        return got
 
     def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None,
-               min_revision: int | None) -> OnDemandDatabase:
-        req = OnDemandRequest(robot=robot, assigned_at=assigned_at, min_revision=min_revision,
-                              since=held.revision if held is not None else None)
-        payload, _enc = request_bytes(self.session, self.keys.ondemand(robot), encode(req),
-                                      msgpack_encoding(OnDemandRequest.TYPE), self.timeout)
+               min_revision: int | None) -> Read:
+        since = held.revision if held is not None else None
+        replica = self.replicas.choose(robot) if self.replicas is not None else None
+        if replica is not None and self.replicas is not None:
+            with self._lock:
+                floor = max(self._floor, since or 0, min_revision or 0)
+            req = OnDemandRequest(robot=robot, assigned_at=assigned_at, since=since,
+                                  min_revision=floor if floor > 0 else None)
+            key = self.replicas.ondemand_key(replica, robot)
+            try:
+                return Read(db=self._ask(key, req, robot, held), key=key)
+            except NoReply as exc:  # gone: an unanswered key goes to the primary, a timeout is raised
+                if exc.code is not ErrorCode.UNAVAILABLE:
+                    self.replicas.timed_out(replica)  # its token may outlive it by a lease
+                    raise
+        req = OnDemandRequest(robot=robot, assigned_at=assigned_at, min_revision=min_revision, since=since)
+        return Read(db=self._ask(self.keys.ondemand(robot), req, robot, held), key=self.keys.ondemand(robot))
+
+    def _ask(self, key: str, req: OnDemandRequest, robot: str, held: OnDemandDatabase | None) -> OnDemandDatabase:
+        payload, _enc = request_bytes(self.session, key, encode(req), msgpack_encoding(OnDemandRequest.TYPE),
+                                      self.timeout)
         msg = decode_any(payload)
         if isinstance(msg, OnDemandDelta) and held is not None:
             if msg.revision == held.revision:
@@ -189,7 +227,10 @@ class KnowledgeClient:
 
     def update(self, update: MapUpdate) -> UpdateAck:
         """Apply a batch of changes (the next `ondemand` call is at the ack's revision or later)."""
-        return request(self.session, self.keys.update, update, UpdateAck, self.timeout)
+        ack = request(self.session, self.keys.update, update, UpdateAck, self.timeout)
+        with self._lock:
+            self._floor = max(self._floor, ack.revision)
+        return ack
 
     def robots(self) -> tuple[str, ...]:
         """The local names of the robots the map knows, sorted."""

@@ -33,8 +33,9 @@ from schemas import (
     encode,
 )
 from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
-from services.common.client import service_infos
+from services.common.client import KnowledgeClient, service_infos
 from services.common.lifecycle import open_session
+from services.common.replica_reads import ReplicaReads
 from services.common.zconfig import ZenohSettings, free_endpoint
 from services.knowledge import vocab as v
 from tests.system.procs import spawn, stop, wait_alive
@@ -152,6 +153,30 @@ def test_a_read_at_the_acked_revision_sees_the_update(site: Site) -> None:
         req = OnDemandRequest(robot="kirobot1", min_revision=rev)
         db = decode(_ok(s, site.rk("ondemand/kirobot1") + "?wait=0", encode(req))[0], OnDemandDatabase)
         assert db.revision >= rev
+
+
+def test_the_client_reads_from_replicas_at_its_own_writes(site: Site) -> None:
+    """`KnowledgeClient(replicas=...)`: each robot's reads go to a live replica, never older than
+    what the client wrote or held; with the replica passed over, the primary answers."""
+    s = site.s
+    reads = ReplicaReads(s, KEYS)
+    try:
+        assert reads.wait(1, 30) and reads.live() == (site.replica,)
+        client = KnowledgeClient(s, KEYS, timeout=30, replicas=reads)
+        for i in range(3):
+            ack = client.update(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"viaclient{i}",
+                                                             object_class="Box", place="road1", x=0.4 + 0.1 * i,
+                                                             y=0.0),), source="test"))
+            got = client.read("kirobot1")
+            assert got.key == site.rk("ondemand/kirobot1") and got.db.revision >= ack.revision
+        held = got.db.revision
+        assert client.read("kirobot1").db.revision >= held  # the delta since the held one: never older
+        reads.timed_out(site.replica)
+        assert reads.choose("kirobot1") is None
+        got = client.read("kirobot1")
+        assert got.key == KEYS.ondemand("kirobot1") and got.db.revision >= held
+    finally:
+        reads.undeclare()
 
 
 def test_a_sparql_update_is_caught_up_and_the_status_says_so(site: Site) -> None:
