@@ -6,6 +6,9 @@ object per line (the test in the root namespace never touches namespace addresse
     python -m tests.netns.agent plans   --connect EP --robot R --goal G --count N
     python -m tests.netns.agent task    --connect EP --robot R --goal G [--task delivery --stuff S]
     python -m tests.netns.agent ready   --connect EP --service S [--count N]
+    python -m tests.netns.agent reads   --connect EP --duration S --count K   # reads over K replicas, with writes
+    python -m tests.netns.agent replica --connect EP --instance I              # one replica's status and a read
+    python -m tests.netns.agent owners  --connect EP --count K                 # who serves each robot's plans
 """
 
 from __future__ import annotations
@@ -149,9 +152,122 @@ def ready(s: Any, a: argparse.Namespace) -> None:
     sub.undeclare()
 
 
+class CountingSession:
+    """The real session, asked with consolidation off: every reply of every query is kept and
+    counted (a read answered twice would show here, where the first-reply client hides it)."""
+
+    def __init__(self, session: Any) -> None:
+        self.session = session
+        self.counts: list[tuple[str, int]] = []
+
+    def get(self, key: str, **kw: Any) -> Any:
+        got = list(self.session.get(key, consolidation=zenoh.ConsolidationMode.NONE, **kw))
+        self.counts.append((key, sum(1 for r in got if r.ok is not None)))
+        return iter(got)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.session, name)
+
+
+ROBOTS = ("kirobot1", "nrlab02_1", "nrlab04_1", "smartcookie1")
+
+
+def reads(s: Any, a: argparse.Namespace) -> None:
+    """On-demand reads through `KnowledgeClient(replicas=...)`, cycling over the robots, with a map
+    update through the same client every `--write-every` reads: each read says which key answered,
+    its revision, the newest ack before it and how many replies each of its queries got."""
+    from schemas import ErrorCode
+    from services.common.client import KnowledgeClient
+    from services.common.replica_reads import ReplicaReads
+
+    counting = CountingSession(s)
+    replicas = ReplicaReads(s, KEYS)
+    client = KnowledgeClient(counting, KEYS, timeout=a.read_timeout, replicas=replicas)
+    say(replicas=replicas.wait(a.count, a.timeout), live=list(replicas.live()))
+    acked = 0
+    end = time.monotonic() + a.duration
+    i = 0
+    while time.monotonic() < end:
+        if a.write_every and i % a.write_every == 0:
+            try:
+                ack = client.update(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"rdbox{i}",
+                                                                 object_class="Box", place="road1", x=0.0, y=0.0),),
+                                              source="netns-reads"))
+                acked = ack.revision
+                say(acked=ack.revision)
+            except TosmError as exc:
+                say(unacked=i, why=exc.code.value)
+        robot = ROBOTS[i % len(ROBOTS)]
+        tried = replicas.choose(robot) or "primary"
+        before = len(counting.counts)
+        t0 = time.perf_counter()
+        try:
+            got = client.read(robot)
+            inst = got.key.split("/")[-3] if "/replica/" in got.key else "primary"
+            say(i=i, ok=True, robot=robot, instance=inst, revision=got.db.revision, floor=acked,
+                replies=[n for _k, n in counting.counts[before:]], ms=round((time.perf_counter() - t0) * 1e3, 1),
+                t=time.monotonic())
+        except TosmError as exc:
+            say(i=i, ok=False, robot=robot, tried=tried, why=exc.code.value, detail=exc.message[:160],
+                replies=[n for _k, n in counting.counts[before:]], t=time.monotonic(),
+                timeout=exc.code is ErrorCode.TIMEOUT)
+        i += 1
+        time.sleep(a.period)  # a steady stream, not a synchronisation
+    replicas.undeclare()
+    say(done=True, reads=i)
+
+
+def replica(s: Any, a: argparse.Namespace) -> None:
+    """One read of a replica at the primary's revision, then the replica's own status."""
+    from schemas import OnDemandDatabase, OnDemandRequest
+    from schemas.replica import ReplicaStatus, replica_key
+    from services.common.client import service_infos
+
+    primary = max(i.revision for i in service_infos(s, KEYS, "knowledge", timeout=5.0))
+    req = OnDemandRequest(robot=a.robot, min_revision=primary)
+    kind2, val2 = _get(s, replica_key(KEYS.namespace, a.instance, f"ondemand/{a.robot}"), encode(req),
+                       msgpack_encoding(OnDemandRequest.TYPE), 10.0)
+    db = decode(val2[0], OnDemandDatabase) if kind2 == "ok" else None
+    kind, val = _get(s, replica_key(KEYS.namespace, a.instance, "status"), b"", "application/msgpack", 10.0)
+    status = decode(val[0], ReplicaStatus) if kind == "ok" else None
+    say(primary=primary, status=None if status is None else {"revision": status.revision, "catch_ups": status.catch_ups,
+        "applied": status.applied, "forwarded": status.forwarded},
+        read=None if db is None else db.revision, read_error=None if kind2 == "ok" else str(val2)[:200])
+
+
+def owners(s: Any, a: argparse.Namespace) -> None:
+    """The live planner replicas and, for each robot, the zid of the replica that answers its
+    `plan/<robot>` (its owner) and whether the shared `plan` got one answer."""
+    seen: set[str] = set()
+    cond = threading.Condition()
+
+    def on_token(sample: Any) -> None:
+        with cond:
+            (seen.add if sample.kind == zenoh.SampleKind.PUT else seen.discard)(str(sample.key_expr).rsplit("/", 1)[-1])
+            cond.notify_all()
+
+    sub = s.liveliness().declare_subscriber(KEYS.planner_replica("*"), on_token, history=True)
+    with cond:
+        cond.wait_for(lambda: len(seen) >= a.count, a.timeout)
+    out: dict[str, Any] = {}
+    for robot in ROBOTS:
+        req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal="road17" if robot == "smartcookie1" else a.goal)
+        got = list(s.get(KEYS.plan_robot(robot), payload=encode(req), consolidation=zenoh.ConsolidationMode.NONE,
+                         encoding=zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE)), timeout=30.0))
+        shared = list(s.get(KEYS.plan, payload=encode(req), consolidation=zenoh.ConsolidationMode.NONE,
+                            encoding=zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE)), timeout=30.0))
+        ok = [r for r in got if r.ok is not None]
+        out[robot] = {"replies": len(got), "shared_replies": len(shared),
+                      "shared_ok": sum(1 for r in shared if r.ok is not None),
+                      "replier": str(ok[0].replier_id).split("zid: ")[-1].split(",")[0] if ok and ok[0].replier_id else "",
+                      "status": decode(ok[0].ok.payload.to_bytes(), PlanReply).status.value if ok else ""}
+    sub.undeclare()
+    say(replicas=sorted(seen), robots=out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("command", choices=("updates", "boxes", "plans", "task", "ready"))
+    ap.add_argument("command", choices=("updates", "boxes", "plans", "task", "ready", "reads", "replica", "owners"))
     ap.add_argument("--connect", required=True)
     ap.add_argument("--count", type=int, default=1)
     ap.add_argument("--period", type=float, default=0.02)
@@ -161,6 +277,10 @@ def main() -> int:
     ap.add_argument("--stuff", default=None, help="delivery: what is picked up where the robot is")
     ap.add_argument("--service", default="knowledge")
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--duration", type=float, default=60.0, help="reads: seconds to read for")
+    ap.add_argument("--read-timeout", type=float, default=4.0, help="reads: seconds one read may take")
+    ap.add_argument("--write-every", type=int, default=10, help="reads: a map update every N reads (0: none)")
+    ap.add_argument("--instance", default="", help="replica: the replica's instance")
     a = ap.parse_args()
     settings = ZenohSettings(mode="client", connect=(a.connect,), lease_ms=2000,  # wait for the router
                              overrides=(("connect/exit_on_failure", "false"), ("connect/timeout_ms", "-1")))
