@@ -19,10 +19,11 @@ from schemas import ErrorCode, TosmError
 
 __all__ = ["CertError", "SiteCerts", "make_certs", "IDENTITIES", "ROUTER_NAME"]
 
-#: Who may connect: services, robots' gateways, perception, the fleet dispatcher, administrators,
-#: fleet operators (submit and cancel tasks) and read-only clients.
-IDENTITIES: tuple[str, ...] = ("knowledge", "planner", "perception", "gateway", "dispatcher", "admin", "operator",
-                               "reader")
+#: Who may connect: services (a knowledge read replica is its own identity: it reads, never writes),
+#: robots' gateways, perception, the fleet dispatcher, administrators, fleet operators (submit and
+#: cancel tasks) and read-only clients.
+IDENTITIES: tuple[str, ...] = ("knowledge", "knowledge-replica", "planner", "perception", "gateway", "dispatcher",
+                               "admin", "operator", "reader")
 ROUTER_NAME = "router"
 
 

@@ -12,6 +12,10 @@ Who may do what (enforced by the router, default deny):
   `<ns>/fleet/cancel`, `<ns>/fleet/allocate`);
 * the dispatcher serves `<ns>/fleet/**`, asks the planner, the knowledge service and the gateways'
   task keys, and follows the gateways' events, states and liveliness;
+* a knowledge read replica (`knowledge-replica`) serves `<ns>/knowledge/replica/<instance>/...`, asks the
+  primary's `sparql`, `ondemand/<robot>` and `info` (its snapshot and forwards) and follows
+  `<ns>/knowledge/events`; it may not write the map, announce a revision or serve the primary's keys;
+  every authenticated client may read a replica as it reads the primary's `sparql`;
 * the services get exactly the keys they serve, publish and subscribe; planner replicas declare
   `<ns>/planner/plan/<robot>` for the robots they own, forward the shared key there and follow each
   other's tokens on `<ns>/planner/replica/**`;
@@ -44,8 +48,11 @@ class Auth(enum.StrEnum):
 
 WRITERS: tuple[str, ...] = ("perception", "gateway", "admin")
 #: `planner/plan/*` is the same plan asked of the robot's planner replica (routing by robot)
-READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "planner/plan", "planner/plan/*", "fleet/tasks")
-READ_TOPICS: tuple[str, ...] = ("fleet/events/**",)
+#: `knowledge/replica/*/...` are the same reads asked of a knowledge read replica (the map is readable
+#: by SPARQL anyway, so a replica's on-demand databases tell a reader nothing new)
+READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "knowledge/replica/*/sparql", "knowledge/replica/*/ondemand/*",
+                              "knowledge/replica/*/status", "planner/plan", "planner/plan/*", "fleet/tasks")
+READ_TOPICS: tuple[str, ...] = ("fleet/events/**", "knowledge/replica/*/events")
 #: what an operator may ask besides reading: the fleet's writes
 OPERATE_KEYS: tuple[str, ...] = ("fleet/submit", "fleet/cancel", "fleet/allocate")
 
@@ -121,6 +128,16 @@ def _service_rules(ns: str) -> dict[str, list[dict[str, Any]]]:
     return {
         "knowledge": _grants("knowledge", ns, serve=["knowledge/**", "info/knowledge/**"],
                              publish=["knowledge/events", tap], alive="knowledge"),
+        # a read replica serves reads on its own keys and follows the primary (snapshot, deltas, the
+        # forward of a read it has not caught up with); it may neither write the map (`knowledge/update`,
+        # `knowledge/sparql-update`), nor announce a revision (`knowledge/events`), nor serve the primary's keys
+        "knowledge-replica": _grants("knowledge_replica", ns,
+                                     serve=["knowledge/replica/*/sparql", "knowledge/replica/*/ondemand/*",
+                                            "knowledge/replica/*/update", "knowledge/replica/*/sparql-update",
+                                            "knowledge/replica/*/status", "info/knowledge-replica/**"],
+                                     ask=["knowledge/sparql", "knowledge/ondemand/*", "info/knowledge/**"],
+                                     publish=["knowledge/replica/*/events", tap], subscribe=["knowledge/events"],
+                                     alive="knowledge-replica"),
         "planner": [*_grants("planner", ns, serve=["planner/plan", "planner/plan/*", "info/planner/**"],
                              ask=["knowledge/ondemand/**", "planner/plan/*"], publish=["planner/intent/**", tap],
                              subscribe=["knowledge/events"], alive="planner"),
