@@ -3,7 +3,9 @@
 A replica declares its own keys, `<ns>/knowledge/replica/<instance>/...`, never the primary's
 shared ones: Zenoh gives a query to one complete queryable, so a replica on the shared keys would
 take reads (and read-your-writes promises) from the primary at random. Clients that want to
-spread reads pick a replica by its key; everything else keeps asking the primary.
+spread reads ask a replica by its key (`KnowledgeClient(replicas=...)` picks one per robot and
+sends the `min_revision` that keeps its reads no older than its own writes); everything else
+keeps asking the primary.
 """
 
 from __future__ import annotations
@@ -40,12 +42,17 @@ def replica_key_rows(ns: str) -> tuple[KeyInfo, ...]:
     base = f"{ns}/knowledge/replica/<instance>"
     d = "knowledge --replica"
     return (
+        KeyInfo(key=f"{ns}/alive/{REPLICA_SERVICE}/<instance>", kind=KeyKind.LIVELINESS,
+                payload="(token, declared once the replica's snapshot is loaded) clients send each robot's reads to "
+                        "the live replica that rendezvous hashing of the robot gives (services.common.replica_reads)",
+                encoding="-", declared_by=d),
         KeyInfo(key=f"{base}/sparql", kind=KeyKind.QUERYABLE,
                 payload="SPARQL 1.1 query (UTF-8 text); selector min_revision=N waits briefly, then forwards",
                 encoding="as knowledge/sparql, with `;revision=N` (the replica's) or `;forwarded` in the reply "
                          "encoding", declared_by=d),
         KeyInfo(key=f"{base}/ondemand/<robot>", kind=KeyKind.QUERYABLE,
-                payload="as knowledge/ondemand/<robot> (min_revision waits briefly, then forwards)",
+                payload="as knowledge/ondemand/<robot>; never older than min_revision (waits briefly, then "
+                        "forwards to the primary)",
                 encoding=mp, declared_by=d),
         KeyInfo(key=f"{base}/update", kind=KeyKind.QUERYABLE,
                 payload="refused (forbidden): the error names the primary's key", encoding=mp, declared_by=d),

@@ -42,6 +42,21 @@ def test_two_machine_layout_gives_each_host_its_commands() -> None:
     assert "--connect" not in router.argv()
 
 
+def test_three_host_layout_puts_a_planner_and_a_read_replica_on_each_worker() -> None:
+    lay = load_layout(DEPLOY / "layouts" / "three-hosts.toml")
+    assert lay.hosts == ("server", "worker1", "worker2")
+    assert [p.name for p in lay.for_host("server")] == ["router", "knowledge"]
+    assert "--store" in lay.get("knowledge").argv() and "--replica" not in lay.get("knowledge").argv()
+    for i, host in ((1, "worker1"), (2, "worker2")):
+        assert [p.name for p in lay.for_host(host)] == [f"planner-{i}", f"knowledge-replica-{i}"]
+        rep = lay.get(f"knowledge-replica-{i}")
+        assert rep.identity == "knowledge-replica" and rep.config == "/etc/tosmnav/zenoh/knowledge-replica.json5"
+        assert rep.argv()[0] == "knowledge" and rep.argv()[-1] == "--replica" and "--store" not in rep.argv()
+    # the replica's identity has its shipped configs (the router's ACL knows it)
+    for auth in ("mtls", "usrpwd"):
+        assert (DEPLOY / "zenoh" / "secure" / auth / "knowledge-replica.json5").exists()
+
+
 @pytest.mark.parametrize("data, fragment", [
     ({"process": []}, "at least one"),
     ({"process": [{"service": "planner", "host": "a"}]}, "needs connect"),
