@@ -189,6 +189,11 @@ class KnowledgeClient:
                 if exc.code is not ErrorCode.UNAVAILABLE:
                     self.replicas.timed_out(replica)  # its token may outlive it by a lease
                     raise
+            except TosmError as exc:  # the primary itself is behind the floor: it went back (no store)
+                if exc.code is not ErrorCode.STALE or (min_revision or 0) >= floor:
+                    raise
+                with self._lock:
+                    self._floor = 0  # the primary's map is the truth; ask it as a plain client would
         req = OnDemandRequest(robot=robot, assigned_at=assigned_at, min_revision=min_revision, since=since)
         return Read(db=self._ask(self.keys.ondemand(robot), req, robot, held), key=self.keys.ondemand(robot))
 

@@ -306,6 +306,9 @@ def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
                     cond.notify_all()
 
             sub = s.declare_subscriber(replica_key(ns, info.instance, "events"), on_status)
+            reads = ReplicaReads(s, keys)
+            client = KnowledgeClient(s, keys, timeout=30, replicas=reads)
+            assert reads.wait(1, 30) and client.read("kirobot1").db.revision == 3
             code, out = stop(procs[1])
             assert code == 0, out[-2000:]
             procs[1] = spawn("knowledge", "--site", "paper", *zen)  # a new map at revision 0
@@ -316,6 +319,11 @@ def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
             assert caught[0].revision == 0 and "older than the replica's 3" in caught[0].last_catch_up
             q = f"ASK {{ GRAPH ?g {{ <{T}gone0> ?p ?o }} }}".encode()
             assert b"false" in _ok(s, replica_key(ns, info.instance, "sparql"), q)[0]
+            # the client's floor (3) is past the primary's map: it takes the primary's word, then reads on
+            assert client.read("kirobot1").db.revision == 0
+            got = client.read("kirobot1")
+            assert got.db.revision == 0 and got.key == replica_key(ns, info.instance, "ondemand/kirobot1")
+            reads.undeclare()
     finally:
         for p in reversed(procs):
             code, out = stop(p)
