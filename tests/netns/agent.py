@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import threading
 import time
@@ -187,7 +188,7 @@ def reads(s: Any, a: argparse.Namespace) -> None:
     acked = 0
     end = time.monotonic() + a.duration
     i = 0
-    while time.monotonic() < end:
+    while time.monotonic() < end and not (a.until_file and os.path.exists(a.until_file)):
         if a.write_every and i % a.write_every == 0:
             try:
                 ack = client.update(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"rdbox{i}",
@@ -278,6 +279,7 @@ def main() -> int:
     ap.add_argument("--service", default="knowledge")
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--duration", type=float, default=60.0, help="reads: seconds to read for")
+    ap.add_argument("--until-file", default="", help="reads: stop when this file exists (or after --duration)")
     ap.add_argument("--read-timeout", type=float, default=4.0, help="reads: seconds one read may take")
     ap.add_argument("--write-every", type=int, default=10, help="reads: a map update every N reads (0: none)")
     ap.add_argument("--instance", default="", help="replica: the replica's instance")

@@ -149,11 +149,12 @@ def test_1_delivery_across_hosts_and_planners_share_the_robots(site: Site) -> No
     assert behaviors[0] == "get_stuff" and behaviors[-1] == "give_stuff", behaviors
 
 
-def test_2_knowledge_replica_kill_9_reads_go_on(site: Site) -> None:
+def test_2_knowledge_replica_kill_9_reads_go_on(site: Site, tmp_path: Path) -> None:
     replicas = {n: p for n, p in site.procs.items() if n.startswith("knowledge-replica-")}
     by_instance = {_instance(p): n for n, p in replicas.items()}
-    reads = site.agent("reads", "reads", "--count", "2", "--duration", "150", "--period", "0.02",
-                       "--write-every", "8", "--read-timeout", "4")
+    enough = tmp_path / "enough"  # the reads go on until the test has seen the restarted replica serve
+    reads = site.agent("reads", "reads", "--count", "2", "--duration", "400", "--period", "0.02",
+                       "--write-every", "8", "--read-timeout", "4", "--until-file", str(enough))
     assert reads.expect(lambda e: "replicas" in e, 60)["replicas"]
     # the victim: the replica the first replica-served read came from
     first = reads.expect(lambda e: e.get("ok") is True and e.get("instance") != "primary", 60)
@@ -168,10 +169,12 @@ def test_2_knowledge_replica_kill_9_reads_go_on(site: Site) -> None:
     moved = reads.expect(lambda e: e.get("ok") is True and e.get("robot") in victim_robots
                          and e.get("t", 0) > killed_at and e.get("instance") in (survivor, "primary"), 60)
     assert moved["t"] - killed_at < LEASE_S + 4 + 4, moved  # the lease, one read's timeout, a loaded machine
+    for _ in range(30):  # the survivors carry the reads for a while before the victim comes back
+        reads.expect(lambda e: e.get("ok") is True, 30)
     spec = site.layout.get(victim)
     again = site.start(spec, f"{victim}-restarted")
-    site.ready("knowledge-replica", 2, timeout=180)
-    new = _instance(again)
+    new = str(again.expect(lambda e: e.get("msg") == "ready", 180)["instance"])  # its token is declared
+    assert new and new not in by_instance, new
     # the restarted replica serves again: its robots' reads go to it, at the primary's revision
     owned = _owned(new, {new: victim, survivor: "other"})
     if owned:
@@ -180,10 +183,12 @@ def test_2_knowledge_replica_kill_9_reads_go_on(site: Site) -> None:
     status = site.agent("replica-status", "replica", "--instance", new).expect(lambda e: "primary" in e, 60)
     assert status["read"] is not None and status["read"] >= status["primary"], status
     assert status["status"] is not None and status["status"]["revision"] >= status["primary"] > first["floor"], status
-    rest = reads.collect(240)
-    every = [e for e in rest if "i" in e] + [first, moved]
-    failed = [e for e in rest if "i" in e and not e["ok"]]
-    assert any(e.get("done") for e in rest)
+    enough.touch()
+    reads.collect(60)
+    rest = [json.loads(line) for line in reads.lines if line.startswith("{")]  # every line, also those expected
+    every = [e for e in rest if "i" in e]
+    failed = [e for e in every if not e["ok"]]
+    assert any(e.get("done") for e in rest) and len(every) > 100, len(every)
     # no read answered twice; no read older than the client's last ack before it
     assert all(n <= 1 for e in every for n in e["replies"]), [e for e in every if any(n > 1 for n in e["replies"])]
     assert all(e["revision"] >= e["floor"] for e in every if e["ok"]), [e for e in every if e["ok"]
@@ -191,8 +196,8 @@ def test_2_knowledge_replica_kill_9_reads_go_on(site: Site) -> None:
     # at most the read in flight at the kill is lost (a dead replica is passed over after it)
     assert len(failed) <= 1 and all(e["tried"] == first["instance"] and e["timeout"] for e in failed), failed
     assert not [e for e in rest if "unacked" in e], "writes go to the primary, which never went down"
-    served_after = {e["instance"] for e in rest if e.get("ok") and e["t"] > killed_at + LEASE_S + 4}
-    assert first["instance"] not in served_after and survivor in served_after, served_after
+    served_after = [e["instance"] for e in every if e["ok"] and e["t"] > killed_at + 0.5]  # a dead one answers nothing
+    assert first["instance"] not in served_after and served_after.count(survivor) >= 15, served_after
 
 
 def _owned(instance: str, live: dict[str, str]) -> set[str]:
