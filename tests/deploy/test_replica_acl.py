@@ -1,7 +1,7 @@
 """Knowledge read replicas under the secure site's ACL: a replica with its own identity
 (`knowledge-replica`) loads the primary's map, follows its deltas and serves a reader, but the
 router drops what that identity must never do: write the map (typed or SPARQL Update), announce a
-revision on `knowledge/events`, or answer on the primary's keys."""
+revision on `knowledge/events`, or answer on the primary's keys. A reader's client reads through it."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ import pytest
 
 from schemas import ChangeKind, DoorState, MapChange, MapChanged, MapUpdate, UpdateAck, decode, encode
 from schemas.replica import REPLICA_SERVICE, replica_key
-from services.common.client import service_infos
+from services.common.client import KnowledgeClient, service_infos
+from services.common.replica_reads import ReplicaReads
 from tests.deploy.secure_site import KEYS, SecureSite
 from tests.system.procs import spawn, stop, wait_alive
 from tosmnav.deploy.certs import SiteCerts
@@ -101,6 +102,15 @@ def test_a_replica_identity_serves_reads_and_cannot_write(tmp_path: Path, site_c
             assert _door(reader, KEYS.sparql)[0] == ["open"]
             rows, _enc = _door(reader, f"{rk}?min_revision={after}")
             assert rows == ["open"]
+            # a reader's client routes its on-demand reads to the replica (tokens and keys it may use)
+            reads = ReplicaReads(reader, KEYS)
+            try:
+                assert reads.wait(1, 30)
+                got = KnowledgeClient(reader, KEYS, timeout=30, replicas=reads).read("kirobot1", min_revision=after)
+                assert got.key == replica_key(KEYS.namespace, info.instance, "ondemand/kirobot1")
+                assert got.db.revision >= after
+            finally:
+                reads.undeclare()
         finally:
             code, out = stop(replica)
             assert code == 0, out[-2000:]
