@@ -33,8 +33,9 @@ from schemas import (
     encode,
 )
 from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
-from services.common.client import service_infos
+from services.common.client import KnowledgeClient, service_infos
 from services.common.lifecycle import open_session
+from services.common.replica_reads import ReplicaReads
 from services.common.zconfig import ZenohSettings, free_endpoint
 from services.knowledge import vocab as v
 from tests.system.procs import spawn, stop, wait_alive
@@ -152,6 +153,30 @@ def test_a_read_at_the_acked_revision_sees_the_update(site: Site) -> None:
         req = OnDemandRequest(robot="kirobot1", min_revision=rev)
         db = decode(_ok(s, site.rk("ondemand/kirobot1") + "?wait=0", encode(req))[0], OnDemandDatabase)
         assert db.revision >= rev
+
+
+def test_the_client_reads_from_replicas_at_its_own_writes(site: Site) -> None:
+    """`KnowledgeClient(replicas=...)`: each robot's reads go to a live replica, never older than
+    what the client wrote or held; with the replica passed over, the primary answers."""
+    s = site.s
+    reads = ReplicaReads(s, KEYS)
+    try:
+        assert reads.wait(1, 30) and reads.live() == (site.replica,)
+        client = KnowledgeClient(s, KEYS, timeout=30, replicas=reads)
+        for i in range(3):
+            ack = client.update(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"viaclient{i}",
+                                                             object_class="Box", place="road1", x=0.4 + 0.1 * i,
+                                                             y=0.0),), source="test"))
+            got = client.read("kirobot1")
+            assert got.key == site.rk("ondemand/kirobot1") and got.db.revision >= ack.revision
+        held = got.db.revision
+        assert client.read("kirobot1").db.revision >= held  # the delta since the held one: never older
+        reads.timed_out(site.replica)
+        assert reads.choose("kirobot1") is None
+        got = client.read("kirobot1")
+        assert got.key == KEYS.ondemand("kirobot1") and got.db.revision >= held
+    finally:
+        reads.undeclare()
 
 
 def test_a_sparql_update_is_caught_up_and_the_status_says_so(site: Site) -> None:
@@ -281,6 +306,9 @@ def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
                     cond.notify_all()
 
             sub = s.declare_subscriber(replica_key(ns, info.instance, "events"), on_status)
+            reads = ReplicaReads(s, keys)
+            client = KnowledgeClient(s, keys, timeout=30, replicas=reads)
+            assert reads.wait(1, 30) and client.read("kirobot1").db.revision == 3
             code, out = stop(procs[1])
             assert code == 0, out[-2000:]
             procs[1] = spawn("knowledge", "--site", "paper", *zen)  # a new map at revision 0
@@ -291,6 +319,11 @@ def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
             assert caught[0].revision == 0 and "older than the replica's 3" in caught[0].last_catch_up
             q = f"ASK {{ GRAPH ?g {{ <{T}gone0> ?p ?o }} }}".encode()
             assert b"false" in _ok(s, replica_key(ns, info.instance, "sparql"), q)[0]
+            # the client's floor (3) is past the primary's map: it takes the primary's word, then reads on
+            assert client.read("kirobot1").db.revision == 0
+            got = client.read("kirobot1")
+            assert got.db.revision == 0 and got.key == replica_key(ns, info.instance, "ondemand/kirobot1")
+            reads.undeclare()
     finally:
         for p in reversed(procs):
             code, out = stop(p)
