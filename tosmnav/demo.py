@@ -25,7 +25,7 @@ from typing import Any
 
 from schemas import Keys, PlanReply, TosmError, decode
 from schemas.robot import TaskEvent, TaskOutcome, TaskReply, TaskResult
-from services.common.client import request, service_infos
+from services.common.client import request, request_plan, service_infos
 from services.common.lifecycle import open_session, wait_for_stop
 from services.common.recorder import McapRecorder
 from services.common.zconfig import ZenohSettings, free_port
@@ -179,7 +179,7 @@ def _site(site: str, out: Path, port: int) -> tuple[list[list[str]], list[list[s
                 service_infos(session, keys, timeout=5.0)
                 for sc in scenarios:
                     t0 = time.perf_counter()
-                    reply = request(session, keys.plan, sc.request, PlanReply, 30.0)
+                    reply = request_plan(session, keys, sc.request, 30.0)
                     plan_rows.append(format_row(sc, reply, (time.perf_counter() - t0) * 1e3))
                     if sc.expected is not None:
                         _print_plan(sc.title + " (planned over Zenoh)", reply)

@@ -4,7 +4,8 @@ state, the page's event streams and the Foxglove server, and the HTTP server's l
 Declares (all under the namespace): `info/console/<instance>`, subscribers on `robot/*/state`, `robot/*/events`,
 `planner/intent/*`, `fleet/events/*`, `knowledge/events` and a liveliness subscriber on
 `alive/knowledge/*` (a new knowledge service may hold another map). It asks `knowledge/sparql`,
-`knowledge/sparql-update`, `knowledge/ondemand/<robot>`, `planner/plan` and `fleet/*`.
+`knowledge/sparql-update`, `knowledge/ondemand/<robot>`, `planner/plan/<robot>` (or `planner/plan`
+when no replica owns the robot) and `fleet/*`.
 Nothing is polled: the site model is re-read (as deltas) only when the map changed since it was
 last read and someone asks for it.
 """
@@ -38,7 +39,7 @@ from schemas.fleet import (
     fleet_key,
 )
 from services.common.bus import serve_info
-from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes
+from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes, request_plan
 from services.common.logs import get_logger, kv
 
 from .core import Access, Role
@@ -131,7 +132,7 @@ class ZenohConsoleBus:
         return request(self.session, fleet_key(self.keys.namespace, "cancel"), req, FleetCancelReply, self.timeout)
 
     def plan(self, req: PlanRequest) -> PlanReply:
-        return request(self.session, self.keys.plan, req, PlanReply, self.timeout)
+        return request_plan(self.session, self.keys, req, self.timeout)
 
 
 def _read_map(bus: ZenohConsoleBus) -> None:
