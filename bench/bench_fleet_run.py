@@ -31,6 +31,8 @@ def _row(r: FleetRun) -> dict[str, Any]:
             "refused": r.refused, "succeeded": r.succeeded, "failed": len(r.failed), "unfinished": r.unfinished,
             "failures": r.failed[:5], "makespan_s": r.makespan, "bound_s": round(r.bound, 1),
             "tasks_per_sim_hour": r.per_hour, "bound_tasks_per_sim_hour": r.bound_per_hour,
+            "capable_bound_s": r.capable_bound, "capable_bound_tasks_per_sim_hour": r.capable_bound_per_hour,
+            "time_shares": r.shares, "critical_robot": r.critical, "critical_shares": r.critical_shares,
             "mean_wait_s": r.mean_waits(), "waits": sum(len(v) for v in r.waits.values()),
             "unexplained_waits": r.unexplained_waits, "timeouts": r.timeouts, "refusals": r.refusals, "violations": r.violations,
             "killed": r.killed, "moved": r.moved, "busy_share": r.busy_share, "sim_kept_up": r.kept_up, "wall_s": r.wall_s}
@@ -56,7 +58,10 @@ def report(res: dict[str, Any]) -> str:
             f"{r['site']}, {r['robots']} robots, {r['tasks']} tasks, {mode}{kill}: {r['succeeded']} succeeded, "
             f"{r['failed']} failed, {r['unfinished']} unfinished, {r['refused']} refused; "
             f"{r['tasks_per_sim_hour']} tasks per simulated hour (bound {r['bound_tasks_per_sim_hour']}: "
-            f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
+            f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it; bound "
+            f"{r['capable_bound_tasks_per_sim_hour']} within the robots able to do each task: "
+            f"x{round(r['tasks_per_sim_hour'] / max(r['capable_bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
+            f"robot time {r['time_shares']}, of {r['critical_robot']} (the longest busy) {r['critical_shares']}; "
             f"{r['waits']} reservations, mean wait (s) of the busiest {dict(busiest)}; unexplained waits "
             f"{r['unexplained_waits']}; {r['timeouts']} timed out; refusals {r['refusals']}; two robots at once {r['violations']}; robots busy "
             f"{r['busy_share']} of the time; simulation kept up x{r['sim_kept_up']} with the dispatcher's clock; "

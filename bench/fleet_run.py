@@ -61,6 +61,7 @@ from services.robot_gateway.sim.robot import SimConfig, SimRobot
 from services.robot_gateway.sim.world import Exclusive, SiteMap, World
 
 from .bench_fleet import fleet_site
+from .fleet_time import STATES, Mark, breakdown, capable_bound
 
 __all__ = ["run_fleet", "FleetRun", "SINGLE_ROBOT"]
 
@@ -112,6 +113,10 @@ class FleetRun:
     unfinished: int = 0  # feasible tasks without a final event by the timeout (a deadlock would show here)
     makespan: float = 0.0  # dispatcher seconds from the first submit to the last finish
     bound: float = 0.0  # the makespan without waiting: max(longest plan, sum of the plans run / robots)
+    capable_bound: float = 0.0  # the same within each group of robots able to do the tasks (`fleet_time`)
+    shares: dict[str, float] = field(default_factory=dict)  # fleet_time.STATES -> share of robot time
+    critical: str = ""  # the robot executing the longest (the one the makespan waits for)
+    critical_shares: dict[str, float] = field(default_factory=dict)
     waits: dict[str, list[float]] = field(default_factory=dict)  # shared place -> each wait (s)
     unexplained_waits: int = 0
     timeouts: int = 0  # reservations that waited past their timeout (the robot re-planned)
@@ -132,6 +137,10 @@ class FleetRun:
     @property
     def bound_per_hour(self) -> float:
         return round(self.succeeded / (self.bound / 3600.0), 2) if self.bound > 0 else 0.0
+
+    @property
+    def capable_bound_per_hour(self) -> float:
+        return round(self.succeeded / (self.capable_bound / 3600.0), 2) if self.capable_bound > 0 else 0.0
 
     def mean_waits(self) -> dict[str, float]:
         return {k: round(statistics.mean(v), 1) for k, v in sorted(self.waits.items())}
@@ -165,6 +174,8 @@ class _Follow:
         self.refusals: list[TaskEvent] = []
         self.executing: dict[str, str] = {}  # robot -> a task it executes
         self.planned: dict[str, float] = {}  # gateway task id -> the planned duration of its first plan
+        self.marks: list[Mark] = []  # what each robot does when, on the dispatcher's clock
+        self.where: dict[str, str] = {}  # task -> the robot whose queue it is in
 
     def on_fleet(self, sample: Any) -> None:
         e = decode(bytes(sample.payload.to_bytes()), FleetEvent)
@@ -174,12 +185,27 @@ class _Follow:
                 self.final[e.task_id] = e
             if e.state is FleetTaskState.EXECUTING:
                 self.executing[e.robot] = e.task_id
+            self._mark(e)
             self.cond.notify_all()
+
+    def _mark(self, e: FleetEvent) -> None:
+        was = self.where.pop(e.task_id, "")
+        if was and (was != e.robot or e.state is not FleetTaskState.ASSIGNED):
+            self.marks.append(Mark(e.at, was, "dequeued", e.task_id))
+        if e.state is FleetTaskState.ASSIGNED and e.robot:
+            self.where[e.task_id] = e.robot
+            self.marks.append(Mark(e.at, e.robot, "queued", e.task_id))
+        elif e.state is FleetTaskState.EXECUTING:
+            self.marks.append(Mark(e.at, e.robot, "start", e.task_id))
+        elif e.final and e.robot and e.state is not FleetTaskState.QUEUED:
+            self.marks.append(Mark(e.at, e.robot, "end", e.task_id))
 
     def on_reservation(self, sample: Any) -> None:
         e = decode(bytes(sample.payload.to_bytes()), ReservationEvent)
         with self.cond:
             self.reservations.append(e)
+            if e.ticket and not e.released:
+                self.marks.append(Mark(e.at, e.robot, "wait" if e.status is ReserveStatus.WAITING else "go"))
 
     def on_robot(self, sample: Any) -> None:
         e = decode(bytes(sample.payload.to_bytes()), TaskEvent)
@@ -268,6 +294,9 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
                 if t0 is None:
                     t0 = rep.estimate_start or 0.0
             feasible = {r.task_id for r in replies if r.status is not SubmitStatus.REFUSED}
+            capable = {r.task_id: frozenset(c.robot for c in r.candidates
+                                            if c.feasible or (not c.planned and c.obstacle is None))
+                       for r in replies}  # robots not planned but without an obstacle may do it
             out.refused = len(replies) - len(feasible)
             if kill and token_b is not None:
                 follow.wait(lambda: kill in follow.executing, timeout)
@@ -292,8 +321,20 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
             out.failed.append((tid, end.robot, end.reason))
     planned = list(follow.planned.values())  # each finished task's plan, from where its robot was, no waits
     out.bound = round(max(max(planned, default=0.0), sum(planned) / max(1, len(names))), 1)
+    alive = [r for r in names if r != kill]
+    out.capable_bound = round(capable_bound(follow.planned, {t: c - {kill} for t, c in capable.items()},
+                                            len(alive)), 1)
     ends = [e.at for e in follow.final.values()]
     out.makespan = round(max(ends, default=0.0) - (t0 or 0.0), 1)
+    spent = breakdown(follow.marks, t0 or 0.0, (t0 or 0.0) + out.makespan)
+    total = {s: sum(v[s] for r, v in spent.items() if r in alive) for s in STATES}
+    whole = out.makespan * max(1, len(alive))
+    out.shares = {s: round(total[s] / whole, 3) for s in STATES} if out.makespan > 0 else {}
+    if spent and out.makespan > 0:
+        out.critical = max((r for r in spent if r in alive), key=lambda r: (spent[r]["executing"] + spent[r]["waiting"], r),
+                           default="")
+        if out.critical:
+            out.critical_shares = {s: round(spent[out.critical][s] / out.makespan, 3) for s in STATES}
 
     out.moved = sum(1 for e in follow.fleet if kill and e.previous_robot == kill)
     began: dict[str, float] = {}

@@ -42,6 +42,7 @@ from services.domain.replan import RegionNodes
 from .config import GatewayConfig
 from .driver import load_fleet
 from .handlers import GatewayHandlers, world_key
+from .pacing import Pacer
 from .reservation_client import ReservationClient
 from .sim.robot import SimConfig
 from .sim.scenario import SimScenario, load_scenario
@@ -105,7 +106,7 @@ def gateway_setup(keys: Keys, cfg: GatewayConfig, service: str = "gateway",
         scenario = load_scenario(cfg.scenario) if cfg.scenario is not None else SimScenario()
         speed = cfg.speedup
         sim = SimConfig(tick=cfg.tick, elevator_loss=scenario.elevator_loss,
-                        pace=(lambda dt: time.sleep(dt / speed)) if speed > 0 else None)
+                        pace=Pacer(speed) if speed > 0 else None)
         dbs = _load(cfg, source, stop or threading.Event())
         # drivers of real robots talk over the bus; the simulator is told how strict its shared places are
         # (unpaced, speed-up 0, the robots' threads do not run in simulated order, so the simulator cannot
