@@ -19,8 +19,10 @@ Every step is a `TaskEvent`; `cancel()` stops the task between or inside actions
 Shared places (elevator cars, narrow doorways, single-robot places) are reserved stretch by
 stretch through the injected `reservations` (`reserve.py`): the robot waits for them where it
 stands, in free space, and gives them back after leaving them. A wait past its timeout makes the
-robot re-plan without the busy places (another elevator, say), or, when there is no other way,
-ask again from where it is. Without `reservations` the robot moves as if alone.
+robot re-plan from where it waited with the expected wait of the busy places (`PlanRequest.waits`,
+the reservation service's last estimate), so the planner chooses between waiting longer and a
+detour (another elevator, say); with no estimate the busy places are avoided, and when there is
+no way around them the robot asks for them again. Without `reservations` the robot moves as if alone.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import itertools
+import math
 import threading
 from collections.abc import Callable, Sequence
 
@@ -141,6 +144,8 @@ class _Busy:
     at: str
     resources: tuple[str, ...]
     reason: str
+    expected_wait: float = 0.0  # the service's estimate of the wait still ahead (0: none)
+    busy: tuple[str, ...] = ()  # the resources held by others, that wait is for (empty: all of them)
 
 
 @dataclasses.dataclass
@@ -242,7 +247,7 @@ class _Run:
                 if self.round == self.ex.max_replans:
                     break
                 req = self.around(req, outcome)
-                busy |= set(outcome.resources) - set(self.request.blocked)
+                busy |= set(outcome.resources) & set(req.blocked) - set(self.request.blocked)
                 continue
             failed_at, failure = outcome
             if self.round == self.ex.max_replans:
@@ -261,20 +266,29 @@ class _Run:
                            + ", ".join(f"{r} {s}" for r, s in self.failures))
 
     def around(self, req: PlanRequest, busy: _Busy) -> PlanRequest:
-        """After a reservation timeout: the request from here, without the busy places."""
+        """After a reservation timeout: the request from here, with the busy places' expected wait
+        (the planner weighs waiting against a detour), or without them when there is no estimate."""
         db = self.ex.ondemand(self.robot)
         base = apply_failure(db, req, busy.at, Failure(kind=FailureKind.BLOCKED, subject=busy.resources[0]), self.done,
                              region_nodes=self.ex.region_nodes)
         same = dataclasses.replace(base, blocked=req.blocked, blocked_why=req.blocked_why, cut=req.cut)
+        self.failures.append(("reservation_timeout", ", ".join(busy.resources)))
+        names = ", ".join(busy.resources)
+        if busy.expected_wait > 0:
+            wait = float(math.ceil(busy.expected_wait))
+            waits = dict(req.waits)
+            waits.update({r: max(wait, waits.get(r, 0.0)) for r in (busy.busy or busy.resources)})
+            self.event(TaskEventKind.REPLANNING, subject=busy.at, status=EventStatus.TIMED_OUT,
+                       reason=f"waited too long for {names} ({busy.reason}); re-planning from {busy.at} with "
+                              f"about {wait:.0f} s more to wait there: waiting or a detour, whichever is sooner")
+            return dataclasses.replace(same, waits=tuple(sorted(waits.items())))
         why = dict(req.blocked_why)
         why.update({r: f"{r} is busy: {busy.reason}" for r in busy.resources})
-        avoid = dataclasses.replace(same, blocked=tuple(sorted({*req.blocked, *busy.resources})),
-                                    blocked_why=tuple(sorted(why.items())))
-        self.failures.append(("reservation_timeout", ", ".join(busy.resources)))
         self.event(TaskEventKind.REPLANNING, subject=busy.at, status=EventStatus.TIMED_OUT,
-                   reason=f"waited too long for {', '.join(busy.resources)} ({busy.reason}); re-planning from "
-                          f"{busy.at} without them")
-        return avoid
+                   reason=f"waited too long for {names} ({busy.reason}); re-planning from {busy.at} without them "
+                          "(no estimate of the wait)")
+        return dataclasses.replace(same, blocked=tuple(sorted({*req.blocked, *busy.resources})),
+                                   blocked_why=tuple(sorted(why.items())))
 
     def behaviors(self, plan: Sequence[BehaviorPlan]) -> None | tuple[str, Failure] | TaskResult | _Busy:
         """Run the behaviors; None when all succeeded, (start place, failure), a reservation that timed
@@ -287,7 +301,8 @@ class _Run:
             if grant is not None and grant.status is ReserveStatus.WITHDRAWN:
                 return self.result(TaskOutcome.CANCELLED, f"cancelled while waiting: {grant.reason}")
             if grant is not None and grant.status is ReserveStatus.TIMED_OUT:
-                return _Busy(at=here, resources=grant.resources, reason=grant.reason)
+                return _Busy(at=here, resources=grant.resources, reason=grant.reason,
+                             expected_wait=grant.expected_wait, busy=grant.busy)
             tb = self.now()
             self.event(TaskEventKind.BEHAVIOR_STARTED, behavior_index=i, behavior=bp.behavior)
             seen: list[MapChange] = []

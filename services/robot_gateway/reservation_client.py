@@ -99,8 +99,10 @@ class ReservationClient:
         if rep is None:
             return Grant(status=None, resources=names, reason="no reservation service answers "
                                                               f"{fleet_key(self.keys.namespace, 'reserve')}")
-        said = ""
+        said, ahead = "", 0.0  # the last explanation, and the last estimate of the wait still ahead
+        busy: tuple[str, ...] = ()  # the resources others held then
         while rep.status is ReserveStatus.WAITING:
+            ahead, busy = rep.expected_wait, tuple(sorted({h.resource for h in rep.holders}))
             if rep.reason != said:
                 said = rep.reason
                 on_wait(WaitNote(resources=rep.resources, reason=rep.reason, ahead=rep.ahead,
@@ -113,7 +115,7 @@ class ReservationClient:
                 self.release(robot, names)
                 return Grant(status=ReserveStatus.WITHDRAWN, resources=rep.resources, reason="the task was cancelled")
             if ev is not None and ev.status is not ReserveStatus.WAITING:
-                return self._ended(ev, rep)
+                return self._ended(ev, rep, ahead, busy)
             again = self._ask(ReserveRequest(robot=robot, resources=names, expected=expected, timeout=timeout,
                                              task_id=task_id, ticket=rep.ticket))
             if again is None:  # the service went away while the robot waited: it goes on alone
@@ -122,16 +124,21 @@ class ReservationClient:
         if rep.status is ReserveStatus.GRANTED:
             waited = (rep.granted_at or rep.asked_at) - rep.asked_at
             return Grant(status=rep.status, resources=rep.resources, waited=round(waited, 3), reason=rep.reason)
-        return Grant(status=rep.status, resources=rep.resources or names, reason=rep.reason)
+        out = rep.status is ReserveStatus.TIMED_OUT
+        return Grant(status=rep.status, resources=rep.resources or names, reason=rep.reason,
+                     expected_wait=ahead if out else 0.0, busy=busy if out else ())
 
     def _over(self, key: tuple[str, int], cancelled: threading.Event) -> bool:
         e = self._events.get(key)
         return cancelled.is_set() or (e is not None and e.status is not ReserveStatus.WAITING)
 
-    def _ended(self, ev: ReservationEvent, rep: ReserveReply) -> Grant:
+    def _ended(self, ev: ReservationEvent, rep: ReserveReply, ahead: float, busy: tuple[str, ...]) -> Grant:
         with self._cond:
             self._events.pop((ev.robot, ev.ticket), None)
-        return Grant(status=ev.status, resources=ev.resources or rep.resources, waited=ev.waited, reason=ev.reason)
+        out = ev.status is ReserveStatus.TIMED_OUT
+        return Grant(status=ev.status, resources=ev.resources or rep.resources, waited=ev.waited, reason=ev.reason,
+                     expected_wait=ahead if out else 0.0,
+                     busy=(tuple(sorted({h.resource for h in ev.holders})) or busy) if out else ())
 
     def release(self, robot: str, resources: Sequence[str] = ()) -> None:
         try:

@@ -34,6 +34,8 @@ class Grant:
     resources: tuple[str, ...] = ()
     waited: float = 0.0  # seconds on the service's clock between the ask and the grant
     reason: str = ""
+    expected_wait: float = 0.0  # TIMED_OUT: the service's last estimate of the wait still ahead (0: none)
+    busy: tuple[str, ...] = ()  # TIMED_OUT: the resources held by others, that wait is for (): all of them)
 
 
 @dataclass(frozen=True)

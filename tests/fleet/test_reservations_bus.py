@@ -88,3 +88,35 @@ def test_without_a_reservation_service_the_client_says_so_and_grants_nothing(end
             assert g.status is None and "no reservation service" in g.reason and not notes
         finally:
             client.undeclare()
+
+
+def test_a_timed_out_ask_brings_the_expected_wait_and_what_is_held(endpoint: str, keys: Keys) -> None:
+    """What the executive re-plans with (PlanRequest.waits): the service's last estimate of the wait
+    still ahead, and which of the chain's places another robot held."""
+    ns = keys.namespace
+    with open_session(ZenohSettings(mode="peer", listen=(endpoint,))) as ks, \
+            open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as ds, \
+            open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as cs:
+        wait_linked(ds, ks)
+        wait_linked(cs, ks)
+        handles: list[Any] = []
+        client = None
+        try:
+            handles += knowledge_setup(KnowledgeCore(paper_turtle(), site_name="paper"), keys)(ks, "k1")
+            handles += dispatcher_setup(keys, DispatcherConfig(speedup=10.0))(ds, "d1")
+            wait_queryable(cs, fleet_key(ns, "reserve"))
+            client = ReservationClient(cs, keys, timeout=5.0, poll=0.1)
+            a = request(cs, fleet_key(ns, "reserve"), ReserveRequest(robot="a", resources=("elevator2",),
+                                                                     expected=3600.0), ReserveReply, 10.0)
+            assert a.status is ReserveStatus.GRANTED
+            notes: list[WaitNote] = []
+            g = client.acquire("b", ("elevator2", "doorway115"), expected=60.0, timeout=5.0, task_id="t",
+                               on_wait=notes.append, cancelled=threading.Event())
+            assert g.status is ReserveStatus.TIMED_OUT and "past its timeout" in g.reason
+            assert g.busy == ("elevator2",)  # doorway115 was free: the wait is the car's
+            assert 3000.0 < g.expected_wait < 3600.0 and notes and notes[0].expected_wait >= g.expected_wait
+        finally:
+            if client is not None:
+                client.undeclare()
+            for h in reversed(handles):
+                h.undeclare()

@@ -42,7 +42,11 @@ class LocalReservations:
                 self.cond.wait_for(lambda: cancelled.is_set() or ended() is not None, 0.02)
                 ev = ended()
             if ev is not None:
-                return Grant(status=ev.status, resources=ev.resources, waited=ev.waited, reason=ev.reason)
+                out = ev.status is ReserveStatus.TIMED_OUT
+                ahead = self.svc.expected_wait(resources)[0] if out else 0.0
+                held = tuple(sorted(h.resource for h in ev.holders)) if out else ()
+                return Grant(status=ev.status, resources=ev.resources, waited=ev.waited, reason=ev.reason,
+                             expected_wait=ahead, busy=held)
             if cancelled.is_set():
                 self.release(robot, resources)
                 return Grant(status=ReserveStatus.WITHDRAWN, resources=rep.resources, reason="cancelled")

@@ -106,12 +106,43 @@ def dataclass_start(req: PlanRequest, site) -> PlanRequest:
     return dataclasses.replace(req, start=site.fleet.drivers[req.robot].state().place)
 
 
-def test_a_wait_past_its_timeout_makes_the_robot_re_plan_and_with_no_other_way_ask_again() -> None:
+def test_a_wait_past_its_timeout_re_plans_with_the_expected_wait_and_with_no_other_way_waits_again() -> None:
+    """The re-plan sends the busy car's expected wait (PlanRequest.waits) instead of forbidding it:
+    the planner weighs waiting against a detour; kirobot1 has no other car, so it asks again."""
     site = paper_site(exclusive=Exclusive.REFUSE)
     local, svc = _reservations(site)
     plan = site.plan(dataclass_start(UP, site))
     car = next(b for b in plan.behaviors if b[0] == "move_floor_using_elevator")[6]  # the only usable car
     svc.reserve(ReserveRequest(robot="visitor", resources=(car,), expected=10_000.0))
+    asked: list[PlanRequest] = []
+
+    def emit(e):
+        site.events.append(e)
+        if e.kind is TaskEventKind.REPLANNING:
+            local.release("visitor")
+
+    ex = site.executive("kirobot1", reservations=local, reservation_timeout=20.0)
+    ex.emit = emit
+    ex.plan = lambda r: (asked.append(r), site.planner.plan(r))[1]
+    res = ex.run(UP, "t1")
+    assert res.outcome is TaskOutcome.SUCCEEDED, res
+    assert res.failures and res.failures[0][0] == "reservation_timeout"
+    assert len(asked) == 2 and asked[0].waits == ()
+    waits = dict(asked[1].waits)
+    assert car not in asked[1].blocked and set(waits) == {car}
+    assert 9_000.0 < waits[car] <= 10_000.0  # what the visitor's hold leaves: since + 10 000 s, asked ~20 s later
+    re = [e for e in site.events if e.kind is TaskEventKind.REPLANNING]
+    assert re[0].status is EventStatus.TIMED_OUT and f"about {waits[car]:.0f} s more to wait" in re[0].reason
+    assert not any("asking for them again" in e.subject for e in site.events if e.kind is TaskEventKind.PLANNED)
+    assert res.behaviors_done[-1][3] == "room311" and svc.table.holds == {}
+
+
+def test_without_an_estimate_the_busy_places_are_avoided_and_with_no_other_way_asked_again() -> None:
+    site = paper_site(exclusive=Exclusive.REFUSE)
+    local, svc = _reservations(site)
+    plan = site.plan(dataclass_start(UP, site))
+    car = next(b for b in plan.behaviors if b[0] == "move_floor_using_elevator")[6]  # the only usable car
+    svc.reserve(ReserveRequest(robot="visitor", resources=(car,), expected=0.0))  # past its release at once
 
     def emit(e):
         site.events.append(e)
