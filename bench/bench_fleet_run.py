@@ -5,7 +5,10 @@
 Each run (`fleet_run.run_fleet`) submits seeded tasks of all four kinds without robots and runs
 them to the end on one simulated world: tasks per simulated hour against a bound (the makespan
 if no robot ever waited or stood idle: the plans the robots ran, summed over the robots, and never
-less than the longest one; the ratio says what sharing the building and the queue cost), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
+less than the longest one; and, tighter, the same within each group of robots able to do the
+tasks, `fleet_time.capable_bound`: on the paper site a third of the tasks only the three nrlab04
+robots can do), where the robots' time went (executing, waiting for a reservation, idle with
+work queued, idle with an empty queue; overall and for the robot busy longest), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
 (must be 0) and unfinished tasks (a deadlock would leave some: must be 0). The same run with
 reservations off (the simulator counting instead of refusing) is the baseline: its count of
 two robots at once in a car, a narrow doorway or a single-robot place is what the reservations

@@ -33,6 +33,7 @@ from typing import Any
 from schemas import (
     ErrorCode,
     Keys,
+    MapChanged,
     PlanReply,
     PlanRequest,
     PlanStatus,
@@ -68,7 +69,7 @@ from .handlers import DispatcherHandlers
 from .obstacles import PlaceKinds
 from .resources import shared_resources
 from .sharing import ResourceService, planning_with_waits
-from .site import PLACES_QUERY, place_kinds, stuff_place, stuff_query
+from .site import PLACES_QUERY, changes_places, place_kinds, stuff_place, stuff_query
 from .store import TaskStore
 from .table import Effects
 
@@ -328,11 +329,19 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             else:
                 worker.put(lambda: gateway_down(inst))
 
+        def on_map(sample: Any) -> None:
+            try:
+                changed = changes_places(decode(bytes(sample.payload.to_bytes()), MapChanged))
+            except TosmError:
+                changed = True  # unreadable: assume the worst
+            if changed:
+                stale.set()
+
         handlers.apply(lambda: core.restore(store.load()))
         out: list[Any] = [
             store,  # closed last
             worker,
-            session.declare_subscriber(keys.events, lambda _s: stale.set()),
+            session.declare_subscriber(keys.events, on_map),
             session.declare_subscriber(keys.robot("*", "state"), on_state),
             session.declare_subscriber(keys.robot("*", "events"), on_event),
             session.liveliness().declare_subscriber(f"{ns}/alive/gateway/*", on_token, history=True),

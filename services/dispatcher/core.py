@@ -135,9 +135,14 @@ class DispatcherCore(Placement):
 
     def stored(self, eff: Effects, *also: str) -> list[StoredFleetTask]:
         """What a durable store must write after a call with effects `eff`: every task the call
-        touched (events, starts, cancels, `also`) and every unfinished one (estimates move silently)."""
+        touched (events, starts, cancels, `also`) and every unfinished one (estimates move silently).
+        A call without effects or `also` changed no task (a robot seen at a new place, an answer
+        already heard): nothing to write. Writing every unfinished task then too made the dispatcher
+        fall seconds behind the robots' events when many robots moved at once."""
         touched = {ev.task_id for ev in eff.events} | {t for _r, t in eff.starts} | {t for _r, t in eff.cancels}
         touched |= set(also)
+        if not touched:
+            return []
         return [e.stored() for e in self.table.entries.values() if e.task_id in touched or e.state not in TERMINAL]
 
     # ----------------------------------------------------------------------------- submit

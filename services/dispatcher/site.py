@@ -3,7 +3,8 @@
 The robots of the site (instances of tosm:Robot, live or not, so that refusals can name them)
 and the kind of every place (to tell a doorway from an elevator, and a place outside a robot's
 area from one that does not exist), and where a delivery's stuff is (its pickup bounds the robots'
-costs). Pure: the adapter sends the query, these parse the JSON.
+costs). Pure: the adapter sends the query, these parse the JSON. `changes_places` tells which map
+changes make those answers (and the robots' geometries) stale.
 """
 
 from __future__ import annotations
@@ -12,10 +13,12 @@ import json
 
 from schemas.errors import ErrorCode, TosmError
 from schemas.keys import valid_chunk
+from schemas.messages import ChangeKind, MapChanged
 
 from .obstacles import PlaceKinds
 
-__all__ = ["ROBOTS_QUERY", "PLACES_QUERY", "robot_names", "place_kinds", "stuff_query", "stuff_place"]
+__all__ = ["ROBOTS_QUERY", "PLACES_QUERY", "robot_names", "place_kinds", "stuff_query", "stuff_place",
+           "changes_places"]
 
 _TOSM = "https://w3id.org/tosmnav/tosm#"
 ROBOTS_QUERY = f"SELECT DISTINCT ?r WHERE {{ GRAPH ?g {{ ?r a <{_TOSM}Robot> }} }} ORDER BY ?r"
@@ -60,3 +63,12 @@ def place_kinds(body: bytes) -> PlaceKinds:
         if "p" in b and "c" in b:
             out.setdefault(_local(b["p"]["value"]), set()).add(_local(b["c"]["value"]))
     return {p: tuple(sorted(c)) for p, c in out.items()}
+
+
+def changes_places(event: MapChanged) -> bool:
+    """Whether a map change may change the places' kinds or a robot's geometry (areas, widths,
+    elevators, blocked places). Robots reporting where they are (most changes of a busy fleet) do
+    not: asking the places and every robot's geometry again after each of them made every submit
+    of a moving fleet pay a SPARQL query and a round trip per robot. An update without its list of
+    changes (a SPARQL update) may have changed anything."""
+    return not event.changes or any(c.kind is not ChangeKind.ROBOT_LOCATED for c in event.changes)

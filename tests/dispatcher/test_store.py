@@ -115,3 +115,27 @@ def test_a_store_that_is_not_ours_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(TosmError) as ei:
         TaskStore(tmp_path / "text")
     assert "--store" in ei.value.message
+
+
+def test_a_call_that_changed_no_task_writes_nothing_and_one_that_did_writes_what_it_changed(tmp_path: Path) -> None:
+    """Robots seen at new places (most of the dispatcher's calls in a busy fleet) change no task:
+    nothing is written; the stored copy still equals the table after every call."""
+    clock = Clock()
+    store = TaskStore(tmp_path / "tasks.sqlite")
+    core, _ = _core(store, clock)
+    for r in ("r0", "r1"):
+        _run(core, store, core.robot_seen(r, "a"))
+    first, eff = core.submit(_go("b"))
+    _run(core, store, eff)
+    second, eff = core.submit(_go("c"))
+    _run(core, store, eff)
+    assert core.stored(core.robot_seen("r0", "b")) == []  # a live robot seen elsewhere: no task changed
+    other = "r1" if first.robot == "r0" else "r0"
+    assert core.stored(core.start_answer(other, first.task_id, True)) == []  # not its task: nothing happened
+    started = core.start_answer(first.robot, first.task_id, True)
+    written = {s.task.task_id for s in core.stored(started)}
+    assert first.task_id in written  # its EXECUTING (and the new estimates)
+    _run(core, store, started)
+    assert core.stored(core.start_answer(first.robot, first.task_id, True)) == []  # heard twice: no change
+    table = {e.task_id: e.stored() for e in core.table.entries.values()}
+    assert {s.task.task_id: s for s in store.load()} == table

@@ -16,3 +16,6 @@ def test_twelve_robots_sixty_tasks_and_a_robot_killed_mid_run() -> None:
     assert r.unexplained_waits == 0 and r.still_held == 0
     assert sum(len(v) for v in r.waits.values()) > 0  # the robots did reserve shared places
     assert r.moved >= 1  # the killed robot's tasks went to others, and (above) finished
+    assert r.capable_bound >= r.bound > 0  # robots that cannot do a task make the bound no looser
+    assert abs(sum(r.shares.values()) - 1.0) < 0.02, r.shares  # every robot second is in one state
+    assert r.critical and r.critical_shares["executing"] > 0

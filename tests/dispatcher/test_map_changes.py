@@ -1,0 +1,37 @@
+"""Which map changes make the dispatcher ask the site's places and the robots' geometries again:
+a robot reporting where it is does not change them (checked on the real knowledge core), every
+other change, or one without its list of changes, may."""
+
+from __future__ import annotations
+
+from schemas.messages import ChangeKind, MapChange, MapChanged, MapUpdate
+from services.dispatcher.bounds import geometry_of
+from services.dispatcher.site import PLACES_QUERY, changes_places, place_kinds
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.sites import resolve_site
+
+
+def _apply(kc: KnowledgeCore, *changes: MapChange) -> MapChanged:
+    _ack, event = kc.apply_once(MapUpdate(changes=changes, source="test", request_id=f"r{kc.revision}"))
+    assert event is not None
+    return event
+
+
+def test_robots_moving_leave_places_and_geometries_as_they_were() -> None:
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robots = kc.robots()
+    before = (place_kinds(kc.query(PLACES_QUERY).body), {r: geometry_of(kc.ondemand(r)) for r in robots})
+    event = _apply(kc, MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=robots[0], place="corridor12"),
+                   MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=robots[1], place="corridor11"))
+    assert not changes_places(event)
+    after = (place_kinds(kc.query(PLACES_QUERY).body), {r: geometry_of(kc.ondemand(r)) for r in robots})
+    assert after == before
+
+
+def test_any_other_change_or_an_unlisted_one_makes_them_stale() -> None:
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robot = kc.robots()[0]
+    blocked = _apply(kc, MapChange(kind=ChangeKind.ROBOT_LOCATED, subject=robot, place="corridor12"),
+                     MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor11"))
+    assert changes_places(blocked)
+    assert changes_places(MapChanged(revision=3, changes=()))  # a SPARQL update: anything may have changed
