@@ -9,7 +9,8 @@ submitted to `<ns>/fleet/submit` and followed on `<ns>/fleet/events/*` to its en
 drive robots of ONE simulated world (the `fleetrun` driver below), so the simulator sees every
 robot when it refuses a second one in a car, a narrow doorway or a single-robot place. `kill`
 names a robot put alone on the second gateway, which is stopped (liveliness token gone, tasks
-cancelled) once that robot executes its first task: the dispatcher must hand its tasks to others.
+cancelled) while that robot executes a task (after the last submit): the dispatcher must hand its
+tasks to others.
 The dead robot is taken out of the world (it would otherwise stand in a shared place for ever).
 
 Measured: tasks finished per simulated hour (dispatcher clock, the gateways' simulated seconds)
@@ -172,7 +173,7 @@ class _Follow:
         self.fleet: list[FleetEvent] = []
         self.reservations: list[ReservationEvent] = []
         self.refusals: list[TaskEvent] = []
-        self.executing: dict[str, str] = {}  # robot -> a task it executes
+        self.executing: dict[str, str] = {}  # robot -> the task it executes now
         self.planned: dict[str, float] = {}  # gateway task id -> the planned duration of its first plan
         self.marks: list[Mark] = []  # what each robot does when, on the dispatcher's clock
         self.where: dict[str, str] = {}  # task -> the robot whose queue it is in
@@ -185,6 +186,10 @@ class _Follow:
                 self.final[e.task_id] = e
             if e.state is FleetTaskState.EXECUTING:
                 self.executing[e.robot] = e.task_id
+            else:  # it ended, or went back to the pool or to another robot
+                for r in (e.robot, e.previous_robot):
+                    if r and self.executing.get(r) == e.task_id:
+                        del self.executing[r]
             self._mark(e)
             self.cond.notify_all()
 
@@ -299,7 +304,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
                        for r in replies}  # robots not planned but without an obstacle may do it
             out.refused = len(replies) - len(feasible)
             if kill and token_b is not None:
-                follow.wait(lambda: kill in follow.executing, timeout)
+                follow.wait(lambda: kill in follow.executing, timeout)  # killed mid-task
                 token_b.undeclare()
                 for h in reversed(b_handles):
                     h.undeclare()
@@ -326,7 +331,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
                                             len(alive)), 1)
     ends = [e.at for e in follow.final.values()]
     out.makespan = round(max(ends, default=0.0) - (t0 or 0.0), 1)
-    spent = breakdown(follow.marks, t0 or 0.0, (t0 or 0.0) + out.makespan)
+    spent = breakdown(follow.marks, t0 or 0.0, (t0 or 0.0) + out.makespan, alive)
     total = {s: sum(v[s] for r, v in spent.items() if r in alive) for s in STATES}
     whole = out.makespan * max(1, len(alive))
     out.shares = {s: round(total[s] / whole, 3) for s in STATES} if out.makespan > 0 else {}

@@ -37,10 +37,11 @@ class Mark:
     task: str = ""
 
 
-def breakdown(marks: Iterable[Mark], t0: float, t1: float) -> dict[str, dict[str, float]]:
-    """robot -> state -> seconds within [t0, t1] (the states of `STATES`)."""
+def breakdown(marks: Iterable[Mark], t0: float, t1: float, robots: Iterable[str] = ()) -> dict[str, dict[str, float]]:
+    """robot -> state -> seconds within [t0, t1] (the states of `STATES`); `robots` that never
+    appear in `marks` (no task came their way) stood idle with an empty queue throughout."""
     out: dict[str, dict[str, float]] = {}
-    state: dict[str, tuple[str, float]] = {}
+    state: dict[str, tuple[str, float]] = {r: ("idle_empty", t0) for r in robots}
     queue: dict[str, set[str]] = {}
 
     def switch(robot: str, new: str, at: float) -> None:

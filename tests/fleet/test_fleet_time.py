@@ -22,6 +22,12 @@ def test_breakdown_splits_a_robots_time() -> None:
     assert all(sum(v.values()) == pytest.approx(100.0) for v in out.values())
 
 
+def test_a_robot_without_tasks_stood_idle_throughout() -> None:
+    out = breakdown([Mark(1.0, "a", "start", "t"), Mark(2.0, "a", "end", "t")], 0.0, 10.0, robots=("a", "b"))
+    assert out["b"] == {"executing": 0.0, "waiting": 0.0, "idle_queued": 0.0, "idle_empty": 10.0}
+    assert out["a"]["executing"] == pytest.approx(1.0)
+
+
 def test_breakdown_clips_to_the_run() -> None:
     out = breakdown([Mark(-5.0, "a", "start", "t"), Mark(20.0, "a", "end", "t")], 0.0, 10.0)
     assert out["a"]["executing"] == pytest.approx(10.0)
