@@ -247,7 +247,7 @@ class _Run:
                 if self.round == self.ex.max_replans:
                     break
                 req = self.around(req, outcome)
-                busy |= set(outcome.resources) & set(req.blocked) - set(self.request.blocked)
+                busy |= set(outcome.resources) & (set(req.blocked) - set(self.request.blocked))  # avoided, not weighed
                 continue
             failed_at, failure = outcome
             if self.round == self.ex.max_replans:
