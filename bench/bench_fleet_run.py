@@ -5,7 +5,10 @@
 Each run (`fleet_run.run_fleet`) submits seeded tasks of all four kinds without robots and runs
 them to the end on one simulated world: tasks per simulated hour against a bound (the makespan
 if no robot ever waited or stood idle: the plans the robots ran, summed over the robots, and never
-less than the longest one; the ratio says what sharing the building and the queue cost), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
+less than the longest one; and, tighter, the same within each group of robots able to do the
+tasks, `fleet_time.capable_bound`: on the paper site a third of the tasks only the three nrlab04
+robots can do), where the robots' time went (executing, waiting for a reservation, idle with
+work queued, idle with an empty queue; overall and for the robot busy longest), the mean wait per shared place, the simulator's refusals (must be 0), unexplained waits
 (must be 0) and unfinished tasks (a deadlock would leave some: must be 0). The same run with
 reservations off (the simulator counting instead of refusing) is the baseline: its count of
 two robots at once in a car, a narrow doorway or a single-robot place is what the reservations
@@ -31,6 +34,8 @@ def _row(r: FleetRun) -> dict[str, Any]:
             "refused": r.refused, "succeeded": r.succeeded, "failed": len(r.failed), "unfinished": r.unfinished,
             "failures": r.failed[:5], "makespan_s": r.makespan, "bound_s": round(r.bound, 1),
             "tasks_per_sim_hour": r.per_hour, "bound_tasks_per_sim_hour": r.bound_per_hour,
+            "capable_bound_s": r.capable_bound, "capable_bound_tasks_per_sim_hour": r.capable_bound_per_hour,
+            "time_shares": r.shares, "critical_robot": r.critical, "critical_shares": r.critical_shares,
             "mean_wait_s": r.mean_waits(), "waits": sum(len(v) for v in r.waits.values()),
             "unexplained_waits": r.unexplained_waits, "timeouts": r.timeouts, "refusals": r.refusals, "violations": r.violations,
             "killed": r.killed, "moved": r.moved, "busy_share": r.busy_share, "sim_kept_up": r.kept_up, "wall_s": r.wall_s}
@@ -56,7 +61,10 @@ def report(res: dict[str, Any]) -> str:
             f"{r['site']}, {r['robots']} robots, {r['tasks']} tasks, {mode}{kill}: {r['succeeded']} succeeded, "
             f"{r['failed']} failed, {r['unfinished']} unfinished, {r['refused']} refused; "
             f"{r['tasks_per_sim_hour']} tasks per simulated hour (bound {r['bound_tasks_per_sim_hour']}: "
-            f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
+            f"x{round(r['tasks_per_sim_hour'] / max(r['bound_tasks_per_sim_hour'], 1e-9), 2)} of it; bound "
+            f"{r['capable_bound_tasks_per_sim_hour']} within the robots able to do each task: "
+            f"x{round(r['tasks_per_sim_hour'] / max(r['capable_bound_tasks_per_sim_hour'], 1e-9), 2)} of it); "
+            f"robot time {r['time_shares']}, of {r['critical_robot']} (the longest busy) {r['critical_shares']}; "
             f"{r['waits']} reservations, mean wait (s) of the busiest {dict(busiest)}; unexplained waits "
             f"{r['unexplained_waits']}; {r['timeouts']} timed out; refusals {r['refusals']}; two robots at once {r['violations']}; robots busy "
             f"{r['busy_share']} of the time; simulation kept up x{r['sim_kept_up']} with the dispatcher's clock; "
