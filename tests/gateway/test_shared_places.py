@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import Any
 
 from schemas import PlanRequest, TaskKind
 from schemas.fleet import ReserveRequest, ReserveStatus
@@ -123,7 +124,12 @@ def test_a_wait_past_its_timeout_re_plans_with_the_expected_wait_and_with_no_oth
 
     ex = site.executive("kirobot1", reservations=local, reservation_timeout=20.0)
     ex.emit = emit
-    ex.plan = lambda r: (asked.append(r), site.planner.plan(r))[1]
+
+    def planned(r: PlanRequest) -> Any:
+        asked.append(r)
+        return site.planner.plan(r)
+
+    ex.plan = planned
     res = ex.run(UP, "t1")
     assert res.outcome is TaskOutcome.SUCCEEDED, res
     assert res.failures and res.failures[0][0] == "reservation_timeout"
