@@ -38,7 +38,7 @@ from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner.core import PlannerCore
 
-__all__ = ["run", "report", "fleet_site"]
+__all__ = ["run", "report", "fleet_site", "robot_copies"]
 
 _TOSM = "https://w3id.org/tosmnav/tosm#"
 _ASSERTED = "urn:tosmnav:graph:asserted"
@@ -50,16 +50,14 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
 
 
-def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
-    """The site (plus the `turtle_extra` Turtle) with its robots copied until there are `robots` of them
-    (each copy has the original's class, velocity, footprint and working area), and a random start
-    place for each, none of them shared (a car, a doorway, a single-robot place) nor the same twice
-    while there are places enough."""
+def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, int]:
+    """The site's Turtle (plus `turtle_extra`) with its robots copied until there are `robots` of
+    them: each copy `<robot>_c<k>` has the original's class, velocity, footprint and working area,
+    and starts where the original does; and how many copies that added."""
     turtle = resolve_site(site).turtle + turtle_extra
     kc = KnowledgeCore(turtle, site_name=site)
     base = kc.robots()
-    rng = random.Random(seed)
-    extra = []
+    extra: list[str] = []
     for i in range(robots - len(base)):
         src = base[i % len(base)]
         q = f"CONSTRUCT {{ <{_TOSM}{src}> ?p ?o }} WHERE {{ GRAPH <{_ASSERTED}> {{ <{_TOSM}{src}> ?p ?o }} }}"
@@ -68,8 +66,17 @@ def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") ->
         extra += [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines
                   if ln.strip() and "isLocatedAt" not in ln]
         extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{kc.ondemand(src).located_at}> .")
-    if extra:
-        kc = KnowledgeCore(turtle + "\n" + "\n".join(extra) + "\n", site_name=f"{site}+{robots}")
+    copies = max(0, robots - len(base))
+    return (turtle + "\n" + "\n".join(extra) + "\n" if extra else turtle), copies
+
+
+def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
+    """The site with its robots copied until there are `robots` of them (`robot_copies`), and a
+    random start place for each, none of them shared (a car, a doorway, a single-robot place) nor
+    the same twice while there are places enough."""
+    turtle, copies = robot_copies(site, robots, turtle_extra)
+    kc = KnowledgeCore(turtle, site_name=f"{site}+{robots}" if copies else site)
+    rng = random.Random(seed)
     starts: dict[str, str] = {}
     for r in kc.robots():
         db = kc.ondemand(r)

@@ -20,7 +20,7 @@ import random
 import statistics
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from bench import progress
@@ -34,9 +34,9 @@ ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
 
 
 def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
-          robot_key: Callable[[str], str] | None = None) -> dict[str, Any]:
-    """`clients` threads, each a robot asking for plans back to back for `seconds` (on `plan_key`,
-    or on `robot_key(robot)`: a client that routes by robot itself)."""
+          robot_key: Callable[[str], str] | None = None, robots: Sequence[str] = ROBOTS) -> dict[str, Any]:
+    """`clients` threads, each asking for plans of `robots` back to back for `seconds` (on
+    `plan_key`, or on `robot_key(robot)`: a client that routes by robot itself)."""
     import zenoh
 
     lat: list[float] = []
@@ -50,7 +50,7 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
     def robot(i: int) -> None:
         rng = random.Random(seed * 1000 + i)
         while time.perf_counter() < stop_at:
-            req = PlanRequest(robot=rng.choice(ROBOTS), task=TaskKind.GUIDANCE, goal=rng.choice(GOALS),
+            req = PlanRequest(robot=rng.choice(robots), task=TaskKind.GUIDANCE, goal=rng.choice(GOALS),
                               request_id=f"c{i}")
             t0 = time.perf_counter()
             key = plan_key if robot_key is None else robot_key(req.robot)

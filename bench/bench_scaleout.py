@@ -1,6 +1,6 @@
 """Planner load sharing: throughput with 1 and 2 planner replicas, each pinned to its own core.
 
-    python -m bench.bench_scaleout [--quick] [--clients 8] [--seconds 15]
+    python -m bench.bench_scaleout [--quick] [--clients 8] [--seconds 15] [--robots 16]
 
 Replicas own robots by rendezvous hashing over their liveliness tokens and declare
 `<ns>/planner/plan/<robot>` for them; a request on the shared `<ns>/planner/plan` that reaches a
@@ -9,7 +9,9 @@ one replica, then two, each replica's threads pinned (`os.sched_setaffinity`) to
 own, many concurrent clients asking (a) the shared key and (b) `plan/<robot>` directly. The
 ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
 while robots outnumber replicas (each robot's plans stay on one replica, so one robot alone does
-not go faster), less the forwarding hop for requests sent to the shared key.
+not go faster), less the forwarding hop for requests sent to the shared key. The paper site's
+four robots are copied (bench_fleet.robot_copies) so that robots outnumber replicas: with four,
+rendezvous hashing often splits them 3:1, and the busier replica caps two at 4/3 of one.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ import argparse
 import collections
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from bench import progress
-from bench.bench_load import ROBOTS, drive
+from bench.bench_fleet import robot_copies
+from bench.bench_load import drive
 from services.planner.ownership import assign
 
 __all__ = ["run", "report", "pin"]
@@ -39,41 +43,52 @@ def pin(pid: int, core: int) -> int:
     return len(tids)
 
 
-def _measure(replicas: int, cores: list[int], clients: int, seconds: float) -> dict[str, Any]:
+def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site_file: Path,
+             robots: list[str]) -> dict[str, Any]:
     from bench.site_procs import Site
     from services.common.matching import wait_queryable
 
-    site = Site(planners=replicas)
+    site = Site(planners=replicas, knowledge_args=("--site", str(site_file)))
     with site:
         pids = [site.procs[f"planner{i + 1}"].pid for i in range(replicas)]
         for i, pid in enumerate(pids):
             pin(pid, cores[i % len(cores)])
         host = os.uname().nodename.split(".")[0]  # instance ids are <host>-<pid> (lifecycle.instance_id)
-        owners = assign(ROBOTS, [f"{host}-{pid}" for pid in pids])
+        owners = assign(robots, [f"{host}-{pid}" for pid in pids])
         split = sorted(collections.Counter(owners.values()).values(), reverse=True)
-        for robot in ROBOTS:  # every robot has its owner's queryable before the clock starts
+        for robot in robots:  # every robot has its owner's queryable before the clock starts
             wait_queryable(site.session, site.keys.plan_robot(robot), timeout=60.0)
-        drive(site.session, site.keys.plan, clients=len(ROBOTS), seconds=1.0)  # warm the owners' caches
+        # warm the owners' caches: every robot's model built before the clock starts
+        drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots)
         progress.step(f"{replicas} replica(s), shared key")
-        shared = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2)
+        shared = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2, robots=robots)
         progress.step(f"{replicas} replica(s), plan/<robot>")
         direct = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
-                       robot_key=site.keys.plan_robot)
+                       robot_key=site.keys.plan_robot, robots=robots)
         alive = site.check_alive()
     keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica")
     return {"replicas": replicas, "alive": alive, "robots_per_replica": split, "shared_key": {k: shared[k] for k in keep},
             "by_robot_key": {k: direct[k] for k in keep}}
 
 
-def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None) -> dict[str, Any]:
+def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None,
+        robots: int | None = None) -> dict[str, Any]:
     cores = sorted(os.sched_getaffinity(0))
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
+    robots = robots or 16
     progress.total(4)
-    one = _measure(1, cores, clients, seconds)
-    two = _measure(2, cores, clients, seconds)
-    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "one": one, "two": two,
-                           "load_average": list(os.getloadavg())}
+    turtle, _copies = robot_copies("paper", robots)
+    with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
+        site_file = Path(tmp) / f"paper-{robots}-robots.ttl"
+        site_file.write_text(turtle, encoding="utf-8")
+        from services.knowledge.core import KnowledgeCore
+
+        names = KnowledgeCore(turtle, site_name=site_file.stem).robots()
+        one = _measure(1, cores, clients, seconds, site_file, names)
+        two = _measure(2, cores, clients, seconds, site_file, names)
+    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": len(names),
+                           "one": one, "two": two, "load_average": list(os.getloadavg())}
     for leg in ("shared_key", "by_robot_key"):
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
@@ -91,8 +106,9 @@ def report(res: dict[str, Any]) -> str:
         lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
-    lines.append(f"robots per replica with 2 replicas: {res['two']['robots_per_replica']} of {len(ROBOTS)} "
-                 "(rendezvous hashing evens out as robots outnumber replicas; with 4 robots a 3:1 split is common)")
+    split = res["two"]["robots_per_replica"]
+    lines.append(f"robots per replica with 2 replicas: {split} of {res['robots']} (the busier replica caps two "
+                 f"replicas at x{round(res['robots'] / max(split), 2)} of one)")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
@@ -102,9 +118,10 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--clients", type=int, default=None)
     ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument("--robots", type=int, default=None, help="robots on the site, the paper's four copied (16)")
     ap.add_argument("--out", type=Path, default=None, help="also write the result as JSON here")
     a = ap.parse_args()
-    res = run(a.quick, clients=a.clients, seconds=a.seconds)
+    res = run(a.quick, clients=a.clients, seconds=a.seconds, robots=a.robots)
     text = json.dumps(res, indent=2)
     if a.out is not None:
         a.out.write_text(text)
