@@ -20,7 +20,7 @@ import random
 import statistics
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from bench import progress
@@ -34,9 +34,11 @@ ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
 
 
 def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
-          robot_key: Callable[[str], str] | None = None, robots: Sequence[str] = ROBOTS) -> dict[str, Any]:
+          robot_key: Callable[[str], str] | None = None, robots: Sequence[str] = ROBOTS,
+          requests: Mapping[str, Sequence[PlanRequest]] | None = None) -> dict[str, Any]:
     """`clients` threads, each asking for plans of `robots` back to back for `seconds` (on
-    `plan_key`, or on `robot_key(robot)`: a client that routes by robot itself)."""
+    `plan_key`, or on `robot_key(robot)`: a client that routes by robot itself): guidance to one of
+    GOALS, or one of the robot's `requests`."""
     import zenoh
 
     lat: list[float] = []
@@ -50,8 +52,9 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
     def robot(i: int) -> None:
         rng = random.Random(seed * 1000 + i)
         while time.perf_counter() < stop_at:
-            req = PlanRequest(robot=rng.choice(robots), task=TaskKind.GUIDANCE, goal=rng.choice(GOALS),
-                              request_id=f"c{i}")
+            name = rng.choice(robots)
+            req = (PlanRequest(robot=name, task=TaskKind.GUIDANCE, goal=rng.choice(GOALS), request_id=f"c{i}")
+                   if requests is None else rng.choice(requests[name]))
             t0 = time.perf_counter()
             key = plan_key if robot_key is None else robot_key(req.robot)
             replies = list(session.get(key, payload=encode(req), encoding=enc, timeout=10.0,

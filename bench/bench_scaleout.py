@@ -6,7 +6,9 @@ Replicas own robots by rendezvous hashing over their liveliness tokens and decla
 `<ns>/planner/plan/<robot>` for them; a request on the shared `<ns>/planner/plan` that reaches a
 replica not owning its robot is forwarded to the owner once. Measured in one run on one machine:
 one replica, then two, each replica's threads pinned (`os.sched_setaffinity`) to a core of its
-own, many concurrent clients asking (a) the shared key and (b) `plan/<robot>` directly. The
+own, many concurrent clients asking (a) the shared key and (b) `plan/<robot>` directly for
+guidance (cheap plans: on two shared cores the clients' own work is a large part of each request),
+and (c) `plan/<robot>` for solvable mixed tasks (deliveries, patrols: the planner's work). The
 ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
 while robots outnumber replicas (each robot's plans stay on one replica, so one robot alone does
 not go faster), less the forwarding hop for requests sent to the shared key. The paper site's
@@ -20,6 +22,7 @@ import argparse
 import collections
 import json
 import os
+import random
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -27,9 +30,15 @@ from typing import Any
 from bench import progress
 from bench.bench_fleet import robot_copies
 from bench.bench_load import drive
+from bench.fleet_tasks import random_tasks, task_places
+from schemas import PlanRequest
 from services.planner.ownership import assign
 
-__all__ = ["run", "report", "pin"]
+__all__ = ["run", "report", "pin", "solvable_mixed"]
+
+LEGS = {"shared_key": "guidance on the shared plan key (forwarded to the owner)",
+        "by_robot_key": "guidance on plan/<robot> (clients route by robot)",
+        "mixed_by_robot_key": "solvable deliveries, patrols, surveillances and guidances on plan/<robot>"}
 
 
 def pin(pid: int, core: int) -> int:
@@ -43,8 +52,36 @@ def pin(pid: int, core: int) -> int:
     return len(tids)
 
 
+def solvable_mixed(turtle: str, robots: list[str], per_robot: int = 6, seed: int = 0) -> dict[str, list[PlanRequest]]:
+    """Per robot, `per_robot` random deliveries, patrols, surveillances and guidances inside its
+    working area that the planner solves (tried in process first): requests that cost the planner
+    real work, so that the planner, not the clients beside it on the same cores, is what is measured."""
+    from services.knowledge.core import KnowledgeCore
+    from services.planner.core import PlannerCore
+
+    kc = KnowledgeCore(turtle, site_name="scaleout")
+    planner = PlannerCore(ondemand=kc.ondemand)
+    rng = random.Random(seed)
+    out: dict[str, list[PlanRequest]] = {}
+    for robot in robots:
+        leaves = task_places(kc, [robot], in_area=True)
+        kept: list[PlanRequest] = []
+        for _attempt in range(20 * per_robot):
+            if len(kept) == per_robot:
+                break
+            (t,) = random_tasks(leaves, rng, 1)
+            req = PlanRequest(robot=robot, task=t.task, goal=t.goal, stuff=t.stuff, places=t.places,
+                              return_home=t.return_home, request_id=f"mixed-{robot}-{len(kept)}")
+            if planner.plan(req).status.value.startswith("solved"):
+                kept.append(req)
+        if not kept:
+            raise RuntimeError(f"no solvable mixed task for {robot} in {20 * per_robot} tries")
+        out[robot] = kept
+    return out
+
+
 def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site_file: Path,
-             robots: list[str]) -> dict[str, Any]:
+             robots: list[str], mixed: dict[str, list[PlanRequest]]) -> dict[str, Any]:
     from bench.site_procs import Site
     from services.common.matching import wait_queryable
 
@@ -65,10 +102,15 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site
         progress.step(f"{replicas} replica(s), plan/<robot>")
         direct = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
                        robot_key=site.keys.plan_robot, robots=robots)
+        progress.step(f"{replicas} replica(s), plan/<robot>, solvable mixed tasks")
+        drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots, requests=mixed,
+              robot_key=site.keys.plan_robot)  # warm: each request's plan once before the clock
+        heavy = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=4,
+                      robot_key=site.keys.plan_robot, robots=robots, requests=mixed)
         alive = site.check_alive()
-    keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica")
+    keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica", "statuses")
     return {"replicas": replicas, "alive": alive, "robots_per_replica": split, "shared_key": {k: shared[k] for k in keep},
-            "by_robot_key": {k: direct[k] for k in keep}}
+            "by_robot_key": {k: direct[k] for k in keep}, "mixed_by_robot_key": {k: heavy[k] for k in keep}}
 
 
 def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None,
@@ -77,7 +119,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
-    progress.total(4)
+    progress.total(6)
     turtle, _copies = robot_copies("paper", robots)
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         site_file = Path(tmp) / f"paper-{robots}-robots.ttl"
@@ -85,14 +127,15 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
         from services.knowledge.core import KnowledgeCore
 
         names = KnowledgeCore(turtle, site_name=site_file.stem).robots()
-        one = _measure(1, cores, clients, seconds, site_file, names)
-        two = _measure(2, cores, clients, seconds, site_file, names)
+        mixed = solvable_mixed(turtle, names)
+        one = _measure(1, cores, clients, seconds, site_file, names, mixed)
+        two = _measure(2, cores, clients, seconds, site_file, names, mixed)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": len(names),
                            "one": one, "two": two, "load_average": list(os.getloadavg())}
-    for leg in ("shared_key", "by_robot_key"):
+    for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
-    out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in ("shared_key", "by_robot_key"))
+    out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in LEGS)
     return out
 
 
@@ -100,8 +143,7 @@ def report(res: dict[str, Any]) -> str:
     """The figures of a run, for bench/report/REPORT.md."""
     lines = [f"planner replicas pinned to cores {res['cores'][:2]}, {res['clients']} clients for {res['seconds']} s "
              f"each leg (load average at the end {res['load_average']})"]
-    for leg, what in (("shared_key", "on the shared plan key (forwarded to the owner)"),
-                      ("by_robot_key", "on plan/<robot> (clients route by robot)")):
+    for leg, what in LEGS.items():
         o, t = res["one"][leg], res["two"][leg]
         lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
