@@ -45,6 +45,9 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
     ("warm_over_bus_floor / after_change_over_bus_floor", "bench_patrol",
      "our whole patrol request over Zenoh, warm / right after a map change elsewhere",
      "a round trip to an empty queryable on the same sessions"),
+    ("shared_key / by_robot_key / mixed_by_robot_key _two_over_one", "bench_scaleout",
+     "plans per second of 2 planner replicas, each pinned to a core, 16 robots, the clients in one process on the same "
+     "2 cores", "1 replica, same clients, requests and site, same run"),
 )
 
 
