@@ -50,10 +50,10 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
 
 
-def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, int]:
+def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, KnowledgeCore]:
     """The site's Turtle (plus `turtle_extra`) with its robots copied until there are `robots` of
     them: each copy `<robot>_c<k>` has the original's class, velocity, footprint and working area,
-    and starts where the original does; and how many copies that added."""
+    and starts where the original does; and that site's knowledge core (built once)."""
     turtle = resolve_site(site).turtle + turtle_extra
     kc = KnowledgeCore(turtle, site_name=site)
     base = kc.robots()
@@ -66,16 +66,17 @@ def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, i
         extra += [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines
                   if ln.strip() and "isLocatedAt" not in ln]
         extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{kc.ondemand(src).located_at}> .")
-    copies = max(0, robots - len(base))
-    return (turtle + "\n" + "\n".join(extra) + "\n" if extra else turtle), copies
+    if not extra:
+        return turtle, kc
+    turtle += "\n" + "\n".join(extra) + "\n"
+    return turtle, KnowledgeCore(turtle, site_name=f"{site}+{robots}")
 
 
 def fleet_site(site: str, robots: int, seed: int = 0, turtle_extra: str = "") -> tuple[KnowledgeCore, dict[str, str]]:
     """The site with its robots copied until there are `robots` of them (`robot_copies`), and a
     random start place for each, none of them shared (a car, a doorway, a single-robot place) nor
     the same twice while there are places enough."""
-    turtle, copies = robot_copies(site, robots, turtle_extra)
-    kc = KnowledgeCore(turtle, site_name=f"{site}+{robots}" if copies else site)
+    _turtle, kc = robot_copies(site, robots, turtle_extra)
     rng = random.Random(seed)
     starts: dict[str, str] = {}
     for r in kc.robots():

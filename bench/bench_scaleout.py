@@ -13,7 +13,7 @@ ratio two/one is the figure; on N replicas the expected scaling is N times one r
 while robots outnumber replicas (each robot's plans stay on one replica, so one robot alone does
 not go faster), less the forwarding hop for requests sent to the shared key. The paper site's
 four robots are copied (bench_fleet.robot_copies) so that robots outnumber replicas: with four,
-rendezvous hashing often splits them 3:1, and the busier replica caps two at 4/3 of one.
+rendezvous hashing often splits them 3:1, and a saturated busier replica caps two at 4/3 of one.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from bench.bench_fleet import robot_copies
 from bench.bench_load import drive
 from bench.fleet_tasks import random_tasks, task_places
 from schemas import PlanRequest
+from services.knowledge.core import KnowledgeCore
 from services.planner.ownership import assign
 
 __all__ = ["run", "report", "pin", "solvable_mixed"]
@@ -52,14 +53,13 @@ def pin(pid: int, core: int) -> int:
     return len(tids)
 
 
-def solvable_mixed(turtle: str, robots: list[str], per_robot: int = 6, seed: int = 0) -> dict[str, list[PlanRequest]]:
+def solvable_mixed(kc: KnowledgeCore, robots: list[str], per_robot: int = 6,
+                   seed: int = 0) -> dict[str, list[PlanRequest]]:
     """Per robot, `per_robot` random deliveries, patrols, surveillances and guidances inside its
     working area that the planner solves (tried in process first): requests that cost the planner
     real work, so that the planner, not the clients beside it on the same cores, is what is measured."""
-    from services.knowledge.core import KnowledgeCore
     from services.planner.core import PlannerCore
 
-    kc = KnowledgeCore(turtle, site_name="scaleout")
     planner = PlannerCore(ondemand=kc.ondemand)
     rng = random.Random(seed)
     out: dict[str, list[PlanRequest]] = {}
@@ -120,14 +120,12 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
     progress.total(6)
-    turtle, _copies = robot_copies("paper", robots)
+    turtle, kc = robot_copies("paper", robots)
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         site_file = Path(tmp) / f"paper-{robots}-robots.ttl"
         site_file.write_text(turtle, encoding="utf-8")
-        from services.knowledge.core import KnowledgeCore
-
-        names = KnowledgeCore(turtle, site_name=site_file.stem).robots()
-        mixed = solvable_mixed(turtle, names)
+        names = kc.robots()
+        mixed = solvable_mixed(kc, names)
         one = _measure(1, cores, clients, seconds, site_file, names, mixed)
         two = _measure(2, cores, clients, seconds, site_file, names, mixed)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": len(names),
@@ -149,8 +147,9 @@ def report(res: dict[str, Any]) -> str:
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
     split = res["two"]["robots_per_replica"]
-    lines.append(f"robots per replica with 2 replicas: {split} of {res['robots']} (the busier replica caps two "
-                 f"replicas at x{round(res['robots'] / max(split), 2)} of one)")
+    lines.append(f"robots per replica with 2 replicas: {split} of {res['robots']} (the busier replica gets "
+                 f"{round(100 * max(split) / res['robots'])} % of the requests: where the replicas, not the clients, "
+                 f"are the limit, that caps two at x{round(res['robots'] / max(split), 2)} of one)")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 

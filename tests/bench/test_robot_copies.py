@@ -7,12 +7,11 @@ from services.knowledge.core import KnowledgeCore
 
 
 def test_copies_are_added_until_there_are_enough_robots_and_start_where_their_originals_do() -> None:
-    turtle, copies = robot_copies("paper", 10)
-    kc = KnowledgeCore(turtle, site_name="paper+10")
+    turtle, kc = robot_copies("paper", 10)
     names = kc.robots()
-    assert copies == 6 and len(names) == 10
+    assert len(names) == 10 and sorted(KnowledgeCore(turtle, site_name="paper+10").robots()) == sorted(names)
     originals = [n for n in names if "_c" not in n]
-    assert len(originals) == 4
+    assert len(originals) == 4 and len(names) - len(originals) == 6
     for n in names:
         if "_c" in n:
             src = n.split("_c")[0]
@@ -22,5 +21,5 @@ def test_copies_are_added_until_there_are_enough_robots_and_start_where_their_or
 
 
 def test_no_copies_when_the_site_has_enough() -> None:
-    turtle, copies = robot_copies("paper", 3)
-    assert copies == 0 and len(KnowledgeCore(turtle, site_name="paper").robots()) == 4
+    turtle, kc = robot_copies("paper", 3)
+    assert len(kc.robots()) == 4 and "_c" not in turtle
