@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
-from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 
@@ -47,6 +46,9 @@ def test_a_closure_of_another_engine_is_reasoned_again_and_repaired(tmp_path: Pa
     del first
     again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
     assert not again.started_from_closure
-    assert some in again.inferred() and some in set(again.store.triples(v.G_INFERRED))
+    assert some in again.inferred()
+    inferred = again.inferred()
     del again
-    assert KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s").started_from_closure
+    # the repaired graph, read back (the store writes doubles in its canonical form: "22.0" as "22")
+    third = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    assert third.started_from_closure and some in third.inferred() and third.inferred() == inferred
