@@ -6,14 +6,20 @@ Replicas own robots by rendezvous hashing over their liveliness tokens and decla
 `<ns>/planner/plan/<robot>` for them; a request on the shared `<ns>/planner/plan` that reaches a
 replica not owning its robot is forwarded to the owner once. Measured in one run on one machine:
 one replica, then two, each replica's threads pinned (`os.sched_setaffinity`) to a core of its
-own, many concurrent clients asking (a) the shared key and (b) `plan/<robot>` directly for
-guidance (cheap plans: on two shared cores the clients' own work is a large part of each request),
-and (c) `plan/<robot>` for solvable mixed tasks (deliveries, patrols: the planner's work). The
-ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
-while robots outnumber replicas (each robot's plans stay on one replica, so one robot alone does
-not go faster), less the forwarding hop for requests sent to the shared key. The paper site's
-four robots are copied (bench_fleet.robot_copies) so that robots outnumber replicas: with four,
-rendezvous hashing often splits them 3:1, and a saturated busier replica caps two at 4/3 of one.
+own, many concurrent clients asking:
+- on the paper site, (a) the shared key and (b) `plan/<robot>` for guidance, and (c) `plan/<robot>`
+  for solvable mixed tasks. These plans take the planner 0.5-3 ms, about what each request costs the
+  clients and the bus beside it, so on two cores the clients, not the replicas, are the limit;
+- on the generated 10x site, (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
+  several milliseconds each: the leg where the replicas are the limit, the planner throughput;
+- (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
+  load, which a second replica must leave unchanged within noise.
+The ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
+while robots outnumber replicas and the replicas (not the clients, the bus or the knowledge
+service) are the limit: each robot's plans stay on one replica, so one robot alone does not go
+faster, and requests sent to the shared key pay a forwarding hop. The sites' robots are copied
+(bench_fleet.robot_copies) so that robots outnumber replicas: with four, rendezvous hashing often
+splits them 3:1, and a saturated busier replica caps two at 4/3 of one.
 """
 
 from __future__ import annotations
@@ -37,9 +43,12 @@ from services.planner.ownership import assign
 
 __all__ = ["run", "report", "pin", "solvable_mixed"]
 
-LEGS = {"shared_key": "guidance on the shared plan key (forwarded to the owner)",
-        "by_robot_key": "guidance on plan/<robot> (clients route by robot)",
-        "mixed_by_robot_key": "solvable deliveries, patrols, surveillances and guidances on plan/<robot>"}
+LEGS = {"shared_key": "paper site, guidance on the shared plan key (forwarded to the owner)",
+        "by_robot_key": "paper site, guidance on plan/<robot> (clients route by robot)",
+        "mixed_by_robot_key": "paper site, solvable deliveries, patrols, surveillances and guidances on plan/<robot>",
+        "x10_mixed_by_robot_key": "10x site, solvable mixed tasks on plan/<robot> (planner-bound)"}
+LOW_LOAD = {"low_load": "paper site, guidance on plan/<robot>, one client",
+            "x10_low_load": "10x site, solvable mixed tasks on plan/<robot>, one client"}
 
 
 def pin(pid: int, core: int) -> int:
@@ -81,36 +90,72 @@ def solvable_mixed(kc: KnowledgeCore, robots: list[str], per_robot: int = 6,
 
 
 def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site_file: Path,
-             robots: list[str], mixed: dict[str, list[PlanRequest]]) -> dict[str, Any]:
+             robots: list[str], mixed: dict[str, list[PlanRequest]], *, guidance: bool) -> dict[str, Any]:
+    """One site with `replicas` pinned planner replicas: the guidance legs (paper site) when
+    `guidance`, then the mixed-task leg and one client alone."""
     from bench.site_procs import Site
     from services.common.matching import wait_queryable
 
     site = Site(planners=replicas, knowledge_args=("--site", str(site_file)))
+    out: dict[str, Any] = {"replicas": replicas}
     with site:
         pids = [site.procs[f"planner{i + 1}"].pid for i in range(replicas)]
         for i, pid in enumerate(pids):
             pin(pid, cores[i % len(cores)])
         host = os.uname().nodename.split(".")[0]  # instance ids are <host>-<pid> (lifecycle.instance_id)
         owners = assign(robots, [f"{host}-{pid}" for pid in pids])
-        split = sorted(collections.Counter(owners.values()).values(), reverse=True)
+        out["robots_per_replica" if guidance else "x10_robots_per_replica"] = sorted(collections.Counter(owners.values()).values(), reverse=True)
         for robot in robots:  # every robot has its owner's queryable before the clock starts
             wait_queryable(site.session, site.keys.plan_robot(robot), timeout=60.0)
-        # warm the owners' caches: every robot's model built before the clock starts
-        drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots)
-        progress.step(f"{replicas} replica(s), shared key")
-        shared = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2, robots=robots)
-        progress.step(f"{replicas} replica(s), plan/<robot>")
-        direct = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
-                       robot_key=site.keys.plan_robot, robots=robots)
+        by_robot = site.keys.plan_robot
+        if guidance:
+            # warm the owners' caches: every robot's model built before the clock starts
+            drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots)
+            progress.step(f"{replicas} replica(s), shared key")
+            out["shared_key"] = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=2,
+                                      robots=robots)
+            progress.step(f"{replicas} replica(s), plan/<robot>")
+            out["by_robot_key"] = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=3,
+                                        robot_key=by_robot, robots=robots)
+            out["low_load"] = drive(site.session, site.keys.plan, clients=1, seconds=seconds / 2, seed=5,
+                                    robot_key=by_robot, robots=robots)
         progress.step(f"{replicas} replica(s), plan/<robot>, solvable mixed tasks")
         drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots, requests=mixed,
-              robot_key=site.keys.plan_robot)  # warm: each request's plan once before the clock
-        heavy = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=4,
-                      robot_key=site.keys.plan_robot, robots=robots, requests=mixed)
-        alive = site.check_alive()
+              robot_key=by_robot)  # warm: each robot's model, most requests' plans once before the clock
+        mixed_leg = "mixed_by_robot_key" if guidance else "x10_mixed_by_robot_key"
+        procs = {name: p.pid for name, p in site.procs.items()}
+        before = _cpu_seconds(procs)
+        out[mixed_leg] = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=4,
+                               robot_key=by_robot, robots=robots, requests=mixed)
+        after = _cpu_seconds(procs)
+        wall = out[mixed_leg]["seconds"]
+        out[f"{mixed_leg}_cpu_share"] = {k: round((after[k] - before[k]) / wall, 2) for k in before}
+        if not guidance:
+            out["x10_low_load"] = drive(site.session, site.keys.plan, clients=1, seconds=seconds / 2, seed=6,
+                                        robot_key=by_robot, robots=robots, requests=mixed)
+        out["alive"] = site.check_alive()
     keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica", "statuses")
-    return {"replicas": replicas, "alive": alive, "robots_per_replica": split, "shared_key": {k: shared[k] for k in keep},
-            "by_robot_key": {k: direct[k] for k in keep}, "mixed_by_robot_key": {k: heavy[k] for k in keep}}
+    return {k: ({f: v[f] for f in keep} if k in LEGS or k in LOW_LOAD else v) for k, v in out.items()}
+
+
+def _cpu_seconds(pids: dict[str, int]) -> dict[str, float]:
+    """CPU seconds (user + system) so far of each process, and of this one (the clients) as
+    "clients": where the cores went during a leg."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[str, float] = {}
+    for name, pid in pids.items():
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        out[name] = (int(fields[11]) + int(fields[12])) / tick  # utime, stime (fields 14 and 15)
+    t = os.times()
+    out["clients"] = t.user + t.system
+    return out
+
+
+def _site_file(tmp: str, site: str, robots: int) -> tuple[Path, KnowledgeCore]:
+    turtle, kc = robot_copies(site, robots)
+    path = Path(tmp) / f"{site}-{robots}-robots.ttl"
+    path.write_text(turtle, encoding="utf-8")
+    return path, kc
 
 
 def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None,
@@ -119,37 +164,59 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
-    progress.total(6)
-    turtle, kc = robot_copies("paper", robots)
+    progress.total(10)
+    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
-        site_file = Path(tmp) / f"paper-{robots}-robots.ttl"
-        site_file.write_text(turtle, encoding="utf-8")
+        paper_file, kc = _site_file(tmp, "paper", robots)
         names = kc.robots()
         mixed = solvable_mixed(kc, names)
-        one = _measure(1, cores, clients, seconds, site_file, names, mixed)
-        two = _measure(2, cores, clients, seconds, site_file, names, mixed)
-    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": len(names),
-                           "one": one, "two": two, "load_average": list(os.getloadavg())}
+        one = _measure(1, cores, clients, seconds, paper_file, names, mixed, guidance=True)
+        two = _measure(2, cores, clients, seconds, paper_file, names, mixed, guidance=True)
+        x10_file, kc10 = _site_file(tmp, "x10", robots)
+        names10 = kc10.robots()
+        mixed10 = solvable_mixed(kc10, names10, per_robot=12)
+        del kc10
+        one.update(_measure(1, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
+        two.update(_measure(2, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
+    out.update(one=one, two=two, load_average=list(os.getloadavg()))
     for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
-    out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in LEGS)
+    for leg in LOW_LOAD:
+        for q in ("p50_ms", "p99_ms"):
+            a, b = one[leg][q], two[leg][q]
+            out[f"{leg}_{q}_two_over_one"] = round(b / a, 2) if a and b else None
+    out["target_two_over_one"] = 1.6
+    out["planner_bound_met"] = (out["x10_mixed_by_robot_key_two_over_one"] or 0.0) >= 1.6
+    out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
     return out
 
 
 def report(res: dict[str, Any]) -> str:
     """The figures of a run, for bench/report/REPORT.md."""
     lines = [f"planner replicas pinned to cores {res['cores'][:2]}, {res['clients']} clients for {res['seconds']} s "
-             f"each leg (load average at the end {res['load_average']})"]
+             f"each leg, {res['robots']} robots per site (load average at the end {res['load_average']})"]
     for leg, what in LEGS.items():
         o, t = res["one"][leg], res["two"][leg]
         lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
-    split = res["two"]["robots_per_replica"]
-    lines.append(f"robots per replica with 2 replicas: {split} of {res['robots']} (the busier replica gets "
-                 f"{round(100 * max(split) / res['robots'])} % of the requests: where the replicas, not the clients, "
-                 f"are the limit, that caps two at x{round(res['robots'] / max(split), 2)} of one)")
+    verdict = "met" if res["planner_bound_met"] else "MISSED"
+    lines.append(f"planner-bound (10x mixed tasks) two over one: x{res['x10_mixed_by_robot_key_two_over_one']} "
+                 f"(target >= x{res['target_two_over_one']}: {verdict}); the paper legs are bound by the clients and "
+                 "the bus on the same two cores")
+    for leg, what in LOW_LOAD.items():
+        o, t = res["one"][leg], res["two"][leg]
+        lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
+                     f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']})")
+    for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key"):
+        lines.append(f"cores used during '{LEGS[leg]}' (CPU seconds per second): 1 replica "
+                     f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}")
+    for site, key in (("paper", "robots_per_replica"), ("10x", "x10_robots_per_replica")):
+        split = res["two"][key]
+        lines.append(f"{site}: robots per replica with 2 replicas {split} of {res['robots']} (where the replicas, "
+                     f"not the clients, are the limit, the busier one caps two at x{round(res['robots'] / max(split), 2)} "
+                     "of one)")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
