@@ -9,6 +9,7 @@ object per line (the test in the root namespace never touches namespace addresse
     python -m tests.netns.agent reads   --connect EP --duration S --count K   # reads over K replicas, with writes
     python -m tests.netns.agent replica --connect EP --instance I              # one replica's status and a read
     python -m tests.netns.agent owners  --connect EP --count K                 # who serves each robot's plans
+    python -m tests.netns.agent robotplans --connect EP --duration S          # plans for each robot in turn
 """
 
 from __future__ import annotations
@@ -266,9 +267,48 @@ def owners(s: Any, a: argparse.Namespace) -> None:
     say(replicas=sorted(seen), robots=out)
 
 
+def robotplans(s: Any, a: argparse.Namespace) -> None:
+    """Guidance plans for each robot in turn, one at a time, until `--until-file` exists, asked as
+    services.common.client.request_plan asks: on `plan/<robot>` (its owner's key), and on the
+    shared `plan` when no replica declares the robot right now. Each line says which key answered
+    ("robot" or "shared"), which replica replied (zid: on the robot key, the owner), how many
+    replies each query got (ConsolidationMode.NONE would show a second one) and when (monotonic)."""
+    enc = zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE))
+    end = time.monotonic() + a.duration
+    i = 0
+    while time.monotonic() < end and not (a.until_file and os.path.exists(a.until_file)):
+        robot = ROBOTS[i % len(ROBOTS)]
+        req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal="road17" if robot == "smartcookie1" else a.goal,
+                          request_id=f"rp{i}")
+        t0 = time.perf_counter()
+        counts: list[int] = []
+        ok: list[Any] = []
+        via = ""
+        for name, key in (("robot", KEYS.plan_robot(robot)), ("shared", KEYS.plan)):
+            via = name
+            got = list(s.get(key, payload=encode(req), encoding=enc, timeout=a.read_timeout,
+                             consolidation=zenoh.ConsolidationMode.NONE))
+            counts.append(len(got))
+            ok = [r for r in got if r.ok is not None]
+            if got:  # an answer (or an error) from the key: no fall-back
+                break
+        base = dict(i=i, robot=robot, replies=counts, via=via, ms=round((time.perf_counter() - t0) * 1e3, 1),
+                    t=time.monotonic())
+        if ok:
+            rep = decode(ok[0].ok.payload.to_bytes(), PlanReply)
+            say(**base, ok=True, status=rep.status.value,
+                replier=str(ok[0].replier_id).split("zid: ")[-1].split(",")[0] if ok[0].replier_id else "")
+        else:
+            say(**base, ok=False, why="error reply" if counts[-1] else "no reply")
+        i += 1
+        time.sleep(a.period)  # a steady stream, not a synchronisation
+    say(done=True, plans=i)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("command", choices=("updates", "boxes", "plans", "task", "ready", "reads", "replica", "owners"))
+    ap.add_argument("command", choices=("updates", "boxes", "plans", "task", "ready", "reads", "replica", "owners",
+                                           "robotplans"))
     ap.add_argument("--connect", required=True)
     ap.add_argument("--count", type=int, default=1)
     ap.add_argument("--period", type=float, default=0.02)
@@ -278,9 +318,9 @@ def main() -> int:
     ap.add_argument("--stuff", default=None, help="delivery: what is picked up where the robot is")
     ap.add_argument("--service", default="knowledge")
     ap.add_argument("--timeout", type=float, default=60.0)
-    ap.add_argument("--duration", type=float, default=60.0, help="reads: seconds to read for")
-    ap.add_argument("--until-file", default="", help="reads: stop when this file exists (or after --duration)")
-    ap.add_argument("--read-timeout", type=float, default=4.0, help="reads: seconds one read may take")
+    ap.add_argument("--duration", type=float, default=60.0, help="reads, robotplans: seconds to ask for")
+    ap.add_argument("--until-file", default="", help="reads, robotplans: stop when this file exists (or after --duration)")
+    ap.add_argument("--read-timeout", type=float, default=4.0, help="reads, robotplans: seconds one request may take")
     ap.add_argument("--write-every", type=int, default=10, help="reads: a map update every N reads (0: none)")
     ap.add_argument("--instance", default="", help="replica: the replica's instance")
     a = ap.parse_args()

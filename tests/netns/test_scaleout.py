@@ -10,7 +10,11 @@ the router's address on each host's link instead of TLS by name, a temporary --s
    `KnowledgeClient(replicas=...)` and writes now and then: its robots' reads go to the survivor
    within the liveliness lease, no read is answered twice, at most the one in flight is lost, no
    read is older than the client's last ack; restarted, it loads the primary's map (at the
-   revision of the writes made meanwhile) and serves again.
+   revision of the writes made meanwhile) and serves again;
+3. a planner replica killed with -9 while a client asks the shared `plan` key for each robot in
+   turn: the survivor serves the victim's robots within the lease, no request is answered twice,
+   at most the one in flight is lost; restarted, the replica takes back the robots rendezvous
+   hashing gives it (the load re-balances) and the survivor keeps only its own.
 """
 
 from __future__ import annotations
@@ -202,3 +206,59 @@ def test_2_knowledge_replica_kill_9_reads_go_on(site: Site, tmp_path: Path) -> N
 
 def _owned(instance: str, live: dict[str, str]) -> set[str]:
     return {r for r in ROBOTS if owner(r, live) == instance}
+
+
+def _is(zid: str, replier: str) -> bool:
+    return bool(replier) and (zid.startswith(replier[:8]) or replier.startswith(zid[:8]))
+
+
+def test_3_planner_replica_kill_9_robots_move_and_come_back(site: Site, tmp_path: Path) -> None:
+    planners = {n: p for n, p in site.procs.items() if n.startswith("planner-")}
+    assert len(planners) == 2, sorted(planners)
+    ids = {n: (_instance(p), _zid(p)) for n, p in planners.items()}
+    victim = sorted(planners)[0]
+    (survivor,) = (n for n in planners if n != victim)
+    s_inst, s_zid = ids[survivor]
+    v_inst, v_zid = ids[victim]
+    enough = tmp_path / "enough-plans"
+    asker = site.agent("robotplans", "robotplans", "--duration", "400", "--period", "0.02", "--read-timeout", "10",
+                       "--until-file", str(enough))
+    # before the kill, each robot's own key is answered by its rendezvous owner
+
+    def by_robot_key(e: dict[str, Any]) -> bool:
+        return e.get("ok") is True and e["via"] == "robot"
+
+    for _ in range(2 * len(ROBOTS)):
+        e = asker.expect(by_robot_key, 60)
+        want = v_zid if owner(e["robot"], {v_inst, s_inst}) == v_inst else s_zid
+        assert _is(want, e["replier"]), (e, ids)
+    victim_robots = _owned(v_inst, {v_inst: victim, s_inst: survivor})
+    assert victim_robots, f"rendezvous gave {victim} no robot of {ROBOTS}: the test needs one"
+    planners[victim].kill9()
+    killed_at = time.monotonic()
+    moved = asker.expect(lambda e: by_robot_key(e) and e["robot"] in victim_robots and e["t"] > killed_at
+                         and _is(s_zid, e["replier"]), 90)
+    assert moved["t"] - killed_at < LEASE_S + 10 + 4, moved  # the lease, one request's timeout, a loaded machine
+    for _ in range(2 * len(ROBOTS)):  # the survivor carries every robot for a while
+        e = asker.expect(lambda e: e.get("ok") is True and e["t"] > moved["t"], 60)
+        assert _is(s_zid, e["replier"]), e
+    again = site.start(site.layout.get(victim), f"{victim}-restarted")
+    ready = again.expect(lambda e: e.get("msg") == "ready", 180)
+    n_inst, n_zid = str(ready["instance"]), str(ready["zid"])
+    assert n_inst and n_inst != v_inst, ready
+    back = _owned(n_inst, {n_inst: victim, s_inst: survivor})
+    if back:  # the restarted replica takes its robots back: the load re-balances
+        served = asker.expect(lambda e: by_robot_key(e) and e["robot"] in back and _is(n_zid, e["replier"]), 90)
+        # once it has, each robot's key is answered by its owner among the live replicas
+        for _ in range(2 * len(ROBOTS)):
+            e = asker.expect(lambda e: by_robot_key(e) and e["t"] > served["t"] + LEASE_S, 60)
+            assert _is(n_zid if e["robot"] in back else s_zid, e["replier"]), (e, back)
+    enough.touch()
+    asker.collect(60)
+    every = [json.loads(line) for line in asker.lines if line.startswith("{") and '"i"' in line]
+    assert all(n <= 1 for e in every for n in e["replies"]), [e for e in every if max(e["replies"]) > 1]
+    failed = [e for e in every if not e["ok"]]
+    assert len(failed) <= 1 and all(e["t"] > killed_at for e in failed), failed  # only the one in flight
+    assert all(e["status"].startswith("solved") for e in every if e["ok"]), [e for e in every if e["ok"]][-3:]
+    after = [e for e in every if e["ok"] and e["t"] > killed_at + 0.5]
+    assert not [e for e in after if _is(v_zid, e["replier"])], "a killed replica answered"
