@@ -10,7 +10,7 @@ own, many concurrent clients asking:
 - on the paper site, (a) the shared key and (b) `plan/<robot>` for guidance, and (c) `plan/<robot>`
   for solvable mixed tasks. These plans take the planner 0.5-3 ms, about what each request costs the
   clients and the bus beside it, so on two cores the clients, not the replicas, are the limit;
-- on the generated 10x site, (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
+- on the generated 10x site with twice the robots (a more even split), (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
   several milliseconds each: the leg where the replicas are the limit, the planner throughput;
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
   load, which a second replica must leave unchanged within noise.
@@ -165,14 +165,15 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
     progress.total(10)
-    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots}
+    out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
+                           "x10_robots": 2 * robots}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         paper_file, kc = _site_file(tmp, "paper", robots)
         names = kc.robots()
         mixed = solvable_mixed(kc, names)
         one = _measure(1, cores, clients, seconds, paper_file, names, mixed, guidance=True)
         two = _measure(2, cores, clients, seconds, paper_file, names, mixed, guidance=True)
-        x10_file, kc10 = _site_file(tmp, "x10", robots)
+        x10_file, kc10 = _site_file(tmp, "x10", 2 * robots)  # more robots: a more even split of the work
         names10 = kc10.robots()
         mixed10 = solvable_mixed(kc10, names10, per_robot=12)
         del kc10
@@ -195,7 +196,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
 def report(res: dict[str, Any]) -> str:
     """The figures of a run, for bench/report/REPORT.md."""
     lines = [f"planner replicas pinned to cores {res['cores'][:2]}, {res['clients']} clients for {res['seconds']} s "
-             f"each leg, {res['robots']} robots per site (load average at the end {res['load_average']})"]
+             f"each leg, {res['robots']} robots on the paper site and {res['x10_robots']} on the 10x site (load average at the end {res['load_average']})"]
     for leg, what in LEGS.items():
         o, t = res["one"][leg], res["two"][leg]
         lines.append(f"{what}: 1 replica {o['throughput_per_s']} plans/s (p50 {o['p50_ms']} ms, p99 {o['p99_ms']} ms), "
@@ -212,11 +213,11 @@ def report(res: dict[str, Any]) -> str:
     for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key"):
         lines.append(f"cores used during '{LEGS[leg]}' (CPU seconds per second): 1 replica "
                      f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}")
-    for site, key in (("paper", "robots_per_replica"), ("10x", "x10_robots_per_replica")):
+    for site, key, n in (("paper", "robots_per_replica", res["robots"]),
+                         ("10x", "x10_robots_per_replica", res["x10_robots"])):
         split = res["two"][key]
-        lines.append(f"{site}: robots per replica with 2 replicas {split} of {res['robots']} (where the replicas, "
-                     f"not the clients, are the limit, the busier one caps two at x{round(res['robots'] / max(split), 2)} "
-                     "of one)")
+        lines.append(f"{site}: robots per replica with 2 replicas {split} of {n} (where the replicas, "
+                     f"not the clients, are the limit, the busier one caps two at x{round(n / max(split), 2)} of one)")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
