@@ -187,8 +187,10 @@ def _a_door(kc: KnowledgeCore) -> str:
 
 
 def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
-    """A point-to-point guidance on the generated 100x map over Zenoh: warm, and right after a map
-    change (a door state elsewhere; the planner fetches the delta and derives its model)."""
+    """A point-to-point guidance and a delivery on the generated 100x map over Zenoh: warm, and
+    right after a map change (a door state elsewhere; the planner fetches the delta and derives
+    its model)."""
+    from bench.bench_scaleout import solvable_mixed
     from services.knowledge import vocab as v
 
     kc = KnowledgeCore(resolve_site("x100").turtle, site_name="x100")
@@ -196,33 +198,39 @@ def _x100_over_zenoh(repeats: int) -> dict[str, Any]:
     db = kc.ondemand(robot)
     goal = max(p.name for p in db.places if p.is_leaf and not p.blocked and "Corridor" in p.classes
                and p.name.startswith("corridor1_"))
+    delivery = next(r for rs in solvable_mixed(kc, [robot], per_robot=8).values() for r in rs
+                    if r.task is TaskKind.DELIVERY)
     doors = sorted(v.local(d) for d in kc.facts.instances(v.DOOR) if not kc.facts.has_type(d, v.GATE))
     keys = Keys("bench100")
     ep = f"tcp/127.0.0.1:{free_port()}"
+    out: dict[str, Any] = {}
     with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
         handles = knowledge_setup(kc, keys)(svc, "k") + planner_setup(keys)(svc, "p")
         for key in (keys.plan, keys.update):
             wait_queryable(cli, key)
-        req = PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=goal)
-        first = _bus_plan(cli, keys, req)
-        warm, cold = [], []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            _bus_plan(cli, keys, req)
-            warm.append((time.perf_counter() - t0) * 1e3)
-        for i in range(repeats):
-            upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=doors[i % len(doors)],
-                                               state=DoorState.OPEN if i % 2 else DoorState.CLOSED),))
-            list(cli.get(keys.update, payload=encode(upd), timeout=10))
-            time.sleep(0.05)  # let the MapChanged event reach the planner first
-            t0 = time.perf_counter()
-            _bus_plan(cli, keys, req)
-            cold.append((time.perf_counter() - t0) * 1e3)
+        for name, req, target in (("guidance", PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=goal), 100),
+                                  ("delivery", delivery, 20)):
+            first = _bus_plan(cli, keys, req)
+            warm, cold = [], []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                _bus_plan(cli, keys, req)
+                warm.append((time.perf_counter() - t0) * 1e3)
+            for i in range(repeats):
+                upd = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=doors[i % len(doors)],
+                                                   state=DoorState.OPEN if i % 2 else DoorState.CLOSED),))
+                list(cli.get(keys.update, payload=encode(upd), timeout=10))
+                time.sleep(0.05)  # let the MapChanged event reach the planner first
+                t0 = time.perf_counter()
+                _bus_plan(cli, keys, req)
+                cold.append((time.perf_counter() - t0) * 1e3)
+            p50 = round(_pct(warm, 0.5), 2)
+            out[name] = {"places": len(db.places), "status": first.status.value, "behaviors_count": len(first.behaviors),
+                         "bus_warm_p50_ms": p50, "bus_after_map_change_p50_ms": round(_pct(cold, 0.5), 2),
+                         "target_ms": target, "met": p50 < target}
         for h in handles:
             h.undeclare()
-    return {"guidance": {"places": len(db.places), "status": first.status.value, "behaviors_count": len(first.behaviors),
-                         "bus_warm_p50_ms": round(_pct(warm, 0.5), 2),
-                         "bus_after_map_change_p50_ms": round(_pct(cold, 0.5), 2), "target_ms": 100}}
+    return out
 
 
 def run(quick: bool = False) -> dict[str, Any]:

@@ -62,11 +62,13 @@ def _figure9_section(sc: Any) -> list[str]:
                 f"{r.get('bus_warm_p50_ms', '—')} / {r.get('bus_warm_p90_ms', '—')} | {r.get('bus_cold_p50_ms', '—')} | "
                 f"{r.get('paper_total_ms', '—')} | {r.get('kairos_ms', '—')} ({r.get('request_ms', 0):.2f}), "
                 f"{r.get('kairos_duration_ratio', '—')} |")
-        x = rows.get("guidance") if site == "x100" else None
-        if x:
-            notes.append(f"On the generated 100x map ({x['places']} places for the robot), a point-to-point guidance "
-                         f"over Zenoh: warm p50 {x['bus_warm_p50_ms']} ms; right after a map change p50 "
-                         f"{x['bus_after_map_change_p50_ms']} ms (target {x['target_ms']} ms).")
+        for task in ("guidance", "delivery"):
+            x = rows.get(task) if site == "x100" else None
+            if x:
+                verdict = "met" if x.get("met", x["bus_warm_p50_ms"] < x["target_ms"]) else "MISSED"
+                notes.append(f"On the generated 100x map ({x['places']} places for the robot), a {task} over Zenoh "
+                             f"(status {x['status']}): warm p50 {x['bus_warm_p50_ms']} ms (target {x['target_ms']} ms: "
+                             f"{verdict}); right after a map change p50 {x['bus_after_map_change_p50_ms']} ms.")
         if "replan_after_block" in rows:
             rb = rows["replan_after_block"]
             notes.append(f"Re-plan after road3 is blocked ({site}; map update + new plan over Zenoh): p50 "

@@ -43,7 +43,7 @@ __all__ = ["PlanningTask", "BackendResult", "Backend", "get_backend", "available
 class PlanningTask:
     spec: TaskSpec
     problem: PddlProblem
-    names: NameMap
+    names_of: Callable[[], NameMap]  # made on demand: only external planners need PDDL names
     domain: Domain
     domain_text: str
     problem_text: Callable[[], str]  # rendered on demand: only external planners need the text
@@ -51,6 +51,10 @@ class PlanningTask:
     timeout: float = 10.0
     exact_limit: int = 13
     graph: Any = None  # a cached BehaviorGraph of this problem's static facts, if the core has one
+
+    @property
+    def names(self) -> NameMap:
+        return self.names_of()
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ plan is optimal for duration + waits; the reply's `duration` is the validated pl
 from __future__ import annotations
 
 import dataclasses
+import functools
 import random
 import time
 from collections.abc import Callable
@@ -86,8 +87,13 @@ class Prepared:
     model: PlanningModel
     spec: TaskSpec
     problem: PddlProblem
-    names: NameMap
     cached: CachedModel | None = field(default=None, compare=False, repr=False)  # where the graph is kept
+
+    @functools.cached_property
+    def names(self) -> NameMap:
+        """The PDDL names of the problem's objects: made only when asked (an external planner, the
+        PDDL text), since the built-in search needs none and a campus map has tens of thousands."""
+        return name_map(self.problem)
 
 
 @dataclass
@@ -136,7 +142,7 @@ class PlannerCore:
         if isinstance(spec, Refusal):
             return spec
         problem = build_problem(cached.model, spec)
-        return Prepared(db=db, model=cached.model, spec=spec, problem=problem, names=name_map(problem), cached=cached)
+        return Prepared(db=db, model=cached.model, spec=spec, problem=problem, cached=cached)
 
     def _backend(self, name: str) -> Backend:
         if name not in self._backends:
@@ -238,7 +244,7 @@ class PlannerCore:
             waits = relevant(request.waits, prep.problem.objects)
             graph = (self._models.graph(prep.cached, prep.problem, waits) if prep.cached is not None
                      else BehaviorGraph.from_problem(prep.problem, load_domain(), dict(waits)) if waits else None)
-        return PlanningTask(spec=prep.spec, problem=prep.problem, names=prep.names, domain=load_domain(),
+        return PlanningTask(spec=prep.spec, problem=prep.problem, names_of=lambda: prep.names, domain=load_domain(),
                             domain_text=domain_text(), problem_text=lambda: problem_text(prep.problem, prep.names),
                             seed=self.seed, timeout=self.timeout, exact_limit=self.exact_limit, graph=graph)
 
@@ -251,7 +257,7 @@ class PlannerCore:
             return None
         fewer = dataclasses.replace(spec, places=tuple(p for p in spec.places if p != place))
         problem = build_problem(prep.model, fewer)
-        return dataclasses.replace(prep, spec=fewer, problem=problem, names=name_map(problem))
+        return dataclasses.replace(prep, spec=fewer, problem=problem)
 
     def emit_pddl(self, request: PlanRequest, directory: str | Path) -> tuple[Path, Path]:
         """Write domain.pddl and <robot>-<task>.pddl into `directory`; BadRequest if refused."""

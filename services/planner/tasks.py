@@ -11,11 +11,20 @@ the region the robot may not use are skipped and named in the note.
 
 from __future__ import annotations
 
+import bisect
 import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from schemas.messages import ObstacleKind, OnDemandDatabase, PlanObstacle, PlanRequest, PlanStatus, TaskKind
+from schemas.messages import (
+    ObjectInfo,
+    ObstacleKind,
+    OnDemandDatabase,
+    PlanObstacle,
+    PlanRequest,
+    PlanStatus,
+    TaskKind,
+)
 from services.domain.taxonomy import is_a
 
 from .model import PlanningModel, build_model
@@ -117,9 +126,19 @@ def _check_place(model: PlanningModel, name: str, role: str, lookup: Lookup | No
     return None
 
 
+def _object_named(db: OnDemandDatabase, name: str) -> ObjectInfo | None:
+    """The object called `name`: found by bisection, since the knowledge service sends objects
+    sorted by name (a campus map has thousands), else by a scan (a database made another way)."""
+    objs = db.objects
+    i = bisect.bisect_left(objs, name, key=lambda o: o.name)
+    if i < len(objs) and objs[i].name == name:
+        return objs[i]
+    return next((o for o in objs if o.name == name), None)
+
+
 def _stuff_place(model: PlanningModel, db: OnDemandDatabase, stuff: str) -> str | Refusal:
     """Where the map has the stuff: the leaf place it is inside of, checked as a pickup place."""
-    obj = next((o for o in db.objects if o.name == stuff), None)
+    obj = _object_named(db, stuff)
     if obj is None:
         near = difflib.get_close_matches(stuff.strip().lower(), [o.name for o in db.objects], n=3, cutoff=0.6)
         hint = f"; did you mean {' or '.join(near)}?" if near else ""

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping, Sequence
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from .pddl import ActionSchema, Domain, PddlProblem, load_domain, typed_list
+from .pddl.problem import Layered
 from .sexpr import SExpr
 
 __all__ = ["ValidationReport", "validate_plan", "PlanInvalid"]
@@ -45,7 +47,7 @@ class _State:
 
     __slots__ = ("base", "added", "deleted")
 
-    def __init__(self, base: frozenset[Atom]) -> None:
+    def __init__(self, base: AbstractSet[Atom]) -> None:
         self.base = base
         self.added: set[Atom] = set()
         self.deleted: set[Atom] = set()
@@ -69,7 +71,7 @@ class _Index:
     """A problem's initial facts by predicate and by (predicate, place, value), each built when
     first asked for."""
 
-    def __init__(self, init: frozenset[Atom]) -> None:
+    def __init__(self, init: AbstractSet[Atom]) -> None:
         self.init = init
         self._by_pred: dict[str, list[Atom]] = {}
         self._by_arg: dict[tuple[str, int], dict[str, list[Atom]]] = {}
@@ -93,7 +95,7 @@ class _Index:
 _INDEXES: dict[int, _Index] = {}  # by id of a problem's init (kept with it, so the id is not reused)
 
 
-def _index_of(init: frozenset[Atom]) -> _Index:
+def _index_of(init: AbstractSet[Atom]) -> _Index:
     hit = _INDEXES.get(id(init))
     if hit is None or hit.init is not init:
         if len(_INDEXES) >= 32:
@@ -115,9 +117,11 @@ class _World:
         """The facts of `pred` now with the value at the first of the `want` places (all if none)."""
         st = self.state
         assert st is not None
-        base = _index_of(st.base)
+        shared, own = (st.base.shared, st.base.own) if isinstance(st.base, Layered) else (st.base, frozenset())
+        base = _index_of(shared)  # a model's statics: indexed once for all of its problems
         cands = base.with_value(pred, *want[0]) if want else base.of(pred)
         out = [a for a in cands if a not in st.deleted] if st.deleted else list(cands)
+        out += [a for a in own if a[0] == pred and a not in st.deleted]
         out += [a for a in st.added if a[0] == pred]
         return out
 
@@ -143,7 +147,7 @@ class _World:
             raise PlanInvalid(None, f"unsupported term {x!r}")
         return b[x] if x.startswith("?") else x
 
-    def holds(self, f: SExpr, b: Mapping[str, str], state: frozenset[Atom] | set[Atom] | _State) -> bool:
+    def holds(self, f: SExpr, b: Mapping[str, str], state: AbstractSet[Atom] | _State) -> bool:
         if not isinstance(f, list) or not f:
             raise PlanInvalid(None, f"unsupported formula {f!r}")
         head = f[0].lower() if isinstance(f[0], str) else ""
@@ -165,7 +169,7 @@ class _World:
         return (str(f[0]), *(self.term(x, b) for x in f[1:])) in state
 
     def guarded(self, typed: SExpr, guard: SExpr | None, b: Mapping[str, str],
-                state: frozenset[Atom] | set[Atom] | _State) -> list[dict[str, str]] | None:
+                state: AbstractSet[Atom] | _State) -> list[dict[str, str]] | None:
         """The bindings of a one-variable quantifier that can make `guard` (a formula that must hold
         for the body to matter) true: the objects at the variable's place in the facts of one of
         its positive atoms, of the variable's type. None: no such atom (every object is tried)."""

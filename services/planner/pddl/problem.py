@@ -8,8 +8,9 @@ them (which keeps an external planner's grounding small), `distance` for every l
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping, Set
 from dataclasses import dataclass, field
+from typing import Any
 
 from schemas.messages import TaskKind
 
@@ -17,14 +18,41 @@ from ..model import PlanningModel
 from ..tasks import TaskSpec
 from .statics import Atom, statics_of
 
-__all__ = ["PddlProblem", "build_problem"]
+__all__ = ["PddlProblem", "build_problem", "Layered"]
+
+
+class Layered(Set[Atom]):
+    """A set of atoms as a large shared frozenset and a few of the problem's own, not copied into
+    one (a campus model's statics are tens of thousands of atoms, a task adds two or three)."""
+
+    __slots__ = ("shared", "own")
+
+    def __init__(self, shared: frozenset[Atom], own: Iterable[Atom]) -> None:
+        self.shared = shared
+        self.own = frozenset(a for a in own if a not in shared)
+
+    def __contains__(self, a: object) -> bool:
+        return a in self.shared or a in self.own
+
+    def __iter__(self) -> Iterator[Atom]:
+        yield from self.shared
+        yield from self.own
+
+    def __len__(self) -> int:
+        return len(self.shared) + len(self.own)
+
+    @classmethod
+    def _from_iterable(cls, it: Iterable[Any]) -> frozenset[Any]:  # what |, &, - give: a plain frozenset
+        return frozenset(it)
+
+    __hash__ = Set._hash
 
 
 @dataclass(frozen=True)
 class PddlProblem:
     name: str
     objects: Mapping[str, str]  # object -> type
-    init: frozenset[Atom]
+    init: Set[Atom]  # a frozenset, or Layered (the model's statics and the task's facts)
     fluents: Mapping[Atom, float]  # ("distance", a, b) -> metres
     goal: tuple[Atom, ...]  # a conjunction of atoms
     # isConnectedTo of init as sorted neighbour lists, when the writer has them at hand (else None)
@@ -62,5 +90,5 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
     elif spec.stuff:
         init.add(("holding", r, spec.stuff))  # carried already
     goal = _goal(spec, r, init)
-    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=st.init | init,
+    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=Layered(st.init, init),
                        fluents=st.fluents, goal=tuple(goal), adjacency=model.neighbours)
