@@ -42,7 +42,11 @@ class _Rows:
     def __init__(self, problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> None:
         self.waits = waits or {}
         self.kind = problem.objects
-        (self.robot,) = problem.objects_of("robot")
+        first = next(iter(problem.objects), "")
+        if problem.objects.get(first) == "robot":  # build_problem puts the robot first: no scan of the map
+            self.robot = first
+        else:
+            (self.robot,) = problem.objects_of("robot")
         self.v = problem.fluents[("velocity", self.robot)]
         self.dist = problem.fluents
         if problem.adjacency is not None:
@@ -147,9 +151,19 @@ class BehaviorGraph:
             nxt -= near
             near |= nxt
             frontier = nxt
+        # only places in `redo` change kind: walk the old rows in their (sorted) order, and sort
+        # again only when a place became a node
+        objects = problem.objects
         adj = {}
-        for a in problem.objects_of("leafplace"):
-            adj[a] = rows.row(a) if a in near or a not in self.adj else self.adj[a]
+        for a, row in self.adj.items():
+            if a not in near:
+                adj[a] = row
+            elif objects.get(a) == "leafplace":
+                adj[a] = rows.row(a)
+        new = sorted(a for a in near if a not in self.adj and objects.get(a) == "leafplace")
+        if new:
+            adj.update((a, rows.row(a)) for a in new)
+            adj = {a: adj[a] for a in sorted(adj)}
         return BehaviorGraph(adj, self.tours)
 
     def dijkstra(self, source: str, targets: Iterable[str] | None = None

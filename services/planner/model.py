@@ -18,7 +18,9 @@ Semantics (fixed here, used by the PDDL writer, the engine and the diagnosis):
 
 from __future__ import annotations
 
+import itertools
 import math
+import operator
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -168,27 +170,29 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
         return None
     if len(old_db.places) != len(db.places):
         return None
-    places = {p.name: p for p in db.places}
+    places = dict(old.places)
     touched: set[str] = set()
-    for q in old_db.places:
-        p = places.get(q.name)
-        if p is None:
-            return None
-        if p is not q and p != q:
+    for i in _differing(old_db.places, db.places):
+        q, p = old_db.places[i], db.places[i]
+        if p.name != q.name:
+            return None  # another order or other places: build anew
+        if p != q:
             if p.inside != q.inside or p.is_leaf != q.is_leaf or p.classes != q.classes:
                 return None  # ancestry or taxonomy: the working area may change
             touched.add(p.name)
+            places[p.name] = p
     door_map = _derive_doors(old, old_db, db)
     if door_map is None:
         return None
     for name in set(door_map) | set(old.doors):
         if door_map.get(name) is not old.doors.get(name) and door_map.get(name) != old.doors.get(name):
             touched.add(name)
-    c_old, c_new = set(old_db.connections), set(db.connections)
     links = dict(old.links)
     changed_links: set[str] = set()
-    for a, b in c_old ^ c_new:
-        changed_links |= {a, b}
+    if old_db.connections is not db.connections and old_db.connections != db.connections:
+        c_old, c_new = set(old_db.connections), set(db.connections)
+        for a, b in c_old ^ c_new:
+            changed_links |= {a, b}
     if changed_links:
         fresh: dict[str, set[str]] = {n: set() for n in changed_links if n in links}
         for a, b in c_new:
@@ -204,19 +208,21 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
     blocked = frozenset(request.blocked)
     at = old.at_time
     kind, restricted, obstacles = dict(old.kind), dict(old.restricted), dict(old.obstacles)
+    new_kind = False  # a place that gains a kind goes to the end of `kind`: sort it again then
     for name in touched:
         p = places[name]
-        kind.pop(name, None)
+        had = name in kind
         restricted.pop(name, None)
         obstacles.pop(name, None)
-        if not p.is_leaf:
-            continue
-        k, why = classify_place(db, p, old.working, blocked, at, door_map.get(name, ()))
+        k, why = classify_place(db, p, old.working, blocked, at, door_map.get(name, ())) if p.is_leaf else (None, ())
         if why:
             restricted[name] = "; ".join(w for w, _o in why)
             obstacles[name] = tuple(o for _w, o in why)
-        elif k is not None:
-            kind[name] = k
+        if k is not None and not why:
+            kind[name] = k  # in place when it had one: the order stays
+            new_kind |= not had
+        else:
+            kind.pop(name, None)
     explain_blocks(restricted, obstacles, places, door_map, request)
     # neighbour lists change for touched places and for the places next to them
     redo = set(touched)
@@ -224,17 +230,19 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
         redo.update(links.get(name, ()))
         redo.update(old.links.get(name, ()))
     neighbours = dict(old.neighbours)
+    new_neighbours = False
     for name in redo:
         if name in kind:
+            new_neighbours |= name not in neighbours
             neighbours[name] = _usable_neighbours(name, links, kind, old.cut)
         else:
             neighbours.pop(name, None)
     still = {n for n in old.blocked if n not in touched}
     now = {n for n in touched if _is_blocked(n, places[n], restricted, old.working, blocked)}
     model = PlanningModel(
-        robot=old.robot, velocity=old.velocity, at_time=at, places=places, kind=_ordered(kind),
+        robot=old.robot, velocity=old.velocity, at_time=at, places=places, kind=_ordered(kind) if new_kind else kind,
         restricted=_ordered(restricted), obstacles=_ordered(obstacles), blocked=frozenset(still | now),
-        neighbours=_ordered(neighbours), links=links, cut=old.cut, doors=door_map,
+        neighbours=_ordered(neighbours) if new_neighbours else neighbours, links=links, cut=old.cut, doors=door_map,
         has_manipulator=old.has_manipulator, working=old.working)
     return model, frozenset(redo)
 
@@ -246,9 +254,8 @@ def _derive_doors(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandData
     if len(old_db.objects) != len(db.objects):
         return None
     redo: set[str] = set()
-    for a, b in zip(old_db.objects, db.objects, strict=True):
-        if a is b:
-            continue
+    for i in _differing(old_db.objects, db.objects):
+        a, b = old_db.objects[i], db.objects[i]
         if a.name != b.name:
             return None
         if a != b:
@@ -266,6 +273,14 @@ def _derive_doors(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandData
         else:
             doors.pop(name, None)
     return doors
+
+
+def _differing(old: tuple[Any, ...], new: tuple[Any, ...]) -> list[int]:
+    """The positions where two equally long tuples hold different objects (by identity, at C
+    speed: a database patched from a delta shares every record that did not change)."""
+    if old is new:
+        return []
+    return list(itertools.compress(itertools.count(), map(operator.is_not, old, new)))
 
 
 def _ordered(d: Mapping[str, Any]) -> dict[str, Any]:

@@ -59,16 +59,25 @@ def statics_of(model: PlanningModel) -> Statics:
 
 def derive_statics(old: PlanningModel, model: PlanningModel, redo: frozenset[str]) -> Statics:
     """`statics_of(model)` made from `statics_of(old)`: only the places in `redo` (those whose kind,
-    neighbours or geometry may differ, from `derive_model`) are written again."""
+    neighbours or geometry may differ, from `derive_model`) are written again. The old places'
+    own facts are made again from the old model and taken out as a set (`_place` is the only
+    source of a place's facts), so the cost follows the change, not the map, beyond one copy."""
     base = statics_of(old)
     r = model.robot
-    objects = {k: v for k, v in base.objects.items() if k not in redo}
-    init = {a for a in base.init if not (a[0] in ("canWorkingAt", "canGoThrough") and a[2] in redo
-                                         or a[0] == "isConnectedTo" and a[1] in redo)}
-    fluents = {k: v for k, v in base.fluents.items() if not (k[0] == "distance" and k[1] in redo)}
+    gone: set[Atom] = set()
+    gone_fl: dict[Atom, float] = {}
+    fresh: set[Atom] = set()
+    fresh_fl: dict[Atom, float] = {}
     for p in sorted(redo):
+        if p in old.kind:
+            _place(old, p, gone, gone_fl)
         if p in model.kind:
-            objects[p] = model.kind[p]
-            _place(model, p, init, fluents)
-    objects = {r: "robot", **{p: objects[p] for p in model.kind}}
-    return _hold(model, Statics(objects=objects, init=frozenset(init), fluents=fluents))
+            _place(model, p, fresh, fresh_fl)
+    fluents = dict(base.fluents)
+    for k in gone_fl:
+        del fluents[k]
+    fluents.update(fresh_fl)
+    fluents[("velocity", r)] = model.velocity
+    init = (base.init - gone) | fresh if gone or fresh else base.init
+    # the old objects are the robot and the old model's kinds, so this is what a rebuild gives
+    return _hold(model, Statics(objects={r: "robot", **model.kind}, init=frozenset(init), fluents=fluents))
