@@ -218,6 +218,10 @@ def report(res: dict[str, Any]) -> str:
         split = res["two"][key]
         lines.append(f"{site}: robots per replica with 2 replicas {split} of {n} (where the replicas, "
                      f"not the clients, are the limit, the busier one caps two at x{round(n / max(split), 2)} of one)")
+    lines.append("expected on N replicas, each on a core of its own: N times one replica's rate while robots "
+                 "outnumber replicas and the replicas are the limit, capped at (robots / the busiest replica's robots) "
+                 "of one; a robot's plans stay on one replica, and the knowledge service answers every plan's "
+                 "revision check, so it is the next limit")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
