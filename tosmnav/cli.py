@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("query", help="query text, or @FILE")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the reply")
     p.add_argument("--replica", default="", metavar="INSTANCE",
-                   help="ask this knowledge read replica (`tosmnav status` lists them) instead of the primary")
+                   help="ask this knowledge read replica (`tosmnav status` lists them) instead of the primary; "
+                        "`any`: the live replicas in turn, the primary when none is live")
     p.add_argument("--min-revision", type=int, default=None, metavar="N",
                    help="with --replica: answer from revision N or later (e.g. an update's ack), waiting briefly "
                         "or forwarding to the primary")

@@ -27,6 +27,9 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
                    help="serve HTTPS (and wss:// with --foxglove) with this certificate, e.g. one of `tosmnav certs`")
     p.add_argument("--tls-key", type=Path, default=None, metavar="KEY", help="the certificate's private key (PKCS#8 PEM)")
     p.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for a service's reply")
+    p.add_argument("--read-replicas", action="store_true",
+                   help="send SPARQL queries and map reads to the knowledge read replicas (in turn; the primary "
+                        "when none is live), never older than this console's own updates; writes go to the primary")
     p.set_defaults(func=cmd_console)
 
 
@@ -51,7 +54,8 @@ def cmd_console(args: argparse.Namespace) -> int:
         if f is not None and not f.is_file():
             raise TosmError(f"no file {f}", ErrorCode.NOT_FOUND)
     cfg = ConsoleConfig(host=host, port=port, tokens=parse_auth(args.auth), foxglove_port=args.foxglove,
-                        timeout=args.timeout, tls_cert=args.tls_cert, tls_key=args.tls_key)
+                        timeout=args.timeout, tls_cert=args.tls_cert, tls_key=args.tls_key,
+                        read_replicas=args.read_replicas)
     sock = bind(host, port)
     bound = sock.getsockname()[1]
     where = f"[{host}]" if ":" in host else host

@@ -272,6 +272,24 @@ def cmd_sparql(args: argparse.Namespace) -> int:
     keys = Keys(args.namespace)
     with open_session(_client_settings(args)) as session:
         # the service stops the query a little before we give up, so that its timeout error reaches us
+        if args.replica == "any":  # the live replicas in turn (the primary when none is live)
+            from services.common.client import KnowledgeClient
+            from services.common.replica_reads import ReplicaReads
+
+            replicas = ReplicaReads(session, keys)
+            try:
+                replicas.wait(1, min(2.0, args.timeout / 4))  # their tokens: a round trip after subscribing
+                client = KnowledgeClient(session, keys, args.timeout, replicas=replicas)
+                payload, enc, key = client.sparql(text, min_revision=args.min_revision, timeout=args.timeout)
+            except NoReply:
+                raise no_reply(session, keys, keys.sparql, args.timeout) from None
+            except TosmError as exc:
+                return _fail(exc)
+            finally:
+                replicas.undeclare()
+            sys.stdout.write(payload.decode() + "\n")
+            print(f"answered by {key}" + (f" ({enc.partition(';')[2]})" if ";" in enc else ""), file=sys.stderr)
+            return 0
         key = keys.sparql
         if args.replica:  # a read replica's key; --min-revision: never a map older than that
             from schemas.keys import valid_chunk

@@ -148,6 +148,7 @@ class KnowledgeClient:
         self._cache: dict[tuple[str, float | None], OnDemandDatabase] = {}
         self._lock = threading.Lock()
         self._floor = 0  # the newest revision this client got in an ack or a database
+        self._turn = -1  # the replica the last SPARQL query went to, in the sorted live ones
 
     def __call__(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
         return self.ondemand(robot, assigned_at)
@@ -214,6 +215,44 @@ class KnowledgeClient:
         with self._lock:
             for key in [k for k in self._cache if k[0] not in robots]:
                 del self._cache[key]
+
+    def sparql(self, text: str, *, accept: str = "", min_revision: int | None = None,
+               timeout: float | None = None) -> tuple[bytes, str, str]:
+        """A SPARQL query's reply, its encoding and the key that answered. With `replicas`, queries
+        go to the live read replicas in turn (the primary when none is live, or the one asked has
+        no queryable), each with `min_revision` at least the newest revision this client holds or
+        had acknowledged: never a map from before what this client saw or wrote. A replica that
+        lets a query time out is passed over for a while and the timeout raised (not asked again:
+        the query may be what is slow)."""
+        wait = self.timeout if timeout is None else timeout
+        params = [f"timeout={wait * 0.9:g}"] + ([f"accept={accept}"] if accept else [])
+        replica, floor = None, 0
+        if self.replicas is not None:
+            usable = self.replicas.usable()
+            if usable:
+                with self._lock:
+                    self._turn = (self._turn + 1) % len(usable)
+                    replica = usable[self._turn]
+                    floor = max(self._floor, min_revision or 0)
+        if replica is not None and self.replicas is not None:
+            key = self.replicas.sparql_key(replica)
+            selector = key + "?" + ";".join(params + ([f"min_revision={floor}"] if floor > 0 else []))
+            try:
+                payload, enc = request_bytes(self.session, selector, text.encode(), SPARQL_QUERY, wait)
+                return payload, enc, key
+            except NoReply as exc:  # gone: an unanswered key goes to the primary, a timeout is raised
+                if exc.code is not ErrorCode.UNAVAILABLE:
+                    self.replicas.timed_out(replica)
+                    raise
+        key = self.keys.sparql
+        payload, enc = request_bytes(self.session, key + "?" + ";".join(params), text.encode(), SPARQL_QUERY, wait)
+        return payload, enc, key
+
+    def saw(self, revision: int) -> None:
+        """`revision` was acknowledged to this client by another way (a SPARQL update's ack): later
+        reads through replicas are never older."""
+        with self._lock:
+            self._floor = max(self._floor, revision)
 
     def describe(self, name: str) -> str | None:
         """What a name is in the whole map ("place", "robot", "object") or None, by SPARQL: the

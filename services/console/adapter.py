@@ -39,8 +39,9 @@ from schemas.fleet import (
     fleet_key,
 )
 from services.common.bus import serve_info
-from services.common.client import SPARQL_QUERY, KnowledgeClient, request, request_bytes, request_plan
+from services.common.client import KnowledgeClient, request, request_bytes, request_plan
 from services.common.logs import get_logger, kv
+from services.common.replica_reads import ReplicaReads
 
 from .core import Access, Role
 from .live import Hub, LiveState
@@ -60,6 +61,7 @@ class ConsoleConfig:
     timeout: float = 30.0  # seconds for a bus request (a submit plans every robot: up to 120)
     tls_cert: Path | None = None  # PEM: HTTPS, and wss:// for Foxglove
     tls_key: Path | None = None
+    read_replicas: bool = False  # SPARQL queries and on-demand reads through the knowledge read replicas
 
 
 def bind(host: str, port: int) -> socket.socket:
@@ -79,12 +81,20 @@ def bind(host: str, port: int) -> socket.socket:
     return sock
 
 
+def media_type(encoding: str) -> str:
+    """A reply's encoding as an HTTP media type: a read replica's `;revision=N` and `;forwarded`
+    say where the answer came from, not what it is."""
+    kept = [p for p in encoding.split(";") if not p.strip().startswith("revision=") and p.strip() != "forwarded"]
+    return ";".join(kept)
+
+
 class ZenohConsoleBus:
     """The `web.ConsoleBus` on a Zenoh session; thread-safe."""
 
-    def __init__(self, session: Any, keys: Keys, timeout: float = 30.0) -> None:
+    def __init__(self, session: Any, keys: Keys, timeout: float = 30.0, *,
+                 replicas: ReplicaReads | None = None) -> None:
         self.session, self.keys, self.timeout = session, keys, timeout
-        self.knowledge = KnowledgeClient(session, keys, timeout)
+        self.knowledge = KnowledgeClient(session, keys, timeout, replicas=replicas)
         self._lock = threading.Lock()
         self._dbs: dict[str, OnDemandDatabase] = {}
         self._stale = True
@@ -114,13 +124,17 @@ class ZenohConsoleBus:
         return dict(dbs), max((db.revision for db in dbs.values()), default=0)
 
     def sparql(self, text: str, selector: str) -> tuple[bytes, str]:
-        key = self.keys.sparql + (f"?accept={selector}" if selector else "")
-        return request_bytes(self.session, key, text.encode(), SPARQL_QUERY, self.timeout)
+        """The query's reply and media type, from a read replica when the console reads through
+        them (never older than the updates this console was acknowledged), else the primary."""
+        payload, enc, _key = self.knowledge.sparql(text, accept=selector)
+        return payload, media_type(enc)
 
     def sparql_update(self, text: str) -> UpdateAck:
         payload, _enc = request_bytes(self.session, self.keys.sparql_update, text.encode(), "application/sparql-update",
                                       self.timeout)
-        return decode(payload, UpdateAck)
+        ack = decode(payload, UpdateAck)
+        self.knowledge.saw(ack.revision)  # this console's later reads include its update, replica or not
+        return ack
 
     def submit(self, req: SubmitRequest) -> SubmitReply:
         return request(self.session, fleet_key(self.keys.namespace, "submit"), req, SubmitReply, max(self.timeout, 120.0))
@@ -175,7 +189,8 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
 
     def setup(session: Any, instance: str) -> list[Any]:
         live, hub = LiveState(), Hub()
-        bus = ZenohConsoleBus(session, keys, cfg.timeout)
+        replicas = ReplicaReads(session, keys) if cfg.read_replicas else None
+        bus = ZenohConsoleBus(session, keys, cfg.timeout, replicas=replicas)
         fox = None
         if cfg.foxglove_port is not None:
             from .foxglove_live import FoxgloveLive
@@ -211,6 +226,8 @@ def console_setup(keys: Keys, cfg: ConsoleConfig, sock: socket.socket) -> Any:
                                                                history=True))
         app = build_app(bus, live, hub, Access(cfg.tokens), loopback_only=cfg.host in ("127.0.0.1", "localhost", "::1"))
         handles.append(serve_info(session, keys, "console", instance))
+        if replicas is not None:
+            handles.append(replicas)  # stop following the replicas' tokens with the rest
         handles.append(_Server(app, sock, hub, fox, cfg))
         if not cfg.tokens and cfg.host not in ("127.0.0.1", "localhost", "::1"):
             log.warning("the console listens beyond loopback without --auth: whoever reaches it may do everything",

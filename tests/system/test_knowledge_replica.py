@@ -279,6 +279,58 @@ def test_the_sparql_command_asks_a_replica_at_a_revision(site: Site) -> None:
     assert bad.returncode == 2 and "not an instance name" in bad.stderr
 
 
+def test_sparql_through_replicas_sees_the_clients_own_writes(site: Site) -> None:
+    """`KnowledgeClient.sparql` with replicas: asked of the live replica at the client's own acks
+    (a query right after an update sees it), and of the primary when the replica is passed over."""
+    s = site.s
+    reads = ReplicaReads(s, KEYS)
+    try:
+        assert reads.wait(1, 30)
+        client = KnowledgeClient(s, KEYS, timeout=30, replicas=reads)
+        for i in range(3):
+            client.update(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"sparqlbox{i}",
+                                                       object_class="Box", place="road1", x=0.1 * i, y=0.0),),
+                                    source="test"))
+            body, enc, key = client.sparql(f"ASK {{ GRAPH ?g {{ <{T}sparqlbox{i}> a ?c }} }}")
+            assert key == site.rk("sparql") and json.loads(body)["boolean"] is True, (key, enc, body)
+        csv, enc, _key = client.sparql(f"SELECT ?c WHERE {{ GRAPH ?g {{ <{T}sparqlbox0> a ?c }} }}", accept="text/csv")
+        assert enc.startswith("text/csv") and csv.decode().splitlines()[0].strip() == "c", (enc, csv)
+        reads.timed_out(site.replica)
+        body, _enc, key = client.sparql(f"ASK {{ GRAPH ?g {{ <{T}sparqlbox2> a ?c }} }}")
+        assert key == KEYS.sparql and json.loads(body)["boolean"] is True
+    finally:
+        reads.undeclare()
+
+
+def test_the_console_reads_through_replicas_after_its_own_update(site: Site) -> None:
+    from services.console.adapter import ZenohConsoleBus, media_type
+
+    reads = ReplicaReads(site.s, KEYS)
+    try:
+        assert reads.wait(1, 30)
+        bus = ZenohConsoleBus(site.s, KEYS, 30.0, replicas=reads)
+        ack = bus.sparql_update(f'INSERT DATA {{ <{T}corridor13> <{T}hasName> "fromconsole" }}')
+        body, media = bus.sparql(f'ASK {{ GRAPH ?g {{ <{T}corridor13> <{T}hasName> "fromconsole" }} }}', "")
+        assert json.loads(body)["boolean"] is True and "revision=" not in media and media.startswith("application/"), media
+        assert ack.revision >= 1
+        dbs, revision = bus.databases()
+        assert revision >= ack.revision and "kirobot1" in dbs
+    finally:
+        reads.undeclare()
+    assert media_type("application/sparql-results+json;revision=12") == "application/sparql-results+json"
+    assert media_type("text/csv;forwarded") == "text/csv"
+
+
+def test_the_sparql_command_asks_any_live_replica(site: Site) -> None:
+    rev = _update(site.s, _box("fromcliany", 1.4))
+    ask = f"ASK {{ GRAPH ?g {{ <{T}fromcliany> a ?c }} }}"
+    out = subprocess.run([sys.executable, "-m", "tosmnav", "sparql", ask, "--replica", "any", "--min-revision", str(rev),
+                          "--namespace", NS, "--connect", site.endpoint], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["boolean"] is True
+    assert f"answered by {site.rk('sparql')}" in out.stderr, out.stderr
+
+
 def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
     """The periodic check of the primary's revision: a primary that came back at an older revision
     (no --store) would make every delta look old; the replica loads its map again and says why."""
