@@ -118,8 +118,10 @@ class _World:
         st = self.state
         assert st is not None
         shared, own = (st.base.shared, st.base.own) if isinstance(st.base, Layered) else (st.base, frozenset())
-        base = _index_of(shared)  # a model's statics: indexed once for all of its problems
-        cands = base.with_value(pred, *want[0]) if want else base.of(pred)
+        cands: list[Atom] = []
+        if not isinstance(st.base, Layered) or st.base.shared_predicates is None or pred in st.base.shared_predicates:
+            base = _index_of(shared)  # a model's statics: indexed once for all of its problems
+            cands = base.with_value(pred, *want[0]) if want else base.of(pred)
         out = [a for a in cands if a not in st.deleted] if st.deleted else list(cands)
         out += [a for a in own if a[0] == pred and a not in st.deleted]
         out += [a for a in st.added if a[0] == pred]

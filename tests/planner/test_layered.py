@@ -49,6 +49,9 @@ def test_a_problem_validates_and_prints_the_same_as_with_one_frozenset() -> None
     broken = steps[1:]  # without its first step the plan no longer holds
     assert validate_plan(problem, broken) == validate_plan(flat, broken) and not validate_plan(problem, broken).valid
     assert problem_text(problem) == problem_text(flat)
+    # the predicates the statics may hold, which validation trusts to skip them, are all they hold
+    assert problem.init.shared_predicates is not None
+    assert {a[0] for a in problem.init.shared} <= problem.init.shared_predicates
 
 
 def test_differing_finds_the_positions_of_other_objects() -> None:

@@ -16,7 +16,7 @@ from schemas.messages import TaskKind
 
 from ..model import PlanningModel
 from ..tasks import TaskSpec
-from .statics import Atom, statics_of
+from .statics import PREDICATES, Atom, statics_of
 
 __all__ = ["PddlProblem", "build_problem", "Layered"]
 
@@ -25,11 +25,15 @@ class Layered(Set[Atom]):
     """A set of atoms as a large shared frozenset and a few of the problem's own, not copied into
     one (a campus model's statics are tens of thousands of atoms, a task adds two or three)."""
 
-    __slots__ = ("shared", "own")
+    __slots__ = ("shared", "own", "shared_predicates")
 
-    def __init__(self, shared: frozenset[Atom], own: Iterable[Atom]) -> None:
+    def __init__(self, shared: frozenset[Atom], own: Iterable[Atom],
+                 shared_predicates: frozenset[str] | None = None) -> None:
         self.shared = shared
         self.own = frozenset(a for a in own if a not in shared)
+        # the predicates `shared` may hold (None: any): a reader asking for another one need not
+        # look through it (validation asks where the robot is, which no static fact says)
+        self.shared_predicates = shared_predicates
 
     def __contains__(self, a: object) -> bool:
         return a in self.shared or a in self.own
@@ -90,5 +94,5 @@ def build_problem(model: PlanningModel, spec: TaskSpec) -> PddlProblem:
     elif spec.stuff:
         init.add(("holding", r, spec.stuff))  # carried already
     goal = _goal(spec, r, init)
-    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=Layered(st.init, init),
+    return PddlProblem(name=f"{r}-{spec.kind.value}", objects=objects, init=Layered(st.init, init, PREDICATES),
                        fluents=st.fluents, goal=tuple(goal), adjacency=model.neighbours)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..model import PlanningModel
 
-__all__ = ["Atom", "Statics", "statics_of", "derive_statics"]
+__all__ = ["Atom", "Statics", "statics_of", "derive_statics", "PREDICATES"]
 
 Atom = tuple[str, ...]
 _HELD = "_pddl_statics"  # the attribute of a PlanningModel that holds its statics once computed
@@ -24,6 +24,9 @@ class Statics:
     objects: dict[str, str]
     init: frozenset[Atom]
     fluents: dict[Atom, float]
+
+
+PREDICATES = frozenset({"canWorkingAt", "canGoThrough", "isConnectedTo"})  # all that `_place` writes
 
 
 def _place(model: PlanningModel, p: str, init: set[Atom], fluents: dict[Atom, float]) -> None:
