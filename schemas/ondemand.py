@@ -5,7 +5,10 @@ of one robot built by the knowledge service (places and objects sorted by name, 
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import itertools
+import operator
 from typing import Protocol, TypeVar
 
 from .errors import ErrorCode, TosmError
@@ -45,9 +48,12 @@ def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tup
     """(records of `new` that are new or differ, names of `old` gone from `new`)."""
     if old is new:  # the asker holds the current database: nothing to compare
         return (), ()
-    if len(old) == len(new) and all(a is b or a.name == b.name for a, b in zip(old, new, strict=True)):
-        # the same names in the same order (the usual case): compare record by record
-        return tuple(b for a, b in zip(old, new, strict=True) if a is not b and a != b), ()
+    if len(old) == len(new):
+        # the service keeps the records an update did not touch, so only the positions holding
+        # another object need a look (found at C speed: a campus map has tens of thousands)
+        moved = list(itertools.compress(itertools.count(), map(operator.is_not, old, new)))
+        if all(old[i].name == new[i].name for i in moved):  # the same names in the same order (usual)
+            return tuple(new[i] for i in moved if old[i] != new[i]), ()
     before = {r.name: r for r in old}
     names = {r.name for r in new}
     changed = tuple(r for r in new if (q := before.get(r.name)) is not r and q != r)
@@ -69,13 +75,25 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
                                connections=connections)
 
 
+def _name(r: _Named) -> str:
+    return r.name
+
+
 def _apply(old: tuple[R, ...], changed: tuple[R, ...], removed: tuple[str, ...]) -> tuple[R, ...]:
     """`old` with `changed` records put in by name and `removed` names taken out, sorted by name."""
     if not changed and not removed:
         return old
+    if not removed:
+        # only changes of records `old` holds, found by name in its sorted order: the order stays
+        out = list(old)
+        for r in changed:
+            i = bisect.bisect_left(out, r.name, key=_name)
+            if i == len(out) or out[i].name != r.name:
+                break  # a new record (or `old` not sorted by name): merge below
+            out[i] = r
+        else:
+            return tuple(out)
     upd = {r.name: r for r in changed}
-    if not removed and upd.keys() <= {r.name for r in old}:
-        return tuple(upd.get(r.name, r) for r in old)  # only changes: the order stays
     gone = set(removed)
     merged = {r.name: r for r in old if r.name not in gone}
     merged.update(upd)
