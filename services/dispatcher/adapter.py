@@ -196,6 +196,8 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         def clock() -> float:
             return round(since + (time.monotonic() - t0) * speed, 3)
 
+        store.clock = clock
+
         def plan(req: PlanRequest) -> PlanReply:
             try:
                 return request_plan(session, keys, req, cfg.timeout)

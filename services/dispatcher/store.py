@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import sqlite3
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from schemas import decode, encode
 from schemas.errors import ErrorCode, TosmError
 from schemas.fleet import StoredFleetTask
+from services.common.logs import get_logger, kv
 
 __all__ = ["TaskStore"]
 
+log = get_logger("dispatcher")
+
 _SCHEMA = "CREATE TABLE IF NOT EXISTS tasks (number INTEGER PRIMARY KEY, task_id TEXT UNIQUE NOT NULL, body BLOB NOT NULL)"
+_CLOCK = "CREATE TABLE IF NOT EXISTS clock (id INTEGER PRIMARY KEY CHECK (id = 0), now REAL NOT NULL)"
 
 
 class TaskStore:
@@ -33,10 +37,12 @@ class TaskStore:
             self._db.execute("PRAGMA journal_mode=WAL" if path is not None else "PRAGMA journal_mode=MEMORY")
             self._db.execute("PRAGMA synchronous=FULL")
             self._db.execute(_SCHEMA)
+            self._db.execute(_CLOCK)
         except sqlite3.Error as exc:
             raise TosmError(f"cannot open the dispatcher's task store {path}: {exc}; give another --store",
                             ErrorCode.BAD_REQUEST) from None
         self._lock = threading.Lock()
+        self.clock: Callable[[], float] | None = None  # the dispatcher's clock, kept at a clean stop
 
     def load(self) -> list[StoredFleetTask]:
         """Every stored task, in the order of submission. A row that does not decode is an error that
@@ -66,10 +72,19 @@ class TaskStore:
                 raise
 
     def last_time(self) -> float:
-        """The latest time a stored task changed (a restarted clock continues from it)."""
-        return max((t.task.updated_at for t in self.load()), default=0.0)
+        """Where a restarted clock continues: the clock at the last clean stop, or the latest time a
+        stored task changed when that is later (a crash keeps only the tasks' own times)."""
+        with self._lock:
+            row = self._db.execute("SELECT now FROM clock WHERE id = 0").fetchone()
+        return max([t.task.updated_at for t in self.load()] + ([float(row[0])] if row else []), default=0.0)
 
     def undeclare(self) -> None:
-        """Close the file (the name matches the adapter's other resources)."""
+        """Keep the clock (a restarted dispatcher's time never goes back behind what it said before
+        it stopped), then close the file (the name matches the adapter's other resources)."""
         with self._lock:
+            if self.clock is not None:
+                try:
+                    self._db.execute("INSERT OR REPLACE INTO clock (id, now) VALUES (0, ?)", (float(self.clock()),))
+                except sqlite3.Error as exc:  # a full disk at stop: the tasks' own times are still there
+                    log.warning("could not keep the dispatcher's clock", extra=kv(store=str(self.path), error=str(exc)))
             self._db.close()
