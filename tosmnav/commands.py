@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import threading
@@ -67,11 +68,13 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
         raise TosmError(str(exc), ErrorCode.BAD_REQUEST) from None
     if args.replica:
         return _knowledge_replica(args, limits, readers)
-    site = resolve_site(args.site)
+    turtle = functools.cache(lambda: resolve_site(args.site).turtle)  # not needed by a store that holds the map
+    if args.store is None or not args.store.exists():
+        turtle()  # a misspelt site is refused before anything is made
     t0 = time.perf_counter()
-    core = KnowledgeCore(site.turtle, site_name=args.site, store_path=args.store)
+    core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store)
     log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
-                                    inferred=len(core.inferred())))
+                                    inferred=core.inferred_count(), from_closure=core.started_from_closure))
     keys = Keys(args.namespace)
     return run_service("knowledge", settings_from(args), keys,
                        knowledge_setup(core, keys, limits=limits, readers=readers))

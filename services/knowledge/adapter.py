@@ -39,7 +39,7 @@ class _Flush:
 
     def undeclare(self) -> None:
         with self.lock:
-            self.core.store.flush()
+            self.core.flush()
 
 
 class _PoolHandle:
@@ -60,7 +60,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
 
     def setup(session: Any, instance: str) -> list[Any]:
         pub = Publisher(session)
-        pool = ReaderPool(core.snapshot, size=readers)
+        pool = ReaderPool(core.reader_snapshot, size=readers)
         write_lock = threading.Lock()
         pending: list[Commit] = []
         core.on_commit = pending.append  # called only under write_lock: every change is a write

@@ -24,6 +24,7 @@ from schemas import (
 )
 from schemas.ondemand import diff
 
+from . import factcache
 from . import vocab as v
 from .acks import AckMemory, digest_of
 from .facts import FactIndex
@@ -61,9 +62,17 @@ def _in_memory_forms(stored: list[Triple], raw: list[Triple], asserted: list[Tri
     return [(s, p, forms.get(o, o)) if isinstance(o, Lit) else (s, p, o) for s, p, o in stored]
 
 
+def _interned(triples: Iterable[Triple], terms: dict[object, object]) -> list[Triple]:
+    """The triples with each equal term one object (the store gives a new string per occurrence)."""
+    get = terms.setdefault
+    return [(get(s, s), get(p, p), get(o, o)) for s, p, o in triples]  # type: ignore[misc]
+
+
 class KnowledgeCore:
-    def __init__(self, site_turtle: str, *, site_name: str = "", store_path: Path | None = None,
+    def __init__(self, site_turtle: str | Callable[[], str], *, site_name: str = "", store_path: Path | None = None,
                  tbox: str | None = None) -> None:
+        """`site_turtle` may be a callable: a store that already holds the map does not need the
+        site's text (generating the 100x site's 11 MB of Turtle takes seconds)."""
         self._lock = threading.RLock()
         self.store = TripleStore(store_path)
         self.site_name = site_name
@@ -73,36 +82,49 @@ class KnowledgeCore:
                 raise TosmError(f"store {store_path} holds site {stored!r}, not {site_name!r}; "
                                 "use another --store or the same --site", ErrorCode.BAD_REQUEST)
             self.site_name = stored or site_name
-            tbox_triples = list(self.store.triples(v.G_TBOX))
+            tbox_triples: list[Triple] = list(self.store.triples(v.G_TBOX))
             self.revision = self.store.revision() or 0
             fresh = False
         else:
             self.store.load_turtle(tbox if tbox is not None else tbox_turtle(), v.G_TBOX)
-            self.store.load_turtle(site_turtle, v.G_ASSERTED)
+            self.store.load_turtle(site_turtle() if callable(site_turtle) else site_turtle, v.G_ASSERTED)
             tbox_triples = list(self.store.triples(v.G_TBOX))
             self.revision = 0
             fresh = True
-        # The store keeps values (it writes "5" for "5.0"^^xsd:double); in memory each value is one
-        # literal in the canonical form of its property's range, the form typed updates write too.
-        literals = Literals(tbox_triples)
-        try:
-            raw = list(self.store.triples(v.G_ASSERTED))
-            asserted = list(dict.fromkeys(literals.all(raw)))
-        except LiteralError as exc:
-            raise TosmError(f"the site {self.site_name} cannot be loaded: {exc.message}", exc.code) from None
+        # The facts file written at this very state (factcache.py): no store reads, no literal work.
+        cached = None if fresh else factcache.read(self.store, ENGINE_MARK)
+        closure: list[Triple] | None = None
+        stored_inf: list[Triple] | None = None
+        if cached is not None:
+            tbox_triples, asserted, closure = cached
+        self._literals = literals = Literals(tbox_triples)
         self._tbox = frozenset(tbox_triples)
-        self._literals = literals
-        # A store whose inferred graph this engine's code wrote (same mark) starts from it without
-        # materialising again; under another mark (or none) the map is reasoned and the graph repaired.
-        stored_inf = None if fresh else list(literals.all(self.store.triples(v.G_INFERRED)))
-        closure = (_in_memory_forms(stored_inf, raw, asserted, tbox_triples)
-                   if stored_inf is not None and self.store.closure_mark() == ENGINE_MARK else None)
+        self.started_from_cache = cached is not None
+        if cached is None:
+            terms: dict[object, object] = {}  # one object per term: a third of the memory of a copy per fact
+            tbox_triples = _interned(tbox_triples, terms)
+            # The store keeps values (it writes "5" for "5.0"^^xsd:double); in memory each value is one
+            # literal in the canonical form of its property's range, the form typed updates write too.
+            try:
+                raw = list(self.store.triples(v.G_ASSERTED))
+                asserted = _interned(dict.fromkeys(literals.all(raw)), terms)
+            except LiteralError as exc:
+                raise TosmError(f"the site {self.site_name} cannot be loaded: {exc.message}", exc.code) from None
+            # A store whose inferred graph this engine's code wrote (same mark) starts from it without
+            # materialising again; under another mark (or none) the map is reasoned and the graph repaired.
+            stored_inf = None if fresh else list(literals.all(self.store.triples(v.G_INFERRED)))
+            closure = (_in_memory_forms(stored_inf, raw, asserted, tbox_triples)
+                       if stored_inf is not None and self.store.closure_mark() == ENGINE_MARK else None)
+            if closure is not None:
+                closure = _interned(closure, terms)
+            del raw, terms
         self.started_from_closure = closure is not None
         if closure is not None:
             self.reasoner = Reasoner([*tbox_triples, *asserted], closure=closure)
+            inferred: Iterable[Triple] = closure
         else:
             self.reasoner = Reasoner([*tbox_triples, *asserted])
-        inferred = self.reasoner.inferred()
+            inferred = self.reasoner.inferred()
         if fresh:
             self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True,
                               closure=ENGINE_MARK)
@@ -110,6 +132,8 @@ class KnowledgeCore:
             same = stored_inf is not None and set(stored_inf) == set(inferred)
             self.store.commit(revision=self.revision, inferred_add=() if same else inferred,
                               replace_inferred=not same, closure=ENGINE_MARK)
+        if cached is None:
+            factcache.write(self.store, ENGINE_MARK, tbox_triples, asserted, inferred)
         self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
@@ -304,12 +328,31 @@ class KnowledgeCore:
             return self._commit(add, remove, MapUpdate(changes=(), source="sparql-update", request_id=request_id),
                                 digest=digest, applied=len(add) + len(remove))
 
+    def flush(self) -> None:
+        """Write the store to disk and the facts file of this state (the next start reads it)."""
+        with self._lock:
+            if self.store.facts_token() is None:
+                # the asserted graph: the reasoner's A-box and the schema triples a site may add (its SWRL rules)
+                site_schema = self.reasoner.tbox() - self._tbox
+                factcache.write(self.store, ENGINE_MARK, self._tbox, (*self.reasoner.asserted_facts(), *site_schema),
+                                self.reasoner.inferred_facts())
+            self.store.flush()
+
     def snapshot(self) -> bytes:
-        """All graphs as N-Quads at one revision (a reader process starts from it)."""
+        """All graphs as N-Quads at one revision."""
         return self.store.dump()
+
+    def reader_snapshot(self) -> bytes | Path:
+        """What a new reader process starts from: a checkpoint of the on-disk store (its directory,
+        which the reader pool removes), else N-Quads of the in-memory one."""
+        return self.store.checkpoint() or self.store.dump()
 
     def inferred(self) -> frozenset[Triple]:
         return self.reasoner.inferred()
+
+    def inferred_count(self) -> int:
+        """len(inferred()) without building that frozenset (0.4 M facts at the 100x site)."""
+        return self.reasoner.inferred_count()
 
     def asserted(self) -> frozenset[Triple]:
         return self.reasoner.asserted()

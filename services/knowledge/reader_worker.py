@@ -7,8 +7,8 @@ asker has given up, and replaces when it dies. The process follows the writer: e
 change arrives on the same pipe as the queries, in order, so a query sees exactly the revision
 it was sent at. Work runs in a thread with a large stack (the parser recurses per nesting level).
 
-Messages in (tuples): ("commit", Commit), ("query", job, text, accept, max_result_bytes),
-("update", job, text). Out: ("ready", revision), ("ok", job, value), ("err", job, code, message).
+Messages in (tuples): first ("open", checkpoint directory) or ("snapshot", N-Quads bytes), then
+("commit", Commit), ("query", job, text, accept, max_result_bytes), ("update", job, text). Out: ("ready", revision), ("ok", job, value), ("err", job, code, message).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import signal
 import threading
 import time
 from multiprocessing.connection import Connection
+from pathlib import Path
 from typing import Any
 
 from schemas import ErrorCode, TosmError
@@ -47,10 +48,12 @@ class Commit:
 
 def _serve(conn: Any) -> None:
     first = conn.recv()
-    assert first[0] == "snapshot"
-    snapshot: bytes = first[1]
-    store = TripleStore()
-    store.load_dump(snapshot)
+    if first[0] == "open":  # a checkpoint of the service's on-disk store, ours to change
+        store = TripleStore(Path(first[1]))
+    else:
+        assert first[0] == "snapshot"
+        store = TripleStore()
+        store.load_dump(first[1])
     revision = store.revision() or 0
     conn.send(("ready", revision))
     while True:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import os
 import queue
+import shutil
 import subprocess
 import sys
 import threading
@@ -59,7 +60,7 @@ class _Reader:
     Started with exec (subprocess), not fork (the service has Zenoh threads) and not
     multiprocessing's spawn (it re-imports the caller's main module), on the same code as ours."""
 
-    def __init__(self, snapshot: bytes, on_exit: Callable[[_Reader], None]) -> None:
+    def __init__(self, snapshot: bytes | Path, on_exit: Callable[[_Reader], None]) -> None:
         to_child_r, to_child_w = os.pipe()
         from_child_r, from_child_w = os.pipe()
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT, _ROOT, str(to_child_r), str(from_child_w)],
@@ -74,7 +75,8 @@ class _Reader:
         self.dead = False
         self.job: _Job | None = None
         self._out: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self._out.put(("snapshot", snapshot))
+        self.copy = snapshot if isinstance(snapshot, Path) else None  # removed when the process is gone
+        self._out.put(("open", str(snapshot)) if isinstance(snapshot, Path) else ("snapshot", snapshot))
         self._on_exit = on_exit
         threading.Thread(target=self._feed, daemon=True, name="reader-feed").start()
         threading.Thread(target=self._read, daemon=True, name="reader-read").start()
@@ -117,6 +119,7 @@ class _Reader:
         except subprocess.TimeoutExpired:
             code = None
         self.conn.close()
+        self.remove_copy()
         job = self.job
         if job is not None and not job.done.is_set():
             how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
@@ -125,6 +128,10 @@ class _Reader:
             job.done.set()
         self.ready.set()
         self._on_exit(self)
+
+    def remove_copy(self) -> None:
+        if self.copy is not None:
+            shutil.rmtree(self.copy, ignore_errors=True)
 
     def kill(self) -> None:
         self.dead = True
@@ -137,7 +144,7 @@ class ReaderPool:
     """`size` reader processes behind one queue; `query` and `update_changes` are the service's
     SPARQL paths, `commit` hands the writer's changes to every reader."""
 
-    def __init__(self, snapshot: Callable[[], bytes], *, size: int = 2,
+    def __init__(self, snapshot: Callable[[], bytes | Path], *, size: int = 2,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if size < 1:
             raise ValueError(f"a reader pool needs at least one process, not {size}")
@@ -197,6 +204,8 @@ class ReaderPool:
                 r.proc.wait(5)
             except subprocess.TimeoutExpired:
                 r.proc.kill()
+                r.proc.wait(5)
+            r.remove_copy()
 
     def pids(self) -> list[int]:
         with self._cond:

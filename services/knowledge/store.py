@@ -9,6 +9,9 @@ kill -9, a change is either wholly there or wholly absent.
 from __future__ import annotations
 
 import io
+import itertools
+import os
+import shutil
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -25,7 +28,11 @@ G_META = "urn:tosmnav:graph:meta"
 _REVISION = "urn:tosmnav:revision"
 _SITE = "urn:tosmnav:site"
 _CLOSURE = "urn:tosmnav:closure"  # the engine mark the inferred graph was computed under
+_FACTS = "urn:tosmnav:facts"  # the token of the facts file that mirrors this state (factcache.py)
 _ACKS = "urn:tosmnav:acks"  # the acks of recent requests: <acks> <acks> "json" in the meta graph
+
+
+_FORGET_FACTS = f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_FACTS}> ?p ?o }} }}"
 
 
 class SparqlError(TosmError):
@@ -91,14 +98,36 @@ def _nt(t: str | Lit) -> str:
     return f"<{t}>"
 
 
+_COPIES = ".readers"  # inside an on-disk store: the reader processes' checkpoints (`checkpoint()`)
+
+
 class TripleStore:
     def __init__(self, path: Path | None = None) -> None:
         self.path = path
+        self._copies = itertools.count(1)
         if path is not None:
             path.mkdir(parents=True, exist_ok=True)
             self._store = ox.Store(str(path))
+            # opened (RocksDB's lock is ours): copies left by a process killed before it removed them
+            shutil.rmtree(path / _COPIES, ignore_errors=True)
         else:
             self._store = ox.Store()
+
+    def checkpoint(self) -> Path | None:
+        """A copy of an on-disk store at this instant, for a reader process: a RocksDB checkpoint
+        (hard links to the immutable files, made in milliseconds at any size, where N-Quads of the
+        100x site take 9 s to write and 3 s to read). None for an in-memory store (`dump` it).
+        The caller removes the directory when its reader is gone."""
+        if self.path is None:
+            return None
+        target = self.path / _COPIES / f"{os.getpid()}-{next(self._copies)}"
+        target.parent.mkdir(exist_ok=True)
+        try:
+            self._store.backup(str(target))
+        except OSError as exc:
+            raise TosmError(f"cannot copy the store {self.path} for a SPARQL reader: {exc}",
+                            ErrorCode.UNAVAILABLE) from None
+        return target
 
     # ------------------------------------------------------------------ loading and reading
     def is_initialised(self) -> bool:
@@ -135,6 +164,17 @@ class TripleStore:
                 return str(q.object.value)
         return None
 
+    def facts_token(self) -> str | None:
+        """The token of the facts file written at this state; any commit since removed it."""
+        for q in self._store.quads_for_pattern(ox.NamedNode(_FACTS), None, None, ox.NamedNode(G_META)):
+            if isinstance(q.object, ox.Literal):
+                return str(q.object.value)
+        return None
+
+    def set_facts_token(self, token: str) -> None:
+        self._store.update(f"DELETE WHERE {{ GRAPH <{G_META}> {{ <{_FACTS}> ?p ?o }} }} ;\n"
+                           f'INSERT DATA {{ GRAPH <{G_META}> {{ <{_FACTS}> <{_FACTS}> "{token}" }} }}')
+
     def site(self) -> str | None:
         for q in self._store.quads_for_pattern(ox.NamedNode(_SITE), None, None, ox.NamedNode(G_META)):
             if isinstance(q.object, ox.Literal):
@@ -149,7 +189,7 @@ class TripleStore:
                closure: str | None = None) -> None:
         """Apply one change as a single SPARQL Update request (one transaction), with the ack of the
         request that made it (so that a retry after a crash between commit and reply finds it)."""
-        ops: list[str] = []
+        ops: list[str] = [_FORGET_FACTS]  # the facts file no longer mirrors the store
 
         def data(graph: str, triples: Iterable[Triple]) -> str:
             body = " .\n".join(f"{_nt(s)} {_nt(p)} {_nt(o)}" for s, p, o in triples)
@@ -185,7 +225,7 @@ class TripleStore:
 
     def sparql_update(self, text: str) -> None:
         try:
-            self._store.update(text)
+            self._store.update(f"{_FORGET_FACTS} ;\n{text}")
         except SyntaxError as exc:
             raise SparqlError(f"invalid SPARQL update: {exc}") from None
 

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
+from services.knowledge import factcache
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 
@@ -52,3 +55,58 @@ def test_a_closure_of_another_engine_is_reasoned_again_and_repaired(tmp_path: Pa
     # the repaired graph, read back (the store writes doubles in its canonical form: "22.0" as "22")
     third = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
     assert third.started_from_closure and some in third.inferred() and third.inferred() == inferred
+
+
+DOOR = MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.OPEN),
+                          MapChange(kind=ChangeKind.TASK_ASSIGNED, subject="nrlab04_1", value=23.5)))
+ASK = ("PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
+       "SELECT ?r ?p WHERE { ?r tosm:canWorkingAt ?p } ORDER BY ?r ?p")
+
+
+def _same_as_reasoned(core: KnowledgeCore, ref: KnowledgeCore) -> None:
+    """The same closure, answers, on-demand databases and derivations as a core that reasoned."""
+    assert core.revision == ref.revision
+    assert [r.text for r in core.reasoner.rules] == [r.text for r in ref.reasoner.rules]  # the site's own too
+    assert core.inferred() == ref.inferred() and core.asserted() == ref.asserted()
+    assert core.query(ASK).body == ref.query(ASK).body
+    for robot in ref.robots():
+        a, b = core.ondemand(robot), ref.ondemand(robot)
+        assert (a.places, a.objects, a.revision) == (b.places, b.objects, b.revision)
+    assert all(core.rule_of(t) is not None for t in ref.inferred())  # each has a derivation (which one: set order)
+    a, _ = core.apply(DOOR)
+    b, _ = ref.apply(DOOR)
+    assert (a.revision, a.inferred_added, a.inferred_removed) == (b.revision, b.inferred_added, b.inferred_removed)
+    assert core.inferred() == ref.inferred()
+
+
+def test_a_start_from_an_unchanged_store_reads_its_facts_file_and_answers_as_a_reasoned_one(tmp_path: Path) -> None:
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.apply(BLOCK)
+    first.flush()  # a clean stop: the store and the facts file of its state
+    del first
+    again = KnowledgeCore(lambda: pytest.fail("a store that holds the map needs no site text"),
+                          site_name="paper", store_path=tmp_path / "s")
+    assert again.started_from_cache and again.started_from_closure
+    _same_as_reasoned(again, _fresh_after(BLOCK))
+
+
+def test_a_facts_file_older_than_the_store_is_not_read(tmp_path: Path) -> None:
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    first.apply(BLOCK)  # committed after the file was written, then a kill -9: no second flush
+    first.store.flush()
+    del first
+    again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    assert not again.started_from_cache and again.started_from_closure and again.revision == 1
+    _same_as_reasoned(again, _fresh_after(BLOCK))
+
+
+def test_a_damaged_facts_file_is_not_read(tmp_path: Path) -> None:
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    del first
+    path = tmp_path / "s" / factcache.FILE
+    path.write_bytes(path.read_bytes()[:1000])
+    again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    assert not again.started_from_cache and again.started_from_closure
+    _same_as_reasoned(again, KnowledgeCore(SITE, site_name="paper"))

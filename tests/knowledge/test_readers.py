@@ -17,6 +17,7 @@ from services.knowledge.core import KnowledgeCore
 from services.knowledge.reader_worker import Commit
 from services.knowledge.readers import ReaderPool
 from services.knowledge.sites import resolve_site
+from services.knowledge.store import TripleStore
 
 P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
 CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"
@@ -156,3 +157,34 @@ def test_an_allowed_service_that_never_answers_is_stopped_at_the_time_limit(worl
         assert host.accepted  # it did call (the site allowed it): and was stopped all the same
     finally:
         host.close()
+
+
+def test_readers_of_an_on_disk_store_start_from_checkpoints_and_remove_them(tmp_path) -> None:
+    core = KnowledgeCore(_site(), site_name="paper", store_path=tmp_path / "store")
+    pending: list[Commit] = []
+    core.on_commit = pending.append
+    copies = tmp_path / "store" / ".readers"
+    pool = ReaderPool(core.reader_snapshot, size=2)
+    pool.start(core.revision)
+    try:
+        assert pool.wait_ready(2, 60)
+        assert len(list(copies.iterdir())) == 2  # one checkpoint per reader, not an N-Quads copy
+        core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="hingeddoor102",
+                                                state=DoorState.CLOSED),)))
+        pool.commit(list(pending))
+        pending.clear()
+        got = pool.query(DOOR, timeout=20)[0].body
+        assert b"closed" in got and got == core.query(DOOR).body
+        old = pool.pids()
+        os.kill(old[0], signal.SIGKILL)
+        assert pool.wait_ready(2, 60, exclude=old[:1])
+        # the replacement's checkpoint holds the committed change; the dead one's copy is gone
+        assert all(pool.query(DOOR, timeout=20)[0].body == got for _ in range(4))
+        assert len(list(copies.iterdir())) == 2
+    finally:
+        pool.close()
+    assert not any(copies.iterdir())
+    # a copy left by a killed service is removed when its store is opened again
+    (tmp_path / "other" / ".readers" / "stale").mkdir(parents=True)
+    TripleStore(tmp_path / "other")
+    assert not (tmp_path / "other" / ".readers").exists()

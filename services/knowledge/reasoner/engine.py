@@ -123,6 +123,18 @@ class Reasoner:
         """Entailed individual facts that are not asserted."""
         return self._snapshot()[1]
 
+    def asserted_facts(self) -> Iterator[Triple]:
+        """The asserted facts one by one, without the frozenset `asserted()` keeps."""
+        return iter(self._asserted)
+
+    def inferred_facts(self) -> Iterator[Triple]:
+        """The inferred facts one by one, without the frozenset `inferred()` keeps."""
+        asserted = self._asserted
+        return (t for t in self._index.facts if t not in asserted)
+
+    def inferred_count(self) -> int:
+        return len(self._index.facts) - len(self._asserted)
+
     def tbox(self) -> frozenset[Triple]:
         return self._tbox
 

@@ -1,0 +1,98 @@
+"""The knowledge service's start from its own store, as a process over Zenoh (issue 18's target:
+on x100 it answers within 3 s of start and uses < 500 MB).
+
+A first process builds the store (reasoning from the site's Turtle) and is stopped with SIGINT
+(a clean stop writes the store and its facts file); a second one is started on that store. From
+its spawn we time: its liveliness token (`ready_s`), its first SPARQL answer and its first
+on-demand database (`answers_s`: both, asked as soon as it is live); then its resident memory
+(`rss_mb`, VmRSS of the service) and that of its reader processes (`readers_rss_mb`, summed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from schemas import Keys, OnDemandDatabase, OnDemandRequest
+from services.common.client import SPARQL_QUERY, request, request_bytes
+from services.common.zconfig import ZenohSettings, free_endpoint
+from tosmnav.processes import ProcessGroup, wait_for_services
+
+__all__ = ["measure_start", "TARGET_S", "TARGET_MB"]
+
+TARGET_S = 3.0  # answers within 3 s of start from its store
+TARGET_MB = 500.0
+_ASK = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\nSELECT (COUNT(*) AS ?n) WHERE { ?r a tosm:Robot }"
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as f:
+            return [int(x) for x in f.read().split()]
+    except OSError:
+        return []
+
+
+def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path, endpoint: str,
+           robot: str) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    proc = group.spawn("knowledge", "knowledge", "--site", site, "--store", str(store), "--listen", endpoint,
+                       "--namespace", keys.namespace)
+    wait_for_services(session, keys, {"knowledge": 1}, 900.0, group.check_alive)
+    ready = time.perf_counter() - t0
+    body, _enc = request_bytes(session, keys.sparql, _ASK.encode(), SPARQL_QUERY, 60.0)
+    sparql = time.perf_counter() - t0
+    db = request(session, keys.ondemand(robot), OnDemandRequest(robot=robot), OnDemandDatabase, 60.0)
+    answers = time.perf_counter() - t0
+    assert b'"n"' in body and db.places, (body[:200], len(db.places))
+    return {"ready_s": round(ready, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
+            "rss_mb": round(_rss_mb(proc.pid), 1),
+            "readers_rss_mb": round(sum(_rss_mb(c) for c in _children(proc.pid)), 1)}
+
+
+def measure_start(site: str, robot: str = "nrlab04_1") -> dict[str, Any]:
+    """The first start (a store reasoned from nothing) and the second (from that store), each in a
+    process of its own; the second's figures against the targets."""
+    from services.common.lifecycle import open_session
+
+    endpoint = free_endpoint()
+    keys = Keys(f"bench{os.getpid()}start")
+    out: dict[str, Any] = {"site": site}
+    with tempfile.TemporaryDirectory(prefix="tosmnav-start-") as tmp, contextlib.ExitStack() as stack:
+        store = Path(tmp) / "store"
+        session = stack.enter_context(open_session(ZenohSettings(mode="peer", connect=(endpoint,))))
+        for phase in ("first_start", "start_from_store"):
+            group = ProcessGroup(keep_output=True)
+            try:
+                out[phase] = _start(group, session, keys, site, store, endpoint, robot)
+            finally:
+                codes = group.stop(timeout=60.0)
+            out[phase]["exit_code"] = codes.get("knowledge")
+    s = out["start_from_store"]
+    out["target"] = {"answers_s": TARGET_S, "rss_mb": TARGET_MB}
+    out["met"] = {"answers_s": s["answers_s"] <= TARGET_S, "rss_mb": s["rss_mb"] < TARGET_MB}
+    out["loadavg"] = [round(x, 2) for x in os.getloadavg()]
+    return out
+
+
+def report(row: dict[str, Any]) -> str:
+    s, f = row["start_from_store"], row["first_start"]
+    met = row["met"]
+    return (f"{row['site']}: start from its store (a process, over Zenoh): live {s['ready_s']} s, first SPARQL "
+            f"answer {s['sparql_s']} s, first on-demand database {s['answers_s']} s (target <= {TARGET_S:g} s: "
+            f"{'met' if met['answers_s'] else 'MISSED'}); RSS {s['rss_mb']} MB (target < {TARGET_MB:g} MB: "
+            f"{'met' if met['rss_mb'] else 'MISSED'}), its SPARQL readers {s['readers_rss_mb']} MB more; "
+            f"first start (reasoning, empty store) {f['answers_s']} s, {f['rss_mb']} MB; load average "
+            f"{row['loadavg']}")

@@ -1,0 +1,81 @@
+"""A start from the store without reading it term by term: the engine's facts as one marshal file.
+
+Reading the 100x site's 0.74 M facts out of RocksDB through pyoxigraph takes 6-17 s (each term a
+Python object made from the store's encoding); the same facts in one marshal file, each term
+written once and literals as pairs, load in a fraction of a second. The file mirrors the store,
+it is never a second source of truth: it is read only while the store's meta graph holds the
+token written with it, and every commit of the store removes that token in its own transaction
+(store.py), so a file older than the store's last change is ignored and the store is read instead.
+The file holds the facts in their in-memory forms (the canonical literals the engine reasons on),
+under the engine mark of the code that wrote them.
+"""
+
+from __future__ import annotations
+
+import marshal
+import os
+import uuid
+from collections.abc import Iterable
+from typing import Any
+
+from .store import TripleStore
+from .terms import Lit, Triple
+
+__all__ = ["FILE", "write", "read"]
+
+FILE = "facts.marshal"  # inside the store's directory (RocksDB leaves names not its own alone)
+_FORMAT = 1
+
+
+def _rows(triples: Iterable[Triple]) -> list[tuple[str, str, Any]]:
+    return [(s, p, (o.lexical, o.datatype)) if isinstance(o, Lit) else (s, p, o) for s, p, o in triples]
+
+
+def write(store: TripleStore, mark: str, tbox: Iterable[Triple], asserted: Iterable[Triple],
+          inferred: Iterable[Triple]) -> bool:
+    """Write the facts file of the store's current state and record its token; False for an
+    in-memory store (nothing to start again from)."""
+    if store.path is None:
+        return False
+    token = uuid.uuid4().hex
+    data = marshal.dumps({"format": _FORMAT, "mark": mark, "token": token, "revision": store.revision(),
+                          "tbox": _rows(tbox), "asserted": _rows(asserted), "inferred": _rows(inferred)})
+    target = store.path / FILE
+    tmp = target.with_suffix(".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, target)
+    store.set_facts_token(token)  # after the file is whole: a crash in between leaves it unused
+    store.flush()
+    return True
+
+
+def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], list[Triple]] | None:
+    """(T-box, asserted, inferred) from the facts file when it mirrors the store's state and this
+    engine wrote it, else None (then the caller reads the store)."""
+    token = store.facts_token()
+    if store.path is None or token is None:
+        return None
+    try:
+        data = marshal.loads((store.path / FILE).read_bytes())
+    except (OSError, EOFError, ValueError, TypeError):
+        return None
+    if not isinstance(data, dict) or data.get("format") != _FORMAT or data.get("token") != token \
+            or data.get("mark") != mark or data.get("revision") != store.revision():
+        return None
+    lits: dict[tuple[str, str], Lit] = {}
+
+    def triples(rows: list[tuple[str, str, Any]]) -> list[Triple]:
+        out: list[Triple] = []
+        for s, p, o in rows:
+            if o.__class__ is tuple:
+                lit = lits.get(o)
+                if lit is None:
+                    lit = lits[o] = Lit(o[0], o[1])
+                o = lit
+            out.append((s, p, o))
+        return out
+
+    return triples(data["tbox"]), triples(data["asserted"]), triples(data["inferred"])
