@@ -48,8 +48,10 @@ def _children(pid: int) -> list[int]:
 def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path, endpoint: str,
            robot: str) -> dict[str, Any]:
     t0 = time.perf_counter()
-    proc = group.spawn("knowledge", "knowledge", "--site", site, "--store", str(store), "--listen", endpoint,
-                       "--namespace", keys.namespace)
+    # the service connects to our listener: it is seen as soon as its session opens (connecting to
+    # it instead would wait out zenoh's connect retries, which began before it listened)
+    proc = group.spawn("knowledge", "knowledge", "--site", site, "--store", str(store), "--mode", "peer",
+                       "--connect", endpoint, "--namespace", keys.namespace)
     wait_for_services(session, keys, {"knowledge": 1}, 900.0, group.check_alive)
     ready = time.perf_counter() - t0
     body, _enc = request_bytes(session, keys.sparql, _ASK.encode(), SPARQL_QUERY, 60.0)
@@ -72,7 +74,7 @@ def measure_start(site: str, robot: str = "nrlab04_1") -> dict[str, Any]:
     out: dict[str, Any] = {"site": site}
     with tempfile.TemporaryDirectory(prefix="tosmnav-start-") as tmp, contextlib.ExitStack() as stack:
         store = Path(tmp) / "store"
-        session = stack.enter_context(open_session(ZenohSettings(mode="peer", connect=(endpoint,))))
+        session = stack.enter_context(open_session(ZenohSettings(mode="peer", listen=(endpoint,))))
         for phase in ("first_start", "start_from_store"):
             group = ProcessGroup(keep_output=True)
             try:

@@ -5,7 +5,6 @@ Pure: no store, no bus. Kept in step with the reasoner by the knowledge core aft
 
 from __future__ import annotations
 
-from collections import defaultdict
 from collections.abc import Iterable
 from collections.abc import Set as AbstractSet
 from typing import Any
@@ -16,34 +15,69 @@ from .vocab import RDF_TYPE
 __all__ = ["FactIndex"]
 
 _NONE: frozenset[Any] = frozenset()
+_MISSING = object()
+
+
+def _put(table: dict[Any, dict[Any, Any]], a: Any, b: Any, c: Any) -> None:
+    d = table.get(a)
+    if d is None:
+        table[a] = {b: c}
+        return
+    x = d.get(b, _MISSING)
+    if x is _MISSING:
+        d[b] = c
+    elif x.__class__ is set:
+        x.add(c)
+    elif x != c:
+        d[b] = {x, c}
+
+
+def _drop(table: dict[Any, dict[Any, Any]], a: Any, b: Any, c: Any) -> None:
+    d = table.get(a)
+    if d is None:
+        return
+    x = d.get(b, _MISSING)
+    if x.__class__ is set:
+        x.discard(c)
+        if len(x) == 1:
+            d[b] = next(iter(x))
+    elif x is not _MISSING and x == c:
+        del d[b]
+        if not d:
+            del table[a]
 
 
 class FactIndex:
+    """By subject and predicate (`_spo`) and by predicate and object (`_pos`). A key with one value
+    holds the term itself, a set only from the second value on: most (subject, predicate) and
+    (predicate, literal) keys have one, and a set per fact was 200 bytes of the 100x site's
+    0.74 M facts."""
+
     def __init__(self, asserted: Iterable[Triple] = (), inferred: Iterable[Triple] = ()) -> None:
-        self._spo: dict[str, dict[str, set[str | Lit]]] = defaultdict(lambda: defaultdict(set))
-        self._pos: dict[str, dict[str | Lit, set[str]]] = defaultdict(lambda: defaultdict(set))
+        self._spo: dict[str, dict[str, Any]] = {}
+        self._pos: dict[str, dict[str | Lit, Any]] = {}
         self._asserted: set[Triple] = set()
-        for t in asserted:
-            self.add(t, asserted=True)
-        for t in inferred:
-            self.add(t, asserted=False)
+        spo, pos = self._spo, self._pos
+        for triples, is_asserted in ((asserted, True), (inferred, False)):
+            for t in triples:
+                s, p, o = t
+                _put(spo, s, p, o)
+                _put(pos, p, o, s)
+                if is_asserted:
+                    self._asserted.add(t)
 
     def add(self, t: Triple, *, asserted: bool) -> None:
         s, p, o = t
-        self._spo[s][p].add(o)
-        self._pos[p][o].add(s)
+        _put(self._spo, s, p, o)
+        _put(self._pos, p, o, s)
         if asserted:
             self._asserted.add(t)
 
     def discard(self, t: Triple) -> None:
         s, p, o = t
         self._asserted.discard(t)
-        objs = self._spo.get(s, {}).get(p)
-        if objs is not None:
-            objs.discard(o)
-        subs = self._pos.get(p, {}).get(o)
-        if subs is not None:
-            subs.discard(s)
+        _drop(self._spo, s, p, o)
+        _drop(self._pos, p, o, s)
 
     def change(self, *, remove: Iterable[Triple], add_asserted: Iterable[Triple],
                add_inferred: Iterable[Triple]) -> None:
@@ -58,29 +92,38 @@ class FactIndex:
 
     # ------------------------------------------------------------------ reading
     def objects(self, s: str, p: str) -> AbstractSet[str | Lit]:
-        """The live set of objects (read only), or an empty one."""
+        """The set of objects (read only; valid until the next change), or an empty one."""
         d = self._spo.get(s)
         if d is None:
             return _NONE
-        return d.get(p, _NONE)
+        x = d.get(p, _NONE)
+        return x if x.__class__ is set or x is _NONE else frozenset((x,))
+
+    def _one(self, s: str, p: str) -> Any:
+        """The stored form: _MISSING, one term, or a set of two or more."""
+        d = self._spo.get(s)
+        return _MISSING if d is None else d.get(p, _MISSING)
 
     def iris(self, s: str, p: str) -> set[str]:
-        return {o for o in self.objects(s, p) if isinstance(o, str)}
+        x = self._one(s, p)
+        if x.__class__ is set:
+            return {o for o in x if o.__class__ is str}
+        return {x} if x.__class__ is str else set()
 
     def subjects(self, p: str, o: str | Lit) -> AbstractSet[str]:
-        """The live set of subjects (read only), or an empty one."""
+        """The set of subjects (read only; valid until the next change), or an empty one."""
         d = self._pos.get(p)
         if d is None:
             return _NONE
-        return d.get(o, _NONE)
+        x = d.get(o, _NONE)
+        return x if x.__class__ is set or x is _NONE else frozenset((x,))
 
     def value(self, s: str, p: str) -> object | None:
         """The Python value of a functional data property (the smallest, if several)."""
-        objs = self.objects(s, p)
-        if len(objs) == 1:  # the common case: one value
-            (o,) = objs
-            return py_value(o) if isinstance(o, Lit) else None
-        vals = [py_value(o) for o in objs if isinstance(o, Lit)]
+        x = self._one(s, p)
+        if x.__class__ is not set:  # the common case: one value (or none)
+            return py_value(x) if isinstance(x, Lit) else None
+        vals = [py_value(o) for o in x if isinstance(o, Lit)]
         if not vals:
             return None
         try:
@@ -92,13 +135,14 @@ class FactIndex:
         return self.iris(s, RDF_TYPE)
 
     def has_type(self, s: str, cls: str) -> bool:
-        return cls in self.objects(s, RDF_TYPE)
+        x = self._one(s, RDF_TYPE)
+        return cls in x if x.__class__ is set else x == cls
 
     def instances(self, cls: str) -> AbstractSet[str]:
         return self.subjects(RDF_TYPE, cls)
 
     def exists(self, s: str) -> bool:
-        return s in self._spo and any(self._spo[s].values())
+        return bool(self._spo.get(s))
 
     def is_asserted(self, t: Triple) -> bool:
         return t in self._asserted
@@ -106,5 +150,6 @@ class FactIndex:
     def asserted_objects(self, s: str, p: str) -> set[str | Lit]:
         return {o for o in self.objects(s, p) if (s, p, o) in self._asserted}
 
-    def predicates(self, s: str) -> dict[str, set[str | Lit]]:
-        return self._spo.get(s, {})
+    def predicates(self, s: str) -> dict[str, AbstractSet[str | Lit]]:
+        """Each predicate of the subject with its objects (a new dict: change the index freely)."""
+        return {p: x if x.__class__ is set else frozenset((x,)) for p, x in self._spo.get(s, {}).items()}
