@@ -24,7 +24,7 @@ from schemas import (
 )
 from schemas.ondemand import diff
 
-from . import factcache
+from . import factcache, gcpolicy
 from . import vocab as v
 from .acks import AckMemory, digest_of
 from .facts import FactIndex
@@ -73,6 +73,11 @@ class KnowledgeCore:
                  tbox: str | None = None) -> None:
         """`site_turtle` may be a callable: a store that already holds the map does not need the
         site's text (generating the 100x site's 11 MB of Turtle takes seconds)."""
+        with gcpolicy.paused():  # a million-odd acyclic objects: collections during the load find nothing
+            self._load(site_turtle, site_name, store_path, tbox)
+
+    def _load(self, site_turtle: str | Callable[[], str], site_name: str, store_path: Path | None,
+              tbox: str | None) -> None:
         self._lock = threading.RLock()
         self.store = TripleStore(store_path)
         self.site_name = site_name

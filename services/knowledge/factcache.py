@@ -66,6 +66,7 @@ def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], lis
             or data.get("mark") != mark or data.get("revision") != store.revision():
         return None
     lits: dict[tuple[str, str], Lit] = {}
+    make = tuple.__new__  # Lit is a named tuple: made from the pair as it is
 
     def triples(rows: list[tuple[str, str, Any]]) -> list[Triple]:
         out: list[Triple] = []
@@ -73,7 +74,7 @@ def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], lis
             if o.__class__ is tuple:
                 lit = lits.get(o)
                 if lit is None:
-                    lit = lits[o] = Lit(o[0], o[1])
+                    lit = lits[o] = make(Lit, o)
                 o = lit
             out.append((s, p, o))
         return out

@@ -57,14 +57,34 @@ class FactIndex:
         self._spo: dict[str, dict[str, Any]] = {}
         self._pos: dict[str, dict[str | Lit, Any]] = {}
         self._asserted: set[Triple] = set()
-        spo, pos = self._spo, self._pos
+        spo, pos, missing = self._spo, self._pos, _MISSING
         for triples, is_asserted in ((asserted, True), (inferred, False)):
-            for t in triples:
-                s, p, o = t
-                _put(spo, s, p, o)
-                _put(pos, p, o, s)
-                if is_asserted:
-                    self._asserted.add(t)
+            if is_asserted:
+                triples = list(triples)
+                self._asserted.update(triples)
+            for s, p, o in triples:  # `_put` twice, written out: 0.74 M facts at the 100x site
+                d = spo.get(s)
+                if d is None:
+                    spo[s] = {p: o}
+                else:
+                    x = d.get(p, missing)
+                    if x is missing:
+                        d[p] = o
+                    elif x.__class__ is set:
+                        x.add(o)
+                    elif x != o:
+                        d[p] = {x, o}
+                e = pos.get(p)
+                if e is None:
+                    pos[p] = {o: s}
+                else:
+                    x = e.get(o, missing)
+                    if x is missing:
+                        e[o] = s
+                    elif x.__class__ is set:
+                        x.add(s)
+                    elif x != s:
+                        e[o] = {x, s}
 
     def add(self, t: Triple, *, asserted: bool) -> None:
         s, p, o = t

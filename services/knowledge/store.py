@@ -225,7 +225,9 @@ class TripleStore:
 
     def sparql_update(self, text: str) -> None:
         try:
-            self._store.update(f"{_FORGET_FACTS} ;\n{text}")
+            if self.path is not None:  # first: should the update fail, the facts file is only unused
+                self._store.update(_FORGET_FACTS)
+            self._store.update(text)
         except SyntaxError as exc:
             raise SparqlError(f"invalid SPARQL update: {exc}") from None
 

@@ -6,16 +6,17 @@ Conversions to and from pyoxigraph live in `store.py`, the only module that impo
 
 from __future__ import annotations
 
-import dataclasses
-from typing import TypeAlias
+from typing import NamedTuple, TypeAlias
 
 from .vocab import XSD
 
 __all__ = ["Lit", "Term", "Triple", "lit", "py_value"]
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
-class Lit:
+class Lit(NamedTuple):
+    """A typed literal. A named tuple, not a dataclass: its hash and equality run in C, and sets
+    of facts hash their literals millions of times while a map loads."""
+
     lexical: str
     datatype: str = XSD + "string"
 
