@@ -12,6 +12,10 @@ Per site size (the paper's map, generated 10x and 100x maps):
 - `update_ms`: one typed map update end to end (validate, reason, commit to the store);
 - `gc_pauses`: the collector's longest pause and the update / on-demand p90 and p99 in one
   process (no bus), with Python's default collector and with the service's `gcpolicy`;
+- `start`: the knowledge service started as a process on a store it wrote before (x10 in quick
+  mode, x100 in full): seconds to live, to its first SPARQL answer and first on-demand database,
+  and its RSS, against issue 18's targets (3 s, 500 MB; `knowledge_start.py`); beside it, the
+  new robot's database from nothing at the largest size against its 200 ms target;
 against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map, one ratio per
 scope of ours (from nothing, after an update with warm caches, the SPARQL bundle). All in one
 process, no bus.
@@ -27,6 +31,8 @@ import time
 from typing import Any
 
 from bench import progress
+from bench.knowledge_start import measure_start
+from bench.knowledge_start import report as start_report
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
 from services.knowledge import gcpolicy
 from services.knowledge import vocab as v
@@ -35,6 +41,8 @@ from services.knowledge.ondemand import InfoCache, build_ondemand
 from services.knowledge.sites import resolve_site
 
 __all__ = ["run", "BUNDLE"]
+
+COLD_TARGET_MS = 200.0  # issue 18: a new robot's database from nothing at the 100x site
 
 P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\nPREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#>\n"
 BUNDLE = (
@@ -169,6 +177,10 @@ def run(quick: bool = False) -> dict[str, Any]:
     for size in progress.cases(sizes):
         out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
     out["gc_pauses"] = pauses("x10" if quick else "x100", 40 if quick else 120)
+    out["start"] = measure_start("x10" if quick else "x100")
+    largest = out[sizes[-1]]
+    out["start"]["ondemand_cold"] = {"site": sizes[-1], "ms": largest["ondemand_cold_ms"], "target_ms": COLD_TARGET_MS,
+                                     "met": largest["ondemand_cold_ms"] < COLD_TARGET_MS}
     return out
 
 
@@ -176,7 +188,7 @@ def report(res: dict[str, Any]) -> str:
     """The figures with the scope of each, for REPORT.md."""
     lines = ["in one process, no bus; median ms"]
     for size, row in res.items():
-        if size == "gc_pauses":
+        if size in ("gc_pauses", "start"):
             continue
         line = (f"{size}: {row['asserted']} asserted, {row['inferred']} inferred, load {row['load_s']} s; on-demand "
                 f"from nothing {row['ondemand_cold_ms']} ms, after an update (warm caches) {row['ondemand_ms']} ms; "
@@ -198,6 +210,12 @@ def report(res: dict[str, Any]) -> str:
             lines.append(f"    {phase}: full collection {x['full_collection_ms']} ms, longest pause "
                          f"{x['longest_gc_pause_ms']} ms; update p90/p99 {x['update_p90_ms']}/{x['update_p99_ms']} ms, "
                          f"on-demand p90/p99 {x['ondemand_p90_ms']}/{x['ondemand_p99_ms']} ms")
+    st = res.get("start")
+    if st:
+        lines.append(start_report(st))
+        c = st["ondemand_cold"]
+        lines.append(f"{c['site']}: a new robot's database from nothing {c['ms']} ms in process (target < "
+                     f"{c['target_ms']} ms: {'met' if c['met'] else 'MISSED'})")
     return "\n".join(lines)
 
 
