@@ -57,7 +57,6 @@ def dispatch(args: argparse.Namespace) -> int:
 
 
 def cmd_knowledge(args: argparse.Namespace) -> int:
-    from services.knowledge import gcpolicy
     from services.knowledge.adapter import knowledge_setup
     from services.knowledge.config import sparql_settings
     from services.knowledge.core import KnowledgeCore
@@ -73,8 +72,7 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     if args.store is None or not args.store.exists():
         turtle()  # a misspelt site is refused before anything is made
     t0 = time.perf_counter()
-    core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store)
-    gcpolicy.freeze_load()  # before any young collection walks the loaded map
+    core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store, freeze=True)
     log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
                                     inferred=core.inferred_count(), from_closure=core.started_from_closure))
     keys = Keys(args.namespace)

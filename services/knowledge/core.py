@@ -70,10 +70,12 @@ def _interned(triples: Iterable[Triple], terms: dict[object, object]) -> list[Tr
 
 class KnowledgeCore:
     def __init__(self, site_turtle: str | Callable[[], str], *, site_name: str = "", store_path: Path | None = None,
-                 tbox: str | None = None) -> None:
+                 tbox: str | None = None, freeze: bool = False) -> None:
         """`site_turtle` may be a callable: a store that already holds the map does not need the
-        site's text (generating the 100x site's 11 MB of Turtle takes seconds)."""
-        with gcpolicy.paused():  # a million-odd acyclic objects: collections during the load find nothing
+        site's text (generating the 100x site's 11 MB of Turtle takes seconds). `freeze`: the
+        service's collector policy (gcpolicy.py), the loaded map out of the collector's reach."""
+        # a million-odd acyclic objects: collections during the load find nothing
+        with gcpolicy.paused(freeze=freeze):
             self._load(site_turtle, site_name, store_path, tbox)
 
     def _load(self, site_turtle: str | Callable[[], str], site_name: str, store_path: Path | None,

@@ -16,7 +16,6 @@ import marshal
 import os
 import uuid
 from collections.abc import Iterable
-from typing import Any
 
 from .store import TripleStore
 from .terms import Lit, Triple
@@ -24,11 +23,20 @@ from .terms import Lit, Triple
 __all__ = ["FILE", "write", "read"]
 
 FILE = "facts.marshal"  # inside the store's directory (RocksDB leaves names not its own alone)
-_FORMAT = 1
+_FORMAT = 2
 
 
-def _rows(triples: Iterable[Triple]) -> list[tuple[str, str, Any]]:
-    return [(s, p, (o.lexical, o.datatype)) if isinstance(o, Lit) else (s, p, o) for s, p, o in triples]
+def _rows(triples: Iterable[Triple]) -> tuple[list[Triple], list[tuple[str, str, str, str]]]:
+    """Facts with an IRI object as they are (marshal gives them back as the same tuples), and
+    those with a literal as four strings (the only ones made again when read)."""
+    iris: list[Triple] = []
+    lits: list[tuple[str, str, str, str]] = []
+    for s, p, o in triples:
+        if isinstance(o, Lit):
+            lits.append((s, p, o.lexical, o.datatype))
+        else:
+            iris.append((s, p, o))
+    return iris, lits
 
 
 def write(store: TripleStore, mark: str, tbox: Iterable[Triple], asserted: Iterable[Triple],
@@ -66,17 +74,14 @@ def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], lis
             or data.get("mark") != mark or data.get("revision") != store.revision():
         return None
     lits: dict[tuple[str, str], Lit] = {}
-    make = tuple.__new__  # Lit is a named tuple: made from the pair as it is
 
-    def triples(rows: list[tuple[str, str, Any]]) -> list[Triple]:
-        out: list[Triple] = []
-        for s, p, o in rows:
-            if o.__class__ is tuple:
-                lit = lits.get(o)
-                if lit is None:
-                    lit = lits[o] = make(Lit, o)
-                o = lit
-            out.append((s, p, o))
+    def triples(rows: tuple[list[Triple], list[tuple[str, str, str, str]]]) -> list[Triple]:
+        out, with_lits = rows
+        for s, p, lex, dt in with_lits:
+            lit = lits.get((lex, dt))
+            if lit is None:
+                lit = lits[(lex, dt)] = Lit(lex, dt)
+            out.append((s, p, lit))
         return out
 
     return triples(data["tbox"]), triples(data["asserted"]), triples(data["inferred"])

@@ -18,28 +18,26 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-__all__ = ["freeze_load", "freeze_loaded", "settle", "paused", "PauseMeter"]
+__all__ = ["freeze_loaded", "settle", "paused", "PauseMeter"]
 
 
 @contextlib.contextmanager
-def paused() -> Iterator[None]:
+def paused(*, freeze: bool = False) -> Iterator[None]:
     """No cyclic collection while a map loads (each full one walks everything built so far and
-    frees nothing: 2 s of 5 at the 100x site, 7 s of 12 on a busy machine); the state is restored."""
+    frees nothing: 2 s of 5 at the 100x site, 7 s of 12 on a busy machine); the state is restored.
+    With `freeze`, what was built is frozen before the collector is back: all of it sits in the
+    youngest generation, and the first allocation after the pause would walk it all (0.4 s at
+    the 100x site). Freezing keeps no garbage: a full collection after the 100x site's load
+    found 0 unreachable objects."""
     was = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
+        if freeze:
+            gc.freeze()
         if was:
             gc.enable()
-
-
-def freeze_load() -> None:
-    """Right after a service built its map with the collector paused: freeze it without the full
-    collection first. Such a load leaves no cyclic garbage (a full collection after the 100x site's
-    load found 0 objects, in 0.8-6.7 s), and its million-odd objects all sit in the youngest
-    generation, so the first young collection after the pause would walk them all."""
-    gc.freeze()
 
 
 def freeze_loaded() -> None:
