@@ -170,6 +170,19 @@ class FactIndex:
     def asserted_objects(self, s: str, p: str) -> set[str | Lit]:
         return {o for o in self.objects(s, p) if (s, p, o) in self._asserted}
 
+    def iri_objects(self, s: str, skip: str) -> tuple[str, ...]:
+        """The IRI objects of the subject's facts under every predicate but `skip`, once per
+        predicate they are under (what `predicates` gives, without a set per predicate)."""
+        out: list[str] = []
+        for p, x in self._spo.get(s, {}).items():
+            if p == skip:
+                continue
+            if x.__class__ is set:
+                out.extend(o for o in x if o.__class__ is str)
+            elif x.__class__ is str:
+                out.append(x)
+        return tuple(out)
+
     def predicates(self, s: str) -> dict[str, AbstractSet[str | Lit]]:
         """Each predicate of the subject with its objects (a new dict: change the index freely)."""
         return {p: x if x.__class__ is set else frozenset((x,)) for p, x in self._spo.get(s, {}).items()}

@@ -180,7 +180,7 @@ def _door_state(state: object) -> DoorState | None:
 
 def _edges(facts: FactIndex, s: str) -> tuple[str, ...]:
     """IRI objects of a subject's object-property facts (with repetition per property), for counting."""
-    return tuple(o for p, objs in facts.predicates(s).items() if p != v.RDF_TYPE for o in objs if isinstance(o, str))
+    return facts.iri_objects(s, v.RDF_TYPE)
 
 
 @dataclasses.dataclass

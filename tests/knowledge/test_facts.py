@@ -18,6 +18,8 @@ OBJECTS: list[str | Lit] = ["urn:a", "urn:b", "urn:s1",
 def _check(ix: FactIndex, facts: set[Triple], asserted: set[Triple]) -> None:
     for s in SUBJECTS:
         assert ix.exists(s) == any(t[0] == s for t in facts)
+        assert sorted(ix.iri_objects(s, RDF_TYPE)) == sorted(
+            t[2] for t in facts if t[0] == s and t[1] != RDF_TYPE and isinstance(t[2], str))
         preds = ix.predicates(s)
         assert {p: set(os) for p, os in preds.items()} == {
             p: {t[2] for t in facts if t[:2] == (s, p)} for p in PREDICATES if any(t[:2] == (s, p) for t in facts)}
