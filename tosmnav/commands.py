@@ -74,7 +74,8 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store, freeze=True)
     log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
-                                    inferred=core.inferred_count(), from_closure=core.started_from_closure))
+                                    inferred=core.inferred_count(), from_closure=core.started_from_closure,
+                                    from_facts_file=core.started_from_cache))
     keys = Keys(args.namespace)
     return run_service("knowledge", settings_from(args), keys,
                        knowledge_setup(core, keys, limits=limits, readers=readers))
