@@ -64,8 +64,8 @@ def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], lis
     """(T-box, asserted, inferred) from the facts file when it mirrors the store's state and this
     engine wrote it, else None (then the caller reads the store)."""
     token = store.facts_token()
-    if store.path is None or token is None:
-        return None
+    if store.path is None or token is None or store.closure_mark() != mark:
+        return None  # no file, a change since, or an inferred graph another engine wrote
     try:
         data = marshal.loads((store.path / FILE).read_bytes())
     except (OSError, EOFError, ValueError, TypeError):

@@ -110,3 +110,19 @@ def test_a_damaged_facts_file_is_not_read(tmp_path: Path) -> None:
     again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
     assert not again.started_from_cache and again.started_from_closure
     _same_as_reasoned(again, KnowledgeCore(SITE, site_name="paper"))
+
+
+def test_a_facts_file_is_not_read_over_an_inferred_graph_of_another_engine(tmp_path: Path) -> None:
+    """A store whose inferred graph another engine's code rewrote at the same revision (and which
+    kept the file's token: code that knows nothing of it) is reasoned again, not taken from the file."""
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    token = first.store.facts_token()
+    some = next(iter(first.inferred()))
+    first.store.commit(revision=0, inferred_remove=[some], closure="another-engine")
+    first.store.set_facts_token(token or "")
+    first.store.flush()
+    del first
+    again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    assert not again.started_from_cache and not again.started_from_closure
+    _same_as_reasoned(again, KnowledgeCore(SITE, site_name="paper"))

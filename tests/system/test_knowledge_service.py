@@ -116,3 +116,39 @@ def test_acknowledged_updates_survive_kill_9(tmp_path: Path) -> None:
     finally:
         code, out = stop(proc2)
     assert code == 0, out[-2000:]
+
+
+def test_a_clean_restart_starts_from_the_facts_file_and_answers_as_before(tmp_path: Path) -> None:
+    from schemas import OnDemandDatabase, OnDemandRequest
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    store = tmp_path / "store"
+    ask = b"PREFIX t: <https://w3id.org/tosmnav/tosm#> SELECT ?p WHERE { t:nrlab04_1 t:canWorkingAt ?p } ORDER BY ?p"
+    block = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),))
+
+    def answers(s: Any) -> tuple[bytes, OnDemandDatabase]:
+        body = _get(s, KEYS.sparql, ask).ok.payload.to_bytes()
+        r = _get(s, KEYS.ondemand("nrlab04_1"), encode(OnDemandRequest(robot="nrlab04_1")))
+        return body, decode(r.ok.payload.to_bytes(), OnDemandDatabase)
+
+    proc = spawn("knowledge", "--listen", ep, "--site", "paper", "--store", str(store))
+    with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
+        wait_alive(s, KEYS, "knowledge", proc=proc)
+        assert decode(_get(s, KEYS.update, encode(block)).ok.payload.to_bytes(), UpdateAck).revision == 1
+        before = answers(s)
+    code, out = stop(proc)
+    assert code == 0, out[-2000:]
+    proc = spawn("knowledge", "--listen", ep, "--site", "paper", "--store", str(store))
+    try:
+        with open_session(ZenohSettings(mode="peer", connect=(ep,))) as s:
+            wait_alive(s, KEYS, "knowledge", proc=proc)
+            after = answers(s)
+            assert after[0] == before[0]
+            assert (after[1].revision, after[1].places, after[1].objects) == (
+                before[1].revision, before[1].places, before[1].objects)
+            unblock = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_CLEARED, subject="road3"),))
+            assert decode(_get(s, KEYS.update, encode(unblock)).ok.payload.to_bytes(), UpdateAck).revision == 2
+    finally:
+        code, out = stop(proc)
+    assert code == 0, out[-2000:]
+    assert '"from_facts_file": true' in out, out[-2000:]
