@@ -3,7 +3,8 @@ on x100 it answers within 3 s of start and uses < 500 MB).
 
 A first process builds the store (reasoning from the site's Turtle) and is stopped with SIGINT
 (a clean stop writes the store and its facts file); a second one is started on that store. From
-its spawn we time: its liveliness token (`ready_s`), its first SPARQL answer and its first
+its spawn we time: its liveliness token (`ready_s`; `ready_cpu_s`: the CPU time it had used by
+then, which a busy machine does not inflate as much), its first SPARQL answer and its first
 on-demand database (`answers_s`: both, asked as soon as it is live); then its resident memory
 (`rss_mb`, VmRSS of the service) and that of its reader processes (`readers_rss_mb`, summed).
 """
@@ -37,6 +38,13 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far: its work, whatever else loads the machine."""
+    with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _children(pid: int) -> list[int]:
     try:
         with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as f:
@@ -54,12 +62,13 @@ def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
                        "--connect", endpoint, "--namespace", keys.namespace)
     wait_for_services(session, keys, {"knowledge": 1}, 900.0, group.check_alive)
     ready = time.perf_counter() - t0
+    cpu = _cpu_s(proc.pid)
     body, _enc = request_bytes(session, keys.sparql, _ASK.encode(), SPARQL_QUERY, 60.0)
     sparql = time.perf_counter() - t0
     db = request(session, keys.ondemand(robot), OnDemandRequest(robot=robot), OnDemandDatabase, 60.0)
     answers = time.perf_counter() - t0
     assert b'"n"' in body and db.places, (body[:200], len(db.places))
-    return {"ready_s": round(ready, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
+    return {"ready_s": round(ready, 2), "ready_cpu_s": round(cpu, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
             "rss_mb": round(_rss_mb(proc.pid), 1),
             "readers_rss_mb": round(sum(_rss_mb(c) for c in _children(proc.pid)), 1)}
 
@@ -94,7 +103,7 @@ def report(row: dict[str, Any]) -> str:
     met = row["met"]
     return (f"{row['site']}: start from its store (a process, over Zenoh): live {s['ready_s']} s, first SPARQL "
             f"answer {s['sparql_s']} s, first on-demand database {s['answers_s']} s (target <= {TARGET_S:g} s: "
-            f"{'met' if met['answers_s'] else 'MISSED'}); RSS {s['rss_mb']} MB (target < {TARGET_MB:g} MB: "
+            f"{'met' if met['answers_s'] else 'MISSED'}), {s['ready_cpu_s']} CPU s to live; RSS {s['rss_mb']} MB (target < {TARGET_MB:g} MB: "
             f"{'met' if met['rss_mb'] else 'MISSED'}), its SPARQL readers {s['readers_rss_mb']} MB more; "
             f"first start (reasoning, empty store) {f['answers_s']} s, {f['rss_mb']} MB; load average "
             f"{row['loadavg']}")
