@@ -73,6 +73,7 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
         turtle()  # a misspelt site is refused before anything is made
     t0 = time.perf_counter()
     core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store, freeze=True)
+    turtle.cache_clear()  # the text is in the store now (11 MB at x100)
     log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
                                     inferred=core.inferred_count(), from_closure=core.started_from_closure,
                                     from_facts_file=core.started_from_cache))
