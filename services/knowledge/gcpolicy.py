@@ -12,12 +12,32 @@ reference cycle among frozen objects would outlive its use, and the map's record
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-__all__ = ["freeze_loaded", "settle", "PauseMeter"]
+__all__ = ["freeze_loaded", "settle", "paused", "PauseMeter"]
+
+
+@contextlib.contextmanager
+def paused(*, freeze: bool = False) -> Iterator[None]:
+    """No cyclic collection while a map loads (each full one walks everything built so far and
+    frees nothing: 2 s of 5 at the 100x site, 7 s of 12 on a busy machine); the state is restored.
+    With `freeze`, what was built is frozen before the collector is back: all of it sits in the
+    youngest generation, and the first allocation after the pause would walk it all (0.4 s at
+    the 100x site). Freezing keeps no garbage: a full collection after the 100x site's load
+    found 0 unreachable objects."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if freeze:
+            gc.freeze()
+        if was:
+            gc.enable()
 
 
 def freeze_loaded() -> None:
