@@ -33,8 +33,8 @@ def _check(ix: FactIndex, facts: set[Triple], asserted: set[Triple]) -> None:
         for o in (o for o in OBJECTS if isinstance(o, str)):
             assert ix.has_type(s, o) == ((s, RDF_TYPE, o) in facts)
     for p in PREDICATES:
-        for o in OBJECTS:
-            assert set(ix.subjects(p, o)) == {t[0] for t in facts if t[1:] == (p, o)}
+        for obj in OBJECTS:
+            assert set(ix.subjects(p, obj)) == {t[0] for t in facts if t[1:] == (p, obj)}
 
 
 def test_reads_agree_with_a_set_per_key_index_through_random_changes() -> None:

@@ -73,9 +73,10 @@ def _same_as_reasoned(core: KnowledgeCore, ref: KnowledgeCore) -> None:
         a, b = core.ondemand(robot), ref.ondemand(robot)
         assert (a.places, a.objects, a.revision) == (b.places, b.objects, b.revision)
     assert all(core.rule_of(t) is not None for t in ref.inferred())  # each has a derivation (which one: set order)
-    a, _ = core.apply(DOOR)
-    b, _ = ref.apply(DOOR)
-    assert (a.revision, a.inferred_added, a.inferred_removed) == (b.revision, b.inferred_added, b.inferred_removed)
+    ack_a, _ = core.apply(DOOR)
+    ack_b, _ = ref.apply(DOOR)
+    assert (ack_a.revision, ack_a.inferred_added, ack_a.inferred_removed) == (
+        ack_b.revision, ack_b.inferred_added, ack_b.inferred_removed)
     assert core.inferred() == ref.inferred()
 
 
