@@ -22,7 +22,7 @@ from .report import write_report
 
 MODULES = ("bench_knowledge", "bench_reasoning", "bench_scenarios", "bench_patrol", "bench_planner", "bench_reliability",
            "bench_perception", "bench_load", "bench_scaleout", "bench_replicas", "bench_fuzz", "bench_consistency", "bench_fleet",
-           "bench_fleet_run", "bench_console")
+           "bench_fleet_run", "bench_campus", "bench_console")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ tosm.FleetCancelReply), the reservation service's `<ns>/fleet/reserve` (tosm.Res
 tosm.ReserveReply), `<ns>/fleet/release` (tosm.ReleaseRequest -> tosm.ReleaseReply) and
 `<ns>/fleet/resources` (-> tosm.ResourcesReply), and `<ns>/info/dispatcher/<instance>`; puts
 `<ns>/fleet/events/<task_id>` (tosm.FleetEvent) and `<ns>/fleet/reservations/<robot>`
-(tosm.ReservationEvent). A plan's cost includes the expected waits for the shared places it passes. It asks `<ns>/planner/plan/<robot>` (the robot's planner replica; `<ns>/planner/plan` when none declares it) for every cost, `<ns>/knowledge/sparql` for the
+(tosm.ReservationEvent); logs the plans' latencies (`latency.py`) when it stops. A plan's cost includes the expected waits for the shared places it passes. It asks `<ns>/planner/plan/<robot>` (the robot's planner replica; `<ns>/planner/plan` when none declares it) for every cost, `<ns>/knowledge/sparql` for the
 site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/cancel` to run tasks
 (every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
 known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
@@ -66,6 +66,7 @@ from .bounds import Geometry, geometry_of
 from .config import DispatcherConfig
 from .core import DispatcherCore
 from .handlers import DispatcherHandlers
+from .latency import PlanLatency
 from .obstacles import PlaceKinds
 from .resources import shared_resources
 from .sharing import ResourceService, planning_with_waits
@@ -162,6 +163,16 @@ class _Expiry:
         self.thread.join(5.0)
 
 
+class _LatencyLog:
+    """Logs the plan latencies when the dispatcher stops (`PlanLatency.summary`)."""
+
+    def __init__(self, latency: PlanLatency) -> None:
+        self.latency = latency
+
+    def undeclare(self) -> None:
+        log.info("plan latency", extra=kv(**self.latency.summary()))
+
+
 class _Worker:
     """One thread that runs queued work in order (robot events, starts, cancels, liveliness)."""
 
@@ -196,12 +207,18 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         def clock() -> float:
             return round(since + (time.monotonic() - t0) * speed, 3)
 
+        latency = PlanLatency()
+
         def plan(req: PlanRequest) -> PlanReply:
+            t_ask = time.perf_counter()
             try:
-                return request_plan(session, keys, req, cfg.timeout)
+                rep = request_plan(session, keys, req, cfg.timeout)
             except TosmError as exc:
+                latency.record(time.perf_counter() - t_ask, None, False)
                 return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
                                  reason=f"the planner did not plan it: {exc.message}")
+            latency.record(time.perf_counter() - t_ask, rep.timings_ms, True)
+            return rep
 
         knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
 
@@ -340,6 +357,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         handlers.apply(lambda: core.restore(store.load()))
         out: list[Any] = [
             store,  # closed last
+            _LatencyLog(latency),
             worker,
             session.declare_subscriber(keys.events, on_map),
             session.declare_subscriber(keys.robot("*", "state"), on_state),

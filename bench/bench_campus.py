@@ -1,0 +1,73 @@
+"""The campus run: a fleet of simulated robots of mixed kinds, every service its own process, with
+planner and knowledge replicas, tasks arriving as a stream (`campus_run.run_campus`).
+
+    python -m bench.bench_campus [--quick] [--json]
+
+Full: 100 robots on the generated 10x site, then 20 on the 100x site, each robot given a task
+every 10 simulated minutes on average for a simulated hour, run to the end of the last feasible
+task. Quick (CI): 20 robots on the 10x site for 15 simulated minutes. Each run must end with
+every feasible task done and no reservation violation; the report gives the plan latency as the
+dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
+the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
+the robots' time went, and the peak memory of every process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from typing import Any
+
+from .campus_run import CampusConfig, run_campus
+
+__all__ = ["run", "report", "CASES"]
+
+CASES = {
+    "quick": [CampusConfig(site="x10", robots=20, sim_s=900.0, interval=600.0, speedup=10.0)],
+    "full": [CampusConfig(site="x10", robots=100, sim_s=3600.0, interval=600.0, speedup=10.0),
+             CampusConfig(site="x100", robots=20, sim_s=3600.0, interval=600.0, speedup=10.0, start_timeout=900.0)],
+}
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    return {"runs": [dataclasses.asdict(run_campus(c)) for c in CASES["quick" if quick else "full"]]}
+
+
+def _line(r: dict[str, Any]) -> str:
+    c = r["config"]
+    lat = r["plan_latency"]
+    mem = ", ".join(f"{n} {m['peak_mb']:g}" + (f" (+{m['children']} children {m['children_peak_mb']:g})"
+                                                 if m.get("children") else "")
+                    for n, m in r["memory_mb"].items())
+    return (
+        f"{c['site']}, {c['robots']} robots {r['kinds']}, a task per robot every {c['interval'] / 60:g} sim min for "
+        f"{c['sim_s'] / 60:g} sim min at x{c['speedup']:g}, {c['planners']} planners, {c['replicas']} knowledge "
+        f"replica(s), {c['gateways']} gateways: {r['submitted']} submitted, {r['refused']} refused "
+        f"{r['refusal_reasons']}, {r['succeeded']} succeeded, {len(r['failed'])} failed {r['failed'][:3]}, "
+        f"{len(r['unfinished'])} unfinished; makespan {r['makespan_s']:g} sim s ({r['per_sim_hour']:g} tasks per sim "
+        f"hour); plan latency (dispatcher, round trip over the bus) p50 {lat.get('round_trip_p50_ms')} ms, p99 "
+        f"{lat.get('round_trip_p99_ms')} ms, max {lat.get('round_trip_max_ms')} ms over {lat.get('plans')} plans "
+        f"({lat.get('failed')} failed); the planners' own time p50 {lat.get('planner_p50_ms')} ms, p99 "
+        f"{lat.get('planner_p99_ms')} ms; submit round trip (ms) {r['submit_ms']}; submits behind their arrival "
+        f"times (wall s) {r['submit_lag_s']}; reservation violations {r['violations']}, simulator refusals "
+        f"{r['simulator_refusals']}, {r['reservations']} reservations ({r['timeouts']} timed out); robot time "
+        f"{r['shares']}; peak RSS (MB) {mem}; start {r['start_wall_s']:g} s, run {r['run_wall_s']:g} s wall; "
+        f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}; exit codes {r['exit_codes']}")
+
+
+def report(res: dict[str, Any]) -> str:
+    return "\n".join(_line(r) for r in res["runs"])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true", help="print the raw figures")
+    a = ap.parse_args()
+    res = run(a.quick)
+    print(json.dumps(res, indent=2, default=str) if a.json else report(res))
+
+
+if __name__ == "__main__":
+    main()

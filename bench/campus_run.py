@@ -1,0 +1,267 @@
+"""A campus run: a fleet of simulated robots of mixed kinds on a big site, every service its own
+OS process, tasks arriving as a stream over simulated time, to the end of the last feasible task.
+
+    res = run_campus(CampusConfig(site="x10", robots=100, speedup=10))
+
+Processes (`tosmnav.processes`, stopped by pid; every one a peer of one router on loopback, multicast
+off): the router; the knowledge primary, loading the site with its robots copied (`campus_site`);
+`replicas` knowledge read replicas; `planners` planner replicas (robots shared by rendezvous
+hashing on `plan/<robot>`); the dispatcher with its reservation service; `gateways` robot gateways,
+each simulating its share of the robots (round robin over the robots, so kinds are mixed in each).
+This process only submits tasks to `<ns>/fleet/submit` at their arrival times (`task_stream`:
+one task per `interval` simulated seconds per robot, for `sim_s` simulated seconds; simulated
+time runs `speedup` times the wall clock, as on the dispatcher's and the gateways' clocks) and
+follows `<ns>/fleet/events/*`, `<ns>/fleet/reservations/*` and `<ns>/robot/*/events`.
+
+Measured: tasks submitted, refused (by reason), succeeded, failed, unfinished; how late the
+submits went against their arrival times (the machine keeping up with the speed-up, or not);
+the dispatcher's plan latencies (the round trip to the planner replicas over the bus, and the
+planners' own time, logged by the dispatcher when it stops); reservation violations (two robots
+holding one shared place at once, from the grant and release events) and the simulators'
+refusals (a robot moved into a shared place another robot of its gateway held); where the robots'
+time went (`fleet_time.breakdown`); the peak resident memory (VmHWM) of every process and of the
+children it started (the knowledge service's SPARQL readers), read from /proc at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from schemas import Keys
+from schemas.fleet import FleetTaskState, ReserveStatus, SubmitReply, SubmitStatus, fleet_key
+from schemas.replica import REPLICA_SERVICE
+from services.common.client import request, service_infos
+from services.common.lifecycle import open_session
+from services.common.zconfig import ZenohSettings, free_endpoint
+from tosmnav.processes import ProcessGroup, wait_for_services
+
+from .campus_site import Arrival, campus_site, task_stream
+from .fleet_run import _Follow
+from .fleet_time import STATES, breakdown
+from .procmem import tree_memory
+
+__all__ = ["CampusConfig", "CampusRun", "run_campus", "overlaps"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampusConfig:
+    site: str = "x10"
+    robots: int = 100
+    sim_s: float = 3600.0  # tasks arrive over this many simulated seconds
+    interval: float = 600.0  # simulated seconds between one robot's tasks, on average
+    speedup: float = 10.0  # simulated seconds per wall second
+    tick: float = 5.0  # simulated seconds between the robots' state reports
+    planners: int = 2
+    replicas: int = 1
+    gateways: int = 2
+    seed: int = 1
+    start_timeout: float = 400.0  # wall seconds for every process to come up (x100: the knowledge load)
+    finish_timeout: float = 1800.0  # wall seconds after the last submit for the last task to end
+    log_dir: Path | None = None  # each process's log here (default: a temporary directory)
+
+
+@dataclass
+class CampusRun:
+    config: dict[str, Any]
+    kinds: dict[str, int] = field(default_factory=dict)  # robot class -> how many
+    submitted: int = 0
+    refused: int = 0
+    refusal_reasons: dict[str, int] = field(default_factory=dict)
+    queued_at_submit: int = 0  # accepted with no capable robot on the bus then
+    succeeded: int = 0
+    failed: list[tuple[str, str, str]] = field(default_factory=list)
+    unfinished: list[str] = field(default_factory=list)
+    submit_lag_s: dict[str, float] = field(default_factory=dict)  # wall s behind the arrival times
+    submit_ms: dict[str, float] = field(default_factory=dict)  # the submit round trip
+    plan_latency: dict[str, float] = field(default_factory=dict)  # the dispatcher's, see latency.py
+    violations: int = 0
+    simulator_refusals: int = 0
+    reservations: int = 0
+    timeouts: int = 0
+    shares: dict[str, float] = field(default_factory=dict)
+    makespan_s: float = 0.0  # simulated s from the first arrival to the last end
+    per_sim_hour: float = 0.0
+    memory_mb: dict[str, dict[str, float]] = field(default_factory=dict)
+    exit_codes: dict[str, int] = field(default_factory=dict)
+    start_wall_s: float = 0.0
+    run_wall_s: float = 0.0
+    load: tuple[float, float] = (0.0, 0.0)  # 1-minute load average at the start and the end
+
+
+def overlaps(events: list[Any]) -> int:
+    """Times a robot was granted a shared place another robot held (granted, not yet released):
+    from the reservation events, in the order heard."""
+    holder: dict[str, str] = {}
+    bad = 0
+    for e in sorted(events, key=lambda e: e.at):
+        if e.status is not ReserveStatus.GRANTED:
+            continue
+        for r in e.resources:
+            if e.released:
+                if holder.get(r) == e.robot:
+                    del holder[r]
+            elif holder.get(r, e.robot) != e.robot:
+                bad += 1
+            else:
+                holder[r] = e.robot
+    return bad
+
+
+def _ms(xs: list[float]) -> dict[str, float]:
+    if not xs:
+        return {}
+    s = sorted(xs)
+    return {"p50": round(s[len(s) // 2] * 1e3, 1), "p99": round(s[min(len(s) - 1, int(0.99 * len(s)))] * 1e3, 1),
+            "max": round(s[-1] * 1e3, 1), "n": len(s)}
+
+
+def _plan_latency(log: Path) -> dict[str, float]:
+    """The dispatcher's last "plan latency" line (it logs one when it stops)."""
+    found: dict[str, float] = {}
+    if log.exists():
+        for line in log.read_text(errors="replace").splitlines():
+            if '"plan latency"' in line:
+                rec = json.loads(line)
+                found = {k: v for k, v in rec.items() if k not in ("ts", "level", "logger", "msg", "service")}
+    return found
+
+
+def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Path, robots: list[str],
+           session: Any, keys: Keys) -> None:
+    ns = ("--namespace", keys.namespace)
+    conn = ("--connect", endpoint)
+    group.spawn("router", "router", "--listen", endpoint, *ns)
+    group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), *ns)
+    wait_for_services(session, keys, {"knowledge": 1}, cfg.start_timeout, group.check_alive)
+    for i in range(cfg.replicas):
+        group.spawn(f"replica{i + 1}", "knowledge", "--replica", *conn, *ns)
+    for i in range(cfg.planners):
+        group.spawn(f"planner{i + 1}", "planner", *conn, *ns)
+    group.spawn("dispatcher", "dispatcher", *conn, "--speedup", str(cfg.speedup), "--timeout", "120", *ns)
+    for g in range(cfg.gateways):
+        mine = robots[g::cfg.gateways]
+        group.spawn(f"gateway{g + 1}", "gateway", *conn, "--robots", ",".join(mine), "--speedup", str(cfg.speedup),
+                    "--tick", str(cfg.tick), "--seed", str(cfg.seed + g), *ns)
+    want = {"knowledge": 1, REPLICA_SERVICE: cfg.replicas, "planner": cfg.planners, "dispatcher": 1,
+            "gateway": cfg.gateways}
+    wait_for_services(session, keys, want, cfg.start_timeout, group.check_alive)
+    deadline = time.monotonic() + cfg.start_timeout
+    idle = threading.Event()  # never set: the poll's pause
+    while True:  # until the dispatcher has every robot live (it asks each gateway for its robots)
+        live = {r for i in service_infos(session, keys, "dispatcher") for r in i.site.split(",") if r}
+        if set(robots) <= live:
+            return
+        group.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the dispatcher has {len(live)} of {len(robots)} robots live after "
+                               f"{cfg.start_timeout:g} s")
+        idle.wait(0.5)
+
+
+def _submit_all(session: Any, keys: Keys, stream: list[Arrival], speedup: float, out: CampusRun,
+                follow: _Follow) -> tuple[set[str], float]:
+    """Submit each task at its arrival time; the feasible tasks' ids and the dispatcher's time of
+    the first submit."""
+    pause = threading.Event()
+    lags, rtts = [], []
+    feasible: set[str] = set()
+    reasons: Counter[str] = Counter()
+    t0 = time.monotonic()
+    for a in stream:
+        due = t0 + a.at / speedup
+        now = time.monotonic()
+        if due > now:
+            pause.wait(due - now)
+        sent = time.monotonic()
+        lags.append(max(0.0, sent - due))
+        rep = request(session, fleet_key(keys.namespace, "submit"), a.task, SubmitReply, 300.0)
+        rtts.append(time.monotonic() - sent)
+        out.submitted += 1
+        if rep.status is SubmitStatus.REFUSED:
+            kinds = sorted({c.obstacle.value for c in rep.candidates if c.obstacle is not None})
+            reasons[f"{'+'.join(kinds) or 'none'}: e.g. {rep.reason[:120]}"] += 1
+        else:
+            feasible.add(rep.task_id)
+            out.queued_at_submit += rep.status is SubmitStatus.QUEUED
+    out.refused = sum(reasons.values())
+    out.refusal_reasons = dict(reasons.most_common(8))
+    out.submit_lag_s = {k: v / 1e3 for k, v in _ms(lags).items() if k != "n"}
+    out.submit_ms = _ms(rtts)
+    with follow.cond:
+        first = min((e.at for e in follow.fleet), default=0.0)  # the first task's first event
+    return feasible, first
+
+
+def run_campus(cfg: CampusConfig) -> CampusRun:
+    out = CampusRun(config={k: (str(v) if isinstance(v, Path) else v) for k, v in cfg.__dict__.items()})
+    t_wall = time.monotonic()
+    out.load = (os.getloadavg()[0], 0.0)
+    pool = int(1.5 * cfg.robots * cfg.sim_s / cfg.interval) + 40
+    turtle, fleet = campus_site(cfg.site, cfg.robots, cfg.seed, pool=pool)
+    stream = task_stream(fleet, sim_s=cfg.sim_s, interval=cfg.interval, seed=cfg.seed)
+    out.kinds = dict(Counter(fleet.kinds[r] for r in fleet.robots))
+    keys = Keys(f"campus{cfg.seed}")
+    endpoint = free_endpoint()
+    with tempfile.TemporaryDirectory(prefix="campus") as tmp:
+        log_dir = cfg.log_dir or Path(tmp)
+        site_file = Path(tmp) / f"{cfg.site}-{cfg.robots}.ttl"
+        site_file.write_text(turtle)
+        del turtle
+        group = ProcessGroup(log_dir=log_dir)
+        follow = _Follow()
+        try:
+            with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
+                _start(cfg, group, endpoint, site_file, fleet.robots, session, keys)
+                out.start_wall_s = round(time.monotonic() - t_wall, 1)
+                ns = keys.namespace
+                subs = [session.declare_subscriber(fleet_key(ns, "events/*"), follow.on_fleet),
+                        session.declare_subscriber(fleet_key(ns, "reservations/*"), follow.on_reservation),
+                        session.declare_subscriber(keys.robot("*", "events"), follow.on_robot)]
+                t_run = time.monotonic()
+                feasible, t0 = _submit_all(session, keys, stream, cfg.speedup, out, follow)
+                deadline = time.monotonic() + cfg.finish_timeout
+                while not follow.wait(lambda: feasible <= set(follow.final), 5.0):
+                    group.check_alive()
+                    if time.monotonic() > deadline:
+                        break
+                out.run_wall_s = round(time.monotonic() - t_run, 1)
+                out.memory_mb = {name: tree_memory(p.pid) for name, p in group.procs.items()}
+                out.memory_mb["campus driver"] = tree_memory(os.getpid(), children=False)
+                for s in subs:
+                    s.undeclare()
+        finally:
+            out.exit_codes = group.stop(timeout=30.0)
+        out.plan_latency = _plan_latency(log_dir / "dispatcher.log")
+    _results(out, follow, feasible, t0, fleet.robots)
+    out.load = (out.load[0], os.getloadavg()[0])
+    return out
+
+
+def _results(out: CampusRun, follow: _Follow, feasible: set[str], t0: float, robots: list[str]) -> None:
+    for tid in sorted(feasible):
+        end = follow.final.get(tid)
+        if end is None:
+            out.unfinished.append(tid)
+        elif end.state is FleetTaskState.SUCCEEDED:
+            out.succeeded += 1
+        else:
+            out.failed.append((tid, end.robot, end.reason))
+    ends = [e.at for e in follow.final.values()]
+    out.makespan_s = round(max(ends, default=t0) - t0, 1)
+    out.per_sim_hour = round(out.succeeded / (out.makespan_s / 3600.0), 1) if out.makespan_s > 0 else 0.0
+    spent = breakdown(follow.marks, t0, t0 + out.makespan_s, robots)
+    whole = out.makespan_s * max(1, len(robots))
+    if whole > 0:
+        out.shares = {s: round(sum(v[s] for v in spent.values()) / whole, 3) for s in STATES}
+    out.violations = overlaps(follow.reservations)
+    out.simulator_refusals = len(follow.refusals)
+    out.reservations = sum(1 for e in follow.reservations if e.status is ReserveStatus.GRANTED and not e.released)
+    out.timeouts = sum(1 for e in follow.reservations if e.status is ReserveStatus.TIMED_OUT)
