@@ -5,7 +5,7 @@ planner and knowledge replicas, tasks arriving as a stream (`campus_run.run_camp
 
 Full: 100 robots on the generated 10x site, then 20 on the 100x site, each robot given a task
 every 10 simulated minutes on average for a simulated hour, run to the end of the last feasible
-task. Quick (CI): 20 robots on the 10x site for 15 simulated minutes. Each run must end with
+task. Quick (CI): 20 robots on the 10x site for 10 simulated minutes at x40. Each run must end with
 every feasible task done and no reservation violation; the report gives the plan latency as the
 dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
 the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
@@ -24,7 +24,7 @@ from .campus_run import CampusConfig, run_campus
 __all__ = ["run", "report", "CASES"]
 
 CASES = {
-    "quick": [CampusConfig(site="x10", robots=20, sim_s=900.0, interval=600.0, speedup=10.0)],
+    "quick": [CampusConfig(site="x10", robots=20, sim_s=600.0, interval=600.0, speedup=40.0, tick=10.0)],
     "full": [CampusConfig(site="x10", robots=100, sim_s=3600.0, interval=600.0, speedup=10.0),
              CampusConfig(site="x100", robots=20, sim_s=3600.0, interval=600.0, speedup=10.0, start_timeout=900.0)],
 }
@@ -52,7 +52,8 @@ def _line(r: dict[str, Any]) -> str:
         f"{lat.get('planner_p99_ms')} ms; submit round trip (ms) {r['submit_ms']}; submits behind their arrival "
         f"times (wall s) {r['submit_lag_s']}; reservation violations {r['violations']}, simulator refusals "
         f"{r['simulator_refusals']}, {r['reservations']} reservations ({r['timeouts']} timed out); robot time "
-        f"{r['shares']}; peak RSS (MB) {mem}; start {r['start_wall_s']:g} s, run {r['run_wall_s']:g} s wall; "
+        f"{r['shares']}, while tasks arrived {r['window_shares']}, by kind {r['shares_by_kind']}; longest task "
+        f"{r['longest_task']}; run time over plan {r['run_over_plan']}; peak RSS (MB) {mem}; start {r['start_wall_s']:g} s, planners warmed in {r['warm_s']:g} s, run {r['run_wall_s']:g} s wall; "
         f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}; exit codes {r['exit_codes']}")
 
 

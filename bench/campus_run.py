@@ -31,14 +31,15 @@ import tempfile
 import threading
 import time
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from schemas import Keys
+from schemas import Keys, PlanRequest, TaskKind
 from schemas.fleet import FleetTaskState, ReserveStatus, SubmitReply, SubmitStatus, fleet_key
 from schemas.replica import REPLICA_SERVICE
-from services.common.client import request, service_infos
+from services.common.client import request, request_plan, service_infos
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings, free_endpoint
 from tosmnav.processes import ProcessGroup, wait_for_services
@@ -81,17 +82,24 @@ class CampusRun:
     unfinished: list[str] = field(default_factory=list)
     submit_lag_s: dict[str, float] = field(default_factory=dict)  # wall s behind the arrival times
     submit_ms: dict[str, float] = field(default_factory=dict)  # the submit round trip
-    plan_latency: dict[str, float] = field(default_factory=dict)  # the dispatcher's, see latency.py
+    plan_latency: dict[str, Any] = field(default_factory=dict)  # the dispatcher's, see latency.py
     violations: int = 0
     simulator_refusals: int = 0
     reservations: int = 0
     timeouts: int = 0
-    shares: dict[str, float] = field(default_factory=dict)
+    shares: dict[str, float] = field(default_factory=dict)  # fleet_time.STATES over robots x makespan
+    shares_by_kind: dict[str, dict[str, float]] = field(default_factory=dict)
+    window_shares: dict[str, float] = field(default_factory=dict)  # the same while tasks were arriving
+    longest_task: tuple[str, str, float] = ("", "", 0.0)  # (task, robot, simulated s from start to end)
+    # each succeeded task's time from start to end on the dispatcher's clock over its plan's duration:
+    # above 1 by the waits for shared places, and by the simulation lagging behind the speed-up
+    run_over_plan: dict[str, float] = field(default_factory=dict)
     makespan_s: float = 0.0  # simulated s from the first arrival to the last end
     per_sim_hour: float = 0.0
     memory_mb: dict[str, dict[str, float]] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
     start_wall_s: float = 0.0
+    warm_s: float = 0.0  # wall s to plan once for every robot before the stream (the planners' caches)
     run_wall_s: float = 0.0
     load: tuple[float, float] = (0.0, 0.0)  # 1-minute load average at the start and the end
 
@@ -123,9 +131,9 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max": round(s[-1] * 1e3, 1), "n": len(s)}
 
 
-def _plan_latency(log: Path) -> dict[str, float]:
+def _plan_latency(log: Path) -> dict[str, Any]:
     """The dispatcher's last "plan latency" line (it logs one when it stops)."""
-    found: dict[str, float] = {}
+    found: dict[str, Any] = {}
     if log.exists():
         for line in log.read_text(errors="replace").splitlines():
             if '"plan latency"' in line:
@@ -164,6 +172,18 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
             raise TimeoutError(f"the dispatcher has {len(live)} of {len(robots)} robots live after "
                                f"{cfg.start_timeout:g} s")
         idle.wait(0.5)
+
+
+def _warm(session: Any, keys: Keys, starts: dict[str, str]) -> None:
+    """One plan per robot (to where it stands) on its planner replica, four at a time: the stream
+    then meets planners with every robot's database and model cached, as on a site that has run
+    for a while, and the first minutes of the run do not measure the caches filling."""
+    def one(robot: str) -> None:
+        request_plan(session, keys, PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=starts[robot],
+                                                start=starts[robot]), 300.0)
+
+    with ThreadPoolExecutor(4) as pool:
+        list(pool.map(one, sorted(starts)))
 
 
 def _submit_all(session: Any, keys: Keys, stream: list[Arrival], speedup: float, out: CampusRun,
@@ -221,6 +241,8 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
             with open_session(ZenohSettings(mode="peer", connect=(endpoint,))) as session:
                 _start(cfg, group, endpoint, site_file, fleet.robots, session, keys)
                 out.start_wall_s = round(time.monotonic() - t_wall, 1)
+                _warm(session, keys, fleet.starts)
+                out.warm_s = round(time.monotonic() - t_wall - out.start_wall_s, 1)
                 ns = keys.namespace
                 subs = [session.declare_subscriber(fleet_key(ns, "events/*"), follow.on_fleet),
                         session.declare_subscriber(fleet_key(ns, "reservations/*"), follow.on_reservation),
@@ -240,12 +262,18 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
         finally:
             out.exit_codes = group.stop(timeout=30.0)
         out.plan_latency = _plan_latency(log_dir / "dispatcher.log")
-    _results(out, follow, feasible, t0, fleet.robots)
+    _results(out, follow, feasible, t0, fleet.robots, fleet.kinds, cfg.sim_s)
     out.load = (out.load[0], os.getloadavg()[0])
     return out
 
 
-def _results(out: CampusRun, follow: _Follow, feasible: set[str], t0: float, robots: list[str]) -> None:
+def _shares(spent: dict[str, dict[str, float]], robots: list[str], span: float) -> dict[str, float]:
+    whole = span * max(1, len(robots))
+    return {s: round(sum(spent[r][s] for r in robots if r in spent) / whole, 3) for s in STATES} if whole > 0 else {}
+
+
+def _results(out: CampusRun, follow: _Follow, feasible: set[str], t0: float, robots: list[str],
+             kinds: dict[str, str], sim_s: float) -> None:
     for tid in sorted(feasible):
         end = follow.final.get(tid)
         if end is None:
@@ -258,9 +286,26 @@ def _results(out: CampusRun, follow: _Follow, feasible: set[str], t0: float, rob
     out.makespan_s = round(max(ends, default=t0) - t0, 1)
     out.per_sim_hour = round(out.succeeded / (out.makespan_s / 3600.0), 1) if out.makespan_s > 0 else 0.0
     spent = breakdown(follow.marks, t0, t0 + out.makespan_s, robots)
-    whole = out.makespan_s * max(1, len(robots))
-    if whole > 0:
-        out.shares = {s: round(sum(v[s] for v in spent.values()) / whole, 3) for s in STATES}
+    out.shares = _shares(spent, robots, out.makespan_s)
+    for kind in sorted(set(kinds.values())):
+        out.shares_by_kind[kind] = _shares(spent, [r for r in robots if kinds[r] == kind], out.makespan_s)
+    window = min(sim_s, out.makespan_s)
+    out.window_shares = _shares(breakdown(follow.marks, t0, t0 + window, robots), robots, window)
+    began: dict[str, tuple[str, float]] = {}
+    ratios: list[float] = []
+    for m in sorted(follow.marks, key=lambda m: m.at):
+        if m.what == "start":
+            began[m.task] = (m.robot, m.at)
+        elif m.what == "end" and m.task in began:
+            robot, at = began.pop(m.task)
+            if m.at - at > out.longest_task[2]:
+                out.longest_task = (m.task, robot, round(m.at - at, 1))
+            if follow.planned.get(m.task, 0.0) > 0:
+                ratios.append((m.at - at) / follow.planned[m.task])
+    if ratios:
+        ratios.sort()
+        out.run_over_plan = {"p50": round(ratios[len(ratios) // 2], 3), "p90": round(ratios[int(0.9 * (len(ratios) - 1))], 3),
+                             "n": len(ratios)}
     out.violations = overlaps(follow.reservations)
     out.simulator_refusals = len(follow.refusals)
     out.reservations = sum(1 for e in follow.reservations if e.status is ReserveStatus.GRANTED and not e.released)

@@ -214,10 +214,10 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             try:
                 rep = request_plan(session, keys, req, cfg.timeout)
             except TosmError as exc:
-                latency.record(time.perf_counter() - t_ask, None, False)
+                latency.record(time.perf_counter() - t_ask, None, exc.message)
                 return PlanReply(status=PlanStatus.ERROR, robot=req.robot, task=req.task,
                                  reason=f"the planner did not plan it: {exc.message}")
-            latency.record(time.perf_counter() - t_ask, rep.timings_ms, True)
+            latency.record(time.perf_counter() - t_ask, rep.timings_ms)
             return rep
 
         knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)

@@ -5,7 +5,9 @@ percentiles when the dispatcher stops, so that a fleet run can say what planning
 from __future__ import annotations
 
 import threading
+from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 __all__ = ["PlanLatency", "percentile"]
 
@@ -28,22 +30,27 @@ class PlanLatency:
     round_trip_s: list[float] = field(default_factory=list)
     planner_s: list[float] = field(default_factory=list)
     failed: int = 0
+    errors: Counter[str] = field(default_factory=Counter)  # why plans failed (the first words), by count
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
-    def record(self, seconds: float, planner_ms: dict[str, float] | None, ok: bool) -> None:
+    def record(self, seconds: float, planner_ms: dict[str, float] | None, error: str = "") -> None:
+        """One plan's round trip, the planner's timings from its reply, or why no reply came."""
         with self._lock:
-            if not ok:
+            if error:
                 self.failed += 1
+                self.errors[error[:80]] += 1
             if len(self.round_trip_s) < self.cap:
                 self.round_trip_s.append(seconds)
             if planner_ms is not None and len(self.planner_s) < self.cap:
                 self.planner_s.append(sum(planner_ms.values()) / 1e3)
 
-    def summary(self) -> dict[str, float]:
-        """Counts and p50/p99/max in ms of the round trips and of the planner's own time."""
+    def summary(self) -> dict[str, Any]:
+        """Counts and p50/p99/max in ms of the round trips and of the planner's own time, and the
+        three commonest reasons of failed plans."""
         with self._lock:
             rt, pl = list(self.round_trip_s), list(self.planner_s)
-            out: dict[str, float] = {"plans": len(rt), "failed": self.failed}
+            out: dict[str, Any] = {"plans": len(rt), "failed": self.failed,
+                                   "errors": dict(self.errors.most_common(3))}
         for name, xs in (("round_trip", rt), ("planner", pl)):
             for q in (50, 99):
                 out[f"{name}_p{q}_ms"] = round(percentile(xs, q) * 1e3, 2)

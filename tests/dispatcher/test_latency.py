@@ -19,10 +19,10 @@ def test_percentile_is_the_nearest_rank() -> None:
 def test_summary_gives_round_trips_and_the_planners_own_time_in_ms() -> None:
     lat = PlanLatency()
     for i in range(100):
-        lat.record(0.001 * (i + 1), {"query": 0.5 * (i + 1), "planning": 0.25 * (i + 1)}, ok=True)
-    lat.record(2.0, None, ok=False)  # a plan that timed out: a round trip, no planner time
+        lat.record(0.001 * (i + 1), {"query": 0.5 * (i + 1), "planning": 0.25 * (i + 1)})
+    lat.record(2.0, None, "the planner timed out")  # a plan that timed out: a round trip, no planner time
     s = lat.summary()
-    assert s["plans"] == 101 and s["failed"] == 1
+    assert s["plans"] == 101 and s["failed"] == 1 and s["errors"] == {"the planner timed out": 1}
     assert s["round_trip_p50_ms"] == pytest.approx(51.0)
     assert s["round_trip_max_ms"] == pytest.approx(2000.0)
     assert s["planner_p50_ms"] == pytest.approx(0.75 * 50)
@@ -32,5 +32,5 @@ def test_summary_gives_round_trips_and_the_planners_own_time_in_ms() -> None:
 def test_samples_are_capped() -> None:
     lat = PlanLatency(cap=3)
     for _ in range(10):
-        lat.record(0.01, {"planning": 1.0}, ok=True)
+        lat.record(0.01, {"planning": 1.0})
     assert len(lat.round_trip_s) == 3 and len(lat.planner_s) == 3
