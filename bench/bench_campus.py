@@ -7,7 +7,8 @@ Full: 100 robots on the generated 10x site (a task per robot every 40 simulated 
 average: about 150 in the hour), then 20 on the 100x site (every 20 minutes), each for a simulated
 hour and run to the end of the last feasible task. The rates are what one dispatcher keeps up
 with on a shared 2-core machine: it places a task by planning the robots one after another (about
-three seconds a task with 100 robots), so a task per robot every few minutes would outrun it. Quick (CI): 20 robots on the 10x site for 10 simulated minutes at x40. Each run must end with
+three seconds a task with 100 robots), so a task per robot every few minutes would outrun it. Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60 (the
+slow tricycle robots' tasks take up to an hour of simulated time). Each run must end with
 every feasible task done and no reservation violation; the report gives the plan latency as the
 dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
 the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
@@ -26,7 +27,7 @@ from .campus_run import CampusConfig, run_campus
 __all__ = ["run", "report", "CASES"]
 
 CASES = {
-    "quick": [CampusConfig(site="x10", robots=20, sim_s=600.0, interval=600.0, speedup=40.0, tick=10.0)],
+    "quick": [CampusConfig(site="x10", robots=20, sim_s=300.0, interval=600.0, speedup=60.0, tick=10.0)],
     "full": [CampusConfig(site="x10", robots=100, sim_s=3600.0, interval=2400.0, speedup=10.0),
              CampusConfig(site="x100", robots=20, sim_s=3600.0, interval=1200.0, speedup=10.0, start_timeout=900.0)],
 }

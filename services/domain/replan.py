@@ -91,15 +91,25 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
         return dataclasses.replace(base, pickup=None, carrying=True)  # the stuff is with the robot
     if request.task is TaskKind.SURVEILLANCE:
         seen = {b[2] for b in done if b[0] == "inspect_place"}
-        return dataclasses.replace(base, places=tuple(p for p in request.places if p not in seen))
+        return _rest(base, tuple(p for p in request.places if p not in seen))
     if request.task is TaskKind.PATROL:
         seen = {b[2] for b in done if b[0] == "check"}
         todo = request.places
         if not todo and request.region is not None and seen:  # continue a region patrol by name
             todo = tuple(region_nodes(db, base, request.region))
         if request.places or seen:
-            return dataclasses.replace(base, places=tuple(p for p in todo if p not in seen))
+            return _rest(base, tuple(p for p in todo if p not in seen))
     return base
+
+
+def _rest(base: PlanRequest, places: tuple[str, ...]) -> PlanRequest:
+    """A surveillance or patrol with the places still to visit; with none left and `return_home`,
+    what is left is the way home: a guidance there (a patrol or surveillance of no places is
+    refused, and a robot failing on its way home would have failed the whole task)."""
+    if not places and base.return_home and base.home:
+        return dataclasses.replace(base, task=TaskKind.GUIDANCE, goal=base.home, places=(), region=None,
+                                   return_home=False)
+    return dataclasses.replace(base, places=places)
 
 
 @dataclass(frozen=True)

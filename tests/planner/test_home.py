@@ -71,3 +71,26 @@ def test_a_replan_after_the_pickup_does_not_get_the_stuff_again() -> None:
     again = core.plan(nxt)
     assert again.status is PlanStatus.SOLVED_OPTIMAL and again.pddl_valid, again.reason
     assert [b[0] for b in again.behaviors].count("get_stuff") == 0 and again.behaviors[-1][0] == "give_stuff"
+
+
+def test_a_replan_after_every_place_was_checked_goes_home() -> None:
+    """A patrol that fails on its way home, every place checked, re-plans the way home (a patrol
+    of no places would be refused: "a patrol task needs a region or places")."""
+    from services.domain.replan import Failure, FailureKind, apply_failure
+
+    core = _core()
+    req = PlanRequest(robot="bot1", task=TaskKind.PATROL, places=("r01", "r12"), start="r00", return_home=True)
+    first = core.plan(req)
+    assert first.status is PlanStatus.SOLVED_OPTIMAL, first.reason
+    checks = tuple(b for b in first.behaviors if b[0] == "check")
+    assert {b[2] for b in checks} == {"r01", "r12"}
+    nxt = apply_failure(mini(), req, "r12", Failure(kind=FailureKind.BLOCKED, subject="r02"), checks,
+                        region_nodes=lambda _db, _req, _region: ())
+    assert nxt.task is TaskKind.GUIDANCE and nxt.goal == "r00" and nxt.start == "r12" and not nxt.return_home
+    home = core.plan(nxt)
+    assert home.status is PlanStatus.SOLVED_OPTIMAL, home.reason
+    assert _last_place(home.behaviors) == "r00"
+    partly = apply_failure(mini(), req, checks[0][2], Failure(kind=FailureKind.BLOCKED, subject="r02"), checks[:1],
+                           region_nodes=lambda _db, _req, _region: ())
+    assert partly.task is TaskKind.PATROL and partly.return_home
+    assert partly.places == tuple({"r01", "r12"} - {checks[0][2]})
