@@ -48,8 +48,10 @@ class Commit:
 
 def _serve(conn: Any) -> None:
     first = conn.recv()
-    if first[0] == "open":  # a checkpoint of the service's on-disk store, ours to change
-        store = TripleStore(Path(first[1]))
+    if first[0] == "open":  # a checkpoint of the service's on-disk store, copied into memory to query
+        disk = TripleStore(Path(first[1]))
+        store = disk.in_memory()
+        del disk  # closed: the pool removes the checkpoint when this process is gone
     else:
         assert first[0] == "snapshot"
         store = TripleStore()

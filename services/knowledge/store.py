@@ -273,6 +273,15 @@ class TripleStore:
         """Every graph as N-Quads, from one consistent snapshot of the store."""
         return self._store.dump(format=ox.RdfFormat.N_QUADS) or b""
 
+    def in_memory(self) -> TripleStore:
+        """A copy of this store in memory, quad by quad (no text in between, blank nodes kept): a
+        reader process opens its checkpoint in milliseconds and then queries a copy in memory,
+        which answers about ten times faster than RocksDB (a graph's ordered pages on the paper
+        site: 25 against 330 ms)."""
+        mem = TripleStore()
+        mem._store.bulk_extend(self._store)
+        return mem
+
     def load_dump(self, data: bytes) -> None:
         """Load `dump()`'s output keeping its blank node labels (`load` would rename them, and a copy
         would then answer with other labels than the store it copies)."""
