@@ -46,12 +46,25 @@ class Commit:
     ack_remove: tuple[str, ...] = ()
 
 
+def _apply(store: TripleStore, c: Commit) -> None:
+    store.commit(revision=c.revision, asserted_add=c.asserted_add, asserted_remove=c.asserted_remove,
+                 inferred_add=c.inferred_add, inferred_remove=c.inferred_remove,
+                 ack_add=c.ack_add, ack_remove=c.ack_remove)
+
+
 def _serve(conn: Any) -> None:
     first = conn.recv()
-    if first[0] == "open":  # a checkpoint of the service's on-disk store, copied into memory to query
-        disk = TripleStore(Path(first[1]))
-        store = disk.in_memory()
-        del disk  # closed: the pool removes the checkpoint when this process is gone
+    # a checkpoint answers at once (RocksDB) and is copied into memory meanwhile, which answers
+    # about ten times faster: the copy is taken from a snapshot of the checkpoint, and the commits
+    # applied since the copy began are applied to it again before it takes over. A commit sets
+    # triples present or absent, so applying again one the snapshot already held changes nothing.
+    copied: list[TripleStore] = []
+    pending: list[Commit] | None = None
+    if first[0] == "open":  # a checkpoint of the service's on-disk store, ours to change
+        store = TripleStore(Path(first[1]))
+        pending = []
+        disk = store
+        threading.Thread(target=lambda: copied.append(disk.in_memory()), daemon=True, name="reader-copy").start()
     else:
         assert first[0] == "snapshot"
         store = TripleStore()
@@ -63,14 +76,19 @@ def _serve(conn: Any) -> None:
             msg = conn.recv()
         except EOFError:
             return
+        if pending is not None and copied:  # the copy in memory is done: it takes over
+            mem = copied[0]
+            for done in pending:
+                _apply(mem, done)
+            store, pending = mem, None
         kind = msg[0]
         if kind == "commit":
             c: Commit = msg[1]
             if c.revision > revision:  # the snapshot may already hold it
-                store.commit(revision=c.revision, asserted_add=c.asserted_add, asserted_remove=c.asserted_remove,
-                             inferred_add=c.inferred_add, inferred_remove=c.inferred_remove,
-                             ack_add=c.ack_add, ack_remove=c.ack_remove)
+                _apply(store, c)
                 revision = c.revision
+                if pending is not None:
+                    pending.append(c)
             continue
         job = msg[1]
         try:

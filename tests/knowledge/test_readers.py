@@ -9,6 +9,8 @@ import threading
 import time
 from collections.abc import Iterator
 from functools import cache
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -188,3 +190,60 @@ def test_readers_of_an_on_disk_store_start_from_checkpoints_and_remove_them(tmp_
     (tmp_path / "other" / ".readers" / "stale").mkdir(parents=True)
     TripleStore(tmp_path / "other")
     assert not (tmp_path / "other" / ".readers").exists()
+
+
+def test_a_reader_on_a_checkpoint_hands_over_to_its_copy_in_memory_with_every_commit(tmp_path: Path) -> None:
+    """Commits that reach a reader while it copies its checkpoint into memory are in the copy that
+    takes over: the answers before, during and after the hand-over are those of the store at each
+    commit."""
+    import queue as q
+
+    from services.knowledge import reader_worker
+    from services.knowledge.vocab import G_ASSERTED
+
+    disk = TripleStore(tmp_path / "store")
+    bulk = [(f"urn:b{i}", "urn:q", f"urn:c{i}") for i in range(60_000)]  # a copy that takes a while
+    disk.commit(revision=1, asserted_add=[("urn:s0", "urn:p", "urn:o0"), *bulk])
+    checkpoint = disk.checkpoint()
+    assert checkpoint is not None
+
+    class Conn:
+        def __init__(self) -> None:
+            self.inbox: q.SimpleQueue[object] = q.SimpleQueue()
+            self.outbox: q.SimpleQueue[Any] = q.SimpleQueue()
+
+        def recv(self) -> object:
+            msg = self.inbox.get()
+            if msg is None:
+                raise EOFError
+            return msg
+
+        def send(self, msg: Any) -> None:
+            self.outbox.put(msg)
+
+    conn = Conn()
+    t = threading.Thread(target=reader_worker._serve, args=(conn,), daemon=True)
+    t.start()
+    conn.inbox.put(("open", str(checkpoint)))
+    assert conn.outbox.get(timeout=30) == ("ready", 1)
+    ask = f"SELECT (COUNT(*) AS ?n) WHERE {{ GRAPH <{G_ASSERTED}> {{ ?s <urn:p> ?o }} }}"
+    counts = []
+    for i in range(1, 40):  # commits right away: the first ones reach the reader while it copies
+        conn.inbox.put(("commit", Commit(revision=i + 1, asserted_add=((f"urn:s{i}", "urn:p", f"urn:o{i}"),))))
+        if i % 5 == 0:
+            conn.inbox.put(("query", i, ask, "text/csv", None))
+            kind, job, (_media, body, _form) = conn.outbox.get(timeout=30)
+            assert kind == "ok" and job == i
+            counts.append(int(body.decode().split()[-1]))
+    assert counts == [i + 1 for i in range(5, 40, 5)]  # every commit so far, on the checkpoint
+    # on for a few seconds, past the copy's end (60,000 triples: under a second): the copy takes
+    # over with the commits it missed, and the answers go on without a gap
+    i, deadline = 40, time.monotonic() + 4.0
+    while time.monotonic() < deadline:
+        conn.inbox.put(("commit", Commit(revision=i + 1, asserted_add=((f"urn:s{i}", "urn:p", f"urn:o{i}"),))))
+        conn.inbox.put(("query", i, ask, "text/csv", None))
+        kind, job, (_media, body, _form) = conn.outbox.get(timeout=30)
+        assert kind == "ok" and job == i and int(body.decode().split()[-1]) == i + 1, (i, body)
+        i += 1
+    conn.inbox.put(None)
+    t.join(10)
