@@ -279,7 +279,11 @@ class TripleStore:
         which answers about ten times faster than RocksDB (a graph's ordered pages on the paper
         site: 25 against 330 ms)."""
         mem = TripleStore()
-        mem._store.bulk_extend(self._store)
+        quads = self._store.quads_for_pattern(None, None, None, None)  # one snapshot of the store
+        while batch := list(itertools.islice(quads, 5_000)):
+            # in batches: the copy holds the interpreter while it runs in Oxigraph, and between
+            # batches the reader's other thread answers queries from the checkpoint meanwhile
+            mem._store.bulk_extend(batch)
         return mem
 
     def load_dump(self, data: bytes) -> None:
