@@ -120,9 +120,10 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site
             out["low_load"] = drive(site.session, site.keys.plan, clients=1, seconds=seconds / 2, seed=5,
                                     robot_key=by_robot, robots=robots)
         progress.step(f"{replicas} replica(s), plan/<robot>, solvable mixed tasks")
-        drive(site.session, site.keys.plan, clients=len(robots), seconds=2.0, robots=robots, requests=mixed,
-              robot_key=by_robot)  # warm: each robot's model, most requests' plans once before the clock
+        _each_once(site.session, by_robot, mixed)  # warm: every robot's model and every request's plan
         mixed_leg = "mixed_by_robot_key" if guidance else "x10_mixed_by_robot_key"
+        if not guidance:  # enough requests in flight that the replicas, not the clients' round trips, are the limit
+            clients = max(clients, 16)
         procs = {name: p.pid for name, p in site.procs.items()}
         before = _cpu_seconds(procs)
         out[mixed_leg] = drive(site.session, site.keys.plan, clients=clients, seconds=seconds, seed=4,
@@ -136,6 +137,22 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site
         out["alive"] = site.check_alive()
     keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica", "statuses")
     return {k: ({f: v[f] for f in keep} if k in LEGS or k in LOW_LOAD else v) for k, v in out.items()}
+
+
+def _each_once(session: Any, robot_key: Any, requests: dict[str, list[PlanRequest]]) -> None:
+    """Every request asked once, a few at a time, before the clock starts: a replica's first plan
+    of a robot builds its model and a patrol's first plan its tour, which the measured legs must
+    not pay by chance (random picks leave some for the clock)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from schemas import PlanReply
+    from services.common.client import request
+
+    todo = [r for reqs in requests.values() for r in reqs]
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        for reply in pool.map(lambda r: request(session, robot_key(r.robot), r, PlanReply, 60.0), todo):
+            if not reply.status.value.startswith("solved"):
+                raise RuntimeError(f"a warm-up plan of {reply.robot} was {reply.status.value}: {reply.reason}")
 
 
 def _cpu_seconds(pids: dict[str, int]) -> dict[str, float]:
@@ -211,8 +228,15 @@ def report(res: dict[str, Any]) -> str:
         lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
                      f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']})")
     for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key"):
+        per_core = []
+        for n in ("one", "two"):
+            share = res[n][f"{leg}_cpu_share"]
+            used = sum(v for k, v in share.items() if k.startswith("planner"))
+            per_core.append(round(res[n][leg]["throughput_per_s"] / used, 1) if used else None)
         lines.append(f"cores used during '{LEGS[leg]}' (CPU seconds per second): 1 replica "
-                     f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}")
+                     f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}; plans per "
+                     f"second of planner CPU: {per_core[0]} and {per_core[1]} (the replicas scale with the cores "
+                     "they get; the clients and the knowledge service take the rest of the two)")
     for site, key, n in (("paper", "robots_per_replica", res["robots"]),
                          ("10x", "x10_robots_per_replica", res["x10_robots"])):
         split = res["two"][key]
