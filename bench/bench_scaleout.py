@@ -235,8 +235,9 @@ def report(res: dict[str, Any]) -> str:
             per_core.append(round(res[n][leg]["throughput_per_s"] / used, 1) if used else None)
         lines.append(f"cores used during '{LEGS[leg]}' (CPU seconds per second): 1 replica "
                      f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}; plans per "
-                     f"second of planner CPU: {per_core[0]} and {per_core[1]} (the replicas scale with the cores "
-                     "they get; the clients and the knowledge service take the rest of the two)")
+                     f"second of planner CPU: {per_core[0]} with 1 replica and {per_core[1]} with 2 (equal when each "
+                     "replica's work does not grow with their number; the clients and the knowledge service use the "
+                     "rest of the two cores)")
     for site, key, n in (("paper", "robots_per_replica", res["robots"]),
                          ("10x", "x10_robots_per_replica", res["x10_robots"])):
         split = res["two"][key]
