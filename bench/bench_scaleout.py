@@ -11,7 +11,8 @@ own, many concurrent clients asking:
   for solvable mixed tasks. These plans take the planner 0.5-3 ms, about what each request costs the
   clients and the bus beside it, so on two cores the clients, not the replicas, are the limit;
 - on the generated 10x site with twice the robots (a more even split), (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
-  several milliseconds each: the leg where the replicas are the limit, the planner throughput;
+  a few milliseconds each: the planner's heaviest work here (the clients and the knowledge service
+  still share the two cores, so the report gives plans per second of planner CPU beside the ratio);
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
   load, which a second replica must leave unchanged within noise.
 The ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
@@ -46,7 +47,7 @@ __all__ = ["run", "report", "pin", "solvable_mixed"]
 LEGS = {"shared_key": "paper site, guidance on the shared plan key (forwarded to the owner)",
         "by_robot_key": "paper site, guidance on plan/<robot> (clients route by robot)",
         "mixed_by_robot_key": "paper site, solvable deliveries, patrols, surveillances and guidances on plan/<robot>",
-        "x10_mixed_by_robot_key": "10x site, solvable mixed tasks on plan/<robot> (planner-bound)"}
+        "x10_mixed_by_robot_key": "10x site, solvable mixed tasks on plan/<robot> (the planners' heaviest work here)"}
 LOW_LOAD = {"low_load": "paper site, guidance on plan/<robot>, one client",
             "x10_low_load": "10x site, solvable mixed tasks on plan/<robot>, one client"}
 
