@@ -221,7 +221,7 @@ def report(res: dict[str, Any]) -> str:
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
     verdict = "met" if res["planner_bound_met"] else "MISSED"
-    lines.append(f"planner-bound (10x mixed tasks) two over one: x{res['x10_mixed_by_robot_key_two_over_one']} "
+    lines.append(f"the heaviest leg (10x mixed tasks) two over one: x{res['x10_mixed_by_robot_key_two_over_one']} "
                  f"(target >= x{res['target_two_over_one']}: {verdict}); the paper legs are bound by the clients and "
                  "the bus on the same two cores")
     for leg, what in LOW_LOAD.items():
