@@ -50,6 +50,15 @@ def _ms(xs: list[float]) -> dict[str, float]:
             "max_ms": round(xs[-1] * 1e3, 2), "n": len(xs)}
 
 
+def copy_robot(kc: KnowledgeCore, src: str, name: str, start: str) -> list[str]:
+    """N-Triples lines of a robot `name` like `src` (its asserted facts, renamed) standing at `start`."""
+    q = f"CONSTRUCT {{ <{_TOSM}{src}> ?p ?o }} WHERE {{ GRAPH <{_ASSERTED}> {{ <{_TOSM}{src}> ?p ?o }} }}"
+    lines = kc.query(q).body.decode().splitlines()
+    out = [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines if ln.strip() and "isLocatedAt" not in ln]
+    out.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{start}> .")
+    return out
+
+
 def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, KnowledgeCore]:
     """The site's Turtle (plus `turtle_extra`) with its robots copied until there are `robots` of
     them: each copy `<robot>_c<k>` has the original's class, velocity, footprint and working area,
@@ -60,12 +69,7 @@ def robot_copies(site: str, robots: int, turtle_extra: str = "") -> tuple[str, K
     extra: list[str] = []
     for i in range(robots - len(base)):
         src = base[i % len(base)]
-        q = f"CONSTRUCT {{ <{_TOSM}{src}> ?p ?o }} WHERE {{ GRAPH <{_ASSERTED}> {{ <{_TOSM}{src}> ?p ?o }} }}"
-        lines = kc.query(q).body.decode().splitlines()
-        name = f"{src}_c{i // len(base) + 2}"
-        extra += [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines
-                  if ln.strip() and "isLocatedAt" not in ln]
-        extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{kc.ondemand(src).located_at}> .")
+        extra += copy_robot(kc, src, f"{src}_c{i // len(base) + 2}", str(kc.ondemand(src).located_at))
     if not extra:
         return turtle, kc
     turtle += "\n" + "\n".join(extra) + "\n"

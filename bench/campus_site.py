@@ -21,12 +21,11 @@ from schemas.fleet import SubmitRequest
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 
+from .bench_fleet import copy_robot
 from .fleet_run import tasks_for
 
 __all__ = ["CampusFleet", "Arrival", "campus_site", "task_stream"]
 
-_TOSM = "https://w3id.org/tosmnav/tosm#"
-_ASSERTED = "urn:tosmnav:graph:asserted"
 _NOT_A_START = ("Doorway", "PassengerElevator", "FreightElevator", "Elevator")
 
 
@@ -60,16 +59,12 @@ def campus_site(site: str, robots: int, seed: int = 1, pool: int = 0) -> tuple[s
     extra: list[str] = []
     for i in range(robots - len(base)):
         src = base[i % len(base)]
-        q = f"CONSTRUCT {{ <{_TOSM}{src}> ?p ?o }} WHERE {{ GRAPH <{_ASSERTED}> {{ <{_TOSM}{src}> ?p ?o }} }}"
-        lines = kc.query(q).body.decode().splitlines()
         name = f"{src}_c{i // len(base) + 2}"
         free = [p for p in spots[src] if p not in starts.values()]
         starts[name] = rng.choice(free or spots[src] or [str(dbs[src].located_at)])
         kinds[name] = kinds[src]
         names.append(name)
-        extra += [ln.replace(f"<{_TOSM}{src}>", f"<{_TOSM}{name}>", 1) for ln in lines
-                  if ln.strip() and "isLocatedAt" not in ln]
-        extra.append(f"<{_TOSM}{name}> <{_TOSM}isLocatedAt> <{_TOSM}{starts[name]}> .")
+        extra += copy_robot(kc, src, name, starts[name])
     tasks = tasks_for(kc, pool, seed) if pool else []
     if extra:
         turtle += "\n" + "\n".join(extra) + "\n"
