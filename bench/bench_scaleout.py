@@ -38,6 +38,7 @@ from bench import progress
 from bench.bench_fleet import robot_copies
 from bench.bench_load import drive
 from bench.fleet_tasks import random_tasks, task_places
+from bench.procmem import cpu_seconds
 from schemas import PlanRequest
 from services.knowledge.core import KnowledgeCore
 from services.planner.ownership import assign
@@ -157,13 +158,9 @@ def _each_once(session: Any, robot_key: Any, requests: dict[str, list[PlanReques
 
 
 def _cpu_seconds(pids: dict[str, int]) -> dict[str, float]:
-    """CPU seconds (user + system) so far of each process, and of this one (the clients) as
-    "clients": where the cores went during a leg."""
-    tick = os.sysconf("SC_CLK_TCK")
-    out: dict[str, float] = {}
-    for name, pid in pids.items():
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        out[name] = (int(fields[11]) + int(fields[12])) / tick  # utime, stime (fields 14 and 15)
+    """CPU seconds so far of each process, and of this one (the clients) as "clients": where the
+    cores went during a leg."""
+    out = {name: cpu_seconds(pid) for name, pid in pids.items()}
     t = os.times()
     out["clients"] = t.user + t.system
     return out

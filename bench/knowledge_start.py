@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bench.procmem import cpu_seconds, descendants, status_kb
 from schemas import Keys, OnDemandDatabase, OnDemandRequest
 from services.common.client import SPARQL_QUERY, request, request_bytes
 from services.common.zconfig import ZenohSettings, free_endpoint
@@ -30,29 +31,6 @@ TARGET_MB = 500.0
 _ASK = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\nSELECT (COUNT(*) AS ?n) WHERE { ?r a tosm:Robot }"
 
 
-def _rss_mb(pid: int) -> float:
-    with open(f"/proc/{pid}/status", encoding="ascii") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return 0.0
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process so far: its work, whatever else loads the machine."""
-    with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _children(pid: int) -> list[int]:
-    try:
-        with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as f:
-            return [int(x) for x in f.read().split()]
-    except OSError:
-        return []
-
-
 def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path, endpoint: str,
            robot: str) -> dict[str, Any]:
     t0 = time.perf_counter()
@@ -62,15 +40,15 @@ def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
                        "--connect", endpoint, "--namespace", keys.namespace)
     wait_for_services(session, keys, {"knowledge": 1}, 900.0, group.check_alive)
     ready = time.perf_counter() - t0
-    cpu = _cpu_s(proc.pid)
+    cpu = cpu_seconds(proc.pid)
     body, _enc = request_bytes(session, keys.sparql, _ASK.encode(), SPARQL_QUERY, 60.0)
     sparql = time.perf_counter() - t0
     db = request(session, keys.ondemand(robot), OnDemandRequest(robot=robot), OnDemandDatabase, 60.0)
     answers = time.perf_counter() - t0
     assert b'"n"' in body and db.places, (body[:200], len(db.places))
     return {"ready_s": round(ready, 2), "ready_cpu_s": round(cpu, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
-            "rss_mb": round(_rss_mb(proc.pid), 1),
-            "readers_rss_mb": round(sum(_rss_mb(c) for c in _children(proc.pid)), 1)}
+            "rss_mb": round(status_kb(proc.pid, "VmRSS") / 1024, 1),
+            "readers_rss_mb": round(sum(status_kb(c, "VmRSS") for c in descendants(proc.pid)) / 1024, 1)}
 
 
 def measure_start(site: str, robot: str = "nrlab04_1") -> dict[str, Any]:

@@ -1,11 +1,18 @@
 """Memory of a process and of the processes it started, from /proc (Linux): peak resident set
-(VmHWM) and current resident set (VmRSS), in MB."""
+(VmHWM) and current resident set (VmRSS), in MB; and the CPU time a process used."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-__all__ = ["status_kb", "descendants", "tree_memory"]
+__all__ = ["status_kb", "descendants", "tree_memory", "cpu_seconds"]
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process so far: its work, whatever else loads the machine."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
 
 
 def status_kb(pid: int, field: str) -> int:
