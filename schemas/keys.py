@@ -83,6 +83,10 @@ class Keys:
     def ondemand(self, robot: str) -> str:
         return self._k("knowledge", "ondemand", robot)
 
+    @property
+    def revision(self) -> str:
+        return self._k("knowledge", "revision")
+
     # planner
     @property
     def plan(self) -> str:
@@ -152,6 +156,9 @@ class Keys:
             KeyInfo(key=f"{ns}/knowledge/ondemand/<robot>", kind=KeyKind.QUERYABLE,
                     payload="(empty or tosm.OnDemandRequest) -> tosm.OnDemandDatabase, or tosm.OnDemandDelta when `since` is given", encoding=mp,
                     declared_by="knowledge"),
+            KeyInfo(key=f"{ns}/knowledge/revision", kind=KeyKind.QUERYABLE,
+                    payload="(empty) -> tosm.KnowledgeRevision: the map's revision now, to check held databases "
+                    "for every robot in one round trip", encoding=mp, declared_by="knowledge"),
             KeyInfo(key=f"{ns}/knowledge/events", kind=KeyKind.PUT, payload="tosm.MapChanged", encoding=mp,
                     declared_by="knowledge"),
             KeyInfo(key=f"{ns}/planner/plan", kind=KeyKind.QUERYABLE, payload="tosm.PlanRequest -> tosm.PlanReply",

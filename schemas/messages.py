@@ -16,7 +16,7 @@ __all__ = [
     "ErrorReply", "TaskKind", "PlanStatus", "PlanRequest", "PlanReply", "ObstacleKind", "PlanObstacle", "ActionStep",
     "BehaviorPlan",
     "PlaceInfo", "ObjectInfo", "OnDemandDatabase", "OnDemandRequest", "OnDemandDelta", "ChangeKind", "MapChange",
-    "MapUpdate", "UpdateAck", "MapChanged", "BehaviorSequence", "QueryTap", "ReplyTap",
+    "MapUpdate", "UpdateAck", "MapChanged", "KnowledgeRevision", "BehaviorSequence", "QueryTap", "ReplyTap",
     "ServiceInfo",
 ]
 
@@ -332,6 +332,16 @@ class MapChanged(Message):
     revision: int
     changes: tuple[MapChange, ...] = ()
     source: str = ""
+
+
+@message("tosm.KnowledgeRevision", volatile=("epoch",))
+class KnowledgeRevision(Message):
+    """The knowledge service's current map revision (`<ns>/knowledge/revision`): one small reply that
+    tells an asker whether the databases it holds are current, for all its robots at once. `epoch`
+    names the service's process: a restarted service may reach the same revision with other content."""
+
+    revision: int
+    epoch: str = ""
 
 
 # ---------------------------------------------------------------------------------- bus plumbing

@@ -24,6 +24,7 @@ from schemas import (
     ErrorCode,
     ErrorReply,
     Keys,
+    KnowledgeRevision,
     MapUpdate,
     Message,
     OnDemandDatabase,
@@ -42,6 +43,7 @@ from schemas.ondemand import patch
 
 from .bus import msgpack_encoding
 from .replica_reads import ReplicaReads
+from .revision_probe import Revision, RevisionProbe
 
 __all__ = ["request", "request_plan", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "Read", "NoReply",
            "SPARQL_QUERY"]
@@ -133,7 +135,11 @@ class KnowledgeClient:
     call was made. When nothing changed the reply is an empty delta (one small round trip) and the
     held object is kept (the planner's caches hit); when something did, a few records are patched.
     MapChanged events are not trusted for freshness: they are not ordered with acks, and whoever
-    may publish could forge a revision."""
+    may publish could forge a revision.
+
+    With databases held for many robots, one `<ns>/knowledge/revision` check in flight answers for
+    every caller that came before it started (`RevisionProbe`): a held database at the service's
+    revision now (and of the same service process) is current without asking its robot's key."""
 
     def __init__(self, session: Any, keys: Keys, timeout: float = 5.0, *,
                  replicas: ReplicaReads | None = None) -> None:
@@ -149,6 +155,11 @@ class KnowledgeClient:
         self._lock = threading.Lock()
         self._floor = 0  # the newest revision this client got in an ack or a database
         self._turn = -1  # the replica the last SPARQL query went to, in the sorted live ones
+        # (robot, assigned_at) -> the epoch of the service process a held database came from, as the
+        # last revision check before its fetch saw it (None: not known; the database is asked again)
+        self._epochs: dict[tuple[str, float | None], str | None] = {}
+        self.probe = RevisionProbe(self._revision, backoff=10.0, unsupported=lambda e: (
+            isinstance(e, TosmError) and e.code is ErrorCode.UNAVAILABLE))
 
     def __call__(self, robot: str, assigned_at: float | None = None) -> OnDemandDatabase:
         return self.ondemand(robot, assigned_at)
@@ -159,8 +170,20 @@ class KnowledgeClient:
 
     def read(self, robot: str, assigned_at: float | None = None, min_revision: int | None = None) -> Read:
         """A robot's database and the key that answered it (a replica's or the primary's)."""
+        line = (robot, assigned_at)
         with self._lock:
-            held = self._cache.get((robot, assigned_at))
+            held = self._cache.get(line)
+            tag = self._epochs.get(line)
+        if held is not None and self.replicas is None and (min_revision or 0) <= held.revision:
+            now = self.probe.current()
+            if now is not None and now.epoch == tag and now.revision == held.revision:
+                return Read(db=held, key=self.keys.ondemand(robot))
+            epoch = now.epoch if now is not None else None
+        else:  # the epoch seen before the fetch (a restart after it only costs the next read a fetch)
+            epoch = self.probe.last_epoch()
+            if epoch is None and self.replicas is None:
+                now = self.probe.current()  # once: this client's first read
+                epoch = now.epoch if now is not None else None
         try:
             got = self._fetch(robot, assigned_at, held, min_revision)
         except TosmError as exc:
@@ -168,11 +191,18 @@ class KnowledgeClient:
                 raise
             got = self._fetch(robot, assigned_at, None, min_revision)  # the delta did not fit: ask for all
         with self._lock:
-            self._cache[(robot, assigned_at)] = got.db
+            self._cache[line] = got.db
+            self._epochs[line] = epoch
             self._floor = max(self._floor, got.db.revision)
             if len(self._cache) > 4096:
+                self._epochs.pop(next(iter(self._cache)), None)
                 self._cache.pop(next(iter(self._cache)))
         return got
+
+    def _revision(self) -> Revision:
+        payload, _enc = request_bytes(self.session, self.keys.revision, b"", "", self.timeout)
+        msg = decode(payload, KnowledgeRevision)
+        return Revision(revision=msg.revision, epoch=msg.epoch)
 
     def _fetch(self, robot: str, assigned_at: float | None, held: OnDemandDatabase | None,
                min_revision: int | None) -> Read:
@@ -215,6 +245,7 @@ class KnowledgeClient:
         with self._lock:
             for key in [k for k in self._cache if k[0] not in robots]:
                 del self._cache[key]
+                self._epochs.pop(key, None)
 
     def sparql(self, text: str, *, accept: str = "", min_revision: int | None = None,
                timeout: float | None = None) -> tuple[bytes, str, str]:

@@ -1,8 +1,8 @@
 """Zenoh adapter of the knowledge service.
 
 Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowledge/update`,
-`<ns>/knowledge/ondemand/*` (queryables), `<ns>/info/knowledge/<instance>` (queryable),
-puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
+`<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision` (queryables), `<ns>/info/knowledge/<instance>`
+(queryable), puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
 
 State-changing requests (updates, SPARQL updates, on-demand databases, which may record a task
 time) are handled one at a time; SPARQL reads run beside them in reader processes (readers.py),
@@ -13,6 +13,7 @@ order the map changed in (readers.py says how reads get theirs), so replay follo
 from __future__ import annotations
 
 import threading
+import uuid
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -92,7 +93,8 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             return reply, numbered.seq
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
-                                     run_query=run_query, update_changes=update_changes)
+                                     run_query=run_query, update_changes=update_changes,
+                                     epoch=uuid.uuid4().hex)
         # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop

@@ -8,6 +8,7 @@ from schemas import (
     DecodeError,
     ErrorCode,
     Keys,
+    KnowledgeRevision,
     MapChanged,
     MapUpdate,
     OnDemandRequest,
@@ -56,10 +57,12 @@ class KnowledgeHandlers:
     def __init__(self, core: KnowledgeCore, keys: Keys,
                  on_change: Callable[[MapChanged], None] = lambda _e: None,
                  limits: SparqlLimits | None = None, run_query: QueryRunner | None = None,
-                 update_changes: UpdateEvaluator | None = None) -> None:
+                 update_changes: UpdateEvaluator | None = None, epoch: str = "") -> None:
         """`run_query` and `update_changes` run SPARQL elsewhere (the service's reader processes, with
-        time limits); without them it runs here, in the caller's thread, untimed (replay, tests)."""
+        time limits); without them it runs here, in the caller's thread, untimed (replay, tests).
+        `epoch` names this process in `revision` replies (the adapter draws one at each start)."""
         self.core = core
+        self.epoch = epoch
         self.keys = keys
         self.on_change = on_change
         self.limits = limits or SparqlLimits()
@@ -85,7 +88,7 @@ class KnowledgeHandlers:
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         k = self.keys
         return {k.sparql: self.sparql, k.sparql_update: self.sparql_update, k.update: self.update,
-                k.ondemand("*"): self.ondemand}
+                k.ondemand("*"): self.ondemand, k.revision: self.revision}
 
     def sparql(self, req: Request) -> Reply:
         text = _text(req, "SPARQL query", self.limits)
@@ -106,6 +109,11 @@ class KnowledgeHandlers:
         if event is not None:  # None: a retry of a batch applied before, answered with its ack
             self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
+
+    def revision(self, _req: Request) -> Reply:
+        """The map's revision now: every update acknowledged before this reply is at or below it."""
+        msg = KnowledgeRevision(revision=self.core.revision, epoch=self.epoch)
+        return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
 
     def ondemand(self, req: Request) -> Reply:
         prefix = self.keys.ondemand("")

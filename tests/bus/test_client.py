@@ -131,3 +131,54 @@ def test_knowledge_client_robots_update_and_fresh_database(server_session: Any, 
     assert exc.value.code is ErrorCode.UNKNOWN_ROBOT
     for h in handles:
         h.undeclare()
+
+
+def test_held_databases_are_checked_by_one_revision_query_and_follow_other_clients_acks(
+        server_session: Any, client_session: Any, keys: Keys) -> None:
+    core = KnowledgeCore(_site(), site_name="paper")
+    handles = knowledge_setup(core, keys)(server_session, "k1")
+    for key in (keys.ondemand("kirobot1"), keys.update, keys.revision):
+        wait_queryable(client_session, key)
+    asked: list[str] = []
+    since = core.ondemand_since
+
+    def counted(robot: str, *a: Any, **kw: Any) -> Any:
+        asked.append(robot)
+        return since(robot, *a, **kw)
+
+    core.ondemand_since = counted  # type: ignore[method-assign]
+    planner, writer = KnowledgeClient(client_session, keys), KnowledgeClient(client_session, keys)
+    first = {r: planner.ondemand(r) for r in ("kirobot1", "smartcookie1")}
+    assert planner.ondemand("kirobot1") is first["kirobot1"] and planner.ondemand("smartcookie1") is first["smartcookie1"]
+    assert asked == [] and planner.probe.sent >= 2  # the revision key answered: no robot's key was asked
+    ack = writer.update(MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),)))
+    # another client's ack: the planner's next read is at that revision, asked of the robot's key once
+    got = planner.ondemand("kirobot1")
+    assert got.revision == ack.revision and got == core.ondemand("kirobot1") and asked == ["kirobot1"]
+    assert planner.ondemand("kirobot1") is got and asked == ["kirobot1"]
+    for h in handles:
+        h.undeclare()
+
+
+def test_a_restarted_service_at_the_same_revision_is_asked_again(server_session: Any, client_session: Any,
+                                                                   keys: Keys) -> None:
+    """Without a store a restarted service counts revisions from 0 again: the same number may be
+    another map, so a database held from the old process is fetched again."""
+    old = knowledge_setup(KnowledgeCore(_site(), site_name="paper"), keys)(server_session, "k1")
+    wait_queryable(client_session, keys.revision)
+    kc = KnowledgeClient(client_session, keys)
+    blocked = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),))
+    assert kc.update(blocked).revision == 1
+    held = kc.ondemand("kirobot1")
+    assert kc.ondemand("kirobot1") is held
+    for h in old:
+        h.undeclare()
+    core = KnowledgeCore(_site(), site_name="paper")
+    new = knowledge_setup(core, keys)(server_session, "k1")
+    wait_queryable(client_session, keys.revision)
+    other = KnowledgeClient(client_session, keys)
+    other.update(MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor11"),)))
+    got = kc.ondemand("kirobot1")
+    assert got.revision == held.revision == 1 and got != held and got == core.ondemand("kirobot1")
+    for h in new:
+        h.undeclare()

@@ -78,7 +78,8 @@ def test_plan_key_errors_and_intent(server_session: Any, client_session: Any, ke
 def test_the_planner_reads_its_writes_each_call_asks_for_the_change_since_what_it_holds(
         server_session: Any, client_session: Any, keys: Keys) -> None:
     """No MapChanged event is awaited: right after an update's ack the next call is at its revision
-    (the knowledge service is asked every time: an empty delta when nothing changed)."""
+    (the knowledge service is asked every time: its revision, which says a held database is current,
+    then the change since the revision held when it is not)."""
     from schemas import (
         ErrorCode,
         MapChange,
@@ -119,12 +120,11 @@ def test_the_planner_reads_its_writes_each_call_asks_for_the_change_since_what_i
         rod.ondemand("kirobot1", None, 2)  # a revision the service never acknowledged
     assert exc.value.code is ErrorCode.STALE and "revision 1" in exc.value.message
     deadline = time.monotonic() + 10
-    while len(replies) < 3 and got.wait(max(0.0, deadline - time.monotonic())):
+    while len(replies) < 2 and got.wait(max(0.0, deadline - time.monotonic())):
         got.clear()
-    assert [type(m) for m in replies[:3]] == [OnDemandDatabase, OnDemandDelta, OnDemandDelta]
-    empty, change = replies[1], replies[2]
-    assert not (empty.places or empty.objects or empty.connections_added or empty.connections_removed)
-    assert empty.base_revision == empty.revision == 0
+    # the unchanged read was answered by the revision key alone, the changed one by a delta
+    assert [type(m) for m in replies[:2]] == [OnDemandDatabase, OnDemandDelta] and rod.probe.sent >= 3
+    change = replies[1]
     assert change.base_revision == 0 and change.revision == 1 and [p.name for p in change.places] == ["corridor35"]
     for s in subs:
         s.undeclare()

@@ -50,7 +50,7 @@ WRITERS: tuple[str, ...] = ("perception", "gateway", "admin")
 #: `planner/plan/*` is the same plan asked of the robot's planner replica (routing by robot)
 #: `knowledge/replica/*/...` are the same reads asked of a knowledge read replica (the map is readable
 #: by SPARQL anyway, so a replica's on-demand databases tell a reader nothing new)
-READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "knowledge/replica/*/sparql", "knowledge/replica/*/ondemand/*",
+READ_KEYS: tuple[str, ...] = ("knowledge/sparql", "knowledge/revision", "knowledge/replica/*/sparql", "knowledge/replica/*/ondemand/*",
                               "knowledge/replica/*/status", "planner/plan", "planner/plan/*", "fleet/tasks")
 READ_TOPICS: tuple[str, ...] = ("fleet/events/**", "knowledge/replica/*/events")
 #: what an operator may ask besides reading: the fleet's writes
@@ -139,21 +139,21 @@ def _service_rules(ns: str) -> dict[str, list[dict[str, Any]]]:
                                      publish=["knowledge/replica/*/events", tap], subscribe=["knowledge/events"],
                                      alive="knowledge-replica"),
         "planner": [*_grants("planner", ns, serve=["planner/plan", "planner/plan/*", "info/planner/**"],
-                             ask=["knowledge/ondemand/**", "planner/plan/*"], publish=["planner/intent/**", tap],
+                             ask=["knowledge/ondemand/**", "knowledge/revision", "planner/plan/*"], publish=["planner/intent/**", tap],
                              subscribe=["knowledge/events"], alive="planner"),
                     *_replicas(ns)],
         "perception": _grants("perception", ns, serve=["perception/**", "info/perception/**"],
-                              ask=["knowledge/update", "knowledge/ondemand/**"],
+                              ask=["knowledge/update", "knowledge/ondemand/**", "knowledge/revision"],
                               publish=["perception/**", tap], subscribe=["sensors/**", "robot/**", "knowledge/events"],
                               alive="perception"),
         "gateway": _grants("gateway", ns, serve=["robot/**", "world/**", "info/gateway/**"],
-                           ask=["knowledge/update", "knowledge/ondemand/**", "planner/plan", "planner/plan/*",
+                           ask=["knowledge/update", "knowledge/ondemand/**", "knowledge/revision", "planner/plan", "planner/plan/*",
                                 "knowledge/sparql"],
                            publish=["robot/**", "world/**", "sensors/**", tap],
                            subscribe=["planner/intent/**", "knowledge/events", "perception/**", "world/**"],
                            alive="gateway"),
         "dispatcher": _grants("dispatcher", ns, serve=["fleet/**", "info/dispatcher/**"],
-                              ask=["planner/plan", "planner/plan/*", "knowledge/sparql", "knowledge/ondemand/**", "robot/*/task",
+                              ask=["planner/plan", "planner/plan/*", "knowledge/sparql", "knowledge/ondemand/**", "knowledge/revision", "robot/*/task",
                                    "robot/*/cancel", "info/gateway/**"],
                               publish=["fleet/events/**", tap],
                               subscribe=["knowledge/events", "robot/*/events", "robot/*/state"], alive="dispatcher"),
