@@ -10,7 +10,8 @@ own, many concurrent clients asking:
 - on the paper site, (a) the shared key and (b) `plan/<robot>` for guidance, and (c) `plan/<robot>`
   for solvable mixed tasks. These plans take the planner 0.5-3 ms, about what each request costs the
   clients and the bus beside it, so on two cores the clients, not the replicas, are the limit;
-- on the generated 10x site with twice the robots (a more even split), (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
+- on the generated 10x site with four times the robots (a more even split: 32 robots split 20:12 in a
+  run, which caps two replicas at x1.6), (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
   a few milliseconds each: the planner's heaviest work here (the clients and the knowledge service
   still share the two cores, so the report gives plans per second of planner CPU beside the ratio);
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
@@ -181,16 +182,16 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     robots = robots or 16
     progress.total(10)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
-                           "x10_robots": 2 * robots}
+                           "x10_robots": 4 * robots}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         paper_file, kc = _site_file(tmp, "paper", robots)
         names = kc.robots()
         mixed = solvable_mixed(kc, names)
         one = _measure(1, cores, clients, seconds, paper_file, names, mixed, guidance=True)
         two = _measure(2, cores, clients, seconds, paper_file, names, mixed, guidance=True)
-        x10_file, kc10 = _site_file(tmp, "x10", 2 * robots)  # more robots: a more even split of the work
+        x10_file, kc10 = _site_file(tmp, "x10", 4 * robots)  # more robots: a more even split of the work
         names10 = kc10.robots()
-        mixed10 = solvable_mixed(kc10, names10, per_robot=12)
+        mixed10 = solvable_mixed(kc10, names10, per_robot=8)
         del kc10
         one.update(_measure(1, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
         two.update(_measure(2, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
@@ -243,8 +244,9 @@ def report(res: dict[str, Any]) -> str:
                      f"not the clients, are the limit, the busier one caps two at x{round(n / max(split), 2)} of one)")
     lines.append("expected on N replicas, each on a core of its own: N times one replica's rate while robots "
                  "outnumber replicas and the replicas are the limit, capped at (robots / the busiest replica's robots) "
-                 "of one; a robot's plans stay on one replica, and the knowledge service answers every plan's "
-                 "revision check, so it is the next limit")
+                 "of one; a robot's plans stay on one replica, and the knowledge service answers each replica's "
+                 "revision checks (one in flight per replica, shared by the plans that came before it started), so "
+                 "it is the next limit")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
     return "\n".join(lines)
 
