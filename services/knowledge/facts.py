@@ -5,17 +5,19 @@ Pure: no store, no bus. Kept in step with the reasoner by the knowledge core aft
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from collections.abc import Set as AbstractSet
+from types import MappingProxyType
 from typing import Any
 
 from .terms import Lit, Triple, py_value
 from .vocab import RDF_TYPE
 
-__all__ = ["FactIndex"]
+__all__ = ["FactIndex", "value_of"]
 
 _NONE: frozenset[Any] = frozenset()
 _MISSING = object()
+_NO_ROW: Mapping[str, Any] = MappingProxyType({})
 
 
 def _put(table: dict[Any, dict[Any, Any]], a: Any, b: Any, c: Any) -> None:
@@ -45,6 +47,20 @@ def _drop(table: dict[Any, dict[Any, Any]], a: Any, b: Any, c: Any) -> None:
         del d[b]
         if not d:
             del table[a]
+
+
+def value_of(x: Any) -> object | None:
+    """The Python value of a data property in its stored form (`FactIndex.row`): one literal's
+    value, the smallest of several (the first, if they do not compare), None for no literal."""
+    if x.__class__ is not set:  # the common case: one value (or none)
+        return py_value(x) if isinstance(x, Lit) else None
+    vals = [py_value(o) for o in x if isinstance(o, Lit)]
+    if not vals:
+        return None
+    try:
+        return sorted(vals)[0]  # type: ignore[type-var]
+    except TypeError:
+        return vals[0]
 
 
 class FactIndex:
@@ -140,16 +156,32 @@ class FactIndex:
 
     def value(self, s: str, p: str) -> object | None:
         """The Python value of a functional data property (the smallest, if several)."""
-        x = self._one(s, p)
-        if x.__class__ is not set:  # the common case: one value (or none)
-            return py_value(x) if isinstance(x, Lit) else None
-        vals = [py_value(o) for o in x if isinstance(o, Lit)]
-        if not vals:
-            return None
-        try:
-            return sorted(vals)[0]  # type: ignore[type-var]
-        except TypeError:
-            return vals[0]
+        return value_of(self._one(s, p))
+
+    def where_true(self, subjects: Iterable[str], p: str) -> set[str]:
+        """The subjects whose `value(s, p)` is True (a robot's working places that are leaves),
+        each distinct literal read once."""
+        spo, memo, out = self._spo, {}, set()
+        for s in subjects:
+            d = spo.get(s)
+            x = None if d is None else d.get(p)
+            if x is None:
+                continue
+            if x.__class__ is set:
+                val = value_of(x)
+            else:
+                val = memo.get(x, _MISSING)
+                if val is _MISSING:
+                    val = memo[x] = value_of(x)
+            if val is True:
+                out.add(s)
+        return out
+
+    def row(self, s: str) -> Mapping[str, Any]:
+        """The subject's facts as the index holds them: predicate -> one term, or a set of two or
+        more (read only; valid until the next change). `value_of` reads a data property from it:
+        a builder reading many properties of many subjects looks each subject up once."""
+        return self._spo.get(s, _NO_ROW)
 
     def types(self, s: str) -> set[str]:
         return self.iris(s, RDF_TYPE)

@@ -42,16 +42,19 @@ def lit(value: object) -> Lit:
     return Lit(str(value), XSD + "string")
 
 
+_BOOLEAN = XSD + "boolean"
+
+
 def py_value(term: Lit) -> object:
     """The Python value of a literal; lexical forms that do not parse stay strings."""
     dt = term.datatype
     try:
-        if dt == XSD + "boolean":
+        if dt in _NUMERIC:  # the common case first (positions, sizes, times): one set lookup
+            return float(term.lexical)
+        if dt == _BOOLEAN:
             return term.lexical.strip() in ("true", "1")
         if dt in _INTEGER:
             return int(term.lexical)
-        if dt in _NUMERIC:
-            return float(term.lexical)
     except ValueError:
         return term.lexical
     return term.lexical

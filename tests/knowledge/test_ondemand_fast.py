@@ -1,0 +1,117 @@
+"""The on-demand builder's fast path gives the rows the previous one gave (tests/knowledge/
+ondemand_reference.py: each value read property by property, objects found by a walk over every
+object of the map), for every robot of every named site and of the 10x one, from nothing and
+with records another robot's build left, after updates, and on a hand-made index with the odd
+forms a hand-written map can hold."""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cache
+
+import pytest
+
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate, ObjectInfo, PlaceInfo
+from services.knowledge import vocab as v
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.facts import FactIndex
+from services.knowledge.ondemand import InfoCache, build_ondemand
+from services.knowledge.ondemand_records import make_record
+from services.knowledge.sites import resolve_site
+from services.knowledge.terms import Lit, Triple, lit
+
+from . import ondemand_reference as ref
+
+
+@cache
+def _core(site: str) -> KnowledgeCore:
+    return KnowledgeCore(resolve_site(site).turtle, site_name=site)
+
+
+def _same_for_every_robot(core: KnowledgeCore) -> None:
+    shared = InfoCache()  # records left by the robots built before: the service's case
+    for robot in core.robots():
+        want = ref.build_ondemand(core.facts, robot, core.revision, ref.InfoCache(), core.rule_of)
+        assert want.places and want.relationships > 0, robot  # the comparison compares something
+        got = build_ondemand(core.facts, robot, core.revision, InfoCache(), core.rule_of)
+        assert got == want, robot
+        assert build_ondemand(core.facts, robot, core.revision, shared, core.rule_of) == want, robot
+
+
+@pytest.mark.parametrize("site", ["paper", "skku", "minimal", "x10"])
+def test_every_robot_gets_the_previous_paths_rows(site: str) -> None:
+    _same_for_every_robot(_core(site))
+
+
+def test_the_rows_stay_the_previous_paths_after_updates() -> None:
+    core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robots = core.robots()
+    for r in robots:
+        core.ondemand(r)
+    for ch in (MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
+               MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.OPEN),
+               MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box7", object_class="Box", place="corridor11",
+                         x=1.0, y=1.0),
+               MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
+               MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121")):
+        core.apply(MapUpdate(changes=(ch,)))
+        for r in robots:
+            want = ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
+            assert core.ondemand(r) == want, (ch.kind, r)
+    _same_for_every_robot(core)
+
+
+def _odd_index() -> FactIndex:
+    """Forms the generated sites never hold: IRIs outside the TOSM namespace, two values of a
+    functional property, "1" for true, a WKT that does not parse, a literal under rdf:type, an
+    object in two places, a place connected to itself, a robot working at a non-leaf."""
+    ns, xsd = v.NS, v.XSD
+    r, hall, room, odd, door = v.iri("bot"), v.iri("hall"), v.iri("room"), "http://example.org/annex", v.iri("dw")
+    chair, box = v.iri("chair"), "urn:x:box"
+    asserted: list[Triple] = [
+        (r, v.RDF_TYPE, v.ROBOT), (r, v.CAN_WORKING_AT, hall), (r, v.CAN_WORKING_AT, odd),
+        (r, v.VELOCITY, lit(0.5)), (r, v.CAN_NOT_GO_THROUGH, room),
+        (hall, v.RDF_TYPE, v.PLACE), (hall, v.RDF_TYPE, v.CORRIDOR), (hall, v.IS_LEAF_PLACE, lit(False)),
+        (room, v.RDF_TYPE, v.PLACE), (room, v.RDF_TYPE, v.ROOM), (room, v.IS_INSIDE_OF, hall),
+        (room, v.IS_LEAF_PLACE, Lit("1", xsd + "boolean")), (room, v.POSITION_X, lit(1.0)),
+        (room, v.POSITION_X, lit(3)), (room, v.BOUNDARY, Lit("POLYGON((0 0, 1 0))", ns + "wktLiteral")),
+        (room, v.FLOOR_LEVEL, lit(2)), (room, v.IS_CONNECTED_TO, room), (room, v.IS_CONNECTED_TO, door),
+        (room, v.RDF_TYPE, Lit("not a class")), (room, v.CAN_BE_OPENED_BY_ROBOT, lit(True)),
+        (odd, v.RDF_TYPE, v.PLACE), (odd, v.IS_LEAF_PLACE, lit(True)), (odd, v.IS_LEAF_PLACE, lit(False)),
+        (door, v.RDF_TYPE, v.PLACE), (door, v.RDF_TYPE, v.DOORWAY), (door, v.IS_LEAF_PLACE, lit(True)),
+        (door, v.IS_INSIDE_OF, odd), (door, v.IS_CONNECTED_TO, v.iri("street")), (door, v.IS_BLOCKED, lit(True)),
+        (door, v.ENTRANCE_SIZE, Lit("wide", xsd + "double")),
+        (v.iri("street"), v.RDF_TYPE, v.PLACE), (v.iri("street"), v.BOUNDARY,
+                                                 Lit("POLYGON((0 0, 4 0, 4 4, 0 0))", ns + "wktLiteral")),
+        (chair, v.RDF_TYPE, v.OBJECT), (chair, v.IS_INSIDE_OF, room), (chair, v.IS_INSIDE_OF, door),
+        (chair, v.MATERIAL, Lit("glass")), (chair, v.DOOR_STATE, Lit("ajar")),
+        (box, v.RDF_TYPE, v.OBJECT), (box, v.IS_INSIDE_OF, odd), (box, v.SENSING, Lit("sonar")),
+        (box, v.MATERIAL, Lit("wood")), (v.ROOM, v.RDFS_SUBCLASSOF, v.PLACE), (v.CORRIDOR, v.RDFS_SUBCLASSOF, v.PLACE),
+        (v.DOORWAY, v.RDFS_SUBCLASSOF, v.PLACE),
+    ]
+    inferred: list[Triple] = [
+        (r, v.CAN_WORKING_AT, room), (r, v.CAN_WORKING_AT, door), (chair, v.IS_INSIDE_OF, hall),
+        (chair, v.IS_INSIDE_OF, odd), (room, v.IS_CONNECTED_TO, v.iri("street")),
+    ]
+    return FactIndex(asserted, inferred)
+
+
+def test_odd_forms_give_the_previous_paths_rows() -> None:
+    facts = _odd_index()
+    want = ref.build_ondemand(facts, "bot", 3, ref.InfoCache())
+    assert {p.name for p in want.places} >= {"hall", "room", "http://example.org/annex"} and want.objects
+    assert build_ondemand(facts, "bot", 3, InfoCache()) == want
+    assert [p.name for p in want.places] == sorted(p.name for p in want.places)
+
+
+@pytest.mark.parametrize("cls", [PlaceInfo, ObjectInfo])
+def test_records_made_without_init_equal_constructed_ones(cls: type) -> None:
+    """The fast maker fills every field the dataclass has (a field added to the contract and not
+    filled would fail here), and its records equal and hash as constructed ones."""
+    make = make_record(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    assert make.fields == fields  # type: ignore[attr-defined]
+    values = {f.name: (f.default if f.default is not dataclasses.MISSING else ("a",) if "classes" == f.name
+                       else "n" if f.name == "name" else True) for f in dataclasses.fields(cls)}
+    a, b = make(**values), cls(**values)
+    assert a == b and hash(a) == hash(b) and repr(a) == repr(b)
