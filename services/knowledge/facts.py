@@ -177,6 +177,33 @@ class FactIndex:
                 out.add(s)
         return out
 
+    def subjects_with(self, p: str) -> set[str]:
+        """Every subject with a fact under `p`."""
+        out: set[str] = set()
+        for x in self._pos.get(p, {}).values():
+            if x.__class__ is set:
+                out |= x
+            else:
+                out.add(x)
+        return out
+
+    def subjects_of_any(self, p: str, objects: Iterable[str | Lit]) -> set[str]:
+        """The union of `subjects(p, o)` over `objects` (what is inside any place of an area)."""
+        d = self._pos.get(p)
+        out: set[str] = set()
+        if d is None:
+            return out
+        get, add, update = d.get, out.add, out.update
+        for o in objects:
+            x = get(o)
+            if x is None:
+                continue
+            if x.__class__ is set:
+                update(x)
+            else:
+                add(x)
+        return out
+
     def row(self, s: str) -> Mapping[str, Any]:
         """The subject's facts as the index holds them: predicate -> one term, or a set of two or
         more (read only; valid until the next change). `value_of` reads a data property from it:

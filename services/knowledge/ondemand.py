@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from collections.abc import Set as AbstractSet
 
 from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmError
 
 from . import vocab as v
 from .facts import FactIndex
-from .ondemand_records import Specific, most_specific, object_info, place_info, relationships
+from .ondemand_records import Specific, edges, most_specific, object_info, place_info, relationships
 from .terms import Triple
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
@@ -38,16 +39,34 @@ def _by_name(xs: set[str]) -> list[str]:
     return out
 
 
-def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[str]]:
+def _local_names(xs: set[str]) -> tuple[str, ...]:
+    """`tuple(sorted(v.local(x) for x in xs))`, by `_by_name`'s plain-order argument."""
+    out = sorted(xs)
+    if out and out[0].startswith(v.NS) and out[-1].startswith(v.NS):
+        n = len(v.NS)
+        return tuple([x[n:] for x in out])
+    return tuple(sorted(v.local(x) for x in out))
+
+
+def robot_scope(facts: FactIndex, robot: str, leaf_places: AbstractSet[str] | None = None,
+                ) -> tuple[set[str], set[str], set[str]]:
     """(working leaf places, all places of the database, objects of the database) of a robot.
 
     The same definition as Table 5's counts (sitegen/counts.py): the area is the places the robot
     is asserted to work at and every place inside them; the database's places are the area plus
     the place on the far side of each of its doorways; its objects are those inside the area
-    (found from the area's members, not by a walk over every object of the map).
+    (found from the area's members, not by a walk over every object of the map). `leaf_places`:
+    the map's leaf places, if known (`InfoCache.leaf_places`).
     """
-    r = v.iri(robot)
-    leaves = facts.where_true(facts.iris(r, v.CAN_WORKING_AT), v.IS_LEAF_PLACE)
+    return _scope(facts, v.iri(robot), leaf_places)[:3]
+
+
+def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
+           ) -> tuple[set[str], set[str], set[str], set[str]]:
+    """`robot_scope` and the places the robot is asserted to work at."""
+    working = facts.iris(r, v.CAN_WORKING_AT)
+    leaves = (working & leaf_places if leaf_places is not None
+              else facts.where_true(working, v.IS_LEAF_PLACE))
     asserted = {p for p in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(p, str)}
     all_places = facts.instances(v.PLACE)
     area = set(asserted)
@@ -56,11 +75,13 @@ def robot_scope(facts: FactIndex, robot: str) -> tuple[set[str], set[str], set[s
     places = set(area)
     for dw in leaves & facts.instances(v.DOORWAY):
         places |= {q for q in facts.iris(dw, v.IS_CONNECTED_TO) if q in all_places}
-    inside: set[str] = set()
-    for x in area:
-        inside.update(facts.subjects(v.IS_INSIDE_OF, x))
-    objects = inside & facts.instances(v.OBJECT)
-    return leaves, places, set(objects)
+    objects = facts.subjects_of_any(v.IS_INSIDE_OF, area)
+    objects &= facts.instances(v.OBJECT)
+    return leaves, places, objects, asserted
+
+
+# (working leaves, places, objects, places by name, objects by name, asserted working places' names)
+Scope = tuple[set[str], set[str], set[str], list[str], list[str], tuple[str, ...]]
 
 
 class InfoCache:
@@ -72,19 +93,37 @@ class InfoCache:
     def __init__(self) -> None:
         self.places: dict[str, PlaceInfo] = {}
         self.objects: dict[str, ObjectInfo] = {}
+        self.edges: dict[str, tuple[str, ...]] = {}  # subject -> its IRI objects (`ondemand_records.edges`)
         self.links: dict[str, tuple[tuple[str, tuple[str, str]], ...]] = {}  # place -> (neighbour, name pair)
         self.specific: Specific = {}  # most_specific per set of classes
-        # robot -> (leaves, places, objects, places by name, objects by name)
-        self.scopes: dict[str, tuple[set[str], set[str], set[str], list[str], list[str]]] = {}
+        # robot -> (leaves, places, objects, places by name, objects by name, asserted work by name)
+        self.scopes: dict[str, Scope] = {}
         self.views: dict[str, _View] = {}  # robot -> its database as last built (see `_View`)
+        self._leaves: set[str] | None = None  # the map's leaf places, kept across robots
+        self._leaves_dirty: set[str] = set()  # subjects touched since: read again at the next use
+
+    def leaf_places(self, facts: FactIndex) -> set[str]:
+        """The subjects whose isLeafPlace is true: one map-wide read, then per touched subject,
+        so a robot's working leaves are a set intersection."""
+        if self._leaves is None:
+            self._leaves = facts.where_true(facts.subjects_with(v.IS_LEAF_PLACE), v.IS_LEAF_PLACE)
+            self._leaves_dirty.clear()
+        elif self._leaves_dirty:
+            self._leaves -= self._leaves_dirty
+            self._leaves |= facts.where_true(self._leaves_dirty, v.IS_LEAF_PLACE)
+            self._leaves_dirty.clear()
+        return self._leaves
 
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
             self.places.pop(s, None)
             self.objects.pop(s, None)
             self.links.pop(s, None)
+            self.edges.pop(s, None)
         for view in self.views.values():
             view.dirty |= subjects
+        if self._leaves is not None:
+            self._leaves_dirty |= subjects
 
     def drop_scopes(self) -> None:
         self.scopes.clear()
@@ -92,9 +131,11 @@ class InfoCache:
 
     def clear(self) -> None:
         self.specific.clear()  # a SPARQL Update may change the T-box
+        self._leaves = None
         self.places.clear()
         self.objects.clear()
         self.links.clear()
+        self.edges.clear()
         self.drop_scopes()
 
 
@@ -131,22 +172,15 @@ class _View:
     dirty: set[str] = dataclasses.field(default_factory=set)
 
 
-def _view(facts: FactIndex, r: str, scope: tuple[set[str], set[str], set[str], list[str], list[str]],
-          cache: InfoCache) -> _View:
-    leaves, places, objects, places_by_name, objects_by_name = scope
+def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
+    leaves, places, objects, places_by_name, objects_by_name, asserted_work = scope
     memo, known_places, known_objects, known_links = cache.specific, cache.places, cache.objects, cache.links
-    place_infos = []
-    for p in places_by_name:  # by name, as schemas.ondemand.patch orders them
-        info = known_places.get(p)
-        if info is None:
-            info = known_places[p] = place_info(facts, p, memo)
-        place_infos.append(info)
-    object_infos = []
-    for o in objects_by_name:
-        oinfo = known_objects.get(o)
-        if oinfo is None:
-            oinfo = known_objects[o] = object_info(facts, o, memo)
-        object_infos.append(oinfo)
+    for p in places - known_places.keys():  # records no other robot's database made
+        known_places[p] = place_info(facts, p, memo)
+    for o in objects - known_objects.keys():
+        known_objects[o] = object_info(facts, o, memo)
+    place_infos = list(map(known_places.__getitem__, places_by_name))  # by name, as schemas.ondemand.patch orders them
+    object_infos = list(map(known_objects.__getitem__, objects_by_name))
     connections = set()
     for p in places:
         links = known_links.get(p)
@@ -157,15 +191,25 @@ def _view(facts: FactIndex, r: str, scope: tuple[set[str], set[str], set[str], l
                 connections.add(pair)
     members = places | objects
     members.add(r)
-    row = facts.row
-    rel = {s: relationships(row(s), members) for s in members}
-    return _View(places=place_infos, place_at={p: i for i, p in enumerate(places_by_name)},
-                 objects=object_infos, object_at={o: i for i, o in enumerate(objects_by_name)},
+    known_edges, row, contains = cache.edges, facts.row, members.__contains__
+    rel = {}
+    for s in members:
+        targets = known_edges.get(s)
+        if targets is None:
+            targets = known_edges[s] = edges(row(s))
+        rel[s] = sum(map(contains, targets))
+    return _View(places=place_infos, place_at=dict(zip(places_by_name, range(len(places_by_name)), strict=True)),
+                 objects=object_infos, object_at=dict(zip(objects_by_name, range(len(objects_by_name)), strict=True)),
                  connections=tuple(sorted(connections)),
-                 can_working_at=tuple(sorted(v.local(x) for x in leaves)),
-                 asserted_work=tuple(sorted(v.local(x) for x in facts.asserted_objects(r, v.CAN_WORKING_AT)
-                                            if isinstance(x, str))),
+                 can_working_at=_local_names(leaves), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))
+
+
+def _relationships(facts: FactIndex, s: str, members: set[str], cache: InfoCache) -> int:
+    targets = cache.edges.get(s)
+    if targets is None:
+        targets = cache.edges[s] = edges(facts.row(s))
+    return relationships(targets, members)
 
 
 def _refresh(facts: FactIndex, view: _View, members: set[str], cache: InfoCache) -> None:
@@ -186,7 +230,7 @@ def _refresh(facts: FactIndex, view: _View, members: set[str], cache: InfoCache)
             view.objects[j] = oinfo
         old = view.rel.get(s)
         if old is not None:
-            n = view.rel[s] = relationships(facts.row(s), members)
+            n = view.rel[s] = _relationships(facts, s, members, cache)
             view.rel_total += n - old
     view.dirty.clear()
 
@@ -202,8 +246,8 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
     scope = cache.scopes.get(robot)
     if scope is None:
-        lv, pl, ob = robot_scope(facts, robot)
-        scope = cache.scopes[robot] = (lv, pl, ob, _by_name(pl), _by_name(ob))
+        lv, pl, ob, work = _scope(facts, r, cache.leaf_places(facts))
+        scope = cache.scopes[robot] = (lv, pl, ob, _by_name(pl), _by_name(ob), _local_names(work))
     leaves, places, objects = scope[0], scope[1], scope[2]
     view = cache.views.get(robot)
     if view is None:

@@ -21,7 +21,7 @@ from . import vocab as v
 from .facts import FactIndex, value_of
 from .terms import lit
 
-__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record"]
+__all__ = ["place_info", "object_info", "most_specific", "relationships", "edges", "Specific", "make_record"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -162,15 +162,20 @@ def _door_state(state: object) -> DoorState | None:
     return _DOOR_STATES.get(state, DoorState.UNKNOWN)
 
 
-def relationships(row: Mapping[str, Any], members: set[str] | frozenset[str]) -> int:
-    """The subject's IRI-valued facts, rdf:type aside, whose object is a member (Table 5's count)."""
-    n = 0
+def edges(row: Mapping[str, Any]) -> tuple[str, ...]:
+    """The IRI objects of a subject's facts, rdf:type aside, once per predicate they are under:
+    kept per subject, so a robot's relationship count (`relationships`) is a C-level count."""
+    out: list[str] = []
     for p, x in row.items():
         if p == v.RDF_TYPE:
             continue
         if x.__class__ is set:
-            n += len(members.intersection(x))  # a literal is never a member
-        elif x.__class__ is str and x in members:
-            n += 1
-    return n
+            out.extend(o for o in x if o.__class__ is str)
+        elif x.__class__ is str:
+            out.append(x)
+    return tuple(out)
 
+
+def relationships(targets: tuple[str, ...], members: set[str] | frozenset[str]) -> int:
+    """How many of a subject's `edges` end at a member (Table 5's count)."""
+    return sum(map(members.__contains__, targets))
