@@ -4,6 +4,10 @@
 
 Per site size (the paper's map, generated 10x and 100x maps):
 - `ondemand_cold_ms`: the robot's on-demand database built from scratch (no cached records);
+- `ondemand_cold_previous_ms`: the same with the builder as it was before its fast path
+  (`ondemand_previous.py`), in the same run;
+- `ondemand_new_robot_ms`: a robot never asked (no scope or database of its own), with the place
+  and object records the other robots' databases made kept, as a running service keeps them;
 - `ondemand_ms`: after a map update touching another part of the map (what a planner sees; the
   robot's kept database re-reads what the update touched: warm caches, not a build);
 - `sparql_bundle_ms`: the paper's way — the on-demand knowledge as five SPARQL queries
@@ -15,7 +19,8 @@ Per site size (the paper's map, generated 10x and 100x maps):
 - `start`: the knowledge service started as a process on a store it wrote before (x10 in quick
   mode, x100 in full): seconds to live, to its first SPARQL answer and first on-demand database,
   and its RSS, against issue 18's targets (3 s, 500 MB; `knowledge_start.py`); beside it, the
-  new robot's database from nothing at the largest size against its 200 ms target;
+  new robot's database at the largest size against its 200 ms target, in process and over Zenoh,
+  and the first database with nothing cached;
 against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map, one ratio per
 scope of ours (from nothing, after an update with warm caches, the SPARQL bundle). All in one
 process, no bus.
@@ -30,6 +35,7 @@ import statistics
 import time
 from typing import Any
 
+from bench import ondemand_previous as previous
 from bench import progress
 from bench.knowledge_start import measure_start
 from bench.knowledge_start import report as start_report
@@ -85,8 +91,18 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
     row: dict[str, Any] = {"load_s": round(time.perf_counter() - t0, 2), "inferred": len(core.inferred()),
                            "asserted": len(core.asserted())}
     robot = "nrlab04_1"
+    n = max(3, repeats // 3)
     row["ondemand_cold_ms"] = round(_median_ms(lambda: build_ondemand(core.facts, robot, core.revision,
-                                                                      InfoCache()), max(3, repeats // 3)), 3)
+                                                                      InfoCache(), core.rule_of), n), 3)
+    row["ondemand_cold_previous_ms"] = round(_median_ms(lambda: previous.build_ondemand(
+        core.facts, robot, core.revision, previous.InfoCache(), core.rule_of), n), 3)
+    row["ondemand_cold_previous_over_now"] = round(row["ondemand_cold_previous_ms"] / row["ondemand_cold_ms"], 2)
+    others = InfoCache()  # the records the other robots' databases made, as a running service holds them
+    for r in core.robots():
+        if r != robot:
+            build_ondemand(core.facts, r, core.revision, others, core.rule_of)
+    row["ondemand_new_robot_ms"] = round(_median_ms(lambda: build_ondemand(core.facts, robot, core.revision,
+                                                                           others.shared(), core.rule_of), n), 3)
     doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
     state = [DoorState.OPEN]
 
@@ -179,9 +195,19 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["gc_pauses"] = pauses("x10" if quick else "x100", 40 if quick else 120)
     out["start"] = measure_start("x10" if quick else "x100")
     largest = out[sizes[-1]]
-    out["start"]["ondemand_cold"] = {"site": sizes[-1], "ms": largest["ondemand_cold_ms"], "target_ms": COLD_TARGET_MS,
-                                     "met": largest["ondemand_cold_ms"] < COLD_TARGET_MS}
+    zenoh = out["start"]["start_from_store"]
+    out["start"]["ondemand_cold"] = {
+        "site": sizes[-1], "target_ms": COLD_TARGET_MS,
+        "new_robot_ms": largest["ondemand_new_robot_ms"], "new_robot_met": largest["ondemand_new_robot_ms"] < COLD_TARGET_MS,
+        "zenoh_new_robot_ms": zenoh["new_robot_ms"], "zenoh_new_robot_met": zenoh["new_robot_ms"] < COLD_TARGET_MS,
+        "nothing_cached_ms": largest["ondemand_cold_ms"], "nothing_cached_met": largest["ondemand_cold_ms"] < COLD_TARGET_MS,
+        "zenoh_first_ms": zenoh["first_ondemand_ms"], "zenoh_first_met": zenoh["first_ondemand_ms"] < COLD_TARGET_MS,
+        "previous_ms": largest["ondemand_cold_previous_ms"]}
     return out
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "MISSED"
 
 
 def report(res: dict[str, Any]) -> str:
@@ -191,7 +217,9 @@ def report(res: dict[str, Any]) -> str:
         if size in ("gc_pauses", "start"):
             continue
         line = (f"{size}: {row['asserted']} asserted, {row['inferred']} inferred, load {row['load_s']} s; on-demand "
-                f"from nothing {row['ondemand_cold_ms']} ms, after an update (warm caches) {row['ondemand_ms']} ms; "
+                f"from nothing {row['ondemand_cold_ms']} ms (the previous builder {row['ondemand_cold_previous_ms']} ms, "
+                f"x{row['ondemand_cold_previous_over_now']}), a robot never asked with other robots' records kept "
+                f"{row['ondemand_new_robot_ms']} ms, after an update (warm caches) {row['ondemand_ms']} ms; "
                 f"SPARQL bundle {row['sparql_bundle_ms']} ms")
         if "rdflib_bundle_ms" in row:
             line += f" (rdflib, same queries and rows: {row['rdflib_bundle_ms']} ms, x{row['rdflib_over_ours']})"
@@ -213,9 +241,14 @@ def report(res: dict[str, Any]) -> str:
     st = res.get("start")
     if st:
         lines.append(start_report(st))
-        c = st["ondemand_cold"]
-        lines.append(f"{c['site']}: a new robot's database from nothing {c['ms']} ms in process (target < "
-                     f"{c['target_ms']} ms: {'met' if c['met'] else 'MISSED'})")
+        c, t = st["ondemand_cold"], st["ondemand_cold"]["target_ms"]
+        lines.append(f"{c['site']}: a new robot's database (a robot never asked; the place and object records other "
+                     f"robots' databases made are kept): {c['new_robot_ms']} ms in process (target < {t:g} ms: "
+                     f"{_met(c['new_robot_met'])}), {c['zenoh_new_robot_ms']} ms over Zenoh from the service started "
+                     f"from its store ({_met(c['zenoh_new_robot_met'])}); with nothing cached (every record made, "
+                     f"the first database after a start): {c['nothing_cached_ms']} ms in process "
+                     f"({_met(c['nothing_cached_met'])}; the previous builder {c['previous_ms']} ms in the same run), "
+                     f"{c['zenoh_first_ms']} ms over Zenoh ({_met(c['zenoh_first_met'])})")
     return "\n".join(lines)
 
 

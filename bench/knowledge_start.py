@@ -5,7 +5,9 @@ A first process builds the store (reasoning from the site's Turtle) and is stopp
 (a clean stop writes the store and its facts file); a second one is started on that store. From
 its spawn we time: its liveliness token (`ready_s`; `ready_cpu_s`: the CPU time it had used by
 then, which a busy machine does not inflate as much), its first SPARQL answer and its first
-on-demand database (`answers_s`: both, asked as soon as it is live); then its resident memory
+on-demand database (`answers_s`: both, asked as soon as it is live; `first_ondemand_ms`: that
+request alone), then a database for a second robot, never asked before (`new_robot_ms`: what the
+robot finds is the records the first one's database made); then its resident memory
 (`rss_mb`, VmRSS of the service) and that of its reader processes (`readers_rss_mb`, summed).
 """
 
@@ -32,7 +34,7 @@ _ASK = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\nSELECT (COUNT(*) AS ?n) W
 
 
 def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path, endpoint: str,
-           robot: str) -> dict[str, Any]:
+           robot: str, other: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     # the service connects to our listener: it is seen as soon as its session opens (connecting to
     # it instead would wait out zenoh's connect retries, which began before it listened)
@@ -45,13 +47,17 @@ def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
     sparql = time.perf_counter() - t0
     db = request(session, keys.ondemand(robot), OnDemandRequest(robot=robot), OnDemandDatabase, 60.0)
     answers = time.perf_counter() - t0
-    assert b'"n"' in body and db.places, (body[:200], len(db.places))
+    t1 = time.perf_counter()
+    db2 = request(session, keys.ondemand(other), OnDemandRequest(robot=other), OnDemandDatabase, 60.0)
+    new_robot = time.perf_counter() - t1
+    assert b'"n"' in body and db.places and db2.places, (body[:200], len(db.places))
     return {"ready_s": round(ready, 2), "ready_cpu_s": round(cpu, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
+            "first_ondemand_ms": round((answers - sparql) * 1e3, 1), "new_robot_ms": round(new_robot * 1e3, 1),
             "rss_mb": round(status_kb(proc.pid, "VmRSS") / 1024, 1),
             "readers_rss_mb": round(sum(status_kb(c, "VmRSS") for c in descendants(proc.pid)) / 1024, 1)}
 
 
-def measure_start(site: str, robot: str = "nrlab04_1") -> dict[str, Any]:
+def measure_start(site: str, robot: str = "nrlab04_1", other: str = "kirobot1") -> dict[str, Any]:
     """The first start (a store reasoned from nothing) and the second (from that store), each in a
     process of its own; the second's figures against the targets."""
     from services.common.lifecycle import open_session
@@ -65,7 +71,7 @@ def measure_start(site: str, robot: str = "nrlab04_1") -> dict[str, Any]:
         for phase in ("first_start", "start_from_store"):
             group = ProcessGroup(keep_output=True)
             try:
-                out[phase] = _start(group, session, keys, site, store, endpoint, robot)
+                out[phase] = _start(group, session, keys, site, store, endpoint, robot, other)
             finally:
                 codes = group.stop(timeout=60.0)
             out[phase]["exit_code"] = codes.get("knowledge")

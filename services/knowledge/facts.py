@@ -161,7 +161,8 @@ class FactIndex:
     def where_true(self, subjects: Iterable[str], p: str) -> set[str]:
         """The subjects whose `value(s, p)` is True (a robot's working places that are leaves),
         each distinct literal read once."""
-        spo, memo, out = self._spo, {}, set()
+        spo, out = self._spo, set()
+        memo: dict[Any, object] = {}
         for s in subjects:
             d = spo.get(s)
             x = None if d is None else d.get(p)

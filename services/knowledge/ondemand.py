@@ -102,6 +102,16 @@ class InfoCache:
         self._leaves: set[str] | None = None  # the map's leaf places, kept across robots
         self._leaves_dirty: set[str] = set()  # subjects touched since: read again at the next use
 
+    def shared(self) -> InfoCache:
+        """A cache holding this one's per-individual records and leaf places, and no robot's scope
+        or database: what a robot never asked before finds in a service that built others'."""
+        out = InfoCache()
+        out.places, out.objects, out.edges = dict(self.places), dict(self.objects), dict(self.edges)
+        out.links, out.specific = dict(self.links), dict(self.specific)
+        if self._leaves is not None:
+            out._leaves, out._leaves_dirty = set(self._leaves), set(self._leaves_dirty)
+        return out
+
     def leaf_places(self, facts: FactIndex) -> set[str]:
         """The subjects whose isLeafPlace is true: one map-wide read, then per touched subject,
         so a robot's working leaves are a set intersection."""

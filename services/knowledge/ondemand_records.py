@@ -106,7 +106,7 @@ def place_info(facts: FactIndex, p: str, memo: Specific, row: Mapping[str, Any] 
     b = value_of(g(v.BOUNDARY))
     if b.__class__ is str:
         try:
-            boundary = parse_wkt_polygon(b)  # type: ignore[arg-type]
+            boundary = parse_wkt_polygon(b)
         except ValueError:
             boundary = ()
     floor = value_of(g(v.FLOOR_LEVEL))

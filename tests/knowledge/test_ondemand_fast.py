@@ -1,5 +1,5 @@
-"""The on-demand builder's fast path gives the rows the previous one gave (tests/knowledge/
-ondemand_reference.py: each value read property by property, objects found by a walk over every
+"""The on-demand builder's fast path gives the rows the previous one gave (bench/
+ondemand_previous.py: each value read property by property, objects found by a walk over every
 object of the map), for every robot of every named site and of the 10x one, from nothing and
 with records another robot's build left, after updates, and on a hand-made index with the odd
 forms a hand-written map can hold."""
@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 from functools import cache
+from typing import Any
 
 import pytest
 
+from bench import ondemand_previous as ref
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate, ObjectInfo, PlaceInfo
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
@@ -19,8 +21,6 @@ from services.knowledge.ondemand import InfoCache, build_ondemand
 from services.knowledge.ondemand_records import make_record
 from services.knowledge.sites import resolve_site
 from services.knowledge.terms import Lit, Triple, lit
-
-from . import ondemand_reference as ref
 
 
 @cache
@@ -108,9 +108,9 @@ def test_odd_forms_give_the_previous_paths_rows() -> None:
 def test_records_made_without_init_equal_constructed_ones(cls: type) -> None:
     """The fast maker fills every field the dataclass has (a field added to the contract and not
     filled would fail here), and its records equal and hash as constructed ones."""
-    make = make_record(cls)
+    make: Any = make_record(cls)
     fields = {f.name for f in dataclasses.fields(cls)}
-    assert make.fields == fields  # type: ignore[attr-defined]
+    assert make.fields == fields
     values = {f.name: (f.default if f.default is not dataclasses.MISSING else ("a",) if "classes" == f.name
                        else "n" if f.name == "name" else True) for f in dataclasses.fields(cls)}
     a, b = make(**values), cls(**values)

@@ -1,6 +1,7 @@
 """The on-demand builder as it was before its fast path (services/knowledge/ondemand.py at the
-commit that added this file), kept verbatim as the reference the fast path's rows are compared
-with: every record read fact by fact through `FactIndex`'s readers, the objects found by a walk
+commit that added this file), kept verbatim: the baseline bench_knowledge times in the same run,
+and the reference tests/knowledge/test_ondemand_fast.py compares the fast path's rows with. Every
+record is read fact by fact through `FactIndex`'s readers, and the objects are found by a walk
 over every object of the map. Not used by the service.
 """
 
@@ -11,7 +12,6 @@ from collections.abc import Callable
 
 from schemas import DoorState, ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind, TosmError
 from services.domain.geometry import parse_wkt_polygon
-
 from services.knowledge import vocab as v
 from services.knowledge.facts import FactIndex
 from services.knowledge.terms import Triple, lit
