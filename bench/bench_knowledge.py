@@ -8,6 +8,8 @@ Per site size (the paper's map, generated 10x and 100x maps):
   (`ondemand_previous.py`), in the same run;
 - `ondemand_new_robot_ms`: a robot never asked (no scope or database of its own), with the place
   and object records the other robots' databases made kept, as a running service keeps them;
+- `ondemand_encode_cpu_ms`, `ondemand_decode_cpu_ms`: CPU time of the codec on that database (what a
+  fetch over Zenoh adds to the build);
 - `ondemand_ms`: after a map update touching another part of the map (what a planner sees; the
   robot's kept database re-reads what the update touched: warm caches, not a build);
 - `sparql_bundle_ms`: the paper's way — the on-demand knowledge as five SPARQL queries
@@ -39,7 +41,7 @@ from bench import ondemand_previous as previous
 from bench import progress
 from bench.knowledge_start import measure_start
 from bench.knowledge_start import report as start_report
-from schemas import ChangeKind, DoorState, MapChange, MapUpdate
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate, OnDemandDatabase, decode, encode
 from services.knowledge import gcpolicy
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
@@ -73,6 +75,16 @@ def _median_ms(f: Any, n: int) -> float:
     return statistics.median(ts)
 
 
+def _cpu_ms(f: Any, n: int) -> float:
+    """Median CPU time of the calling thread (a shared machine's other work does not count)."""
+    ts = []
+    for _ in range(n):
+        t0 = time.thread_time()
+        f()
+        ts.append((time.thread_time() - t0) * 1e3)
+    return round(statistics.median(ts), 1)
+
+
 def _rdflib_graph(core: KnowledgeCore) -> Any:
     import rdflib
 
@@ -101,8 +113,20 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
     for r in core.robots():
         if r != robot:
             build_ondemand(core.facts, r, core.revision, others, core.rule_of)
-    row["ondemand_new_robot_ms"] = round(_median_ms(lambda: build_ondemand(core.facts, robot, core.revision,
-                                                                           others.shared(), core.rule_of), n), 3)
+    copies = [others.shared() for _ in range(2 * n)]  # made outside the timing
+
+    def new_robot() -> None:
+        build_ondemand(core.facts, robot, core.revision, copies.pop(), core.rule_of)
+
+    row["ondemand_new_robot_ms"] = round(_median_ms(new_robot, n), 3)
+    row["ondemand_new_robot_cpu_ms"] = _cpu_ms(new_robot, n)
+    db = build_ondemand(core.facts, robot, core.revision, InfoCache(), core.rule_of)
+    wire = encode(db)  # what a fetch over Zenoh adds to the build: the service encodes, the planner decodes
+    row["ondemand_bytes"] = len(wire)
+    row["ondemand_encode_cpu_ms"] = _cpu_ms(lambda: encode(db), n)
+    row["ondemand_decode_cpu_ms"] = _cpu_ms(lambda: decode(wire, OnDemandDatabase), n)
+    row["ondemand_cold_cpu_ms"] = _cpu_ms(lambda: build_ondemand(core.facts, robot, core.revision, InfoCache(),
+                                                                 core.rule_of), n)
     doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
     state = [DoorState.OPEN]
 
@@ -199,10 +223,12 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["start"]["ondemand_cold"] = {
         "site": sizes[-1], "target_ms": COLD_TARGET_MS,
         "new_robot_ms": largest["ondemand_new_robot_ms"], "new_robot_met": largest["ondemand_new_robot_ms"] < COLD_TARGET_MS,
+        "new_robot_cpu_ms": largest["ondemand_new_robot_cpu_ms"], "nothing_cached_cpu_ms": largest["ondemand_cold_cpu_ms"],
         "zenoh_new_robot_ms": zenoh["new_robot_ms"], "zenoh_new_robot_met": zenoh["new_robot_ms"] < COLD_TARGET_MS,
         "nothing_cached_ms": largest["ondemand_cold_ms"], "nothing_cached_met": largest["ondemand_cold_ms"] < COLD_TARGET_MS,
         "zenoh_first_ms": zenoh["first_ondemand_ms"], "zenoh_first_met": zenoh["first_ondemand_ms"] < COLD_TARGET_MS,
-        "previous_ms": largest["ondemand_cold_previous_ms"]}
+        "previous_ms": largest["ondemand_cold_previous_ms"], "bytes": largest["ondemand_bytes"],
+        "encode_cpu_ms": largest["ondemand_encode_cpu_ms"], "decode_cpu_ms": largest["ondemand_decode_cpu_ms"]}
     return out
 
 
@@ -244,11 +270,13 @@ def report(res: dict[str, Any]) -> str:
         c, t = st["ondemand_cold"], st["ondemand_cold"]["target_ms"]
         lines.append(f"{c['site']}: a new robot's database (a robot never asked; the place and object records other "
                      f"robots' databases made are kept): {c['new_robot_ms']} ms in process (target < {t:g} ms: "
-                     f"{_met(c['new_robot_met'])}), {c['zenoh_new_robot_ms']} ms over Zenoh from the service started "
+                     f"{_met(c['new_robot_met'])}; {c['new_robot_cpu_ms']} ms of CPU), {c['zenoh_new_robot_ms']} ms over Zenoh from the service started "
                      f"from its store ({_met(c['zenoh_new_robot_met'])}); with nothing cached (every record made, "
                      f"the first database after a start): {c['nothing_cached_ms']} ms in process "
-                     f"({_met(c['nothing_cached_met'])}; the previous builder {c['previous_ms']} ms in the same run), "
-                     f"{c['zenoh_first_ms']} ms over Zenoh ({_met(c['zenoh_first_met'])})")
+                     f"({_met(c['nothing_cached_met'])}; {c['nothing_cached_cpu_ms']} ms of CPU; the previous builder {c['previous_ms']} ms in the same run), "
+                     f"{c['zenoh_first_ms']} ms over Zenoh ({_met(c['zenoh_first_met'])}); over Zenoh a database of "
+                     f"{c['bytes']} bytes adds its encoding ({c['encode_cpu_ms']} ms of CPU) and decoding "
+                     f"({c['decode_cpu_ms']} ms) to the build")
     return "\n".join(lines)
 
 
