@@ -24,7 +24,7 @@ from schemas import (
 )
 from schemas.ondemand import diff
 
-from . import factcache, gcpolicy
+from . import factcache, gcpolicy, recordcache
 from . import vocab as v
 from .acks import AckMemory, digest_of
 from .facts import FactIndex
@@ -149,6 +149,8 @@ class KnowledgeCore:
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
         self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
+        # the records file of this facts file (recordcache.py), read before the first database
+        self._records = (self.revision, self.store.facts_token()) if self.started_from_cache else None
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
         self._acks = AckMemory(self.store.acks())
 
@@ -171,6 +173,10 @@ class KnowledgeCore:
         than a revision the asker has seen acknowledged."""
         with self._lock:
             self._check_revision(min_revision)
+            if self._records is not None:
+                (at, token), self._records = self._records, None
+                if at == self.revision:  # no commit since the start: the file's records are this map's
+                    recordcache.preload(self.store, token, self._infos)
             if assigned_at is not None and self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT) != assigned_at:
                 return self._ondemand_at(robot, assigned_at)
             cached = self._ondemand_cache.get(robot)
@@ -343,6 +349,7 @@ class KnowledgeCore:
                 site_schema = self.reasoner.tbox() - self._tbox
                 factcache.write(self.store, ENGINE_MARK, self._tbox, (*self.reasoner.asserted_facts(), *site_schema),
                                 self.reasoner.inferred_facts())
+            recordcache.write(self.store, self.facts, self._infos)  # the next start's first databases
             self.store.flush()
 
     def snapshot(self) -> bytes:

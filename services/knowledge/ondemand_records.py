@@ -19,7 +19,8 @@ from services.domain.geometry import parse_wkt_polygon
 
 from . import vocab as v
 from .facts import FactIndex, value_of
-from .terms import lit
+from .terms import NUMERIC_TYPES as _NUMERIC
+from .terms import Lit, lit
 
 __all__ = ["place_info", "object_info", "most_specific", "relationships", "edges", "Specific", "make_record"]
 
@@ -78,9 +79,15 @@ def most_specific(facts: FactIndex, stored: Any, memo: Specific) -> tuple[str, .
 
 
 def _num(x: Any) -> float | None:
-    """`_float` of ondemand.py on a stored form: an int or float value as a float, else None."""
+    """`_float` of ondemand.py on a stored form: an int or float value as a float, else None
+    (one literal of a numeric type, the common case, read here without `value_of`)."""
     if x is None:
         return None
+    if x.__class__ is Lit and x[1] in _NUMERIC:
+        try:
+            return float(x[0])
+        except ValueError:
+            return None  # a lexical form that does not parse stays a string: not a number
     val = value_of(x)
     c = val.__class__
     return float(val) if c is float or c is int else None  # type: ignore[arg-type]

@@ -27,7 +27,8 @@ class Lit(NamedTuple):
 Term: TypeAlias = "str | Lit"
 Triple: TypeAlias = "tuple[str, str, str | Lit]"
 
-_NUMERIC = {XSD + t for t in ("double", "float", "decimal")}
+_NUMERIC = frozenset(XSD + t for t in ("double", "float", "decimal"))
+NUMERIC_TYPES = _NUMERIC  # the datatypes whose values are floats
 _INTEGER = {XSD + t for t in ("integer", "int", "long", "short", "nonNegativeInteger", "positiveInteger")}
 
 

@@ -7,13 +7,16 @@ forms a hand-written map can hold."""
 from __future__ import annotations
 
 import dataclasses
+import marshal
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from bench import ondemand_previous as ref
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate, ObjectInfo, PlaceInfo
+from services.knowledge import recordcache
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.facts import FactIndex
@@ -115,3 +118,59 @@ def test_records_made_without_init_equal_constructed_ones(cls: type) -> None:
                        else "n" if f.name == "name" else True) for f in dataclasses.fields(cls)}
     a, b = make(**values), cls(**values)
     assert a == b and hash(a) == hash(b) and repr(a) == repr(b)
+
+
+# ------------------------------------------------------------------ the records file (recordcache.py)
+
+def _stopped_store(tmp_path: Path, ask: tuple[str, ...]) -> Path:
+    """A store whose service answered `ask` and stopped cleanly (flush writes both files)."""
+    first = KnowledgeCore(resolve_site("paper").turtle, site_name="paper", store_path=tmp_path / "s")
+    for r in ask:
+        first.ondemand(r)
+    first.flush()
+    del first
+    return tmp_path / "s"
+
+
+def test_a_restart_reads_every_record_of_the_map_and_gives_the_same_rows(tmp_path: Path) -> None:
+    store = _stopped_store(tmp_path, ("smartcookie1",))  # the other robots' records are made at the stop
+    assert recordcache.FILE in {p.name for p in store.iterdir()}
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    assert again.started_from_cache
+    first = again.ondemand("smartcookie1")
+    places, objects = again.facts.instances(v.PLACE), again.facts.instances(v.OBJECT)
+    assert again._infos.places.keys() == places and again._infos.objects.keys() == objects  # read, not made
+    assert first == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
+    for robot in again.robots():
+        want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)
+        assert again.ondemand(robot) == want, robot
+
+
+def test_the_records_file_is_not_read_after_a_change(tmp_path: Path) -> None:
+    """A commit before the first database: the file's record of the changed door would be stale."""
+    store = _stopped_store(tmp_path, ("kirobot1",))
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    again.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114",
+                                             state=DoorState.CLOSED),)))
+    for robot in again.robots():
+        want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)
+        assert again.ondemand(robot) == want, robot
+
+
+@pytest.mark.parametrize("damage", ["empty", "garbage", "another token", "another format"])
+def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: str) -> None:
+    store = _stopped_store(tmp_path, ())
+    path = store / recordcache.FILE
+    with open(path, "rb") as f:
+        head = marshal.load(f)
+        body = f.read()
+    if damage == "another token":
+        head["token"] = "0" * 32
+    if damage == "another format":
+        head["format"] = (1, ("name",), ("name",))
+    damaged = {"empty": b"", "garbage": b"\x00not marshal"}
+    path.write_bytes(damaged[damage] if damage in damaged else marshal.dumps(head) + body)
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    db = again.ondemand("smartcookie1")
+    assert db == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
+    assert len(again._infos.places) == len(db.places) < len(again.facts.instances(v.PLACE))  # made, not read
