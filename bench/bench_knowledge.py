@@ -227,6 +227,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "zenoh_new_robot_ms": zenoh["new_robot_ms"], "zenoh_new_robot_met": zenoh["new_robot_ms"] < COLD_TARGET_MS,
         "nothing_cached_ms": largest["ondemand_cold_ms"], "nothing_cached_met": largest["ondemand_cold_ms"] < COLD_TARGET_MS,
         "zenoh_first_ms": zenoh["first_ondemand_ms"], "zenoh_first_met": zenoh["first_ondemand_ms"] < COLD_TARGET_MS,
+        "zenoh_new_robot_cpu_ms": zenoh["new_robot_cpu_ms"], "zenoh_first_cpu_ms": zenoh["first_ondemand_cpu_ms"],
         "previous_ms": largest["ondemand_cold_previous_ms"], "bytes": largest["ondemand_bytes"],
         "encode_cpu_ms": largest["ondemand_encode_cpu_ms"], "decode_cpu_ms": largest["ondemand_decode_cpu_ms"]}
     return out
@@ -270,11 +271,14 @@ def report(res: dict[str, Any]) -> str:
         c, t = st["ondemand_cold"], st["ondemand_cold"]["target_ms"]
         lines.append(f"{c['site']}: a new robot's database (a robot never asked; the place and object records other "
                      f"robots' databases made are kept): {c['new_robot_ms']} ms in process (target < {t:g} ms: "
-                     f"{_met(c['new_robot_met'])}; {c['new_robot_cpu_ms']} ms of CPU), {c['zenoh_new_robot_ms']} ms over Zenoh from the service started "
-                     f"from its store ({_met(c['zenoh_new_robot_met'])}); with nothing cached (every record made, "
-                     f"the first database after a start): {c['nothing_cached_ms']} ms in process "
-                     f"({_met(c['nothing_cached_met'])}; {c['nothing_cached_cpu_ms']} ms of CPU; the previous builder {c['previous_ms']} ms in the same run), "
-                     f"{c['zenoh_first_ms']} ms over Zenoh ({_met(c['zenoh_first_met'])}); over Zenoh a database of "
+                     f"{_met(c['new_robot_met'])}; {c['new_robot_cpu_ms']} ms of CPU), {c['zenoh_new_robot_ms']} ms "
+                     f"over Zenoh from the service started from its store ({_met(c['zenoh_new_robot_met'])}; CPU ms "
+                     f"{c['zenoh_new_robot_cpu_ms']})")
+        lines.append(f"    with nothing cached (every record made): {c['nothing_cached_ms']} ms in process "
+                     f"({_met(c['nothing_cached_met'])}; {c['nothing_cached_cpu_ms']} ms of CPU; the previous builder "
+                     f"{c['previous_ms']} ms in the same run); the first database after the start from the store "
+                     f"(records read from its records file) {c['zenoh_first_ms']} ms over Zenoh "
+                     f"({_met(c['zenoh_first_met'])}; CPU ms {c['zenoh_first_cpu_ms']}); over Zenoh a database of "
                      f"{c['bytes']} bytes adds its encoding ({c['encode_cpu_ms']} ms of CPU) and decoding "
                      f"({c['decode_cpu_ms']} ms) to the build")
     return "\n".join(lines)

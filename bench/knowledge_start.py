@@ -7,7 +7,9 @@ its spawn we time: its liveliness token (`ready_s`; `ready_cpu_s`: the CPU time 
 then, which a busy machine does not inflate as much), its first SPARQL answer and its first
 on-demand database (`answers_s`: both, asked as soon as it is live; `first_ondemand_ms`: that
 request alone), then a database for a second robot, never asked before (`new_robot_ms`: what the
-robot finds is the records the first one's database made); then its resident memory
+robot finds is the records the first one's database made), each with the CPU time the service and
+the asker spent on it (`*_cpu_ms`; the wall time on a loaded machine is mostly waiting for a
+core); then its resident memory
 (`rss_mb`, VmRSS of the service) and that of its reader processes (`readers_rss_mb`, summed).
 """
 
@@ -45,14 +47,20 @@ def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
     cpu = cpu_seconds(proc.pid)
     body, _enc = request_bytes(session, keys.sparql, _ASK.encode(), SPARQL_QUERY, 60.0)
     sparql = time.perf_counter() - t0
+    cpu1, mine1 = cpu_seconds(proc.pid), time.thread_time()
     db = request(session, keys.ondemand(robot), OnDemandRequest(robot=robot), OnDemandDatabase, 60.0)
     answers = time.perf_counter() - t0
+    cpu2, mine2 = cpu_seconds(proc.pid), time.thread_time()
     t1 = time.perf_counter()
     db2 = request(session, keys.ondemand(other), OnDemandRequest(robot=other), OnDemandDatabase, 60.0)
     new_robot = time.perf_counter() - t1
+    cpu3, mine3 = cpu_seconds(proc.pid), time.thread_time()
     assert b'"n"' in body and db.places and db2.places, (body[:200], len(db.places))
     return {"ready_s": round(ready, 2), "ready_cpu_s": round(cpu, 2), "sparql_s": round(sparql, 2), "answers_s": round(answers, 2),
             "first_ondemand_ms": round((answers - sparql) * 1e3, 1), "new_robot_ms": round(new_robot * 1e3, 1),
+            # CPU of each request: the service's (build, encode; its reader processes aside) and the asker's (decode)
+            "first_ondemand_cpu_ms": {"service": round((cpu2 - cpu1) * 1e3), "asker": round((mine2 - mine1) * 1e3)},
+            "new_robot_cpu_ms": {"service": round((cpu3 - cpu2) * 1e3), "asker": round((mine3 - mine2) * 1e3)},
             "rss_mb": round(status_kb(proc.pid, "VmRSS") / 1024, 1),
             "readers_rss_mb": round(sum(status_kb(c, "VmRSS") for c in descendants(proc.pid)) / 1024, 1)}
 
