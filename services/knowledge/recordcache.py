@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import marshal
 import os
-from typing import Any
+from typing import Any, BinaryIO
 
 from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
 
@@ -45,16 +45,25 @@ def _object_row(o: ObjectInfo) -> tuple[Any, ...]:
     return tuple(row[f] for f in _OBJECT_FIELDS)
 
 
+def _head(f: BinaryIO) -> dict[str, Any] | None:
+    """The file's header: its length in 8 bytes, then a marshalled dict (`marshal.load` on a file
+    reads it piece by piece through Python calls: 0.42 s for the 4 MB of the 100x site's records,
+    against a few tens of ms for `marshal.loads` on its bytes)."""
+    size = int.from_bytes(f.read(8), "little")
+    head = marshal.loads(f.read(size)) if 0 < size < 1 << 20 else None
+    return head if isinstance(head, dict) and head.get("format") == _FORMAT else None
+
+
 def token_of(store: TripleStore) -> str | None:
     """The facts token the records file was written for (its header only), or None."""
     if store.path is None:
         return None
     try:
         with open(store.path / FILE, "rb") as f:
-            head = marshal.load(f)
+            head = _head(f)
     except (OSError, EOFError, ValueError, TypeError):
         return None
-    return head.get("token") if isinstance(head, dict) and head.get("format") == _FORMAT else None
+    return head.get("token") if head is not None else None
 
 
 def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
@@ -72,8 +81,10 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
     target = store.path / FILE
     tmp = target.with_suffix(".tmp")
     with open(tmp, "wb") as f:
-        marshal.dump({"format": _FORMAT, "token": token}, f)
-        marshal.dump({"places": prow, "objects": orow}, f)
+        head = marshal.dumps({"format": _FORMAT, "token": token})
+        f.write(len(head).to_bytes(8, "little"))
+        f.write(head)
+        f.write(marshal.dumps({"places": prow, "objects": orow}))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, target)
@@ -88,10 +99,10 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
         return 0
     try:
         with open(store.path / FILE, "rb") as f:
-            head = marshal.load(f)
-            if not isinstance(head, dict) or head.get("format") != _FORMAT or head.get("token") != token:
+            head = _head(f)
+            if head is None or head.get("token") != token:
                 return 0
-            data = marshal.load(f)
+            data = marshal.loads(f.read())
     except (OSError, EOFError, ValueError, TypeError):
         return 0
     new_place, new_object = make_record(PlaceInfo), make_record(ObjectInfo)

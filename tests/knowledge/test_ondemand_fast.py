@@ -161,15 +161,16 @@ def test_the_records_file_is_not_read_after_a_change(tmp_path: Path) -> None:
 def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: str) -> None:
     store = _stopped_store(tmp_path, ())
     path = store / recordcache.FILE
-    with open(path, "rb") as f:
-        head = marshal.load(f)
-        body = f.read()
+    data = path.read_bytes()
+    size = int.from_bytes(data[:8], "little")
+    head, body = marshal.loads(data[8:8 + size]), data[8 + size:]
     if damage == "another token":
         head["token"] = "0" * 32
     if damage == "another format":
         head["format"] = (1, ("name",), ("name",))
+    new_head = marshal.dumps(head)
     damaged = {"empty": b"", "garbage": b"\x00not marshal"}
-    path.write_bytes(damaged[damage] if damage in damaged else marshal.dumps(head) + body)
+    path.write_bytes(damaged[damage] if damage in damaged else len(new_head).to_bytes(8, "little") + new_head + body)
     again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
     db = again.ondemand("smartcookie1")
     assert db == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
