@@ -27,7 +27,8 @@ class Lit(NamedTuple):
 Term: TypeAlias = "str | Lit"
 Triple: TypeAlias = "tuple[str, str, str | Lit]"
 
-_NUMERIC = {XSD + t for t in ("double", "float", "decimal")}
+_NUMERIC = frozenset(XSD + t for t in ("double", "float", "decimal"))
+NUMERIC_TYPES = _NUMERIC  # the datatypes whose values are floats
 _INTEGER = {XSD + t for t in ("integer", "int", "long", "short", "nonNegativeInteger", "positiveInteger")}
 
 
@@ -42,16 +43,19 @@ def lit(value: object) -> Lit:
     return Lit(str(value), XSD + "string")
 
 
+_BOOLEAN = XSD + "boolean"
+
+
 def py_value(term: Lit) -> object:
     """The Python value of a literal; lexical forms that do not parse stay strings."""
     dt = term.datatype
     try:
-        if dt == XSD + "boolean":
+        if dt in _NUMERIC:  # the common case first (positions, sizes, times): one set lookup
+            return float(term.lexical)
+        if dt == _BOOLEAN:
             return term.lexical.strip() in ("true", "1")
         if dt in _INTEGER:
             return int(term.lexical)
-        if dt in _NUMERIC:
-            return float(term.lexical)
     except ValueError:
         return term.lexical
     return term.lexical

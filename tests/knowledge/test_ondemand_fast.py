@@ -1,0 +1,177 @@
+"""The on-demand builder's fast path gives the rows the previous one gave (bench/
+ondemand_previous.py: each value read property by property, objects found by a walk over every
+object of the map), for every robot of every named site and of the 10x one, from nothing and
+with records another robot's build left, after updates, and on a hand-made index with the odd
+forms a hand-written map can hold."""
+
+from __future__ import annotations
+
+import dataclasses
+import marshal
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bench import ondemand_previous as ref
+from schemas import ChangeKind, DoorState, MapChange, MapUpdate, ObjectInfo, PlaceInfo
+from services.knowledge import recordcache
+from services.knowledge import vocab as v
+from services.knowledge.core import KnowledgeCore
+from services.knowledge.facts import FactIndex
+from services.knowledge.ondemand import InfoCache, build_ondemand
+from services.knowledge.ondemand_records import make_record
+from services.knowledge.sites import resolve_site
+from services.knowledge.terms import Lit, Triple, lit
+
+
+@cache
+def _core(site: str) -> KnowledgeCore:
+    return KnowledgeCore(resolve_site(site).turtle, site_name=site)
+
+
+def _same_for_every_robot(core: KnowledgeCore) -> None:
+    shared = InfoCache()  # records left by the robots built before: the service's case
+    for robot in core.robots():
+        want = ref.build_ondemand(core.facts, robot, core.revision, ref.InfoCache(), core.rule_of)
+        assert want.places and want.relationships > 0, robot  # the comparison compares something
+        got = build_ondemand(core.facts, robot, core.revision, InfoCache(), core.rule_of)
+        assert got == want, robot
+        assert build_ondemand(core.facts, robot, core.revision, shared, core.rule_of) == want, robot
+
+
+@pytest.mark.parametrize("site", ["paper", "skku", "minimal", "x10"])
+def test_every_robot_gets_the_previous_paths_rows(site: str) -> None:
+    _same_for_every_robot(_core(site))
+
+
+def test_the_rows_stay_the_previous_paths_after_updates() -> None:
+    core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robots = core.robots()
+    for r in robots:
+        core.ondemand(r)
+    for ch in (MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="road3"),
+               MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114", state=DoorState.OPEN),
+               MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box7", object_class="Box", place="corridor11",
+                         x=1.0, y=1.0),
+               MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),
+               MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121")):
+        core.apply(MapUpdate(changes=(ch,)))
+        for r in robots:
+            want = ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
+            assert core.ondemand(r) == want, (ch.kind, r)
+    _same_for_every_robot(core)
+
+
+def _odd_index() -> FactIndex:
+    """Forms the generated sites never hold: IRIs outside the TOSM namespace, two values of a
+    functional property, "1" for true, a WKT that does not parse, a literal under rdf:type, an
+    object in two places, a place connected to itself, a robot working at a non-leaf."""
+    ns, xsd = v.NS, v.XSD
+    r, hall, room, odd, door = v.iri("bot"), v.iri("hall"), v.iri("room"), "http://example.org/annex", v.iri("dw")
+    chair, box = v.iri("chair"), "urn:x:box"
+    asserted: list[Triple] = [
+        (r, v.RDF_TYPE, v.ROBOT), (r, v.CAN_WORKING_AT, hall), (r, v.CAN_WORKING_AT, odd),
+        (r, v.VELOCITY, lit(0.5)), (r, v.CAN_NOT_GO_THROUGH, room),
+        (hall, v.RDF_TYPE, v.PLACE), (hall, v.RDF_TYPE, v.CORRIDOR), (hall, v.IS_LEAF_PLACE, lit(False)),
+        (room, v.RDF_TYPE, v.PLACE), (room, v.RDF_TYPE, v.ROOM), (room, v.IS_INSIDE_OF, hall),
+        (room, v.IS_LEAF_PLACE, Lit("1", xsd + "boolean")), (room, v.POSITION_X, lit(1.0)),
+        (room, v.POSITION_X, lit(3)), (room, v.BOUNDARY, Lit("POLYGON((0 0, 1 0))", ns + "wktLiteral")),
+        (room, v.FLOOR_LEVEL, lit(2)), (room, v.IS_CONNECTED_TO, room), (room, v.IS_CONNECTED_TO, door),
+        (room, v.RDF_TYPE, Lit("not a class")), (room, v.CAN_BE_OPENED_BY_ROBOT, lit(True)),
+        (odd, v.RDF_TYPE, v.PLACE), (odd, v.IS_LEAF_PLACE, lit(True)), (odd, v.IS_LEAF_PLACE, lit(False)),
+        (door, v.RDF_TYPE, v.PLACE), (door, v.RDF_TYPE, v.DOORWAY), (door, v.IS_LEAF_PLACE, lit(True)),
+        (door, v.IS_INSIDE_OF, odd), (door, v.IS_CONNECTED_TO, v.iri("street")), (door, v.IS_BLOCKED, lit(True)),
+        (door, v.ENTRANCE_SIZE, Lit("wide", xsd + "double")),
+        (v.iri("street"), v.RDF_TYPE, v.PLACE), (v.iri("street"), v.BOUNDARY,
+                                                 Lit("POLYGON((0 0, 4 0, 4 4, 0 0))", ns + "wktLiteral")),
+        (chair, v.RDF_TYPE, v.OBJECT), (chair, v.IS_INSIDE_OF, room), (chair, v.IS_INSIDE_OF, door),
+        (chair, v.MATERIAL, Lit("glass")), (chair, v.DOOR_STATE, Lit("ajar")),
+        (box, v.RDF_TYPE, v.OBJECT), (box, v.IS_INSIDE_OF, odd), (box, v.SENSING, Lit("sonar")),
+        (box, v.MATERIAL, Lit("wood")), (v.ROOM, v.RDFS_SUBCLASSOF, v.PLACE), (v.CORRIDOR, v.RDFS_SUBCLASSOF, v.PLACE),
+        (v.DOORWAY, v.RDFS_SUBCLASSOF, v.PLACE),
+    ]
+    inferred: list[Triple] = [
+        (r, v.CAN_WORKING_AT, room), (r, v.CAN_WORKING_AT, door), (chair, v.IS_INSIDE_OF, hall),
+        (chair, v.IS_INSIDE_OF, odd), (room, v.IS_CONNECTED_TO, v.iri("street")),
+    ]
+    return FactIndex(asserted, inferred)
+
+
+def test_odd_forms_give_the_previous_paths_rows() -> None:
+    facts = _odd_index()
+    want = ref.build_ondemand(facts, "bot", 3, ref.InfoCache())
+    assert {p.name for p in want.places} >= {"hall", "room", "http://example.org/annex"} and want.objects
+    assert build_ondemand(facts, "bot", 3, InfoCache()) == want
+    assert [p.name for p in want.places] == sorted(p.name for p in want.places)
+
+
+@pytest.mark.parametrize("cls", [PlaceInfo, ObjectInfo])
+def test_records_made_without_init_equal_constructed_ones(cls: type) -> None:
+    """The fast maker fills every field the dataclass has (a field added to the contract and not
+    filled would fail here), and its records equal and hash as constructed ones."""
+    make: Any = make_record(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    assert make.fields == fields
+    values = {f.name: (f.default if f.default is not dataclasses.MISSING else ("a",) if "classes" == f.name
+                       else "n" if f.name == "name" else True) for f in dataclasses.fields(cls)}
+    a, b = make(**values), cls(**values)
+    assert a == b and hash(a) == hash(b) and repr(a) == repr(b)
+
+
+# ------------------------------------------------------------------ the records file (recordcache.py)
+
+def _stopped_store(tmp_path: Path, ask: tuple[str, ...]) -> Path:
+    """A store whose service answered `ask` and stopped cleanly (flush writes both files)."""
+    first = KnowledgeCore(resolve_site("paper").turtle, site_name="paper", store_path=tmp_path / "s")
+    for r in ask:
+        first.ondemand(r)
+    first.flush()
+    del first
+    return tmp_path / "s"
+
+
+def test_a_restart_reads_every_record_of_the_map_and_gives_the_same_rows(tmp_path: Path) -> None:
+    store = _stopped_store(tmp_path, ("smartcookie1",))  # the other robots' records are made at the stop
+    assert recordcache.FILE in {p.name for p in store.iterdir()}
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    assert again.started_from_cache
+    first = again.ondemand("smartcookie1")
+    places, objects = again.facts.instances(v.PLACE), again.facts.instances(v.OBJECT)
+    assert again._infos.places.keys() == places and again._infos.objects.keys() == objects  # read, not made
+    assert first == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
+    for robot in again.robots():
+        want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)
+        assert again.ondemand(robot) == want, robot
+
+
+def test_the_records_file_is_not_read_after_a_change(tmp_path: Path) -> None:
+    """A commit before the first database: the file's record of the changed door would be stale."""
+    store = _stopped_store(tmp_path, ("kirobot1",))
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    again.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114",
+                                             state=DoorState.CLOSED),)))
+    for robot in again.robots():
+        want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)
+        assert again.ondemand(robot) == want, robot
+
+
+@pytest.mark.parametrize("damage", ["empty", "garbage", "another token", "another format"])
+def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: str) -> None:
+    store = _stopped_store(tmp_path, ())
+    path = store / recordcache.FILE
+    data = path.read_bytes()
+    size = int.from_bytes(data[:8], "little")
+    head, body = marshal.loads(data[8:8 + size]), data[8 + size:]
+    if damage == "another token":
+        head["token"] = "0" * 32
+    if damage == "another format":
+        head["format"] = (1, ("name",), ("name",))
+    new_head = marshal.dumps(head)
+    damaged = {"empty": b"", "garbage": b"\x00not marshal"}
+    path.write_bytes(damaged[damage] if damage in damaged else len(new_head).to_bytes(8, "little") + new_head + body)
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    db = again.ondemand("smartcookie1")
+    assert db == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
+    assert len(again._infos.places) == len(db.places) < len(again.facts.instances(v.PLACE))  # made, not read
