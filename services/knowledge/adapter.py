@@ -18,6 +18,7 @@ from typing import Any
 
 from schemas import Keys, ServiceInfo
 from services.common.bus import Handler, Publisher, Reply, Request, call, serve, serve_info
+from services.common.logs import get_logger, kv
 
 from . import gcpolicy
 from .core import KnowledgeCore
@@ -30,6 +31,8 @@ from .terms import Triple
 
 __all__ = ["knowledge_setup"]
 
+log = get_logger("knowledge")
+
 
 class _Flush:
     """At shutdown, after the last update, write the persistent store to disk."""
@@ -40,6 +43,23 @@ class _Flush:
     def undeclare(self) -> None:
         with self.lock:
             self.core.flush()
+
+
+class _Pauses:
+    """The collector's pauses while the service serves: each one over 20 ms logged (a warning,
+    after the request it fell in), and a summary at shutdown (the longest, how many)."""
+
+    def __init__(self) -> None:
+        self.stats = gcpolicy.PauseStats().install()
+
+    def log_long(self) -> None:
+        for generation, ms, at in self.stats.take_long():
+            log.warning("collector pause", extra=kv(generation=generation, ms=round(ms, 2), at=round(at, 6)))
+
+    def undeclare(self) -> None:
+        self.stats.remove()
+        self.log_long()
+        log.info("collector pauses", extra=kv(**self.stats.summary()))
 
 
 class _PoolHandle:
@@ -67,6 +87,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         pool.start(core.revision)
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
+        pauses = _Pauses()
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -84,12 +105,26 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                 pending.clear()
                 seq = pool.commit(commits)
                 gcpolicy.settle()
-                return reply, seq
+            pauses.log_long()
+            return reply, seq
+
+        def ondemand(handler: Handler, req: Request) -> tuple[Reply, int]:
+            """From the last committed state without the writer when it has the database, else
+            after the writer (a build, a hypothetical task time, a revision not yet committed)."""
+            seq, numbered = pool.number()
+            fast = handlers.ondemand_read(req, numbered)
+            if fast is None:
+                return write(handler, req)
+            return call(lambda _r: fast(), req), seq
 
         def read(handler: Handler, req: Request) -> tuple[Reply, int]:
             numbered.seq = 0  # refused before it reached a reader: changes nothing, needs no number
             reply = call(handler, req)
             return reply, numbered.seq
+
+        def prepare() -> None:  # after live: the start does not wait for it, the first update does not
+            with write_lock:
+                core.prepare_updates()
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
                                      run_query=run_query, update_changes=update_changes)
@@ -97,13 +132,15 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
         out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock)]
-        out += [serve(session, keys, key, fn, service=service, instance=instance,
-                      runner=read if key == keys.sparql else write,
-                      executor=read_threads if key == keys.sparql else None)
+        runners = {keys.sparql: read, keys.ondemand("*"): ondemand}
+        out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
+                      executor=read_threads if key in runners else None)
                 for key, fn in handlers.routes().items()]
+        threading.Thread(target=prepare, name="prepare-updates", daemon=True).start()
 
         out.append(serve_info(session, keys, service, instance, lambda: ServiceInfo(
             service=service, instance=instance, site=core.site_name, revision=core.revision)))
+        out.append(pauses)  # undeclared first: its summary covers the whole time the service served
         return out
 
     return setup

@@ -7,8 +7,9 @@ commit to the store in one transaction, then update the in-memory index.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 from schemas import (
@@ -60,6 +61,16 @@ def _in_memory_forms(stored: list[Triple], raw: list[Triple], asserted: list[Tri
     if len(asserted) != len(raw):
         return None  # two stored facts became one in-memory fact: pair them no further
     return [(s, p, forms.get(o, o)) if isinstance(o, Lit) else (s, p, o) for s, p, o in stored]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _Published:
+    """What a read may answer without the writer's lock: the databases built at one committed
+    revision, and the one before each (the base of a delta). Replaced whole, never changed."""
+
+    revision: int
+    dbs: Mapping[str, OnDemandDatabase]
+    bases: Mapping[str, OnDemandDatabase]
 
 
 def _interned(triples: Iterable[Triple], terms: dict[object, object]) -> list[Triple]:
@@ -149,6 +160,7 @@ class KnowledgeCore:
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
         self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
+        self._published = _Published(revision=self.revision, dbs={}, bases={})
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
         self._acks = AckMemory(self.store.acks())
 
@@ -178,7 +190,38 @@ class KnowledgeCore:
                 return cached
             db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
+            pub = self._published
+            if pub.revision == self.revision:
+                self._published = dataclasses.replace(pub, dbs={**pub.dbs, robot: db})
             return db
+
+    def ondemand_read(self, robot: str, since: int | None = None, min_revision: int | None = None,
+                      numbered: int | None = None) -> OnDemandDatabase | OnDemandDelta | None:
+        """A robot's database (or the change from `since`) answered without the writer's lock, from
+        the last committed state, while an update or another robot's build runs; None when that
+        state has no database for the robot, is older than `min_revision`, or is not `numbered`
+        (the last revision whose commit the service has numbered for replay: a later one would
+        be answered before its own number): then `ondemand_since` answers, after the writer. An update's ack is sent after its state is published here, so
+        a read asked after an ack sees it (read-your-writes)."""
+        pub = self._published  # at least `numbered`: a commit is published before it is numbered
+        if (numbered is not None and pub.revision != numbered) or (min_revision or 0) > pub.revision:
+            return None
+        db = pub.dbs.get(robot)
+        if db is None:
+            return None
+        if since == db.revision:
+            return diff(db, db)  # the asker is current: an empty delta
+        base = pub.bases.get(robot)
+        if since is not None and base is not None and base.revision == since:
+            return diff(base, db)
+        return db
+
+    def prepare_updates(self) -> None:
+        """Build what the first update would (the reasoner's support counts), under the writer's
+        lock and with the collector paused and the result frozen: no update waits 1.8 s for it at
+        the 100x site, and no collection walks its million entries."""
+        with self._lock, gcpolicy.paused(freeze=True):
+            self.reasoner.prepare_updates()
 
     def rule_of(self, t: Triple) -> str | None:
         """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""
@@ -299,6 +342,7 @@ class KnowledgeCore:
             raise
         self.revision = revision
         self._acks.remember(ack_add, ack_remove)
+        bases = {**self._published.bases, **self._published.dbs}
         self.on_commit(Commit(revision=revision, asserted_add=tuple(add), asserted_remove=tuple(remove),
                               inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed),
                               ack_add=tuple(ack_add), ack_remove=tuple(ack_remove)))
@@ -308,6 +352,7 @@ class KnowledgeCore:
         self._infos.invalidate(touched)
         if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
             self._infos.drop_scopes()
+        self._published = _Published(revision=revision, dbs={}, bases=bases)  # last: reads see all of it
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
     def sparql_update(self, text: str, changes: UpdateEvaluator | None = None, request_id: str = "",

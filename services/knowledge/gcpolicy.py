@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-__all__ = ["freeze_loaded", "settle", "paused", "PauseMeter"]
+__all__ = ["freeze_loaded", "settle", "paused", "PauseMeter", "PauseStats"]
 
 
 @contextlib.contextmanager
@@ -76,3 +76,54 @@ class PauseMeter:
 
     def longest_ms(self) -> float:
         return max((ms for _g, ms in self.pauses), default=0.0)
+
+
+@dataclass
+class PauseStats:
+    """A long-running service's collector pauses in bounded memory: the count, the longest, the
+    full (generation 2) collections, and the pauses over `report_ms` not yet taken (`take_long`),
+    so the service logs them after a request instead of inside the collector's callback."""
+
+    report_ms: float = 20.0
+    clock: Callable[[], float] = time.perf_counter
+    cpu_clock: Callable[[], float] = time.thread_time
+    wall: Callable[[], float] = time.time
+    count: int = 0
+    gen2: int = 0
+    longest_ms: float = 0.0
+    longest_cpu_ms: float = 0.0  # the same pauses in the collecting thread's CPU time: a busy machine does not inflate it
+    total_ms: float = 0.0
+    _long: list[tuple[int, float, float]] = field(default_factory=list)
+    _start: float = 0.0
+    _start_cpu: float = 0.0
+
+    def _callback(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._start, self._start_cpu = self.clock(), self.cpu_clock()
+            return
+        ms = (self.clock() - self._start) * 1e3
+        self.longest_cpu_ms = max(self.longest_cpu_ms, (self.cpu_clock() - self._start_cpu) * 1e3)
+        self.count += 1
+        self.total_ms += ms
+        self.gen2 += info["generation"] == 2
+        self.longest_ms = max(self.longest_ms, ms)
+        if ms > self.report_ms and len(self._long) < 1000:
+            self._long.append((info["generation"], ms, self.wall()))
+
+    def install(self) -> PauseStats:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def remove(self) -> None:
+        if self._callback in gc.callbacks:
+            gc.callbacks.remove(self._callback)
+
+    def take_long(self) -> list[tuple[int, float, float]]:
+        """The pauses over `report_ms` since the last call, as (generation, ms, wall time at its end)."""
+        out, self._long = self._long, []
+        return out
+
+    def summary(self) -> dict[str, float | int]:
+        return {"collections": self.count, "full_collections": self.gen2, "longest_ms": round(self.longest_ms, 2),
+                "longest_cpu_ms": round(self.longest_cpu_ms, 2),
+                "total_ms": round(self.total_ms, 1)}

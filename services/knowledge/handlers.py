@@ -16,7 +16,7 @@ from schemas import (
     encode,
 )
 from schemas.keys import valid_chunk
-from services.common.bus import Reply, Request, msgpack_encoding
+from services.common.bus import Reply, Request, error_reply, msgpack_encoding
 
 from .core import KnowledgeCore, UpdateEvaluator
 from .sparql_limits import SparqlLimits, check
@@ -107,17 +107,37 @@ class KnowledgeHandlers:
             self.on_change(event)
         return Reply(ok=True, payload=encode(ack), encoding=msgpack_encoding(ack.TYPE))
 
-    def ondemand(self, req: Request) -> Reply:
+    def _ondemand_request(self, req: Request) -> tuple[str, float | None, int | None, int | None]:
+        """(robot, assigned_at, since, min_revision) of an on-demand request."""
         prefix = self.keys.ondemand("")
         robot = req.key[len(prefix):] if req.key.startswith(prefix) else ""
         if not valid_chunk(robot):
             raise TosmError(f"ask {self.keys.ondemand('<robot>')} with one robot name", ErrorCode.BAD_REQUEST)
-        assigned_at = since = min_revision = None
-        if req.payload:
-            r = decode(req.payload, OnDemandRequest)
-            if r.robot != robot:
-                raise TosmError(f"payload robot {r.robot!r} differs from key robot {robot!r}", ErrorCode.BAD_REQUEST)
-            assigned_at, since, min_revision = r.assigned_at, r.since, r.min_revision
+        if not req.payload:
+            return robot, None, None, None
+        r = decode(req.payload, OnDemandRequest)
+        if r.robot != robot:
+            raise TosmError(f"payload robot {r.robot!r} differs from key robot {robot!r}", ErrorCode.BAD_REQUEST)
+        return robot, r.assigned_at, r.since, r.min_revision
+
+    def ondemand(self, req: Request) -> Reply:
+        robot, assigned_at, since, min_revision = self._ondemand_request(req)
         db = (self.core.ondemand(robot, assigned_at, min_revision) if since is None
               else self.core.ondemand_since(robot, since, assigned_at, min_revision))
         return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))
+
+    def ondemand_read(self, req: Request, numbered: int | None = None) -> Callable[[], Reply] | None:
+        """The reply to an on-demand request that the last committed state answers without the
+        writer (`KnowledgeCore.ondemand_read`), as a function that encodes it (outside the caller's
+        lock); None when the writer must answer it (`ondemand`). A bad request gets its error."""
+        try:
+            robot, assigned_at, since, min_revision = self._ondemand_request(req)
+        except TosmError as exc:
+            err = error_reply(exc.code, exc.message, req.key)
+            return lambda: err
+        if assigned_at is not None:
+            return None  # a hypothetical task time: reasoned by the writer
+        msg = self.core.ondemand_read(robot, since, min_revision, numbered)
+        if msg is None:
+            return None
+        return lambda: Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))

@@ -239,6 +239,12 @@ class ReaderPool:
                     self._cond.notify_all()
             return seq
 
+    def number(self) -> tuple[int, int]:
+        """A sequence number for a read answered in the service's own process (an on-demand
+        database), and the revision it must be answered at: the last one numbered."""
+        with self.order:
+            return next(self._seq), self.revision or 0
+
     # ------------------------------------------------------------------ the readers' side
     def _take(self, deadline: float, what: str) -> _Reader:
         with self._cond:

@@ -1,0 +1,265 @@
+"""Map updates and on-demand fetches over Zenoh, through a knowledge service process started from
+its store (issue 18's target on x100: p99 of each < 50 ms, no collector pause > 20 ms).
+
+    python -m bench.knowledge_bus [--site x100] [--rounds 300] [--store-from DIR]
+
+A first process builds the store (or `--store-from` copies one built before) and stops; a second
+is started on it and measured by one client session over loopback TCP:
+- `floor`: the info queryable (a trivial query: no lock, no map), alone, the bus's own cost;
+- `sequential`: rounds of a typed map update (a door's state; every fifth a leaf place blocked or
+  cleared) then a robot's on-demand fetch (robots in turn, `KnowledgeClient`: the `since` path a
+  planner takes, a delta patched on what it holds) then an info query;
+- `concurrent`: an updater sending the same updates back to back while a fetcher asks the
+  robots' databases and a prober the info key, each its own thread: how long a read waits
+  behind a writer;
+and from the service's log, its collector pauses over 20 ms in the measured window and its
+longest pause since it was live (`collector pauses` at its clean stop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from schemas import ChangeKind, DoorState, Keys, MapChange, MapUpdate
+from services.common.client import SPARQL_QUERY, KnowledgeClient, request_bytes
+from services.common.zconfig import ZenohSettings, free_endpoint
+from tosmnav.processes import ProcessGroup, wait_for_services
+
+__all__ = ["measure_bus", "report", "TARGET_P99_MS", "TARGET_PAUSE_MS"]
+
+TARGET_P99_MS = 50.0
+TARGET_PAUSE_MS = 20.0
+_P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
+_DOORS = _P + ("SELECT DISTINCT ?d WHERE { GRAPH ?g { ?d a tosm:Door } FILTER NOT EXISTS { GRAPH ?h { ?d a tosm:Gate } } "
+               "} ORDER BY ?d LIMIT 64")
+_LEAVES = _P + "SELECT DISTINCT ?p WHERE { GRAPH ?g { ?p tosm:isLeafPlace true } } ORDER BY ?p LIMIT 16"
+
+
+def _names(session: Any, keys: Keys, query: str, var: str) -> list[str]:
+    body, _enc = request_bytes(session, keys.sparql, query.encode(), SPARQL_QUERY, 60.0)
+    return [b[var]["value"].rsplit("#", 1)[-1] for b in json.loads(body)["results"]["bindings"]]
+
+
+def _pcts(xs: list[float]) -> dict[str, float | int]:
+    s = sorted(xs)
+
+    def at(q: float) -> float:
+        return round(s[min(len(s) - 1, int(q * len(s)))], 2) if s else 0.0
+
+    return {"n": len(s), "p50_ms": at(0.5), "p90_ms": at(0.9), "p99_ms": at(0.99), "max_ms": round(s[-1], 2) if s else 0.0}
+
+
+def _timed(f: Callable[[], object], into: list[float]) -> None:
+    t = time.perf_counter()
+    f()
+    into.append((time.perf_counter() - t) * 1e3)
+
+
+class _Load:
+    """The stream of updates and fetches, named from the map the service serves."""
+
+    def __init__(self, session: Any, keys: Keys) -> None:
+        self.session, self.keys = session, keys
+        self.doors = _names(session, keys, _DOORS, "d")
+        self.leaves = _names(session, keys, _LEAVES, "p")
+        self.robots = list(KnowledgeClient(session, keys, 60.0).robots())
+        self.client = KnowledgeClient(session, keys, 60.0)
+        self._door_state: dict[str, DoorState] = {}
+        self._blocked: set[str] = set()
+        self._i = 0
+        assert self.doors and self.leaves and self.robots, (len(self.doors), len(self.leaves), len(self.robots))
+
+    def next_update(self) -> MapUpdate:
+        """A door flips; every fifth update a leaf place is blocked, or cleared again."""
+        i, self._i = self._i, self._i + 1
+        if i % 5 == 4:
+            leaf = self.leaves[(i // 5) % len(self.leaves)]
+            kind = ChangeKind.PLACE_CLEARED if leaf in self._blocked else ChangeKind.PLACE_BLOCKED
+            self._blocked ^= {leaf}
+            return MapUpdate(changes=(MapChange(kind=kind, subject=leaf),), source="bench")
+        door = self.doors[i % len(self.doors)]
+        state = DoorState.OPEN if self._door_state.get(door) is DoorState.CLOSED else DoorState.CLOSED
+        self._door_state[door] = state
+        return MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=door, state=state),), source="bench")
+
+    def info(self) -> None:
+        for r in self.session.get(self.keys.info("knowledge", "*"), timeout=10.0):
+            assert r.ok is not None
+            return
+        raise AssertionError("the knowledge service's info key did not answer")
+
+
+def _sequential(load: _Load, rounds: int) -> dict[str, Any]:
+    upd: list[float] = []
+    fetch: list[float] = []
+    floor: list[float] = []
+    for i in range(rounds):
+        _timed(lambda: load.client.update(load.next_update()), upd)
+        robot = load.robots[i % len(load.robots)]
+        _timed(lambda r=robot: load.client.ondemand(r), fetch)  # type: ignore[misc]
+        _timed(load.info, floor)
+    return {"update": _pcts(upd), "ondemand": _pcts(fetch), "floor": _pcts(floor)}
+
+
+def _concurrent(load: _Load, rounds: int) -> dict[str, Any]:
+    upd: list[float] = []
+    fetch: list[float] = []
+    floor: list[float] = []
+    done = threading.Event()
+    fetcher = KnowledgeClient(load.session, load.keys, 60.0)
+    errors: list[BaseException] = []
+
+    def guarded(f: Callable[[], None]) -> Callable[[], None]:
+        def run() -> None:
+            try:
+                f()
+            except BaseException as exc:  # noqa: BLE001 - reported after the threads are joined
+                errors.append(exc)
+                done.set()
+        return run
+
+    def updater() -> None:
+        for _ in range(rounds):
+            _timed(lambda: load.client.update(load.next_update()), upd)
+        done.set()
+
+    def fetching() -> None:
+        i = 0
+        while not done.is_set():
+            robot = load.robots[i % len(load.robots)]
+            _timed(lambda r=robot: fetcher.ondemand(r), fetch)  # type: ignore[misc]
+            i += 1
+
+    def probing() -> None:
+        while not done.is_set():
+            _timed(load.info, floor)
+
+    threads = [threading.Thread(target=guarded(f), name=f.__name__) for f in (updater, fetching, probing)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
+    return {"update": _pcts(upd), "ondemand": _pcts(fetch), "floor": _pcts(floor)}
+
+
+def _log_records(path: Path) -> list[dict[str, Any]]:
+    out = []
+    for line in path.read_text(errors="replace").splitlines():
+        with contextlib.suppress(ValueError):
+            rec = json.loads(line)
+            if isinstance(rec, dict):
+                out.append(rec)
+    return out
+
+
+def _spawn(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path, endpoint: str) -> None:
+    group.spawn("knowledge", "knowledge", "--site", site, "--store", str(store), "--mode", "peer",
+                "--connect", endpoint, "--namespace", keys.namespace)
+    wait_for_services(session, keys, {"knowledge": 1}, 900.0, group.check_alive)
+
+
+def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_to: Path | None = None) -> dict[str, Any]:
+    """Build (or copy) the store, start the service on it, run the three legs, stop it and read
+    its collector pauses from its log."""
+    from services.common.lifecycle import open_session
+
+    endpoint = free_endpoint()
+    keys = Keys(f"bench{os.getpid()}bus")
+    out: dict[str, Any] = {"site": site, "rounds": rounds, "loadavg_before": [round(x, 2) for x in os.getloadavg()]}
+    with tempfile.TemporaryDirectory(prefix="tosmnav-bus-") as tmp, contextlib.ExitStack() as stack:
+        store, logs = Path(tmp) / "store", Path(tmp) / "logs"
+        session = stack.enter_context(open_session(ZenohSettings(mode="peer", listen=(endpoint,))))
+        if store_from is not None:
+            shutil.copytree(store_from, store, ignore=shutil.ignore_patterns(".readers"))
+        else:
+            build = ProcessGroup(keep_output=True)
+            try:
+                _spawn(build, session, keys, site, store, endpoint)
+            finally:
+                build.stop(timeout=120.0)
+        group = ProcessGroup(log_dir=logs)
+        try:
+            _spawn(group, session, keys, site, store, endpoint)
+            load = _Load(session, keys)
+            for robot in load.robots:  # each robot's first database: a build, not what is measured here
+                load.client.ondemand(robot)
+            idle: list[float] = []
+            for _ in range(max(50, rounds // 2)):
+                _timed(load.info, idle)
+            out["floor_idle"] = _pcts(idle)
+            t0 = time.time()
+            out["sequential"] = _sequential(load, rounds)
+            out["concurrent"] = _concurrent(load, rounds)
+            t1 = time.time()
+            out["robots"], out["doors"], out["leaves"] = len(load.robots), len(load.doors), len(load.leaves)
+        finally:
+            codes = group.stop(timeout=120.0)
+        out["exit_code"] = codes.get("knowledge")
+        records = _log_records(logs / "knowledge.log")
+        if log_to is not None:
+            shutil.copyfile(logs / "knowledge.log", log_to)
+    long_ = [r for r in records if r.get("msg") == "collector pause" and t0 <= float(r.get("at", 0)) <= t1 + 1]
+    summary = next((r for r in records if r.get("msg") == "collector pauses"), {})
+    out["service_pauses"] = {"over_20ms_in_window": len(long_),
+                             "longest_in_window_ms": max((float(r["ms"]) for r in long_), default=0.0),
+                             "longest_since_live_ms": summary.get("longest_ms"),
+                             "longest_cpu_since_live_ms": summary.get("longest_cpu_ms"),
+                             "collections": summary.get("collections"), "full_collections": summary.get("full_collections")}
+    out["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
+    worst = max(out["sequential"]["update"]["p99_ms"], out["sequential"]["ondemand"]["p99_ms"],
+                out["concurrent"]["update"]["p99_ms"], out["concurrent"]["ondemand"]["p99_ms"])
+    longest = summary.get("longest_ms")
+    out["target"] = {"p99_ms": TARGET_P99_MS, "pause_ms": TARGET_PAUSE_MS}
+    out["met"] = {"p99": worst < TARGET_P99_MS,
+                  "pause": longest is not None and float(longest) <= TARGET_PAUSE_MS}
+    return out
+
+
+def report(row: dict[str, Any]) -> str:
+    def leg(name: str, x: dict[str, Any]) -> str:
+        return (f"{name} n={x['n']} p50/p90/p99/max {x['p50_ms']}/{x['p90_ms']}/{x['p99_ms']}/{x['max_ms']} ms")
+
+    lines = [f"{row['site']} over Zenoh (one knowledge process started from its store, one client session on loopback "
+             f"TCP; {row['rounds']} updates per leg; {row['robots']} robots; load average {row['loadavg_before']} -> "
+             f"{row['loadavg_after']}):",
+             "    " + leg("bus floor (info key, idle)", row["floor_idle"])]
+    for name in ("sequential", "concurrent"):
+        x = row[name]
+        lines.append(f"    {name}: " + "; ".join((leg("map update", x["update"]), leg("on-demand fetch (since)", x["ondemand"]),
+                                                  leg("floor", x["floor"]))))
+    p = row["service_pauses"]
+    met = row["met"]
+    lines.append(f"    service collector: longest pause since live {p['longest_since_live_ms']} ms "
+                 f"({p['longest_cpu_since_live_ms']} ms of CPU) in {p['collections']} "
+                 f"collections ({p['full_collections']} full), {p['over_20ms_in_window']} over 20 ms while measured "
+                 f"(target <= {TARGET_PAUSE_MS:g} ms: {'met' if met['pause'] else 'MISSED'}); p99 of updates and fetches "
+                 f"target < {TARGET_P99_MS:g} ms: {'met' if met['p99'] else 'MISSED'}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--site", default="x10")
+    ap.add_argument("--rounds", type=int, default=200)
+    ap.add_argument("--store-from", type=Path, default=None, help="copy this store (built before) instead of building one")
+    ap.add_argument("--log-to", type=Path, default=None, help="keep the service's log here")
+    args = ap.parse_args()
+    res = measure_bus(args.site, args.rounds, store_from=args.store_from, log_to=args.log_to)
+    print(report(res))
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
