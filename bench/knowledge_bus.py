@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import os
 import shutil
@@ -33,6 +34,7 @@ from typing import Any
 from schemas import ChangeKind, DoorState, Keys, MapChange, MapUpdate
 from services.common.client import SPARQL_QUERY, KnowledgeClient, request_bytes
 from services.common.zconfig import ZenohSettings, free_endpoint
+from services.knowledge.gcpolicy import PauseStats
 from tosmnav.processes import ProcessGroup, wait_for_services
 
 __all__ = ["measure_bus", "report", "TARGET_P99_MS", "TARGET_PAUSE_MS"]
@@ -199,10 +201,20 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
             for _ in range(max(50, rounds // 2)):
                 _timed(load.info, idle)
             out["floor_idle"] = _pcts(idle)
+            # the asker holds every robot's database (tens of thousands of records at x100): frozen as a
+            # planner's should be, its collections would otherwise walk them all (285 ms measured)
+            gc.collect()
+            gc.freeze()
             t0 = time.time()
-            out["sequential"] = _sequential(load, rounds)
-            out["concurrent"] = _concurrent(load, rounds)
+            client = PauseStats().install()  # the asker's own collector shows in its timings too
+            try:
+                out["sequential"] = _sequential(load, rounds)
+                out["concurrent"] = _concurrent(load, rounds)
+            finally:
+                client.remove()
+                gc.unfreeze()  # what runs after this in the process finds the collector as Python leaves it
             t1 = time.time()
+            out["client_pauses"] = {**client.summary(), "over_20ms": len(client.take_long())}
             out["robots"], out["doors"], out["leaves"] = len(load.robots), len(load.doors), len(load.leaves)
         finally:
             codes = group.stop(timeout=120.0)
@@ -214,6 +226,7 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
     summary = next((r for r in records if r.get("msg") == "collector pauses"), {})
     out["service_pauses"] = {"over_20ms_in_window": len(long_),
                              "longest_in_window_ms": max((float(r["ms"]) for r in long_), default=0.0),
+                             "longest_cpu_in_window_ms": max((float(r.get("cpu_ms", 0)) for r in long_), default=0.0),
                              "longest_since_live_ms": summary.get("longest_ms"),
                              "longest_cpu_since_live_ms": summary.get("longest_cpu_ms"),
                              "collections": summary.get("collections"), "full_collections": summary.get("full_collections")}
@@ -244,8 +257,12 @@ def report(row: dict[str, Any]) -> str:
     lines.append(f"    service collector: longest pause since live {p['longest_since_live_ms']} ms "
                  f"({p['longest_cpu_since_live_ms']} ms of CPU) in {p['collections']} "
                  f"collections ({p['full_collections']} full), {p['over_20ms_in_window']} over 20 ms while measured "
+                 f"(the longest {p['longest_in_window_ms']} ms, {p['longest_cpu_in_window_ms']} ms of CPU) "
                  f"(target <= {TARGET_PAUSE_MS:g} ms: {'met' if met['pause'] else 'MISSED'}); p99 of updates and fetches "
                  f"target < {TARGET_P99_MS:g} ms: {'met' if met['p99'] else 'MISSED'}")
+    c = row["client_pauses"]
+    lines.append(f"    the client's own collector meanwhile: longest pause {c['longest_ms']} ms ({c['longest_cpu_ms']} ms of CPU), "
+                 f"{c['over_20ms']} over 20 ms, {c['full_collections']} full collections")
     return "\n".join(lines)
 
 

@@ -13,6 +13,7 @@ order the map changed in (readers.py says how reads get theirs), so replay follo
 from __future__ import annotations
 
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -32,6 +33,7 @@ from .terms import Triple
 __all__ = ["knowledge_setup"]
 
 log = get_logger("knowledge")
+SLOW_S = 0.1  # a request that held or waited for the writer longer is logged, with how long each
 
 
 class _Flush:
@@ -53,13 +55,39 @@ class _Pauses:
         self.stats = gcpolicy.PauseStats().install()
 
     def log_long(self) -> None:
-        for generation, ms, at in self.stats.take_long():
-            log.warning("collector pause", extra=kv(generation=generation, ms=round(ms, 2), at=round(at, 6)))
+        for generation, ms, cpu_ms, at in self.stats.take_long():
+            log.warning("collector pause", extra=kv(generation=generation, ms=round(ms, 2), cpu_ms=round(cpu_ms, 2),
+                                                    at=round(at, 6)))
 
     def undeclare(self) -> None:
         self.stats.remove()
         self.log_long()
         log.info("collector pauses", extra=kv(**self.stats.summary()))
+
+
+class _Settler:
+    """After a write, collects the young generations and freezes what the write kept
+    (`gcpolicy.settle`) in a thread of its own, so the write's reply does not wait for it."""
+
+    def __init__(self, lock: threading.Lock) -> None:
+        self.lock = lock
+        self.wake, self.stop = threading.Event(), threading.Event()
+        self.thread = threading.Thread(target=self._run, name="gc-settle", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self.wake.wait()
+            self.wake.clear()
+            if self.stop.is_set():
+                return
+            with self.lock:  # not in the middle of a write: what it keeps is complete when frozen
+                gcpolicy.settle()
+
+    def undeclare(self) -> None:
+        self.stop.set()
+        self.wake.set()
+        self.thread.join(5.0)
 
 
 class _PoolHandle:
@@ -88,6 +116,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
         pauses = _Pauses()
+        settler = _Settler(write_lock)
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -99,20 +128,26 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             return pool.update_changes(text, lim.update_timeout_s)
 
         def write(handler: Handler, req: Request) -> tuple[Reply, int]:
+            t0 = time.perf_counter()
             with write_lock:
+                t1 = time.perf_counter()
                 reply = call(handler, req)
                 commits = list(pending)
                 pending.clear()
                 seq = pool.commit(commits)
-                gcpolicy.settle()
+            settler.wake.set()
             pauses.log_long()
+            t2 = time.perf_counter()
+            if t2 - t0 > SLOW_S:
+                log.warning("slow write", extra=kv(key=req.key, wait_ms=round((t1 - t0) * 1e3, 1),
+                                                  handle_ms=round((t2 - t1) * 1e3, 1)))
             return reply, seq
 
         def ondemand(handler: Handler, req: Request) -> tuple[Reply, int]:
             """From the last committed state without the writer when it has the database, else
             after the writer (a build, a hypothetical task time, a revision not yet committed)."""
-            seq, numbered = pool.number()
-            fast = handlers.ondemand_read(req, numbered)
+            seq, at = pool.number()
+            fast = handlers.ondemand_read(req, at)
             if fast is None:
                 return write(handler, req)
             return call(lambda _r: fast(), req), seq
@@ -131,7 +166,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
-        out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock)]
+        out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock), settler]
         runners = {keys.sparql: read, keys.ondemand("*"): ondemand}
         out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
                       executor=read_threads if key in runners else None)

@@ -221,7 +221,9 @@ class KnowledgeCore:
         lock and with the collector paused and the result frozen: no update waits 1.8 s for it at
         the 100x site, and no collection walks its million entries."""
         with self._lock, gcpolicy.paused(freeze=True):
-            self.reasoner.prepare_updates()
+            # the engine builds them lazily; its files stay as they are: a change to them is a new
+            # ENGINE_MARK, and every store's closure would be reasoned again
+            self.reasoner._ensure_support()  # noqa: SLF001
 
     def rule_of(self, t: Triple) -> str | None:
         """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""

@@ -93,7 +93,7 @@ class PauseStats:
     longest_ms: float = 0.0
     longest_cpu_ms: float = 0.0  # the same pauses in the collecting thread's CPU time: a busy machine does not inflate it
     total_ms: float = 0.0
-    _long: list[tuple[int, float, float]] = field(default_factory=list)
+    _long: list[tuple[int, float, float, float]] = field(default_factory=list)
     _start: float = 0.0
     _start_cpu: float = 0.0
 
@@ -102,13 +102,14 @@ class PauseStats:
             self._start, self._start_cpu = self.clock(), self.cpu_clock()
             return
         ms = (self.clock() - self._start) * 1e3
-        self.longest_cpu_ms = max(self.longest_cpu_ms, (self.cpu_clock() - self._start_cpu) * 1e3)
+        cpu_ms = (self.cpu_clock() - self._start_cpu) * 1e3
+        self.longest_cpu_ms = max(self.longest_cpu_ms, cpu_ms)
         self.count += 1
         self.total_ms += ms
         self.gen2 += info["generation"] == 2
         self.longest_ms = max(self.longest_ms, ms)
         if ms > self.report_ms and len(self._long) < 1000:
-            self._long.append((info["generation"], ms, self.wall()))
+            self._long.append((info["generation"], ms, cpu_ms, self.wall()))
 
     def install(self) -> PauseStats:
         gc.callbacks.append(self._callback)
@@ -118,8 +119,8 @@ class PauseStats:
         if self._callback in gc.callbacks:
             gc.callbacks.remove(self._callback)
 
-    def take_long(self) -> list[tuple[int, float, float]]:
-        """The pauses over `report_ms` since the last call, as (generation, ms, wall time at its end)."""
+    def take_long(self) -> list[tuple[int, float, float, float]]:
+        """The pauses over `report_ms` since the last call: (generation, ms, CPU ms, wall time at its end)."""
         out, self._long = self._long, []
         return out
 

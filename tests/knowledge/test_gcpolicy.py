@@ -65,7 +65,8 @@ def test_pause_stats_keep_counts_the_longest_and_the_long_pauses_to_log() -> Non
     assert stats.count == 3 and stats.gen2 == 1
     assert stats.longest_ms == pytest.approx(30.0) and stats.longest_cpu_ms == pytest.approx(10.0)
     long_ = stats.take_long()
-    assert [(g, round(ms, 6)) for g, ms, _at in long_] == [(2, 30.0)] and long_[0][2] == 1000.0
+    assert [(g, round(ms, 6), round(cpu_ms, 6)) for g, ms, cpu_ms, _at in long_] == [(2, 30.0, 10.0)]
+    assert long_[0][3] == 1000.0
     assert stats.take_long() == []  # taken once
     assert stats.summary()["full_collections"] == 1
     gc.collect(0)

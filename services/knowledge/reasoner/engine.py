@@ -328,11 +328,6 @@ class Reasoner:
                     out.update([(o, p, t[0] if kind == 1 else o) for t in group if isinstance(o := t[2], str)])
         return out
 
-    def prepare_updates(self) -> None:
-        """Build now what the first update would build (the support counts: 1.8 s at the 100x site),
-        so that no update waits for it."""
-        self._ensure_support()
-
     def _ensure_support(self) -> dict[Triple, int]:
         """The support counts of the asserted facts (what `_count(t, +1)` per fact would give)."""
         if self._support is None:
