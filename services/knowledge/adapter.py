@@ -1,8 +1,8 @@
 """Zenoh adapter of the knowledge service.
 
 Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowledge/update`,
-`<ns>/knowledge/ondemand/*` (queryables), `<ns>/info/knowledge/<instance>` (queryable),
-puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
+`<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision` (queryables), `<ns>/info/knowledge/<instance>`
+(queryable), puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
 
 State-changing requests (updates, SPARQL updates, on-demand databases, which may record a task
 time) are handled one at a time; SPARQL reads run beside them in reader processes (readers.py),
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
+import uuid
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -152,6 +153,11 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                 return write(handler, req)
             return call(lambda _r: fast(), req), seq
 
+        def revision(_handler: Handler, req: Request) -> tuple[Reply, int]:
+            """The last numbered revision, without the writer: every ack is sent after its number."""
+            seq, at = pool.number()
+            return call(lambda r: handlers.revision(r, at), req), seq
+
         def read(handler: Handler, req: Request) -> tuple[Reply, int]:
             numbered.seq = 0  # refused before it reached a reader: changes nothing, needs no number
             reply = call(handler, req)
@@ -162,12 +168,13 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                 core.prepare_updates()
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
-                                     run_query=run_query, update_changes=update_changes)
+                                     run_query=run_query, update_changes=update_changes,
+                                     epoch=uuid.uuid4().hex)
         # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
         out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock), settler]
-        runners = {keys.sparql: read, keys.ondemand("*"): ondemand}
+        runners = {keys.sparql: read, keys.ondemand("*"): ondemand, keys.revision: revision}
         out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
                       executor=read_threads if key in runners else None)
                 for key, fn in handlers.routes().items()]
