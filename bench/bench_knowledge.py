@@ -16,6 +16,10 @@ Per site size (the paper's map, generated 10x and 100x maps):
   mode, x100 in full): seconds to live, to its first SPARQL answer and first on-demand database,
   and its RSS, against issue 18's targets (3 s, 500 MB; `knowledge_start.py`); beside it, the
   new robot's database from nothing at the largest size against its 200 ms target;
+- `over_zenoh`: map updates and on-demand fetches through a knowledge service process started
+  from its store (x10 in quick mode, x100 in full), with the bus floor of the same run and the
+  service's collector pauses, against issue 18's targets (p99 < 50 ms, no pause > 20 ms;
+  `knowledge_bus.py`);
 against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map, one ratio per
 scope of ours (from nothing, after an update with warm caches, the SPARQL bundle). All in one
 process, no bus.
@@ -31,6 +35,8 @@ import time
 from typing import Any
 
 from bench import progress
+from bench.knowledge_bus import measure_bus
+from bench.knowledge_bus import report as bus_report
 from bench.knowledge_start import measure_start
 from bench.knowledge_start import report as start_report
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate
@@ -178,6 +184,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
     out["gc_pauses"] = pauses("x10" if quick else "x100", 40 if quick else 120)
     out["start"] = measure_start("x10" if quick else "x100")
+    out["over_zenoh"] = measure_bus("x10" if quick else "x100", 100 if quick else 300)
     largest = out[sizes[-1]]
     out["start"]["ondemand_cold"] = {"site": sizes[-1], "ms": largest["ondemand_cold_ms"], "target_ms": COLD_TARGET_MS,
                                      "met": largest["ondemand_cold_ms"] < COLD_TARGET_MS}
@@ -188,7 +195,7 @@ def report(res: dict[str, Any]) -> str:
     """The figures with the scope of each, for REPORT.md."""
     lines = ["in one process, no bus; median ms"]
     for size, row in res.items():
-        if size in ("gc_pauses", "start"):
+        if size in ("gc_pauses", "start", "over_zenoh"):
             continue
         line = (f"{size}: {row['asserted']} asserted, {row['inferred']} inferred, load {row['load_s']} s; on-demand "
                 f"from nothing {row['ondemand_cold_ms']} ms, after an update (warm caches) {row['ondemand_ms']} ms; "
@@ -216,6 +223,8 @@ def report(res: dict[str, Any]) -> str:
         c = st["ondemand_cold"]
         lines.append(f"{c['site']}: a new robot's database from nothing {c['ms']} ms in process (target < "
                      f"{c['target_ms']} ms: {'met' if c['met'] else 'MISSED'})")
+    if res.get("over_zenoh"):
+        lines.append(bus_report(res["over_zenoh"]))
     return "\n".join(lines)
 
 

@@ -254,12 +254,15 @@ def report(row: dict[str, Any]) -> str:
                                                   leg("floor", x["floor"]))))
     p = row["service_pauses"]
     met = row["met"]
-    lines.append(f"    service collector: longest pause since live {p['longest_since_live_ms']} ms "
-                 f"({p['longest_cpu_since_live_ms']} ms of CPU) in {p['collections']} "
-                 f"collections ({p['full_collections']} full), {p['over_20ms_in_window']} over 20 ms while measured "
-                 f"(the longest {p['longest_in_window_ms']} ms, {p['longest_cpu_in_window_ms']} ms of CPU) "
-                 f"(target <= {TARGET_PAUSE_MS:g} ms: {'met' if met['pause'] else 'MISSED'}); p99 of updates and fetches "
-                 f"target < {TARGET_P99_MS:g} ms: {'met' if met['p99'] else 'MISSED'}")
+    if p["longest_since_live_ms"] is None:
+        pauses = "not reported (the service logged no `collector pauses` at its stop)"
+    else:
+        pauses = (f"longest pause since live {p['longest_since_live_ms']} ms ({p['longest_cpu_since_live_ms']} ms of CPU) "
+                  f"in {p['collections']} collections ({p['full_collections']} full), {p['over_20ms_in_window']} over "
+                  f"20 ms while measured (the longest {p['longest_in_window_ms']} ms, {p['longest_cpu_in_window_ms']} ms "
+                  "of CPU)")
+    lines.append(f"    service collector: {pauses} (target <= {TARGET_PAUSE_MS:g} ms: {'met' if met['pause'] else 'MISSED'}); "
+                 f"p99 of updates and fetches target < {TARGET_P99_MS:g} ms: {'met' if met['p99'] else 'MISSED'}")
     c = row["client_pauses"]
     lines.append(f"    the client's own collector meanwhile: longest pause {c['longest_ms']} ms ({c['longest_cpu_ms']} ms of CPU), "
                  f"{c['over_20ms']} over 20 ms, {c['full_collections']} full collections")

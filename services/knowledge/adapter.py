@@ -4,9 +4,10 @@ Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowled
 `<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision` (queryables), `<ns>/info/knowledge/<instance>`
 (queryable), puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
 
-State-changing requests (updates, SPARQL updates, on-demand databases, which may record a task
-time) are handled one at a time; SPARQL reads run beside them in reader processes (readers.py),
-with time and size limits. Every reply tap carries the sequence number of its place in the
+State-changing requests (updates, SPARQL updates) and on-demand builds are handled one at a
+time; on-demand fetches the last committed state answers, and the revision key, are answered
+beside them without the writer (KnowledgeCore.ondemand_read); SPARQL reads run beside them in
+reader processes (readers.py), with time and size limits. Every reply tap carries the sequence number of its place in the
 order the map changed in (readers.py says how reads get theirs), so replay follows that order.
 """
 

@@ -7,9 +7,8 @@ commit to the store in one transaction, then update the in-memory index.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from schemas import (
@@ -31,6 +30,7 @@ from .acks import AckMemory, digest_of
 from .facts import FactIndex
 from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
+from .published import Published
 from .reader_worker import Commit
 from .reasoner import ENGINE_MARK, Reasoner
 from .store import QueryResult, TripleStore, scratch_update
@@ -61,16 +61,6 @@ def _in_memory_forms(stored: list[Triple], raw: list[Triple], asserted: list[Tri
     if len(asserted) != len(raw):
         return None  # two stored facts became one in-memory fact: pair them no further
     return [(s, p, forms.get(o, o)) if isinstance(o, Lit) else (s, p, o) for s, p, o in stored]
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class _Published:
-    """What a read may answer without the writer's lock: the databases built at one committed
-    revision, and the one before each (the base of a delta). Replaced whole, never changed."""
-
-    revision: int
-    dbs: Mapping[str, OnDemandDatabase]
-    bases: Mapping[str, OnDemandDatabase]
 
 
 def _interned(triples: Iterable[Triple], terms: dict[object, object]) -> list[Triple]:
@@ -160,7 +150,7 @@ class KnowledgeCore:
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
         self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
-        self._published = _Published(revision=self.revision, dbs={}, bases={})
+        self._published = Published(revision=self.revision, dbs={}, bases={})
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
         self._acks = AckMemory(self.store.acks())
 
@@ -190,9 +180,8 @@ class KnowledgeCore:
                 return cached
             db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
-            pub = self._published
-            if pub.revision == self.revision:
-                self._published = dataclasses.replace(pub, dbs={**pub.dbs, robot: db})
+            if self._published.revision == self.revision:
+                self._published = self._published.built(robot, db)
             return db
 
     def ondemand_read(self, robot: str, since: int | None = None, min_revision: int | None = None,
@@ -203,18 +192,8 @@ class KnowledgeCore:
         (the last revision whose commit the service has numbered for replay: a later one would
         be answered before its own number): then `ondemand_since` answers, after the writer. An update's ack is sent after its state is published here, so
         a read asked after an ack sees it (read-your-writes)."""
-        pub = self._published  # at least `numbered`: a commit is published before it is numbered
-        if (numbered is not None and pub.revision != numbered) or (min_revision or 0) > pub.revision:
-            return None
-        db = pub.dbs.get(robot)
-        if db is None:
-            return None
-        if since == db.revision:
-            return diff(db, db)  # the asker is current: an empty delta
-        base = pub.bases.get(robot)
-        if since is not None and base is not None and base.revision == since:
-            return diff(base, db)
-        return db
+        # the state is at least `numbered`: a commit is published before it is numbered
+        return self._published.read(robot, since, min_revision, numbered)
 
     def prepare_updates(self) -> None:
         """Build what the first update would (the reasoner's support counts), under the writer's
@@ -344,7 +323,6 @@ class KnowledgeCore:
             raise
         self.revision = revision
         self._acks.remember(ack_add, ack_remove)
-        bases = {**self._published.bases, **self._published.dbs}
         self.on_commit(Commit(revision=revision, asserted_add=tuple(add), asserted_remove=tuple(remove),
                               inferred_add=tuple(delta.added), inferred_remove=tuple(delta.removed),
                               ack_add=tuple(ack_add), ack_remove=tuple(ack_remove)))
@@ -354,7 +332,7 @@ class KnowledgeCore:
         self._infos.invalidate(touched)
         if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
             self._infos.drop_scopes()
-        self._published = _Published(revision=revision, dbs={}, bases=bases)  # last: reads see all of it
+        self._published = self._published.committed(revision)  # last: reads see all of it
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
     def sparql_update(self, text: str, changes: UpdateEvaluator | None = None, request_id: str = "",
