@@ -76,6 +76,7 @@ class _Load:
         self.leaves = _names(session, keys, _LEAVES, "p")
         self.robots = list(KnowledgeClient(session, keys, 60.0).robots())
         self.client = KnowledgeClient(session, keys, 60.0)
+        self.fetcher = KnowledgeClient(session, keys, 60.0)  # the concurrent leg's planner
         self._door_state: dict[str, DoorState] = {}
         self._blocked: set[str] = set()
         self._i = 0
@@ -118,7 +119,7 @@ def _concurrent(load: _Load, rounds: int) -> dict[str, Any]:
     fetch: list[float] = []
     floor: list[float] = []
     done = threading.Event()
-    fetcher = KnowledgeClient(load.session, load.keys, 60.0)
+    fetcher = load.fetcher
     errors: list[BaseException] = []
 
     def guarded(f: Callable[[], None]) -> Callable[[], None]:
@@ -197,6 +198,7 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
             load = _Load(session, keys)
             for robot in load.robots:  # each robot's first database: a build, not what is measured here
                 load.client.ondemand(robot)
+                load.fetcher.ondemand(robot)
             idle: list[float] = []
             for _ in range(max(50, rounds // 2)):
                 _timed(load.info, idle)
