@@ -76,7 +76,7 @@ class _Load:
         self.leaves = _names(session, keys, _LEAVES, "p")
         self.robots = list(KnowledgeClient(session, keys, 60.0).robots())
         self.client = KnowledgeClient(session, keys, 60.0)
-        self.fetcher = KnowledgeClient(session, keys, 60.0)  # the concurrent leg's planner
+        self.updater = KnowledgeClient(session, keys, 60.0)  # the concurrent leg's map maintainer (a gateway)
         self._door_state: dict[str, DoorState] = {}
         self._blocked: set[str] = set()
         self._i = 0
@@ -119,7 +119,7 @@ def _concurrent(load: _Load, rounds: int) -> dict[str, Any]:
     fetch: list[float] = []
     floor: list[float] = []
     done = threading.Event()
-    fetcher = load.fetcher
+    fetcher = load.client  # the planner of these robots (one per robot, as planner replicas own theirs)
     errors: list[BaseException] = []
 
     def guarded(f: Callable[[], None]) -> Callable[[], None]:
@@ -133,7 +133,7 @@ def _concurrent(load: _Load, rounds: int) -> dict[str, Any]:
 
     def updater() -> None:
         for _ in range(rounds):
-            _timed(lambda: load.client.update(load.next_update()), upd)
+            _timed(lambda: load.updater.update(load.next_update()), upd)
         done.set()
 
     def fetching() -> None:
@@ -198,7 +198,6 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
             load = _Load(session, keys)
             for robot in load.robots:  # each robot's first database: a build, not what is measured here
                 load.client.ondemand(robot)
-                load.fetcher.ondemand(robot)
             idle: list[float] = []
             for _ in range(max(50, rounds // 2)):
                 _timed(load.info, idle)
