@@ -35,6 +35,7 @@ from .terms import Triple
 __all__ = ["knowledge_setup"]
 
 log = get_logger("knowledge")
+_WRITER = Reply(ok=False, payload=b"", encoding="")  # "the writer answers this one", never sent
 SLOW_S = 0.1  # a request that held or waited for the writer longer is logged, with how long each
 
 
@@ -149,10 +150,10 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             """From the last committed state without the writer when it has the database, else
             after the writer (a build, a hypothetical task time, a revision not yet committed)."""
             seq, at = pool.number()
-            fast = handlers.ondemand_read(req, at)
-            if fast is None:
+            reply = call(lambda r: handlers.ondemand_read(r, at) or _WRITER, req)  # a bad request: its error
+            if reply is _WRITER:
                 return write(handler, req)
-            return call(lambda _r: fast(), req), seq
+            return reply, seq
 
         def revision(_handler: Handler, req: Request) -> tuple[Reply, int]:
             """The last numbered revision, without the writer: every ack is sent after its number."""

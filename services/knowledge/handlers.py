@@ -17,7 +17,7 @@ from schemas import (
     encode,
 )
 from schemas.keys import valid_chunk
-from services.common.bus import Reply, Request, error_reply, msgpack_encoding
+from services.common.bus import Reply, Request, msgpack_encoding
 
 from .core import KnowledgeCore, UpdateEvaluator
 from .sparql_limits import SparqlLimits, check
@@ -135,18 +135,13 @@ class KnowledgeHandlers:
               else self.core.ondemand_since(robot, since, assigned_at, min_revision))
         return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))
 
-    def ondemand_read(self, req: Request, numbered: int | None = None) -> Callable[[], Reply] | None:
+    def ondemand_read(self, req: Request, numbered: int | None = None) -> Reply | None:
         """The reply to an on-demand request that the last committed state answers without the
-        writer (`KnowledgeCore.ondemand_read`), as a function that encodes it (outside the caller's
-        lock); None when the writer must answer it (`ondemand`). A bad request gets its error."""
-        try:
-            robot, assigned_at, since, min_revision = self._ondemand_request(req)
-        except TosmError as exc:
-            err = error_reply(exc.code, exc.message, req.key)
-            return lambda: err
+        writer (`KnowledgeCore.ondemand_read`); None when the writer must answer it (`ondemand`)."""
+        robot, assigned_at, since, min_revision = self._ondemand_request(req)
         if assigned_at is not None:
             return None  # a hypothetical task time: reasoned by the writer
         msg = self.core.ondemand_read(robot, since, min_revision, numbered)
         if msg is None:
             return None
-        return lambda: Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
+        return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
