@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas import ChangeKind, DoorState, Keys, MapChange, MapUpdate
-from services.common.client import SPARQL_QUERY, KnowledgeClient, request_bytes
+from services.common.client import KnowledgeClient
 from services.common.zconfig import ZenohSettings, free_endpoint
 from services.knowledge.gcpolicy import PauseStats
 from tosmnav.processes import ProcessGroup, wait_for_services
@@ -41,17 +41,6 @@ __all__ = ["measure_bus", "report", "TARGET_P99_MS", "TARGET_PAUSE_MS"]
 
 TARGET_P99_MS = 50.0
 TARGET_PAUSE_MS = 20.0
-_P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
-_DOORS = _P + ("SELECT DISTINCT ?d WHERE { GRAPH ?g { ?d a tosm:Door } FILTER NOT EXISTS { GRAPH ?h { ?d a tosm:Gate } } "
-               "} ORDER BY ?d LIMIT 64")
-_LEAVES = _P + "SELECT DISTINCT ?p WHERE { GRAPH ?g { ?p tosm:isLeafPlace true } } ORDER BY ?p LIMIT 16"
-
-
-def _names(session: Any, keys: Keys, query: str, var: str) -> list[str]:
-    body, _enc = request_bytes(session, keys.sparql, query.encode(), SPARQL_QUERY, 60.0)
-    return [b[var]["value"].rsplit("#", 1)[-1] for b in json.loads(body)["results"]["bindings"]]
-
-
 def _pcts(xs: list[float]) -> dict[str, float | int]:
     s = sorted(xs)
 
@@ -71,12 +60,17 @@ class _Load:
     """The stream of updates and fetches, named from the map the service serves."""
 
     def __init__(self, session: Any, keys: Keys) -> None:
+        """Each robot's first database is fetched here (a build, not what is measured); the doors
+        and leaf places to change are taken from them (a SPARQL scan of the 100x map can outlast
+        the query time limit while the readers still answer from their checkpoint)."""
         self.session, self.keys = session, keys
-        self.doors = _names(session, keys, _DOORS, "d")
-        self.leaves = _names(session, keys, _LEAVES, "p")
-        self.robots = list(KnowledgeClient(session, keys, 60.0).robots())
         self.client = KnowledgeClient(session, keys, 60.0)
         self.updater = KnowledgeClient(session, keys, 60.0)  # the concurrent leg's map maintainer (a gateway)
+        self.robots = list(self.client.robots())
+        dbs = [self.client.ondemand(robot) for robot in self.robots]
+        self.doors = sorted({o.name for db in dbs for o in db.objects if o.state is not None
+                             and "Gate" not in o.classes})[:64]
+        self.leaves = sorted({p.name for db in dbs for p in db.places if p.is_leaf})[:16]
         self._door_state: dict[str, DoorState] = {}
         self._blocked: set[str] = set()
         self._i = 0
@@ -196,8 +190,6 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
         try:
             _spawn(group, session, keys, site, store, endpoint)
             load = _Load(session, keys)
-            for robot in load.robots:  # each robot's first database: a build, not what is measured here
-                load.client.ondemand(robot)
             idle: list[float] = []
             for _ in range(max(50, rounds // 2)):
                 _timed(load.info, idle)
