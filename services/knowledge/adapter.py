@@ -68,31 +68,6 @@ class _Pauses:
         log.info("collector pauses", extra=kv(**self.stats.summary()))
 
 
-class _Settler:
-    """After a write, collects the young generations and freezes what the write kept
-    (`gcpolicy.settle`) in a thread of its own, so the write's reply does not wait for it."""
-
-    def __init__(self, lock: threading.Lock) -> None:
-        self.lock = lock
-        self.wake, self.stop = threading.Event(), threading.Event()
-        self.thread = threading.Thread(target=self._run, name="gc-settle", daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        while True:
-            self.wake.wait()
-            self.wake.clear()
-            if self.stop.is_set():
-                return
-            with self.lock:  # not in the middle of a write: what it keeps is complete when frozen
-                gcpolicy.settle()
-
-    def undeclare(self) -> None:
-        self.stop.set()
-        self.wake.set()
-        self.thread.join(5.0)
-
-
 class _PoolHandle:
     """Stops the read threads and the reader processes when the service tears its declarations down."""
 
@@ -119,7 +94,6 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
         pauses = _Pauses()
-        settler = _Settler(write_lock)
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -138,7 +112,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
                 commits = list(pending)
                 pending.clear()
                 seq = pool.commit(commits)
-            settler.wake.set()
+                gcpolicy.settle()
             pauses.log_long()
             t2 = time.perf_counter()
             if t2 - t0 > SLOW_S:
@@ -175,7 +149,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         # reads wait for a reader off Zenoh's callback thread, so that a slow one holds up no other
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
-        out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock), settler]
+        out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock)]
         runners = {keys.sparql: read, keys.ondemand("*"): ondemand, keys.revision: revision}
         out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
                       executor=read_threads if key in runners else None)
