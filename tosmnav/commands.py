@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any
 from schemas import ErrorCode, ErrorReply, Keys, TosmError, decode
 from services.common.client import SPARQL_QUERY, NoReply, request_bytes, request_plan, service_infos
 from services.common.lifecycle import (
+    SHUTDOWN_BUDGET,
+    STORE_SHUTDOWN_BUDGET,
     ShutdownWatchdog,
     install_stop_signals,
     instance_id,
@@ -78,8 +80,11 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
                                     inferred=core.inferred_count(), from_closure=core.started_from_closure,
                                     from_facts_file=core.started_from_cache))
     keys = Keys(args.namespace)
+    # a clean stop writes the store's facts and records files (the next start reads them): seconds
+    # for a campus map on a loaded machine, within the process group's 15 s before SIGKILL
+    budget = SHUTDOWN_BUDGET if args.store is None else STORE_SHUTDOWN_BUDGET
     return run_service("knowledge", settings_from(args), keys,
-                       knowledge_setup(core, keys, limits=limits, readers=readers))
+                       knowledge_setup(core, keys, limits=limits, readers=readers), budget=budget)
 
 
 def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits, readers: int) -> int:

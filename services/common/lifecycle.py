@@ -40,12 +40,13 @@ from .logs import get_logger, kv
 from .zconfig import ZenohSettings, build_config
 
 __all__ = ["open_session", "run_service", "instance_id", "install_stop_signals", "wait_for_stop",
-           "ShutdownWatchdog", "end_process", "STOP_POLL", "SHUTDOWN_BUDGET"]
+           "ShutdownWatchdog", "end_process", "STOP_POLL", "SHUTDOWN_BUDGET", "STORE_SHUTDOWN_BUDGET"]
 
 log = get_logger("lifecycle")
 
 STOP_POLL = 0.2  # seconds between the main thread's looks at the stop flag
 SHUTDOWN_BUDGET = 4.0  # seconds from the stop signal to a closed session, on a loaded machine too
+STORE_SHUTDOWN_BUDGET = 12.0  # the same for a knowledge service that writes its store's files at a stop
 
 
 def instance_id() -> str:

@@ -4,21 +4,24 @@ Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowled
 `<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision` (queryables), `<ns>/info/knowledge/<instance>`
 (queryable), puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
 
-State-changing requests (updates, SPARQL updates, on-demand databases, which may record a task
-time) are handled one at a time; SPARQL reads run beside them in reader processes (readers.py),
-with time and size limits. Every reply tap carries the sequence number of its place in the
+State-changing requests (updates, SPARQL updates) and on-demand builds are handled one at a
+time; on-demand fetches the last committed state answers, and the revision key, are answered
+beside them without the writer (KnowledgeCore.ondemand_read); SPARQL reads run beside them in
+reader processes (readers.py), with time and size limits. Every reply tap carries the sequence number of its place in the
 order the map changed in (readers.py says how reads get theirs), so replay follows that order.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from schemas import Keys, ServiceInfo
 from services.common.bus import Handler, Publisher, Reply, Request, call, serve, serve_info
+from services.common.logs import get_logger, kv
 
 from . import gcpolicy
 from .core import KnowledgeCore
@@ -31,6 +34,10 @@ from .terms import Triple
 
 __all__ = ["knowledge_setup"]
 
+log = get_logger("knowledge")
+_WRITER = Reply(ok=False, payload=b"", encoding="")  # "the writer answers this one", never sent
+SLOW_S = 0.1  # a request that held or waited for the writer longer is logged, with how long each
+
 
 class _Flush:
     """At shutdown, after the last update, write the persistent store to disk."""
@@ -41,6 +48,24 @@ class _Flush:
     def undeclare(self) -> None:
         with self.lock:
             self.core.flush()
+
+
+class _Pauses:
+    """The collector's pauses while the service serves: each one over 20 ms logged (a warning,
+    after the request it fell in), and a summary at shutdown (the longest, how many)."""
+
+    def __init__(self) -> None:
+        self.stats = gcpolicy.PauseStats().install()
+
+    def log_long(self) -> None:
+        for generation, ms, cpu_ms, at in self.stats.take_long():
+            log.warning("collector pause", extra=kv(generation=generation, ms=round(ms, 2), cpu_ms=round(cpu_ms, 2),
+                                                    at=round(at, 6)))
+
+    def undeclare(self) -> None:
+        self.stats.remove()
+        self.log_long()
+        log.info("collector pauses", extra=kv(**self.stats.summary()))
 
 
 class _PoolHandle:
@@ -68,6 +93,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         pool.start(core.revision)
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
+        pauses = _Pauses()
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -79,18 +105,43 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             return pool.update_changes(text, lim.update_timeout_s)
 
         def write(handler: Handler, req: Request) -> tuple[Reply, int]:
+            t0 = time.perf_counter()
             with write_lock:
+                t1 = time.perf_counter()
                 reply = call(handler, req)
                 commits = list(pending)
                 pending.clear()
                 seq = pool.commit(commits)
                 gcpolicy.settle()
-                return reply, seq
+            pauses.log_long()
+            t2 = time.perf_counter()
+            if t2 - t0 > SLOW_S:
+                log.warning("slow write", extra=kv(key=req.key, wait_ms=round((t1 - t0) * 1e3, 1),
+                                                  handle_ms=round((t2 - t1) * 1e3, 1)))
+            return reply, seq
+
+        def ondemand(handler: Handler, req: Request) -> tuple[Reply, int]:
+            """From the last committed state without the writer when it has the database, else
+            after the writer (a build, a hypothetical task time, a revision not yet committed)."""
+            seq, at = pool.number()
+            reply = call(lambda r: handlers.ondemand_read(r, at) or _WRITER, req)  # a bad request: its error
+            if reply is _WRITER:
+                return write(handler, req)
+            return reply, seq
+
+        def revision(_handler: Handler, req: Request) -> tuple[Reply, int]:
+            """The last numbered revision, without the writer: every ack is sent after its number."""
+            seq, at = pool.number()
+            return call(lambda r: handlers.revision(r, at), req), seq
 
         def read(handler: Handler, req: Request) -> tuple[Reply, int]:
             numbered.seq = 0  # refused before it reached a reader: changes nothing, needs no number
             reply = call(handler, req)
             return reply, numbered.seq
+
+        def prepare() -> None:  # after live: the start does not wait for it, the first update does not
+            with write_lock:
+                core.prepare_updates()
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
                                      run_query=run_query, update_changes=update_changes,
@@ -99,13 +150,15 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         read_threads = ThreadPoolExecutor(max_workers=4 * readers + 4, thread_name_prefix="sparql")
         # undeclared after the queryables (handles go in reverse): the store is flushed, then readers stop
         out: list[Any] = [_PoolHandle(pool, read_threads), _Flush(core, write_lock)]
-        out += [serve(session, keys, key, fn, service=service, instance=instance,
-                      runner=read if key == keys.sparql else write,
-                      executor=read_threads if key == keys.sparql else None)
+        runners = {keys.sparql: read, keys.ondemand("*"): ondemand, keys.revision: revision}
+        out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
+                      executor=read_threads if key in runners else None)
                 for key, fn in handlers.routes().items()]
+        threading.Thread(target=prepare, name="prepare-updates", daemon=True).start()
 
         out.append(serve_info(session, keys, service, instance, lambda: ServiceInfo(
             service=service, instance=instance, site=core.site_name, revision=core.revision)))
+        out.append(pauses)  # undeclared first: its summary covers the whole time the service served
         return out
 
     return setup

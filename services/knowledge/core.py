@@ -30,6 +30,7 @@ from .acks import AckMemory, digest_of
 from .facts import FactIndex
 from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
+from .published import Published
 from .reader_worker import Commit
 from .reasoner import ENGINE_MARK, Reasoner
 from .store import QueryResult, TripleStore, scratch_update
@@ -151,6 +152,7 @@ class KnowledgeCore:
         self._infos = InfoCache()
         # the records file of this facts file (recordcache.py), read before the first database
         self._records = (self.revision, self.store.facts_token()) if self.started_from_cache else None
+        self._published = Published(revision=self.revision, dbs={}, bases={})
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
         self._acks = AckMemory(self.store.acks())
 
@@ -184,7 +186,29 @@ class KnowledgeCore:
                 return cached
             db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
+            if self._published.revision == self.revision:
+                self._published = self._published.built(robot, db)
             return db
+
+    def ondemand_read(self, robot: str, since: int | None = None, min_revision: int | None = None,
+                      numbered: int | None = None) -> OnDemandDatabase | OnDemandDelta | None:
+        """A robot's database (or the change from `since`) answered without the writer's lock, from
+        the last committed state, while an update or another robot's build runs; None when that
+        state has no database for the robot, is older than `min_revision`, or is not `numbered`
+        (the last revision whose commit the service has numbered for replay: a later one would
+        be answered before its own number): then `ondemand_since` answers, after the writer. An update's ack is sent after its state is published here, so
+        a read asked after an ack sees it (read-your-writes)."""
+        # the state is at least `numbered`: a commit is published before it is numbered
+        return self._published.read(robot, since, min_revision, numbered)
+
+    def prepare_updates(self) -> None:
+        """Build what the first update would (the reasoner's support counts), under the writer's
+        lock and with the collector paused and the result frozen: no update waits 1.8 s for it at
+        the 100x site, and no collection walks its million entries."""
+        with self._lock, gcpolicy.paused(freeze=True):
+            # the engine builds them lazily; its files stay as they are: a change to them is a new
+            # ENGINE_MARK, and every store's closure would be reasoned again
+            self.reasoner._ensure_support()  # noqa: SLF001
 
     def rule_of(self, t: Triple) -> str | None:
         """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""
@@ -314,6 +338,7 @@ class KnowledgeCore:
         self._infos.invalidate(touched)
         if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
             self._infos.drop_scopes()
+        self._published = self._published.committed(revision)  # last: reads see all of it
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 
     def sparql_update(self, text: str, changes: UpdateEvaluator | None = None, request_id: str = "",
