@@ -273,6 +273,9 @@ class OnDemandDelta(Message):
     removed_objects: tuple[str, ...] = ()
     connections_added: tuple[tuple[str, str], ...] = ()
     connections_removed: tuple[tuple[str, str], ...] = ()
+    # the head's fields sent empty because they equal the base's (`schemas.ondemand.KEPT`): a
+    # campus robot's working places are ten thousand names that a door change leaves as they were
+    kept: tuple[str, ...] = ()
 
 
 # ------------------------------------------------------------------------------- map maintenance

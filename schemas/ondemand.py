@@ -9,12 +9,16 @@ import bisect
 import dataclasses
 import itertools
 import operator
-from typing import Protocol, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from .errors import ErrorCode, TosmError
 from .messages import OnDemandDatabase, OnDemandDelta
 
-__all__ = ["diff", "patch"]
+__all__ = ["diff", "patch", "KEPT"]
+
+#: the head's fields a delta may leave out when they equal the base's (`OnDemandDelta.kept`)
+KEPT = ("robot_classes", "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_go_through_why",
+        "can_not_rotate_in_place")
 
 
 class _Named(Protocol):
@@ -37,11 +41,13 @@ def diff(old: OnDemandDatabase, new: OnDemandDatabase) -> OnDemandDelta:
     else:
         c_old, c_new = set(old.connections), set(new.connections)
         added_c, removed_c = tuple(sorted(c_new - c_old)), tuple(sorted(c_old - c_new))
+    kept = tuple(f for f in KEPT if (a := getattr(old, f)) is (b := getattr(new, f)) or a == b)
+    empty: dict[str, Any] = dict.fromkeys(kept, ())
     return OnDemandDelta(
         robot=new.robot, base_revision=old.revision, revision=new.revision,
-        head=dataclasses.replace(new, places=(), objects=(), connections=()),
+        head=dataclasses.replace(new, places=(), objects=(), connections=(), **empty),
         places=places, removed_places=removed_p, objects=objects, removed_objects=removed_o,
-        connections_added=added_c, connections_removed=removed_c)
+        connections_added=added_c, connections_removed=removed_c, kept=kept)
 
 
 def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]]:
@@ -65,6 +71,9 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
     if delta.robot != old.robot or delta.base_revision != old.revision:
         raise TosmError(f"a delta of {delta.robot!r} from revision {delta.base_revision} does not apply to the "
                         f"database of {old.robot!r} at revision {old.revision}", ErrorCode.BAD_REQUEST)
+    if not set(delta.kept) <= set(KEPT):
+        raise TosmError(f"a delta of {delta.robot!r} keeps {sorted(set(delta.kept) - set(KEPT))}, which are not "
+                        f"fields a delta may leave out ({', '.join(KEPT)})", ErrorCode.BAD_REQUEST)
     if delta.connections_added or delta.connections_removed:
         conns = (set(old.connections) - set(delta.connections_removed)) | set(delta.connections_added)
         connections = tuple(sorted(conns))
@@ -72,7 +81,7 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
         connections = old.connections
     return dataclasses.replace(delta.head, places=_apply(old.places, delta.places, delta.removed_places),
                                objects=_apply(old.objects, delta.objects, delta.removed_objects),
-                               connections=connections)
+                               connections=connections, **{f: getattr(old, f) for f in delta.kept})
 
 
 def _name(r: _Named) -> str:

@@ -35,3 +35,29 @@ def test_patch_of_diff_is_the_new_database(base: list[str], data: st.DataObject)
     assert set(delta.removed_places) == {p.name for p in old.places} - {p.name for p in new.places}
     same = diff(new, new)
     assert same.places == () and same.removed_places == () and patch(new, dataclasses.replace(same, base_revision=2)) == new
+
+
+@given(names, st.booleans(), st.booleans())
+def test_a_delta_leaves_out_the_heads_lists_that_did_not_change(base: list[str], working_changed: bool,
+                                                                 blocked_changed: bool) -> None:
+    old = dataclasses.replace(_db([], 1), can_working_at=tuple(base), can_not_go_through=("d1",))
+    new = dataclasses.replace(old, revision=2, can_working_at=tuple(base) + ("zz",) if working_changed else tuple(base),
+                              can_not_go_through=("d1", "d2") if blocked_changed else old.can_not_go_through)
+    delta = diff(old, new)
+    assert patch(old, delta) == new
+    assert ("can_working_at" in delta.kept) is not working_changed
+    assert ("can_not_go_through" in delta.kept) is not blocked_changed
+    for field in delta.kept:  # what the asker holds is not sent again
+        assert getattr(delta.head, field) == ()
+
+
+def test_a_delta_that_keeps_a_field_it_may_not_is_refused() -> None:
+    import pytest
+
+    from schemas import ErrorCode, TosmError
+
+    old = _db([], 1)
+    bad = dataclasses.replace(diff(old, dataclasses.replace(old, revision=2)), kept=("velocity",))
+    with pytest.raises(TosmError) as exc:
+        patch(old, bad)
+    assert exc.value.code is ErrorCode.BAD_REQUEST and "velocity" in exc.value.message
