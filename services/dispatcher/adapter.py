@@ -18,7 +18,9 @@ With `DispatcherConfig.store` the tasks are kept in a SQLite file (`store.py`) a
 start: a restarted dispatcher lists the same tasks, and re-queues those that were running.
 
 Callbacks never wait on the core: they queue work for one worker thread, which also sends the
-tasks to the gateways, so no zenoh thread is held while another waits for a reply.
+tasks to the gateways, so no zenoh thread is held while another waits for a reply. A submission's
+plans go out `DispatcherConfig.plan_width` at a time from a thread pool, without the core's lock
+(`handlers.py`).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from schemas import (
@@ -163,6 +166,16 @@ class _Expiry:
         self.thread.join(5.0)
 
 
+class _Pool:
+    """The threads a submission's plans are made on."""
+
+    def __init__(self, width: int) -> None:
+        self.executor = ThreadPoolExecutor(max_workers=max(1, width), thread_name_prefix="dispatcher-plan")
+
+    def undeclare(self) -> None:
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+
 class _LatencyLog:
     """Logs the plan latencies when the dispatcher stops (`PlanLatency.summary`)."""
 
@@ -246,8 +259,8 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         plan_with_waits = planning_with_waits(plan, sharing)
 
-        core = DispatcherCore(plan_with_waits, clock=clock, places=places, max_attempts=cfg.max_attempts,
-                              geometry=geometry, locate=locate)
+        core = DispatcherCore(lambda req: plan_with_waits(req).reply, checked=plan_with_waits, clock=clock,
+                              places=places, max_attempts=cfg.max_attempts, geometry=geometry, locate=locate)
         core.know_robots(robots)
         worker = _Worker()
         stale = threading.Event()
@@ -271,7 +284,9 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             for robot, tid in eff.cancels:
                 worker.put(functools.partial(cancel, robot, tid))
 
-        handlers = DispatcherHandlers(core, keys, run, before=refresh)
+        pool = _Pool(cfg.plan_width)
+        handlers = DispatcherHandlers(core, keys, run, before=refresh, plans=pool.executor.map,
+                                      width=max(1, cfg.plan_width))
 
         def start(robot: str, tid: str, req: PlanRequest) -> None:
             try:
@@ -360,6 +375,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             store,  # closed last
             _LatencyLog(latency),
             worker,
+            pool,
             session.declare_subscriber(keys.events, on_map),
             session.declare_subscriber(keys.robot("*", "state"), on_state),
             session.declare_subscriber(keys.robot("*", "events"), on_event),

@@ -17,3 +17,6 @@ class DispatcherConfig:
     startup_timeout: float = 60.0  # seconds to wait for the knowledge service at start
     max_attempts: int = 3  # robots a task is started on before it is given up
     store: Path | None = None  # the SQLite file that keeps the tasks across restarts (None: in memory)
+    # plans a submission has in flight at once (over the bus to the planner replicas, which share
+    # them by robot), made outside the lock that robot events and other submissions wait on
+    plan_width: int = 8

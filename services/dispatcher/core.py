@@ -19,6 +19,11 @@ No I/O: the planner is injected, and every call returns the `Effects` the adapte
   No live robot able: `queued` until one comes; no robot at all (or `max_attempts`): `failed`.
 - Estimates are kept per task and reused while the task's start place is unchanged; they are
   estimates: the robot plans again when it starts the task, on the map of that moment.
+- A submission can be placed in rounds (`try_submit` with a `Prefetch`): each round runs the
+  placement on the state of that moment with the plans made so far that still hold, and lists
+  the plans it lacks instead of making them, so that the adapter makes them concurrently and
+  without holding the lock that robot events and other submissions wait on. The round that
+  lacks none places the task: the same choice as `submit` makes on that state.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ from schemas.robot import TaskEvent, TaskOutcome
 
 from .batch import allocate_batch
 from .bounds import Distances, Geometry
-from .costs import NoLeg, Planner, plan_request
+from .costs import CheckedPlanner, NoLeg, Planned, Planner, Prefetch, plan_request
 from .obstacles import PlaceKinds
 from .placement import Option, Placement, RobotView, secs
 from .table import TERMINAL, Effects, Entry, TaskTable
@@ -59,8 +64,12 @@ class DispatcherCore(Placement):
     def __init__(self, planner: Planner, *, clock: Callable[[], float], places: PlaceKinds | None = None,
                  prefix: str = "t", max_attempts: int = 3,
                  geometry: Callable[[str], Geometry | None] = lambda _r: None,
-                 locate: Callable[[str], str | None] = lambda _s: None) -> None:
+                 locate: Callable[[str], str | None] = lambda _s: None,
+                 checked: CheckedPlanner | None = None) -> None:
         self.planner = planner
+        # the planner whose replies say whether they still hold (the reservations they were weighed
+        # with); without one, a plan holds until the round that uses it
+        self.checked: CheckedPlanner = checked or (lambda req: Planned(planner(req)))
         self.locate = locate  # where the map has a delivery's stuff now (None: unknown), for the bounds
         self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
         self._geo: dict[str, Geometry | None] = {}
@@ -147,32 +156,62 @@ class DispatcherCore(Placement):
 
     # ----------------------------------------------------------------------------- submit
 
-    def submit(self, req: SubmitRequest) -> tuple[SubmitReply, Effects]:
+    def submit(self, req: SubmitRequest, prefetch: Prefetch | None = None) -> tuple[SubmitReply, Effects]:
+        """Place a task now, making every plan it lacks (those of `prefetch` that still hold are used)."""
+        if prefetch is not None:
+            prefetch.collecting = False
+        got = self._submit(req, prefetch)
+        assert got is not None  # a round that does not collect makes the plans it lacks
+        return got
+
+    def try_submit(self, req: SubmitRequest, prefetch: Prefetch) -> tuple[SubmitReply, Effects] | None:
+        """One round of a submission: placed with the plans of `prefetch` that still hold, or None
+        with the plans it lacks in `prefetch.wanted` (nothing changed: make them and call again)."""
+        prefetch.collecting = True
+        prefetch.wanted = []
+        prefetch.rounds += 1
+        return self._submit(req, prefetch)
+
+    def _submit(self, req: SubmitRequest, prefetch: Prefetch | None) -> tuple[SubmitReply, Effects] | None:
         old = self.table.known(req)
         if old is not None and old.reply is not None:
             r = old.reply
             return SubmitReply(task_id=r.task_id, status=r.status, robot=old.robot, estimate_start=old.estimate_start,
                                estimate_finish=old.estimate_finish, reason=r.reason, candidates=r.candidates,
                                duplicate=True), Effects()
-        entry = self.table.add(req, self.clock())
+        now = self.clock()
+        if prefetch is not None:
+            if prefetch.arrived is None:
+                prefetch.arrived = now
+            now = prefetch.arrived
+        entry = self.table.draft(req, now)
         eff = Effects()
-        status, cands = self._place(entry, eff, why="submitted")
+        placed = self._place(entry, eff, why="submitted", prefetch=prefetch)
+        if placed is None:
+            return None  # the draft is dropped: nothing changed
+        status, cands = placed
         entry.reply = SubmitReply(task_id=entry.task_id, status=status, robot=entry.robot,
                                   estimate_start=entry.estimate_start, estimate_finish=entry.estimate_finish,
                                   reason=entry.reason, candidates=cands)
         return entry.reply, eff.extend(self._dispatch())
 
-    def _place(self, entry: Entry, eff: Effects, *, why: str, previous: str = "") -> tuple[SubmitStatus,
-                                                                                         tuple[Candidate, ...]]:
-        """Choose a robot for a task and put it in that robot's queue (or the pool, or fail it)."""
+    def _place(self, entry: Entry, eff: Effects, *, why: str, previous: str = "",
+               prefetch: Prefetch | None = None) -> tuple[SubmitStatus, tuple[Candidate, ...]] | None:
+        """Choose a robot for a task and put it in that robot's queue (or the pool, or fail it).
+        None (a collecting `prefetch` only): plans are lacking, listed in `prefetch.wanted`, and
+        nothing changed. A draft entry goes into the table once it is placed."""
         now = self.clock()
         if entry.attempts >= self.max_attempts:
+            self.table.insert(entry)
             entry.estimate_start = entry.estimate_finish = None
             eff.events.append(self.table.move(entry, _S.FAILED, now, robot="", previous=previous,
                                               reason=f"{why}: given up after {entry.attempts} attempts"))
             return SubmitStatus.REFUSED, ()
-        costs = self._costs({entry.task_id: entry.request})
+        costs = self._costs({entry.task_id: entry.request}, prefetch)
         options = self._options(entry, costs, now)
+        if costs.pending:
+            return None
+        self.table.insert(entry)
         cands = tuple(o.cand for o in options)
         ok = [o for o in options if o.cand.feasible]
         if ok:

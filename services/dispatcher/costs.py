@@ -1,15 +1,20 @@
 """What a task costs a robot: its optimal plan duration from where the robot will be.
 
-The planner is injected (`Planner`: PlanRequest -> PlanReply), so this module does no I/O. A
-`Costs` lives for one allocation and asks each (robot, start, task) once. A task's end place is
-where the next task of the same robot starts: the goal of a guidance or delivery, home after a
-`return_home`, else the last place the plan moves to.
+The planner is injected (`Planner`: PlanRequest -> PlanReply, or a `CheckedPlanner` whose replies
+say whether what they were planned on still holds), so this module does no I/O. A `Costs` lives
+for one allocation and asks each (robot, start, task) once. A task's end place is where the next
+task of the same robot starts: the goal of a guidance or delivery, home after a `return_home`,
+else the last place the plan moves to.
+
+A `Prefetch` carries the plans of one submission across its rounds: a round that lacks plans
+lists them (`wanted`) instead of asking for them, so that they can be made concurrently and
+outside the dispatcher's lock; the next round takes those that still hold.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from schemas.fleet import Candidate, Obstacle, SubmitRequest
@@ -17,9 +22,61 @@ from schemas.messages import PlanReply, PlanRequest, PlanStatus, TaskKind
 
 from .obstacles import PlaceKinds, classify
 
-__all__ = ["Planner", "Leg", "NoLeg", "Costs", "plan_request", "end_place", "pickup_place", "MOVES"]
+__all__ = ["Planner", "CheckedPlanner", "Planned", "Prefetch", "Leg", "NoLeg", "Costs", "plan_request", "end_place",
+           "pickup_place", "MOVES"]
 
 Planner = Callable[[PlanRequest], PlanReply]
+
+
+def _always() -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class Planned:
+    """A plan and whether what it was planned on still holds (`holds()`, asked under the
+    dispatcher's lock before it is used: the reservations it was weighed with, say)."""
+
+    reply: PlanReply
+    holds: Callable[[], bool] = _always
+
+
+CheckedPlanner = Callable[[PlanRequest], Planned]
+
+
+@dataclass
+class Prefetch:
+    """The plans of one submission, made between its rounds (concurrently, outside the lock).
+
+    A round in `collecting` mode takes the plans it finds here that still hold and lists the
+    ones it lacks in `wanted` (at most `width`, in the order the placement would ask for them)
+    instead of asking for them; a round that lists none has placed the task."""
+
+    width: int = 8
+    collecting: bool = True
+    arrived: float | None = None  # the dispatcher's time of the first round: the task's submission time
+    legs: dict[PlanRequest, Planned] = field(default_factory=dict)
+    wanted: list[PlanRequest] = field(default_factory=list)
+    located: dict[str, str | None] = field(default_factory=dict)  # stuff -> where the map had it
+    rounds: int = 0
+    planned: int = 0  # plans made for it between rounds
+    stale: int = 0  # plans found no longer holding when a round took them
+
+    def take(self, req: PlanRequest) -> Planned | None:
+        got = self.legs.get(req)
+        if got is not None and not got.holds():
+            del self.legs[req]
+            self.stale += 1
+            return None
+        return got
+
+    def want(self, req: PlanRequest) -> None:
+        if len(self.wanted) < self.width and req not in self.wanted:
+            self.wanted.append(req)
+
+    def add(self, reqs: list[PlanRequest], got: list[Planned]) -> None:
+        self.legs.update(zip(reqs, got, strict=True))
+        self.planned += len(reqs)
 #: behaviors that move the robot: (r, from, to, ...)
 MOVES = frozenset({"goto_place", "goto_place_through_doorway", "goto_place_through_doorways",
                    "move_floor_using_elevator"})
@@ -83,11 +140,14 @@ class Costs:
 
     def __init__(self, planner: Planner, tasks: Mapping[Any, SubmitRequest], *,
                  places: PlaceKinds,
-                 homes: Mapping[str, str]) -> None:
+                 homes: Mapping[str, str], prefetch: Prefetch | None = None,
+                 checked: CheckedPlanner | None = None) -> None:
         self.planner = planner
+        self.checked = checked  # asked instead of `planner` when given
         self.tasks: dict[Hashable, SubmitRequest] = dict(tasks)
         self.places = places
         self.homes = homes
+        self.prefetch = prefetch
         self.plans = 0
         self._memo: dict[tuple[str, str, Hashable], Leg | NoLeg] = {}
 
@@ -98,8 +158,17 @@ class Costs:
             return hit
         task = self.tasks[j]
         home = self.homes.get(robot) or None
-        reply = self.planner(plan_request(task, robot, start or None, home))
-        self.plans += 1
+        req = plan_request(task, robot, start or None, home)
+        pre = self.prefetch
+        got = pre.take(req) if pre is not None else None
+        if got is None:
+            if pre is not None and pre.collecting:
+                pre.want(req)
+                self._memo[key] = PENDING
+                return PENDING
+            got = self.checked(req) if self.checked is not None else Planned(self.planner(req))
+            self.plans += 1
+        reply = got.reply
         out: Leg | NoLeg
         if reply.status in _SOLVED:
             out = Leg(duration=reply.duration, end=end_place(task, start, home, reply),
@@ -110,7 +179,16 @@ class Costs:
         self._memo[key] = out
         return out
 
+    @property
+    def pending(self) -> bool:
+        """Some leg of this round is not planned yet (it is in the prefetch's `wanted`)."""
+        return self.prefetch is not None and bool(self.prefetch.wanted)
+
     def duration(self, robot: str, start: str, j: Hashable) -> tuple[float, str] | None:
         """The allocator's view: (duration, end place), or None when the robot cannot."""
         leg = self.leg(robot, start, j)
         return (leg.duration, leg.end) if isinstance(leg, Leg) else None
+
+
+#: a leg a collecting round has not got yet (never shown: such a round places nothing)
+PENDING = NoLeg(obstacle=Obstacle.ROUTE, subject="", reason="not planned yet")

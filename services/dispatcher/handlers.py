@@ -3,12 +3,19 @@
 Every call into the core holds one lock (the queryables and the robot event callbacks run on
 different threads), and the effects it returns are handed to `run` while still holding it, so
 that the events of one task are put in the order the core made them.
+
+A submission is placed in rounds (`DispatcherCore.try_submit`): under the lock, a round places
+the task with the plans made so far, or lists the ones it lacks; those are made outside the lock,
+`width` at a time through `map` (a thread pool's, in the service: the plans go over the bus to the
+planner replicas), and the next round checks that they still hold on the state of its moment.
+After `rounds` rounds the last one makes what it still lacks under the lock (a fleet whose state
+changes faster than it can be planned still gets its tasks placed).
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 from schemas import Keys, Message, decode, encode
 from schemas.fleet import (
@@ -18,12 +25,17 @@ from schemas.fleet import (
     TasksRequest,
     fleet_key,
 )
+from schemas.messages import PlanRequest
 from services.common.bus import Reply, Request, msgpack_encoding
 
 from .core import DispatcherCore
+from .costs import Planned, Prefetch
 from .table import Effects
 
-__all__ = ["DispatcherHandlers"]
+__all__ = ["DispatcherHandlers", "PlanMap"]
+
+#: how a round's lacking plans are made: `map(plan, requests)` (a thread pool's, or the built-in)
+PlanMap = Callable[[Callable[[PlanRequest], Planned], list[PlanRequest]], Iterable[Planned]]
 
 
 def _reply(msg: Message) -> Reply:
@@ -32,12 +44,15 @@ def _reply(msg: Message) -> Reply:
 
 class DispatcherHandlers:
     def __init__(self, core: DispatcherCore, keys: Keys, run: Callable[[Effects], None] = lambda _e: None,
-                 before: Callable[[], None] = lambda: None) -> None:
+                 before: Callable[[], None] = lambda: None, plans: PlanMap = map, width: int = 8,
+                 rounds: int = 64) -> None:
         self.core = core
         self.keys = keys
         self.run = run
         self.before = before  # refreshes what the core knows of the site (outside the lock)
         self.lock = threading.RLock()
+        self.plans, self.width, self.rounds = plans, width, rounds
+        self.last: Prefetch | None = None  # the last submission's rounds (what they planned, what went stale)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         ns = self.keys.namespace
@@ -52,10 +67,21 @@ class DispatcherHandlers:
     def submit(self, req: Request) -> Reply:
         msg = decode(req.payload, SubmitRequest)
         self.before()
-        with self.lock:
-            reply, eff = self.core.submit(msg)
-            self.run(eff)
-        return _reply(reply)
+        pre = Prefetch(width=self.width)
+        for _ in range(self.rounds):
+            with self.lock:
+                got = self.core.try_submit(msg, pre)
+                if got is not None:
+                    self.run(got[1])
+                    break
+                wanted = pre.wanted
+            pre.add(wanted, list(self.plans(self.core.checked, wanted)))  # outside the lock
+        else:
+            with self.lock:
+                got = self.core.submit(msg, pre)
+                self.run(got[1])
+        self.last = pre
+        return _reply(got[0])
 
     def allocate(self, req: Request) -> Reply:
         msg = decode(req.payload, AllocateRequest)

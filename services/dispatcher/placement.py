@@ -18,7 +18,7 @@ from schemas.fleet import Candidate, Obstacle, SubmitRequest
 from schemas.messages import TaskKind
 
 from .bounds import Distances, Geometry, lower_bound, shortest, stops
-from .costs import Costs, Leg, NoLeg, Planner
+from .costs import CheckedPlanner, Costs, Leg, NoLeg, Planner, Prefetch
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
 
@@ -52,6 +52,7 @@ class Placement:
     """The option-finding half of `DispatcherCore` (which sets these attributes)."""
 
     planner: Planner
+    checked: CheckedPlanner
     clock: Callable[[], float]
     places: PlaceKinds
     table: TaskTable
@@ -99,7 +100,12 @@ class Placement:
         task, learnt = entry.request, entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
         if not learnt and len(live) > 1 and task.stuff:
             # where the stuff is (the same for every robot: the map's place of it) bounds start -> stuff -> goal
-            where = self.locate(task.stuff)
+            pre = costs.prefetch
+            if pre is None:
+                where = self.locate(task.stuff)
+            else:  # asked once per submission, not in each of its rounds
+                where = pre.located[task.stuff] if task.stuff in pre.located else self.locate(task.stuff)
+                pre.located[task.stuff] = where
             if where:
                 task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
@@ -139,6 +145,9 @@ class Placement:
             if best is not None and not v.live and v.robot in self.robots and v.robot not in entry.excluded:
                 out[v.robot] = Option(Candidate(robot=v.robot, feasible=False, obstacle=Obstacle.ROBOT, subject=v.robot,
                                                  reason=f"{v.robot} is not on the bus"))
+            elif costs.pending:  # planned only when no live robot can: known once the live ones' plans are in
+                out[v.robot] = Option(Candidate(robot=v.robot, feasible=False, planned=False,
+                                                 reason="waiting for the live robots' plans"))
             else:
                 out[v.robot] = self._option(entry, v, costs, now)
         return [out[v.robot] for v in views]
@@ -250,9 +259,10 @@ class Placement:
             e = self.table.get(tid)
             e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
 
-    def _costs(self, tasks: Mapping[Any, SubmitRequest]) -> Costs:
+    def _costs(self, tasks: Mapping[Any, SubmitRequest], prefetch: Prefetch | None = None) -> Costs:
         return Costs(self.planner, dict(tasks), places=self.places,
-                     homes={r: v.home for r, v in self.robots.items() if v.home})
+                     homes={r: v.home for r, v in self.robots.items() if v.home}, prefetch=prefetch,
+                     checked=self.checked)
 
     @staticmethod
     def _explain(best: Option, cands: tuple[Candidate, ...]) -> str:

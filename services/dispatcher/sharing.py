@@ -30,10 +30,14 @@ from schemas.fleet import (
 )
 from schemas.messages import PlanReply, PlanRequest, PlanStatus
 
+from .costs import CheckedPlanner, Planned
 from .reservations import ReservationTable, Ticket
 from .resources import chains
 
-__all__ = ["ResourceService", "BadReservation", "Stats", "planning_with_waits"]
+__all__ = ["ResourceService", "BadReservation", "Stats", "planning_with_waits", "Mark"]
+
+#: how a shared place is held and queued for: (holder, since, until) or None, and the waiting tickets
+Mark = tuple[tuple[str, float, float] | None, tuple[int, ...]]
 
 
 class BadReservation(TosmError, ValueError):
@@ -153,13 +157,42 @@ class ResourceService:
         `waits`: the planner weighs them, so a plan may take a free elevator instead of a busy one.
         Rounded up to the second, so that the planner's weighted graphs are reused within a second."""
         with self.lock:
-            busy = set(self.table.holds).union(*(t.resources for t in self.table.waiting)) & self.shared.keys()
-            out = []
-            for place in sorted(busy):
-                wait, _why = self.table.expected_wait([place])
-                if wait > 0:
-                    out.append((place, float(math.ceil(wait - 1e-9))))
-            return tuple(out)
+            return self._waits()
+
+    def snapshot(self) -> tuple[tuple[tuple[str, float], ...], dict[str, Mark]]:
+        """The waits and, taken with them, the mark of every busy shared place (`unchanged` compares)."""
+        with self.lock:
+            return self._waits(), self._marks()
+
+    def unchanged(self, marks: Mapping[str, Mark], places: Iterable[str]) -> bool:
+        """Whether these places are held and queued for as they were when `marks` was taken (the
+        same holder and hold, the same tickets waiting); the passing of time alone changes nothing."""
+        want = set(places)
+        with self.lock:
+            now = self._marks(want)
+        return all(now.get(p) == marks.get(p) for p in want)
+
+    def _waits(self) -> tuple[tuple[str, float], ...]:
+        busy = set(self.table.holds).union(*(t.resources for t in self.table.waiting)) & self.shared.keys()
+        out = []
+        for place in sorted(busy):
+            wait, _why = self.table.expected_wait([place])
+            if wait > 0:
+                out.append((place, float(math.ceil(wait - 1e-9))))
+        return tuple(out)
+
+    def _marks(self, places: Iterable[str] | None = None) -> dict[str, Mark]:
+        want = None if places is None else set(places)
+        out: dict[str, Mark] = {}
+        for r, h in self.table.holds.items():
+            if want is None or r in want:
+                out[r] = ((h.robot, h.since, h.until), ())
+        for t in self.table.waiting:
+            for r in t.resources:
+                if want is None or r in want:
+                    hold, tickets = out.get(r, (None, ()))
+                    out[r] = (hold, (*tickets, t.number))
+        return out
 
     # ------------------------------------------------------------------ time and loss
     def expire(self) -> list[ReservationEvent]:
@@ -246,18 +279,28 @@ class ResourceService:
                             expected_wait=round(wait, 3))
 
 
-def planning_with_waits(plan: Callable[[PlanRequest], PlanReply],
-                        sharing: ResourceService) -> Callable[[PlanRequest], PlanReply]:
+def planning_with_waits(plan: Callable[[PlanRequest], PlanReply], sharing: ResourceService) -> CheckedPlanner:
     """The dispatcher's planner: each request asks with the expected wait of every busy shared place
     (`ResourceService.waits`, unless the request brings its own), so the plan may take a free car
     instead of a busy one; the reply's duration then adds the expected waits of the stretches the
-    chosen plan reserves (the reservation table's view of that plan, what a task's cost needs)."""
+    chosen plan reserves (the reservation table's view of that plan, what a task's cost needs).
 
-    def planned(req: PlanRequest) -> PlanReply:
-        rep = plan(dataclasses.replace(req, waits=sharing.waits()) if sharing.shared and not req.waits else req)
-        if rep.status is PlanStatus.ERROR or not rep.behaviors or not sharing.shared:
-            return rep
-        wait = sum(sharing.expected_wait(c)[0] for _i, c in chains(rep, sharing.shared))
-        return dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
+    The plan holds while the places that matter to it are held and queued for as when it was asked
+    for: those it was weighed with (a busy car it avoided may have come free) and those its route
+    reserves (its waits may have grown). A place that became busy off its route only makes the
+    routes it did not take dearer."""
+
+    def planned(req: PlanRequest) -> Planned:
+        if not sharing.shared:
+            return Planned(plan(req))
+        waits, marks = sharing.snapshot()
+        rep = plan(req if req.waits else dataclasses.replace(req, waits=waits))
+        if rep.status is PlanStatus.ERROR or not rep.behaviors:
+            return Planned(rep)
+        route = chains(rep, sharing.shared)
+        matter = {p for _i, c in route for p in c} | ({p for p, _w in waits} if not req.waits else set())
+        wait = sum(sharing.expected_wait(c)[0] for _i, c in route)
+        out = dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
+        return Planned(out, holds=lambda: sharing.unchanged(marks, matter))
 
     return planned

@@ -105,12 +105,25 @@ class TaskTable:
         return entry
 
     def add(self, request: SubmitRequest, now: float) -> Entry:
-        self._count += 1
-        entry = Entry(task_id=f"{self.prefix}-{self._count}", request=request, state=FleetTaskState.QUEUED,
-                      submitted_at=now, updated_at=now, number=self._count)
+        return self.insert(self.draft(request, now))
+
+    def draft(self, request: SubmitRequest, now: float) -> Entry:
+        """The entry the next task would be, not in the table yet (`insert` it, under the same lock
+        hold: the id is the next one)."""
+        n = self._count + 1
+        return Entry(task_id=f"{self.prefix}-{n}", request=request, state=FleetTaskState.QUEUED,
+                     submitted_at=now, updated_at=now, number=n)
+
+    def insert(self, entry: Entry) -> Entry:
+        if self.entries.get(entry.task_id) is entry:
+            return entry
+        if entry.number != self._count + 1 or entry.task_id in self.entries:
+            raise TosmError(f"draft {entry.task_id} is out of date (the table is at {self.prefix}-{self._count})",
+                            ErrorCode.INTERNAL)
+        self._count = entry.number
         self.entries[entry.task_id] = entry
-        if request.id:
-            self._by_client[request.id] = entry.task_id
+        if entry.request.id:
+            self._by_client[entry.request.id] = entry.task_id
         return entry
 
     def load(self, stored: Iterable[StoredFleetTask]) -> list[Entry]:

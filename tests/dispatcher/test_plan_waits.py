@@ -84,7 +84,11 @@ def test_the_dispatchers_planner_asks_with_the_waits_and_costs_the_chosen_stretc
         asked.append(req)
         return core.plan(req)
 
-    planned = planning_with_waits(plan, svc)
+    checked = planning_with_waits(plan, svc)
+
+    def planned(r: PlanRequest) -> PlanReply:
+        return checked(r).reply
+
     req = PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, goal="corridor1_2_1", start="corridor1_1_1")
     free = planned(req)
     assert asked[-1].waits == () and free.wait == 0.0
@@ -102,3 +106,30 @@ def test_the_dispatchers_planner_asks_with_the_waits_and_costs_the_chosen_stretc
     # a request that brings its own waits keeps them
     planned(dataclasses.replace(req, waits=((car, 1.0),)))
     assert asked[-1].waits == ((car, 1.0),)
+
+
+def test_a_plan_holds_while_the_places_that_matter_to_it_are_as_they_were(knowledge: KnowledgeCore) -> None:
+    t = [0.0]
+    svc = ResourceService(shared_places([knowledge.ondemand(r) for r in knowledge.robots()]), clock=lambda: t[0])
+    core = PlannerCore(ondemand=knowledge.ondemand, lookup=knowledge.describe)
+    checked = planning_with_waits(core.plan, svc)
+    req = PlanRequest(robot="kirobot1", task=TaskKind.GUIDANCE, goal="corridor1_2_1", start="corridor1_1_1")
+    free = checked(req)
+    (car,) = _cars(free.reply.behaviors)
+    others = sorted(p for p in svc.shared if p.startswith("elevator") and p != car)
+    svc.reserve(ReserveRequest(robot="nrlab02_1", resources=(others[0],), expected=30))
+    assert free.holds()  # a car off its route got busy: the route it took is still the best
+    svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(car,), expected=300))
+    assert not free.holds()  # its own car is held now: its cost has changed
+    detour = checked(req)
+    assert _cars(detour.reply.behaviors) != [car]
+    t[0] = 50.0
+    assert detour.holds()  # time passing alone changes nothing
+    svc.release(ReleaseRequest(robot="nrlab04_1"))
+    assert not detour.holds()  # the car it avoided came free: the detour may no longer be the best
+    own = checked(dataclasses.replace(req, waits=((car, 1.0),)))
+    off = [p for p in svc.shared if p not in _cars(own.reply.behaviors) and p != others[0]]
+    svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(off[0],), expected=30))
+    assert own.holds()  # a request with its own waits depends only on its route
+    svc.reserve(ReserveRequest(robot="kirobot2", resources=tuple(_cars(own.reply.behaviors)), expected=30))
+    assert not own.holds()
