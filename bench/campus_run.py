@@ -63,6 +63,7 @@ class CampusConfig:
     planners: int = 2
     replicas: int = 1
     gateways: int = 2
+    plan_width: int = 8  # the dispatcher's --plan-width: a task's plans in flight at once
     seed: int = 1
     start_timeout: float = 400.0  # wall seconds for every process to come up (x100: the knowledge load)
     finish_timeout: float = 1800.0  # wall seconds after the last submit for the last task to end
@@ -153,7 +154,8 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
         group.spawn(f"replica{i + 1}", "knowledge", "--replica", *conn, *ns)
     for i in range(cfg.planners):
         group.spawn(f"planner{i + 1}", "planner", *conn, *ns)
-    group.spawn("dispatcher", "dispatcher", *conn, "--speedup", str(cfg.speedup), "--timeout", "120", *ns)
+    group.spawn("dispatcher", "dispatcher", *conn, "--speedup", str(cfg.speedup), "--timeout", "120",
+                "--plan-width", str(cfg.plan_width), *ns)
     for g in range(cfg.gateways):
         mine = robots[g::cfg.gateways]
         group.spawn(f"gateway{g + 1}", "gateway", *conn, "--robots", ",".join(mine), "--speedup", str(cfg.speedup),

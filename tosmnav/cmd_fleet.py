@@ -13,6 +13,13 @@ from typing import Any
 __all__ = ["register", "cmd_dispatcher", "cmd_submit", "cmd_tasks", "format_reply", "format_fleet_event"]
 
 
+def _at_least_one(text: str) -> int:
+    n = int(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p = sub.add_parser("dispatcher", help="run the fleet dispatcher: robots chosen per task, queues, re-allocation")
     zenoh_args(p)
@@ -23,6 +30,8 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
     p.add_argument("--max-attempts", type=int, default=3, help="robots a task is started on before it fails")
     p.add_argument("--store", type=Path, default=None,
                    help="keep the tasks in this SQLite file across restarts (default: in memory)")
+    p.add_argument("--plan-width", type=_at_least_one, default=8,
+                   help="plans of one submitted task in flight at once, to the planner replicas (1: one at a time)")
     p.set_defaults(func=cmd_dispatcher)
 
     p = sub.add_parser("submit", help="give the fleet a task (the dispatcher picks the robot) and follow it")
@@ -55,7 +64,7 @@ def cmd_dispatcher(args: argparse.Namespace) -> int:
     from tosmnav.commands import settings_from
 
     cfg = DispatcherConfig(speedup=args.speedup, timeout=args.timeout, max_attempts=args.max_attempts,
-                           store=args.store)
+                           store=args.store, plan_width=args.plan_width)
     keys = Keys(args.namespace)
     stop = threading.Event()  # also ends the wait for the knowledge service at start (Ctrl-C)
     return run_service("dispatcher", settings_from(args), keys, dispatcher_setup(keys, cfg, stop=stop), stop=stop)

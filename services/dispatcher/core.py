@@ -159,7 +159,7 @@ class DispatcherCore(Placement):
     def submit(self, req: SubmitRequest, prefetch: Prefetch | None = None) -> tuple[SubmitReply, Effects]:
         """Place a task now, making every plan it lacks (those of `prefetch` that still hold are used)."""
         if prefetch is not None:
-            prefetch.collecting = False
+            prefetch.collecting, prefetch.wanted = False, []
         got = self._submit(req, prefetch)
         assert got is not None  # a round that does not collect makes the plans it lacks
         return got

@@ -58,6 +58,8 @@ class Prefetch:
     legs: dict[PlanRequest, Planned] = field(default_factory=dict)
     wanted: list[PlanRequest] = field(default_factory=list)
     located: dict[str, str | None] = field(default_factory=dict)  # stuff -> where the map had it
+    bounds: dict[tuple[str, str, str, str], float] = field(default_factory=dict)  # (robot, place, home, pickup)
+    bounds_of: object = None  # the geometries the bounds were computed on
     rounds: int = 0
     planned: int = 0  # plans made for it between rounds
     stale: int = 0  # plans found no longer holding when a round took them
@@ -178,6 +180,12 @@ class Costs:
             out = NoLeg(obstacle=f.obstacle, subject=f.subject, reason=reply.reason or reply.status.value, also=f.also)
         self._memo[key] = out
         return out
+
+    @property
+    def full(self) -> bool:
+        """A collecting round has listed all the plans it may ask for: going on is wasted work."""
+        return self.prefetch is not None and self.prefetch.collecting and len(self.prefetch.wanted) >= \
+            self.prefetch.width
 
     @property
     def pending(self) -> bool:

@@ -8,8 +8,9 @@ A submission is placed in rounds (`DispatcherCore.try_submit`): under the lock, 
 the task with the plans made so far, or lists the ones it lacks; those are made outside the lock,
 `width` at a time through `map` (a thread pool's, in the service: the plans go over the bus to the
 planner replicas), and the next round checks that they still hold on the state of its moment.
-After `rounds` rounds the last one makes what it still lacks under the lock (a fleet whose state
-changes faster than it can be planned still gets its tasks placed).
+After `rounds` rounds more than a fleet of its size needs (4 plans a robot), the last one makes
+what it still lacks under the lock (a fleet whose state changes faster than it can be planned
+still gets its tasks placed).
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ class DispatcherHandlers:
         msg = decode(req.payload, SubmitRequest)
         self.before()
         pre = Prefetch(width=self.width)
-        for _ in range(self.rounds):
+        for _ in range(self.rounds + 4 * len(self.core.robots) // self.width):  # a bound, not the usual count
             with self.lock:
                 got = self.core.try_submit(msg, pre)
                 if got is not None:

@@ -109,10 +109,11 @@ class Placement:
             if where:
                 task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
+        bound = self._bounds(costs.prefetch)
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
-            ranked.append((t + self._bound(v, task, place), v.robot, v, t, place))
+            ranked.append((t + bound(v, task, place), v.robot, v, t, place))
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
@@ -128,6 +129,8 @@ class Placement:
                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
             o = out[r] = self._option(entry, v, costs, now)
+            if costs.full:
+                return []  # a collecting round with all the plans it may ask for: the rest waits for them
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
                 best = (o.cand.finish, r)
             if not learnt and o.cand.feasible:
@@ -137,7 +140,7 @@ class Placement:
                 if isinstance(leg, Leg) and leg.pickup:
                     learnt = True
                     task = dataclasses.replace(entry.request, pickup=leg.pickup)
-                    ranked = sorted(((t2 + self._bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
+                    ranked = sorted(((t2 + bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
                                     key=lambda x: (x[0], x[1]))
         for v in views:
             if v.robot in out:
@@ -185,6 +188,22 @@ class Placement:
         if why is Obstacle.AREA or p in self.places:
             return Obstacle.AREA, p, f"{p} is outside {r}'s working area"
         return Obstacle.UNKNOWN_PLACE, p, f"{p} is not a place of the map"
+
+    def _bounds(self, pre: Prefetch | None) -> Callable[[RobotView, SubmitRequest, str], float]:
+        """`_bound`, kept across the rounds of a submission (each round ranks every live robot)."""
+        if pre is None:
+            return self._bound
+        if pre.bounds_of is not self._geo:  # the map changed: the geometries are new
+            pre.bounds, pre.bounds_of = {}, self._geo
+        memo = pre.bounds
+
+        def bound(v: RobotView, task: SubmitRequest, place: str) -> float:
+            key = (v.robot, place, v.home, task.pickup or "")
+            if key not in memo:
+                memo[key] = self._bound(v, task, place)
+            return memo[key]
+
+        return bound
 
     def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
         geo = self._geometry(v.robot)

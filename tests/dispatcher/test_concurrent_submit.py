@@ -175,3 +175,14 @@ def test_the_rounds_choose_what_planning_each_robot_in_turn_chooses(width: int) 
     assert rounds_total > 20  # the plans were made between rounds, not under the lock
     assert [(e.task_id, e.robot, e.estimate_finish) for e in serial.table.entries.values()] == \
         [(e.task_id, e.robot, e.estimate_finish) for e in rounds.table.entries.values()]
+
+
+def test_plans_that_never_hold_end_in_a_round_that_plans_under_the_lock() -> None:
+    """A fleet whose state changes faster than it is planned (here: no plan ever holds) still gets
+    its task placed: after a bounded number of rounds the last one plans what it lacks itself."""
+    table = _table({"r0": 10.0, "r1": 15.0})
+    core = _core(table, ["r0", "r1"], checked=lambda req: Planned(table(req), holds=lambda: False))
+    h = DispatcherHandlers(core, Keys("t"), width=2, rounds=3)
+    rep = _submit(h, SubmitRequest(task=TaskKind.GUIDANCE, goal="b"))
+    assert rep.status is SubmitStatus.ASSIGNED and rep.robot == "r0" and rep.estimate_finish == 10.0
+    assert h.last is not None and h.last.rounds == 3 + 4 * 2 // 2 and h.last.stale >= h.last.rounds - 1
