@@ -3,12 +3,14 @@ planner and knowledge replicas, tasks arriving as a stream (`campus_run.run_camp
 
     python -m bench.bench_campus [--quick] [--json]
 
-Full: 100 robots on the generated 10x site (a task per robot every 40 simulated minutes on
-average: about 150 in the hour), then 20 on the 100x site (every 20 minutes), each for a simulated
-hour and run to the end of the last feasible task. The rates are what one dispatcher keeps up
-with on a shared 2-core machine: it places a task by planning the robots one after another (about
-three seconds a task with 100 robots), so a task per robot every few minutes would outrun it. Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60 (the
-slow tricycle robots' tasks take up to an hour of simulated time). Each run must end with
+Full: 100 robots on the generated 10x site, then 20 on the 100x site, each receiving a task every
+5 simulated minutes on average (about 1200 and 240 in the hour), each for a simulated hour and run
+to the end of the last feasible task; the 10x case at x5 (a task every 0.6 wall seconds), the 100x
+case at x10. The dispatcher plans a task's candidate robots 8 at a time, outside the lock robot
+events wait on (`services/dispatcher/handlers.py`); the report says how many rounds that took,
+how many plans went stale in between, and how far the submits fell behind their arrival times.
+Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60 (the slow
+tricycle robots' tasks take up to an hour of simulated time). Each run must end with
 every feasible task done and no reservation violation; the report gives the plan latency as the
 dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
 the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
@@ -28,8 +30,8 @@ __all__ = ["run", "report", "CASES"]
 
 CASES = {
     "quick": [CampusConfig(site="x10", robots=20, sim_s=300.0, interval=600.0, speedup=60.0, tick=10.0)],
-    "full": [CampusConfig(site="x10", robots=100, sim_s=3600.0, interval=2400.0, speedup=10.0),
-             CampusConfig(site="x100", robots=20, sim_s=3600.0, interval=1200.0, speedup=10.0, start_timeout=900.0)],
+    "full": [CampusConfig(site="x10", robots=100, sim_s=3600.0, interval=300.0, speedup=5.0, finish_timeout=3600.0),
+             CampusConfig(site="x100", robots=20, sim_s=3600.0, interval=300.0, speedup=10.0, start_timeout=900.0)],
 }
 
 
@@ -52,7 +54,9 @@ def _line(r: dict[str, Any]) -> str:
         f"hour); plan latency (dispatcher, round trip over the bus) p50 {lat.get('round_trip_p50_ms')} ms, p99 "
         f"{lat.get('round_trip_p99_ms')} ms, max {lat.get('round_trip_max_ms')} ms over {lat.get('plans')} plans "
         f"({lat.get('failed')} failed); the planners' own time p50 {lat.get('planner_p50_ms')} ms, p99 "
-        f"{lat.get('planner_p99_ms')} ms; submit round trip (ms) {r['submit_ms']}; submits behind their arrival "
+        f"{lat.get('planner_p99_ms')} ms; submit round trip (ms) {r['submit_ms']}, {lat.get('rounds')} rounds over "
+        f"{lat.get('submits')} submits ({lat.get('round_plans')} plans made between rounds, {lat.get('stale_plans')} "
+        f"found stale, {lat.get('planned_under_lock')} placed planning under the lock); submits behind their arrival "
         f"times (wall s) {r['submit_lag_s']}; reservation violations {r['violations']}, simulator refusals "
         f"{r['simulator_refusals']}, {r['reservations']} reservations ({r['timeouts']} timed out); robot time "
         f"{r['shares']}, while tasks arrived {r['window_shares']}, by kind {r['shares_by_kind']}; longest task "

@@ -177,13 +177,14 @@ class _Pool:
 
 
 class _LatencyLog:
-    """Logs the plan latencies when the dispatcher stops (`PlanLatency.summary`)."""
+    """Logs the plan latencies when the dispatcher stops (`PlanLatency.summary`), with what the
+    submissions' rounds did (`DispatcherHandlers.totals`)."""
 
-    def __init__(self, latency: PlanLatency) -> None:
-        self.latency = latency
+    def __init__(self, latency: PlanLatency, totals: Callable[[], dict[str, int]]) -> None:
+        self.latency, self.totals = latency, totals
 
     def undeclare(self) -> None:
-        log.info("plan latency", extra=kv(**self.latency.summary()))
+        log.info("plan latency", extra=kv(**self.latency.summary(), **self.totals()))
 
 
 class _Worker:
@@ -373,7 +374,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         handlers.apply(lambda: core.restore(store.load()))
         out: list[Any] = [
             store,  # closed last
-            _LatencyLog(latency),
+            _LatencyLog(latency, lambda: dict(handlers.totals)),
             worker,
             pool,
             session.declare_subscriber(keys.events, on_map),

@@ -54,6 +54,8 @@ class DispatcherHandlers:
         self.lock = threading.RLock()
         self.plans, self.width, self.rounds = plans, width, rounds
         self.last: Prefetch | None = None  # the last submission's rounds (what they planned, what went stale)
+        # over every submission: rounds, plans made between them, plans found stale, last rounds that planned
+        self.totals = dict.fromkeys(("submits", "rounds", "round_plans", "stale_plans", "planned_under_lock"), 0)
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
         ns = self.keys.namespace
@@ -74,6 +76,7 @@ class DispatcherHandlers:
                 got = self.core.try_submit(msg, pre)
                 if got is not None:
                     self.run(got[1])
+                    self._count(pre, False)
                     break
                 wanted = pre.wanted
             pre.add(wanted, list(self.plans(self.core.checked, wanted)))  # outside the lock
@@ -81,8 +84,17 @@ class DispatcherHandlers:
             with self.lock:
                 got = self.core.submit(msg, pre)
                 self.run(got[1])
-        self.last = pre
+                self._count(pre, True)
         return _reply(got[0])
+
+    def _count(self, pre: Prefetch, under_lock: bool) -> None:
+        self.last = pre
+        t = self.totals
+        t["submits"] += 1
+        t["rounds"] += pre.rounds
+        t["round_plans"] += pre.planned
+        t["stale_plans"] += pre.stale
+        t["planned_under_lock"] += under_lock
 
     def allocate(self, req: Request) -> Reply:
         msg = decode(req.payload, AllocateRequest)

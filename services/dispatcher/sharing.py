@@ -172,6 +172,11 @@ class ResourceService:
             now = self._marks(want)
         return all(now.get(p) == marks.get(p) for p in want)
 
+    def wait_of(self, places: Iterable[str]) -> dict[str, float]:
+        """The expected wait of each of these places alone, now (0 when free)."""
+        with self.lock:
+            return {p: self.table.expected_wait([p])[0] for p in places}
+
     def _waits(self) -> tuple[tuple[str, float], ...]:
         busy = set(self.table.holds).union(*(t.resources for t in self.table.waiting)) & self.shared.keys()
         out = []
@@ -285,22 +290,36 @@ def planning_with_waits(plan: Callable[[PlanRequest], PlanReply], sharing: Resou
     instead of a busy one; the reply's duration then adds the expected waits of the stretches the
     chosen plan reserves (the reservation table's view of that plan, what a task's cost needs).
 
-    The plan holds while the places that matter to it are held and queued for as when it was asked
-    for: those it was weighed with (a busy car it avoided may have come free) and those its route
-    reserves (its waits may have grown). A place that became busy off its route only makes the
-    routes it did not take dearer."""
+    The plan holds while the places that matter to it are as when it was asked for: those its route
+    reserves are held and queued for as they were (its cost has their waits), and none of the busy
+    places it was weighed with and did not take came free sooner than expected (the route it avoided
+    may be the better one now; a wait shrinking only by the time passed changes nothing, within the
+    second the waits are rounded to). A place that became busy off its route only makes the routes
+    it did not take dearer."""
 
     def planned(req: PlanRequest) -> Planned:
         if not sharing.shared:
             return Planned(plan(req))
+        t0 = sharing.clock()
         waits, marks = sharing.snapshot()
         rep = plan(req if req.waits else dataclasses.replace(req, waits=waits))
         if rep.status is PlanStatus.ERROR or not rep.behaviors:
             return Planned(rep)
         route = chains(rep, sharing.shared)
-        matter = {p for _i, c in route for p in c} | ({p for p, _w in waits} if not req.waits else set())
+        taken = {p for _i, c in route for p in c}
+        avoided = {} if req.waits else {p: w for p, w in waits if p not in taken}
         wait = sum(sharing.expected_wait(c)[0] for _i, c in route)
         out = dataclasses.replace(rep, duration=round(rep.duration + wait, 3)) if wait > 0 else rep
-        return Planned(out, holds=lambda: sharing.unchanged(marks, matter))
+
+        def holds() -> bool:
+            if not sharing.unchanged(marks, taken):
+                return False
+            if not avoided:
+                return True
+            passed = sharing.clock() - t0
+            now = sharing.wait_of(avoided)
+            return all(now[p] >= w - passed - 1.0 for p, w in avoided.items())
+
+        return Planned(out, holds=holds)
 
     return planned

@@ -125,8 +125,10 @@ def test_a_plan_holds_while_the_places_that_matter_to_it_are_as_they_were(knowle
     assert _cars(detour.reply.behaviors) != [car]
     t[0] = 50.0
     assert detour.holds()  # time passing alone changes nothing
+    svc.reserve(ReserveRequest(robot="r7", resources=(car,), expected=5))
+    assert detour.holds()  # the car it avoided has one more robot waiting: it is still the dearer way
     svc.release(ReleaseRequest(robot="nrlab04_1"))
-    assert not detour.holds()  # the car it avoided came free: the detour may no longer be the best
+    assert not detour.holds()  # the car it avoided comes free in 5 s, not 250: the detour may no longer be the best
     own = checked(dataclasses.replace(req, waits=((car, 1.0),)))
     off = [p for p in svc.shared if p not in _cars(own.reply.behaviors) and p != others[0]]
     svc.reserve(ReserveRequest(robot="nrlab04_1", resources=(off[0],), expected=30))
