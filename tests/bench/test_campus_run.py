@@ -15,6 +15,9 @@ def test_tiny_campus_run_finishes_every_feasible_task() -> None:
     assert r.succeeded == r.submitted - r.refused > 0
     assert r.violations == 0 and r.simulator_refusals == 0
     assert r.plan_latency["plans"] > 0 and 0 < r.plan_latency["round_trip_p50_ms"] <= r.plan_latency["round_trip_p99_ms"]
+    # every submission was placed in rounds, its plans made between them (outside the dispatcher's lock)
+    lat = r.plan_latency
+    assert lat["submits"] == r.submitted and lat["rounds"] > lat["submits"] and lat["round_plans"] > 0
     procs = {"router", "knowledge", "replica1", "planner1", "planner2", "dispatcher", "gateway1", "gateway2"}
     assert procs <= set(r.memory_mb) and all(r.memory_mb[p]["peak_mb"] > 0 for p in procs)
     assert r.memory_mb["knowledge"].get("children", 0) >= 1  # its SPARQL readers are counted
