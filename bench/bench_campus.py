@@ -1,7 +1,7 @@
 """The campus run: a fleet of simulated robots of mixed kinds, every service its own process, with
 planner and knowledge replicas, tasks arriving as a stream (`campus_run.run_campus`).
 
-    python -m bench.bench_campus [--quick] [--json]
+    python -m bench.bench_campus [--quick] [--json] [--widths 1,8]
 
 Full: 100 robots on the generated 10x site, then 20 on the 100x site, each receiving a task every
 5 simulated minutes on average (about 1200 and 240 in the hour), each for a simulated hour and run
@@ -14,7 +14,9 @@ tricycle robots' tasks take up to an hour of simulated time). Each run must end 
 every feasible task done and no reservation violation; the report gives the plan latency as the
 dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
 the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
-the robots' time went, and the peak memory of every process.
+the robots' time went, and the peak memory of every process. `--widths 1,8` runs each case once
+per dispatcher plan width (plans of a task in flight at once) and prints the submit round trip of
+each against the first.
 """
 
 from __future__ import annotations
@@ -35,8 +37,11 @@ CASES = {
 }
 
 
-def run(quick: bool = False) -> dict[str, Any]:
-    return {"runs": [dataclasses.asdict(run_campus(c)) for c in CASES["quick" if quick else "full"]]}
+def run(quick: bool = False, widths: tuple[int, ...] = ()) -> dict[str, Any]:
+    cases = CASES["quick" if quick else "full"]
+    if widths:
+        cases = [dataclasses.replace(c, plan_width=w) for c in cases for w in widths]
+    return {"runs": [dataclasses.asdict(run_campus(c)) for c in cases]}
 
 
 def _line(r: dict[str, Any]) -> str:
@@ -48,7 +53,8 @@ def _line(r: dict[str, Any]) -> str:
     return (
         f"{c['site']}, {c['robots']} robots {r['kinds']}, a task per robot every {c['interval'] / 60:g} sim min for "
         f"{c['sim_s'] / 60:g} sim min at x{c['speedup']:g}, {c['planners']} planners, {c['replicas']} knowledge "
-        f"replica(s), {c['gateways']} gateways: {r['submitted']} submitted, {r['refused']} refused "
+        f"replica(s), dispatcher plan width {c.get('plan_width', 1)}, {c['gateways']} gateways: {r['submitted']} "
+        f"submitted, {r['refused']} refused "
         f"{r['refusal_reasons']}, {r['succeeded']} succeeded, {len(r['failed'])} failed {r['failed'][:3]}, "
         f"{len(r['unfinished'])} unfinished; makespan {r['makespan_s']:g} sim s ({r['per_sim_hour']:g} tasks per sim "
         f"hour); plan latency (dispatcher, round trip over the bus) p50 {lat.get('round_trip_p50_ms')} ms, p99 "
@@ -64,16 +70,35 @@ def _line(r: dict[str, Any]) -> str:
         f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}; exit codes {r['exit_codes']}")
 
 
+def _widths(runs: list[dict[str, Any]]) -> list[str]:
+    """The submit round trip of each plan width against the first, per case (same site and fleet)."""
+    out: list[str] = []
+    by_case: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    for r in runs:
+        by_case.setdefault((r["config"]["site"], r["config"]["robots"]), []).append(r)
+    for (site, robots), rs in by_case.items():
+        base = rs[0]
+        if len(rs) < 2 or not base["submit_ms"]:
+            continue
+        parts = [f"width {r['config']['plan_width']}: p50 {r['submit_ms'].get('p50')} ms, p99 {r['submit_ms'].get('p99')} "
+                 f"ms, {r['plan_latency'].get('plans')} plans (load {r['load'][0]:.1f} -> {r['load'][1]:.1f})"
+                 + (f", x{base['submit_ms']['p50'] / r['submit_ms']['p50']:.2f} faster at p50"
+                    if r is not base and r["submit_ms"].get("p50") else "") for r in rs]
+        out.append(f"{site}, {robots} robots, submit round trip by plan width: " + "; ".join(parts))
+    return out
+
+
 def report(res: dict[str, Any]) -> str:
-    return "\n".join(_line(r) for r in res["runs"])
+    return "\n".join([_line(r) for r in res["runs"]] + _widths(res["runs"]))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true", help="print the raw figures")
+    ap.add_argument("--widths", default="", help="comma-separated plan widths: each case once per width")
     a = ap.parse_args()
-    res = run(a.quick)
+    res = run(a.quick, tuple(int(w) for w in a.widths.split(",") if w))
     print(json.dumps(res, indent=2, default=str) if a.json else report(res))
 
 
