@@ -9,6 +9,11 @@ to the end of the last feasible task; the 10x case at x5 (a task every 0.6 wall 
 case at x10. The dispatcher plans a task's candidate robots 8 at a time, outside the lock robot
 events wait on (`services/dispatcher/handlers.py`); the report says how many rounds that took,
 how many plans went stale in between, and how far the submits fell behind their arrival times.
+At that rate the campus itself is the limit: most tasks of the stream can be done (or done soonest)
+only by the big tricycle robots (nrlab04_1 and its copies, a quarter of the fleet), each task tens
+of simulated minutes on the 100x site, so their queues grow through the hour and take simulated
+hours to drain; the run ends `finish_timeout` wall seconds after the last submit and lists what is
+unfinished.
 Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60 (the slow
 tricycle robots' tasks take up to an hour of simulated time). Each run must end with
 every feasible task done and no reservation violation; the report gives the plan latency as the
