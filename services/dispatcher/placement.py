@@ -18,7 +18,7 @@ from schemas.fleet import Candidate, Obstacle, SubmitRequest
 from schemas.messages import TaskKind
 
 from .bounds import Distances, Geometry, lower_bound, shortest, stops
-from .costs import Costs, Leg, NoLeg, Planner
+from .costs import CheckedPlanner, Costs, Leg, NoLeg, Planner, Prefetch
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
 
@@ -52,6 +52,7 @@ class Placement:
     """The option-finding half of `DispatcherCore` (which sets these attributes)."""
 
     planner: Planner
+    checked: CheckedPlanner
     clock: Callable[[], float]
     places: PlaceKinds
     table: TaskTable
@@ -99,14 +100,20 @@ class Placement:
         task, learnt = entry.request, entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
         if not learnt and len(live) > 1 and task.stuff:
             # where the stuff is (the same for every robot: the map's place of it) bounds start -> stuff -> goal
-            where = self.locate(task.stuff)
+            pre = costs.prefetch
+            if pre is None:
+                where = self.locate(task.stuff)
+            else:  # asked once per submission, not in each of its rounds
+                where = pre.located[task.stuff] if task.stuff in pre.located else self.locate(task.stuff)
+                pre.located[task.stuff] = where
             if where:
                 task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
+        bound = self._bounds(costs.prefetch)
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
-            ranked.append((t + self._bound(v, task, place), v.robot, v, t, place))
+            ranked.append((t + bound(v, task, place), v.robot, v, t, place))
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
@@ -122,6 +129,8 @@ class Placement:
                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
             o = out[r] = self._option(entry, v, costs, now)
+            if costs.full:
+                return []  # a collecting round with all the plans it may ask for: the rest waits for them
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
                 best = (o.cand.finish, r)
             if not learnt and o.cand.feasible:
@@ -131,7 +140,7 @@ class Placement:
                 if isinstance(leg, Leg) and leg.pickup:
                     learnt = True
                     task = dataclasses.replace(entry.request, pickup=leg.pickup)
-                    ranked = sorted(((t2 + self._bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
+                    ranked = sorted(((t2 + bound(v2, task, p2), r2, v2, t2, p2) for _lb, r2, v2, t2, p2 in ranked),
                                     key=lambda x: (x[0], x[1]))
         for v in views:
             if v.robot in out:
@@ -139,6 +148,9 @@ class Placement:
             if best is not None and not v.live and v.robot in self.robots and v.robot not in entry.excluded:
                 out[v.robot] = Option(Candidate(robot=v.robot, feasible=False, obstacle=Obstacle.ROBOT, subject=v.robot,
                                                  reason=f"{v.robot} is not on the bus"))
+            elif costs.pending:  # planned only when no live robot can: known once the live ones' plans are in
+                out[v.robot] = Option(Candidate(robot=v.robot, feasible=False, planned=False,
+                                                 reason="waiting for the live robots' plans"))
             else:
                 out[v.robot] = self._option(entry, v, costs, now)
         return [out[v.robot] for v in views]
@@ -176,6 +188,22 @@ class Placement:
         if why is Obstacle.AREA or p in self.places:
             return Obstacle.AREA, p, f"{p} is outside {r}'s working area"
         return Obstacle.UNKNOWN_PLACE, p, f"{p} is not a place of the map"
+
+    def _bounds(self, pre: Prefetch | None) -> Callable[[RobotView, SubmitRequest, str], float]:
+        """`_bound`, kept across the rounds of a submission (each round ranks every live robot)."""
+        if pre is None:
+            return self._bound
+        if pre.bounds_of is not self._geo:  # the map changed: the geometries are new
+            pre.bounds, pre.bounds_of = {}, self._geo
+        memo = pre.bounds
+
+        def bound(v: RobotView, task: SubmitRequest, place: str) -> float:
+            key = (v.robot, place, v.home, task.pickup or "")
+            if key not in memo:
+                memo[key] = self._bound(v, task, place)
+            return memo[key]
+
+        return bound
 
     def _bound(self, v: RobotView, task: SubmitRequest, place: str) -> float:
         geo = self._geometry(v.robot)
@@ -250,9 +278,10 @@ class Placement:
             e = self.table.get(tid)
             e.estimate_start, e.estimate_finish, e.from_place, e.end_place = s, f, frm, end
 
-    def _costs(self, tasks: Mapping[Any, SubmitRequest]) -> Costs:
+    def _costs(self, tasks: Mapping[Any, SubmitRequest], prefetch: Prefetch | None = None) -> Costs:
         return Costs(self.planner, dict(tasks), places=self.places,
-                     homes={r: v.home for r, v in self.robots.items() if v.home})
+                     homes={r: v.home for r, v in self.robots.items() if v.home}, prefetch=prefetch,
+                     checked=self.checked)
 
     @staticmethod
     def _explain(best: Option, cands: tuple[Candidate, ...]) -> str:
