@@ -145,6 +145,7 @@ class KnowledgeCore:
         self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
+        self._ondemand_prev: dict[str, OnDemandDatabase] = {}  # robot -> the database built before its cached one
         # databases for a hypothetical task time (OnDemandRequest.assigned_at), by (robot, revision,
         # time), and the last one sent per (robot, time): the base of its next delta
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
@@ -185,6 +186,8 @@ class KnowledgeCore:
             if cached is not None and cached.revision == self.revision:
                 return cached
             db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
+            if cached is not None:  # the one built before: the base of a delta to whoever still holds it
+                self._ondemand_prev[robot] = cached
             self._ondemand_cache[robot] = db  # kept after updates too: the base of the next delta
             if self._published.revision == self.revision:
                 self._published = self._published.built(robot, db)
@@ -251,7 +254,9 @@ class KnowledgeCore:
     def ondemand_since(self, robot: str, since: int, assigned_at: float | None = None,
                        min_revision: int | None = None) -> OnDemandDatabase | OnDemandDelta:
         """The robot's database as the change from revision `since` when the last one built for it
-        (for the same `assigned_at`) has that revision (the asker holds it), else the whole database.
+        (for the same `assigned_at`), or the one built before that, has that revision (the asker
+        holds it), else the whole database: the same answer as the published state gives
+        (`ondemand_read`), so a recording replays whichever of the two answered.
         Asked at the current revision, the answer is an empty delta: one cheap round trip tells a
         planner that what it holds is current (read-your-writes)."""
         with self._lock:
@@ -265,6 +270,9 @@ class KnowledgeCore:
                     self._what_if_base.pop(next(iter(self._what_if_base)))
             if base is not None and base.revision == since:
                 return diff(base, db)
+            prev = self._ondemand_prev.get(robot) if at is None else None
+            if prev is not None and prev.revision == since:  # a second asker that held the one before
+                return diff(prev, db)  # (as the published state answers it: `Published.read`)
             return db
 
     def describe(self, name: str) -> str | None:

@@ -109,3 +109,22 @@ def test_every_read_sees_every_acknowledged_update() -> None:
     assert seen[-1][1] == core.revision
     assert any(fast for _f, _r, fast in seen)  # some were answered without the writer
     assert core.ondemand(ROBOT) == build_ondemand(core.facts, ROBOT, core.revision, why=core.rule_of)
+
+
+def test_the_writer_answers_every_asker_as_the_published_state_does() -> None:
+    """Two askers hold a robot's database at revision 0 and ask after an update: the first gets
+    the writer's answer, the second the published state's (live) or the writer's (replay); both
+    must be the same delta, or a recording would not replay."""
+    live, replay = KnowledgeCore(_site(), site_name="paper"), KnowledgeCore(_site(), site_name="paper")
+    change = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor35"),))
+    for core in (live, replay):
+        core.ondemand("kirobot1")
+        core.apply(change)
+    first = live.ondemand_since("kirobot1", 0)
+    second_live = live.ondemand_read("kirobot1", 0)
+    assert replay.ondemand_since("kirobot1", 0) == first
+    second_replay = replay.ondemand_since("kirobot1", 0)
+    assert isinstance(first, OnDemandDelta) and second_live == second_replay == first
+    for core in (live, replay):  # and one that holds the current database gets the empty delta
+        current = core.ondemand_since("kirobot1", 1)
+        assert isinstance(current, OnDemandDelta) and not current.places and current == live.ondemand_read("kirobot1", 1)
