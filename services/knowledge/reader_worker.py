@@ -30,6 +30,7 @@ from .vocab import G_ASSERTED
 
 __all__ = ["Commit", "run_fds", "STACK_BYTES"]
 
+READER_NICE = 5  # scheduling priority below the service's (SPARQL readers yield to writes and on-demand)
 STACK_BYTES = 512 * 1024 * 1024  # virtual: only the pages a deep query touches are ever committed
 
 
@@ -130,6 +131,9 @@ def _orphan_watch(parent: int) -> None:
 def run_fds(read_fd: int, write_fd: int) -> None:
     """The process's entry point: serve on the pipes the service passed (their fd numbers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service stops us
+    # below the service: applying each commit here must not take a core from the writer's build of
+    # the database a planner is waiting for (on two cores, two readers did: fetch p99 57 against 30 ms)
+    os.nice(READER_NICE)
     threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True, name="orphan-watch").start()
     threading.stack_size(STACK_BYTES)
     t = threading.Thread(target=_serve, args=(_Duplex(read_fd, write_fd),), name="reader")
