@@ -14,7 +14,7 @@ from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmErro
 
 from . import vocab as v
 from .facts import FactIndex
-from .ondemand_records import Specific, edges, most_specific, object_info, place_info, relationships
+from .ondemand_records import Specific, most_specific, object_info, place_info, relationships
 from .terms import Triple
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
@@ -93,7 +93,7 @@ class InfoCache:
     def __init__(self) -> None:
         self.places: dict[str, PlaceInfo] = {}
         self.objects: dict[str, ObjectInfo] = {}
-        self.edges: dict[str, tuple[str, ...]] = {}  # subject -> its IRI objects (`ondemand_records.edges`)
+        self.edges: dict[str, tuple[str, ...]] = {}  # subject -> its IRI objects (`FactIndex.iri_objects`)
         self.links: dict[str, tuple[tuple[str, tuple[str, str]], ...]] = {}  # place -> (neighbour, name pair)
         self.specific: Specific = {}  # most_specific per set of classes
         # robot -> (leaves, places, objects, places by name, objects by name, asserted work by name)
@@ -201,12 +201,12 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
                 connections.add(pair)
     members = places | objects
     members.add(r)
-    known_edges, row, contains = cache.edges, facts.row, members.__contains__
+    known_edges, iri_objects, contains = cache.edges, facts.iri_objects, members.__contains__
     rel = {}
     for s in members:
         targets = known_edges.get(s)
         if targets is None:
-            targets = known_edges[s] = edges(row(s))
+            targets = known_edges[s] = iri_objects(s, v.RDF_TYPE)
         rel[s] = sum(map(contains, targets))
     return _View(places=place_infos, place_at=dict(zip(places_by_name, range(len(places_by_name)), strict=True)),
                  objects=object_infos, object_at=dict(zip(objects_by_name, range(len(objects_by_name)), strict=True)),
@@ -218,7 +218,7 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
 def _relationships(facts: FactIndex, s: str, members: set[str], cache: InfoCache) -> int:
     targets = cache.edges.get(s)
     if targets is None:
-        targets = cache.edges[s] = edges(facts.row(s))
+        targets = cache.edges[s] = facts.iri_objects(s, v.RDF_TYPE)
     return relationships(targets, members)
 
 

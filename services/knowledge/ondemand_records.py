@@ -22,7 +22,7 @@ from .facts import FactIndex, value_of
 from .terms import NUMERIC_TYPES as _NUMERIC
 from .terms import Lit, lit
 
-__all__ = ["place_info", "object_info", "most_specific", "relationships", "edges", "Specific", "make_record"]
+__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -169,20 +169,6 @@ def _door_state(state: object) -> DoorState | None:
     return _DOOR_STATES.get(state, DoorState.UNKNOWN)
 
 
-def edges(row: Mapping[str, Any]) -> tuple[str, ...]:
-    """The IRI objects of a subject's facts, rdf:type aside, once per predicate they are under:
-    kept per subject, so a robot's relationship count (`relationships`) is a C-level count."""
-    out: list[str] = []
-    for p, x in row.items():
-        if p == v.RDF_TYPE:
-            continue
-        if x.__class__ is set:
-            out.extend(o for o in x if o.__class__ is str)
-        elif x.__class__ is str:
-            out.append(x)
-    return tuple(out)
-
-
 def relationships(targets: tuple[str, ...], members: set[str] | frozenset[str]) -> int:
-    """How many of a subject's `edges` end at a member (Table 5's count)."""
+    """How many of a subject's IRI objects (`FactIndex.iri_objects`) end at a member (Table 5's count)."""
     return sum(map(members.__contains__, targets))
