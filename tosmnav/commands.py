@@ -62,7 +62,9 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     from services.knowledge.adapter import knowledge_setup
     from services.knowledge.config import sparql_settings
     from services.knowledge.core import KnowledgeCore
+    from services.knowledge.readers import ReaderPool
     from services.knowledge.sites import resolve_site
+    from services.knowledge.store import TripleStore
 
     try:
         limits, readers = sparql_settings(args)
@@ -74,17 +76,30 @@ def cmd_knowledge(args: argparse.Namespace) -> int:
     if args.store is None or not args.store.exists():
         turtle()  # a misspelt site is refused before anything is made
     t0 = time.perf_counter()
-    core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store, freeze=True)
-    turtle.cache_clear()  # the text is in the store now (11 MB at x100)
-    log.info("map loaded", extra=kv(site=args.site, revision=core.revision, ms=round((time.perf_counter() - t0) * 1e3, 1),
-                                    inferred=core.inferred_count(), from_closure=core.started_from_closure,
-                                    from_facts_file=core.started_from_cache))
-    keys = Keys(args.namespace)
-    # a clean stop writes the store's facts and records files (the next start reads them): seconds
-    # for a campus map on a loaded machine, within the process group's 15 s before SIGKILL
-    budget = SHUTDOWN_BUDGET if args.store is None else STORE_SHUTDOWN_BUDGET
-    return run_service("knowledge", settings_from(args), keys,
-                       knowledge_setup(core, keys, limits=limits, readers=readers), budget=budget)
+    early: list[ReaderPool] = []  # readers started from the store while the map loads (a start from its facts file)
+
+    def start_readers(store: TripleStore) -> None:
+        pool = ReaderPool(lambda: store.checkpoint() or store.dump(), size=readers)
+        early.append(pool)
+        pool.start(store.revision() or 0)
+
+    try:
+        core = KnowledgeCore(turtle, site_name=args.site, store_path=args.store, freeze=True, on_store=start_readers)
+        turtle.cache_clear()  # the text is in the store now (11 MB at x100)
+        log.info("map loaded", extra=kv(site=args.site, revision=core.revision,
+                                        ms=round((time.perf_counter() - t0) * 1e3, 1),
+                                        inferred=core.inferred_count(), from_closure=core.started_from_closure,
+                                        from_facts_file=core.started_from_cache, readers_started_early=bool(early)))
+        keys = Keys(args.namespace)
+        # a clean stop writes the store's facts and records files (the next start reads them): seconds
+        # for a campus map on a loaded machine, within the process group's 15 s before SIGKILL
+        budget = SHUTDOWN_BUDGET if args.store is None else STORE_SHUTDOWN_BUDGET
+        return run_service("knowledge", settings_from(args), keys,
+                           knowledge_setup(core, keys, limits=limits, readers=readers, pool=early[0] if early else None),
+                           budget=budget)
+    finally:
+        for pool in early:
+            pool.close()  # after the service's own close (a second close does nothing), or a failed start
 
 
 def _knowledge_replica(args: argparse.Namespace, limits: SparqlLimits, readers: int) -> int:

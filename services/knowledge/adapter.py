@@ -26,6 +26,7 @@ from services.common.logs import get_logger, kv
 from . import gcpolicy
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
+from .quiet import Quiet
 from .reader_worker import Commit
 from .readers import ReaderPool
 from .sparql_limits import SparqlLimits
@@ -37,6 +38,8 @@ __all__ = ["knowledge_setup"]
 log = get_logger("knowledge")
 _WRITER = Reply(ok=False, payload=b"", encoding="")  # "the writer answers this one", never sent
 SLOW_S = 0.1  # a request that held or waited for the writer longer is logged, with how long each
+PREPARE_QUIET_S = 0.5  # the writer idle this long after live: build what the first update needs
+PREPARE_LATEST_S = 20.0  # or this long after live, busy or not
 
 
 class _Flush:
@@ -81,19 +84,25 @@ class _PoolHandle:
 
 
 def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge", *,
-                    limits: SparqlLimits | None = None, readers: int = 2) -> Any:
+                    limits: SparqlLimits | None = None, readers: int = 2, pool: ReaderPool | None = None) -> Any:
+    """`pool`: readers already started from the core's store at its revision (while it loaded)."""
     lim = limits or SparqlLimits()
+    if pool is not None and pool.revision != core.revision:
+        raise ValueError(f"the readers were started at revision {pool.revision}, the map is at {core.revision}")
 
     def setup(session: Any, instance: str) -> list[Any]:
+        nonlocal pool
         pub = Publisher(session)
-        pool = ReaderPool(core.reader_snapshot, size=readers)
         write_lock = threading.Lock()
         pending: list[Commit] = []
         core.on_commit = pending.append  # called only under write_lock: every change is a write
-        pool.start(core.revision)
+        if pool is None:
+            pool = ReaderPool(core.reader_snapshot, size=readers)
+            pool.start(core.revision)
         pool.wait_ready(readers, 60)  # alive means answering: a first query need not wait for readers
         gcpolicy.freeze_loaded()  # the loaded map out of the collector's reach: pauses stay short
         pauses = _Pauses()
+        idle = Quiet()
         numbered = threading.local()
 
         def run_query(text: str, accept: str, timeout: float) -> QueryResult:
@@ -104,15 +113,21 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         def update_changes(_before: set[Triple], text: str) -> tuple[list[Triple], list[Triple]]:
             return pool.update_changes(text, lim.update_timeout_s)
 
-        def write(handler: Handler, req: Request) -> tuple[Reply, int]:
+        def write(handler: Handler, req: Request, *, build: bool = False) -> tuple[Reply, int]:
+            """`build`: an on-demand database the writer makes (and keeps): made with the collector
+            off and frozen after (gcpolicy.run_kept), so its objects cost no pause."""
             t0 = time.perf_counter()
             with write_lock:
-                t1 = time.perf_counter()
-                reply = call(handler, req)
-                commits = list(pending)
-                pending.clear()
-                seq = pool.commit(commits)
-                gcpolicy.settle()
+                idle.busy()
+                try:
+                    t1 = time.perf_counter()
+                    reply = gcpolicy.run_kept(lambda: call(handler, req), lambda r: r.ok) if build else call(handler, req)
+                    commits = list(pending)
+                    pending.clear()
+                    seq = pool.commit(commits)
+                    gcpolicy.settle()
+                finally:
+                    idle.done()
             pauses.log_long()
             t2 = time.perf_counter()
             if t2 - t0 > SLOW_S:
@@ -126,7 +141,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             seq, at = pool.number()
             reply = call(lambda r: handlers.ondemand_read(r, at) or _WRITER, req)  # a bad request: its error
             if reply is _WRITER:
-                return write(handler, req)
+                return write(handler, req, build=True)
             return reply, seq
 
         def revision(_handler: Handler, req: Request) -> tuple[Reply, int]:
@@ -139,9 +154,12 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
             reply = call(handler, req)
             return reply, numbered.seq
 
-        def prepare() -> None:  # after live: the start does not wait for it, the first update does not
-            with write_lock:
-                core.prepare_updates()
+        def prepare() -> None:
+            """After live, once the writer has been idle a moment (3 s of CPU at the 100x site: the
+            first databases asked for at a start do not share the cores with it): what the first
+            update would build. Built beside the writer, not under its lock (core.prepare_updates)."""
+            idle.wait_quiet(PREPARE_QUIET_S, PREPARE_LATEST_S)
+            core.prepare_updates()
 
         handlers = KnowledgeHandlers(core, keys, on_change=lambda e: pub.put(keys.events, e), limits=lim,
                                      run_query=run_query, update_changes=update_changes,

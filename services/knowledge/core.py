@@ -28,6 +28,7 @@ from . import factcache, gcpolicy, recordcache
 from . import vocab as v
 from .acks import AckMemory, digest_of
 from .facts import FactIndex
+from .lazy_reasoner import LazyReasoner
 from .literals import LiteralError, Literals
 from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
 from .published import Published
@@ -42,6 +43,8 @@ __all__ = ["KnowledgeCore", "tbox_turtle", "TBOX_PATH", "UpdateEvaluator"]
 UpdateEvaluator = Callable[[set[Triple], str], tuple[list[Triple], list[Triple]]]
 
 TBOX_PATH = Path(__file__).parent / "ontology" / "tosm.ttl"
+#: the predicates whose inferred facts' derivations an on-demand database names (`rule_of`)
+WHY_PREDICATES = frozenset({v.CAN_NOT_GO_THROUGH})
 
 
 def tbox_turtle() -> str:
@@ -71,11 +74,17 @@ def _interned(triples: Iterable[Triple], terms: dict[object, object]) -> list[Tr
 
 class KnowledgeCore:
     def __init__(self, site_turtle: str | Callable[[], str], *, site_name: str = "", store_path: Path | None = None,
-                 tbox: str | None = None, freeze: bool = False) -> None:
+                 tbox: str | None = None, freeze: bool = False,
+                 on_store: Callable[[TripleStore], None] | None = None) -> None:
         """`site_turtle` may be a callable: a store that already holds the map does not need the
         site's text (generating the 100x site's 11 MB of Turtle takes seconds). `freeze`: the
-        service's collector policy (gcpolicy.py), the loaded map out of the collector's reach."""
+        service's collector policy (gcpolicy.py), the loaded map out of the collector's reach.
+        `on_store`: called with the store as soon as it is known to stay as it is through the load
+        (it has the facts file of its state): the service starts its SPARQL readers from it then,
+        beside the load, rather than after it."""
+        self._on_store = on_store
         # a million-odd acyclic objects: collections during the load find nothing
+        self._freeze = freeze
         with gcpolicy.paused(freeze=freeze):
             self._load(site_turtle, site_name, store_path, tbox)
 
@@ -104,7 +113,9 @@ class KnowledgeCore:
         closure: list[Triple] | None = None
         stored_inf: list[Triple] | None = None
         if cached is not None:
-            tbox_triples, asserted, closure = cached
+            tbox_triples, asserted, closure = cached.tbox, cached.asserted, cached.inferred
+            if self._on_store is not None:
+                self._on_store(self.store)  # nothing below commits: the store is the map's state
         self._literals = literals = Literals(tbox_triples)
         self._tbox = frozenset(tbox_triples)
         self.started_from_cache = cached is not None
@@ -127,12 +138,16 @@ class KnowledgeCore:
                 closure = _interned(closure, terms)
             del raw, terms
         self.started_from_closure = closure is not None
-        if closure is not None:
-            self.reasoner = Reasoner([*tbox_triples, *asserted], closure=closure)
+        # Started from the facts file, the reasoner is built when first needed (lazy_reasoner.py)
+        if cached is not None and closure is not None:
+            facts, closed = [*tbox_triples, *asserted], closure
+            self._engine = LazyReasoner(self._lock, build=lambda: Reasoner(facts, closure=closed), why=cached.why,
+                                        why_predicates=WHY_PREDICATES, inferred_n=len(closure), freeze=self._freeze)
             inferred: Iterable[Triple] = closure
         else:
-            self.reasoner = Reasoner([*tbox_triples, *asserted])
-            inferred = self.reasoner.inferred()
+            built = Reasoner([*tbox_triples, *asserted], closure=closure)
+            self._engine = LazyReasoner(self._lock, built=built)
+            inferred = closure if closure is not None else built.inferred()
         if fresh:
             self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True,
                               closure=ENGINE_MARK)
@@ -140,10 +155,10 @@ class KnowledgeCore:
             same = stored_inf is not None and set(stored_inf) == set(inferred)
             self.store.commit(revision=self.revision, inferred_add=() if same else inferred,
                               replace_inferred=not same, closure=ENGINE_MARK)
-        if cached is None:
-            factcache.write(self.store, ENGINE_MARK, tbox_triples, asserted, inferred)
-        self.store.flush()
         self.facts = FactIndex([*tbox_triples, *asserted], inferred)
+        if cached is None:
+            factcache.write(self.store, ENGINE_MARK, tbox_triples, asserted, inferred, self._labels())
+        self.store.flush()
         self._ondemand_cache: dict[str, OnDemandDatabase] = {}
         self._ondemand_prev: dict[str, OnDemandDatabase] = {}  # robot -> the database built before its cached one
         # databases for a hypothetical task time (OnDemandRequest.assigned_at), by (robot, revision,
@@ -204,19 +219,30 @@ class KnowledgeCore:
         # the state is at least `numbered`: a commit is published before it is numbered
         return self._published.read(robot, since, min_revision, numbered)
 
+    @property
+    def reasoner(self) -> Reasoner:
+        """The engine (built on first use when the start deferred it: lazy_reasoner.py)."""
+        return self._engine.get()
+
+    @property
+    def reasoner_built(self) -> bool:
+        return self._engine.built
+
     def prepare_updates(self) -> None:
-        """Build what the first update would (the reasoner's support counts), under the writer's
-        lock and with the collector paused and the result frozen: no update waits 1.8 s for it at
-        the 100x site, and no collection walks its million entries."""
-        with self._lock, gcpolicy.paused(freeze=True):
-            # the engine builds them lazily; its files stay as they are: a change to them is a new
-            # ENGINE_MARK, and every store's closure would be reasoned again
-            self.reasoner._ensure_support()  # noqa: SLF001
+        """What the first update would build, built now (the service calls it once live): reads
+        and on-demand builds go on meanwhile (lazy_reasoner.py)."""
+        self._engine.prepare()
 
     def rule_of(self, t: Triple) -> str | None:
         """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""
-        d = self.reasoner.why(t)
-        return d[0] if d is not None else None
+        return self._engine.rule_of(t)
+
+    def _labels(self) -> dict[Triple, str]:
+        """The labels `rule_of` gives for the inferred facts of WHY_PREDICATES, for the facts file."""
+        r = self.reasoner
+        f = self.facts
+        return {t: d[0] for p in WHY_PREDICATES for s in f.subjects_with(p) for o in f.iris(s, p)
+                if (d := r.why(t := (s, p, o))) is not None}
 
     def _check_revision(self, min_revision: int | None) -> None:
         if min_revision is not None and min_revision > self.revision:
@@ -381,7 +407,7 @@ class KnowledgeCore:
                 # the asserted graph: the reasoner's A-box and the schema triples a site may add (its SWRL rules)
                 site_schema = self.reasoner.tbox() - self._tbox
                 factcache.write(self.store, ENGINE_MARK, self._tbox, (*self.reasoner.asserted_facts(), *site_schema),
-                                self.reasoner.inferred_facts())
+                                self.reasoner.inferred_facts(), self._labels())
             recordcache.write(self.store, self.facts, self._infos)  # the next start's first databases
             self.store.flush()
 
@@ -398,8 +424,9 @@ class KnowledgeCore:
         return self.reasoner.inferred()
 
     def inferred_count(self) -> int:
-        """len(inferred()) without building that frozenset (0.4 M facts at the 100x site)."""
-        return self.reasoner.inferred_count()
+        """len(inferred()) without building that frozenset (0.4 M facts at the 100x site), nor
+        the reasoner when the start deferred it."""
+        return self._engine.inferred_count()
 
     def asserted(self) -> frozenset[Triple]:
         return self.reasoner.asserted()

@@ -7,7 +7,9 @@ it is never a second source of truth: it is read only while the store's meta gra
 token written with it, and every commit of the store removes that token in its own transaction
 (store.py), so a file older than the store's last change is ignored and the store is read instead.
 The file holds the facts in their in-memory forms (the canonical literals the engine reasons on),
-under the engine mark of the code that wrote them.
+under the engine mark of the code that wrote them, and the rule that derived each inferred fact of
+`WHY_PREDICATES` (what an on-demand database names: a start from the file answers it before the
+reasoner is built, `core.py`).
 """
 
 from __future__ import annotations
@@ -15,15 +17,24 @@ from __future__ import annotations
 import marshal
 import os
 import uuid
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 
 from .store import TripleStore
 from .terms import Lit, Triple
 
-__all__ = ["FILE", "write", "read"]
+__all__ = ["FILE", "write", "read", "Cached"]
 
 FILE = "facts.marshal"  # inside the store's directory (RocksDB leaves names not its own alone)
-_FORMAT = 2
+_FORMAT = 3
+
+
+@dataclass(frozen=True)
+class Cached:
+    tbox: list[Triple]
+    asserted: list[Triple]
+    inferred: list[Triple]
+    why: dict[Triple, str]  # inferred fact of WHY_PREDICATES -> the label of the rule that derived it
 
 
 def _rows(triples: Iterable[Triple]) -> tuple[list[Triple], list[tuple[str, str, str, str]]]:
@@ -40,14 +51,15 @@ def _rows(triples: Iterable[Triple]) -> tuple[list[Triple], list[tuple[str, str,
 
 
 def write(store: TripleStore, mark: str, tbox: Iterable[Triple], asserted: Iterable[Triple],
-          inferred: Iterable[Triple]) -> bool:
+          inferred: Iterable[Triple], why: Mapping[Triple, str]) -> bool:
     """Write the facts file of the store's current state and record its token; False for an
-    in-memory store (nothing to start again from)."""
+    in-memory store (nothing to start again from). `why`: the derivations' labels to keep."""
     if store.path is None:
         return False
     token = uuid.uuid4().hex
     data = marshal.dumps({"format": _FORMAT, "mark": mark, "token": token, "revision": store.revision(),
-                          "tbox": _rows(tbox), "asserted": _rows(asserted), "inferred": _rows(inferred)})
+                          "tbox": _rows(tbox), "asserted": _rows(asserted), "inferred": _rows(inferred),
+                          "why": [(*t, label) for t, label in why.items() if not isinstance(t[2], Lit)]})
     target = store.path / FILE
     tmp = target.with_suffix(".tmp")
     with open(tmp, "wb") as f:
@@ -60,8 +72,8 @@ def write(store: TripleStore, mark: str, tbox: Iterable[Triple], asserted: Itera
     return True
 
 
-def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], list[Triple]] | None:
-    """(T-box, asserted, inferred) from the facts file when it mirrors the store's state and this
+def read(store: TripleStore, mark: str) -> Cached | None:
+    """The T-box, asserted and inferred facts and the kept labels from the facts file when it mirrors the store's state and this
     engine wrote it, else None (then the caller reads the store)."""
     token = store.facts_token()
     if store.path is None or token is None or store.closure_mark() != mark:
@@ -84,4 +96,5 @@ def read(store: TripleStore, mark: str) -> tuple[list[Triple], list[Triple], lis
             out.append((s, p, lit))
         return out
 
-    return triples(data["tbox"]), triples(data["asserted"]), triples(data["inferred"])
+    why = {(s, p, o): label for s, p, o, label in data["why"]}
+    return Cached(triples(data["tbox"]), triples(data["asserted"]), triples(data["inferred"]), why)

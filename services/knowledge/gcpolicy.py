@@ -17,8 +17,11 @@ import gc
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import TypeVar
 
-__all__ = ["freeze_loaded", "settle", "paused", "PauseMeter", "PauseStats"]
+__all__ = ["freeze_loaded", "settle", "paused", "run_kept", "PauseMeter", "PauseStats"]
+
+R = TypeVar("R")
 
 
 @contextlib.contextmanager
@@ -51,6 +54,26 @@ def settle() -> None:
     only what is not frozen), then freeze what survived."""
     gc.collect(1)
     gc.freeze()
+
+
+def run_kept(fn: Callable[[], R], keep: Callable[[R], bool]) -> R:
+    """Run a request that keeps most of what it makes (a robot's first on-demand database at the
+    100x site: 0.2 M new objects with its records) with the collector off, then freeze what it made
+    when `keep(result)`. No collection walks them: not during the build (full collections of
+    23-44 ms were measured there) nor after it (a young collection of all of them: 86 ms). A
+    build leaves no cyclic garbage (0 unreachable objects after each robot's first database,
+    tests/knowledge/test_gcpolicy.py), so nothing frozen outlives its use by more than its last
+    reference; a failed request (an error: its traceback is a cycle) is left to the collector."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        out = fn()
+        if keep(out):
+            gc.freeze()
+        return out
+    finally:
+        if was:
+            gc.enable()
 
 
 @dataclass

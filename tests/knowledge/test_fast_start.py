@@ -127,3 +127,76 @@ def test_a_facts_file_is_not_read_over_an_inferred_graph_of_another_engine(tmp_p
     again = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
     assert not again.started_from_cache and not again.started_from_closure
     _same_as_reasoned(again, KnowledgeCore(SITE, site_name="paper"))
+
+
+def test_a_start_from_the_facts_file_answers_before_its_reasoner_is_built(tmp_path: Path) -> None:
+    """The reasoner waits for the first update (or the service's prepare); the databases asked
+    before it name the same derivations (canNotGoThrough's rule) from the file."""
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    ref = {r: first.ondemand(r) for r in first.robots()}
+    count = first.inferred_count()
+    del first
+    again = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s")
+    assert again.started_from_cache and not again.reasoner_built
+    assert again.inferred_count() == count
+    for robot, db in ref.items():
+        got = again.ondemand(robot)
+        assert got == db and got.can_not_go_through_why == db.can_not_go_through_why
+    assert dict(ref["nrlab04_1"].can_not_go_through_why) == {"doorway115": "Rule 6", "elevator1": "Rule 5"}
+    assert not again.reasoner_built  # reads did not build it
+    ack, _ = again.apply(DOOR)
+    assert again.reasoner_built and ack.revision == 1
+    assert again.inferred_count() == len(again.inferred())
+
+
+def test_prepare_builds_the_deferred_reasoner_and_a_restart_after_a_change_keeps_the_labels(tmp_path: Path) -> None:
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    del first
+    again = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s")
+    again.prepare_updates()
+    assert again.reasoner_built
+    again.apply(BLOCK)
+    again.flush()  # the facts file of the changed map, with its labels, written from the reasoner
+    want = again.ondemand("nrlab04_1").can_not_go_through_why
+    del again
+    third = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s")
+    assert third.started_from_cache and not third.reasoner_built
+    assert third.ondemand("nrlab04_1").can_not_go_through_why == want
+
+
+def test_an_update_while_prepare_builds_waits_for_that_reasoner_and_reads_go_on(tmp_path: Path) -> None:
+    import threading
+
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    del first
+    again = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s")
+    engine = again._engine  # noqa: SLF001 - the build is held open to order the race
+    built, release = threading.Event(), threading.Event()
+    make = engine._build  # noqa: SLF001
+    assert make is not None
+    calls: list[int] = []
+
+    def held() -> object:
+        calls.append(1)
+        r = make()
+        built.set()
+        release.wait(30)
+        return r
+
+    engine._build = held  # type: ignore[assignment]  # noqa: SLF001
+    prep = threading.Thread(target=again.prepare_updates)
+    prep.start()
+    assert built.wait(30)
+    assert again.ondemand("nrlab04_1").places  # a read while the reasoner is being built: no lock held
+    acks: list[int] = []
+    upd = threading.Thread(target=lambda: acks.append(again.apply(DOOR)[0].revision))
+    upd.start()
+    upd.join(0.2)
+    assert upd.is_alive() and not acks  # the update waits for the reasoner being built
+    release.set()
+    prep.join(30)
+    upd.join(30)
+    assert acks == [1] and calls == [1] and again.reasoner_built  # one build, used by the update

@@ -71,3 +71,53 @@ def test_pause_stats_keep_counts_the_longest_and_the_long_pauses_to_log() -> Non
     assert stats.summary()["full_collections"] == 1
     gc.collect(0)
     assert stats.count == 3  # removed: no longer counting
+
+
+def test_run_kept_freezes_what_a_kept_request_made_and_collects_nothing_meanwhile() -> None:
+    gcpolicy.freeze_loaded()
+    before = gc.get_freeze_count()
+    with gcpolicy.PauseMeter() as meter:
+        kept = gcpolicy.run_kept(lambda: [[i] for i in range(20000)], lambda r: True)
+    assert meter.pauses == []  # 20,000 new containers and not one collection
+    assert gc.get_freeze_count() - before >= len(kept)
+    assert gc.isenabled()
+
+
+def test_run_kept_leaves_a_failed_requests_objects_to_the_collector() -> None:
+    gcpolicy.freeze_loaded()
+    before = gc.get_freeze_count()
+
+    def failed() -> list[object]:
+        _Cycle()
+        return []
+
+    gcpolicy.run_kept(failed, lambda r: bool(r))
+    assert gc.get_freeze_count() == before
+    gc.collect()
+    assert not any(isinstance(o, _Cycle) for o in gc.get_objects())
+
+
+def test_run_kept_restores_the_collector_when_the_request_raises() -> None:
+    def boom() -> int:
+        raise ValueError("x")
+
+    with pytest.raises(ValueError):
+        gcpolicy.run_kept(boom, lambda r: True)
+    assert gc.isenabled()
+
+
+def test_an_ondemand_build_leaves_no_cyclic_garbage() -> None:
+    """What run_kept relies on: a database build makes nothing only the collector could free."""
+    from services.knowledge.core import KnowledgeCore
+    from services.knowledge.sites import resolve_site
+
+    core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    gc.collect()
+    for robot in core.robots():
+        gc.disable()
+        try:
+            core.ondemand(robot)
+            core.ondemand(robot, assigned_at=9.5)
+            assert gc.collect() == 0, robot
+        finally:
+            gc.enable()
