@@ -144,11 +144,12 @@ def test_a_clean_restart_starts_from_the_facts_file_and_answers_as_before(tmp_pa
             wait_alive(s, KEYS, "knowledge", proc=proc)
             after = answers(s)
             assert after[0] == before[0]
-            assert (after[1].revision, after[1].places, after[1].objects) == (
-                before[1].revision, before[1].places, before[1].objects)
+            assert (after[1].revision, after[1].places, after[1].objects, after[1].can_not_go_through_why) == (
+                before[1].revision, before[1].places, before[1].objects, before[1].can_not_go_through_why)
             unblock = MapUpdate(changes=(MapChange(kind=ChangeKind.PLACE_CLEARED, subject="road3"),))
             assert decode(_get(s, KEYS.update, encode(unblock)).ok.payload.to_bytes(), UpdateAck).revision == 2
     finally:
         code, out = stop(proc)
     assert code == 0, out[-2000:]
     assert '"from_facts_file": true' in out, out[-2000:]
+    assert '"readers_started_early": true' in out, out[-2000:]  # the SPARQL readers started while the map loaded
