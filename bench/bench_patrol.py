@@ -14,21 +14,28 @@ All in this run, on the same request:
   change and new patrols, p50 and p90, against the target (p50 < 20 ms) and against the bus floor, a round trip
   to an empty queryable on the same sessions;
 - Kairos on the same request in process (its whole request against ours right after a change,
-  the same scope) and its plan's duration against ours.
+  the same scope) and its plan's duration against ours;
+- the tour solver against the one before its fast path (`bench/tsp_previous.py`) on the same 40
+  cost matrices the planner solves (the patrol and each less one place, as `engine._tour` hands
+  them over), same seed: how many tours are longer or shorter, bounds looser or tighter, and the
+  solver's median time, each side, with the ratio; and the new patrols over Zenoh again with the
+  previous solver in the planner (same run, fresh services), p50 and p99 each.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import random
 import statistics
 import time
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import zenoh
 
-from bench import progress
+from bench import progress, tsp_previous
 from schemas import ChangeKind, DoorState, Keys, MapChange, MapUpdate, PlanReply, PlanRequest, decode, encode
 from services.common.lifecycle import open_session
 from services.common.matching import wait_queryable
@@ -37,13 +44,12 @@ from services.knowledge import vocab as v
 from services.knowledge.adapter import knowledge_setup
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
-from services.planner import tsp
+from services.planner import engine, tsp
 from services.planner.adapter import planner_setup
 from services.planner.core import PlannerCore
 from services.planner.graph import BehaviorGraph
 from services.planner.pddl import load_domain
 from services.planner.tasks import Refusal
-from services.planner.tsp_local import local, neighbours
 from tosmnav.scenarios import SCENARIOS
 
 __all__ = ["run", "TARGET_P50_MS", "TARGET_TOUR_S"]
@@ -81,29 +87,92 @@ def _new_patrols(core: PlannerCore, req: PlanRequest, count: int) -> list[PlanRe
 
 
 def _steps(core: PlannerCore, req: PlanRequest, repeats: int) -> dict[str, float]:
-    """The patrol's own steps on the request's graph, each timed alone (medians)."""
+    """The patrol's own steps on the request's graph, each timed alone (medians): the cost matrix,
+    then the tour heuristic and the bound, today's and the previous solver's."""
     prep = core.prepare(req)
     assert not isinstance(prep, Refusal)
     graph = BehaviorGraph.from_problem(prep.problem, load_domain())
     spec = prep.spec
     nodes = [spec.start, *(p for p in spec.places if p != spec.start)]
-    matrix, heuristic, bound = [], [], []
+    times: dict[str, list[float]] = {k: [] for k in ("matrix", "heuristic", "bound", "prev_heuristic", "prev_bound")}
     for _ in range(repeats):
         t0 = time.perf_counter()
         rows = [graph.dijkstra(a, nodes)[0] for a in nodes]
         mat = [[row[b] for b in nodes] for row in rows]
-        matrix.append(_ms(t0))
+        times["matrix"].append(_ms(t0))
+        for prefix, ils, bound in (("", tsp._ils, tsp.one_tree_bound),
+                                   ("prev_", tsp_previous.ils, tsp_previous.one_tree_bound)):
+            kicks = tsp.KICKS if not prefix else 100
+            t0 = time.perf_counter()
+            cyc = ils(mat, random.Random(core.seed), kicks)
+            times[prefix + "heuristic"].append(_ms(t0))
+            t0 = time.perf_counter()
+            bound(mat, tsp._cycle_cost(mat, cyc))
+            times[prefix + "bound"].append(_ms(t0))
+    med = {k: statistics.median(x) for k, x in times.items()}
+    return {"places": len(nodes), "matrix_ms": round(med["matrix"], 2),
+            "tour_heuristic_ms": round(med["heuristic"], 2), "lower_bound_ms": round(med["bound"], 2),
+            "previous_tour_heuristic_ms": round(med["prev_heuristic"], 2),
+            "previous_lower_bound_ms": round(med["prev_bound"], 2),
+            "heuristic_previous_over_new": round(med["prev_heuristic"] / med["heuristic"], 2),
+            "bound_previous_over_new": round(med["prev_bound"] / med["bound"], 2)}
+
+
+@contextlib.contextmanager
+def _previous_solver(on: bool) -> Iterator[None]:
+    """The planner's tour solver for a pass: the one before the fast path when `on`."""
+    kept = engine.solve_tour
+    if on:
+        engine.solve_tour = tsp_previous.solve_tour
+    try:
+        yield
+    finally:
+        engine.solve_tour = kept
+
+
+def _matrices(kc: KnowledgeCore, reqs: Sequence[PlanRequest]) -> list[tuple[list[list[float]], bool]]:
+    """The cost matrices the planner hands its tour solver for these patrols (a fresh planner)."""
+    got: list[tuple[list[list[float]], bool]] = []
+    kept = engine.solve_tour
+
+    def spy(mat: Any, closed: bool, rng: random.Random, **kw: Any) -> tsp.Tour:
+        got.append(([list(r) for r in mat], closed))
+        return kept(mat, closed, rng, **kw)
+
+    engine.solve_tour = spy  # type: ignore[assignment]
+    try:
+        core = PlannerCore(ondemand=kc.ondemand)
+        for r in reqs:
+            core.plan(r)
+    finally:
+        engine.solve_tour = kept
+    return got
+
+
+def _solvers(kc: KnowledgeCore, req: PlanRequest, seed: int) -> dict[str, Any]:
+    """Today's solver against the previous one on the patrol's and its less-one patrols' matrices."""
+    core = PlannerCore(ondemand=kc.ondemand)
+    mats = _matrices(kc, [req, *_new_patrols(core, req, 1000)])
+    longer = shorter = looser = tighter = 0
+    diffs, new_ms, old_ms = [], [], []
+    for mat, closed in mats:
         t0 = time.perf_counter()
-        cyc = tsp._ils(mat, random.Random(core.seed), 100)
-        heuristic.append(_ms(t0))
+        new = tsp.solve_tour(mat, closed, random.Random(seed))
+        new_ms.append(_ms(t0))
         t0 = time.perf_counter()
-        tsp.one_tree_bound(mat, tsp._cycle_cost(mat, cyc))
-        bound.append(_ms(t0))
-    nn = local(mat, neighbours(mat, tsp.NEIGHBOURS), tsp._nearest(mat, 0, None))
-    return {"places": len(nodes), "matrix_ms": round(statistics.median(matrix), 2),
-            "tour_heuristic_ms": round(statistics.median(heuristic), 2),
-            "lower_bound_ms": round(statistics.median(bound), 2),
-            "nearest_neighbour_local_optimum_s": round(tsp._cycle_cost(mat, nn), 2)}
+        old = tsp_previous.solve_tour(mat, closed, random.Random(seed))
+        old_ms.append(_ms(t0))
+        longer += new.cost > old.cost + 1e-6
+        shorter += new.cost < old.cost - 1e-6
+        looser += new.lower_bound < old.lower_bound - 1e-6
+        tighter += new.lower_bound > old.lower_bound + 1e-6
+        diffs.append(new.lower_bound - old.lower_bound)
+    new_p50, old_p50 = statistics.median(new_ms), statistics.median(old_ms)
+    return {"matrices": len(mats), "tours_longer": longer, "tours_shorter": shorter,
+            "bounds_looser": looser, "bounds_tighter": tighter,
+            "bound_diff_min_s": round(min(diffs), 3), "bound_diff_mean_s": round(statistics.mean(diffs), 3),
+            "solver_p50_ms": round(new_p50, 2), "previous_solver_p50_ms": round(old_p50, 2),
+            "solver_previous_over_new": round(old_p50 / new_p50, 2)}
 
 
 def _in_process(kc: KnowledgeCore, req: PlanRequest, repeats: int) -> dict[str, Any]:
@@ -161,13 +230,15 @@ def _bus_plan(session: Any, keys: Keys, req: PlanRequest) -> PlanReply:
     return decode(r.ok.payload.to_bytes(), PlanReply)
 
 
-def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
+def _over_zenoh(req: PlanRequest, repeats: int, previous: bool = False) -> dict[str, Any]:
+    """The request over Zenoh; with `previous`, the planner runs the solver before its fast path."""
     kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
     doors = _doors(kc)
     keys = Keys("benchpatrol")
     floor_key = "benchpatrol/floor"
     ep = f"tcp/127.0.0.1:{free_port()}"
-    with open_session(ZenohSettings(listen=(ep,))) as svc, open_session(ZenohSettings(connect=(ep,))) as cli:
+    with (_previous_solver(previous), open_session(ZenohSettings(listen=(ep,))) as svc,
+          open_session(ZenohSettings(connect=(ep,))) as cli):
         handles = knowledge_setup(kc, keys)(svc, "k") + planner_setup(keys)(svc, "p")
         echo = svc.declare_queryable(floor_key, lambda q: q.reply(floor_key, b""))
         for key in (keys.plan, keys.update, floor_key):
@@ -200,8 +271,8 @@ def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
     return {"status": reply.status.value, "bus_floor_p50_ms": round(floor_p50, 2),
             "warm_p50_ms": round(_pct(warm, 0.5), 2), "warm_p90_ms": round(_pct(warm, 0.9), 2),
             "after_change_p50_ms": round(_pct(after, 0.5), 2), "after_change_p90_ms": round(_pct(after, 0.9), 2),
-            "new_tour_p50_ms": round(_pct(new, 0.5), 2),
-            "target_p50_ms": TARGET_P50_MS,
+            "new_tour_p50_ms": round(_pct(new, 0.5), 2), "new_tour_p99_ms": round(_pct(new, 0.99), 2),
+            "new_tours": len(new), "target_p50_ms": TARGET_P50_MS,
             "warm_target_met": _pct(warm, 0.5) < TARGET_P50_MS,
             "after_change_target_met": _pct(after, 0.5) < TARGET_P50_MS,
             "new_tour_target_met": _pct(new, 0.5) < TARGET_P50_MS,
@@ -212,12 +283,20 @@ def _over_zenoh(req: PlanRequest, repeats: int) -> dict[str, Any]:
 def run(quick: bool = False) -> dict[str, Any]:
     repeats = 7 if quick else 25
     req = next(s for s in SCENARIOS if s.name == "patrol").request
-    progress.total(2)
+    progress.total(4)
     progress.step("paper patrol in process")
     kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
     out = {"in_process": _in_process(kc, req, repeats)}
+    progress.step("tour solver against the previous one")
+    out["solver"] = _solvers(kc, req, PlannerCore(ondemand=kc.ondemand).seed)
     progress.step("paper patrol over Zenoh")
     out["over_zenoh"] = _over_zenoh(req, repeats)
+    progress.step("new patrols over Zenoh, previous solver")
+    prev = _over_zenoh(req, repeats, previous=True)
+    out["over_zenoh"].update({
+        "previous_solver_new_tour_p50_ms": prev["new_tour_p50_ms"],
+        "previous_solver_new_tour_p99_ms": prev["new_tour_p99_ms"],
+        "new_tour_p50_previous_over_new": round(prev["new_tour_p50_ms"] / out["over_zenoh"]["new_tour_p50_ms"], 2)})
     return out
 
 

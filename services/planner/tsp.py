@@ -4,9 +4,12 @@
 a tour through an extra node joined to node 0 at cost 0 and to every other node at a cost `big`
 larger than any path (so an optimal tour uses the 0-edge and exactly one `big` edge).
 Exact: Held-Karp dynamic programming, vectorised with numpy, up to `exact_limit` nodes besides
-the start. Larger: nearest-neighbour starts, 2-opt and Or-opt over neighbour lists
-(`tsp_local.py`), and seeded double-bridge kicks (iterated local search; the RNG is injected),
-with a Held-Karp 1-tree lower bound improved by subgradient steps, so the gap is known.
+the start. Larger: Clarke-Wright savings tours from three hubs and a nearest-neighbour tour, each
+to a local optimum of 2-opt and Or-opt over neighbour lists (`tsp_local.py`), then seeded
+double-bridge kicks from the best (iterated local search; the RNG is injected), with a Held-Karp
+1-tree lower bound improved by subgradient steps (`tsp_bound.py`), so the gap is known. Savings
+starts suit patrols' road metrics: on the paper map's 40 patrols (its 40 places, and each less
+one) most reach, with no kick, the tour that 100 kicks from nearest-neighbour starts found.
 On the paper's patrol (40 places) this finds the optimum that an exact circuit search confirms;
 established solvers on the same matrix (LKH through elkai, OR-Tools routing, fast-tsp) found the
 same tour or a longer one, none with a bound, so none is a dependency.
@@ -20,11 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tsp_bound import one_tree_bound
 from .tsp_local import local, neighbours
 
 __all__ = ["Tour", "solve_tour", "held_karp", "one_tree_bound", "tour_cost"]
 
-NEIGHBOURS = 10  # nearest others each node's moves are tried towards
+NEIGHBOURS = 6  # nearest others each node's moves are tried towards
+HUBS = 3  # savings starts, from hubs spread over the node numbers
+KICKS = 60  # double-bridge kicks (bench_patrol: no tour longer than before on its 40 matrices)
+BOUND_STEPS = 120  # subgradient steps (the previous solver took 100, more slowly)
 
 
 @dataclass(frozen=True)
@@ -94,15 +101,54 @@ def _nearest(d: list[list[float]], first: int, rng: random.Random | None) -> lis
     return t
 
 
+def _savings(d: list[list[float]], hub: int) -> list[int]:
+    """Clarke-Wright savings tour from `hub`, rotated to start at node 0: pairs in the order of
+    what joining them saves against two trips from the hub (d[i][j] - d[hub][i] - d[hub][j],
+    smallest first, ties by index) join ends of different paths until one path is left."""
+    n = len(d)
+    if n <= 3:
+        return list(range(n))
+    a = np.asarray(d, dtype=float)
+    others = np.array([x for x in range(n) if x != hub])
+    iu, ju = np.triu_indices(n - 1, 1)
+    i, j = others[iu], others[ju]
+    order = np.argsort(a[i, j] - a[hub, i] - a[hub, j], kind="stable")
+    links: list[list[int]] = [[] for _ in range(n)]
+    root = list(range(n))
+
+    def find(x: int) -> int:
+        while root[x] != x:
+            root[x] = root[root[x]]
+            x = root[x]
+        return x
+
+    left = n - 2
+    for u, v in zip(i[order].tolist(), j[order].tolist(), strict=True):
+        if len(links[u]) < 2 and len(links[v]) < 2 and (ru := find(u)) != (rv := find(v)):
+            root[ru] = rv
+            links[u].append(v)
+            links[v].append(u)
+            left -= 1
+            if not left:
+                break
+    end = next(x for x in others.tolist() if len(links[x]) < 2)
+    t, prev = [hub, end], hub
+    while len(t) < n:
+        nxt = next(x for x in links[t[-1]] if x != prev)
+        prev = t[-1]
+        t.append(nxt)
+    k = t.index(0)
+    return t[k:] + t[:k]
+
+
 def _ils(d: list[list[float]], rng: random.Random, kicks: int) -> list[int]:
-    """Nearest-neighbour starts to local optima, then double-bridge kicks from the best; each kick's
-    local search starts at the eight nodes the kick touched."""
+    """Savings and nearest-neighbour starts to local optima, then double-bridge kicks from the best;
+    each kick's local search starts at the six nodes the kick touched."""
     n = len(d)
     nbr = neighbours(d, min(NEIGHBOURS, n - 1))
-    best = local(d, nbr, _nearest(d, 0, None))
-    best_c = _cycle_cost(d, best)
-    for s in range(1, 3):
-        t = local(d, nbr, _nearest(d, rng.randrange(n), rng if s > 1 else None))
+    best, best_c = [0], float("inf")
+    for start in [*(_savings(d, (k * n) // HUBS) for k in range(HUBS)), _nearest(d, 0, None)]:
+        t = local(d, nbr, start)
         if (c := _cycle_cost(d, t)) < best_c - 1e-9:
             best, best_c = t, c
     cur, cur_c = best[:], best_c
@@ -119,82 +165,8 @@ def _ils(d: list[list[float]], rng: random.Random, kicks: int) -> list[int]:
     return best
 
 
-def _one_tree(d: list[list[float]], pi: list[float]) -> tuple[float, list[int]]:
-    """Cost and degrees of the minimum 1-tree under penalties `pi` (edge i-j costs
-    d[i][j] + pi[i] + pi[j]): Prim's MST of nodes 1.. plus node 0's two cheapest edges."""
-    n = len(d)
-    deg = [0] * n
-    row, p1 = d[1], pi[1]
-    best = [row[j] + pi[j] + p1 for j in range(n)]
-    link = [1] * n
-    left = list(range(2, n))
-    total = 0.0
-    while left:
-        k = min(left, key=best.__getitem__)
-        total += best[k]
-        deg[k] += 1
-        deg[link[k]] += 1
-        left.remove(k)
-        row, pk = d[k], pi[k]
-        for j in left:
-            c = row[j] + pi[j] + pk
-            if c < best[j]:
-                best[j] = c
-                link[j] = k
-    row, p0 = d[0], pi[0]
-    two = sorted(range(1, n), key=lambda j: (row[j] + pi[j], j))[:2]
-    for j in two:
-        total += row[j] + pi[j] + p0
-        deg[j] += 1
-    deg[0] = 2
-    return total, deg
-
-
-def _ascent(d: list[list[float]], upper: float, iterations: int, pi: list[float], lam: float,
-            smooth: bool) -> tuple[float, list[float]]:
-    """Subgradient ascent from penalties `pi`: the best bound and its penalties."""
-    best, best_pi, stale = -float("inf"), pi, 0
-    last: list[float] | None = None
-    for _ in range(iterations):
-        cost, deg = _one_tree(d, pi)
-        bound = cost - 2.0 * sum(pi)
-        if bound > best + 1e-9:
-            best, best_pi, stale = bound, pi, 0
-        else:
-            stale += 1
-            if stale >= 5:
-                lam, stale = lam / 2.0, 0
-        if all(x == 2 for x in deg) or lam < 1e-6 or upper - bound <= 1e-9:
-            break  # the 1-tree is a tour (so the bound is its length), or no step is left
-        g = [float(x - 2) for x in deg]
-        if smooth and last is not None:
-            g = [0.5 * x + 0.5 * y for x, y in zip(g, last, strict=True)]
-        last = g
-        norm = sum(x * x for x in g)
-        if norm == 0.0:
-            break
-        step = lam * (upper - bound) / norm
-        pi = [p + step * x for p, x in zip(pi, g, strict=True)]
-    return best, best_pi
-
-
-def one_tree_bound(d: Sequence[Sequence[float]], upper: float, iterations: int = 100) -> float:
-    """Held-Karp lower bound of the tour length (Held and Karp 1971): subgradient ascent on the
-    1-tree with Volgenant-Jonker's smoothed direction (half the last step's), the step halved after
-    five steps without a better bound; when that ends within 0.1 % of `upper`, plain steps from
-    its best penalties try to close the gap (which proves the tour optimal)."""
-    n = len(d)
-    if n <= 3:
-        return upper
-    dl = [list(map(float, r)) for r in d]
-    best, pi = _ascent(dl, upper, iterations, [0.0] * n, 1.0, True)
-    if 1e-9 < upper - best <= 1e-3 * upper:
-        best = max(best, _ascent(dl, upper, iterations, pi, 0.5, False)[0])
-    return min(float(best), upper)
-
-
 def solve_tour(d_in: Sequence[Sequence[float]], closed: bool, rng: random.Random, *,
-               exact_limit: int = 13, kicks: int = 100) -> Tour:
+               exact_limit: int = 13, kicks: int = KICKS) -> Tour:
     n0 = len(d_in)
     if n0 <= 1:
         return Tour((0,), 0.0, 0.0, True)
@@ -213,7 +185,7 @@ def solve_tour(d_in: Sequence[Sequence[float]], closed: bool, rng: random.Random
     dl = d.tolist()
     cyc = _ils(dl, rng, kicks)
     cost = _cycle_cost(dl, cyc)
-    lb = one_tree_bound(dl, cost)
+    lb = one_tree_bound(dl, cost, BOUND_STEPS)
     k = cyc.index(0)
     cyc = cyc[k:] + cyc[:k]
     if not closed:

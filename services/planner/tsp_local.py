@@ -75,7 +75,8 @@ class _Search:
 
     def or_opt(self, a: int) -> tuple[int, ...]:
         """Move a segment of 1-3 nodes that starts or ends at `a` between two neighbouring nodes of
-        one of its ends, either way round."""
+        one of its ends, either way round. A node is inside the segment when its offset from the
+        segment's first position is below the length (no tuple of the segment is built)."""
         d, t, pos, n, nbr = self.d, self.t, self.pos, self.n, self.nbr
         i = pos[a]
         best, move = 1e-9, None
@@ -83,27 +84,23 @@ class _Search:
             if length > n - 3:
                 break
             for first in ((i,) if length == 1 else (i, i - length + 1)):
-                if length == 1:
-                    inside: tuple[int, ...] = (a,)
-                else:
-                    inside = tuple(t[(first + k) % n] for k in range(length))
-                s0, s1 = inside[0], inside[-1]
+                s0, s1 = t[first % n], t[(first + length - 1) % n]
                 p, q = t[first - 1], t[(first + length) % n]
                 dp = d[p]
-                gain = dp[s0] + d[s1][q] - dp[q]
+                d0, d1 = d[s0], d[s1]
+                gain = dp[s0] + d1[q] - dp[q]
                 if gain <= best:
                     continue
-                d0, d1 = d[s0], d[s1]
                 for end, dend in ((s0, d0), (s1, d1)) if length > 1 else ((s0, d0),):
                     for u in nbr[end]:
                         if dend[u] >= gain:
                             break
-                        if u in inside:
-                            continue
                         ju = pos[u]
+                        if (ju - first) % n < length:
+                            continue
                         du = d[u]
                         for w in (t[(ju + 1) % n], t[ju - 1]):
-                            if w in inside or (u == p and w == q) or (u == q and w == p):
+                            if (pos[w] - first) % n < length or (u == p and w == q) or (u == q and w == p):
                                 continue
                             duw = du[w]
                             fwd = gain - (du[s0] + d1[w] - duw)
