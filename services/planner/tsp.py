@@ -31,7 +31,7 @@ __all__ = ["Tour", "solve_tour", "held_karp", "one_tree_bound", "tour_cost"]
 NEIGHBOURS = 6  # nearest others each node's moves are tried towards
 HUBS = 3  # savings starts, from hubs spread over the node numbers
 KICKS = 60  # double-bridge kicks (bench_patrol: no tour longer than before on its 40 matrices)
-BOUND_STEPS = 120  # subgradient steps (the previous solver took 100, more slowly)
+BOUND_STEPS = 100  # subgradient steps, as the previous solver took
 
 
 @dataclass(frozen=True)
@@ -89,15 +89,14 @@ def _cycle_cost(d: list[list[float]], t: list[int]) -> float:
     return sum(d[t[i]][t[(i + 1) % len(t)]] for i in range(len(t)))
 
 
-def _nearest(d: list[list[float]], first: int, rng: random.Random | None) -> list[int]:
-    n = len(d)
-    t, left = [first], set(range(n)) - {first}
+def _nearest(d: list[list[float]], first: int) -> list[int]:
+    """Nearest-neighbour tour from `first` (ties by index)."""
+    t, left = [first], [x for x in range(len(d)) if x != first]
     while left:
-        u = t[-1]
-        ranked = sorted(left, key=lambda v: (d[u][v], v))
-        v = ranked[rng.randrange(min(2, len(ranked)))] if rng else ranked[0]
+        row = d[t[-1]]
+        v = min(left, key=lambda x: (row[x], x))
         t.append(v)
-        left.discard(v)
+        left.remove(v)
     return t
 
 
@@ -147,7 +146,7 @@ def _ils(d: list[list[float]], rng: random.Random, kicks: int) -> list[int]:
     n = len(d)
     nbr = neighbours(d, min(NEIGHBOURS, n - 1))
     best, best_c = [0], float("inf")
-    for start in [*(_savings(d, (k * n) // HUBS) for k in range(HUBS)), _nearest(d, 0, None)]:
+    for start in [*(_savings(d, (k * n) // HUBS) for k in range(HUBS)), _nearest(d, 0)]:
         t = local(d, nbr, start)
         if (c := _cycle_cost(d, t)) < best_c - 1e-9:
             best, best_c = t, c

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 Matrix = list[list[float]]
 
 
@@ -15,12 +17,11 @@ __all__ = ["neighbours", "local"]
 
 
 def neighbours(d: Matrix, k: int) -> list[list[int]]:
-    """Each node's `k` nearest other nodes, nearest first (ties by index)."""
-    out = []
-    for i, row in enumerate(d):
-        ranked = sorted((row[j], j) for j in range(len(d)) if j != i)
-        out.append([j for _, j in ranked[:k]])
-    return out
+    """Each node's `k` nearest other nodes, nearest first (ties by index: a stable sort, with the
+    node itself first and dropped)."""
+    a = np.array(d, dtype=float)
+    np.fill_diagonal(a, -np.inf)
+    return np.argsort(a, axis=1, kind="stable")[:, 1:k + 1].tolist()
 
 
 class _Search:
