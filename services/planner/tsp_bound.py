@@ -78,20 +78,25 @@ def _trees(d: list[list[float]]) -> _Tree:
     m = n - 1
     a = np.asarray(d, dtype=float)
     iu, ju = np.triu_indices(m, 1)
+    ends = np.concatenate([iu, ju])
     base, row0 = a[1:, 1:][iu, ju], a[0, 1:]
-    cd = np.empty(len(iu))
+    yb, cd, both = np.empty(len(iu)), np.empty(len(iu)), np.empty(2 * len(iu), dtype=bool)
     deg = np.empty(n, dtype=np.int64)
 
     def tree(pi: np.ndarray) -> tuple[float, np.ndarray]:
         p = pi[1:]
-        y = base + p[ju] + p[iu]
+        y = np.add(base, p[ju], out=yb)
+        np.add(y, p[iu], out=y)
         z = mst(y, m)
         coph(z, cd, m)
-        on = y <= cd  # a tree edge's cost is the largest on its own tree path; others' exceed it
-        if int(np.count_nonzero(on)) != m - 1:
+        on = both[:len(iu)]
+        np.less_equal(y, cd, out=on)  # a tree edge's cost is the largest on its own tree path
+        both[len(iu):] = on
+        sel = ends[both]
+        if len(sel) != 2 * (m - 1):
             return _as_array(one_tree(d, pi.tolist()))  # ties: Prim's choice, as before
         deg[0] = 2
-        deg[1:] = np.bincount(iu[on], minlength=m) + np.bincount(ju[on], minlength=m)
+        deg[1:] = np.bincount(sel, minlength=m)
         c0 = row0 + p
         two = np.argsort(c0, kind="stable")[:2]
         deg[1 + two] += 1
