@@ -36,6 +36,7 @@ def _compiled() -> tuple[Callable[..., np.ndarray], Callable[..., None]] | None:
 
 
 _FAST = _compiled()
+TIE = 1e-9  # costs closer than this are equal (the previous solver's Prim broke such ties its way)
 
 
 def one_tree(d: list[list[float]], pi: list[float]) -> tuple[float, list[int]]:
@@ -90,11 +91,13 @@ def _trees(d: list[list[float]]) -> _Tree:
         z = mst(y, m)
         coph(z, cd, m)
         on = both[:len(iu)]
-        np.less_equal(y, cd, out=on)  # a tree edge's cost is the largest on its own tree path
+        # a tree edge's cost is the largest on its own tree path; a pair within rounding of it
+        # is a tie (more than one minimal tree): Prim's choice then, as before
+        np.less_equal(y, cd + TIE, out=on)
         both[len(iu):] = on
         sel = ends[both]
         if len(sel) != 2 * (m - 1):
-            return _as_array(one_tree(d, pi.tolist()))  # ties: Prim's choice, as before
+            return _as_array(one_tree(d, pi.tolist()))
         deg[0] = 2
         deg[1:] = np.bincount(sel, minlength=m)
         c0 = row0 + p
