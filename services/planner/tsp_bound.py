@@ -101,9 +101,10 @@ def _trees(d: list[list[float]]) -> _Tree:
         deg[0] = 2
         deg[1:] = np.bincount(sel, minlength=m)
         c0 = row0 + p
-        two = np.argsort(c0, kind="stable")[:2]
-        deg[1 + two] += 1
-        return float(z[:, 2].sum()) + float(c0[two].sum()) + 2.0 * float(pi[0]), deg
+        j, k = np.argsort(c0, kind="stable")[:2].tolist()
+        deg[1 + j] += 1
+        deg[1 + k] += 1
+        return float(z[:, 2].sum()) + (float(c0[j]) + float(c0[k])) + 2.0 * float(pi[0]), deg
 
     return tree
 
