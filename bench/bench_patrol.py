@@ -215,7 +215,7 @@ def _in_process(kc: KnowledgeCore, req: PlanRequest, repeats: int) -> dict[str, 
         **{f"after_change_{k}_ms": round(statistics.median(x), 2) for k, x in parts.items()},
         "warm_p50_ms": round(statistics.median(warm), 2),
         "new_tour_p50_ms": round(statistics.median(new), 2),
-        **_steps(core, req, max(3, repeats // 3)),
+        **_steps(core, req, max(5, repeats // 3)),
         "kairos_ms": round(statistics.median(kairos), 1), "kairos_status": kr.status.value,
         "kairos_request_over_tosm_after_change": round(statistics.median(kairos) / after_p50, 2),
     }
