@@ -4,9 +4,10 @@ Subgradient ascent on the 1-tree (Held and Karp 1971) with Volgenant-Jonker's sm
 Each step's minimum spanning tree comes from scipy's compiled single-linkage clustering: its merge
 heights are the tree's edge costs, and a pair is a tree edge exactly when its cost equals its
 cophenetic distance (the largest cost on the tree path between them), which gives the degrees.
-That is about four times faster than Prim's algorithm in Python at 40 places, and gives the same
-tree: where ties make more than one tree minimal, or the two compiled functions are missing, the
-step runs Prim in Python as before.
+At 40 places a step is two to three times faster than Prim's algorithm in Python, and the tree is
+the same: where costs within 1e-9 make more than one tree minimal, or the two compiled functions
+are missing, the step runs Prim in Python as before, so the ascent takes the previous solver's
+steps (bench_patrol: the same bound on 39 of its 40 matrices, the 40th from a shorter tour).
 """
 
 from __future__ import annotations
