@@ -1,6 +1,8 @@
 """The knowledge service's start from its own store, as a process over Zenoh (issue 18's target:
 on x100 it answers within 3 s of start and uses < 500 MB).
 
+    python -m bench.knowledge_start [--site x100] [--store-from DIR] [--repeat N]
+
 A first process builds the store (reasoning from the site's Turtle) and is stopped with SIGINT
 (a clean stop writes the store and its facts file); a second one is started on that store. From
 its spawn we time: its liveliness token (`ready_s`; `ready_cpu_s`: the CPU time it had used by
@@ -15,8 +17,11 @@ core); then its resident memory
 
 from __future__ import annotations
 
+import argparse
 import contextlib
+import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -65,9 +70,12 @@ def _start(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
             "readers_rss_mb": round(sum(status_kb(c, "VmRSS") for c in descendants(proc.pid)) / 1024, 1)}
 
 
-def measure_start(site: str, robot: str = "nrlab04_1", other: str = "kirobot1") -> dict[str, Any]:
+def measure_start(site: str, robot: str = "nrlab04_1", other: str = "kirobot1", *,
+                  store_from: Path | None = None, repeat: int = 1) -> dict[str, Any]:
     """The first start (a store reasoned from nothing) and the second (from that store), each in a
-    process of its own; the second's figures against the targets."""
+    process of its own; the second's figures against the targets. `store_from`: a copy of that
+    store built before instead of the first start (which then is not measured); `repeat`: starts
+    from the store, the last one's figures reported with every one's `answers_s`."""
     from services.common.lifecycle import open_session
 
     endpoint = free_endpoint()
@@ -76,14 +84,22 @@ def measure_start(site: str, robot: str = "nrlab04_1", other: str = "kirobot1") 
     with tempfile.TemporaryDirectory(prefix="tosmnav-start-") as tmp, contextlib.ExitStack() as stack:
         store = Path(tmp) / "store"
         session = stack.enter_context(open_session(ZenohSettings(mode="peer", listen=(endpoint,))))
-        for phase in ("first_start", "start_from_store"):
+        phases = ["first_start"] if store_from is None else []
+        if store_from is not None:
+            shutil.copytree(store_from, store, ignore=shutil.ignore_patterns(".readers"))
+        phases += ["start_from_store"] * max(1, repeat)
+        every: list[float] = []
+        for phase in phases:
             group = ProcessGroup(keep_output=True)
             try:
                 out[phase] = _start(group, session, keys, site, store, endpoint, robot, other)
             finally:
                 codes = group.stop(timeout=60.0)
             out[phase]["exit_code"] = codes.get("knowledge")
+            if phase == "start_from_store":
+                every.append(out[phase]["answers_s"])
     s = out["start_from_store"]
+    s["answers_s_every_start"] = every
     out["target"] = {"answers_s": TARGET_S, "rss_mb": TARGET_MB}
     out["met"] = {"answers_s": s["answers_s"] <= TARGET_S, "rss_mb": s["rss_mb"] < TARGET_MB}
     out["loadavg"] = [round(x, 2) for x in os.getloadavg()]
@@ -91,11 +107,27 @@ def measure_start(site: str, robot: str = "nrlab04_1", other: str = "kirobot1") 
 
 
 def report(row: dict[str, Any]) -> str:
-    s, f = row["start_from_store"], row["first_start"]
+    s, f = row["start_from_store"], row.get("first_start")
     met = row["met"]
+    first = (f"first start (reasoning, empty store) {f['answers_s']} s, {f['rss_mb']} MB" if f is not None
+             else "first start not measured (a store built before)")
     return (f"{row['site']}: start from its store (a process, over Zenoh): live {s['ready_s']} s, first SPARQL "
             f"answer {s['sparql_s']} s, first on-demand database {s['answers_s']} s (target <= {TARGET_S:g} s: "
             f"{'met' if met['answers_s'] else 'MISSED'}), {s['ready_cpu_s']} CPU s to live; RSS {s['rss_mb']} MB (target < {TARGET_MB:g} MB: "
             f"{'met' if met['rss_mb'] else 'MISSED'}), its SPARQL readers {s['readers_rss_mb']} MB more; "
-            f"first start (reasoning, empty store) {f['answers_s']} s, {f['rss_mb']} MB; load average "
-            f"{row['loadavg']}")
+            f"{first}; every start's answers {s.get('answers_s_every_start')} s; load average {row['loadavg']}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--site", default="x100")
+    ap.add_argument("--store-from", type=Path, default=None, help="a store built before (skips the first start)")
+    ap.add_argument("--repeat", type=int, default=1, help="starts from the store")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    row = measure_start(args.site, store_from=args.store_from, repeat=args.repeat)
+    print(json.dumps(row) if args.json else report(row))
+
+
+if __name__ == "__main__":
+    main()
