@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
+import gc
+import threading
 import types
 import typing
 from typing import Any, TypeVar, get_type_hints
@@ -18,8 +20,9 @@ import msgpack
 
 from .base import REGISTRY, Message
 from .errors import DecodeError, ErrorCode
+from .tables import RowCache, packed_encoder, row_encoder, table_decoder
 
-__all__ = ["encode", "decode", "to_wire", "from_wire", "pack", "unpack", "MAX_PAYLOAD", "MSGPACK"]
+__all__ = ["encode", "decode", "to_wire", "from_wire", "pack", "unpack", "MAX_PAYLOAD", "MSGPACK", "RowCache"]
 
 M = TypeVar("M", bound=Message)
 MAX_PAYLOAD = 8 * 1024 * 1024  # bytes; larger payloads are refused before decoding
@@ -101,9 +104,26 @@ def _enc_for(tp: Any) -> Any:
 
 
 @functools.cache
+def _table_record(cls: type, name: str) -> type:
+    """The record type of `cls`'s table field `name` (a `tuple[Record, ...]`)."""
+    tp = _hints(cls)[name]
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) is not tuple or len(args) != 2 or args[1] is not Ellipsis or not dataclasses.is_dataclass(args[0]):
+        raise TypeError(f"{cls.__name__}.{name}: a table field must be a tuple of records, not {tp!r}")
+    return typing.cast(type, args[0])
+
+
+def _table_enc(record: type) -> Any:
+    names, row = row_encoder(record, _enc_for)
+    return lambda v: {"fields": list(names), "rows": [row(r) for r in v]}
+
+
+@functools.cache
 def _encoder(cls: type) -> Any:
     hints = _hints(cls)
-    plan = [(f.name, _enc_for(hints[f.name])) for f in dataclasses.fields(cls)]
+    tables: frozenset[str] = getattr(cls, "TABLES", frozenset())
+    plan = [(f.name, _table_enc(_table_record(cls, f.name)) if f.name in tables else _enc_for(hints[f.name]))
+            for f in dataclasses.fields(cls)]
     head = {"_type": cls.TYPE, "_v": cls.VERSION} if issubclass(cls, Message) else {}
 
     def enc(value: Any) -> dict[str, Any]:
@@ -116,17 +136,63 @@ def _encoder(cls: type) -> Any:
     return enc
 
 
-def encode(msg: Message) -> bytes:
-    return pack(to_wire(msg))
+def encode(msg: Message, rows: RowCache | None = None) -> bytes:
+    """msgpack of `msg`. `rows`: the packed rows of records encoded before, reused by identity
+    (a service that sends the same records to many askers packs each once)."""
+    if not msg.TABLES:
+        return pack(to_wire(msg))
+    return packed_encoder(type(msg), pack, _enc_for, _table_record)(msg, rows if rows is not None else RowCache())
 
 
 def decode(data: bytes, cls: type[M]) -> M:
     """Decode bytes into a message of `cls`; any defect raises DecodeError with the reason."""
-    return from_wire(cls, unpack(data))
+    if len(data) < _PAUSE_ABOVE:
+        return from_wire(cls, unpack(data))
+    with _PAUSE:
+        return from_wire(cls, unpack(data))
+
+
+_PAUSE_ABOVE = 1 << 20  # bytes: a payload this large holds tens of thousands of records
+
+
+class _CollectorPause:
+    """The cyclic collector off while a large payload decodes (as msgpack's own guide advises):
+    what is made is acyclic (values, tuples, records), yet each of the collections it would set
+    off walks all of it made so far (a robot's 100x database: 0.47 s to decode, 0.22 s without
+    them). Nested and concurrent decodes share one pause; the collector is turned on again only
+    if it was on before the first."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._depth = 0
+        self._was_on = False
+
+    def __enter__(self) -> None:
+        with self._lock:
+            if self._depth == 0:
+                self._was_on = gc.isenabled()
+                gc.disable()
+            self._depth += 1
+
+    def __exit__(self, *_exc: object) -> None:
+        with self._lock:
+            self._depth -= 1
+            if self._depth == 0 and self._was_on:
+                gc.enable()
+
+
+_PAUSE = _CollectorPause()
 
 
 def decode_any(data: bytes) -> Message:
     """Decode a tagged message of any registered type."""
+    if len(data) < _PAUSE_ABOVE:
+        return _decode_any(data)
+    with _PAUSE:
+        return _decode_any(data)
+
+
+def _decode_any(data: bytes) -> Message:
     raw = unpack(data)
     if not isinstance(raw, dict) or not isinstance(raw.get("_type"), str):
         raise DecodeError("expected a msgpack map with a '_type' tag", ErrorCode.WRONG_TYPE)
@@ -314,11 +380,13 @@ def _record_decoder(cls: type) -> Any:
     fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
 
     fields_plan: list[tuple[str, Any, Any, bool]] = []
+    tables: frozenset[str] = getattr(cls, "TABLES", frozenset())
 
     def dec_record(body: Any, path: str) -> Any:
         nonlocal resolved
         if not resolved:  # records may refer to types defined later: resolve on first use
-            fields_plan.extend((name, _decoder(lazy.tp), *_fast_check(lazy.tp)) for name, lazy in plan)
+            fields_plan.extend((name, table_decoder(_table_record(cls, name), _decoder), None, False) if name in tables
+                               else (name, _decoder(lazy.tp), *_fast_check(lazy.tp)) for name, lazy in plan)
             resolved = True
         if type(body) is not dict:
             raise DecodeError(f"{path}: expected a map, got {type(body).__name__}", ErrorCode.BAD_REQUEST)

@@ -19,6 +19,7 @@ from typing import Any, get_type_hints
 
 from . import messages  # noqa: F401 - registers every message type
 from .base import REGISTRY, Message
+from .tables import is_flat_pairs
 
 __all__ = ["schema_of", "schema_for", "write_all", "JSON_DIR"]
 
@@ -55,12 +56,30 @@ def _type_schema(tp: Any, defs: dict[str, Any]) -> dict[str, Any]:
     raise TypeError(f"no JSON Schema for {tp!r}")
 
 
+_FLAT = {"type": "array", "items": {"type": "number"}, "description": "pairs flat: x0, y0, x1, y1, ..."}
+
+
+def _table_schema(tp: Any, defs: dict[str, Any]) -> dict[str, Any]:
+    """A `tuple[Record, ...]` field in the table form of schemas/tables.py."""
+    record = typing.get_args(tp)[0]
+    hints = get_type_hints(record)
+    fields = dataclasses.fields(record)
+    row = {"type": "array", "prefixItems": [_FLAT if is_flat_pairs(hints[f.name]) else _type_schema(hints[f.name], defs)
+                                            for f in fields],
+           "minItems": len(fields), "maxItems": len(fields)}
+    return {"type": "object", "description": f"{record.__name__} records as a table: the field names, then one "
+            "row of values per record in that order", "properties": {
+                "fields": {"const": [f.name for f in fields]}, "rows": {"type": "array", "items": row}},
+            "required": ["fields", "rows"], "additionalProperties": False}
+
+
 def _record_schema(cls: type, defs: dict[str, Any]) -> dict[str, Any]:
     hints = get_type_hints(cls)
     props: dict[str, Any] = {}
     required: list[str] = []
+    tables = getattr(cls, "TABLES", frozenset())
     for f in dataclasses.fields(cls):
-        props[f.name] = _type_schema(hints[f.name], defs)
+        props[f.name] = (_table_schema if f.name in tables else _type_schema)(hints[f.name], defs)
         if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             required.append(f.name)
         elif f.default is not dataclasses.MISSING and isinstance(f.default, str | int | float | bool):

@@ -233,7 +233,7 @@ class OnDemandRequest(Message):
     min_revision: int | None = None  # refuse (STALE) to answer from an older map
 
 
-@message("tosm.OnDemandDatabase")
+@message("tosm.OnDemandDatabase", version=2, tables=("places", "objects"))
 class OnDemandDatabase(Message):
     """What one robot needs to plan (the paper's section 5.2, Table 5)."""
 
@@ -258,7 +258,7 @@ class OnDemandDatabase(Message):
     relationships: int = 0  # total relationship assertions (Table 5's "Total")
 
 
-@message("tosm.OnDemandDelta")
+@message("tosm.OnDemandDelta", version=2, tables=("places", "objects"))
 class OnDemandDelta(Message):
     """A robot's on-demand database as the change from the revision the asker holds
     (`schemas.ondemand.patch(old, delta)` gives the database; `diff(old, new)` makes the delta)."""

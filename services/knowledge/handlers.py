@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from schemas import (
@@ -11,13 +12,17 @@ from schemas import (
     KnowledgeRevision,
     MapChanged,
     MapUpdate,
+    Message,
+    OnDemandDatabase,
     OnDemandRequest,
     TosmError,
     decode,
     encode,
 )
+from schemas.codec import RowCache
 from schemas.keys import valid_chunk
 from services.common.bus import Reply, Request, msgpack_encoding
+from services.common.logs import get_logger, kv
 
 from .core import KnowledgeCore, UpdateEvaluator
 from .sparql_limits import SparqlLimits, check
@@ -28,6 +33,7 @@ __all__ = ["KnowledgeHandlers", "MAX_QUERY_BYTES", "QueryRunner"]
 QueryRunner = Callable[[str, str, float], QueryResult]  # (text, accept, time limit in s) -> result
 
 MAX_QUERY_BYTES = SparqlLimits().max_bytes
+log = get_logger("knowledge")
 
 
 def _text(req: Request, what: str, limits: SparqlLimits) -> str:
@@ -69,6 +75,9 @@ class KnowledgeHandlers:
         self.run_query = run_query or (lambda text, accept, _t: core.query(
             text, accept=accept, max_result_bytes=self.limits.max_result_bytes))
         self.update_changes = update_changes
+        # each place and object record packed once, whichever robots' databases it is sent in
+        # (a campus robot's 27k records, most of them in other robots' databases too)
+        self.rows = RowCache()
 
     def time_limit(self, req: Request, limit: float) -> float:
         """The site's limit, or less when the asker says it will wait less (`timeout=SECONDS`):
@@ -131,9 +140,22 @@ class KnowledgeHandlers:
 
     def ondemand(self, req: Request) -> Reply:
         robot, assigned_at, since, min_revision = self._ondemand_request(req)
+        t0 = time.perf_counter()
         db = (self.core.ondemand(robot, assigned_at, min_revision) if since is None
               else self.core.ondemand_since(robot, since, assigned_at, min_revision))
-        return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))
+        return self._reply(db, t0)
+
+    def _reply(self, msg: Message, t0: float) -> Reply:
+        """The encoded reply; a whole database is logged with what it cost (made, encoded), the
+        figures a planner's wait for a new robot is made of."""
+        t1 = time.perf_counter()
+        payload = encode(msg, self.rows)
+        if isinstance(msg, OnDemandDatabase):
+            log.info("on-demand database", extra=kv(robot=msg.robot, revision=msg.revision, bytes=len(payload),
+                                                    places=len(msg.places), objects=len(msg.objects),
+                                                    made_ms=round((t1 - t0) * 1e3, 1),
+                                                    encode_ms=round((time.perf_counter() - t1) * 1e3, 1)))
+        return Reply(ok=True, payload=payload, encoding=msgpack_encoding(msg.TYPE))
 
     def ondemand_read(self, req: Request, numbered: int | None = None) -> Reply | None:
         """The reply to an on-demand request that the last committed state answers without the
@@ -141,7 +163,8 @@ class KnowledgeHandlers:
         robot, assigned_at, since, min_revision = self._ondemand_request(req)
         if assigned_at is not None:
             return None  # a hypothetical task time: reasoned by the writer
+        t0 = time.perf_counter()
         msg = self.core.ondemand_read(robot, since, min_revision, numbered)
         if msg is None:
             return None
-        return Reply(ok=True, payload=encode(msg), encoding=msgpack_encoding(msg.TYPE))
+        return self._reply(msg, t0)

@@ -113,17 +113,22 @@ def test_nested_records_and_enums_decode_to_their_types() -> None:
 
 # ------------------------------------------------------------------ the decoder's inline fast paths
 # Records decode primitives, optional primitives and sequences of pairs without calling the field
-# decoders; these cases check that the shortcut accepts and refuses exactly what the decoders do.
+# decoders, and tables check whole columns at once (schemas/tables.py); these cases check that the
+# shortcuts accept and refuse exactly what the decoders do.
 def _place(**fields: Any) -> bytes:
-    from schemas.codec import pack
+    import dataclasses
 
-    return pack({"_type": "tosm.OnDemandDatabase", "_v": 1, "robot": "r", "robot_classes": [], "revision": 0,
-                 "velocity": 1.0,
-                 "places": [{"name": "p", "classes": ["Corridor"], "is_leaf": True, **fields}]})
+    from schemas import PlaceInfo
+    from schemas.codec import pack, to_wire
+
+    row = {**to_wire(PlaceInfo(name="p", classes=("Corridor",), is_leaf=True)), **fields}
+    names = [f.name for f in dataclasses.fields(PlaceInfo)]
+    return pack({"_type": "tosm.OnDemandDatabase", "_v": 2, "robot": "r", "robot_classes": [], "revision": 0,
+                 "velocity": 1.0, "places": {"fields": names, "rows": [[row[n] for n in names]]}})
 
 
 @pytest.mark.parametrize(("fields", "expect"), [
-    ({"boundary": [[1, 2.0], [3.5, -4.0]]}, ((1.0, 2.0), (3.5, -4.0))),  # ints become floats
+    ({"boundary": [1, 2.0, 3.5, -4.0]}, ((1.0, 2.0), (3.5, -4.0))),  # flat in a table; ints become floats
     ({"boundary": []}, ()),
 ])
 def test_pairs_of_floats_decode_like_the_item_decoder(fields: dict[str, Any], expect: Any) -> None:
@@ -135,8 +140,9 @@ def test_pairs_of_floats_decode_like_the_item_decoder(fields: dict[str, Any], ex
 
 
 @pytest.mark.parametrize("fields", [
-    {"boundary": [[float("nan"), 0.0]]}, {"boundary": [[0.0, float("inf")]]}, {"boundary": [[1.0]]},
-    {"boundary": [[1.0, 2.0, 3.0]]}, {"boundary": [["a", 1.0]]}, {"boundary": [(True, 1.0)]},
+    {"boundary": [float("nan"), 0.0]}, {"boundary": [0.0, float("inf")]}, {"boundary": [1.0]},
+    {"boundary": [1.0, 2.0, 3.0]}, {"boundary": ["a", 1.0]}, {"boundary": (True, 1.0)},
+    {"boundary": [[1.0, 2.0]]}, {"boundary": None},
     {"x": float("nan")}, {"x": float("-inf")}, {"x": "1"}, {"floor": True}, {"floor": 1.5}, {"is_leaf": 1},
     {"name": None}, {"blocked": None},
 ])
@@ -145,7 +151,7 @@ def test_the_fast_paths_refuse_what_the_decoders_refuse(fields: dict[str, Any]) 
 
     with pytest.raises(DecodeError) as exc:
         decode(_place(**fields), OnDemandDatabase)
-    assert "places[0]" in exc.value.message
+    assert "places.rows[0]." in exc.value.message
 
 
 def test_optional_fields_take_none_and_ints_for_floats() -> None:

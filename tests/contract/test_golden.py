@@ -11,7 +11,7 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from schemas import Message, decode
+from schemas import REGISTRY, Message, decode
 from schemas.jsonschema import JSON_DIR, render_all
 from schemas.keys import Keys
 from tests.contract.samples import GOLDEN, SAMPLES
@@ -30,7 +30,7 @@ def test_golden_bytes(msg: Message) -> None:
 def test_golden_files_are_tagged_maps() -> None:
     for path in GOLDEN.glob("*.msgpack"):
         raw = msgpack.unpackb(path.read_bytes())
-        assert raw["_type"] == path.stem and raw["_v"] == 1
+        assert raw["_type"] == path.stem and raw["_v"] == REGISTRY[path.stem].VERSION
 
 
 def test_json_schema_files_are_current() -> None:

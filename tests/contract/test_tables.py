@@ -1,0 +1,164 @@
+"""The table form of the on-demand database's records (schemas/tables.py): round trips, the same
+bytes as the plain form, rows packed once per record, and bad tables refused with the place."""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+from typing import Any
+
+import pytest
+
+from schemas import (
+    DecodeError,
+    DoorState,
+    ObjectInfo,
+    OnDemandDatabase,
+    OnDemandDelta,
+    PlaceInfo,
+    SensorKind,
+    decode,
+    decode_any,
+    encode,
+)
+from schemas.codec import RowCache, pack, to_wire, unpack
+
+
+def _places(n: int) -> tuple[PlaceInfo, ...]:
+    out = []
+    for i in range(n):
+        out.append(PlaceInfo(
+            name=f"p{i:05d}", classes=("Room",) if i % 3 else ("Corridor", "Doorway"), is_leaf=i % 2 == 0,
+            inside=(f"floor{i % 4}",) if i % 5 else (), x=i * 0.5, y=-1.25 * i, z=None if i % 7 == 0 else 0.0,
+            floor=i % 4 if i % 6 else None, boundary=() if i % 4 == 0 else tuple((float(i), float(k)) for k in range(i % 5)),
+            entrance_size=1.5 if i % 9 == 0 else None, available_start=8.0 if i % 11 == 0 else None,
+            available_end=18.0 if i % 11 == 0 else None, can_be_opened_by_robot=(i % 13 == 0) if i % 2 else None,
+            blocked=i % 17 == 0, single_robot=i % 19 == 0))
+    return tuple(out)
+
+
+def _objects(n: int) -> tuple[ObjectInfo, ...]:
+    return tuple(ObjectInfo(name=f"o{i:05d}", classes=("Door",) if i % 2 else ("Chair",), inside=f"p{i:05d}" if i % 3 else None,
+                            x=float(i), y=2.0, z=None, material="glass" if i % 4 == 0 else None,
+                            sensing=SensorKind.ULTRASONIC if i % 4 == 0 else None,
+                            state=(DoorState.OPEN, DoorState.CLOSED, None)[i % 3]) for i in range(n))
+
+
+def _db(n: int = 300) -> OnDemandDatabase:
+    return OnDemandDatabase(robot="r1", robot_classes=("DifferentialRobot",), revision=4, velocity=0.5,
+                            can_working_at=("p00000",), places=_places(n), objects=_objects(n),
+                            connections=(("p00000", "p00001"),), relationships=7)
+
+
+def test_a_database_of_many_records_round_trips_as_tables() -> None:
+    db = _db()
+    wire = encode(db)
+    raw = unpack(wire)
+    assert raw["_v"] == 2 and raw["places"]["fields"] == [f.name for f in dataclasses.fields(PlaceInfo)]
+    assert len(raw["places"]["rows"]) == 300 and raw["places"]["rows"][1][8] == [1.0, 0.0]  # a boundary, flat
+    back = decode(wire, OnDemandDatabase)
+    assert back == db and decode_any(wire) == db
+    assert all(type(p) is PlaceInfo for p in back.places) and all(type(o) is ObjectInfo for o in back.objects)
+    assert back.objects[0].state is DoorState.OPEN and back.objects[0].sensing is SensorKind.ULTRASONIC
+    assert all(type(c) is float for p in back.places for pt in p.boundary for c in pt)
+    assert back.places[3].classes is back.places[6].classes  # equal tuples shared
+
+
+def test_the_bytes_are_those_of_the_plain_form_and_the_row_cache_changes_nothing() -> None:
+    db = _db()
+    cache = RowCache()
+    first = encode(db, cache)
+    assert first == pack(to_wire(db)) == encode(db)
+    assert len(cache) == 600
+    again = encode(dataclasses.replace(db, revision=5), cache)  # the same records: every row from the cache
+    assert again == pack(to_wire(dataclasses.replace(db, revision=5))) and len(cache) == 600
+    changed = dataclasses.replace(db.places[0], blocked=True)
+    other = dataclasses.replace(db, places=(changed, *db.places[1:]))
+    assert decode(encode(other, cache), OnDemandDatabase).places[0].blocked is True
+    assert len(cache) == 601
+
+
+def test_a_full_row_cache_is_emptied_not_grown() -> None:
+    cache = RowCache(max_rows=500)
+    db = _db()
+    encode(db, cache)  # 600 rows: more than it keeps
+    assert len(cache) <= 600
+    assert decode(encode(_db(), cache), OnDemandDatabase) == _db()
+    assert len(cache) <= 600
+
+
+def test_a_delta_sends_its_records_as_tables() -> None:
+    db = _db(20)
+    delta = OnDemandDelta(robot="r1", base_revision=3, revision=4, head=dataclasses.replace(db, places=(), objects=()),
+                          places=db.places[:5], objects=db.objects[:2], removed_places=("gone",))
+    wire = encode(delta, RowCache())
+    assert wire == pack(to_wire(delta))
+    assert decode(wire, OnDemandDelta) == delta
+    assert unpack(wire)["head"]["places"] == {"fields": [f.name for f in dataclasses.fields(PlaceInfo)], "rows": []}
+
+
+def test_a_large_payload_decodes_with_the_collector_back_as_it_was() -> None:
+    db = _db(9000)
+    wire = encode(db)
+    assert len(wire) > 1 << 20  # paused above 1 MiB
+    assert gc.isenabled()
+    assert decode(wire, OnDemandDatabase) == db
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        decode(wire, OnDemandDatabase)
+        assert not gc.isenabled()  # off before: left off
+    finally:
+        gc.enable()
+
+
+def _with_places(table: Any) -> bytes:
+    raw = to_wire(_db(3))
+    raw["places"] = table
+    return pack(raw)
+
+
+def _table(**row: Any) -> dict[str, Any]:
+    names = [f.name for f in dataclasses.fields(PlaceInfo)]
+    base = to_wire(_db(3))["places"]["rows"][1]
+    plain = dict(zip(names, base, strict=True))
+    plain.update(row)
+    return {"fields": names, "rows": [base, [plain[n] for n in names]]}
+
+
+@pytest.mark.parametrize(("table", "said"), [
+    ([{"name": "p", "classes": [], "is_leaf": True}], "expected a table"),  # the version 1 form
+    ({"fields": [f.name for f in dataclasses.fields(PlaceInfo)]}, "exactly the keys fields and rows"),
+    ({"fields": ["name", "classes", "is_leaf"], "rows": [["p", [], True]]}, "places.fields: expected the PlaceInfo fields"),
+    ({"fields": [f.name for f in dataclasses.fields(PlaceInfo)][::-1], "rows": []}, "places.fields"),
+    ({"fields": [f.name for f in dataclasses.fields(PlaceInfo)], "rows": {"a": 1}}, "places.rows: expected a list"),
+    ({"fields": [f.name for f in dataclasses.fields(PlaceInfo)], "rows": [["p", ["Room"], True]]},
+     "places.rows[0]: expected a list of 15 values, got 3 values"),
+    ({"fields": [f.name for f in dataclasses.fields(PlaceInfo)], "rows": [7]}, "places.rows[0]: expected a list of 15"),
+    (_table(name=3), "places.rows[1].name: expected a string"),
+    (_table(classes="Room"), "places.rows[1].classes: expected a list"),
+    (_table(classes=["Room", 1]), "places.rows[1].classes[1]: expected a string"),
+    (_table(x=float("nan")), "places.rows[1].x: expected a finite number"),
+    (_table(floor=1.5), "places.rows[1].floor: expected an integer"),
+    (_table(boundary=[1.0, 2.0, 3.0]), "places.rows[1].boundary: expected pairs of numbers (an even count), got 3"),
+    (_table(boundary=[[1.0, 2.0], [3.0, 4.0]]), "places.rows[1].boundary[0]: expected a number"),
+    (_table(is_leaf=None), "places.rows[1].is_leaf: expected true or false"),
+])
+def test_a_bad_table_is_refused_with_the_place_of_its_defect(table: Any, said: str) -> None:
+    with pytest.raises(DecodeError) as exc:
+        decode(_with_places(table), OnDemandDatabase)
+    assert said in exc.value.message, exc.value.message
+
+
+def test_a_bad_enum_in_a_table_is_refused() -> None:
+    raw = to_wire(_db(3))
+    raw["objects"]["rows"][2][-1] = "half-open"
+    with pytest.raises(DecodeError) as exc:
+        decode(pack(raw), OnDemandDatabase)
+    assert "objects.rows[2].state: 'half-open' is not one of" in exc.value.message
+
+
+def test_ints_in_a_float_column_are_taken_as_floats() -> None:
+    back = decode(_with_places(_table(x=3, boundary=[1, 2, 3, 4])), OnDemandDatabase)
+    assert back.places[1].x == 3.0 and type(back.places[1].x) is float
+    assert back.places[1].boundary == ((1.0, 2.0), (3.0, 4.0))
