@@ -81,7 +81,7 @@ def _spawn(group: ProcessGroup, session: Any, keys: Keys, site: str, store: Path
 def _service_lines(records: list[dict[str, Any]], rows: list[dict[str, Any]]) -> None:
     """Put the service's "on-demand database" figures beside each ask (in order, by robot)."""
     lines = [r for r in records if r.get("msg") == "on-demand database"]
-    for row in rows:
+    for row in rows:  # the asks in the order they were made
         hit = next((i for i, r in enumerate(lines) if r.get("robot") == row["robot"]), None)
         if hit is not None:
             line = lines.pop(hit)
@@ -114,8 +114,7 @@ def measure_newdb(site: str, *, store_from: Path | None = None) -> dict[str, Any
         finally:
             group.stop(timeout=120.0)
         records = _log_records(logs / "knowledge.log")
-    _service_lines(records, cold)
-    _service_lines(records, warm)
+    _service_lines(records, cold + warm)
     new = cold[1:] if cold and cold[0]["robot"] == FIRST else cold
     out.update(cold=cold, warm=warm, loadavg_after=[round(x, 2) for x in os.getloadavg()], target_ms=TARGET_MS)
     worst = max(new, key=lambda r: r["total_ms"]) if new else None
