@@ -56,7 +56,9 @@ def _optional(tp: Any) -> tuple[Any, bool]:
 
 
 def _finite(floats: Any) -> bool:
-    return all(map(math.isfinite, floats))
+    """Whether floats (all of type float) are all finite, by their sum at C speed: a NaN or an
+    infinity makes it so, and so does an overflow (then the column is looked at one by one)."""
+    return math.isfinite(sum(floats))
 
 
 def is_flat_pairs(tp: Any) -> bool:

@@ -7,6 +7,8 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import operator
 from collections.abc import Callable
 from collections.abc import Set as AbstractSet
 
@@ -18,6 +20,9 @@ from .ondemand_records import Specific, most_specific, object_info, place_info, 
 from .terms import Triple
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
+
+
+_FIRST, _SECOND = operator.itemgetter(0), operator.itemgetter(1)
 
 
 class UnknownRobot(TosmError):
@@ -69,12 +74,10 @@ def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
               else facts.where_true(working, v.IS_LEAF_PLACE))
     asserted = {p for p in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(p, str)}
     all_places = facts.instances(v.PLACE)
-    area = set(asserted)
-    for a in asserted:
-        area |= facts.subjects(v.IS_INSIDE_OF, a) & all_places
-    places = set(area)
-    for dw in leaves & facts.instances(v.DOORWAY):
-        places |= {q for q in facts.iris(dw, v.IS_CONNECTED_TO) if q in all_places}
+    # the unions first, one intersection after (a campus robot works at 4,620 places)
+    area = asserted | (facts.subjects_of_any(v.IS_INSIDE_OF, asserted) & all_places)
+    doorways = leaves & facts.instances(v.DOORWAY)
+    places = area | (all_places & set().union(*map(facts.objects, doorways, itertools.repeat(v.IS_CONNECTED_TO))))
     objects = facts.subjects_of_any(v.IS_INSIDE_OF, area)
     objects &= facts.instances(v.OBJECT)
     return leaves, places, objects, asserted
@@ -191,23 +194,19 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
         known_objects[o] = object_info(facts, o, memo)
     place_infos = list(map(known_places.__getitem__, places_by_name))  # by name, as schemas.ondemand.patch orders them
     object_infos = list(map(known_objects.__getitem__, objects_by_name))
-    connections = set()
-    for p in places:
-        links = known_links.get(p)
-        if links is None:
-            links = known_links[p] = _links(facts, p)
-        for q, pair in links:
-            if q in places:
-                connections.add(pair)
+    for p in places - known_links.keys():
+        known_links[p] = _links(facts, p)
+    # every loop over the 27k members of a campus robot's database below runs in C
+    links = list(itertools.chain.from_iterable(map(known_links.__getitem__, places)))
+    connections = set(itertools.compress(map(_SECOND, links), map(places.__contains__, map(_FIRST, links))))
     members = places | objects
     members.add(r)
-    known_edges, iri_objects, contains = cache.edges, facts.iri_objects, members.__contains__
-    rel = {}
-    for s in members:
-        targets = known_edges.get(s)
-        if targets is None:
-            targets = known_edges[s] = iri_objects(s, v.RDF_TYPE)
-        rel[s] = sum(map(contains, targets))
+    known_edges, iri_objects = cache.edges, facts.iri_objects
+    for s in members - known_edges.keys():
+        known_edges[s] = iri_objects(s, v.RDF_TYPE)
+    order = list(members)
+    rel = dict(zip(order, map(sum, map(map, itertools.repeat(members.__contains__), map(known_edges.__getitem__, order))),
+                   strict=True))
     return _View(places=place_infos, place_at=dict(zip(places_by_name, range(len(places_by_name)), strict=True)),
                  objects=object_infos, object_at=dict(zip(objects_by_name, range(len(objects_by_name)), strict=True)),
                  connections=tuple(sorted(connections)),

@@ -162,3 +162,12 @@ def test_ints_in_a_float_column_are_taken_as_floats() -> None:
     back = decode(_with_places(_table(x=3, boundary=[1, 2, 3, 4])), OnDemandDatabase)
     assert back.places[1].x == 3.0 and type(back.places[1].x) is float
     assert back.places[1].boundary == ((1.0, 2.0), (3.0, 4.0))
+
+
+def test_finite_values_whose_sum_overflows_are_taken() -> None:
+    back = decode(_with_places(_table(boundary=[1e308, 1e308, 1e308, -1e308])), OnDemandDatabase)
+    assert back.places[1].boundary == ((1e308, 1e308), (1e308, -1e308))
+    raw = to_wire(_db(3))
+    for row in raw["places"]["rows"]:
+        row[4] = 1e308  # x
+    assert [p.x for p in decode(pack(raw), OnDemandDatabase).places] == [1e308] * 3
