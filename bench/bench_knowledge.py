@@ -9,7 +9,8 @@ Per site size (the paper's map, generated 10x and 100x maps):
 - `ondemand_new_robot_ms`: a robot never asked (no scope or database of its own), with the place
   and object records the other robots' databases made kept, as a running service keeps them;
 - `ondemand_encode_cpu_ms`, `ondemand_decode_cpu_ms`: CPU time of the codec on that database (what a
-  fetch over Zenoh adds to the build);
+  fetch over Zenoh adds to the build); `ondemand_encode_kept_rows_cpu_ms`: its encoding when its
+  records' rows were packed before (the service's `RowCache`: records shared with other robots);
 - `ondemand_ms`: after a map update touching another part of the map (what a planner sees; the
   robot's kept database re-reads what the update touched: warm caches, not a build);
 - `sparql_bundle_ms`: the paper's way — the on-demand knowledge as five SPARQL queries
@@ -23,6 +24,10 @@ Per site size (the paper's map, generated 10x and 100x maps):
   and its RSS, against issue 18's targets (3 s, 500 MB; `knowledge_start.py`); beside it, the
   new robot's database at the largest size against its 200 ms target, in process and over Zenoh,
   and the first database with nothing cached;
+- `new_robot_over_zenoh`: every robot's whole database asked of a knowledge service process started
+  from its store, from the ask to the decoded database in the asker, cold (its first) and warm,
+  with the service's build and encode beside it (x10 in quick mode, x100 in full;
+  `knowledge_newdb.py`), against issue 18's 200 ms;
 - `over_zenoh`: map updates and on-demand fetches through a knowledge service process started
   from its store (x10 in quick mode, x100 in full), with the bus floor of the same run and the
   service's collector pauses, against issue 18's targets (p99 < 50 ms, no pause > 20 ms;
@@ -45,9 +50,12 @@ from bench import ondemand_previous as previous
 from bench import progress
 from bench.knowledge_bus import measure_bus
 from bench.knowledge_bus import report as bus_report
+from bench.knowledge_newdb import measure_newdb
+from bench.knowledge_newdb import report as newdb_report
 from bench.knowledge_start import measure_start
 from bench.knowledge_start import report as start_report
 from schemas import ChangeKind, DoorState, MapChange, MapUpdate, OnDemandDatabase, decode, encode
+from schemas.codec import RowCache
 from services.knowledge import gcpolicy
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
@@ -131,6 +139,9 @@ def measure(site: str, *, repeats: int, rdflib_too: bool) -> dict[str, Any]:
     row["ondemand_bytes"] = len(wire)
     row["ondemand_encode_cpu_ms"] = _cpu_ms(lambda: encode(db), n)
     row["ondemand_decode_cpu_ms"] = _cpu_ms(lambda: decode(wire, OnDemandDatabase), n)
+    rows = RowCache()
+    encode(db, rows)
+    row["ondemand_encode_kept_rows_cpu_ms"] = _cpu_ms(lambda: encode(db, rows), n)
     row["ondemand_cold_cpu_ms"] = _cpu_ms(lambda: build_ondemand(core.facts, robot, core.revision, InfoCache(),
                                                                  core.rule_of), n)
     doors = sorted(d for d in core.facts.instances(v.DOOR) if not core.facts.has_type(d, v.GATE))
@@ -224,6 +235,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         out[size] = measure(size, repeats=7 if quick else 21, rdflib_too=size != "x100" and not (quick and size == "x10"))
     out["gc_pauses"] = pauses("x10" if quick else "x100", 40 if quick else 120)
     out["start"] = measure_start("x10" if quick else "x100")
+    out["new_robot_over_zenoh"] = measure_newdb("x10" if quick else "x100")
     out["over_zenoh"] = measure_bus("x10" if quick else "x100", 100 if quick else 300)
     largest = out[sizes[-1]]
     zenoh = out["start"]["start_from_store"]
@@ -236,7 +248,8 @@ def run(quick: bool = False) -> dict[str, Any]:
         "zenoh_first_ms": zenoh["first_ondemand_ms"], "zenoh_first_met": zenoh["first_ondemand_ms"] < COLD_TARGET_MS,
         "zenoh_new_robot_cpu_ms": zenoh["new_robot_cpu_ms"], "zenoh_first_cpu_ms": zenoh["first_ondemand_cpu_ms"],
         "previous_ms": largest["ondemand_cold_previous_ms"], "bytes": largest["ondemand_bytes"],
-        "encode_cpu_ms": largest["ondemand_encode_cpu_ms"], "decode_cpu_ms": largest["ondemand_decode_cpu_ms"]}
+        "encode_cpu_ms": largest["ondemand_encode_cpu_ms"], "decode_cpu_ms": largest["ondemand_decode_cpu_ms"],
+        "encode_kept_rows_cpu_ms": largest["ondemand_encode_kept_rows_cpu_ms"]}
     return out
 
 
@@ -248,7 +261,7 @@ def report(res: dict[str, Any]) -> str:
     """The figures with the scope of each, for REPORT.md."""
     lines = ["in one process, no bus; median ms"]
     for size, row in res.items():
-        if size in ("gc_pauses", "start", "over_zenoh"):
+        if size in ("gc_pauses", "start", "over_zenoh", "new_robot_over_zenoh"):
             continue
         line = (f"{size}: {row['asserted']} asserted, {row['inferred']} inferred, load {row['load_s']} s; on-demand "
                 f"from nothing {row['ondemand_cold_ms']} ms (the previous builder {row['ondemand_cold_previous_ms']} ms, "
@@ -286,8 +299,11 @@ def report(res: dict[str, Any]) -> str:
                      f"{c['previous_ms']} ms in the same run); the first database after the start from the store "
                      f"(records read from its records file) {c['zenoh_first_ms']} ms over Zenoh "
                      f"({_met(c['zenoh_first_met'])}; CPU ms {c['zenoh_first_cpu_ms']}); over Zenoh a database of "
-                     f"{c['bytes']} bytes adds its encoding ({c['encode_cpu_ms']} ms of CPU) and decoding "
+                     f"{c['bytes']} bytes adds its encoding ({c['encode_cpu_ms']} ms of CPU; "
+                     f"{c['encode_kept_rows_cpu_ms']} ms with its rows packed before) and decoding "
                      f"({c['decode_cpu_ms']} ms) to the build")
+    if res.get("new_robot_over_zenoh"):
+        lines.append(newdb_report(res["new_robot_over_zenoh"]))
     if res.get("over_zenoh"):
         lines.append(bus_report(res["over_zenoh"]))
     return "\n".join(lines)
