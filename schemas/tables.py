@@ -274,10 +274,10 @@ def _array_head(n: int) -> bytes:
 class RowCache:
     """Each record's packed row, kept by the record's identity with the record itself (so an id
     is not reused while kept): a service sends the same records in many robots' databases, and
-    packs each once. Emptied whole when it holds `max_rows` (the records of maps' past revisions
-    would otherwise stay alive in it)."""
+    packs each once. Past `max_rows` (twice the 100x site's records) it keeps only the rows of the
+    table it packs then: the records an update replaced would otherwise stay alive in it."""
 
-    def __init__(self, max_rows: int = 200_000) -> None:
+    def __init__(self, max_rows: int = 60_000) -> None:
         self.max_rows = max_rows
         self._rows: dict[int, tuple[Any, bytes]] = {}
 
@@ -289,11 +289,11 @@ class RowCache:
         got = list(map(self._rows.get, map(id, records), itertools.repeat(_NOT_KEPT)))
         hits = list(map(operator.is_, map(operator.itemgetter(0), got), records))
         if not all(hits):
-            if len(self._rows) + hits.count(False) > self.max_rows:
-                self._rows.clear()
             for i in itertools.compress(range(len(records)), map(operator.not_, hits)):
                 r = records[i]
                 got[i] = self._rows[id(r)] = (r, pack_row(r))
+            if len(self._rows) > self.max_rows:
+                self._rows = dict(zip(map(id, records), got, strict=True))
         return b"".join(map(operator.itemgetter(1), got))
 
 

@@ -78,13 +78,15 @@ def test_the_bytes_are_those_of_the_plain_form_and_the_row_cache_changes_nothing
     assert len(cache) == 601
 
 
-def test_a_full_row_cache_is_emptied_not_grown() -> None:
+def test_a_full_row_cache_keeps_the_rows_of_the_table_it_packs_and_no_more() -> None:
     cache = RowCache(max_rows=500)
     db = _db()
-    encode(db, cache)  # 600 rows: more than it keeps
-    assert len(cache) <= 600
-    assert decode(encode(_db(), cache), OnDemandDatabase) == _db()
-    assert len(cache) <= 600
+    assert encode(db, cache) == pack(to_wire(db))  # 600 rows: more than it keeps, each table's kept
+    assert len(cache) == 300
+    fresh = _db()  # equal records, other objects: rows packed again
+    assert encode(fresh, cache) == pack(to_wire(db))
+    assert len(cache) == 300
+    assert encode(fresh, cache) == pack(to_wire(db))
 
 
 def test_a_delta_sends_its_records_as_tables() -> None:
