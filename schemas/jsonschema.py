@@ -77,7 +77,7 @@ def _record_schema(cls: type, defs: dict[str, Any]) -> dict[str, Any]:
     hints = get_type_hints(cls)
     props: dict[str, Any] = {}
     required: list[str] = []
-    tables = getattr(cls, "TABLES", frozenset())
+    tables: frozenset[str] = getattr(cls, "TABLES", frozenset())
     for f in dataclasses.fields(cls):
         props[f.name] = (_table_schema if f.name in tables else _type_schema)(hints[f.name], defs)
         if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
