@@ -157,7 +157,7 @@ SCOPE_PREDICATES: frozenset[str] = frozenset({v.RDF_TYPE, v.IS_INSIDE_OF, v.CAN_
                                               v.IS_CONNECTED_TO})
 
 
-def _links(facts: FactIndex, p: str) -> tuple[tuple[str, tuple[str, str]], ...]:
+def links_of(facts: FactIndex, p: str) -> tuple[tuple[str, tuple[str, str]], ...]:
     """A place's neighbours, each with the connection's unordered name pair."""
     here = v.local(p)
     out = []
@@ -195,7 +195,7 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
     place_infos = list(map(known_places.__getitem__, places_by_name))  # by name, as schemas.ondemand.patch orders them
     object_infos = list(map(known_objects.__getitem__, objects_by_name))
     for p in places - known_links.keys():
-        known_links[p] = _links(facts, p)
+        known_links[p] = links_of(facts, p)
     # every loop over the 27k members of a campus robot's database below runs in C
     links = list(itertools.chain.from_iterable(map(known_links.__getitem__, places)))
     connections = set(itertools.compress(map(_SECOND, links), map(places.__contains__, map(_FIRST, links))))

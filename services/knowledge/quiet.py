@@ -11,7 +11,7 @@ __all__ = ["Quiet"]
 
 class Quiet:
     """`busy()`/`done()` around each piece of work; `wait_quiet(q, latest)` returns once no work
-    has run for `q` seconds (True), or after `latest` seconds in any case (False)."""
+    has run for `q` seconds since it was called (True), or after `latest` seconds in any case (False)."""
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._clock = clock
@@ -30,8 +30,11 @@ class Quiet:
             self._cond.notify_all()
 
     def wait_quiet(self, quiet_s: float, latest_s: float) -> bool:
-        end = self._clock() + latest_s
+        """Quiet counts from the call at the earliest: work that ended before it is not waited for."""
+        start = self._clock()
+        end = start + latest_s
         with self._cond:
+            self._last = max(self._last, start)
             while True:
                 now = self._clock()
                 if self._running == 0 and now - self._last >= quiet_s:

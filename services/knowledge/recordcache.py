@@ -1,4 +1,5 @@
-"""The on-demand records of every place and object, written beside the facts file at a clean stop.
+"""The on-demand records of every place and object, written beside the facts file at a clean stop,
+with each one's IRI objects and each place's links (the rest of what a first database makes).
 
 A robot's database is made of per-individual records (PlaceInfo, ObjectInfo) that every robot
 working there shares; making them is most of a first database's cost (28k records, about a second
@@ -19,17 +20,17 @@ from typing import Any, BinaryIO
 from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
 
 from .facts import FactIndex
-from .ondemand import InfoCache
+from .ondemand import InfoCache, links_of
 from .ondemand_records import make_record, object_info, place_info
 from .store import TripleStore
-from .vocab import OBJECT, PLACE
+from .vocab import OBJECT, PLACE, RDF_TYPE
 
 __all__ = ["FILE", "write", "preload", "token_of"]
 
 FILE = "records.marshal"  # inside the store's directory, beside factcache.FILE
 _PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))
 _OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
-_FORMAT = (1, _PLACE_FIELDS, _OBJECT_FIELDS)
+_FORMAT = (2, _PLACE_FIELDS, _OBJECT_FIELDS)  # 2: with each member's IRI objects and each place's links
 _SENSORS = {k.value: k for k in SensorKind}
 _DOORS = {d.value: d for d in DoorState}
 
@@ -76,15 +77,19 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
     if token_of(store) == token:
         return True
     places, objects, memo = infos.places, infos.objects, infos.specific
-    prow = [(p, _place_row(places.get(p) or place_info(facts, p, memo))) for p in facts.instances(PLACE)]
-    orow = [(o, _object_row(objects.get(o) or object_info(facts, o, memo))) for o in facts.instances(OBJECT)]
+    all_places, all_objects = list(facts.instances(PLACE)), list(facts.instances(OBJECT))
+    prow = [(p, _place_row(places.get(p) or place_info(facts, p, memo))) for p in all_places]
+    orow = [(o, _object_row(objects.get(o) or object_info(facts, o, memo))) for o in all_objects]
+    # what a first database makes beside the records (0.47 s of its 0.7 s at x100 were the edges)
+    edges = [(s, infos.edges.get(s) or facts.iri_objects(s, RDF_TYPE)) for s in (*all_places, *all_objects)]
+    links = [(p, infos.links.get(p) or links_of(facts, p)) for p in all_places]
     target = store.path / FILE
     tmp = target.with_suffix(".tmp")
     with open(tmp, "wb") as f:
         head = marshal.dumps({"format": _FORMAT, "token": token})
         f.write(len(head).to_bytes(8, "little"))
         f.write(head)
-        f.write(marshal.dumps({"places": prow, "objects": orow}))
+        f.write(marshal.dumps({"places": prow, "objects": orow, "edges": edges, "links": links}))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, target)
@@ -115,4 +120,8 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
             fields["sensing"] = _SENSORS[fields["sensing"]] if fields["sensing"] is not None else None
             fields["state"] = _DOORS[fields["state"]] if fields["state"] is not None else None
             infos.objects[o] = new_object(**fields)
+    for k, e in data["edges"]:
+        infos.edges.setdefault(k, e)
+    for k, links in data["links"]:
+        infos.links.setdefault(k, links)
     return len(data["places"]) + len(data["objects"])

@@ -140,6 +140,7 @@ def test_a_restart_reads_every_record_of_the_map_and_gives_the_same_rows(tmp_pat
     first = again.ondemand("smartcookie1")
     places, objects = again.facts.instances(v.PLACE), again.facts.instances(v.OBJECT)
     assert again._infos.places.keys() == places and again._infos.objects.keys() == objects  # read, not made
+    assert again._infos.links.keys() == places and again._infos.edges.keys() >= places | objects  # these too
     assert first == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
     for robot in again.robots():
         want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)

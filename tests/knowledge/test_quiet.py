@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 from services.knowledge.quiet import Quiet
 
@@ -19,7 +20,14 @@ def test_quiet_after_the_last_work_ended_long_enough_ago() -> None:
     clock = _Clock()
     q = Quiet(clock)
     clock.t += 1.0
-    assert q.wait_quiet(0.5, 10.0)
+    assert q.wait_quiet(0.0, 10.0)
+
+
+def test_quiet_counts_from_the_call_not_from_work_long_ago() -> None:
+    q = Quiet()  # real clock: idle since construction, but the waiter still waits its quiet time
+    t0 = time.monotonic()
+    assert q.wait_quiet(0.1, 10.0)
+    assert time.monotonic() - t0 >= 0.1
 
 
 def test_not_quiet_while_work_runs_until_the_latest() -> None:
