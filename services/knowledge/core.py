@@ -259,7 +259,7 @@ class KnowledgeCore:
         cs = plan_changes(self.facts, (MapChange(kind=ChangeKind.TASK_ASSIGNED, subject=robot, value=assigned_at),))
         add = [t for t in dict.fromkeys(cs.add) if not self.facts.is_asserted(t)]
         remove = [t for t in dict.fromkeys(cs.remove) if self.facts.is_asserted(t) and t not in add]
-        delta = self.reasoner.apply(add=add, remove=remove)
+        delta = self._engine.for_update().apply(add=add, remove=remove)
         if delta.conflicts:
             raise UpdateError(f"a task for {robot} at {assigned_at} h would make the map inconsistent: "
                               + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
@@ -269,7 +269,7 @@ class KnowledgeCore:
             self._infos.invalidate(touched)
             db = build_ondemand(self.facts, robot, self.revision, self._infos, self.rule_of)
         finally:
-            undo = self.reasoner.apply(add=remove, remove=add)
+            undo = self._engine.for_update().apply(add=remove, remove=add)
             self.facts.change(remove=[*add, *undo.removed], add_asserted=remove, add_inferred=undo.added)
             self._infos.invalidate(touched | {t[0] for t in (*undo.added, *undo.removed)})
         if len(self._what_if) >= 64:
@@ -344,7 +344,7 @@ class KnowledgeCore:
     def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate,
                 digest: str = "", applied: int | None = None) -> tuple[UpdateAck, MapChanged]:
         self._acks.check_id(update.request_id)
-        delta = self.reasoner.apply(add=add, remove=remove)
+        delta = self._engine.for_update().apply(add=add, remove=remove)
         if delta.conflicts:
             raise UpdateError("the update would make the map inconsistent: "
                               + "; ".join(str(c) for c in delta.conflicts), ErrorCode.INCONSISTENT)
@@ -359,7 +359,7 @@ class KnowledgeCore:
                               ack_add=ack_add, ack_remove=ack_remove)
         except Exception:
             # The store refused: undo the reasoner so memory and disk agree.
-            self.reasoner.apply(add=remove, remove=add)
+            self._engine.for_update().apply(add=remove, remove=add)
             raise
         self.revision = revision
         self._acks.remember(ack_add, ack_remove)

@@ -55,6 +55,16 @@ class LazyReasoner:
                 assert r is not None
         return r
 
+    def for_update(self) -> Reasoner:
+        """The engine with what an update needs (its support counts) built, with the collector
+        paused and frozen: built lazily by the engine, the 1.8 s of the 100x site's counts and the
+        million-entry dict they fill would be walked by the next young collections (110-220 ms)."""
+        r = self.get()
+        if r._support is None:  # noqa: SLF001
+            with self._lock, gcpolicy.paused(freeze=self._freeze):
+                r._ensure_support()  # noqa: SLF001
+        return r
+
     def rule_of(self, t: Triple) -> str | None:
         """The label of the rule or axiom that derived an inferred fact (None: asserted or absent)."""
         why = self._why

@@ -200,3 +200,22 @@ def test_an_update_while_prepare_builds_waits_for_that_reasoner_and_reads_go_on(
     prep.join(30)
     upd.join(30)
     assert acks == [1] and calls == [1] and again.reasoner_built  # one build, used by the update
+
+
+def test_an_update_before_prepare_builds_the_support_counts_out_of_the_collectors_reach(tmp_path: Path) -> None:
+    """The first update after a deferred start builds the reasoner and its support counts itself:
+    frozen, so the young collections after it do not walk their million entries (x100: 110-220 ms)."""
+    import gc
+
+    first = KnowledgeCore(SITE, site_name="paper", store_path=tmp_path / "s")
+    first.flush()
+    del first
+    try:
+        again = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s",
+                              freeze=True)
+        again.apply(DOOR)
+        support = again.reasoner._support  # noqa: SLF001
+        assert support is not None
+        assert not any(o is support for o in gc.get_objects())  # in no generation: frozen
+    finally:
+        gc.unfreeze()
