@@ -3,23 +3,22 @@ planner and knowledge replicas, tasks arriving as a stream (`campus_run.run_camp
 
     python -m bench.bench_campus [--quick] [--json] [--widths 1,8]
 
-Full: 100 robots on the generated 10x site, then 20 on the 100x site, each receiving a task every
-5 simulated minutes on average (about 1200 and 240 in the hour), each for a simulated hour and run
-to the end of the last feasible task; the 10x case at x5 (a task every 0.6 wall seconds), the 100x
-case at x10. The dispatcher plans a task's candidate robots 8 at a time, outside the lock robot
-events wait on (`services/dispatcher/handlers.py`); the report says how many rounds that took,
-how many plans went stale in between, and how far the submits fell behind their arrival times.
-At that rate the campus itself is the limit: most tasks of the stream can be done (or done soonest)
-only by the big tricycle robots (nrlab04_1 and its copies, a quarter of the fleet), each task tens
-of simulated minutes on the 100x site, so their queues grow through the hour and take simulated
-hours to drain; the run ends `finish_timeout` wall seconds after the last submit and lists what is
-unfinished.
-Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60 (the slow
-tricycle robots' tasks take up to an hour of simulated time). Each run must end with
-every feasible task done and no reservation violation; the report gives the plan latency as the
-dispatcher saw it (the round trip to the planner replicas, and the planners' own time), how far
-the submits fell behind the arrival times (the machine not keeping up with the speed-up), where
-the robots' time went, and the peak memory of every process. `--widths 1,8` runs each case once
+Full: 100 robots on the generated 10x site, then 20 on the 100x site, each robot receiving its own
+stream of tasks, one every 5 simulated minutes on average (about 1200 and 240 in the hour), each
+task at places that robot reaches from its start within 150 simulated seconds at its own speed
+(`campus_tasks`: the planner's route costs), all four kinds, submitted without a robot (the
+dispatcher chooses); tasks arrive for a simulated hour and the run goes to the end of the last
+feasible task (or `finish_timeout` wall seconds after the last submit, listing what is
+unfinished); the 10x case at x5 (a task every 0.6 wall seconds), the 100x case at x10. The
+dispatcher plans a task's candidate robots 8 at a time, outside the lock robot events wait on
+(`services/dispatcher/handlers.py`); the report says how many rounds that took, how many plans
+went stale in between, and how far the submits fell behind their arrival times.
+Quick (CI): 20 robots on the 10x site, tasks arriving for 5 simulated minutes, at x60. Each run
+must end with every feasible task done and no reservation violation (the report's first words say
+whether it did); it gives the plan latency as the dispatcher saw it (the round trip to the planner
+replicas, and the planners' own time), how far the submits fell behind the arrival times (the
+machine not keeping up with the speed-up), where the robots' time went, and the peak memory of
+every process. `--widths 1,8` runs each case once
 per dispatcher plan width (plans of a task in flight at once) and prints the submit round trip of
 each against the first.
 """
@@ -55,9 +54,13 @@ def _line(r: dict[str, Any]) -> str:
     mem = ", ".join(f"{n} {m['peak_mb']:g}" + (f" (+{m['children']} children {m['children_peak_mb']:g})"
                                                  if m.get("children") else "")
                     for n, m in r["memory_mb"].items())
+    # every task of the stream is feasible by construction (its robot reaches its places): a refusal misses too
+    done = not r["unfinished"] and not r["failed"] and not r["violations"] and not r["refused"]
     return (
+        f"[{'met' if done else 'MISSED'}: every task done, none refused] "
         f"{c['site']}, {c['robots']} robots {r['kinds']}, a task per robot every {c['interval'] / 60:g} sim min for "
-        f"{c['sim_s'] / 60:g} sim min at x{c['speedup']:g}, {c['planners']} planners, {c['replicas']} knowledge "
+        f"{c['sim_s'] / 60:g} sim min at x{c['speedup']:g} to places within {c.get('reach_s', 0):g} sim s of its start "
+        f"(near places per robot {r.get('near_places')}; tasks {r.get('task_kinds')}), {c['planners']} planners, {c['replicas']} knowledge "
         f"replica(s), dispatcher plan width {c.get('plan_width', 1)}, {c['gateways']} gateways: {r['submitted']} "
         f"submitted, {r['refused']} refused "
         f"{r['refusal_reasons']}, {r['succeeded']} succeeded, {len(r['failed'])} failed {r['failed'][:3]}, "

@@ -8,8 +8,9 @@ off): the router; the knowledge primary, loading the site with its robots copied
 `replicas` knowledge read replicas; `planners` planner replicas (robots shared by rendezvous
 hashing on `plan/<robot>`); the dispatcher with its reservation service; `gateways` robot gateways,
 each simulating its share of the robots (round robin over the robots, so kinds are mixed in each).
-This process only submits tasks to `<ns>/fleet/submit` at their arrival times (`task_stream`:
-one task per `interval` simulated seconds per robot, for `sim_s` simulated seconds; simulated
+This process only submits tasks to `<ns>/fleet/submit` at their arrival times (`local_stream`:
+each robot its own stream of one task per `interval` simulated seconds, drawn from the places it
+reaches from its start within `reach_s` simulated seconds, for `sim_s` simulated seconds; simulated
 time runs `speedup` times the wall clock, as on the dispatcher's and the gateways' clocks) and
 follows `<ns>/fleet/events/*`, `<ns>/fleet/reservations/*` and `<ns>/robot/*/events`.
 
@@ -44,7 +45,8 @@ from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings, free_endpoint
 from tosmnav.processes import ProcessGroup, wait_for_services
 
-from .campus_site import Arrival, campus_site, task_stream
+from .campus_site import campus_site
+from .campus_tasks import Arrival, local_stream, robot_reach
 from .fleet_run import _Follow
 from .fleet_time import STATES, breakdown
 from .procmem import tree_memory
@@ -58,6 +60,7 @@ class CampusConfig:
     robots: int = 100
     sim_s: float = 3600.0  # tasks arrive over this many simulated seconds
     interval: float = 600.0  # simulated seconds between one robot's tasks, on average
+    reach_s: float = 150.0  # a robot's tasks are at places it reaches from its start in this many simulated s
     speedup: float = 10.0  # simulated seconds per wall second
     tick: float = 5.0  # simulated seconds between the robots' state reports
     planners: int = 2
@@ -74,6 +77,8 @@ class CampusConfig:
 class CampusRun:
     config: dict[str, Any]
     kinds: dict[str, int] = field(default_factory=dict)  # robot class -> how many
+    near_places: dict[str, int] = field(default_factory=dict)  # task places per robot within reach_s: min/p50/max
+    task_kinds: dict[str, int] = field(default_factory=dict)  # the stream's tasks by kind
     submitted: int = 0
     refused: int = 0
     refusal_reasons: dict[str, int] = field(default_factory=dict)
@@ -226,9 +231,13 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
     out = CampusRun(config={k: (str(v) if isinstance(v, Path) else v) for k, v in cfg.__dict__.items()})
     t_wall = time.monotonic()
     out.load = (os.getloadavg()[0], 0.0)
-    pool = int(1.5 * cfg.robots * cfg.sim_s / cfg.interval) + 40
-    turtle, fleet = campus_site(cfg.site, cfg.robots, cfg.seed, pool=pool)
-    stream = task_stream(fleet, sim_s=cfg.sim_s, interval=cfg.interval, seed=cfg.seed)
+    turtle, fleet, kc = campus_site(cfg.site, cfg.robots, cfg.seed)
+    near = robot_reach(kc, fleet.robots, fleet.starts, fleet.copy_of, bound_s=cfg.reach_s)
+    del kc
+    stream = local_stream(near, sim_s=cfg.sim_s, interval=cfg.interval, seed=cfg.seed)
+    sizes = sorted(len(n.costs) for n in near.values())
+    out.near_places = {"min": sizes[0], "p50": sizes[len(sizes) // 2], "max": sizes[-1]}
+    out.task_kinds = dict(Counter(a.task.task.value for a in stream))
     out.kinds = dict(Counter(fleet.kinds[r] for r in fleet.robots))
     keys = Keys(f"campus{cfg.seed}")
     endpoint = free_endpoint()
