@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 from schemas import PlanRequest, TaskKind
 from schemas.fleet import SubmitRequest
+from schemas.messages import OnDemandDatabase
 from services.knowledge.core import KnowledgeCore
 from services.planner.core import PlannerCore, Prepared
 from services.planner.graph import BehaviorGraph
@@ -57,7 +58,11 @@ def route_graph(kc: KnowledgeCore, robot: str, home: str) -> tuple[BehaviorGraph
     """The planner's behavior graph of `robot`'s database (edge costs: simulated seconds at its
     speed), and the prepared request it was built from (its model says which places are usable)."""
     db = kc.ondemand(robot)
-    core = PlannerCore(ondemand=lambda _r, _at=None: db)
+
+    def ondemand(_robot: str, _at: float | None = None) -> OnDemandDatabase:
+        return db
+
+    core = PlannerCore(ondemand=ondemand)
     prep = core.prepare(PlanRequest(robot=robot, task=TaskKind.GUIDANCE, goal=home, start=home), db)
     if not isinstance(prep, Prepared):
         raise ValueError(f"{robot} cannot plan from {home}: {prep.reason}")
