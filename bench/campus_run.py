@@ -68,6 +68,7 @@ class CampusConfig:
     gateways: int = 2
     plan_width: int = 8  # the dispatcher's --plan-width: a task's plans in flight at once
     seed: int = 1
+    sparql_timeout: float = 60.0  # the primary's --sparql-timeout (the replica's snapshot pages are queries)
     start_timeout: float = 400.0  # wall seconds for every process to come up (x100: the knowledge load)
     finish_timeout: float = 1800.0  # wall seconds after the last submit for the last task to end
     log_dir: Path | None = None  # each process's log here (default: a temporary directory)
@@ -153,7 +154,11 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
     ns = ("--namespace", keys.namespace)
     conn = ("--connect", endpoint)
     group.spawn("router", "router", "--listen", endpoint, *ns)
-    group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), *ns)
+    # a replica copies the primary's map in ordered pages of SPARQL CONSTRUCT: at 100x each page sorts the
+    # whole graph, in reader processes below the service's priority, while planners fetch their
+    # databases; past the default 10 s limit on a loaded machine the replica exits at start
+    group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), "--sparql-timeout",
+                str(cfg.sparql_timeout), *ns)
     wait_for_services(session, keys, {"knowledge": 1}, cfg.start_timeout, group.check_alive)
     for i in range(cfg.replicas):
         group.spawn(f"replica{i + 1}", "knowledge", "--replica", *conn, *ns)
