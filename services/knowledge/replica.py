@@ -104,10 +104,13 @@ class Follower:
             self._cond.notify_all()
             return None
 
-    def behind(self, primary_revision: int) -> str | None:
-        """Why a catch-up is due when the primary says it is at `primary_revision` (None: it is not)."""
+    def behind(self, primary_revision: int, *, quiet: bool = True) -> str | None:
+        """Why a catch-up is due when the primary says it is at `primary_revision` (None: it is not).
+        Ahead counts only when the log is `quiet` (no delta came for a while): while deltas come in,
+        the primary is ahead by those in flight or waiting here, and a lost one shows as a gap in
+        the next (`follow`); a snapshot of a map changing several times a second would never hold."""
         rev = self.core.revision
-        if primary_revision > rev:
+        if primary_revision > rev and quiet:
             return f"behind: the primary is at revision {primary_revision}, the replica at {rev} with no delta coming"
         if primary_revision < rev:  # its deltas would all look old here and be skipped
             return (f"the primary is at revision {primary_revision}, older than the replica's {rev} "

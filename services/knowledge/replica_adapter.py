@@ -181,7 +181,8 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
             pub.put(rk("events"), current())
 
         def follow() -> None:
-            next_check = time.monotonic() + check_s
+            last_delta = time.monotonic()
+            next_check = last_delta + check_s
             while not stop.is_set():
                 try:
                     ev = events.get(timeout=max(next_check - time.monotonic(), 0.0))
@@ -191,9 +192,13 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
                     return
                 try:
                     reason = follower.follow(ev) if ev is not None else None
+                    if ev is not None:
+                        last_delta = time.monotonic()  # after applying it: a slow apply is not a silence
                     if reason is None and time.monotonic() >= next_check:  # also while deltas come in
                         next_check = time.monotonic() + check_s
-                        reason = follower.behind(primary_info().revision)
+                        # ahead matters only once the deltas stopped: none waiting, none for check_s
+                        quiet = events.empty() and time.monotonic() - last_delta >= check_s
+                        reason = follower.behind(primary_info().revision, quiet=quiet)
                     if reason is not None:
                         catch_up(reason)
                 except TosmError as exc:  # the primary did not answer: try again at the next check

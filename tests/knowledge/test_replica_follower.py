@@ -98,9 +98,11 @@ def test_behind_only_when_the_primary_is_ahead() -> None:
     r = Follower(p.snapshot)
     assert r.behind(0) is None
     assert "behind" in (r.behind(3) or "")
+    assert r.behind(3, quiet=False) is None  # deltas are coming in: they get it there, not a snapshot
     p.box("box1", 0.1)
     r.catch_up("test")
     assert "older than the replica" in (r.behind(0) or "")  # a primary that restarted without its store
+    assert "older than the replica" in (r.behind(0, quiet=False) or "")  # its deltas would all be skipped
 
 
 def test_wait_for_is_bounded() -> None:
