@@ -37,10 +37,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from schemas import Keys, PlanRequest, TaskKind
+from schemas import Keys, PlanRequest, TaskKind, decode
 from schemas.fleet import FleetTaskState, ReserveStatus, SubmitReply, SubmitStatus, fleet_key
-from schemas.replica import REPLICA_SERVICE
-from services.common.client import request, request_plan, service_infos
+from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
+from services.common.client import request, request_bytes, request_plan, service_infos
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings, free_endpoint
 from tosmnav.processes import ProcessGroup, wait_for_services
@@ -104,6 +104,8 @@ class CampusRun:
     makespan_s: float = 0.0  # simulated s from the first arrival to the last end
     per_sim_hour: float = 0.0
     memory_mb: dict[str, dict[str, float]] = field(default_factory=dict)
+    # each knowledge read replica at the end against the primary: revision, deltas applied, catch-ups
+    replica_status: dict[str, dict[str, Any]] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
     start_wall_s: float = 0.0
     warm_s: float = 0.0  # wall s to plan once for every robot before the stream (the planners' caches)
@@ -271,6 +273,7 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
                     if time.monotonic() > deadline:
                         break
                 out.run_wall_s = round(time.monotonic() - t_run, 1)
+                out.replica_status = _replica_status(session, keys)
                 out.memory_mb = {name: tree_memory(p.pid) for name, p in group.procs.items()}
                 out.memory_mb["campus driver"] = tree_memory(os.getpid(), children=False)
                 for s in subs:
@@ -280,6 +283,20 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
         out.plan_latency = _plan_latency(log_dir / "dispatcher.log")
     _results(out, follow, feasible, t0, fleet.robots, fleet.kinds, cfg.sim_s)
     out.load = (out.load[0], os.getloadavg()[0])
+    return out
+
+
+def _replica_status(session: Any, keys: Keys) -> dict[str, dict[str, Any]]:
+    """Where each read replica stands against the primary (the primary's revision asked first: a
+    replica that follows is at it or a few deltas behind, one stuck in catch-ups far behind)."""
+    primary = max((i.revision for i in service_infos(session, keys, "knowledge", timeout=10.0)), default=-1)
+    out: dict[str, dict[str, Any]] = {}
+    for info in sorted(service_infos(session, keys, REPLICA_SERVICE, timeout=10.0), key=lambda i: i.instance):
+        body, _enc = request_bytes(session, replica_key(keys.namespace, info.instance, "status"), b"", "", 30.0)
+        st = decode(body, ReplicaStatus)
+        out[info.instance] = {"revision": st.revision, "primary_revision": primary, "applied": st.applied,
+                              "catch_ups": st.catch_ups, "last_catch_up": st.last_catch_up[:120],
+                              "forwarded": st.forwarded}
     return out
 
 
