@@ -8,8 +8,9 @@ off): the router; the knowledge primary, loading the site with its robots copied
 `replicas` knowledge read replicas; `planners` planner replicas (robots shared by rendezvous
 hashing on `plan/<robot>`); the dispatcher with its reservation service; `gateways` robot gateways,
 each simulating its share of the robots (round robin over the robots, so kinds are mixed in each).
-This process only submits tasks to `<ns>/fleet/submit` at their arrival times (`task_stream`:
-one task per `interval` simulated seconds per robot, for `sim_s` simulated seconds; simulated
+This process only submits tasks to `<ns>/fleet/submit` at their arrival times (`local_stream`:
+each robot its own stream of one task per `interval` simulated seconds, drawn from the places it
+reaches from its start within `reach_s` simulated seconds, for `sim_s` simulated seconds; simulated
 time runs `speedup` times the wall clock, as on the dispatcher's and the gateways' clocks) and
 follows `<ns>/fleet/events/*`, `<ns>/fleet/reservations/*` and `<ns>/robot/*/events`.
 
@@ -36,15 +37,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from schemas import Keys, PlanRequest, TaskKind
+from schemas import Keys, PlanRequest, TaskKind, decode
 from schemas.fleet import FleetTaskState, ReserveStatus, SubmitReply, SubmitStatus, fleet_key
-from schemas.replica import REPLICA_SERVICE
-from services.common.client import request, request_plan, service_infos
+from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
+from services.common.client import request, request_bytes, request_plan, service_infos
 from services.common.lifecycle import open_session
 from services.common.zconfig import ZenohSettings, free_endpoint
 from tosmnav.processes import ProcessGroup, wait_for_services
 
-from .campus_site import Arrival, campus_site, task_stream
+from .campus_site import campus_site
+from .campus_tasks import Arrival, local_stream, robot_reach
 from .fleet_run import _Follow
 from .fleet_time import STATES, breakdown
 from .procmem import tree_memory
@@ -58,6 +60,7 @@ class CampusConfig:
     robots: int = 100
     sim_s: float = 3600.0  # tasks arrive over this many simulated seconds
     interval: float = 600.0  # simulated seconds between one robot's tasks, on average
+    reach_s: float = 150.0  # a robot's tasks are at places it reaches from its start in this many simulated s
     speedup: float = 10.0  # simulated seconds per wall second
     tick: float = 5.0  # simulated seconds between the robots' state reports
     planners: int = 2
@@ -65,6 +68,7 @@ class CampusConfig:
     gateways: int = 2
     plan_width: int = 8  # the dispatcher's --plan-width: a task's plans in flight at once
     seed: int = 1
+    sparql_timeout: float = 60.0  # the primary's --sparql-timeout (the replica's snapshot pages are queries)
     start_timeout: float = 400.0  # wall seconds for every process to come up (x100: the knowledge load)
     finish_timeout: float = 1800.0  # wall seconds after the last submit for the last task to end
     log_dir: Path | None = None  # each process's log here (default: a temporary directory)
@@ -74,6 +78,8 @@ class CampusConfig:
 class CampusRun:
     config: dict[str, Any]
     kinds: dict[str, int] = field(default_factory=dict)  # robot class -> how many
+    near_places: dict[str, int] = field(default_factory=dict)  # task places per robot within reach_s: min/p50/max
+    task_kinds: dict[str, int] = field(default_factory=dict)  # the stream's tasks by kind
     submitted: int = 0
     refused: int = 0
     refusal_reasons: dict[str, int] = field(default_factory=dict)
@@ -98,6 +104,8 @@ class CampusRun:
     makespan_s: float = 0.0  # simulated s from the first arrival to the last end
     per_sim_hour: float = 0.0
     memory_mb: dict[str, dict[str, float]] = field(default_factory=dict)
+    # each knowledge read replica at the end against the primary: revision, deltas applied, catch-ups
+    replica_status: dict[str, dict[str, Any]] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
     start_wall_s: float = 0.0
     warm_s: float = 0.0  # wall s to plan once for every robot before the stream (the planners' caches)
@@ -148,7 +156,11 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
     ns = ("--namespace", keys.namespace)
     conn = ("--connect", endpoint)
     group.spawn("router", "router", "--listen", endpoint, *ns)
-    group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), *ns)
+    # a replica copies the primary's map in ordered pages of SPARQL CONSTRUCT: at 100x each page sorts the
+    # whole graph, in reader processes below the service's priority, while planners fetch their
+    # databases; past the default 10 s limit on a loaded machine the replica exits at start
+    group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), "--sparql-timeout",
+                str(cfg.sparql_timeout), *ns)
     wait_for_services(session, keys, {"knowledge": 1}, cfg.start_timeout, group.check_alive)
     for i in range(cfg.replicas):
         group.spawn(f"replica{i + 1}", "knowledge", "--replica", *conn, *ns)
@@ -226,9 +238,13 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
     out = CampusRun(config={k: (str(v) if isinstance(v, Path) else v) for k, v in cfg.__dict__.items()})
     t_wall = time.monotonic()
     out.load = (os.getloadavg()[0], 0.0)
-    pool = int(1.5 * cfg.robots * cfg.sim_s / cfg.interval) + 40
-    turtle, fleet = campus_site(cfg.site, cfg.robots, cfg.seed, pool=pool)
-    stream = task_stream(fleet, sim_s=cfg.sim_s, interval=cfg.interval, seed=cfg.seed)
+    turtle, fleet, kc = campus_site(cfg.site, cfg.robots, cfg.seed)
+    near = robot_reach(kc, fleet.robots, fleet.starts, fleet.copy_of, bound_s=cfg.reach_s)
+    del kc
+    stream = local_stream(near, sim_s=cfg.sim_s, interval=cfg.interval, seed=cfg.seed)
+    sizes = sorted(len(n.costs) for n in near.values())
+    out.near_places = {"min": sizes[0], "p50": sizes[len(sizes) // 2], "max": sizes[-1]}
+    out.task_kinds = dict(Counter(a.task.task.value for a in stream))
     out.kinds = dict(Counter(fleet.kinds[r] for r in fleet.robots))
     keys = Keys(f"campus{cfg.seed}")
     endpoint = free_endpoint()
@@ -257,6 +273,7 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
                     if time.monotonic() > deadline:
                         break
                 out.run_wall_s = round(time.monotonic() - t_run, 1)
+                out.replica_status = _replica_status(session, keys)
                 out.memory_mb = {name: tree_memory(p.pid) for name, p in group.procs.items()}
                 out.memory_mb["campus driver"] = tree_memory(os.getpid(), children=False)
                 for s in subs:
@@ -266,6 +283,20 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
         out.plan_latency = _plan_latency(log_dir / "dispatcher.log")
     _results(out, follow, feasible, t0, fleet.robots, fleet.kinds, cfg.sim_s)
     out.load = (out.load[0], os.getloadavg()[0])
+    return out
+
+
+def _replica_status(session: Any, keys: Keys) -> dict[str, dict[str, Any]]:
+    """Where each read replica stands against the primary (the primary's revision asked first: a
+    replica that follows is at it or a few deltas behind, one stuck in catch-ups far behind)."""
+    primary = max((i.revision for i in service_infos(session, keys, "knowledge", timeout=10.0)), default=-1)
+    out: dict[str, dict[str, Any]] = {}
+    for info in sorted(service_infos(session, keys, REPLICA_SERVICE, timeout=10.0), key=lambda i: i.instance):
+        body, _enc = request_bytes(session, replica_key(keys.namespace, info.instance, "status"), b"", "", 30.0)
+        st = decode(body, ReplicaStatus)
+        out[info.instance] = {"revision": st.revision, "primary_revision": primary, "applied": st.applied,
+                              "catch_ups": st.catch_ups, "last_catch_up": st.last_catch_up[:120],
+                              "forwarded": st.forwarded}
     return out
 
 
