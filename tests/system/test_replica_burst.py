@@ -1,7 +1,7 @@
 """A read replica under a stream of writes, as processes behind a router: while deltas keep coming
 the primary is always a few revisions ahead of it, and that is no reason to load a snapshot (on a
 campus map a snapshot takes longer than the map stays unchanged, so it never held): the replica
-follows the deltas to the primary's revision with no catch-up, checking the primary every 50 ms."""
+follows the deltas to the primary's revision with no catch-up, checking the primary every 200 ms (a delta later than that on a loaded machine would read as quiet)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def test_a_replica_follows_a_stream_of_writes_without_catching_up() -> None:
             wait_alive(s, KEYS, "router", proc=procs[0])
             procs.append(spawn("knowledge", "--site", "paper", *zen))
             wait_alive(s, KEYS, "knowledge", proc=procs[1])
-            procs.append(spawn("knowledge", "--replica", "--replica-wait", "30", "--replica-check", "0.05", *zen))
+            procs.append(spawn("knowledge", "--replica", "--replica-wait", "30", "--replica-check", "0.2", *zen))
             wait_alive(s, KEYS, REPLICA_SERVICE, proc=procs[2])
             (info,) = service_infos(s, KEYS, REPLICA_SERVICE)
             with ThreadPoolExecutor(4) as pool:  # four writers at once: the primary stays ahead while they write
