@@ -56,8 +56,13 @@ def _line(r: dict[str, Any]) -> str:
                     for n, m in r["memory_mb"].items())
     # every task of the stream is feasible by construction (its robot reaches its places): a refusal misses too
     done = not r["unfinished"] and not r["failed"] and not r["violations"] and not r["refused"]
+    # the stream arrived at its rate: no submit later than a tenth of a robot's interval (simulated)
+    late_sim_s = float(r["submit_lag_s"].get("max", 0.0)) * c["speedup"]
+    on_time = late_sim_s <= c["interval"] / 10
     return (
         f"[{'met' if done else 'MISSED'}: every task done, none refused] "
+        f"[{'met' if on_time else 'MISSED'}: the stream on time, the latest submit {late_sim_s:g} sim s behind "
+        f"(at most {c['interval'] / 10:g})] "
         f"{c['site']}, {c['robots']} robots {r['kinds']}, a task per robot every {c['interval'] / 60:g} sim min for "
         f"{c['sim_s'] / 60:g} sim min at x{c['speedup']:g} to places within {c.get('reach_s', 0):g} sim s of its start "
         f"(near places per robot {r.get('near_places')}; tasks {r.get('task_kinds')}), {c['planners']} planners, {c['replicas']} knowledge "

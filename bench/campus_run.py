@@ -67,6 +67,7 @@ class CampusConfig:
     replicas: int = 1
     gateways: int = 2
     plan_width: int = 8  # the dispatcher's --plan-width: a task's plans in flight at once
+    submitters: int = 8  # threads submitting the stream: submits in flight at once
     seed: int = 1
     sparql_timeout: float = 60.0  # the primary's --sparql-timeout (the replica's snapshot pages are queries)
     start_timeout: float = 400.0  # wall seconds for every process to come up (x100: the knowledge load)
@@ -201,30 +202,43 @@ def _warm(session: Any, keys: Keys, starts: dict[str, str]) -> None:
 
 
 def _submit_all(session: Any, keys: Keys, stream: list[Arrival], speedup: float, out: CampusRun,
-                follow: _Follow) -> tuple[set[str], float]:
-    """Submit each task at its arrival time; the feasible tasks' ids and the dispatcher's time of
-    the first submit."""
+                follow: _Follow, submitters: int = 8) -> tuple[set[str], float]:
+    """Submit each task at its arrival time, from `submitters` threads (one submit takes the
+    dispatcher longer than the gap between arrivals at a hundred robots, so one at a time would
+    fall behind the stream); the feasible tasks' ids and the dispatcher's time of the first submit."""
     pause = threading.Event()
-    lags, rtts = [], []
+    lags: list[float] = []
+    rtts: list[float] = []
     feasible: set[str] = set()
     reasons: Counter[str] = Counter()
-    t0 = time.monotonic()
-    for a in stream:
-        due = t0 + a.at / speedup
-        now = time.monotonic()
-        if due > now:
-            pause.wait(due - now)
+    lock = threading.Lock()
+
+    def send(a: Arrival, due: float) -> None:
         sent = time.monotonic()
-        lags.append(max(0.0, sent - due))
         rep = request(session, fleet_key(keys.namespace, "submit"), a.task, SubmitReply, 300.0)
-        rtts.append(time.monotonic() - sent)
-        out.submitted += 1
-        if rep.status is SubmitStatus.REFUSED:
-            kinds = sorted({c.obstacle.value for c in rep.candidates if c.obstacle is not None})
-            reasons[f"{'+'.join(kinds) or 'none'}: e.g. {rep.reason[:120]}"] += 1
-        else:
-            feasible.add(rep.task_id)
-            out.queued_at_submit += rep.status is SubmitStatus.QUEUED
+        rtt = time.monotonic() - sent
+        with lock:
+            lags.append(max(0.0, sent - due))
+            rtts.append(rtt)
+            out.submitted += 1
+            if rep.status is SubmitStatus.REFUSED:
+                kinds = sorted({c.obstacle.value for c in rep.candidates if c.obstacle is not None})
+                reasons[f"{'+'.join(kinds) or 'none'}: e.g. {rep.reason[:120]}"] += 1
+            else:
+                feasible.add(rep.task_id)
+                out.queued_at_submit += rep.status is SubmitStatus.QUEUED
+
+    t0 = time.monotonic()
+    with ThreadPoolExecutor(max(1, submitters), thread_name_prefix="submit") as pool:
+        done = []
+        for a in stream:
+            due = t0 + a.at / speedup
+            now = time.monotonic()
+            if due > now:
+                pause.wait(due - now)
+            done.append(pool.submit(send, a, due))
+        for f in done:
+            f.result()  # a failed submit is the run's error, not a lost task
     out.refused = sum(reasons.values())
     out.refusal_reasons = dict(reasons.most_common(8))
     out.submit_lag_s = {k: v / 1e3 for k, v in _ms(lags).items() if k != "n"}
@@ -266,7 +280,7 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
                         session.declare_subscriber(fleet_key(ns, "reservations/*"), follow.on_reservation),
                         session.declare_subscriber(keys.robot("*", "events"), follow.on_robot)]
                 t_run = time.monotonic()
-                feasible, t0 = _submit_all(session, keys, stream, cfg.speedup, out, follow)
+                feasible, t0 = _submit_all(session, keys, stream, cfg.speedup, out, follow, cfg.submitters)
                 deadline = time.monotonic() + cfg.finish_timeout
                 while not follow.wait(lambda: feasible <= set(follow.final), 5.0):
                     group.check_alive()
