@@ -95,6 +95,12 @@ class CampusRun:
     simulator_refusals: int = 0
     reservations: int = 0
     timeouts: int = 0
+    # where the waits were: timed-out asks by shared place (the most), the simulated s a grant
+    # waited (p50/p90/max) and a chain was held from grant to release, and the places held longest
+    timeouts_by_place: dict[str, int] = field(default_factory=dict)
+    grant_wait_s: dict[str, float] = field(default_factory=dict)
+    hold_s: dict[str, float] = field(default_factory=dict)
+    held_longest: dict[str, float] = field(default_factory=dict)
     shares: dict[str, float] = field(default_factory=dict)  # fleet_time.STATES over robots x makespan
     shares_by_kind: dict[str, dict[str, float]] = field(default_factory=dict)
     window_shares: dict[str, float] = field(default_factory=dict)  # the same while tasks were arriving
@@ -131,6 +137,40 @@ def overlaps(events: list[Any]) -> int:
             else:
                 holder[r] = e.robot
     return bad
+
+
+def reservation_breakdown(events: list[Any]) -> dict[str, Any]:
+    """Where the waits for shared places were, from the reservation events in the order heard:
+    timed-out asks by place, each grant's wait, each hold's length (grant to release, per robot and
+    place) and the places with the most held time (simulated s)."""
+    timeouts: Counter[str] = Counter()
+    waits: list[float] = []
+    holds: list[float] = []
+    held: Counter[str] = Counter()
+    since: dict[tuple[str, str], float] = {}
+    for e in sorted(events, key=lambda e: e.at):
+        if e.status is ReserveStatus.TIMED_OUT:
+            timeouts.update(e.resources)
+        elif e.status is ReserveStatus.GRANTED and not e.released:
+            waits.append(e.waited)
+            for r in e.resources:
+                since.setdefault((e.robot, r), e.at)
+        elif e.status is ReserveStatus.GRANTED:
+            for r in e.resources:
+                at = since.pop((e.robot, r), None)
+                if at is not None:
+                    holds.append(e.at - at)
+                    held[r] += e.at - at
+
+    def spread(xs: list[float]) -> dict[str, float]:
+        if not xs:
+            return {}
+        s = sorted(xs)
+        return {"p50": round(s[len(s) // 2], 1), "p90": round(s[int(0.9 * (len(s) - 1))], 1),
+                "max": round(s[-1], 1), "n": len(s)}
+
+    return {"timeouts_by_place": dict(timeouts.most_common(6)), "grant_wait_s": spread(waits),
+            "hold_s": spread(holds), "held_longest": {r: round(v, 1) for r, v in held.most_common(6)}}
 
 
 def _ms(xs: list[float]) -> dict[str, float]:
@@ -357,3 +397,5 @@ def _results(out: CampusRun, follow: _Follow, feasible: set[str], t0: float, rob
     out.simulator_refusals = len(follow.refusals)
     out.reservations = sum(1 for e in follow.reservations if e.status is ReserveStatus.GRANTED and not e.released)
     out.timeouts = sum(1 for e in follow.reservations if e.status is ReserveStatus.TIMED_OUT)
+    for k, v in reservation_breakdown(follow.reservations).items():
+        setattr(out, k, v)

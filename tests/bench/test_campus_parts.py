@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from bench.campus_run import overlaps
+from bench.campus_run import overlaps, reservation_breakdown
 from bench.campus_site import campus_site
 from bench.campus_tasks import Reach, local_stream, robot_reach, route_graph
 from bench.procmem import tree_memory
@@ -27,6 +27,20 @@ def test_overlaps_counts_a_grant_while_another_robot_holds_the_place() -> None:
     assert overlaps(ok) == 0
     bad = [_ev("a", 1, "lift"), _ev("b", 2, "lift"), _ev("a", 3, "lift", released=True)]
     assert overlaps(bad) == 1
+
+
+def test_the_breakdown_says_where_robots_waited_and_how_long_places_were_held() -> None:
+    waited = ReservationEvent(robot="b", ticket=2, status=ReserveStatus.GRANTED, at=40.0, resources=("lift",),
+                              waited=30.0)
+    events = [_ev("a", 0, "lift"), _ev("b", 10, "lift", status=ReserveStatus.WAITING),
+              _ev("c", 12, "lift", status=ReserveStatus.TIMED_OUT), _ev("a", 40, "lift", released=True),
+              waited, _ev("b", 100, "lift", released=True), _ev("d", 50, "door"), _ev("d", 52, "door", released=True)]
+    out = reservation_breakdown(events)
+    assert out["timeouts_by_place"] == {"lift": 1}
+    assert out["grant_wait_s"] == {"p50": 0.0, "p90": 0.0, "max": 30.0, "n": 3}
+    assert out["hold_s"] == {"p50": 40.0, "p90": 40.0, "max": 60.0, "n": 3}  # 2 (door), 40 (a), 60 (b)
+    assert out["held_longest"] == {"lift": 100.0, "door": 2.0}
+    assert reservation_breakdown([]) == {"timeouts_by_place": {}, "grant_wait_s": {}, "hold_s": {}, "held_longest": {}}
 
 
 def _reach(n: int, places: int = 5, stuff: bool = True) -> dict[str, Reach]:
