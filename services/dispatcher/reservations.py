@@ -5,10 +5,16 @@ A robot asks for a *chain*: the resources it passes without stopping in free spa
 
 1. A chain is granted all at once or not at all, and a robot asks only while it holds nothing
    (it waits in free space, never inside a resource). It gives each resource back as it leaves it.
-2. Requests are served in ticket order: a waiting request is granted when every resource of its
-   chain is free and no earlier waiting request wants one of them.
+2. Requests are served in ticket order (by rank: a ticket's number, or the place it kept, rule 3):
+   a waiting request is granted when every resource of its chain is free and no earlier waiting
+   request wants one of them.
 3. A request that waits past its timeout is withdrawn, with the reason (who holds what, since
-   when, how many wait ahead), so that the robot can re-plan (another elevator, say).
+   when, how many wait ahead), so that the robot can re-plan (another elevator, say). If the
+   re-plan still needs one of those resources and the robot asks again within `reask_grace`
+   seconds of its timeout, the new request (a new ticket) keeps the old one's place in the queue
+   (its rank) and when it first asked: a robot that waited is not sent behind the robots that came
+   after it each time its wait runs out (at a busy elevator that was every time, and the same robot
+   timed out again).
 
 Deadlock freedom, by construction. A deadlock needs a cycle of robots each holding a resource
 while waiting for another (hold and wait). Rule 1 removes hold-and-wait: a waiting robot holds
@@ -26,6 +32,7 @@ elevator. Pure: the clock is injected.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
@@ -51,14 +58,21 @@ class Ticket:
     granted_at: float | None = None
     withdrawn: str = ""  # why it stopped waiting (timeout)
     reason: str = ""  # why it waits, or "granted"
+    rank: int = 0  # its place in the queue: its number, or the place of the ticket it asked again for (rule 3)
+
+    def __post_init__(self) -> None:
+        if not self.rank:
+            self.rank = self.number
 
 
 @dataclass
 class ReservationTable:
     clock: Callable[[], float]
     holds: dict[str, Hold] = field(default_factory=dict)  # resource -> its holder
-    waiting: list[Ticket] = field(default_factory=list)  # in ticket order
+    waiting: list[Ticket] = field(default_factory=list)  # in rank order (rule 2)
+    reask_grace: float = 120.0  # seconds after a timeout in which asking again keeps the ticket's place
     _next: int = 0
+    _timed_out: dict[str, Ticket] = field(default_factory=dict)  # robot -> its last ticket that timed out
 
     def held_by(self, robot: str) -> list[str]:
         return sorted(r for r, h in self.holds.items() if h.robot == robot)
@@ -73,10 +87,18 @@ class ReservationTable:
         if any(t.robot == robot for t in self.waiting):
             raise ValueError(f"{robot} is already waiting for a reservation")
         now = self.clock()
-        self._next += 1
-        t = Ticket(number=self._next, robot=robot, resources=chain, asked=now, expected=expected,
-                   deadline=now + timeout)
-        self.waiting.append(t)
+        prior = self._timed_out.pop(robot, None)
+        if prior is not None and prior.resources & chain and now - prior.deadline <= self.reask_grace:
+            # asked again after its timeout, for some of the same: its old place in the queue
+            self._next += 1
+            t = Ticket(number=self._next, robot=robot, resources=chain, asked=prior.asked, expected=expected,
+                       deadline=now + timeout, rank=prior.rank)
+            bisect.insort(self.waiting, t, key=_rank)
+        else:
+            self._next += 1
+            t = Ticket(number=self._next, robot=robot, resources=chain, asked=now, expected=expected,
+                       deadline=now + timeout)
+            self.waiting.append(t)  # the highest rank yet
         self._grant(now)
         if t.granted_at is None:
             t.reason = self._why(t)
@@ -100,9 +122,14 @@ class ReservationTable:
             if now >= t.deadline:
                 t.withdrawn = f"waited {now - t.asked:.0f} s, past its timeout: {self._why(t)}"
                 self.waiting.remove(t)
+                self._timed_out[t.robot] = t
                 out.append(t)
         self._grant(now)
         return out
+
+    def forget(self, robot: str) -> None:
+        """The robot left (or stopped waiting): asking later is asking anew."""
+        self._timed_out.pop(robot, None)
 
     def expected_wait(self, resources: Iterable[str]) -> tuple[float, str]:
         """How long a chain asked now would wait, and why (0 and "" when it is free)."""
@@ -138,7 +165,11 @@ class ReservationTable:
     def _why(self, t: Ticket) -> str:
         parts = [f"{r} held by {self.holds[r].robot} since {self.holds[r].since:.0f} s" for r in sorted(t.resources)
                  if r in self.holds]
-        ahead = [w for w in self.waiting if w.number < t.number and w.resources & t.resources]
+        ahead = [w for w in self.waiting if w.rank < t.rank and w.resources & t.resources]
         if ahead:
             parts.append(f"{len(ahead)} request(s) ahead for the same resources ({', '.join(w.robot for w in ahead)})")
         return "; ".join(parts) or "free"
+
+
+def _rank(t: Ticket) -> int:
+    return t.rank

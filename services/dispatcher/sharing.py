@@ -118,6 +118,7 @@ class ResourceService:
             t = self._tickets.pop(req.robot, None)
             if t is not None and t.granted_at is None and (not req.resources or t.resources & set(req.resources)):
                 self.table.waiting.remove(t)
+                self.table.forget(req.robot)
                 t.withdrawn = f"{req.robot} stopped waiting"
                 events.append(self._event(t, ReserveStatus.WITHDRAWN))
                 withdrawn = True
@@ -208,6 +209,7 @@ class ResourceService:
         """A robot left the bus: its waiting request is withdrawn and what it holds is given back."""
         with self.lock:
             events = []
+            self.table.forget(robot)
             t = self._tickets.pop(robot, None)
             if t is not None and t in self.table.waiting:
                 self.table.waiting.remove(t)
@@ -251,7 +253,7 @@ class ResourceService:
                      if (h := self.table.holds.get(r)) is not None)
 
     def _ahead(self, t: Ticket) -> int:
-        return sum(1 for w in self.table.waiting if w.number < t.number and w.resources & t.resources)
+        return sum(1 for w in self.table.waiting if w.rank < t.rank and w.resources & t.resources)
 
     def _event(self, t: Ticket, status: ReserveStatus, reason: str = "") -> ReservationEvent:
         now = self.clock()
@@ -275,7 +277,7 @@ class ResourceService:
         t = self._tickets.get(robot)
         if status is ReserveStatus.WAITING and t is not None:
             now = self.clock()
-            before = [w for w in self.table.waiting if w.number < t.number and w.resources & t.resources]
+            before = [w for w in self.table.waiting if w.rank < t.rank and w.resources & t.resources]
             ahead = len(before)
             held = [h.until for r in resources if (h := self.table.holds.get(r)) is not None]
             wait = max(0.0, max(held, default=now) - now) + sum(w.expected for w in before)
