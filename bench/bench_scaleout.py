@@ -1,6 +1,6 @@
 """Planner load sharing: throughput with 1 and 2 planner replicas, each pinned to its own core.
 
-    python -m bench.bench_scaleout [--quick] [--clients 8] [--seconds 15] [--robots 16]
+    python -m bench.bench_scaleout [--quick] [--clients 8] [--seconds 15] [--robots 16] [--rounds 3]
 
 Replicas own robots by rendezvous hashing over their liveliness tokens and declare
 `<ns>/planner/plan/<robot>` for them; a request on the shared `<ns>/planner/plan` that reaches a
@@ -35,7 +35,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from bench import progress
+from bench import machine, progress
 from bench.bench_fleet import robot_copies
 from bench.bench_load import drive
 from bench.fleet_tasks import random_tasks, task_places
@@ -175,14 +175,15 @@ def _site_file(tmp: str, site: str, robots: int) -> tuple[Path, KnowledgeCore]:
 
 
 def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None,
-        robots: int | None = None) -> dict[str, Any]:
+        robots: int | None = None, rounds: int | None = None) -> dict[str, Any]:
     cores = sorted(os.sched_getaffinity(0))
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
-    progress.total(10)
+    rounds = rounds or (2 if quick else 3)
+    progress.total(6 + 2 * rounds)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
-                           "x10_robots": 4 * robots}
+                           "x10_robots": 4 * robots, "rounds": rounds}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         paper_file, kc = _site_file(tmp, "paper", robots)
         names = kc.robots()
@@ -193,12 +194,28 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
         names10 = kc10.robots()
         mixed10 = solvable_mixed(kc10, names10, per_robot=8)
         del kc10
-        one.update(_measure(1, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
-        two.update(_measure(2, cores, clients, seconds, x10_file, names10, mixed10, guidance=False))
-    out.update(one=one, two=two, load_average=list(os.getloadavg()))
+        # the heaviest leg in rounds, one replica then two, each round after the machine's own
+        # two-over-one: the neighbours' load changes a core's speed between legs (bench/machine.py)
+        x10_rounds = []
+        for k in range(rounds):
+            m = machine.two_over_one(cores, seconds=1.0 if quick else 2.0, rounds=1)
+            o = _measure(1, cores, clients, seconds, x10_file, names10, mixed10, guidance=False)
+            t = _measure(2, cores, clients, seconds, x10_file, names10, mixed10, guidance=False)
+            if k == 0:
+                one.update(o)
+                two.update(t)
+            a, b = o["x10_mixed_by_robot_key"]["throughput_per_s"], t["x10_mixed_by_robot_key"]["throughput_per_s"]
+            x10_rounds.append({"one_per_s": a, "two_per_s": b, "two_over_one": round(b / a, 2) if a else None,
+                               "machine_two_over_one": (m["ratios"] or [None])[0],
+                               "split": t["x10_robots_per_replica"]})
+    out.update(one=one, two=two, load_average=list(os.getloadavg()), x10_rounds=x10_rounds)
     for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
+    ones, twos = sum(r["one_per_s"] for r in x10_rounds), sum(r["two_per_s"] for r in x10_rounds)
+    out["x10_mixed_by_robot_key_two_over_one"] = round(twos / ones, 2) if ones else None  # over every round
+    machines = [r["machine_two_over_one"] for r in x10_rounds if r["machine_two_over_one"] is not None]
+    out["machine_two_over_one"] = {"min": min(machines), "max": max(machines)} if machines else None
     for leg in LOW_LOAD:
         for q in ("p50_ms", "p99_ms"):
             a, b = one[leg][q], two[leg][q]
@@ -207,6 +224,25 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     out["planner_bound_met"] = (out["x10_mixed_by_robot_key_two_over_one"] or 0.0) >= 1.6
     out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
     return out
+
+
+def _ceiling(res: dict[str, Any], leg: str) -> str | None:
+    """What two cores allow two replicas against one in this leg, from the cores each process used:
+    with two, the replicas have the two cores less what the clients and the knowledge service took;
+    at the same CPU per plan, two over one is at most that over the one replica's cores."""
+    one, two = res["one"].get(f"{leg}_cpu_share"), res["two"].get(f"{leg}_cpu_share")
+    if not one or not two:
+        return None
+    cores = min(2, len(res["cores"]))
+    used_one = sum(v for k, v in one.items() if k.startswith("planner"))
+    others_two = sum(v for k, v in two.items() if not k.startswith("planner"))
+    used_two = sum(two.values())
+    if used_one <= 0:
+        return None
+    cap = round((cores - others_two) / used_one, 2)
+    return (f"two replicas used {used_two:.2f} of the {cores} cores (the clients and the knowledge service "
+            f"{others_two:.2f}), one replica {used_one:.2f}: at the same CPU per plan two over one is at most "
+            f"x{cap} on these cores")
 
 
 def report(res: dict[str, Any]) -> str:
@@ -219,9 +255,19 @@ def report(res: dict[str, Any]) -> str:
                      f"2 replicas {t['throughput_per_s']} plans/s (p50 {t['p50_ms']} ms, p99 {t['p99_ms']} ms): "
                      f"x{res[f'{leg}_two_over_one']}")
     verdict = "met" if res["planner_bound_met"] else "MISSED"
-    lines.append(f"the heaviest leg (10x mixed tasks) two over one: x{res['x10_mixed_by_robot_key_two_over_one']} "
-                 f"(target >= x{res['target_two_over_one']}: {verdict}); the paper legs are bound by the clients and "
-                 "the bus on the same two cores")
+    rounds = res.get("x10_rounds", [])
+    each = "; ".join(f"round {i + 1}: {r['one_per_s']} -> {r['two_per_s']} plans/s, x{r['two_over_one']} (split "
+                     f"{r['split']}; the machine's own two cores just before: x{r['machine_two_over_one']})"
+                     for i, r in enumerate(rounds))
+    over = f", over {len(rounds)} rounds of one replica then two" if rounds else ""
+    lines.append(f"the heaviest leg (10x mixed tasks) two over one{over}: x{res['x10_mixed_by_robot_key_two_over_one']} "
+                 f"(target >= x{res['target_two_over_one']}: {verdict}); {each + '; ' if each else ''}the paper legs "
+                 "are bound by the clients and the bus on the same two cores")
+    if res.get("machine_two_over_one"):
+        m = res["machine_two_over_one"]
+        lines.append(f"this machine's two cores on pure Python work (bench/machine.py, one pinned process then two, "
+                     f"right before each round): x{m['min']} to x{m['max']}; the replicas share the same two cores "
+                     "with the clients and the knowledge service")
     for leg, what in LOW_LOAD.items():
         o, t = res["one"][leg], res["two"][leg]
         lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
@@ -232,6 +278,9 @@ def report(res: dict[str, Any]) -> str:
             share = res[n][f"{leg}_cpu_share"]
             used = sum(v for k, v in share.items() if k.startswith("planner"))
             per_core.append(round(res[n][leg]["throughput_per_s"] / used, 1) if used else None)
+        ceiling = _ceiling(res, leg)
+        if ceiling is not None:
+            lines.append(f"'{LEGS[leg]}': {ceiling}")
         lines.append(f"cores used during '{LEGS[leg]}' (CPU seconds per second): 1 replica "
                      f"{res['one'][f'{leg}_cpu_share']}, 2 replicas {res['two'][f'{leg}_cpu_share']}; plans per "
                      f"second of planner CPU: {per_core[0]} with 1 replica and {per_core[1]} with 2 (equal when each "
@@ -257,9 +306,10 @@ def main() -> None:
     ap.add_argument("--clients", type=int, default=None)
     ap.add_argument("--seconds", type=float, default=None)
     ap.add_argument("--robots", type=int, default=None, help="robots on the site, the paper's four copied (16)")
+    ap.add_argument("--rounds", type=int, default=None, help="rounds of the 10x legs, one replica then two (2 quick, 3)")
     ap.add_argument("--out", type=Path, default=None, help="also write the result as JSON here")
     a = ap.parse_args()
-    res = run(a.quick, clients=a.clients, seconds=a.seconds, robots=a.robots)
+    res = run(a.quick, clients=a.clients, seconds=a.seconds, robots=a.robots, rounds=a.rounds)
     text = json.dumps(res, indent=2)
     if a.out is not None:
         a.out.write_text(text)

@@ -1,0 +1,41 @@
+"""The machine's own two-core ratio (bench/machine.py), as bench_scaleout reports it beside its legs."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from bench import machine
+
+
+def test_the_kernel_does_work_in_proportion_to_its_time() -> None:
+    short, long = machine.kernel(0.05), machine.kernel(0.2)
+    assert 0 < short < long
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores")
+def test_one_process_then_two_each_on_its_own_core() -> None:
+    cores = sorted(os.sched_getaffinity(0))
+    out = machine.two_over_one(cores, seconds=0.3, rounds=2)
+    assert out["cores"] == cores[:2] and len(out["ratios"]) == 2
+    assert all(o > 0 for o in out["one_per_s"]) and all(t > 0 for t in out["two_per_s"])
+    assert all(r == round(t / o, 2) for r, o, t in zip(out["ratios"], out["one_per_s"], out["two_per_s"], strict=True))
+    assert out["ratio_min"] <= out["ratio_p50"] <= out["ratio_max"]
+
+
+def test_one_core_gives_no_ratio() -> None:
+    assert machine.two_over_one([0], seconds=0.1) == {"cores": [0], "ratios": [], "ratio_p50": None}
+
+
+def test_the_scaleout_ceiling_is_the_cores_left_to_the_replicas_over_one_replicas_cores() -> None:
+    from bench.bench_scaleout import _ceiling
+
+    leg = "x10_mixed_by_robot_key"
+    res = {"cores": [0, 1],
+           "one": {f"{leg}_cpu_share": {"knowledge": 0.12, "planner1": 0.89, "clients": 0.3}},
+           "two": {f"{leg}_cpu_share": {"knowledge": 0.14, "planner1": 0.56, "planner2": 0.79, "clients": 0.33}}}
+    line = _ceiling(res, leg)
+    assert line is not None
+    assert "1.82 of the 2 cores" in line and "0.47" in line and "x1.72" in line  # (2 - 0.47) / 0.89
+    assert _ceiling({"cores": [0, 1], "one": {}, "two": {}}, leg) is None
