@@ -148,6 +148,20 @@ def _check_for(tp: Any) -> Check | None:  # noqa: C901 - one switch over the fie
     return None
 
 
+def _dict_maker(names: Sequence[str]) -> Callable[..., dict[str, Any]]:
+    """A function of one value per field, in order, that returns the record's field map: a dict
+    display, which CPython builds in one instruction (no pair per field, as `dict(zip(...))`
+    makes). The names are a dataclass's fields (identifiers), never a sender's."""
+    if not all(n.isidentifier() for n in names):
+        raise ValueError(f"not field names: {names!r}")
+    args = [f"_{i}" for i in range(len(names))]  # positional names that no field name can shadow
+    src = (f"def make({', '.join(args)}):\n"
+           f"    return {{{', '.join(f'{n!r}: {a}' for n, a in zip(names, args, strict=True))}}}\n")
+    scope: dict[str, Any] = {}
+    exec(src, {"__builtins__": {}}, scope)  # noqa: S102 - source made above from identifiers only
+    return scope["make"]
+
+
 def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any, str], tuple[Any, ...]]:
     """A decoder of the table form of a `tuple[cls, ...]` field; `decoder_of(tp)` is the codec's
     decoder of one value of type `tp` (for a column no fast check takes, and for its error)."""
@@ -158,6 +172,7 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any,
     plan: list[tuple[str, Check | None, Any]] = [(f.name, _check_for(hints[f.name]), hints[f.name]) for f in fields]
     fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
     new, put = object.__new__, object.__setattr__
+    make = _dict_maker(names)
 
     def dec_table(value: Any, path: str) -> tuple[Any, ...]:
         if type(value) is not dict:
@@ -185,7 +200,7 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any,
                 dec = _flat_decoder(decoder_of) if is_flat_pairs(tp) else decoder_of(tp)
                 out = [dec(v, f"{path}.rows[{i}].{name}") for i, v in enumerate(col)]
             columns.append(out)
-        dicts = map(dict, map(zip, itertools.repeat(names), zip(*columns, strict=False)))
+        dicts = map(make, *columns)  # one field map per row, from its values (no pair per field)
         if not fast:
             try:
                 return tuple(cls(**d) for d in dicts)

@@ -173,3 +173,12 @@ def test_finite_values_whose_sum_overflows_are_taken() -> None:
     for row in raw["places"]["rows"]:
         row[4] = 1e308  # x
     assert [p.x for p in decode(pack(raw), OnDemandDatabase).places] == [1e308] * 3
+
+
+def test_the_record_maker_takes_field_names_only() -> None:
+    from schemas.tables import _dict_maker
+
+    make = _dict_maker(["name", "x", "_0"])  # a field named like a positional argument is not shadowed
+    assert make("a", 1.0, None) == {"name": "a", "x": 1.0, "_0": None}
+    with pytest.raises(ValueError, match="not field names"):
+        _dict_maker(["name", "x): pass\nimport os\ndef f(y"])
