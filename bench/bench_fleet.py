@@ -26,6 +26,7 @@ from functools import cache
 from typing import Any
 
 from bench import progress
+from bench.fleet_queue import elevator_queue, spread
 from bench.fleet_tasks import random_tasks, task_places
 from schemas import PlanReply, PlanRequest, TaskKind
 from schemas.fleet import AllocationMethod
@@ -177,13 +178,32 @@ def _gap(batches: int, seed: int) -> dict[str, Any]:
 
 
 def run(quick: bool = False, *, seed: int = 1) -> dict[str, Any]:
-    progress.total(3)
+    progress.total(4)
     progress.step("latency paper, 12 robots")
     out: dict[str, Any] = {"latency": [_latency("paper", 12, 30 if quick else 200, seed)]}
     progress.step("latency x10, 40 robots")
     out["latency"].append(_latency("x10", 40, 12 if quick else 40, seed))
     progress.step("heuristic vs exact batches")
     out["gap"] = _gap(40 if quick else 200, seed)
+    progress.step("a saturated elevator's queue, with and without keeping a timed-out robot's place")
+    out["queue"] = _queue(10)  # a tenth of a second: the same in quick mode
+    return out
+
+
+def _queue(seeds: int) -> dict[str, Any]:
+    """One elevator for 10 and 15 robots (2.5 and 3.75 times its rides an hour), the reservation
+    table as it is against one that queues a re-ask anew (fleet_queue.py), same arrivals."""
+    out: dict[str, Any] = {"seeds": seeds, "cases": []}
+    for robots in (10, 15):
+        rows = {side: [elevator_queue(robots, seed=s, grace=g) for s in range(1, seeds + 1)]
+                for side, g in (("kept", None), ("anew", -1.0))}
+        case: dict[str, Any] = {"robots": robots}
+        for side, runs in rows.items():
+            case[side] = {"trips": sum(r["trips"] for r in runs), "timeouts": sum(r["timeouts"] for r in runs),
+                          **spread([w for r in runs for w in r["waits"]])}
+        case["wait_max_anew_over_kept"] = round(case["anew"]["wait_max_s"] / max(1, case["kept"]["wait_max_s"]), 2)
+        case["wait_p90_anew_over_kept"] = round(case["anew"]["wait_p90_s"] / max(1, case["kept"]["wait_p90_s"]), 2)
+        out["cases"].append(case)
     return out
 
 
@@ -204,6 +224,17 @@ def report(res: dict[str, Any]) -> str:
                  f"{g['heuristic_optimal_share']} of them ({g['skipped']} skipped)")
     lines.append(f"time per batch: exact p50 {g['exact']['p50_ms']} ms (max {g['exact']['max_ms']}), regret p50 "
                  f"{g['regret']['p50_ms']} ms: exact x{g['exact_p50_over_regret_p50']} the heuristic")
+    q: dict[str, Any] = res.get("queue") or {}
+    for c in q.get("cases", []):
+        k, a = c["kept"], c["anew"]
+        lines.append(f"one elevator, {c['robots']} robots (rides 100 s, a trip every 300 s each, timeout 600 s, re-plan "
+                     f"5 s; {q['seeds']} seeded hours, every trip's wait): keeping a timed-out robot's place "
+                     f"waits p50/p90/max {k['wait_p50_s']}/{k['wait_p90_s']}/{k['wait_max_s']} s with {k['timeouts']} "
+                     f"timeouts over {k['trips']} trips; queued anew {a['wait_p50_s']}/{a['wait_p90_s']}/{a['wait_max_s']} "
+                     f"s with {a['timeouts']}: the longest wait x{c['wait_max_anew_over_kept']} and p90 "
+                     f"x{c['wait_p90_anew_over_kept']} of keeping it (above 1: shorter when kept), p50 "
+                     f"x{round(a['wait_p50_s'] / max(1, k['wait_p50_s']), 2)} (the elevator is as busy either way: "
+                     "keeping the place spreads the same waiting more evenly, as no robot that timed out goes last)")
     return "\n".join(lines)
 
 
