@@ -87,15 +87,14 @@ class ReservationTable:
         if any(t.robot == robot for t in self.waiting):
             raise ValueError(f"{robot} is already waiting for a reservation")
         now = self.clock()
+        self._next += 1
         prior = self._timed_out.pop(robot, None)
         if prior is not None and prior.resources & chain and now - prior.deadline <= self.reask_grace:
             # asked again after its timeout, for some of the same: its old place in the queue
-            self._next += 1
             t = Ticket(number=self._next, robot=robot, resources=chain, asked=prior.asked, expected=expected,
                        deadline=now + timeout, rank=prior.rank)
             bisect.insort(self.waiting, t, key=_rank)
         else:
-            self._next += 1
             t = Ticket(number=self._next, robot=robot, resources=chain, asked=now, expected=expected,
                        deadline=now + timeout)
             self.waiting.append(t)  # the highest rank yet
