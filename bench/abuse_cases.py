@@ -23,7 +23,8 @@ TIME_LIMIT = 3.0  # the knowledge service's --sparql-timeout in these runs
 MARGIN = 3.0  # a reply may come this much after the limit (killing and answering, a loaded machine)
 SPARQL = "application/sparql-query"
 UPDATE = "application/sparql-update"
-CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"
+# three copies of the map joined: 10^11 rows and more, so it runs into every time limit on any machine
+CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
 
 
 @dataclass(frozen=True)

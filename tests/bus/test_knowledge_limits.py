@@ -30,7 +30,8 @@ from services.knowledge.sparql_limits import SparqlLimits
 from tests.conftest import wait_queryable, wait_subscriber
 
 SPARQL = zenoh.Encoding("application/sparql-query")
-CARTESIAN = b"SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"
+# three copies of the map joined: 10^11 rows and more, so it runs into every time limit on any machine
+CARTESIAN = b"SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
 DOOR = b"SELECT ?s WHERE { <https://w3id.org/tosmnav/tosm#hingeddoor102> <https://w3id.org/tosmnav/tosm#doorState> ?s }"
 
 

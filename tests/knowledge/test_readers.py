@@ -22,7 +22,8 @@ from services.knowledge.sites import resolve_site
 from services.knowledge.store import TripleStore
 
 P = "PREFIX tosm: <https://w3id.org/tosmnav/tosm#>\n"
-CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"
+# three copies of the map joined: 10^11 rows and more, so it runs into every time limit on any machine
+CARTESIAN = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
 DOOR = P + "SELECT ?s WHERE { tosm:hingeddoor102 tosm:doorState ?s }"
 
 
