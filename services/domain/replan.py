@@ -70,8 +70,10 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
     blocked, cut = list(request.blocked), [_pair(*c) for c in request.cut]
     why = dict(request.blocked_why)
     if failure.kind is FailureKind.BLOCKED:
-        if _pair(current, failure.subject) in {_pair(a, b) for a, b in db.connections}:
-            cut.append(_pair(current, failure.subject))
+        pair = _pair(current, failure.subject)
+        # seen blocked from here: the way from here is cut; seen so from a second side too, the place is
+        if pair in {_pair(a, b) for a, b in db.connections} and not any(failure.subject in c for c in cut):
+            cut.append(pair)
         else:
             blocked.append(failure.subject)
             why[failure.subject] = f"{failure.subject} was found blocked on the way"
@@ -94,6 +96,7 @@ def apply_failure(db: OnDemandDatabase, request: PlanRequest, current: str, fail
         return _rest(base, tuple(p for p in request.places if p not in seen))
     if request.task is TaskKind.PATROL:
         seen = {b[2] for b in done if b[0] == "check"}
+        seen |= set(base.blocked)  # a patrol checks what it can enter: a place found blocked is checked so
         todo = request.places
         if not todo and request.region is not None and seen:  # continue a region patrol by name
             todo = tuple(region_nodes(db, base, request.region))

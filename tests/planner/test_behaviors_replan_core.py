@@ -189,3 +189,24 @@ def test_a_region_patrol_continues_with_the_regions_usable_places_not_yet_checke
                             region_nodes=region_nodes)
     assert "r11" in blocked.blocked and "r11" not in blocked.places
     assert core().plan(nxt).status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
+
+
+def test_a_place_found_blocked_from_a_second_side_is_blocked_and_a_patrol_goes_on_without_it() -> None:
+    db = mini()
+    req = PlanRequest(robot="bot1", task=TaskKind.PATROL, region="outdoor1", start="r00", return_home=True)
+    once = apply_failure(db, req, "r00", Failure(kind=FailureKind.BLOCKED, subject="r01"), region_nodes=region_nodes)
+    assert once.cut == (("r00", "r01"),) and "r01" not in once.blocked  # the way from r00 only
+    checked = (("check", "bot1", "r00"), ("check", "bot1", "r10"), ("check", "bot1", "r11"))
+    twice = apply_failure(db, once, "r11", Failure(kind=FailureKind.BLOCKED, subject="r01"), checked,
+                          region_nodes=region_nodes)
+    assert "r01" in twice.blocked and "found blocked" in dict(twice.blocked_why)["r01"]
+    assert "r01" not in twice.places and not {"r00", "r10", "r11"} & set(twice.places) and twice.places
+    reply = core().plan(twice)
+    assert reply.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING)
+    assert "r01" not in {b[2] for b in reply.behaviors if b[0] == "check"}
+    # a guidance whose goal is found blocked from two sides: refused with the reason, not "no route"
+    g = PlanRequest(robot="bot1", task=TaskKind.GUIDANCE, goal="r01", start="r00")
+    g1 = apply_failure(db, g, "r00", Failure(kind=FailureKind.BLOCKED, subject="r01"), region_nodes=region_nodes)
+    g2 = apply_failure(db, g1, "r11", Failure(kind=FailureKind.BLOCKED, subject="r01"), region_nodes=region_nodes)
+    out = core().plan(g2)
+    assert out.status is PlanStatus.UNSOLVABLE and "r01 is blocked" in out.reason
