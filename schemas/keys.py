@@ -29,6 +29,7 @@ class KeyKind(enum.StrEnum):
     QUERYABLE = "queryable"
     LIVELINESS = "liveliness"
     PUT_OR_QUERYABLE = "put / queryable"  # both: puts apply at once, a query gets an ack
+    PUT_AND_LATEST = "put + queryable"  # put as it changes; a query gets the latest value
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

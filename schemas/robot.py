@@ -200,7 +200,8 @@ def robot_key_rows(ns: str) -> tuple[KeyInfo, ...]:
     mp = "application/msgpack"
     gw = "robot_gateway"
     return (
-        KeyInfo(key=f"{ns}/robot/<robot>/state", kind=KeyKind.PUT, payload="tosm.RobotState", encoding=mp, declared_by=gw),
+        KeyInfo(key=f"{ns}/robot/<robot>/state", kind=KeyKind.PUT_AND_LATEST, payload="tosm.RobotState (a query: the latest)",
+                encoding=mp, declared_by=gw),
         KeyInfo(key=f"{ns}/robot/<robot>/task", kind=KeyKind.QUERYABLE, payload="tosm.PlanRequest -> tosm.TaskReply",
                 encoding=mp, declared_by=gw),
         KeyInfo(key=f"{ns}/robot/<robot>/cancel", kind=KeyKind.QUERYABLE, payload="tosm.CancelRequest -> tosm.TaskReply",

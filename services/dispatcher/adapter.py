@@ -12,7 +12,9 @@ site's robots and places, `<ns>/robot/<robot>/task` and `<ns>/robot/<robot>/canc
 (every gateway answers those keys for any robot name; the answer of the gateway that has the robot,
 known by its session's zid from `<ns>/info/gateway/*`, is the one that counts),
 and follows `<ns>/robot/*/events`, `<ns>/robot/*/state`, `<ns>/knowledge/events` and the
-liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token).
+liveliness of `<ns>/alive/gateway/*` (a gateway's robots are lost with its token; when a gateway
+comes, `<ns>/robot/*/state` is asked for where its robots stand, which a put before this
+dispatcher subscribed would not tell).
 
 With `DispatcherConfig.store` the tasks are kept in a SQLite file (`store.py`) and taken back at
 start: a restarted dispatcher lists the same tasks, and re-queues those that were running.
@@ -123,6 +125,26 @@ def _ask_gateways(session: Any, key: str, msg: Any, timeout: float) -> list[tupl
     if not ok:
         raise NoReply(f"no robot gateway answers {key}: is it running?", ErrorCode.UNAVAILABLE)
     return ok
+
+
+def _robot_places(session: Any, keys: Keys, robots: set[str], timeout: float) -> dict[str, str]:
+    """Where each of these robots stands, from its gateway's latest state (`<ns>/robot/*/state`
+    answers it): the state a gateway put before this dispatcher subscribed is not heard again until
+    the robot's first task, and without its place a robot has no lower bound and is planned for
+    every task."""
+    import zenoh
+
+    out: dict[str, str] = {}
+    for r in session.get(keys.robot("*", "state"), timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
+        if r.ok is None:
+            continue
+        try:
+            s = decode(bytes(r.ok.payload.to_bytes()), RobotState)
+        except TosmError:
+            continue
+        if s.robot in robots and s.place:
+            out[s.robot] = s.place
+    return out
 
 
 def _pick(replies: list[tuple[str, TaskReply]], owner: str) -> TaskReply:
@@ -338,8 +360,9 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                     names.append(robot)
                     owners[robot] = str(r.replier_id) if r.replier_id is not None else ""
             gateways[inst] = tuple(names)
+            where = _robot_places(session, keys, set(names), cfg.timeout)
             for robot in names:
-                handlers.apply(functools.partial(core.robot_seen, robot))
+                handlers.apply(functools.partial(core.robot_seen, robot, where.get(robot, "")))
 
         def put_reservations(events: list[ReservationEvent]) -> None:
             for e in events:

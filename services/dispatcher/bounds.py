@@ -6,10 +6,12 @@ duration (an elevator ride, picking up, inspecting). Two bounds never exceed the
 optimum, and the larger is used (tests check it against the real planner):
 
 - along the connections: the shortest path over every connection of the robot's database (a
-  superset of what it may use), each step its planar distance, steps into, out of or between an
-  elevator's doorways counted 0 (the 60 s ride replaces them). Robots whose databases have the same
-  connections share one graph (`Geometry.graph_key`), so a task costs one shortest-path search per
-  graph and place it names, not one per robot;
+  superset of what it may use), each step its planar distance, steps between a place and an
+  elevator's doorway counted 0 and each step into or out of a car half of the 60 s ride (at the
+  robot's velocity): the planner's only way through a car is a ride, doorway - car - doorway, at
+  the ride's fixed duration, so every ride is two such steps. Robots whose databases have the same
+  connections and velocity share one graph (`Geometry.graph_key`), so a task costs one
+  shortest-path search per graph and place it names, not one per robot;
 - straight lines: by the triangle inequality no path is shorter, for a robot whose elevator rides
   all last at least the planar step they replace (`Geometry.safe`; for another robot this bound is 0).
 
@@ -45,7 +47,7 @@ class Geometry:
     velocity: float
     xy: Mapping[str, tuple[float, float]]
     safe: bool = True  # every elevator ride lasts at least the planar step it replaces
-    # place -> ((neighbour, metres), ...): the connections, elevator steps at 0 (see the module doc)
+    # place -> ((neighbour, metres), ...): the connections, a step into or out of a car half a ride (module doc)
     graph: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict, compare=False)
     graph_key: str = ""  # a digest of the graph: robots with equal keys share distances
     # leaf places of the database the robot may never use, and why: area, stairs or width
@@ -77,10 +79,12 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
     ride = fixed_durations().get("move_floor_using_elevator", 0.0) * db.velocity  # metres a ride stands for
     safe = True
     lift: set[str] = set()  # elevators and their doorways: steps there are part of a fixed-time ride
+    cars: set[str] = set()
     for p in db.places:
         if not any(c.endswith("Elevator") for c in p.classes):
             continue
         lift.add(p.name)
+        cars.add(p.name)
         lift.update(links.get(p.name, ()))
         ends = {q for dw in links.get(p.name, ()) for q in links.get(dw, ()) if q != p.name}
         pts = [xy[q] for q in ends if q in xy]
@@ -92,8 +96,12 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
         if a not in ok or b not in ok:
             continue
         pa, pb = xy.get(a), xy.get(b)
-        w = 0.0 if a in lift or b in lift or pa is None or pb is None else \
-            max(0.0, math.hypot(pa[0] - pb[0], pa[1] - pb[1]) - 1e-4)  # below the planner's 0.1 mm rounding
+        if a in cars or b in cars:  # into or out of a car: half of the ride, whichever way it goes
+            w = ride / 2
+        elif a in lift or b in lift or pa is None or pb is None:
+            w = 0.0
+        else:
+            w = max(0.0, math.hypot(pa[0] - pb[0], pa[1] - pb[1]) - 1e-4)  # below the planner's 0.1 mm rounding
         graph[a].append((b, w))
         graph[b].append((a, w))
     frozen = {k: tuple(v) for k, v in graph.items()}

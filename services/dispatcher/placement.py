@@ -22,7 +22,14 @@ from .costs import CheckedPlanner, Costs, Leg, NoLeg, Planner, Prefetch
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
 
-__all__ = ["RobotView", "Placement", "secs"]
+__all__ = ["RobotView", "Placement", "secs", "SPREAD", "SLACK"]
+
+#: A round that has no feasible plan yet asks, with the robot of the lowest bound it lacks a plan of,
+#: only those whose bound is within SPREAD x that bound + SLACK s: the bounds are most often the
+#: plans' durations (every ride counted), so the first plan usually rules the others out. Those
+#: further off wait for the next round, which asks every robot whose bound is below the best plan.
+SPREAD = 1.1
+SLACK = 5.0
 
 
 @dataclass
@@ -94,7 +101,9 @@ class Placement:
     def _options(self, entry: Entry, costs: Costs, now: float) -> list[Option]:
         """Every robot's option. Live robots are planned in the order of a lower bound on their finish;
         one whose bound is past the best finish so far is not planned (it cannot win). Robots off
-        the bus are planned only when no live robot can do the task (to tell queued from refused)."""
+        the bus are planned only when no live robot can do the task (to tell queued from refused).
+        A collecting round with no feasible plan yet stops at a bound past SPREAD of the first it
+        lacks a plan of (the choice is the same: a later round plans whoever can still win)."""
         views = self._robots_for(entry.request)
         live = [v for v in views if v.live and v.robot in self.robots and v.robot not in entry.excluded]
         task, learnt = entry.request, entry.request.task is not TaskKind.DELIVERY or bool(entry.request.pickup)
@@ -117,8 +126,11 @@ class Placement:
         ranked.sort(key=lambda x: (x[0], x[1]))
         out: dict[str, Option] = {}
         best: tuple[float, str] | None = None
+        first: float | None = None  # the bound of the first robot whose plan this round lacks
         while ranked:
             lb, r, v, t, place = ranked.pop(0)
+            if best is None and first is not None and lb > first * SPREAD + SLACK:
+                return []  # a collecting round asks the most promising robots first: their plans may rule it out
             if best is not None and lb > best[0] + 1e-9:
                 if math.isinf(lb):  # it cannot at all: say why from what the map says of it
                     ob, subject, why = self._off_graph(v, task, place)
@@ -128,9 +140,12 @@ class Placement:
                                           obstacle=ob, subject=subject,
                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
                 continue
+            lacked = costs.pending
             o = out[r] = self._option(entry, v, costs, now)
             if costs.full:
                 return []  # a collecting round with all the plans it may ask for: the rest waits for them
+            if first is None and costs.pending and not lacked:
+                first = lb
             if o.cand.feasible and o.cand.finish is not None and (best is None or o.cand.finish < best[0]):
                 best = (o.cand.finish, r)
             if not learnt and o.cand.feasible:

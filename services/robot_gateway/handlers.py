@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 from schemas import ErrorCode, Keys, PlanRequest, TosmError, decode, encode
 from schemas.keys import valid_chunk
-from schemas.robot import CancelRequest, WorldAck, WorldEvent
+from schemas.robot import CancelRequest, RobotState, WorldAck, WorldEvent
 from services.common.bus import Reply, Request, msgpack_encoding
 
 from .driver import Fleet
@@ -32,8 +32,14 @@ class GatewayHandlers:
         self.keys = keys
 
     def routes(self) -> dict[str, Callable[[Request], Reply]]:
-        return {self.keys.robot("*", "task"): self.task, self.keys.robot("*", "cancel"): self.cancel,
-                world_key(self.keys): self.world}
+        """The task, cancel and world keys, and each driven robot's state key: its state is put as it
+        changes, and a query of the key (or of `<ns>/robot/*/state`) gets the latest, so that a
+        dispatcher or console that comes up after the last put knows where the robots stand."""
+        out: dict[str, Callable[[Request], Reply]] = {
+            self.keys.robot("*", "task"): self.task, self.keys.robot("*", "cancel"): self.cancel,
+            world_key(self.keys): self.world}
+        out.update({self.keys.robot(r, "state"): self.state for r in sorted(self.fleet.drivers)})
+        return out
 
     def _robot(self, req: Request, leaf: str) -> str:
         prefix, suffix = f"{self.keys.namespace}/robot/", f"/{leaf}"
@@ -41,6 +47,14 @@ class GatewayHandlers:
         if not valid_chunk(robot):
             raise TosmError(f"ask {self.keys.robot('<robot>', leaf)} with one robot name", ErrorCode.BAD_REQUEST)
         return robot
+
+    def state(self, req: Request) -> Reply:
+        robot = self._robot(req, "state")
+        driver = self.fleet.drivers.get(robot)
+        if driver is None:
+            raise TosmError(f"this gateway drives no robot {robot!r}", ErrorCode.NOT_FOUND)
+        return Reply(ok=True, payload=encode(driver.state()), encoding=msgpack_encoding(RobotState.TYPE),
+                     key=req.key)
 
     def task(self, req: Request) -> Reply:
         robot = self._robot(req, "task")

@@ -177,6 +177,42 @@ def test_the_rounds_choose_what_planning_each_robot_in_turn_chooses(width: int) 
         [(e.task_id, e.robot, e.estimate_finish) for e in rounds.table.entries.values()]
 
 
+@pytest.mark.parametrize(("site", "robots"), [("paper", 12), ("gen:buildings=2,floors=2,rooms=4,grid=3x3,seed=3", 16)])
+def test_a_round_asks_the_most_promising_robots_first(site: str, robots: int) -> None:
+    """With room for 8 plans a round, a round with no feasible plan yet asks only the robots whose
+    bound is near the lowest (`placement.SPREAD`): at most 4 plans a task where asking 8 at once made
+    8 or more, and every reply is the serial one."""
+    kc, starts = fleet_site(site, robots, seed=2)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    places = place_kinds(kc.query(PLACES_QUERY).body)
+    geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
+    one = threading.Lock()
+
+    def plan(req: PlanRequest) -> PlanReply:
+        with one:
+            return planner.plan(req)
+
+    def locate(stuff: str) -> str | None:
+        q = stuff_query(stuff)
+        return stuff_place(kc.query(q).body) if q else None
+
+    serial, rounds = (DispatcherCore(plan, clock=lambda: 0.0, places=places, geometry=geometry.get, locate=locate)
+                      for _ in range(2))
+    for core in (serial, rounds):
+        for r in kc.robots():
+            core.robot_seen(r, starts[r])
+    planned = tasks = 0
+    with ThreadPoolExecutor(8) as pool:
+        h = DispatcherHandlers(rounds, Keys("t"), plans=pool.map, width=8)
+        for req in random_tasks(task_places(kc), random.Random(5), 20):
+            want, _eff = serial.submit(req)
+            assert _submit(h, req) == want, req
+            assert h.last is not None
+            planned += h.last.planned
+            tasks += 1
+    assert planned <= 4 * tasks, (planned, tasks)
+
+
 def test_plans_that_never_hold_end_in_a_round_that_plans_under_the_lock() -> None:
     """A fleet whose state changes faster than it is planned (here: no plan ever holds) still gets
     its task placed: after a bounded number of rounds the last one plans what it lacks itself."""

@@ -116,3 +116,49 @@ def test_a_map_change_asks_the_geometries_again() -> None:
     core.forget_geometry()
     core.submit(SubmitRequest(task=TaskKind.GUIDANCE, goal="corridor21"))
     assert sorted(asked) == sorted(kc.robots() * 2)
+
+
+def test_every_elevator_ride_is_in_the_bound() -> None:
+    """The planner's only way through a car is a ride of the domain's fixed duration: two floors
+    joined by one elevator cost the ride at any velocity, and the car's doorways no more."""
+    from schemas import OnDemandDatabase, PlaceInfo
+
+    def leaf(name: str, cls: str, x: float) -> PlaceInfo:
+        return PlaceInfo(name=name, classes=(cls,), is_leaf=True, x=x, y=0.0)
+
+    for velocity in (0.5, 1.0, 2.0):
+        db = OnDemandDatabase(robot="r", robot_classes=("DifferentialRobot",), revision=1, velocity=velocity,
+                              places=(leaf("a", "Corridor", 0.0), leaf("da", "Doorway", 4.0),
+                                      leaf("ev", "Elevator", 5.0), leaf("db", "Doorway", 6.0),
+                                      leaf("b", "Corridor", 10.0)),
+                              can_working_at=("a", "da", "ev", "db", "b"),
+                              connections=(("a", "da"), ("da", "ev"), ("db", "ev"), ("b", "db")))
+        geo = geometry_of(db)
+        assert lower_bound(geo, SubmitRequest(task=TaskKind.GUIDANCE, goal="b"), "a") == pytest.approx(60.0, abs=1e-2)
+        there_and_back = SubmitRequest(task=TaskKind.SURVEILLANCE, places=("b", "a"))
+        assert lower_bound(geo, there_and_back, "a") == pytest.approx(2 * 60.0 + 2 * 60.0, abs=1e-2)  # + inspections
+
+
+def test_the_bound_is_the_plan_for_most_tasks_that_ride() -> None:
+    """On a site of two buildings of two floors the bound, rides counted, is the optimal plan's
+    duration for most tasks whose plans take an elevator (it was a ride short for each before), and
+    never more."""
+    kc, _ = fleet_site(GEN, 4, seed=0)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    rng = random.Random(9)
+    riding = exact = 0
+    for req in random_tasks(task_places(kc), rng, 30):
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
+            start = rng.choice(ok)
+            plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
+                                            start=start, return_home=req.return_home))
+            if plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+                continue
+            lb = lower_bound(geometry_of(db), req, start)
+            assert lb <= plan.duration, (r, req, start, lb, plan.duration)
+            if any(b[0] == "move_floor_using_elevator" for b in plan.behaviors):
+                riding += 1
+                exact += plan.duration - lb < 1.0
+    assert riding >= 10 and exact >= 0.8 * riding, (riding, exact)
