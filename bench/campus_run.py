@@ -208,7 +208,7 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
     for i in range(cfg.planners):
         group.spawn(f"planner{i + 1}", "planner", *conn, *ns)
     group.spawn("dispatcher", "dispatcher", *conn, "--speedup", str(cfg.speedup), "--timeout", "120",
-                "--plan-width", str(cfg.plan_width), *ns)
+                "--plan-width", str(cfg.plan_width), *(("--read-replicas",) if cfg.replicas else ()), *ns)
     for g in range(cfg.gateways):
         mine = robots[g::cfg.gateways]
         group.spawn(f"gateway{g + 1}", "gateway", *conn, "--robots", ",".join(mine), "--speedup", str(cfg.speedup),
@@ -350,7 +350,7 @@ def _replica_status(session: Any, keys: Keys) -> dict[str, dict[str, Any]]:
         st = decode(body, ReplicaStatus)
         out[info.instance] = {"revision": st.revision, "primary_revision": primary, "applied": st.applied,
                               "catch_ups": st.catch_ups, "last_catch_up": st.last_catch_up[:120],
-                              "forwarded": st.forwarded}
+                              "forwarded": st.forwarded, "served": st.served}
     return out
 
 

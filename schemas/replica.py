@@ -35,6 +35,7 @@ class ReplicaStatus(Message):
     catch_ups: int = 0  # snapshots loaded after the first (a missed delta, a lag, a change it cannot replay)
     last_catch_up: str = ""  # why the last one happened
     forwarded: int = 0  # reads sent on to the primary (min_revision not reached in time)
+    served: int = 0  # reads answered by the replica itself (SPARQL queries and on-demand databases)
 
 
 def replica_key_rows(ns: str) -> tuple[KeyInfo, ...]:

@@ -32,6 +32,9 @@ def register(sub: Any, zenoh_args: Callable[..., None]) -> None:
                    help="keep the tasks in this SQLite file across restarts (default: in memory)")
     p.add_argument("--plan-width", type=_at_least_one, default=8,
                    help="plans of one submitted task in flight at once, to the planner replicas (1: one at a time)")
+    p.add_argument("--read-replicas", action="store_true",
+                   help="read the robots' databases for the lower bounds, and the site's places, from the "
+                        "knowledge read replicas (never older than the last map change heard)")
     p.set_defaults(func=cmd_dispatcher)
 
     p = sub.add_parser("submit", help="give the fleet a task (the dispatcher picks the robot) and follow it")
@@ -64,7 +67,7 @@ def cmd_dispatcher(args: argparse.Namespace) -> int:
     from tosmnav.commands import settings_from
 
     cfg = DispatcherConfig(speedup=args.speedup, timeout=args.timeout, max_attempts=args.max_attempts,
-                           store=args.store, plan_width=args.plan_width)
+                           store=args.store, plan_width=args.plan_width, read_replicas=args.read_replicas)
     keys = Keys(args.namespace)
     stop = threading.Event()  # also ends the wait for the knowledge service at start (Ctrl-C)
     return run_service("dispatcher", settings_from(args), keys, dispatcher_setup(keys, cfg, stop=stop), stop=stop)

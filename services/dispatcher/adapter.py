@@ -66,6 +66,7 @@ from services.common.client import (
     request_plan,
 )
 from services.common.logs import get_logger, kv
+from services.common.replica_reads import ReplicaReads
 
 from .bounds import Geometry, geometry_of
 from .config import DispatcherConfig
@@ -257,11 +258,15 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             latency.record(time.perf_counter() - t_ask, rep.timings_ms)
             return rep
 
+        replicas = ReplicaReads(session, keys) if cfg.read_replicas else None
         knowledge = KnowledgeClient(session, keys, timeout=cfg.timeout)
+        # the geometries' reads (a robot's whole database), through the read replicas when asked to:
+        # each at least at the revision of the last map change heard (`saw` in on_map)
+        reads = KnowledgeClient(session, keys, timeout=cfg.timeout, replicas=replicas) if replicas else knowledge
 
         def geometry(robot: str) -> Geometry | None:  # asked once per robot and map change
             try:
-                return geometry_of(knowledge.ondemand(robot))
+                return geometry_of(reads.ondemand(robot))
             except TosmError as exc:
                 log.warning("no geometry for the lower bounds", extra=kv(robot=robot, error=exc.message))
                 return None
@@ -292,7 +297,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             if stale.is_set():
                 stale.clear()
                 try:
-                    body, _e = request_bytes(session, keys.sparql, PLACES_QUERY.encode(), SPARQL_QUERY, cfg.timeout)
+                    body, _e, _key = reads.sparql(PLACES_QUERY)
                     core.places = place_kinds(body)
                     core.forget_geometry()  # areas, widths and elevators may have changed: asked again when needed
                 except TosmError as exc:
@@ -387,11 +392,15 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 worker.put(lambda: gateway_down(inst))
 
         def on_map(sample: Any) -> None:
+            event: MapChanged | None = None
             try:
-                changed = changes_places(decode(bytes(sample.payload.to_bytes()), MapChanged))
+                event = decode(bytes(sample.payload.to_bytes()), MapChanged)
+                changed = changes_places(event)
             except TosmError:
                 changed = True  # unreadable: assume the worst
             if changed:
+                if replicas is not None and event is not None:
+                    reads.saw(event.revision)  # what is read again is at least as new as this change
                 stale.set()
 
         handlers.apply(lambda: core.restore(store.load()))
@@ -405,6 +414,8 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
             session.declare_subscriber(keys.robot("*", "events"), on_event),
             session.liveliness().declare_subscriber(f"{ns}/alive/gateway/*", on_token, history=True),
         ]
+        if replicas is not None:
+            out.append(replicas)
         out += [serve(session, keys, key, fn, service=service, instance=instance)
                 for key, fn in handlers.routes().items()]
 

@@ -20,3 +20,6 @@ class DispatcherConfig:
     # plans a submission has in flight at once (over the bus to the planner replicas, which share
     # them by robot), made outside the lock that robot events and other submissions wait on
     plan_width: int = 8
+    # the robots' databases for the lower bounds (their geometries) and the site's places read from
+    # the knowledge read replicas, each at least at the revision of the map change that made them due
+    read_replicas: bool = False

@@ -76,6 +76,7 @@ class Follower:
         self.catch_ups = 0
         self.last_catch_up = ""
         self.forwarded = 0
+        self.served = 0  # reads answered here (SPARQL queries and on-demand databases)
 
     @property
     def revision(self) -> int:
@@ -139,6 +140,10 @@ class Follower:
     def count_forward(self) -> None:
         with self._cond:
             self.forwarded += 1
+
+    def count_served(self) -> None:
+        with self._cond:
+            self.served += 1
 
     # ------------------------------------------------------------------ reads, each at a stated revision
     def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> tuple[QueryResult, int]:

@@ -172,7 +172,8 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
         def current() -> ReplicaStatus:
             return ReplicaStatus(instance=instance, primary=keys.update, revision=follower.revision,
                                  applied=follower.applied, catch_ups=follower.catch_ups,
-                                 last_catch_up=follower.last_catch_up, forwarded=follower.forwarded)
+                                 last_catch_up=follower.last_catch_up, forwarded=follower.forwarded,
+                                 served=follower.served)
 
         def catch_up(reason: str) -> None:
             log.warning("catching up from the primary", extra=kv(instance=instance, reason=reason))
@@ -231,6 +232,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
                 return Reply(ok=True, payload=body, encoding=f"{enc};forwarded")
             result, rev = pool.query_at(text, accept=accept, timeout=_timeout(req, lim.timeout_s),
                                         max_result_bytes=lim.max_result_bytes)
+            follower.count_served()
             return Reply(ok=True, payload=result.body, encoding=f"{result.media_type};revision={rev}")
 
         def ondemand(req: Request) -> Reply:
@@ -245,6 +247,7 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
                                           msgpack_encoding(OnDemandRequest.TYPE), timeout_s)
                 return Reply(ok=True, payload=body, encoding=enc)
             db = follower.ondemand(robot, r.assigned_at, r.since, r.min_revision)
+            follower.count_served()
             return Reply(ok=True, payload=encode(db), encoding=msgpack_encoding(db.TYPE))
 
         def refuse(req: Request) -> Reply:

@@ -331,6 +331,44 @@ def test_the_sparql_command_asks_any_live_replica(site: Site) -> None:
     assert f"answered by {site.rk('sparql')}" in out.stderr, out.stderr
 
 
+def test_the_dispatcher_reads_its_bounds_through_the_replicas(site: Site) -> None:
+    """`tosmnav dispatcher --read-replicas`: the robots' databases its lower bounds rest on come from
+    the read replica (the replica's count of reads it answered grows by one per live robot), and the
+    choice is the one the plans make."""
+    from schemas import TaskKind
+    from schemas.fleet import SubmitReply, SubmitRequest, SubmitStatus, fleet_key
+    from services.common.client import request
+    from services.dispatcher.adapter import dispatcher_setup
+    from services.dispatcher.config import DispatcherConfig
+    from services.planner.adapter import planner_setup
+    from services.planner.tasks import region_nodes
+    from services.robot_gateway.adapter import gateway_setup
+    from services.robot_gateway.config import GatewayConfig
+
+    robots = ("kirobot1", "nrlab04_1", "smartcookie1")
+    handles: list[Any] = []
+    try:
+        handles += planner_setup(KEYS)(site.s, "p-bounds")
+        handles += gateway_setup(KEYS, GatewayConfig(robots=robots, speedup=0.0), region_nodes=region_nodes)(
+            site.s, "g-bounds")
+        handles.append(site.s.liveliness().declare_token(KEYS.alive("gateway", "g-bounds")))
+        before = site.status().served
+        handles += dispatcher_setup(KEYS, DispatcherConfig(speedup=0.0, read_replicas=True))(site.s, "d-bounds")
+        rep = None
+        for i in range(50):  # until the dispatcher has the gateway's robots live
+            rep = request(site.s, fleet_key(NS, "submit"), SubmitRequest(task=TaskKind.GUIDANCE, goal="room111",
+                                                                         id=f"bounds-{i}"), SubmitReply, 60.0)
+            if rep.status is SubmitStatus.ASSIGNED:
+                break
+        assert rep is not None and rep.status is SubmitStatus.ASSIGNED, rep
+        assert site.status().served >= before + len(robots)  # each live robot's database, for its bound
+        by = {c.robot: c for c in rep.candidates}
+        assert not by["smartcookie1"].planned and "outside" in by["smartcookie1"].reason  # its area, from its database
+    finally:
+        for h in reversed(handles):
+            h.undeclare()
+
+
 def test_a_primary_restarted_without_its_store_is_caught_up_from() -> None:
     """The periodic check of the primary's revision: a primary that came back at an older revision
     (no --store) would make every delta look old; the replica loads its map again and says why."""
