@@ -197,9 +197,9 @@ def _start(cfg: CampusConfig, group: ProcessGroup, endpoint: str, site_file: Pat
     ns = ("--namespace", keys.namespace)
     conn = ("--connect", endpoint)
     group.spawn("router", "router", "--listen", endpoint, *ns)
-    # a replica copies the primary's map in ordered pages of SPARQL CONSTRUCT: at 100x each page sorts the
-    # whole graph, in reader processes below the service's priority, while planners fetch their
-    # databases; past the default 10 s limit on a loaded machine the replica exits at start
+    # a replica copies the primary's map from <ns>/knowledge/snapshot; the longer SPARQL limit is for a
+    # primary without it, whose ordered CONSTRUCT pages each sort the whole graph (past the default 10 s
+    # at 100x on a loaded machine)
     group.spawn("knowledge", "knowledge", *conn, "--site", str(site_file), "--sparql-timeout",
                 str(cfg.sparql_timeout), *ns)
     wait_for_services(session, keys, {"knowledge": 1}, cfg.start_timeout, group.check_alive)

@@ -88,6 +88,10 @@ class Keys:
     def revision(self) -> str:
         return self._k("knowledge", "revision")
 
+    @property
+    def snapshot(self) -> str:
+        return self._k("knowledge", "snapshot")
+
     # planner
     @property
     def plan(self) -> str:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from .base import Message, message
 from .keys import KeyInfo, KeyKind, register_key_rows
 
-__all__ = ["ReplicaStatus", "replica_key", "replica_key_rows", "REPLICA_SERVICE"]
+__all__ = ["ReplicaStatus", "SnapshotRequest", "SnapshotPage", "replica_key", "replica_key_rows", "REPLICA_SERVICE"]
 
 REPLICA_SERVICE = "knowledge-replica"  # the service name of a replica (liveliness, info)
 
@@ -38,11 +38,39 @@ class ReplicaStatus(Message):
     served: int = 0  # reads answered by the replica itself (SPARQL queries and on-demand databases)
 
 
+@message("tosm.SnapshotRequest")
+class SnapshotRequest(Message):
+    """A page of the primary's map at one revision (`<ns>/knowledge/snapshot`): the first ask
+    (no cursor) takes the snapshot; the pages after it are asked by its cursor and their number,
+    so that a lost reply is asked again."""
+
+    cursor: str = ""
+    page: int = 0
+
+
+@message("tosm.SnapshotPage")
+class SnapshotPage(Message):
+    """One page of a snapshot: N-Triples of one named graph (the T-box's pages first, then the
+    asserted A-box's), every page of a cursor from the same revision."""
+
+    cursor: str
+    revision: int
+    site: str
+    page: int
+    pages: int
+    graph: str
+    ntriples: bytes
+
+
 def replica_key_rows(ns: str) -> tuple[KeyInfo, ...]:
     mp = "application/msgpack"
     base = f"{ns}/knowledge/replica/<instance>"
     d = "knowledge --replica"
     return (
+        KeyInfo(key=f"{ns}/knowledge/snapshot", kind=KeyKind.QUERYABLE,
+                payload="tosm.SnapshotRequest -> tosm.SnapshotPage: the T-box and asserted graphs at one revision, "
+                        "in pages of a few MB from one snapshot of the store (what a replica loads and catches up "
+                        "from, however busy the map)", encoding=mp, declared_by="knowledge"),
         KeyInfo(key=f"{ns}/alive/{REPLICA_SERVICE}/<instance>", kind=KeyKind.LIVELINESS,
                 payload="(token, declared once the replica's snapshot is loaded) clients send each robot's reads to "
                         "the live replica that rendezvous hashing of the robot gives (services.common.replica_reads)",

@@ -1,7 +1,8 @@
 """Zenoh adapter of the knowledge service.
 
 Declares: `<ns>/knowledge/sparql`, `<ns>/knowledge/sparql-update`, `<ns>/knowledge/update`,
-`<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision` (queryables), `<ns>/info/knowledge/<instance>`
+`<ns>/knowledge/ondemand/*`, `<ns>/knowledge/revision`, `<ns>/knowledge/snapshot` (for read replicas:
+snapshots.py) (queryables), `<ns>/info/knowledge/<instance>`
 (queryable), puts `<ns>/knowledge/events`, and the liveliness token `<ns>/alive/knowledge/<instance>`.
 
 State-changing requests (updates, SPARQL updates) and on-demand builds are handled one at a
@@ -19,16 +20,19 @@ import uuid
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from schemas import Keys, ServiceInfo
-from services.common.bus import Handler, Publisher, Reply, Request, call, serve, serve_info
+from schemas import Keys, ServiceInfo, decode, encode
+from schemas.replica import SnapshotRequest
+from services.common.bus import Handler, Publisher, Reply, Request, call, msgpack_encoding, serve, serve_info
 from services.common.logs import get_logger, kv
 
 from . import gcpolicy
+from . import vocab as v
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
 from .quiet import Quiet
 from .reader_worker import Commit
 from .readers import ReaderPool
+from .snapshots import SnapshotPages
 from .sparql_limits import SparqlLimits
 from .store import QueryResult
 from .terms import Triple
@@ -81,6 +85,13 @@ class _PoolHandle:
     def undeclare(self) -> None:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self.pool.close()
+
+
+def _graphs(core: KnowledgeCore) -> tuple[int, str, list[tuple[str, bytes]]]:
+    """The T-box and asserted graphs from one snapshot of the store, for a replica (snapshots.py)."""
+    graphs = (v.G_TBOX, v.G_ASSERTED)
+    revision, texts = core.store.graphs_text(graphs)
+    return (revision if revision is not None else core.revision), core.site_name, list(zip(graphs, texts, strict=True))
 
 
 def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge", *,
@@ -172,6 +183,14 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
                       executor=read_threads if key in runners else None)
                 for key, fn in handlers.routes().items()]
+        snapshots = SnapshotPages(lambda: _graphs(core))
+
+        def snapshot(req: Request) -> Reply:  # off the writer: the store's own snapshot keeps the pages at one revision
+            page = snapshots.page(decode(req.payload, SnapshotRequest) if req.payload else SnapshotRequest())
+            return Reply(ok=True, payload=encode(page), encoding=msgpack_encoding(page.TYPE))
+
+        out.append(serve(session, keys, keys.snapshot, snapshot, service=service, instance=instance,
+                         executor=read_threads))
         threading.Thread(target=prepare, name="prepare-updates", daemon=True).start()
 
         out.append(serve_info(session, keys, service, instance, lambda: ServiceInfo(

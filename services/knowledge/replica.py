@@ -14,13 +14,15 @@ import dataclasses
 import threading
 from collections.abc import Callable
 
-from schemas import MapChanged, MapUpdate, OnDemandDatabase, OnDemandDelta, TosmError
+from schemas import ErrorCode, MapChanged, MapUpdate, OnDemandDatabase, OnDemandDelta, TosmError
+from schemas.replica import SnapshotPage, SnapshotRequest
 
+from . import vocab as v
 from .core import KnowledgeCore
 from .reader_worker import Commit
 from .store import QueryResult
 
-__all__ = ["Snapshot", "Follower", "read_graph", "PAGE"]
+__all__ = ["Snapshot", "Follower", "read_graph", "read_snapshot", "PAGE"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -39,7 +41,9 @@ _PAGE = "CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ ?s ?p ?o }} }} ORDER B
 
 def read_graph(run: Callable[[str], bytes], graph: str, page: int = PAGE) -> str:
     """A named graph of the primary as N-Triples, in ordered pages of `page` triples, so that a
-    campus map (40 MB at 100x) stays under the primary's result size limit; `run` sends one query."""
+    campus map (40 MB at 100x) stays under the primary's result size limit; `run` sends one query.
+    For a primary without `<ns>/knowledge/snapshot` (`read_snapshot`): each page sorts the graph, and
+    each runs at the map's revision of its moment."""
     parts: list[str] = []
     offset = 0
     while True:
@@ -49,6 +53,29 @@ def read_graph(run: Callable[[str], bytes], graph: str, page: int = PAGE) -> str
         if got < page:
             return "\n".join(parts)
         offset += page
+
+
+def read_snapshot(ask: Callable[[SnapshotRequest], SnapshotPage]) -> Snapshot:
+    """The primary's map from `<ns>/knowledge/snapshot`: every page of one cursor, all at its revision
+    (one snapshot of the primary's store, however many changes are made meanwhile)."""
+    first = ask(SnapshotRequest())
+    pages = [first]
+    for k in range(1, first.pages):
+        page = ask(SnapshotRequest(cursor=first.cursor, page=k))
+        if (page.cursor, page.revision, page.page) != (first.cursor, first.revision, k):
+            raise TosmError(f"snapshot page {k} of {first.cursor} came back as page {page.page} of {page.cursor} at "
+                            f"revision {page.revision}", ErrorCode.INTERNAL)
+        pages.append(page)
+    text: dict[str, list[bytes]] = {}
+    for page in pages:
+        text.setdefault(page.graph, []).append(page.ntriples)
+    unknown = set(text) - {v.G_TBOX, v.G_ASSERTED}
+    if unknown:
+        raise TosmError(f"the primary's snapshot has graphs this replica does not know: {sorted(unknown)}",
+                        ErrorCode.INTERNAL)
+    return Snapshot(revision=first.revision, site=first.site,
+                    tbox=b"".join(text.get(v.G_TBOX, [])).decode("utf-8"),
+                    asserted=b"".join(text.get(v.G_ASSERTED, [])).decode("utf-8"))
 
 
 def _load(snap: Snapshot) -> KnowledgeCore:

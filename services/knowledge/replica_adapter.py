@@ -33,16 +33,16 @@ from schemas import (
     encode,
 )
 from schemas.keys import valid_chunk
-from schemas.replica import REPLICA_SERVICE, ReplicaStatus, replica_key
+from schemas.replica import REPLICA_SERVICE, ReplicaStatus, SnapshotPage, SnapshotRequest, replica_key
 from services.common.bus import Publisher, Reply, Request, msgpack_encoding, serve, serve_info
-from services.common.client import SPARQL_QUERY, request_bytes, service_infos
+from services.common.client import SPARQL_QUERY, NoReply, request_bytes, service_infos
 from services.common.logs import get_logger, kv
 
 from . import vocab as v
 from .handlers import _param, _text
 from .reader_worker import Commit
 from .readers import ReaderPool
-from .replica import Follower, Snapshot, read_graph
+from .replica import Follower, Snapshot, read_graph, read_snapshot
 from .sparql_limits import SparqlLimits
 
 __all__ = ["replica_setup"]
@@ -136,7 +136,18 @@ def replica_setup(keys: Keys, *, limits: SparqlLimits | None = None, readers: in
         def construct(graph: str) -> str:
             return read_graph(sparql_primary, graph)
 
+        def ask_page(req: SnapshotRequest) -> SnapshotPage:
+            body, _enc = request_bytes(session, keys.snapshot, encode(req), msgpack_encoding(SnapshotRequest.TYPE),
+                                       timeout_s)
+            return decode(body, SnapshotPage)
+
         def fetch() -> Snapshot:
+            try:
+                return read_snapshot(ask_page)
+            except NoReply as exc:
+                if exc.code is not ErrorCode.UNAVAILABLE:
+                    raise
+                log.info("the primary has no snapshot key: copying its graphs by SPARQL", extra=kv(instance=instance))
             for _ in range(SNAPSHOT_TRIES):
                 before = primary_info()
                 tbox, asserted = construct(v.G_TBOX), construct(v.G_ASSERTED)

@@ -12,7 +12,7 @@ import io
 import itertools
 import os
 import shutil
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import pyoxigraph as ox
@@ -268,6 +268,18 @@ class TripleStore:
             # its text tells a reader whether some host's port is open: not for the client
             raise TosmError("the query failed while reading the store or calling an allowed SERVICE; "
                             "the service's operator can retry it locally", ErrorCode.UNAVAILABLE) from None
+
+    def graphs_text(self, graphs: Sequence[str]) -> tuple[int | None, list[bytes]]:
+        """The named graphs as N-Triples, every one from the same snapshot of the store, and the
+        revision of that snapshot. An iterator reads the store as it was when it was made, and a
+        commit changes the data and the revision in one transaction: iterators made between two
+        reads of the revision that agree are all at that revision."""
+        while True:
+            before = self.revision()
+            its = [self._store.quads_for_pattern(None, None, None, ox.NamedNode(g)) for g in graphs]
+            if self.revision() == before:
+                break
+        return before, [ox.serialize((q.triple for q in it), format=ox.RdfFormat.N_TRIPLES) or b"" for it in its]
 
     def dump(self) -> bytes:
         """Every graph as N-Quads, from one consistent snapshot of the store."""

@@ -43,7 +43,7 @@ from schemas import (
     UpdateAck,
     encode,
 )
-from schemas.replica import ReplicaStatus
+from schemas.replica import ReplicaStatus, SnapshotPage, SnapshotRequest
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -86,7 +86,11 @@ SAMPLES: list[Any] = [
              encoding="application/sparql-results+json", service="knowledge"),
     ServiceInfo(service="knowledge", instance="host-1", site="paper", version="0.1.0", revision=0),
     ReplicaStatus(instance="host-2", primary="tosm/knowledge/update", revision=7, applied=3, catch_ups=1,
-                  last_catch_up="missed delta: held revision 3, the next delta seen is 5", forwarded=2),
+                  last_catch_up="missed delta: held revision 3, the next delta seen is 5", forwarded=2, served=40),
+    SnapshotRequest(cursor="5f2c0d9e", page=1),
+    SnapshotPage(cursor="5f2c0d9e", revision=7, site="paper", page=1, pages=3, graph="urn:tosmnav:graph:asserted",
+                 ntriples=b"<https://w3id.org/tosmnav/tosm#room311> <https://w3id.org/tosmnav/tosm#isConnectedTo> "
+                          b"<https://w3id.org/tosmnav/tosm#corridor31> .\n"),
 ]
 
 _NONE = type(None)

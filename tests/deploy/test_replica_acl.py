@@ -47,7 +47,8 @@ def test_replica_rules_read_but_never_write() -> None:
     assert not doing & {"tosm/knowledge/update", "tosm/knowledge/sparql-update", "tosm/knowledge/events",
                         "tosm/knowledge/**", "tosm/knowledge/ondemand/**"}
     asks = {k for r in mine if r["messages"] == ["query"] and r["flows"] == ["ingress"] for k in r["key_exprs"]}
-    assert asks == {"tosm/knowledge/sparql", "tosm/knowledge/ondemand/*", "tosm/info/knowledge/**"}
+    assert asks == {"tosm/knowledge/sparql", "tosm/knowledge/snapshot", "tosm/knowledge/ondemand/*",
+                    "tosm/info/knowledge/**"}
     serves = {k for r in mine if "declare_queryable" in r["messages"] for k in r["key_exprs"]}
     assert all(k.startswith(("tosm/knowledge/replica/*/", "tosm/info/knowledge-replica/")) for k in serves), serves
     read = {k for r in rules.values() if r["id"] == "reader_ask_in" for k in r["key_exprs"]}

@@ -7,6 +7,7 @@ from __future__ import annotations
 from functools import cache
 
 from schemas import ChangeKind, MapChange, MapChanged, MapUpdate
+from schemas.replica import SnapshotPage, SnapshotRequest
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.replica import Follower, Snapshot, read_graph
@@ -127,3 +128,33 @@ def test_a_graph_read_in_pages_is_the_whole_graph() -> None:
     assert len(queries) == len(whole) // 97 + 1 and "OFFSET 97" in queries[1]
     snap = Snapshot(revision=1, site="paper", tbox=read_graph(run, v.G_TBOX, page=50), asserted=paged)
     assert _facts(Follower(lambda: snap).core) == _facts(p.core)
+
+
+def test_a_snapshot_read_in_pages_while_the_map_changes_is_the_map_at_its_revision() -> None:
+    """`<ns>/knowledge/snapshot`'s pages (small here: dozens of them) are asked while the primary
+    applies an update between every two: the copy is the map at the first page's revision, and
+    the replica that loads it and replays the deltas after it ends at the primary's facts."""
+    from services.knowledge.adapter import _graphs
+    from services.knowledge.replica import read_snapshot
+    from services.knowledge.snapshots import SnapshotPages
+
+    p = Primary()
+    p.box("box0", 0.1)
+    pages = SnapshotPages(lambda: _graphs(p.core), page_bytes=4096)
+    at_start = _facts(p.core)
+    asked: list[int] = []
+
+    def ask(req: SnapshotRequest) -> SnapshotPage:
+        page = pages.page(req)
+        asked.append(page.page)
+        p.box(f"moved{len(asked)}", 0.01 * len(asked))  # the map changes between every two pages
+        return page
+
+    snap = read_snapshot(ask)
+    assert snap.revision == 1 and len(asked) > 20 and asked == list(range(len(asked)))
+    assert p.core.revision == 1 + len(asked)
+    r = Follower(lambda: snap)
+    assert r.revision == 1 and _facts(r.core) == at_start  # none of the boxes added meanwhile
+    for event in p.log[1:]:
+        assert r.follow(event) is None
+    assert r.revision == p.core.revision and _facts(r.core) == _facts(p.core)

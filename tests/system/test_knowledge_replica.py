@@ -252,6 +252,50 @@ def test_a_gap_in_the_log_is_caught_up_from_a_snapshot(site: Site) -> None:
     assert site.status().catch_ups == st.catch_ups + 1
 
 
+def test_a_catch_up_succeeds_while_the_map_changes_all_the_time(site: Site) -> None:
+    """The snapshot comes from one snapshot of the primary's store (`<ns>/knowledge/snapshot`), so a
+    replica catches up while updates are acked back to back; copied by SPARQL pages it needed a
+    moment with no change, which a busy site never gives."""
+    s = site.s
+    st = site.status()
+    caught: list[ReplicaStatus] = []
+    cond = threading.Condition()
+    stop = threading.Event()
+    acked: list[int] = []
+
+    def on_status(sample: Any) -> None:
+        with cond:
+            caught.append(decode(bytes(sample.payload.to_bytes()), ReplicaStatus))
+            cond.notify_all()
+
+    def busy() -> None:
+        while not stop.is_set():
+            acked.append(_update(s, _box(f"busy{len(acked)}", 0.01 * len(acked))))
+
+    sub = s.declare_subscriber(site.rk("events"), on_status)
+    writer = threading.Thread(target=busy)
+    writer.start()
+    try:
+        for _ in range(400):  # until the map is changing (at most 20 s)
+            if len(acked) >= 20 or not writer.is_alive():
+                break
+            threading.Event().wait(0.05)
+        assert len(acked) >= 20, acked
+        s.put(KEYS.events, encode(MapChanged(revision=acked[-1] + 50, changes=(), source="test")))
+        with cond:
+            assert cond.wait_for(lambda: caught, 20), "no catch-up while the map changed"
+        moving = len(acked)
+    finally:
+        stop.set()
+        writer.join(30)
+        sub.undeclare()
+    assert caught[0].catch_ups == st.catch_ups + 1 and caught[0].last_catch_up.startswith("missed delta")
+    assert len(acked) > moving  # updates went on after the catch-up too
+    ask = f"ASK {{ GRAPH ?g {{ <{T}busy{len(acked) - 1}> a ?c }} }}".encode()
+    mine, enc = _ok(s, f"{site.rk('sparql')}?min_revision={acked[-1]}", ask)
+    assert b"true" in mine and enc.endswith(f";revision={acked[-1]}"), enc  # at the last ack, by its deltas
+
+
 def test_an_overrun_query_is_stopped_and_deltas_go_on(site: Site) -> None:
     """SPARQL on the replica runs in its reader processes, with the time limit: a query over it is
     answered `timeout` and holds up neither the deltas nor the next read."""

@@ -13,7 +13,8 @@ Who may do what (enforced by the router, default deny):
 * the dispatcher serves `<ns>/fleet/**`, asks the planner, the knowledge service and the gateways'
   task keys, and follows the gateways' events, states and liveliness;
 * a knowledge read replica (`knowledge-replica`) serves `<ns>/knowledge/replica/<instance>/...`, asks the
-  primary's `sparql`, `ondemand/<robot>` and `info` (its snapshot and forwards) and follows
+  primary's `snapshot` (what it loads and catches up from), `sparql`, `ondemand/<robot>` and `info`
+  (its forwards) and follows
   `<ns>/knowledge/events`; it may not write the map, announce a revision or serve the primary's keys;
   every authenticated client may read a replica as it reads the primary's `sparql`;
 * the services get exactly the keys they serve, publish and subscribe; planner replicas declare
@@ -135,7 +136,8 @@ def _service_rules(ns: str) -> dict[str, list[dict[str, Any]]]:
                                      serve=["knowledge/replica/*/sparql", "knowledge/replica/*/ondemand/*",
                                             "knowledge/replica/*/update", "knowledge/replica/*/sparql-update",
                                             "knowledge/replica/*/status", "info/knowledge-replica/**"],
-                                     ask=["knowledge/sparql", "knowledge/ondemand/*", "info/knowledge/**"],
+                                     ask=["knowledge/sparql", "knowledge/snapshot", "knowledge/ondemand/*",
+                                          "info/knowledge/**"],
                                      publish=["knowledge/replica/*/events", tap], subscribe=["knowledge/events"],
                                      alive="knowledge-replica"),
         "planner": [*_grants("planner", ns, serve=["planner/plan", "planner/plan/*", "info/planner/**"],
