@@ -7,7 +7,9 @@ read replica (`tosmnav knowledge --replica`), each process tree pinned to a core
 (`os.sched_setaffinity`). Many client threads send a mix of SPARQL SELECTs and on-demand
 database requests back to back; with the replica, clients alternate between the primary's keys and
 the replica's (`<ns>/knowledge/replica/<instance>/...`: a client chooses where its reads go). The
-figure is the ratio of the two legs' reads per second; p50/p99 latency is printed beside it.
+figure is the ratio of the two legs' reads per second; p50/p99 latency is printed beside it. Then a
+replica's copy of the 10x map (and the 100x one in full mode), in process: from the primary's
+snapshot pages against the ordered SPARQL pages of the copy before them (`snapshot_copy`).
 Expected: up to N+1 times the primary's read rate with N replicas on N+1 free cores, since each
 replica answers from its own copy; writes still go through the primary alone.
 """
@@ -134,16 +136,64 @@ def _measure(with_replica: bool, cores: list[int], clients: int, seconds: float)
     return {"replica": with_replica, "threads_pinned": pinned, **res}
 
 
+def _lines(text: str) -> list[str]:
+    return sorted(ln for ln in text.splitlines() if ln.strip() and "_:" not in ln)  # blank node labels differ
+
+
+def snapshot_copy(site: str) -> dict[str, Any]:
+    """A replica's copy of the primary's map, in process on one core: the T-box and asserted graphs
+    from `<ns>/knowledge/snapshot`'s pages (`read_snapshot`) against the ordered SPARQL CONSTRUCT
+    pages of the copy before it (`read_graph`), same graphs, same rows (checked)."""
+    from services.knowledge import vocab as v
+    from services.knowledge.adapter import _graphs
+    from services.knowledge.core import KnowledgeCore
+    from services.knowledge.replica import PAGE, read_graph, read_snapshot
+    from services.knowledge.sites import resolve_site
+    from services.knowledge.snapshots import SnapshotPages
+
+    kc = KnowledgeCore(resolve_site(site).turtle, site_name=site)
+    pages = SnapshotPages(lambda: _graphs(kc))
+    asked: list[int] = []
+
+    def ask(req: Any) -> Any:
+        page = pages.page(req)
+        asked.append(len(page.ntriples))
+        return page
+
+    t0 = time.perf_counter()
+    snap = read_snapshot(ask)
+    t1 = time.perf_counter()
+    queries: list[str] = []
+
+    def query(text: str) -> bytes:
+        queries.append(text)
+        return kc.query(text).body
+
+    tbox, asserted = read_graph(query, v.G_TBOX), read_graph(query, v.G_ASSERTED)
+    t2 = time.perf_counter()
+    same = _lines(snap.tbox) == _lines(tbox) and _lines(snap.asserted) == _lines(asserted)
+    triples = len(_lines(snap.tbox)) + len(_lines(snap.asserted))
+    return {"site": site, "triples": triples, "bytes": sum(asked), "snapshot_pages": len(asked),
+            "snapshot_s": round(t1 - t0, 3), "sparql_pages": len(queries), "sparql_page_triples": PAGE,
+            "sparql_pages_s": round(t2 - t1, 3), "same_triples": same,
+            "sparql_pages_over_snapshot": round((t2 - t1) / (t1 - t0), 1) if t1 > t0 else None}
+
+
 def run(quick: bool = False, *, clients: int | None = None, seconds: float | None = None) -> dict[str, Any]:
     cores = sorted(os.sched_getaffinity(0))
     clients = clients or (8 if quick else 16)
     seconds = seconds or (3.0 if quick else 10.0)
-    progress.total(2)
+    sites = ("x10",) if quick else ("x10", "x100")
+    progress.total(2 + len(sites))
     alone = _measure(False, cores, clients, seconds)
     both = _measure(True, cores, clients, seconds)
+    copies = []
+    for site in sites:
+        progress.step(f"a replica's copy of the {site} map: snapshot pages against SPARQL pages")
+        copies.append(snapshot_copy(site))
     a, b = alone["reads_per_s"], both["reads_per_s"]
     return {"cores": cores[:2], "clients": clients, "seconds": seconds, "alone": alone, "with_replica": both,
-            "replica_over_alone": round(b / a, 2) if a else None,
+            "replica_over_alone": round(b / a, 2) if a else None, "snapshot_copies": copies,
             "errors": sum(sum(m["errors"].values()) for m in (alone, both)), "load_average": list(os.getloadavg())}
 
 
@@ -157,6 +207,10 @@ def report(res: dict[str, Any]) -> str:
         f"primary + 1 replica: {b['reads_per_s']} reads/s (p50 {b['p50_ms']} ms, p99 {b['p99_ms']} ms): "
         f"x{res['replica_over_alone']}",
         f"errors (no reply, error replies): {res['errors']}",
+        *(f"a replica's copy of the {c['site']} map ({c['triples']} triples, {c['bytes']} bytes of N-Triples), in "
+          f"process: {c['snapshot_pages']} snapshot pages in {c['snapshot_s']} s against {c['sparql_pages']} ordered "
+          f"SPARQL pages of {c['sparql_page_triples']} triples in {c['sparql_pages_s']} s: x{c['sparql_pages_over_snapshot']}"
+          f" (same triples: {c['same_triples']})" for c in res.get("snapshot_copies", [])),
     ])
 
 
