@@ -304,7 +304,9 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                     log.warning("could not refresh the site's places", extra=kv(error=exc.message))
 
         def run(eff: Effects) -> None:  # called with the core's lock held
-            store.save(core.stored(eff))  # durable before anyone hears of it
+            records = core.stored(eff)
+            store.save(records)  # durable before anyone hears of it
+            core.written(records)
             for ev in eff.events:
                 pub.put(fleet_events_key(ns, ev.task_id), ev)
             for robot, tid in eff.starts:

@@ -78,6 +78,7 @@ class DispatcherCore(Placement):
         self.clock = clock
         self.places: PlaceKinds = places or {}
         self.table = TaskTable(prefix)
+        self._saved: dict[str, tuple[object, ...]] = {}  # task -> its mark when `stored` last gave it
         self.robots: dict[str, RobotView] = {}
         self.max_attempts = max_attempts
 
@@ -144,15 +145,27 @@ class DispatcherCore(Placement):
 
     def stored(self, eff: Effects, *also: str) -> list[StoredFleetTask]:
         """What a durable store must write after a call with effects `eff`: every task the call
-        touched (events, starts, cancels, `also`) and every unfinished one (estimates move silently).
-        A call without effects or `also` changed no task (a robot seen at a new place, an answer
-        already heard): nothing to write. Writing every unfinished task then too made the dispatcher
-        fall seconds behind the robots' events when many robots moved at once."""
+        touched (events, starts, cancels, `also`) and every unfinished one that changed since it was
+        last written (estimates move silently: `Entry.mark` tells). A call without effects or `also`
+        changed no task (a robot seen at a new place, an answer already heard): nothing to write.
+        Writing every unfinished task then too made the dispatcher fall seconds behind the robots'
+        events when many robots moved at once; writing every unfinished one after each call that
+        changed a task cost it a third of a core with hundreds of tasks queued for the elevators
+        (the 10x campus). Tell `written` what was saved."""
         touched = {ev.task_id for ev in eff.events} | {t for _r, t in eff.starts} | {t for _r, t in eff.cancels}
         touched |= set(also)
         if not touched:
             return []
-        return [e.stored() for e in self.table.entries.values() if e.task_id in touched or e.state not in TERMINAL]
+        saved = self._saved
+        return [e.stored() for e in self.table.entries.values()
+                if e.task_id in touched or (e.state not in TERMINAL and saved.get(e.task_id) != e.mark())]
+
+    def written(self, records: list[StoredFleetTask]) -> None:
+        """`records` (from `stored`) are in the durable store: later calls write them only if they change."""
+        for r in records:
+            e = self.table.entries.get(r.task.task_id)
+            if e is not None:
+                self._saved[e.task_id] = e.mark()
 
     # ----------------------------------------------------------------------------- submit
 

@@ -69,6 +69,13 @@ class Entry:
                          estimate_start=self.estimate_start, estimate_finish=self.estimate_finish,
                          reason=self.reason, attempts=self.attempts, history=tuple(self.history))
 
+    def mark(self) -> tuple[object, ...]:
+        """What `stored()` holds, cheaply: equal marks, equal stored records (the history and the
+        excluded robots only grow; the request never changes)."""
+        return (self.state, self.robot, self.updated_at, self.estimate_start, self.estimate_finish, self.from_place,
+                self.end_place, self.reason, self.attempts, len(self.excluded), len(self.history), self.reply,
+                self.seq, self.cancelling)
+
     def stored(self) -> StoredFleetTask:
         return StoredFleetTask(number=self.number, task=self.record(), reply=self.reply,
                                excluded=tuple(sorted(self.excluded)), from_place=self.from_place,

@@ -26,12 +26,15 @@ def _core(store: TaskStore, clock: Clock) -> tuple[DispatcherCore, Effects]:
     core = DispatcherCore(_planner(), clock=clock, places={p: ("Room",) for p in PLACES})
     core.know_robots(["r0", "r1"])
     eff = core.restore(store.load())
-    store.save(core.stored(eff))
+    _run(core, store, eff)
     return core, eff
 
 
 def _run(core: DispatcherCore, store: TaskStore, eff: Effects) -> Effects:
-    store.save(core.stored(eff))
+    """What the adapter does after each call: the changed tasks saved, and the core told so."""
+    records = core.stored(eff)
+    store.save(records)
+    core.written(records)
     return eff
 
 
@@ -139,3 +142,38 @@ def test_a_call_that_changed_no_task_writes_nothing_and_one_that_did_writes_what
     assert core.stored(core.start_answer(first.robot, first.task_id, True)) == []  # heard twice: no change
     table = {e.task_id: e.stored() for e in core.table.entries.values()}
     assert {s.task.task_id: s for s in store.load()} == table
+
+
+def test_a_busy_queue_writes_only_the_tasks_that_changed_and_the_store_stays_the_table(tmp_path: Path) -> None:
+    """A dozen tasks queued behind two robots: each call writes the tasks it touched and those whose
+    estimates moved, not every unfinished one, and after every call the store equals the table."""
+    clock = Clock()
+    store = TaskStore(tmp_path / "tasks.sqlite")
+    core, _ = _core(store, clock)
+    for r in ("r0", "r1"):
+        _run(core, store, core.robot_seen(r, "a"))
+    replies = []
+    for i in range(12):
+        rep, eff = core.submit(_go("bcd"[i % 3]))
+        replies.append(rep)
+        _run(core, store, eff)
+    writes = []
+    for step in range(12):
+        running = [e for e in core.table.entries.values() if e.state in (S.ASSIGNED, S.EXECUTING)
+                   and core.robots[e.robot].current == e.task_id]
+        if not running:
+            break
+        e = running[0]
+        if e.state is S.ASSIGNED:
+            eff = core.start_answer(e.robot, e.task_id, True)
+        else:
+            clock.t += 5.0
+            eff = core.robot_event(_final(e.robot, e.task_id, TaskOutcome.SUCCEEDED, e.request.goal or "a"))
+        records = core.stored(eff)
+        unfinished = sum(x.state not in (S.SUCCEEDED, S.FAILED, S.CANCELLED) for x in core.table.entries.values())
+        writes.append((len(records), unfinished))
+        store.save(records)
+        core.written(records)
+        assert {s.task.task_id: s for s in store.load()} == {x.task_id: x.stored() for x in core.table.entries.values()}, step
+    assert len(writes) >= 8
+    assert sum(w for w, _u in writes) < sum(u for _w, u in writes) / 2, writes  # far fewer than every unfinished one
