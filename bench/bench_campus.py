@@ -81,7 +81,7 @@ def _line(r: dict[str, Any]) -> str:
         f"{', by place ' + str(r['timeouts_by_place']) if r.get('timeouts_by_place') else ''}; sim s each grant waited "
         f"{r.get('grant_wait_s')}, each hold lasted {r.get('hold_s')}, held longest {r.get('held_longest')}); robot time "
         f"{r['shares']}, while tasks arrived {r['window_shares']}, by kind {r['shares_by_kind']}; longest task "
-        f"{r['longest_task']}; run time over plan {r['run_over_plan']}; peak RSS (MB) {mem}; knowledge replicas at the end {r.get('replica_status')}; start {r['start_wall_s']:g} s, planners warmed in {r['warm_s']:g} s, run {r['run_wall_s']:g} s wall; "
+        f"{r['longest_task']}; run time over plan {r['run_over_plan']}; peak RSS (MB) {mem}; CPU s per process {r.get('cpu_s')}; knowledge replicas at the end {r.get('replica_status')}; start {r['start_wall_s']:g} s, planners warmed in {r['warm_s']:g} s, run {r['run_wall_s']:g} s wall; "
         f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}; exit codes {r['exit_codes']}")
 
 

@@ -49,7 +49,7 @@ from .campus_site import campus_site
 from .campus_tasks import Arrival, local_stream, robot_reach
 from .fleet_run import _Follow
 from .fleet_time import STATES, breakdown
-from .procmem import tree_memory
+from .procmem import cpu_seconds, tree_memory
 
 __all__ = ["CampusConfig", "CampusRun", "run_campus", "overlaps"]
 
@@ -111,6 +111,7 @@ class CampusRun:
     makespan_s: float = 0.0  # simulated s from the first arrival to the last end
     per_sim_hour: float = 0.0
     memory_mb: dict[str, dict[str, float]] = field(default_factory=dict)
+    cpu_s: dict[str, float] = field(default_factory=dict)  # each process's own CPU seconds over the run (not its children)
     # each knowledge read replica at the end against the primary: revision, deltas applied, catch-ups
     replica_status: dict[str, dict[str, Any]] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
@@ -330,6 +331,7 @@ def run_campus(cfg: CampusConfig) -> CampusRun:
                 out.replica_status = _replica_status(session, keys)
                 out.memory_mb = {name: tree_memory(p.pid) for name, p in group.procs.items()}
                 out.memory_mb["campus driver"] = tree_memory(os.getpid(), children=False)
+                out.cpu_s = {name: round(cpu_seconds(p.pid), 1) for name, p in group.procs.items()}
                 for s in subs:
                     s.undeclare()
         finally:

@@ -21,7 +21,9 @@ def test_tiny_campus_run_finishes_every_feasible_task() -> None:
     procs = {"router", "knowledge", "replica1", "planner1", "planner2", "dispatcher", "gateway1", "gateway2"}
     assert procs <= set(r.memory_mb) and all(r.memory_mb[p]["peak_mb"] > 0 for p in procs)
     assert r.memory_mb["knowledge"].get("children", 0) >= 1  # its SPARQL readers are counted
+    assert procs <= set(r.cpu_s) and all(r.cpu_s[p] > 0 for p in procs if p != "router")
     assert r.exit_codes == dict.fromkeys(procs, 0)
     (rep,) = r.replica_status.values()  # the replica followed the primary's deltas to its revision
     assert rep["revision"] >= rep["primary_revision"] - 3 > -3 and rep["applied"] > 0 and rep["catch_ups"] == 0, rep
+    assert rep["served"] >= 1  # the dispatcher read the robots' databases for its bounds there (--read-replicas)
     assert r.makespan_s > 0 and abs(sum(r.shares.values()) - 1.0) < 0.01
