@@ -288,7 +288,8 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         plan_with_waits = planning_with_waits(plan, sharing)
 
         core = DispatcherCore(lambda req: plan_with_waits(req).reply, checked=plan_with_waits, clock=clock,
-                              places=places, max_attempts=cfg.max_attempts, geometry=geometry, locate=locate)
+                              places=places, max_attempts=cfg.max_attempts, geometry=geometry, locate=locate,
+                              waits=lambda: dict(sharing.waits()))
         core.know_robots(robots)
         worker = _Worker()
         stale = threading.Event()

@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 from schemas.fleet import Obstacle, SubmitRequest
 from schemas.messages import OnDemandDatabase, TaskKind
 
-__all__ = ["Geometry", "geometry_of", "lower_bound", "shortest", "stops", "Distances", "FIXED_DURATIONS"]
+__all__ = ["Geometry", "geometry_of", "lower_bound", "ride_waits", "islands", "shortest", "stops", "Distances",
+           "FIXED_DURATIONS"]
 
 #: metres from a source place to every place reachable along the connections
 Distances = Mapping[str, float]
@@ -54,6 +55,7 @@ class Geometry:
     barred: Mapping[str, Obstacle] = field(default_factory=dict, compare=False)
     # a barred place -> the usable places it connects (a barred doorway between two parts)
     barred_links: Mapping[str, tuple[str, ...]] = field(default_factory=dict, compare=False)
+    cars: frozenset[str] = frozenset()  # the elevator cars of the graph (a ride goes doorway - car - doorway)
 
 
 #: patrols of up to this many listed places are bounded by their best order (at most 720 orders)
@@ -112,7 +114,7 @@ def geometry_of(db: OnDemandDatabase) -> Geometry:
             if x in barred and y in ok:
                 around.setdefault(x, set()).add(y)
     return Geometry(velocity=db.velocity, xy=xy, safe=safe, graph=frozen, graph_key=digest, barred=barred,
-                    barred_links={k: tuple(sorted(v)) for k, v in around.items()})
+                    barred_links={k: tuple(sorted(v)) for k, v in around.items()}, cars=frozenset(cars & ok))
 
 
 def _static_usable(db: OnDemandDatabase) -> tuple[frozenset[str], dict[str, Obstacle]]:
@@ -148,6 +150,65 @@ def _static_usable(db: OnDemandDatabase) -> tuple[frozenset[str], dict[str, Obst
         else:
             out.add(n)
     return frozenset(out), barred
+
+
+def islands(geo: Geometry) -> dict[str, int]:
+    """Each place of the graph -> the part of the graph it is in without the cars: two places in
+    different parts are joined only by rides."""
+    out: dict[str, int] = {}
+    for root in geo.graph:
+        if root in out or root in geo.cars:
+            continue
+        k = len(out)
+        out[root] = k
+        todo = [root]
+        while todo:
+            u = todo.pop()
+            for w, _m in geo.graph.get(u, ()):
+                if w not in out and w not in geo.cars:
+                    out[w] = k
+                    todo.append(w)
+    return out
+
+
+def ride_waits(geo: Geometry | None, task: SubmitRequest, start: str, part: Mapping[str, int],
+               waits: Mapping[str, float], *, home: str = "") -> float:
+    """Seconds of waiting for cars that every plan of the task pays at least, on top of
+    `lower_bound`: a leg between places in different parts (`islands`) takes a ride, and each
+    ride's reservation waits at least as long as the least busy car of the robot's graph would
+    (the expected wait of a chain is never below that of a place in it). `waits` are the shared
+    places' expected waits now, as plans are asked with them (`ResourceService.waits`, rounded up
+    to the second: a second is taken off). 0 when no car is busy or a place is off the graph (the
+    bound is infinite then anyway)."""
+    if geo is None or not start or not geo.cars or not waits:
+        return 0.0
+    least = min(max(0.0, waits.get(c, 0.0) - 1.0) for c in geo.cars)
+    if least <= 0.0:
+        return 0.0
+    end = (home or start) if task.return_home else None
+
+    def rides(stops: list[str | None]) -> int:
+        seq = [part.get(s) for s in stops if s]
+        if any(x is None for x in seq):
+            return 0
+        return sum(a != b for a, b in zip(seq, seq[1:], strict=False))
+
+    if task.task is TaskKind.GUIDANCE:
+        n = rides([start, task.goal])
+    elif task.task is TaskKind.DELIVERY:
+        n = rides([start, task.pickup, task.goal] if task.pickup else [start, task.goal])
+    elif task.task is TaskKind.SURVEILLANCE and task.places:
+        n = rides([start, *task.places, end])
+    elif task.places:  # a patrol visits its places in some order: out of the start's part and back
+        here = part.get(start)
+        parts = [part.get(p) for p in (*task.places, *([end] if end else []))]
+        if here is None or any(x is None for x in parts):
+            return 0.0
+        away = any(x != here for x in parts)
+        n = 0 if not away else (2 if end is not None and part.get(end) == here else 1)
+    else:
+        n = 0
+    return n * least
 
 
 def shortest(geo: Geometry, source: str) -> Distances:

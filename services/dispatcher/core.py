@@ -65,16 +65,21 @@ class DispatcherCore(Placement):
                  prefix: str = "t", max_attempts: int = 3,
                  geometry: Callable[[str], Geometry | None] = lambda _r: None,
                  locate: Callable[[str], str | None] = lambda _s: None,
-                 checked: CheckedPlanner | None = None) -> None:
+                 checked: CheckedPlanner | None = None,
+                 waits: Callable[[], Mapping[str, float]] = dict) -> None:
         self.planner = planner
         # the planner whose replies say whether they still hold (the reservations they were weighed
         # with); without one, a plan holds until the round that uses it
         self.checked: CheckedPlanner = checked or (lambda req: Planned(planner(req)))
         self.locate = locate  # where the map has a delivery's stuff now (None: unknown), for the bounds
         self.geometry = geometry  # a robot's velocity and place coordinates (static), for lower bounds
+        # the shared places' expected waits now, as the checked planner asks plans with them: the
+        # bounds add the car waits every plan of a task pays (rides between parts of the map)
+        self.waits = waits
         self._geo: dict[str, Geometry | None] = {}
         self._graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]] = {}
         self._dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]] = {}
+        self._islands: dict[str, tuple[Mapping[str, tuple[tuple[str, float], ...]], dict[str, int]]] = {}
         self.clock = clock
         self.places: PlaceKinds = places or {}
         self.table = TaskTable(prefix)
@@ -116,7 +121,7 @@ class DispatcherCore(Placement):
 
     def forget_geometry(self) -> None:
         """The map changed: the robots' geometries (their graphs and what bars them) are asked again."""
-        self._geo, self._dist, self._graphs = {}, {}, {}
+        self._geo, self._dist, self._graphs, self._islands = {}, {}, {}, {}
 
     def live(self) -> list[str]:
         return sorted(r for r, v in self.robots.items() if v.live)

@@ -17,7 +17,7 @@ from typing import Any
 from schemas.fleet import Candidate, Obstacle, SubmitRequest
 from schemas.messages import TaskKind
 
-from .bounds import Distances, Geometry, lower_bound, shortest, stops
+from .bounds import Distances, Geometry, islands, lower_bound, ride_waits, shortest, stops
 from .costs import CheckedPlanner, Costs, Leg, NoLeg, Planner, Prefetch
 from .obstacles import PlaceKinds
 from .table import Entry, TaskTable
@@ -66,9 +66,11 @@ class Placement:
     robots: dict[str, RobotView]
     geometry: Callable[[str], Geometry | None]
     locate: Callable[[str], str | None]
+    waits: Callable[[], Mapping[str, float]]  # the shared places' expected waits now (plans are asked with them)
     _geo: dict[str, Geometry | None]
     _graphs: dict[str, Mapping[str, tuple[tuple[str, float], ...]]]
     _dist: dict[tuple[str, str], tuple[Mapping[str, tuple[tuple[str, float], ...]], Distances]]
+    _islands: dict[str, tuple[Mapping[str, tuple[tuple[str, float], ...]], dict[str, int]]]
 
     def _robots_for(self, req: SubmitRequest) -> list[RobotView]:
         if req.robot:
@@ -118,7 +120,13 @@ class Placement:
             if where:
                 task, learnt = dataclasses.replace(task, pickup=where), True
         ranked = []
-        bound = self._bounds(costs.prefetch)
+        path = self._bounds(costs.prefetch)
+        waits = self.waits()  # this round's: the bounds' waits are the plans' (a kept bound would be of another moment)
+
+        def bound(v: RobotView, task: SubmitRequest, place: str) -> float:
+            lb = path(v, task, place)
+            return lb + self._ride_waits(v, task, place, waits) if waits and not math.isinf(lb) else lb
+
         for v in live:
             ahead = self._timeline(v, v.queue[:self._pos(entry, v)], costs, now)
             t, place = self._origin(v, now) if isinstance(ahead, NoLeg) or not ahead else (ahead[-1][2], ahead[-1][4])
@@ -135,7 +143,8 @@ class Placement:
                 if math.isinf(lb):  # it cannot at all: say why from what the map says of it
                     ob, subject, why = self._off_graph(v, task, place)
                 else:
-                    ob, subject, why = None, "", f"{r} cannot finish before {secs(lb)} (shortest distances at its velocity)"
+                    ob, subject, why = None, "", (f"{r} cannot finish before {secs(lb)} (shortest distances at its "
+                                                  "velocity, and the car waits of its rides)")
                 out[r] = Option(Candidate(robot=r, feasible=False, planned=False, start=t, from_place=place,
                                           obstacle=ob, subject=subject,
                                           reason=f"not planned: {why}, and {best[1]} finishes at {secs(best[0])}"))
@@ -224,6 +233,16 @@ class Placement:
         geo = self._geometry(v.robot)
         return lower_bound(geo, task, place, home=v.home,
                            dist=None if geo is None else (lambda src: self._distances(geo, src)))
+
+    def _ride_waits(self, v: RobotView, task: SubmitRequest, place: str, waits: Mapping[str, float]) -> float:
+        """The waits for cars every plan of the task pays at least (`bounds.ride_waits`)."""
+        geo = self._geometry(v.robot)
+        if geo is None or not geo.cars:
+            return 0.0
+        hit = self._islands.get(geo.graph_key)
+        if hit is None or hit[0] is not geo.graph:
+            hit = self._islands[geo.graph_key] = (geo.graph, islands(geo))
+        return ride_waits(geo, task, place, hit[1], waits, home=v.home)
 
     def _geometry(self, robot: str) -> Geometry | None:
         """A robot's geometry, asked once; robots with equal graphs get the same graph object, so that

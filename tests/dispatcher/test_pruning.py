@@ -162,3 +162,84 @@ def test_the_bound_is_the_plan_for_most_tasks_that_ride() -> None:
                 riding += 1
                 exact += plan.duration - lb < 1.0
     assert riding >= 10 and exact >= 0.8 * riding, (riding, exact)
+
+
+def _busy_cars(kc: object, robots: list[str]) -> tuple[object, list[str]]:
+    """A reservation service over the fleet's shared places with every car held a while (a
+    different while each), by robots not in the fleet."""
+    from schemas.fleet import ReserveRequest
+    from services.dispatcher.resources import shared_resources
+    from services.dispatcher.sharing import ResourceService
+
+    dbs = [kc.ondemand(r) for r in robots]  # type: ignore[attr-defined]
+    sharing = ResourceService(shared_resources(dbs), clock=lambda: 0.0)
+    cars = sorted({c for db in dbs for c in geometry_of(db).cars} & set(sharing.shared))
+    for i, car in enumerate(cars):
+        sharing.reserve(ReserveRequest(robot=f"other{i}", resources=(car,), expected=200.0 + 150.0 * i, timeout=9e9))
+    return sharing, cars
+
+
+def test_the_bound_with_the_car_waits_never_exceeds_the_plan_with_its_waits() -> None:
+    """With every car busy, the plans the dispatcher weighs (planner route chosen with the waits,
+    plus the expected wait of every stretch it reserves) are never shorter than the bound plus the
+    waits of the rides every plan of the task takes, and those waits are in it for most riding tasks."""
+    from services.dispatcher.bounds import islands, ride_waits
+    from services.dispatcher.sharing import planning_with_waits
+
+    kc, _ = fleet_site(GEN, 4, seed=0)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    sharing, cars = _busy_cars(kc, kc.robots())
+    assert len(cars) >= 2
+    planned = planning_with_waits(planner.plan, sharing)  # type: ignore[arg-type]
+    waits = dict(sharing.waits())  # type: ignore[attr-defined]
+    rng = random.Random(4)
+    checked = waited = 0
+    for req in random_tasks(task_places(kc), rng, 30):
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
+            start, home = rng.choice(ok), rng.choice(ok)
+            got = planned(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
+                                      start=start, return_home=req.return_home, home=home if req.return_home else None))
+            if got.reply.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+                continue
+            geo = geometry_of(db)
+            extra = ride_waits(geo, req, start, islands(geo), waits, home=home)
+            assert lower_bound(geo, req, start, home=home) + extra <= got.reply.duration + 1e-6, \
+                (r, req, start, home, extra, got.reply.duration)
+            checked += 1
+            waited += extra > 0
+    assert checked >= 20 and waited >= 5, (checked, waited)
+
+
+def test_with_busy_cars_the_pruned_choice_is_still_planning_every_robot() -> None:
+    """The same fleet and tasks as planning every robot, every car busy: the same robots and
+    finishes, with fewer plans than the bound without the car waits makes."""
+    from services.dispatcher.sharing import planning_with_waits
+
+    kc, starts = fleet_site(GEN, 10, seed=2)
+    planner = PlannerCore(ondemand=kc.ondemand)
+    places = place_kinds(kc.query(PLACES_QUERY).body)
+    geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
+    sharing, _cars = _busy_cars(kc, kc.robots())
+    checked = planning_with_waits(planner.plan, sharing)  # type: ignore[arg-type]
+
+    def core(cls: type[DispatcherCore], waits: bool) -> DispatcherCore:
+        c = cls(lambda q: checked(q).reply, checked=checked, clock=lambda: 0.0, places=places, geometry=geometry.get,
+                waits=(lambda: dict(sharing.waits())) if waits else dict)  # type: ignore[attr-defined]
+        for r in kc.robots():
+            c.robot_seen(r, starts[r])
+        return c
+
+    with_waits, without, every = core(DispatcherCore, True), core(DispatcherCore, False), core(_PlansEveryRobot, False)
+    spared = {"with": 0, "without": 0}
+    for req in random_tasks(task_places(kc), random.Random(5), 20):
+        a, _ = with_waits.submit(req)
+        b, _ = without.submit(req)
+        c, _ = every.submit(req)
+        assert (a.status, a.robot) == (b.status, b.robot) == (c.status, c.robot), (req, a.reason, c.reason)
+        assert a.estimate_finish == pytest.approx(c.estimate_finish) if c.estimate_finish is not None \
+            else a.estimate_finish is None
+        spared["with"] += sum(not x.planned for x in a.candidates)
+        spared["without"] += sum(not x.planned for x in b.candidates)
+    assert spared["with"] > spared["without"], spared
