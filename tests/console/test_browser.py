@@ -50,7 +50,11 @@ def test_the_operator_page(site: Site) -> None:
             expect(page.locator("#map g.robot").first).to_be_visible()
             expect(page.locator("#status")).to_have_text("live")
 
-            # a guidance from the lists, to any robot
+            # a guidance from the lists, to any robot (where each stands first: a short trip may be
+            # over before the page is read again)
+            cells = page.locator("#robots tbody tr")
+            before = {cells.nth(i).get_attribute("data-robot"): cells.nth(i).locator("td.place").inner_text()
+                      for i in range(cells.count())}
             page.select_option("#f-task", "guidance")
             page.select_option("#f-robot", "")
             page.select_option("#f-goal", "corridor14")
@@ -62,8 +66,7 @@ def test_the_operator_page(site: Site) -> None:
             assert m, text
             task_id, robot = m.groups()
             place = page.locator(f"#robots tr[data-robot='{robot}'] td.place")
-            start = place.inner_text()
-            assert start != "corridor14"
+            assert before.get(robot) not in (None, "corridor14"), before  # it was elsewhere
             expect(page.locator(f"#tasks tr[data-task='{task_id}'] td.state")).to_have_text("succeeded", timeout=180_000)
             expect(place).to_have_text("corridor14")  # it moved there, as the bus told the page
             page.screenshot(path=str(OUT / "console-floor1.png"))
