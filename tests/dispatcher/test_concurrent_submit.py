@@ -139,11 +139,10 @@ def test_a_reservation_made_while_planning_is_seen_before_the_task_is_recorded()
     assert h.last is not None and h.last.stale == 1
 
 
-@pytest.mark.parametrize("width", [1, 3, 8])
-def test_the_rounds_choose_what_planning_each_robot_in_turn_chooses(width: int) -> None:
-    """On the paper site with 12 robots (pruning by lower bounds, queues ahead, homes, deliveries
-    whose stuff lies elsewhere) every reply is the serial one, candidates and reasons included."""
-    kc, starts = fleet_site("paper", 12, seed=2)
+def _two_cores(site: str, robots: int) -> tuple[Any, DispatcherCore, DispatcherCore]:
+    """The site's knowledge, and two dispatcher cores over one in-process planner (pruning by lower
+    bounds, deliveries whose stuff the map places), every robot seen where it starts."""
+    kc, starts = fleet_site(site, robots, seed=2)
     planner = PlannerCore(ondemand=kc.ondemand)
     places = place_kinds(kc.query(PLACES_QUERY).body)
     geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
@@ -162,7 +161,14 @@ def test_the_rounds_choose_what_planning_each_robot_in_turn_chooses(width: int) 
     for core in cores:
         for r in kc.robots():
             core.robot_seen(r, starts[r])
-    serial, rounds = cores
+    return kc, cores[0], cores[1]
+
+
+@pytest.mark.parametrize("width", [1, 3, 8])
+def test_the_rounds_choose_what_planning_each_robot_in_turn_chooses(width: int) -> None:
+    """On the paper site with 12 robots (pruning by lower bounds, queues ahead, homes, deliveries
+    whose stuff lies elsewhere) every reply is the serial one, candidates and reasons included."""
+    kc, serial, rounds = _two_cores("paper", 12)
     rounds_total = 0
     with ThreadPoolExecutor(width) as pool:
         h = DispatcherHandlers(rounds, Keys("t"), plans=pool.map, width=width)
@@ -182,25 +188,7 @@ def test_a_round_asks_the_most_promising_robots_first(site: str, robots: int) ->
     """With room for 8 plans a round, a round with no feasible plan yet asks only the robots whose
     bound is near the lowest (`placement.SPREAD`): at most 4 plans a task where asking 8 at once made
     8 or more, and every reply is the serial one."""
-    kc, starts = fleet_site(site, robots, seed=2)
-    planner = PlannerCore(ondemand=kc.ondemand)
-    places = place_kinds(kc.query(PLACES_QUERY).body)
-    geometry = {r: geometry_of(kc.ondemand(r)) for r in kc.robots()}
-    one = threading.Lock()
-
-    def plan(req: PlanRequest) -> PlanReply:
-        with one:
-            return planner.plan(req)
-
-    def locate(stuff: str) -> str | None:
-        q = stuff_query(stuff)
-        return stuff_place(kc.query(q).body) if q else None
-
-    serial, rounds = (DispatcherCore(plan, clock=lambda: 0.0, places=places, geometry=geometry.get, locate=locate)
-                      for _ in range(2))
-    for core in (serial, rounds):
-        for r in kc.robots():
-            core.robot_seen(r, starts[r])
+    kc, serial, rounds = _two_cores(site, robots)
     planned = tasks = 0
     with ThreadPoolExecutor(8) as pool:
         h = DispatcherHandlers(rounds, Keys("t"), plans=pool.map, width=8)

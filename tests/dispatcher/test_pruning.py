@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import pytest
 
@@ -28,6 +30,23 @@ class _PlansEveryRobot(DispatcherCore):
 
 
 GEN = "gen:buildings=2,floors=2,rooms=4,grid=3x3,seed=3"
+
+
+def _solved(kc: Any, plan: Callable[[PlanRequest], Any], rng: random.Random, *, homes: bool = True
+            ) -> Iterator[tuple[str, SubmitRequest, str, str, Any, Any]]:
+    """(robot, task, start, home, database, reply) for 30 random tasks, each robot from a random
+    start (and home), where the plan does the task."""
+    for req in random_tasks(task_places(kc), rng, 30):
+        for r in kc.robots():
+            db = kc.ondemand(r)
+            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
+            start = rng.choice(ok)
+            home = rng.choice(ok) if homes else ""
+            reply = plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
+                                     start=start, return_home=req.return_home,
+                                     home=home if req.return_home and home else None))
+            if reply.status in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
+                yield r, req, start, home, db, reply
 
 
 
@@ -64,24 +83,14 @@ def test_pruned_choice_equals_planning_every_robot(site: str, robots: int) -> No
 def test_the_graph_bound_with_a_home_never_exceeds_the_plan(site: str) -> None:
     kc, _ = fleet_site(site, 4, seed=0)
     planner = PlannerCore(ondemand=kc.ondemand)
-    rng = random.Random(9)
     checked = tighter = 0
-    for req in random_tasks(task_places(kc), rng, 30):
-        for r in kc.robots():
-            db = kc.ondemand(r)
-            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
-            start, home = rng.choice(ok), rng.choice(ok)
-            plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
-                                            start=start, return_home=req.return_home,
-                                            home=home if req.return_home else None))
-            if plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
-                continue
-            geo = geometry_of(db)
-            lb = lower_bound(geo, req, start, home=home)
-            assert lb <= plan.duration, (r, req, start, home, lb, plan.duration)
-            straight = lower_bound(geo.__class__(velocity=geo.velocity, xy=geo.xy, safe=geo.safe), req, start, home=home)
-            tighter += lb > straight + 1.0
-            checked += 1
+    for r, req, start, home, db, plan in _solved(kc, planner.plan, random.Random(9)):
+        geo = geometry_of(db)
+        lb = lower_bound(geo, req, start, home=home)
+        assert lb <= plan.duration, (r, req, start, home, lb, plan.duration)
+        straight = lower_bound(geo.__class__(velocity=geo.velocity, xy=geo.xy, safe=geo.safe), req, start, home=home)
+        tighter += lb > straight + 1.0
+        checked += 1
     assert checked >= 20 and tighter >= 1  # along the connections is tighter than straight lines somewhere
 
 
@@ -145,22 +154,13 @@ def test_the_bound_is_the_plan_for_most_tasks_that_ride() -> None:
     never more."""
     kc, _ = fleet_site(GEN, 4, seed=0)
     planner = PlannerCore(ondemand=kc.ondemand)
-    rng = random.Random(9)
     riding = exact = 0
-    for req in random_tasks(task_places(kc), rng, 30):
-        for r in kc.robots():
-            db = kc.ondemand(r)
-            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
-            start = rng.choice(ok)
-            plan = planner.plan(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
-                                            start=start, return_home=req.return_home))
-            if plan.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
-                continue
-            lb = lower_bound(geometry_of(db), req, start)
-            assert lb <= plan.duration, (r, req, start, lb, plan.duration)
-            if any(b[0] == "move_floor_using_elevator" for b in plan.behaviors):
-                riding += 1
-                exact += plan.duration - lb < 1.0
+    for r, req, start, _home, db, plan in _solved(kc, planner.plan, random.Random(9), homes=False):
+        lb = lower_bound(geometry_of(db), req, start)
+        assert lb <= plan.duration, (r, req, start, lb, plan.duration)
+        if any(b[0] == "move_floor_using_elevator" for b in plan.behaviors):
+            riding += 1
+            exact += plan.duration - lb < 1.0
     assert riding >= 10 and exact >= 0.8 * riding, (riding, exact)
 
 
@@ -192,23 +192,14 @@ def test_the_bound_with_the_car_waits_never_exceeds_the_plan_with_its_waits() ->
     assert len(cars) >= 2
     planned = planning_with_waits(planner.plan, sharing)  # type: ignore[arg-type]
     waits = dict(sharing.waits())  # type: ignore[attr-defined]
-    rng = random.Random(4)
     checked = waited = 0
-    for req in random_tasks(task_places(kc), rng, 30):
-        for r in kc.robots():
-            db = kc.ondemand(r)
-            ok = sorted(p for p in db.can_working_at if not p.startswith(("doorway", "elevator")))
-            start, home = rng.choice(ok), rng.choice(ok)
-            got = planned(PlanRequest(robot=r, task=req.task, goal=req.goal, stuff=req.stuff, places=req.places,
-                                      start=start, return_home=req.return_home, home=home if req.return_home else None))
-            if got.reply.status not in (PlanStatus.SOLVED_OPTIMAL, PlanStatus.SOLVED_SATISFICING):
-                continue
-            geo = geometry_of(db)
-            extra = ride_waits(geo, req, start, islands(geo), waits, home=home)
-            assert lower_bound(geo, req, start, home=home) + extra <= got.reply.duration + 1e-6, \
-                (r, req, start, home, extra, got.reply.duration)
-            checked += 1
-            waited += extra > 0
+    for r, req, start, home, db, reply in _solved(kc, lambda q: planned(q).reply, random.Random(4)):
+        geo = geometry_of(db)
+        extra = ride_waits(geo, req, start, islands(geo), waits, home=home)
+        assert lower_bound(geo, req, start, home=home) + extra <= reply.duration + 1e-6, \
+            (r, req, start, home, extra, reply.duration)
+        checked += 1
+        waited += extra > 0
     assert checked >= 20 and waited >= 5, (checked, waited)
 
 
