@@ -145,14 +145,13 @@ def snapshot_copy(site: str) -> dict[str, Any]:
     from `<ns>/knowledge/snapshot`'s pages (`read_snapshot`) against the ordered SPARQL CONSTRUCT
     pages of the copy before it (`read_graph`), same graphs, same rows (checked)."""
     from services.knowledge import vocab as v
-    from services.knowledge.adapter import _graphs
     from services.knowledge.core import KnowledgeCore
     from services.knowledge.replica import PAGE, read_graph, read_snapshot
     from services.knowledge.sites import resolve_site
-    from services.knowledge.snapshots import SnapshotPages
+    from services.knowledge.snapshots import SnapshotPages, store_graphs
 
     kc = KnowledgeCore(resolve_site(site).turtle, site_name=site)
-    pages = SnapshotPages(lambda: _graphs(kc))
+    pages = SnapshotPages(lambda: store_graphs(kc.store, kc.site_name, kc.revision))
     asked: list[int] = []
 
     def ask(req: Any) -> Any:

@@ -169,7 +169,9 @@ class DispatcherCore(Placement):
         """`records` (from `stored`) are in the durable store: later calls write them only if they change."""
         for r in records:
             e = self.table.entries.get(r.task.task_id)
-            if e is not None:
+            if e is None or e.state in TERMINAL:  # a finished task is written once more only if a call touches it
+                self._saved.pop(r.task.task_id, None)
+            else:
                 self._saved[e.task_id] = e.mark()
 
     # ----------------------------------------------------------------------------- submit

@@ -26,13 +26,12 @@ from services.common.bus import Handler, Publisher, Reply, Request, call, msgpac
 from services.common.logs import get_logger, kv
 
 from . import gcpolicy
-from . import vocab as v
 from .core import KnowledgeCore
 from .handlers import KnowledgeHandlers
 from .quiet import Quiet
 from .reader_worker import Commit
 from .readers import ReaderPool
-from .snapshots import SnapshotPages
+from .snapshots import SnapshotPages, store_graphs
 from .sparql_limits import SparqlLimits
 from .store import QueryResult
 from .terms import Triple
@@ -85,13 +84,6 @@ class _PoolHandle:
     def undeclare(self) -> None:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self.pool.close()
-
-
-def _graphs(core: KnowledgeCore) -> tuple[int, str, list[tuple[str, bytes]]]:
-    """The T-box and asserted graphs from one snapshot of the store, for a replica (snapshots.py)."""
-    graphs = (v.G_TBOX, v.G_ASSERTED)
-    revision, texts = core.store.graphs_text(graphs)
-    return (revision if revision is not None else core.revision), core.site_name, list(zip(graphs, texts, strict=True))
 
 
 def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge", *,
@@ -183,7 +175,7 @@ def knowledge_setup(core: KnowledgeCore, keys: Keys, service: str = "knowledge",
         out += [serve(session, keys, key, fn, service=service, instance=instance, runner=runners.get(key, write),
                       executor=read_threads if key in runners else None)
                 for key, fn in handlers.routes().items()]
-        snapshots = SnapshotPages(lambda: _graphs(core))
+        snapshots = SnapshotPages(lambda: store_graphs(core.store, core.site_name, core.revision))
 
         def snapshot(req: Request) -> Reply:  # off the writer: the store's own snapshot keeps the pages at one revision
             page = snapshots.page(decode(req.payload, SnapshotRequest) if req.payload else SnapshotRequest())

@@ -24,12 +24,23 @@ from dataclasses import dataclass
 from schemas import ErrorCode, TosmError
 from schemas.replica import SnapshotPage, SnapshotRequest
 
-__all__ = ["SnapshotPages", "pages_of", "PAGE_BYTES"]
+from . import vocab as v
+from .store import TripleStore
+
+__all__ = ["SnapshotPages", "pages_of", "store_graphs", "PAGE_BYTES"]
 
 PAGE_BYTES = 8 << 20  # a page's N-Triples, at most (a longer line is a page of its own)
 
 #: (revision, site, [(graph, N-Triples)]): what one snapshot holds
 Take = Callable[[], tuple[int, str, list[tuple[str, bytes]]]]
+
+
+def store_graphs(store: TripleStore, site: str, revision: int) -> tuple[int, str, list[tuple[str, bytes]]]:
+    """What a snapshot holds: the T-box and asserted graphs from one snapshot of the store, at the
+    store's revision (`revision` for a store that has none yet)."""
+    graphs = (v.G_TBOX, v.G_ASSERTED)
+    at, texts = store.graphs_text(graphs)
+    return (at if at is not None else revision), site, list(zip(graphs, texts, strict=True))
 
 
 def pages_of(text: bytes, size: int) -> list[bytes]:
@@ -87,18 +98,15 @@ class SnapshotPages:
                 while len(self._open) > self.keep:  # the oldest asked goes first
                     del self._open[min(self._open, key=lambda c: self._open[c].used)]
             return self._answer(cursor, 0, now)
-        with self._lock:
-            self._expire(now)
-            if req.cursor not in self._open:
-                raise TosmError(f"no snapshot {req.cursor!r} is open (done, unasked for {self.idle_s:g} s, or more "
-                                f"than {self.keep} were open): ask page 0 without a cursor", ErrorCode.NOT_FOUND)
         return self._answer(req.cursor, req.page, now)
 
     def _answer(self, cursor: str, k: int, now: float) -> SnapshotPage:
         with self._lock:
+            self._expire(now)
             c = self._open.get(cursor)
             if c is None:
-                raise TosmError(f"no snapshot {cursor!r} is open: ask page 0 without a cursor", ErrorCode.NOT_FOUND)
+                raise TosmError(f"no snapshot {cursor!r} is open (done, unasked for {self.idle_s:g} s, or more "
+                                f"than {self.keep} were open): ask page 0 without a cursor", ErrorCode.NOT_FOUND)
             if k >= len(c.pages):
                 raise TosmError(f"snapshot {cursor} has pages 0 to {len(c.pages) - 1}, not {k}", ErrorCode.BAD_REQUEST)
             c.used = now

@@ -134,13 +134,12 @@ def test_a_snapshot_read_in_pages_while_the_map_changes_is_the_map_at_its_revisi
     """`<ns>/knowledge/snapshot`'s pages (small here: dozens of them) are asked while the primary
     applies an update between every two: the copy is the map at the first page's revision, and
     the replica that loads it and replays the deltas after it ends at the primary's facts."""
-    from services.knowledge.adapter import _graphs
     from services.knowledge.replica import read_snapshot
-    from services.knowledge.snapshots import SnapshotPages
+    from services.knowledge.snapshots import SnapshotPages, store_graphs
 
     p = Primary()
     p.box("box0", 0.1)
-    pages = SnapshotPages(lambda: _graphs(p.core), page_bytes=4096)
+    pages = SnapshotPages(lambda: store_graphs(p.core.store, p.core.site_name, p.core.revision), page_bytes=4096)
     at_start = _facts(p.core)
     asked: list[int] = []
 
