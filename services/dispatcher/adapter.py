@@ -337,6 +337,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
         places_seen: dict[str, str] = {}
         gateways: dict[str, tuple[str, ...]] = {}  # gateway instance -> its robots
         owners: dict[str, str] = {}  # robot -> the zid of its gateway's session
+        departed: set[str] = set()  # robots whose gateway's token went: a late state does not bring them back
 
         def on_state(sample: Any) -> None:
             try:
@@ -345,7 +346,8 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                 return
             if places_seen.get(s.robot) != s.place:
                 places_seen[s.robot] = s.place
-                worker.put(lambda: handlers.apply(lambda: core.robot_seen(s.robot, s.place)))
+                worker.put(lambda: None if s.robot in departed else  # checked in turn, after any gateway_down
+                           handlers.apply(lambda: core.robot_seen(s.robot, s.place)))
 
         def on_event(sample: Any) -> None:
             try:
@@ -368,6 +370,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
                     names.append(robot)
                     owners[robot] = str(r.replier_id) if r.replier_id is not None else ""
             gateways[inst] = tuple(names)
+            departed.difference_update(names)
             where = _robot_places(session, keys, set(names), cfg.timeout)
             for robot in names:
                 handlers.apply(functools.partial(core.robot_seen, robot, where.get(robot, "")))
@@ -380,6 +383,7 @@ def dispatcher_setup(keys: Keys, cfg: DispatcherConfig, service: str = "dispatch
 
         def gateway_down(inst: str) -> None:
             for r in gateways.pop(inst, ()):
+                departed.add(r)
                 places_seen.pop(r, None)
                 put_reservations(sharing.robot_lost(r, f"{r} left the bus (gateway {inst}'s liveliness token is gone)"))
                 handlers.apply(functools.partial(core.robot_lost, r,

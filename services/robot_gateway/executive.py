@@ -313,6 +313,8 @@ class _Run:
                 self.event(TaskEventKind.ACTION_STARTED, behavior_index=i, behavior=bp.behavior, action=a.name,
                            args=a.args)
                 res = d.execute(a, self.ex.on_state)
+                if self.ex.on_state is not None:  # where the action left it: a state during a move
+                    self.ex.on_state(d.state())   # names the place it left, and may arrive late
                 seen += res.observations
                 self.event(TaskEventKind.ACTION_DONE, behavior_index=i, behavior=bp.behavior, action=a.name,
                            args=a.args, status=res.status, reason=res.message,

@@ -140,3 +140,18 @@ def test_cancel_stops_the_robot_mid_action() -> None:
     assert runner.start(DELIVERY).accepted  # the robot is free again
     runner.wait("nrlab04_1", 60)
 
+
+
+def test_the_robot_state_after_each_action_names_the_place_it_reached() -> None:
+    # A state put during a move names the place the robot left; a page that heard the map's
+    # "located" before such a late state showed the old place. The state after each action says
+    # where the robot is, so the gateway's last word on a guidance is its goal.
+    site = paper_site(placements={"nrlab04_1": "corridor32"})
+    states: list[Any] = []
+    ex = site.executive("nrlab04_1", on_state=states.append)
+    result = ex.run(PlanRequest(robot="nrlab04_1", task=TaskKind.GUIDANCE, goal="corridor34"), "t-state")
+    assert result.outcome is TaskOutcome.SUCCEEDED, result.reason
+    moves = [e.args[-1] for e in site.events if e.kind is TaskEventKind.ACTION_DONE]
+    assert moves == ["corridor313", "corridor34"]  # the guidance ends with a move
+    assert states[-1].place == "corridor34" == result.place
+    assert set(moves) <= {s.place for s in states}
