@@ -159,7 +159,7 @@ def _legs(spec: TaskSpec, g: BehaviorGraph) -> _Legs | tuple[str, str]:
     mat = [[0.0] * n for _ in range(n)]
     preds = []
     for i, a in enumerate(nodes):
-        dist, pred = g.dijkstra(a, nodes)
+        dist, pred = g.tree(a, nodes)
         for j, b in enumerate(nodes):
             if b not in dist:
                 return (a, b)

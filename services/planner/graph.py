@@ -27,6 +27,10 @@ from .waits import Waits, behavior_wait
 __all__ = ["Edge", "BehaviorGraph"]
 
 PATROL_TOURS = 16  # patrols kept per graph (a few regions and place lists, with and without waits)
+#: A graph of up to TREE_NODES nodes keeps the shortest-path trees of up to TREES sources (a patrol's
+#: places): a patrol of other places among them finds its legs there (at most ~1 M entries a graph).
+TREE_NODES = 4000
+TREES = 256
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,8 @@ class BehaviorGraph:
         # derived from this one (a change elsewhere leaves a patrol's matrix, so its tour, as it was)
         self.legs: Memo[Any] = Memo(PATROL_TOURS)
         self.tours: Memo[Any] = tours if tours is not None else Memo(PATROL_TOURS)
+        self._trees: Memo[tuple[dict[str, float], dict[str, tuple[str, Edge]]]] | None = (
+            Memo(TREES) if len(adj) <= TREE_NODES else None)
 
     @staticmethod
     def from_problem(problem: PddlProblem, domain: Domain, waits: Waits | None = None) -> BehaviorGraph:
@@ -190,6 +196,14 @@ class BehaviorGraph:
                     pred[e.to] = (u, e)
                     heapq.heappush(heap, (nd, e.to))
         return {k: v for k, v in dist.items() if k in done}, pred
+
+    def tree(self, source: str, targets: Iterable[str]) -> tuple[dict[str, float], dict[str, tuple[str, Edge]]]:
+        """`dijkstra(source, targets)` for the targets: on a graph small enough, the whole tree from
+        `source`, kept. The same costs and paths to them: Dijkstra settles nodes in one order, and
+        a settled node's cost and predecessor never change, so stopping early only cuts the tree."""
+        if self._trees is None:
+            return self.dijkstra(source, targets)
+        return self._trees.get(source, lambda: self.dijkstra(source))
 
     @staticmethod
     def walk(pred: dict[str, tuple[str, Edge]], source: str, target: str) -> list[Edge]:

@@ -203,3 +203,30 @@ def test_a_patrol_above_the_keep_limit_is_solved_the_same_and_keeps_nothing(
     prep = core.prepare(PATROL)
     assert isinstance(prep, Prepared) and prep.cached is not None and prep.cached.graph is not None
     assert len(prep.cached.graph.legs) == 0 and len(prep.cached.graph.tours) == 0
+
+
+def test_patrols_of_other_places_find_their_legs_in_the_kept_trees_and_equal_plans_without_them(
+        kc: KnowledgeCore, monkeypatch: pytest.MonkeyPatch) -> None:
+    from services.planner import graph
+
+    core = PlannerCore(ondemand=kc.ondemand)
+    core.plan(PATROL)
+    held = core.prepare(PATROL)
+    assert isinstance(held, Prepared) and held.cached is not None and held.cached.graph is not None
+    places = [p for p in held.spec.places if p != PATROL.start]
+    others = [PlanRequest(**{**PATROL.__dict__, "region": None, "places": tuple(places[:k] + places[k + 1:])})
+              for k in (0, 7, 21)]
+    trees = held.cached.graph._trees
+    assert trees is not None and len(trees) == len(places) + 1  # one tree per place of the patrol
+    misses = trees.misses
+    kept = [core.plan(r) for r in others]
+    assert trees.misses == misses and trees.hits >= 3 * len(places)  # every leg from a kept tree
+    # the same plans as a planner whose graphs keep no tree (each leg's Dijkstra stops at its places)
+    monkeypatch.setattr(graph, "TREE_NODES", 0)
+    fresh = PlannerCore(ondemand=kc.ondemand)
+    for r, k in zip(others, kept, strict=True):
+        _same(fresh.plan(r), k)
+        assert k.status.value.startswith("solved") and k.pddl_valid
+    prep = fresh.prepare(others[0])
+    assert isinstance(prep, Prepared) and prep.cached is not None and prep.cached.graph is not None
+    assert prep.cached.graph._trees is None
