@@ -9,6 +9,9 @@ requests with zero or several replies as errors. Reports throughput (all replies
 only: a refusal is cheap), p50/p99 latency, errors and how the requests spread over the replicas
 (by replier zid). The clients are threads of this one process on one Zenoh session, and the tasks
 are guidance only: outside client processes with mixed solvable tasks get fewer plans per second.
+A client reads each reply's status from the front of its msgpack map (`reply_status`) and does not
+decode the plan: the paper patrol's reply takes 0.9 ms to decode, a third of its warm plan in the
+planner, on the cores the planners are measured on.
 """
 
 from __future__ import annotations
@@ -24,13 +27,35 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from bench import progress
-from schemas import PlanReply, PlanRequest, TaskKind, decode, encode
+from schemas import PlanReply, PlanRequest, TaskKind, encode
 from services.common.bus import msgpack_encoding
 
-__all__ = ["run", "drive", "report"]
+__all__ = ["run", "drive", "report", "reply_status"]
 
 GOALS = ("corridor21", "corridor12", "corridor13", "corridor22", "corridor31", "corridor14", "crosswalk1")
 ROBOTS = ("nrlab04_1", "kirobot1", "smartcookie1", "nrlab02_1")
+
+
+def reply_status(payload: bytes) -> str:
+    """The `status` of a msgpack PlanReply, read from the front of its map (the other fields are
+    skipped, not made into records): the load's clients count replies by status, and a client that
+    decoded every plan would take the cores the planners are measured on."""
+    import msgpack
+
+    un = msgpack.Unpacker(raw=False)
+    un.feed(payload)
+    for _ in range(un.read_map_header()):
+        key = un.unpack()
+        if key == "status":
+            status = un.unpack()
+            if not isinstance(status, str):
+                raise ValueError(f"a PlanReply's status is a string, got {type(status).__name__}")
+            return status
+        if key == "_type" and (tag := un.unpack()) != PlanReply.TYPE:
+            raise ValueError(f"expected a {PlanReply.TYPE}, got {tag!r}")
+        elif key != "_type":
+            un.skip()
+    raise ValueError("a PlanReply without a status")
 
 
 def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
@@ -69,7 +94,7 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
                     errors["error_reply"] += 1
                     continue
                 lat.append(dt)
-                statuses[decode(r.ok.payload.to_bytes(), PlanReply).status.value] += 1
+                statuses[reply_status(r.ok.payload.to_bytes())] += 1
                 repliers[str(r.replier_id).split("zid: ")[-1].split(",")[0][:8]] += 1
 
     threads = [threading.Thread(target=robot, args=(i,)) for i in range(clients)]
