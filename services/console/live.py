@@ -71,8 +71,8 @@ class LiveState:
                 "duration": msg.duration, "reason": msg.reason}
 
     def _located(self, msg: MapChanged) -> list[Event]:
-        """The map's word on where a robot is (a robot's own state names its place as of the
-        action's start until it reports again, and an idle robot does not)."""
+        """The map's word on where a robot is (a state put during a move names the place the robot
+        left, the gateway's state after the action names where it arrived; the map may say so first)."""
         out: list[Event] = []
         for c in msg.changes:
             pose = self.poses.get(c.subject)
