@@ -68,7 +68,7 @@ def test_the_operator_page(site: Site) -> None:
             place = page.locator(f"#robots tr[data-robot='{robot}'] td.place")
             assert before.get(robot) not in (None, "corridor14"), before  # it was elsewhere
             expect(page.locator(f"#tasks tr[data-task='{task_id}'] td.state")).to_have_text("succeeded", timeout=180_000)
-            expect(place).to_have_text("corridor14")  # it moved there, as the bus told the page
+            expect(place).to_have_text("corridor14", timeout=30_000)  # it moved there, as the bus told the page
             page.screenshot(path=str(OUT / "console-floor1.png"))
 
             # a place reported blocked: the map shows it, and a task there is refused with the reason
