@@ -9,7 +9,8 @@ All in this run, on the same request:
   so a new behavior graph with no tour kept), median, and its steps: the places' shortest paths
   (the cost matrix), the tour heuristic, the 1-tree bound, and the core's query, problem and
   validation timings; then the same plan warm (the tour kept on the revision's graph); and new
-  patrols (the region's places less one, a different one each: a tour solved from nothing);
+  patrols (the region's places less one, a different one each: a tour solved from nothing, its legs
+  read from the shortest-path trees the revision's graph keeps of the places planned before);
 - over Zenoh on loopback (client -> planner -> knowledge -> reply): warm, right after a map
   change and new patrols, p50 and p90, against the target (p50 < 20 ms) and against the bus floor, a round trip
   to an empty queryable on the same sessions;
@@ -78,7 +79,7 @@ def _ms(t0: float) -> float:
 
 def _new_patrols(core: PlannerCore, req: PlanRequest, count: int) -> list[PlanRequest]:
     """Patrols of the region's places less one (a different one each): new cost matrices, so
-    each is a tour solved from nothing (no kept tour fits)."""
+    each is a tour solved from nothing (no kept tour fits; the legs come from the graph's kept trees)."""
     prep = core.prepare(req)
     assert not isinstance(prep, Refusal)
     places = [p for p in prep.spec.places if p != req.start]

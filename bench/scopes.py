@@ -52,7 +52,7 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
      "our tour solver (its heuristic, its bound) on the planner's 40 patrol matrices, in process",
      "the solver before its fast path (bench/tsp_previous.py), same matrices and seed, same run"),
     ("new_tour_p50_previous_over_new", "bench_patrol",
-     "new patrols (a tour solved from nothing) over Zenoh, whole request",
+     "new patrols (a tour solved from nothing, its legs from the graph's kept shortest-path trees) over Zenoh, whole request",
      "the same requests with the previous solver in the planner, fresh services, same run"),
     ("warm_over_bus_floor / after_change_over_bus_floor", "bench_patrol",
      "our whole patrol request over Zenoh, warm / right after a map change elsewhere",
