@@ -11,9 +11,11 @@ another host unless `--listen`, a config file or `--cfg listen/...` opens it (de
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import re
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -112,13 +114,25 @@ def build_config(settings: ZenohSettings) -> Any:
     return conf
 
 
+_HANDED: collections.deque[int] = collections.deque(maxlen=256)  # the ports free_port gave out last
+_HANDED_LOCK = threading.Lock()
+
+
 def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port nothing listens on now (the OS picks it), for a loopback site, a test or a benchmark."""
+    """A TCP port nothing listens on now (the OS picks it), for a loopback site, a test or a benchmark.
+    Not one of the last 256 it gave out: the OS may offer a port again until whoever got it binds it,
+    and a site whose router and console were given the same port would fail to start."""
     import socket
 
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+    with _HANDED_LOCK:
+        for _ in range(64):
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+                s.bind((host, 0))
+                port = int(s.getsockname()[1])
+            if port not in _HANDED:
+                _HANDED.append(port)
+                return port
+    raise OSError(f"no free TCP port on {host} that was not just given out (64 tries)")
 
 
 def free_endpoint(host: str = "127.0.0.1") -> str:

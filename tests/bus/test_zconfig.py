@@ -44,3 +44,39 @@ def test_bad_settings_are_refused(tmp_path: Path) -> None:
         build_config(ZenohSettings(config_file=tmp_path / "nope.json5"))
     with pytest.raises(ConfigError, match="zenoh config"):
         build_config(ZenohSettings(overrides=(("no/such/key", "1"),)))
+
+
+def test_a_free_port_is_not_one_just_given_out(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the OS may offer a port again until whoever got it binds it: the second ask must not get it
+    import socket
+
+    from services.common import zconfig
+
+    offered = iter([41001, 41001, 41001, 41002])
+
+    class FakeSocket:
+        def __init__(self, *_a: object) -> None:
+            self.port = next(offered)
+
+        def __enter__(self) -> FakeSocket:
+            return self
+
+        def __exit__(self, *_a: object) -> None:
+            return None
+
+        def bind(self, _addr: object) -> None:
+            return None
+
+        def getsockname(self) -> tuple[str, int]:
+            return ("127.0.0.1", self.port)
+
+    monkeypatch.setattr(zconfig, "_HANDED", zconfig.collections.deque(maxlen=256))
+    monkeypatch.setattr(socket, "socket", FakeSocket)
+    assert [zconfig.free_port(), zconfig.free_port()] == [41001, 41002]
+
+
+def test_free_ports_asked_back_to_back_are_distinct() -> None:
+    from services.common.zconfig import free_port
+
+    ports = [free_port() for _ in range(200)]
+    assert len(set(ports)) == 200
