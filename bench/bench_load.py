@@ -46,14 +46,16 @@ def reply_status(payload: bytes) -> str:
     un.feed(payload)
     for _ in range(un.read_map_header()):
         key = un.unpack()
-        if key == "status":
+        if key == "_type":
+            tag = un.unpack()
+            if tag != PlanReply.TYPE:
+                raise ValueError(f"expected a {PlanReply.TYPE}, got {tag!r}")
+        elif key == "status":
             status = un.unpack()
             if not isinstance(status, str):
                 raise ValueError(f"a PlanReply's status is a string, got {type(status).__name__}")
             return status
-        if key == "_type" and (tag := un.unpack()) != PlanReply.TYPE:
-            raise ValueError(f"expected a {PlanReply.TYPE}, got {tag!r}")
-        elif key != "_type":
+        else:
             un.skip()
     raise ValueError("a PlanReply without a status")
 

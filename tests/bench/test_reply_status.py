@@ -21,3 +21,12 @@ def test_what_is_not_a_plan_reply_is_refused() -> None:
         reply_status(encode(PlanRequest(robot="r1", task=TaskKind.GUIDANCE, goal="g")))
     with pytest.raises(ValueError, match="expected a tosm.PlanReply"):
         reply_status(encode(UpdateAck(applied=1, revision=2)))
+
+
+def test_a_reply_without_a_string_status_is_refused() -> None:
+    import msgpack
+
+    with pytest.raises(ValueError, match="without a status"):
+        reply_status(msgpack.packb({"_type": PlanReply.TYPE, "robot": "r1"}))
+    with pytest.raises(ValueError, match="status is a string"):
+        reply_status(msgpack.packb({"_type": PlanReply.TYPE, "status": 3}))
