@@ -204,14 +204,20 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
     known_edges, iri_objects = cache.edges, facts.iri_objects
     for s in members - known_edges.keys():
         known_edges[s] = iri_objects(s, v.RDF_TYPE)
-    order = list(members)
-    rel = dict(zip(order, map(sum, map(map, itertools.repeat(members.__contains__), map(known_edges.__getitem__, order))),
-                   strict=True))
+    rel = _inside_counts(members, known_edges)
     return _View(places=place_infos, place_at=dict(zip(places_by_name, range(len(places_by_name)), strict=True)),
                  objects=object_infos, object_at=dict(zip(objects_by_name, range(len(objects_by_name)), strict=True)),
                  connections=tuple(sorted(connections)),
                  can_working_at=_local_names(leaves), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))
+
+
+def _inside_counts(members: set[str], edges: dict[str, tuple[str, ...]]) -> dict[str, int]:
+    """Each member's relationships inside `members` (`relationships` of its edges): all of a
+    member's edges end inside but for the few members on the scope's rim (20 of the 27k of a campus
+    robot's), so a C subset test gives most counts as the edges' number."""
+    inside, ends_inside = members.issuperset, members.__contains__
+    return {s: len(e) if inside(e) else sum(map(ends_inside, e)) for s in members for e in (edges[s],)}
 
 
 def _relationships(facts: FactIndex, s: str, members: set[str], cache: InfoCache) -> int:

@@ -176,3 +176,17 @@ def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: st
     db = again.ondemand("smartcookie1")
     assert db == ref.build_ondemand(again.facts, "smartcookie1", again.revision, ref.InfoCache(), again.rule_of)
     assert len(again._infos.places) == len(db.places) < len(again.facts.instances(v.PLACE))  # made, not read
+
+
+def test_inside_counts_count_each_edge_that_ends_inside_the_scope() -> None:
+    from services.knowledge.ondemand import _inside_counts
+    from services.knowledge.ondemand_records import relationships
+
+    members = {"a", "b", "c", "d"}
+    edges = {"a": ("b", "c"),  # every edge inside: the subset test gives the count
+             "b": ("a", "x", "c", "x"),  # on the rim: two of four end outside
+             "c": ("d", "d"),  # the same place under two predicates counts twice
+             "d": ()}
+    got = _inside_counts(members, edges)
+    assert got == {"a": 2, "b": 2, "c": 2, "d": 0}
+    assert got == {s: relationships(edges[s], members) for s in members}
