@@ -7,8 +7,9 @@ A first process builds the store (or `--store-from` copies one built before) and
 is started on it and measured by one client session over loopback TCP:
 - `floor`: the info queryable (a trivial query: no lock, no map), alone, the bus's own cost;
 - `sequential`: rounds of a typed map update (a door's state; every fifth a leaf place blocked or
-  cleared) then a robot's on-demand fetch (robots in turn, `KnowledgeClient`: the `since` path a
-  planner takes, a delta patched on what it holds) then an info query;
+  cleared, and every fifth another a box added, moved or removed, as perception does) then a
+  robot's on-demand fetch (robots in turn, `KnowledgeClient`: the `since` path a planner takes, a
+  delta patched on what it holds) then an info query;
 - `concurrent`: an updater sending the same updates back to back while a fetcher asks the
   robots' databases and a prober the info key, each its own thread: how long a read waits
   behind a writer;
@@ -71,14 +72,23 @@ class _Load:
         self.doors = sorted({o.name for db in dbs for o in db.objects if o.state is not None
                              and "Gate" not in o.classes})[:64]
         self.leaves = sorted({p.name for db in dbs for p in db.places if p.is_leaf})[:16]
+        # where perception's boxes are put and moved: leaf places with a position (of any robot's area)
+        at = {p.name: (p.x, p.y) for db in dbs for p in db.places if p.is_leaf and p.x is not None and p.y is not None}
+        self.spots = sorted(at.items())[:16]
+        self._box: str | None = None
+        self._boxes = 0
         self._door_state: dict[str, DoorState] = {}
         self._blocked: set[str] = set()
         self._i = 0
         assert self.doors and self.leaves and self.robots, (len(self.doors), len(self.leaves), len(self.robots))
 
     def next_update(self) -> MapUpdate:
-        """A door flips; every fifth update a leaf place is blocked, or cleared again."""
+        """A door flips; every fifth update a leaf place is blocked, or cleared again; and every
+        fifth (another one) perception's box is added in a leaf place, moved to another, or removed
+        (in turn: an object that comes into and leaves the databases of the robots working there)."""
         i, self._i = self._i, self._i + 1
+        if i % 5 == 2 and self.spots:
+            return MapUpdate(changes=(self._box_change(i // 5),), source="bench")
         if i % 5 == 4:
             leaf = self.leaves[(i // 5) % len(self.leaves)]
             kind = ChangeKind.PLACE_CLEARED if leaf in self._blocked else ChangeKind.PLACE_BLOCKED
@@ -88,6 +98,18 @@ class _Load:
         state = DoorState.OPEN if self._door_state.get(door) is DoorState.CLOSED else DoorState.CLOSED
         self._door_state[door] = state
         return MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject=door, state=state),), source="bench")
+
+    def _box_change(self, k: int) -> MapChange:
+        name, (x, y) = self.spots[k % len(self.spots)]
+        if self._box is None:
+            self._boxes += 1
+            self._box = f"benchbox_{self._boxes}"
+            return MapChange(kind=ChangeKind.OBJECT_ADDED, subject=self._box, object_class="Box", place=name, x=x, y=y)
+        box = self._box
+        if k % 3 == 1:
+            return MapChange(kind=ChangeKind.OBJECT_MOVED, subject=box, place=name, x=x, y=y)
+        self._box = None
+        return MapChange(kind=ChangeKind.OBJECT_REMOVED, subject=box)
 
     def info(self) -> None:
         for r in self.session.get(self.keys.info("knowledge", "*"), timeout=10.0):

@@ -10,8 +10,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
-import gc
-import threading
 import types
 import typing
 from typing import Any, TypeVar, get_type_hints
@@ -19,6 +17,7 @@ from typing import Any, TypeVar, get_type_hints
 import msgpack
 
 from .base import REGISTRY, Message
+from .collector import COLLECTOR_PAUSE
 from .errors import DecodeError, ErrorCode
 from .tables import RowCache, packed_encoder, row_encoder, table_decoder
 
@@ -155,33 +154,10 @@ def decode(data: bytes, cls: type[M]) -> M:
 _PAUSE_ABOVE = 1 << 20  # bytes: a payload this large holds tens of thousands of records
 
 
-class _CollectorPause:
-    """The cyclic collector off while a large payload decodes (as msgpack's own guide advises):
-    what is made is acyclic (values, tuples, records), yet each of the collections it would set
-    off walks all of it made so far (a robot's 100x database: 0.47 s to decode, 0.22 s without
-    them). Nested and concurrent decodes share one pause; the collector is turned on again only
-    if it was on before the first."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._depth = 0
-        self._was_on = False
-
-    def __enter__(self) -> None:
-        with self._lock:
-            if self._depth == 0:
-                self._was_on = gc.isenabled()
-                gc.disable()
-            self._depth += 1
-
-    def __exit__(self, *_exc: object) -> None:
-        with self._lock:
-            self._depth -= 1
-            if self._depth == 0 and self._was_on:
-                gc.enable()
-
-
-_PAUSE = _CollectorPause()
+# The cyclic collector off while a large payload decodes (as msgpack's own guide advises): what is
+# made is acyclic, yet each collection it would set off walks all of it made so far (a robot's 100x
+# database: 0.47 s to decode, 0.22 s without them). Shared with every other pause (collector.py).
+_PAUSE = COLLECTOR_PAUSE
 
 
 def decode_any(data: bytes) -> Message:

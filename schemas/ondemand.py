@@ -60,10 +60,14 @@ def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tup
         moved = list(itertools.compress(itertools.count(), map(operator.is_not, old, new)))
         if all(old[i].name == new[i].name for i in moved):  # the same names in the same order (usual)
             return tuple(new[i] for i in moved if old[i] != new[i]), ()
-    before = {r.name: r for r in old}
-    names = {r.name for r in new}
-    changed = tuple(r for r in new if (q := before.get(r.name)) is not r and q != r)
-    return changed, tuple(sorted(before.keys() - names))
+    # records added or removed (an object added to a campus robot's 16k): the records of one that
+    # are not those of the other are found by identity at C speed, then compared by name (a name
+    # is one record of a database)
+    old_ids, new_ids = set(map(id, old)), set(map(id, new))
+    left = {r.name: r for r in itertools.compress(old, map(operator.not_, map(new_ids.__contains__, map(id, old))))}
+    came = [r for r in itertools.compress(new, map(operator.not_, map(old_ids.__contains__, map(id, new))))]
+    changed = tuple(r for r in came if (q := left.get(r.name)) is None or q != r)
+    return changed, tuple(sorted(left.keys() - {r.name for r in came}))
 
 
 def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
@@ -84,24 +88,30 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
                                connections=connections, **{f: getattr(old, f) for f in delta.kept})
 
 
-def _name(r: _Named) -> str:
-    return r.name
+_NAME = operator.attrgetter("name")
 
 
 def _apply(old: tuple[R, ...], changed: tuple[R, ...], removed: tuple[str, ...]) -> tuple[R, ...]:
     """`old` with `changed` records put in by name and `removed` names taken out, sorted by name."""
     if not changed and not removed:
         return old
-    if not removed:
-        # only changes of records `old` holds, found by name in its sorted order: the order stays
+    names = list(map(_NAME, old))
+    if all(map(operator.lt, names, itertools.islice(names, 1, None))):
+        # sorted by name (as the service sends them): each record goes in or out in its place, so
+        # an object added to a campus robot's 16k does not sort them all again
         out = list(old)
+        for n in removed:
+            i = bisect.bisect_left(names, n)
+            if i < len(names) and names[i] == n:
+                del names[i], out[i]
         for r in changed:
-            i = bisect.bisect_left(out, r.name, key=_name)
-            if i == len(out) or out[i].name != r.name:
-                break  # a new record (or `old` not sorted by name): merge below
-            out[i] = r
-        else:
-            return tuple(out)
+            i = bisect.bisect_left(names, r.name)
+            if i < len(names) and names[i] == r.name:
+                out[i] = r
+            else:
+                names.insert(i, r.name)
+                out.insert(i, r)
+        return tuple(out)
     upd = {r.name: r for r in changed}
     gone = set(removed)
     merged = {r.name: r for r in old if r.name not in gone}

@@ -30,7 +30,7 @@ from .acks import AckMemory, digest_of
 from .facts import FactIndex
 from .lazy_reasoner import LazyReasoner
 from .literals import LiteralError, Literals
-from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand
+from .ondemand import SCOPE_PREDICATES, InfoCache, build_ondemand, objects_only
 from .published import Published
 from .reader_worker import Commit
 from .reasoner import ENGINE_MARK, Reasoner
@@ -146,7 +146,9 @@ class KnowledgeCore:
             inferred: Iterable[Triple] = closure
         else:
             built = Reasoner([*tbox_triples, *asserted], closure=closure)
-            self._engine = LazyReasoner(self._lock, built=built)
+            # the same collector policy: the first update's support counts (a million entries at the
+            # 100x site) frozen as they are built, not walked by the next collections (140 ms)
+            self._engine = LazyReasoner(self._lock, built=built, freeze=self._freeze)
             inferred = closure if closure is not None else built.inferred()
         if fresh:
             self.store.commit(revision=0, site=self.site_name, inferred_add=inferred, replace_inferred=True,
@@ -370,8 +372,13 @@ class KnowledgeCore:
         touched = {t[0] for t in (*add, *remove, *delta.added, *delta.removed)}
         touched |= {t[2] for t in (*add, *remove) if isinstance(t[2], str)}  # the other end of an edge
         self._infos.invalidate(touched)
-        if any(t[1] in SCOPE_PREDICATES for t in (*add, *remove, *delta.added, *delta.removed)):
-            self._infos.drop_scopes()
+        scoped = [t for t in (*add, *remove, *delta.added, *delta.removed) if t[1] in SCOPE_PREDICATES]
+        if scoped:
+            moved = objects_only(self.facts, scoped, (*remove, *delta.removed))
+            if moved is None:
+                self._infos.drop_scopes()
+            else:  # objects added, moved or removed: each kept scope checks them again
+                self._infos.objects_moved(moved, self.facts.subjects_pointing_to(moved, v.RDF_TYPE))
         self._published = self._published.committed(revision)  # last: reads see all of it
         return ack, MapChanged(revision=revision, changes=update.changes, source=update.source)
 

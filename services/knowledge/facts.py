@@ -205,6 +205,23 @@ class FactIndex:
                 add(x)
         return out
 
+    def subjects_pointing_to(self, objects: AbstractSet[str], skip: str) -> set[str]:
+        """Every subject with a fact under a predicate but `skip` whose object is one of `objects`
+        (the reverse of `iri_objects`): one look-up per predicate and object."""
+        out: set[str] = set()
+        for p, d in self._pos.items():
+            if p == skip:
+                continue
+            for o in objects:
+                x = d.get(o)
+                if x is None:
+                    continue
+                if x.__class__ is set:
+                    out |= x
+                else:
+                    out.add(x)
+        return out
+
     def row(self, s: str) -> Mapping[str, Any]:
         """The subject's facts as the index holds them: predicate -> one term, or a set of two or
         more (read only; valid until the next change). `value_of` reads a data property from it:

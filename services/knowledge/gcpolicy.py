@@ -19,6 +19,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TypeVar
 
+from schemas.collector import COLLECTOR_PAUSE
+
 __all__ = ["freeze_loaded", "settle", "paused", "run_kept", "PauseMeter", "PauseStats"]
 
 R = TypeVar("R")
@@ -32,15 +34,12 @@ def paused(*, freeze: bool = False) -> Iterator[None]:
     youngest generation, and the first allocation after the pause would walk it all (0.4 s at
     the 100x site). Freezing keeps no garbage: a full collection after the 100x site's load
     found 0 unreachable objects."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if freeze:
-            gc.freeze()
-        if was:
-            gc.enable()
+    with COLLECTOR_PAUSE:  # shared with every other pause in the process (schemas/collector.py)
+        try:
+            yield
+        finally:
+            if freeze:
+                gc.freeze()
 
 
 def freeze_loaded() -> None:
@@ -51,7 +50,12 @@ def freeze_loaded() -> None:
 
 def settle() -> None:
     """After a request that may have kept many new objects: collect the young generations (cheap:
-    only what is not frozen), then freeze what survived."""
+    only what is not frozen), then freeze what survived. Not while another thread builds with the
+    collector paused (the reasoner's build beside the writer): its young objects are all of the
+    young generations then, and the collection would walk them (64 ms at the 100x site); what this
+    request kept is frozen with them when that build ends, or at the next request's settle."""
+    if COLLECTOR_PAUSE.active:
+        return
     gc.collect(1)
     gc.freeze()
 
@@ -64,16 +68,11 @@ def run_kept(fn: Callable[[], R], keep: Callable[[R], bool]) -> R:
     build leaves no cyclic garbage (0 unreachable objects after each robot's first database,
     tests/knowledge/test_gcpolicy.py), so nothing frozen outlives its use by more than its last
     reference; a failed request (an error: its traceback is a cycle) is left to the collector."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
+    with COLLECTOR_PAUSE:
         out = fn()
         if keep(out):
             gc.freeze()
         return out
-    finally:
-        if was:
-            gc.enable()
 
 
 @dataclass

@@ -6,11 +6,13 @@ Which individuals belong to a robot's database is the definition behind Table 5'
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import itertools
 import operator
 from collections.abc import Callable
 from collections.abc import Set as AbstractSet
+from typing import TypeVar
 
 from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmError
 
@@ -19,7 +21,7 @@ from .facts import FactIndex
 from .ondemand_records import Specific, most_specific, object_info, place_info, relationships
 from .terms import Triple
 
-__all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache"]
+__all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache", "objects_only"]
 
 
 _FIRST, _SECOND = operator.itemgetter(0), operator.itemgetter(1)
@@ -67,8 +69,9 @@ def robot_scope(facts: FactIndex, robot: str, leaf_places: AbstractSet[str] | No
 
 
 def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
-           ) -> tuple[set[str], set[str], set[str], set[str]]:
-    """`robot_scope` and the places the robot is asserted to work at."""
+           ) -> tuple[set[str], set[str], set[str], set[str], set[str]]:
+    """`robot_scope`, the places the robot is asserted to work at and its area (those and every
+    place inside them: what an object must be inside of to be in the database)."""
     working = facts.iris(r, v.CAN_WORKING_AT)
     leaves = (working & leaf_places if leaf_places is not None
               else facts.where_true(working, v.IS_LEAF_PLACE))
@@ -80,18 +83,76 @@ def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
     places = area | (all_places & set().union(*map(facts.objects, doorways, itertools.repeat(v.IS_CONNECTED_TO))))
     objects = facts.subjects_of_any(v.IS_INSIDE_OF, area)
     objects &= facts.instances(v.OBJECT)
-    return leaves, places, objects, asserted
+    return leaves, places, objects, asserted, area
 
 
-# (working leaves, places, objects, places by name, objects by name, asserted working places' names)
-Scope = tuple[set[str], set[str], set[str], list[str], list[str], tuple[str, ...]]
+_IN_NS = operator.methodcaller("startswith", v.NS)
+R = TypeVar("R")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Names:
+    """IRIs in `_by_name`'s order, and whether that is plain order (all of them in the TOSM
+    namespace, as in every generated site): a member's position is then found by bisection."""
+
+    names: list[str]
+    plain: bool
+
+    @classmethod
+    def of(cls, xs: set[str]) -> _Names:
+        out = _by_name(xs)
+        return cls(out, all(map(_IN_NS, out)))
+
+    def position(self, s: str) -> int | None:
+        """Where `s` is, or None when it is not one of them."""
+        names = self.names
+        if self.plain:
+            i = bisect.bisect_left(names, s)
+            return i if i < len(names) and names[i] == s else None
+        key = v.local(s)  # ordered by local name, IRIs of one local name in plain order
+        i = bisect.bisect_left(names, key, key=v.local)
+        while i < len(names) and v.local(names[i]) == key:
+            if names[i] == s:
+                return i
+            i += 1
+        return None
+
+    def changed(self, now: set[str], gone: set[str], new: set[str], records: list[R] | None,
+                record_of: Callable[[str], R]) -> tuple[_Names, list[R] | None]:
+        """`_Names.of(now)`, where `now` is these names less `gone` and with `new`, with `records`
+        (one per name, in order) changed alike: in plain order each name is put in or taken out in
+        its place (the 16k objects of a campus robot are not sorted again for one), else all sorted."""
+        if not (self.plain and all(map(_IN_NS, new))):
+            fresh = _Names.of(now)
+            return fresh, None if records is None else list(map(record_of, fresh.names))
+        out = self.names[:]
+        for n in gone:
+            i = bisect.bisect_left(out, n)
+            if i < len(out) and out[i] == n:
+                del out[i]
+                if records is not None:
+                    del records[i]
+        for n in sorted(new):
+            i = bisect.bisect_left(out, n)
+            out.insert(i, n)
+            if records is not None:
+                records.insert(i, record_of(n))
+        return _Names(out, True), records
+
+
+# (working leaves, places, objects, places by name, objects by name, asserted working places'
+# names, area)
+Scope = tuple[set[str], set[str], set[str], _Names, _Names, tuple[str, ...], set[str]]
 
 
 class InfoCache:
     """Per-individual PlaceInfo/ObjectInfo records and connection lists, reused across robots
     and revisions; the core drops the entries of every subject an update touches. Each robot's
     scope (`robot_scope`) and its database as last built (`_View`) are kept too, until an update changes
-    what a scope is made of (`drop_scopes`: types, containment, working area, connections)."""
+    what a scope is made of (`drop_scopes`: types, containment, working area, connections). An update
+    that changes only objects' types or containment (an object added, moved to another place or
+    removed: what perception sends most) keeps them: each scope checks those objects again at its
+    robot's next build (`objects_moved`), so that build costs what the change touched, not the map."""
 
     def __init__(self) -> None:
         self.places: dict[str, PlaceInfo] = {}
@@ -102,6 +163,7 @@ class InfoCache:
         # robot -> (leaves, places, objects, places by name, objects by name, asserted work by name)
         self.scopes: dict[str, Scope] = {}
         self.views: dict[str, _View] = {}  # robot -> its database as last built (see `_View`)
+        self.recheck: dict[str, set[str]] = {}  # robot -> objects its kept scope must check again
         self._leaves: set[str] | None = None  # the map's leaf places, kept across robots
         self._leaves_dirty: set[str] = set()  # subjects touched since: read again at the next use
 
@@ -138,9 +200,19 @@ class InfoCache:
         if self._leaves is not None:
             self._leaves_dirty |= subjects
 
+    def objects_moved(self, objects: set[str], pointing: set[str]) -> None:
+        """An update changed only the types or containment of `objects`: every kept scope checks
+        whether each is in it at its robot's next build. `pointing`: the subjects with an edge to
+        one of them, whose relationships inside a scope change with the objects' membership."""
+        for robot in self.scopes:
+            self.recheck.setdefault(robot, set()).update(objects)
+        for view in self.views.values():
+            view.dirty |= pointing
+
     def drop_scopes(self) -> None:
         self.scopes.clear()
         self.views.clear()
+        self.recheck.clear()
 
     def clear(self) -> None:
         self.specific.clear()  # a SPARQL Update may change the T-box
@@ -155,6 +227,32 @@ class InfoCache:
 #: Predicates whose facts make up a robot's scope: a change to one of them drops the kept scopes.
 SCOPE_PREDICATES: frozenset[str] = frozenset({v.RDF_TYPE, v.IS_INSIDE_OF, v.CAN_WORKING_AT, v.IS_LEAF_PLACE,
                                               v.IS_CONNECTED_TO})
+
+
+_OBJECT_SCOPE_PREDICATES = frozenset({v.RDF_TYPE, v.IS_INSIDE_OF})
+_NOT_OBJECTS = (v.PLACE, v.ROBOT)
+
+
+def objects_only(facts: FactIndex, scoped: list[Triple], removed: tuple[Triple, ...]) -> set[str] | None:
+    """The objects whose types or containment the `scoped` facts (an update's, under
+    SCOPE_PREDICATES) are about, when that is all they are about, with `facts` after the update
+    and `removed` its removed facts; None when one is about a place, a robot or anything else
+    (the kept scopes are then dropped). An object here is an individual of the class Object, before
+    or after the update, and of neither Place nor Robot before or after it."""
+    subjects = {t[0] for t in scoped}
+    if any(t[1] not in _OBJECT_SCOPE_PREDICATES for t in scoped):
+        return None
+    was: dict[str, set[str]] = {}  # subject -> which of Object, Place and Robot it was and is no more
+    for t in removed:
+        if t[1] == v.RDF_TYPE and t[0] in subjects and t[2] in (v.OBJECT, *_NOT_OBJECTS):
+            was.setdefault(t[0], set()).add(t[2])
+    for s in subjects:
+        before = was.get(s, set())
+        if any(c in before or facts.has_type(s, c) for c in _NOT_OBJECTS):
+            return None
+        if v.OBJECT not in before and not facts.has_type(s, v.OBJECT):
+            return None
+    return subjects
 
 
 def links_of(facts: FactIndex, p: str) -> tuple[tuple[str, tuple[str, str]], ...]:
@@ -174,9 +272,9 @@ class _View:
     members an update touched since (`dirty`), so its cost follows the change, not the map."""
 
     places: list[PlaceInfo]
-    place_at: dict[str, int]
+    place_names: _Names  # the places' names, in the records' order
     objects: list[ObjectInfo]
-    object_at: dict[str, int]
+    object_names: _Names
     connections: tuple[tuple[str, str], ...]
     can_working_at: tuple[str, ...]
     asserted_work: tuple[str, ...]
@@ -186,14 +284,14 @@ class _View:
 
 
 def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
-    leaves, places, objects, places_by_name, objects_by_name, asserted_work = scope
+    leaves, places, objects, places_by_name, objects_by_name, asserted_work, _area = scope
     memo, known_places, known_objects, known_links = cache.specific, cache.places, cache.objects, cache.links
     for p in places - known_places.keys():  # records no other robot's database made
         known_places[p] = place_info(facts, p, memo)
     for o in objects - known_objects.keys():
         known_objects[o] = object_info(facts, o, memo)
-    place_infos = list(map(known_places.__getitem__, places_by_name))  # by name, as schemas.ondemand.patch orders them
-    object_infos = list(map(known_objects.__getitem__, objects_by_name))
+    place_infos = list(map(known_places.__getitem__, places_by_name.names))  # by name, as schemas.ondemand.patch orders them
+    object_infos = list(map(known_objects.__getitem__, objects_by_name.names))
     for p in places - known_links.keys():
         known_links[p] = links_of(facts, p)
     # every loop over the 27k members of a campus robot's database below runs in C
@@ -205,8 +303,7 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
     for s in members - known_edges.keys():
         known_edges[s] = iri_objects(s, v.RDF_TYPE)
     rel = _inside_counts(members, known_edges)
-    return _View(places=place_infos, place_at=dict(zip(places_by_name, range(len(places_by_name)), strict=True)),
-                 objects=object_infos, object_at=dict(zip(objects_by_name, range(len(objects_by_name)), strict=True)),
+    return _View(places=place_infos, place_names=places_by_name, objects=object_infos, object_names=objects_by_name,
                  connections=tuple(sorted(connections)),
                  can_working_at=_local_names(leaves), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))
@@ -231,13 +328,13 @@ def _refresh(facts: FactIndex, view: _View, members: set[str], cache: InfoCache)
     """Re-read the touched members of a kept view (its scope is unchanged: `drop_scopes` would
     have dropped it otherwise)."""
     for s in view.dirty:
-        i = view.place_at.get(s)
+        i = view.place_names.position(s)
         if i is not None:
             info = cache.places.get(s)
             if info is None:
                 info = cache.places[s] = place_info(facts, s, cache.specific)
             view.places[i] = info
-        j = view.object_at.get(s)
+        j = view.object_names.position(s)
         if j is not None:
             oinfo = cache.objects.get(s)
             if oinfo is None:
@@ -250,6 +347,43 @@ def _refresh(facts: FactIndex, view: _View, members: set[str], cache: InfoCache)
     view.dirty.clear()
 
 
+def _recheck_objects(facts: FactIndex, r: str, scope: Scope, objects: set[str], view: _View | None,
+                     cache: InfoCache) -> Scope:
+    """The scope with each of `objects` in it or not as `_scope` would find it now (an object of the
+    map inside a place of the area), and its robot's kept database view with their records and
+    relationships; the rest of the scope is what it was (the update changed only objects)."""
+    leaves, places, in_scope, places_by_name, objects_by_name, asserted_work, area = scope
+    now = {o for o in objects if facts.has_type(o, v.OBJECT) and not area.isdisjoint(facts.iris(o, v.IS_INSIDE_OF))}
+    gone, new = (objects - now) & in_scope, now - in_scope
+    if not gone and not new:
+        return scope
+    in_scope = in_scope - gone
+    in_scope |= new
+    known = cache.objects
+
+    def record(o: str) -> ObjectInfo:
+        info = known.get(o)
+        if info is None:
+            info = known[o] = object_info(facts, o, cache.specific)
+        return info
+
+    objects_by_name, records = objects_by_name.changed(in_scope, gone, new, None if view is None else view.objects,
+                                                       record)
+    if view is not None:
+        assert records is not None
+        view.objects, view.object_names = records, objects_by_name
+        for o in gone:
+            view.rel_total -= view.rel.pop(o, 0)
+        edges = cache.edges
+        for o in new:  # its own edges; the subjects with an edge to it are marked dirty
+            targets = edges.get(o)
+            if targets is None:
+                targets = edges[o] = facts.iri_objects(o, v.RDF_TYPE)
+            view.rel[o] = n = sum(1 for t in targets if t in places or t in in_scope or t == r)
+            view.rel_total += n
+    return leaves, places, in_scope, places_by_name, objects_by_name, asserted_work, area
+
+
 def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache | None = None,
                    why: Callable[[Triple], str | None] | None = None) -> OnDemandDatabase:
     """The robot's on-demand database; `why` names what derived an inferred fact (the reasoner's
@@ -260,9 +394,12 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
         known = sorted(v.local(x) for x in facts.instances(v.ROBOT))
         raise UnknownRobot(f"unknown robot {robot!r}; the map has: {', '.join(known) or 'no robots'}")
     scope = cache.scopes.get(robot)
+    recheck = cache.recheck.pop(robot, None)
     if scope is None:
-        lv, pl, ob, work = _scope(facts, r, cache.leaf_places(facts))
-        scope = cache.scopes[robot] = (lv, pl, ob, _by_name(pl), _by_name(ob), _local_names(work))
+        lv, pl, ob, work, area = _scope(facts, r, cache.leaf_places(facts))
+        scope = cache.scopes[robot] = (lv, pl, ob, _Names.of(pl), _Names.of(ob), _local_names(work), area)
+    elif recheck:
+        scope = cache.scopes[robot] = _recheck_objects(facts, r, scope, recheck, cache.views.get(robot), cache)
     leaves, places, objects = scope[0], scope[1], scope[2]
     view = cache.views.get(robot)
     if view is None:

@@ -61,3 +61,24 @@ def test_a_delta_that_keeps_a_field_it_may_not_is_refused() -> None:
     with pytest.raises(TosmError) as exc:
         patch(old, bad)
     assert exc.value.code is ErrorCode.BAD_REQUEST and "velocity" in exc.value.message
+
+
+@given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, max_size=20), st.data())
+def test_apply_puts_records_in_their_place_as_a_merge_and_sort_would(base: list[str], data: st.DataObject) -> None:
+    """In place in a sorted `old` (the service's), merged and sorted in any other: the same records
+    in name order either way, a changed record winning over a removal of its name (and the last of
+    two changes of one name winning)."""
+    from schemas.ondemand import _apply
+
+    ordered = data.draw(st.booleans(), label="old sorted")
+    old = tuple(PlaceInfo(name=n, classes=("Corridor",), is_leaf=True) for n in (sorted(base) if ordered else base))
+    removed = tuple(data.draw(st.lists(st.sampled_from(base), unique=True), label="removed")) if base else ()
+    changed = tuple(PlaceInfo(name=n, classes=("Room",), is_leaf=True)
+                    for n in data.draw(st.lists(st.text(alphabet="abcdefg", min_size=1, max_size=3)), label="changed"))
+    want = {p.name: p for p in old if p.name not in set(removed)}
+    want.update({p.name: p for p in changed})
+    got = _apply(old, changed, removed)
+    if not changed and not removed:
+        assert got is old  # nothing to do: what the asker holds, as it is
+    else:
+        assert got == tuple(want[k] for k in sorted(want))

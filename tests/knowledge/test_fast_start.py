@@ -219,3 +219,27 @@ def test_an_update_before_prepare_builds_the_support_counts_out_of_the_collector
         assert not any(o is support for o in gc.get_objects())  # in no generation: frozen
     finally:
         gc.unfreeze()
+
+
+@pytest.mark.parametrize("start", ["from_turtle", "store_without_facts_file"])
+def test_a_reasoner_built_at_the_start_freezes_the_first_updates_support_counts_too(tmp_path: Path, start: str) -> None:
+    """A start that builds the reasoner (no store yet, or a store whose facts file is gone: a stop
+    that was not clean) keeps the same collector policy as a deferred one."""
+    import gc
+
+    store = tmp_path / "s"
+    if start == "store_without_facts_file":
+        first = KnowledgeCore(SITE, site_name="paper", store_path=store)
+        first.flush()
+        del first
+        for f in store.glob("*facts*"):
+            f.unlink()
+    try:
+        core = KnowledgeCore(SITE, site_name="paper", store_path=store, freeze=True)
+        assert core.reasoner_built  # built at the start: not the deferred path
+        core.apply(DOOR)
+        support = core.reasoner._support  # noqa: SLF001
+        assert support is not None
+        assert not any(o is support for o in gc.get_objects())  # in no generation: frozen
+    finally:
+        gc.unfreeze()

@@ -121,3 +121,33 @@ def test_an_ondemand_build_leaves_no_cyclic_garbage() -> None:
             assert gc.collect() == 0, robot
         finally:
             gc.enable()
+
+
+def test_a_pause_in_one_thread_outlasts_a_request_that_ends_in_another() -> None:
+    """The reasoner's build beside the writer: an on-demand build (run_kept) and an update's settle
+    that end meanwhile turn the collector on and collect nothing; it is on again after the build."""
+    import threading
+
+    started, finish, done = threading.Event(), threading.Event(), threading.Event()
+    states: dict[str, object] = {}
+
+    def build() -> None:
+        with gcpolicy.paused(freeze=True):
+            started.set()
+            finish.wait(10.0)
+            states["during"] = gc.isenabled()
+        done.set()
+
+    t = threading.Thread(target=build)
+    t.start()
+    assert started.wait(10.0)
+    with gcpolicy.PauseMeter() as meter:
+        gcpolicy.run_kept(lambda: [[i] for i in range(20000)], lambda r: True)
+        states["after_request"] = gc.isenabled()
+        gcpolicy.settle()
+    finish.set()
+    assert done.wait(10.0)
+    t.join(10.0)
+    assert states == {"after_request": False, "during": False}
+    assert meter.pauses == []  # neither the request's end nor its settle collected the young objects
+    assert gc.isenabled()

@@ -190,3 +190,128 @@ def test_inside_counts_count_each_edge_that_ends_inside_the_scope() -> None:
     got = _inside_counts(members, edges)
     assert got == {"a": 2, "b": 2, "c": 2, "d": 0}
     assert got == {s: relationships(edges[s], members) for s in members}
+
+
+def _leaf_with_position(db: Any, exclude: set[str]) -> PlaceInfo:
+    return next(p for p in db.places if p.is_leaf and p.x is not None and p.y is not None and p.name not in exclude)
+
+
+def test_object_changes_keep_the_scopes_and_give_the_rows_of_a_build_from_nothing() -> None:
+    """Objects added inside one robot's area and outside another's, moved across areas, renamed and
+    removed: the kept scopes check the objects again (not dropped), and every robot's database
+    equals one built from nothing, after each change."""
+    core = KnowledgeCore(resolve_site("x10").turtle, site_name="x10")
+    robots = core.robots()
+    dbs = {r: core.ondemand(r) for r in robots}
+    small = min(robots, key=lambda r: len(dbs[r].places))
+    big = max(robots, key=lambda r: len(dbs[r].places))
+    only_big = {p.name for p in dbs[big].places} - {p.name for p in dbs[small].places}
+    assert only_big, "the test needs a place in one robot's database and not in another's"
+    both = _leaf_with_position(dbs[small], set())
+    outside = next(p for p in dbs[big].places if p.name in only_big and p.is_leaf and p.x is not None)
+    steps = [
+        MapChange(kind=ChangeKind.OBJECT_ADDED, subject="crate1", object_class="Box", place=both.name,
+                  x=both.x, y=both.y),
+        MapChange(kind=ChangeKind.OBJECT_ADDED, subject="crate2", object_class="Box", place=outside.name,
+                  x=outside.x, y=outside.y),
+        MapChange(kind=ChangeKind.OBJECT_MOVED, subject="crate1", place=outside.name, x=outside.x, y=outside.y),
+        MapChange(kind=ChangeKind.OBJECT_MOVED, subject="crate2", place=both.name, x=both.x, y=both.y),
+        MapChange(kind=ChangeKind.OBJECT_REIDENTIFIED, subject="crate2", new_name="crate3"),
+        MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="crate1"),
+    ]
+    for ch in steps:
+        core.apply(MapUpdate(changes=(ch,)))
+        assert core._infos.scopes, f"{ch.kind}: the kept scopes were dropped"
+        for r in robots:
+            want = ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
+            got = core.ondemand(r)
+            assert got == want, (ch.kind, r)
+            assert got.relationships == want.relationships
+    names = {r: {o.name for o in core.ondemand(r).objects} for r in robots}
+    assert "crate3" in names[small] and "crate3" in names[big] and "crate1" not in names[big]
+
+
+def test_a_change_to_places_still_drops_the_kept_scopes() -> None:
+    core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    for r in core.robots():
+        core.ondemand(r)
+    core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box9", object_class="Box",
+                                            place="corridor11", x=1.0, y=1.0),)))
+    assert core._infos.scopes and core._infos.recheck
+    core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.CONNECTION_REMOVED, subject="road2", place="road3"),)))
+    assert not core._infos.scopes and not core._infos.recheck
+    for r in core.robots():
+        assert core.ondemand(r) == ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
+
+
+def test_objects_only_tells_object_facts_from_place_and_robot_facts() -> None:
+    from services.knowledge.ondemand import objects_only
+
+    box, room, bot = v.iri("box"), v.iri("room"), v.iri("bot")
+    facts = FactIndex([(box, v.RDF_TYPE, v.OBJECT), (box, v.IS_INSIDE_OF, room), (room, v.RDF_TYPE, v.PLACE),
+                       (bot, v.RDF_TYPE, v.ROBOT)], [])
+    assert objects_only(facts, [(box, v.IS_INSIDE_OF, room)], ()) == {box}
+    assert objects_only(facts, [(room, v.IS_INSIDE_OF, v.iri("hall"))], ()) is None  # a place's containment
+    assert objects_only(facts, [(bot, v.RDF_TYPE, v.OBJECT)], ()) is None  # a robot
+    assert objects_only(facts, [(box, v.IS_CONNECTED_TO, room)], ()) is None  # not a containment or a type
+    gone = v.iri("gone")  # removed: an object before the update, nothing after it
+    assert objects_only(facts, [(gone, v.RDF_TYPE, v.OBJECT)], ((gone, v.RDF_TYPE, v.OBJECT),)) == {gone}
+    was_place = v.iri("old_room")
+    assert objects_only(facts, [(was_place, v.RDF_TYPE, v.OBJECT)],
+                        ((was_place, v.RDF_TYPE, v.PLACE), (was_place, v.RDF_TYPE, v.OBJECT))) is None
+    assert objects_only(facts, [(v.iri("stranger"), v.IS_INSIDE_OF, room)], ()) is None  # of no class
+
+
+def test_an_object_moved_into_a_scope_counts_the_edges_that_end_at_it() -> None:
+    """A member with an edge to an object (a hand-written map may hold one) counts that edge once
+    the object moves into the scope: `pointing` marks it for a fresh count."""
+    r, hall, room, lobby = v.iri("bot"), v.iri("hall"), v.iri("room"), v.iri("lobby")
+    yard, box = v.iri("yard"), v.iri("box")
+    watches = v.NS + "watches"
+    facts = FactIndex([
+        (r, v.RDF_TYPE, v.ROBOT), (r, v.CAN_WORKING_AT, hall), (r, v.VELOCITY, lit(0.5)),
+        (hall, v.RDF_TYPE, v.PLACE), (hall, v.IS_LEAF_PLACE, lit(False)),
+        (room, v.RDF_TYPE, v.PLACE), (room, v.IS_INSIDE_OF, hall), (room, v.IS_LEAF_PLACE, lit(True)),
+        (lobby, v.RDF_TYPE, v.PLACE), (lobby, v.IS_INSIDE_OF, hall), (lobby, v.IS_LEAF_PLACE, lit(True)),
+        (lobby, watches, box),  # neither end of the move: only `pointing` tells its count changes
+        (yard, v.RDF_TYPE, v.PLACE), (yard, v.IS_LEAF_PLACE, lit(True)),
+        (box, v.RDF_TYPE, v.OBJECT), (box, v.IS_INSIDE_OF, yard),
+    ], [(r, v.CAN_WORKING_AT, room), (r, v.CAN_WORKING_AT, lobby)])
+    cache = InfoCache()
+    before = build_ondemand(facts, "bot", 1, cache)
+    assert not before.objects
+    moves = ([(box, v.IS_INSIDE_OF, yard)], [(box, v.IS_INSIDE_OF, room)])
+    facts.change(remove=moves[0], add_asserted=moves[1], add_inferred=[])
+    cache.invalidate({box, yard, room})  # what the core's commit touches: the facts' two ends
+    cache.objects_moved({box}, facts.subjects_pointing_to({box}, v.RDF_TYPE))
+    after = build_ondemand(facts, "bot", 2, cache)
+    assert [o.name for o in after.objects] == ["box"]
+    assert after == build_ondemand(facts, "bot", 2, InfoCache())
+    assert after.relationships == before.relationships + 2  # lobby -> box, box -> room
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_names_changed_in_place_equal_a_sort_from_nothing(seed: int) -> None:
+    """A scope's ordered names (and the records beside them) after objects came and went: the order
+    `_by_name` gives from nothing, in place where every name is in the TOSM namespace; and each
+    name's position found by bisection in either order."""
+    import random
+
+    from services.knowledge.ondemand import _by_name, _Names
+
+    rng = random.Random(seed)
+    pool = [v.iri(f"o{i}") for i in range(40)] + ["urn:x:o7", "http://example.org/o30", "urn:y:zz"]
+    start = set(rng.sample(pool[:40] if seed % 2 else pool, 15))
+    names = _Names.of(start)
+    assert names.plain == all(n.startswith(v.NS) for n in start)
+    gone = set(rng.sample(sorted(start), 3))
+    new = set(rng.sample([p for p in pool if p not in start], 4))
+    now = (start - gone) | new
+    records = [f"record of {n}" for n in names.names]
+    got, recs = names.changed(now, gone, new, records, lambda n: f"record of {n}")
+    assert got.names == _by_name(now) and recs == [f"record of {n}" for n in got.names]
+    assert got.plain == all(n.startswith(v.NS) for n in now)
+    for i, n in enumerate(got.names):
+        assert got.position(n) == i
+    for n in set(pool) - now:
+        assert got.position(n) is None

@@ -14,11 +14,12 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
-import gc
 import hashlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+from schemas.collector import COLLECTOR_PAUSE
 
 from ..terms import Lit, Term, Triple
 from ..vocab import RDF_TYPE, local
@@ -49,13 +50,8 @@ ENGINE_MARK = _engine_mark()
 def _gc_paused() -> Iterator[None]:
     """No cyclic garbage collection while a bulk of acyclic tuples and sets is built (a fifth of the
     materialisation's time went to collections that find nothing); the previous state is restored."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
+    with COLLECTOR_PAUSE:  # shared with every other pause in the process (schemas/collector.py)
         yield
-    finally:
-        if was:
-            gc.enable()
 
 
 class Reasoner:
