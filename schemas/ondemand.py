@@ -60,14 +60,32 @@ def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tup
         moved = list(itertools.compress(itertools.count(), map(operator.is_not, old, new)))
         if all(old[i].name == new[i].name for i in moved):  # the same names in the same order (usual)
             return tuple(new[i] for i in moved if old[i] != new[i]), ()
-    # records added or removed (an object added to a campus robot's 16k): the records of one that
-    # are not those of the other are found by identity at C speed, then compared by name (a name
-    # is one record of a database)
+    if abs(len(old) - len(new)) == 1 and (one := _one_apart(old, new)) is not None:
+        return one
+    # records added or removed: the records of one that are not those of the other are found by
+    # identity at C speed, then compared by name (a name is one record of a database)
     old_ids, new_ids = set(map(id, old)), set(map(id, new))
     left = {r.name: r for r in itertools.compress(old, map(operator.not_, map(new_ids.__contains__, map(id, old))))}
     came = [r for r in itertools.compress(new, map(operator.not_, map(old_ids.__contains__, map(id, new))))]
     changed = tuple(r for r in came if (q := left.get(r.name)) is None or q != r)
     return changed, tuple(sorted(left.keys() - {r.name for r in came}))
+
+
+def _one_apart(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]] | None:
+    """`_records` when `new` is `old` with one record put in or taken out (an object added to or
+    removed from a campus robot's 16k) and others changed in place: the two compared at C speed,
+    shifted by one after the first position where they differ; None when they are not so."""
+    longer, shorter = (new, old) if len(new) > len(old) else (old, new)
+    first = next(itertools.compress(itertools.count(), map(operator.is_not, shorter, longer)), len(shorter))
+    after = itertools.islice(longer, first + 1, None)
+    tail = list(itertools.compress(itertools.count(first), map(operator.is_not, itertools.islice(shorter, first, None), after)))
+    if any(shorter[k].name != longer[k + 1].name for k in tail):
+        return None  # more than one put in or taken out, or not in the same order
+    edited = [k for k in tail if shorter[k] != longer[k + 1]]
+    odd = longer[first]
+    if longer is new:
+        return (odd, *(new[k + 1] for k in edited)), ()
+    return tuple(new[k] for k in edited), (odd.name,)
 
 
 def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:

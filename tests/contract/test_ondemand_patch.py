@@ -82,3 +82,25 @@ def test_apply_puts_records_in_their_place_as_a_merge_and_sort_would(base: list[
         assert got is old  # nothing to do: what the asker holds, as it is
     else:
         assert got == tuple(want[k] for k in sorted(want))
+
+
+@given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, min_size=1, max_size=20), st.data())
+def test_records_one_apart_equal_a_comparison_by_name(base: list[str], data: st.DataObject) -> None:
+    """One record put in or taken out, others edited in place or kept (the same objects): the
+    shifted comparison gives what a comparison of every record by name gives."""
+    from schemas.ondemand import _records
+
+    old = tuple(PlaceInfo(name=n, classes=("Corridor",), is_leaf=True) for n in sorted(base))
+    new_list = [dataclasses.replace(p, blocked=True) if data.draw(st.booleans(), label=f"edit {p.name}") else p
+                for p in old]
+    if data.draw(st.booleans(), label="put one in") or len(new_list) == 1:
+        name = data.draw(st.text(alphabet="ghij", min_size=1, max_size=3), label="new name")
+        new_list.append(PlaceInfo(name=name, classes=("Room",), is_leaf=True))
+        new_list.sort(key=lambda p: p.name)
+    else:
+        del new_list[data.draw(st.integers(0, len(new_list) - 1), label="taken out")]
+    new = tuple(new_list)
+    before = {p.name: p for p in old}
+    want_changed = tuple(p for p in new if (q := before.get(p.name)) is not p and q != p)
+    want_removed = tuple(sorted(before.keys() - {p.name for p in new}))
+    assert _records(old, new) == (want_changed, want_removed)
