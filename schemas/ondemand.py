@@ -14,7 +14,7 @@ from typing import Any, Protocol, TypeVar
 from .errors import ErrorCode, TosmError
 from .messages import OnDemandDatabase, OnDemandDelta
 
-__all__ = ["diff", "patch", "KEPT"]
+__all__ = ["diff", "patch", "KEPT", "changed_records", "records_named"]
 
 #: the head's fields a delta may leave out when they equal the base's (`OnDemandDelta.kept`)
 KEPT = ("robot_classes", "can_working_at_asserted", "can_working_at", "can_not_go_through", "can_not_go_through_why",
@@ -69,6 +69,29 @@ def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tup
     came = [r for r in itertools.compress(new, map(operator.not_, map(old_ids.__contains__, map(id, new))))]
     changed = tuple(r for r in came if (q := left.get(r.name)) is None or q != r)
     return changed, tuple(sorted(left.keys() - {r.name for r in came}))
+
+
+def changed_records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[R, ...]]:
+    """(records of `new` that are new or differ, records of `old` gone from `new` or replaced by
+    another): what changed between two record sequences of a robot's database, either side."""
+    changed, removed = _records(old, new)
+    return changed, records_named(old, {*removed, *(r.name for r in changed)})
+
+
+def records_named(records: tuple[R, ...], names: set[str]) -> tuple[R, ...]:
+    """The records of these names, in order: found by bisection when the records are sorted by
+    name (a database's always are), else by a look at each."""
+    if not names or not records:
+        return ()
+    keys = list(map(_NAME, records))
+    if not all(map(operator.lt, keys, itertools.islice(keys, 1, None))):
+        return tuple(r for r in records if r.name in names)
+    out = []
+    for n in sorted(names):
+        i = bisect.bisect_left(keys, n)
+        if i < len(keys) and keys[i] == n:
+            out.append(records[i])
+    return tuple(out)
 
 
 def _one_apart(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]] | None:

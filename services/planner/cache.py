@@ -3,7 +3,9 @@
 A model and its graph are pure functions of a robot's database and the request's restrictions
 (blocked places and why, cut connections, the time of assignment), so a re-plan or the next task
 at the same revision reuses them; at a new revision the model (with its PDDL statics) is derived
-from the newest one of the same robot and restrictions when only some places changed, and its
+from the newest one of the same robot and restrictions when only some places or objects changed
+(a door's state, perception's boxes coming and going: at the 100x site a re-plan after a box was
+added took 25 ms, against 615 ms when an added or removed object built the model anew), and its
 graph from that model's graph when it is first needed. One lock guards both tables.
 
 Expected waits (`PlanRequest.waits`) change edge costs, not the model: the model's line leaves

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from schemas.messages import ObjectInfo, OnDemandDatabase, PlaceInfo, PlanObstacle, PlanRequest
+from schemas.ondemand import changed_records
 from services.domain.taxonomy import is_a
 
 from .restrict import classify_place, explain_blocks
@@ -249,12 +250,13 @@ def derive_model(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatab
 
 def _derive_doors(old: PlanningModel, old_db: OnDemandDatabase, db: OnDemandDatabase,
                   ) -> dict[str, tuple[ObjectInfo, ...]] | None:
-    """`_door_map(db)` from the old model's: only the doorways of objects that changed are redone
-    (None when objects were added or removed: then the caller builds anew)."""
-    if len(old_db.objects) != len(db.objects):
-        return None
+    """`_door_map(db)` from the old model's: only the doorways of objects that changed, came or went
+    are redone (perception's boxes and doors; None when the objects are not in the same order)."""
     redo: set[str] = set()
-    for i in _differing(old_db.objects, db.objects):
+    if len(old_db.objects) != len(db.objects):
+        came, went = changed_records(old_db.objects, db.objects)
+        redo = {x for o in (*came, *went) if (x := o.inside) is not None}
+    for i in _differing(old_db.objects, db.objects) if len(old_db.objects) == len(db.objects) else ():
         a, b = old_db.objects[i], db.objects[i]
         if a.name != b.name:
             return None

@@ -104,3 +104,21 @@ def test_records_one_apart_equal_a_comparison_by_name(base: list[str], data: st.
     want_changed = tuple(p for p in new if (q := before.get(p.name)) is not p and q != p)
     want_removed = tuple(sorted(before.keys() - {p.name for p in new}))
     assert _records(old, new) == (want_changed, want_removed)
+
+
+@given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, max_size=20), st.data())
+def test_records_named_and_changed_records_either_side(base: list[str], data: st.DataObject) -> None:
+    from schemas.ondemand import changed_records, records_named
+
+    ordered = data.draw(st.booleans(), label="sorted")
+    old = tuple(PlaceInfo(name=n, classes=("Corridor",), is_leaf=True) for n in (sorted(base) if ordered else base))
+    names = set(data.draw(st.lists(st.text(alphabet="abcdefg", min_size=1, max_size=3)), label="names"))
+    got = records_named(old, names)
+    assert sorted(got, key=lambda r: r.name) == sorted((r for r in old if r.name in names), key=lambda r: r.name)
+    new = tuple(sorted((dataclasses.replace(p, blocked=True) if data.draw(st.booleans(), label=f"edit {p.name}") else p
+                        for p in old if not data.draw(st.booleans(), label=f"drop {p.name}")), key=lambda r: r.name))
+    came, went = changed_records(tuple(sorted(old, key=lambda r: r.name)), new)
+    before, after = {r.name: r for r in old}, {r.name: r for r in new}
+    assert {r.name for r in came} == {n for n, r in after.items() if before.get(n) != r}
+    assert {r.name for r in went} == {n for n, r in before.items() if after.get(n) != r}
+    assert all(before[r.name] is r for r in went)

@@ -9,7 +9,7 @@ from functools import cache
 
 import pytest
 
-from schemas import DoorState, OnDemandDatabase, PlanRequest, TaskKind
+from schemas import DoorState, ObjectInfo, OnDemandDatabase, PlanRequest, TaskKind
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.sites import resolve_site
 from services.planner import pddl
@@ -42,6 +42,17 @@ def _mutate(db: OnDemandDatabase, rng: random.Random) -> OnDemandDatabase:
         i = rng.choice(leaves)
         places[i] = dataclasses.replace(places[i], available_start=rng.choice((None, 8.0)),
                                         available_end=rng.choice((None, 18.0)))
+    elif pick < 0.68:  # perception: a box put down in a leaf place, or an object (a door too) taken away
+        objects = list(db.objects)
+        if rng.random() < 0.5 or not objects:
+            p = places[rng.choice(leaves)]
+            objects.append(ObjectInfo(name=f"box{db.revision}_{rng.randrange(1000)}", classes=("Box",), inside=p.name,
+                                      x=p.x, y=p.y))
+            objects.sort(key=lambda o: o.name)
+        else:
+            doors = [i for i, o in enumerate(objects) if o.state is not None]
+            objects.pop(rng.choice(doors) if doors and rng.random() < 0.5 else rng.randrange(len(objects)))
+        return dataclasses.replace(db, objects=tuple(objects), revision=db.revision + 1)
     elif pick < 0.8 and db.objects:
         objects = list(db.objects)
         doors = [i for i, o in enumerate(objects) if o.state is not None] or list(range(len(objects)))
