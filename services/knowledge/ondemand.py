@@ -204,10 +204,14 @@ class InfoCache:
         """An update changed only the types or containment of `objects`: every kept scope checks
         whether each is in it at its robot's next build. `pointing`: the subjects with an edge to
         one of them, whose relationships inside a scope change with the objects' membership."""
-        for robot in self.scopes:
-            self.recheck.setdefault(robot, set()).update(objects)
         for view in self.views.values():
             view.dirty |= pointing
+        for robot in list(self.scopes):
+            pending = self.recheck.setdefault(robot, set())
+            pending |= objects
+            if len(pending) > RECHECK_LIMIT:  # a robot not asked for a long while: built anew when it is
+                del self.scopes[robot], self.recheck[robot]
+                self.views.pop(robot, None)
 
     def drop_scopes(self) -> None:
         self.scopes.clear()
@@ -223,6 +227,10 @@ class InfoCache:
         self.edges.clear()
         self.drop_scopes()
 
+
+#: Objects a kept scope checks again at most: past this many (perception's changes while its robot
+#: was not asked) its scope is dropped and built anew at the next ask, which costs less then.
+RECHECK_LIMIT = 4096
 
 #: Predicates whose facts make up a robot's scope: a change to one of them drops the kept scopes.
 SCOPE_PREDICATES: frozenset[str] = frozenset({v.RDF_TYPE, v.IS_INSIDE_OF, v.CAN_WORKING_AT, v.IS_LEAF_PLACE,

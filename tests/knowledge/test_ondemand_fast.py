@@ -315,3 +315,24 @@ def test_names_changed_in_place_equal_a_sort_from_nothing(seed: int) -> None:
         assert got.position(n) == i
     for n in set(pool) - now:
         assert got.position(n) is None
+
+
+def test_a_scope_not_asked_for_many_object_changes_is_dropped_then_built_anew(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What a kept scope must check again is bounded: past the limit the robot's scope goes (its
+    next database is built from nothing), so perception's stream cannot grow it without end."""
+    from services.knowledge import ondemand
+
+    monkeypatch.setattr(ondemand, "RECHECK_LIMIT", 2)
+    core = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robots = core.robots()
+    for r in robots:
+        core.ondemand(r)
+    for i in range(3):
+        core.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.OBJECT_ADDED, subject=f"crate{i}", object_class="Box",
+                                                place="corridor11", x=1.0 + i, y=1.0),)))
+        if i == 0:
+            core.ondemand(robots[0])  # asked meanwhile: its checks are done, it keeps its scope
+    assert robots[0] in core._infos.scopes and len(core._infos.recheck[robots[0]]) == 2
+    assert all(r not in core._infos.scopes and r not in core._infos.recheck for r in robots[1:])
+    for r in robots:
+        assert core.ondemand(r) == ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
