@@ -68,13 +68,17 @@ def place_kinds(body: bytes) -> PlaceKinds:
 #: changes that leave the places' kinds and every robot's geometry as they were: a robot reporting
 #: where it is, and a door opened or closed (the geometry is what a robot may ever use, whatever the
 #: doors, `bounds._static_usable`; the planner sees the door's state in each plan)
-_KEEP_PLACES = frozenset({ChangeKind.ROBOT_LOCATED, ChangeKind.DOOR_STATE})
+# what leaves the places' kinds and every robot's geometry as they were: robots reporting where
+# they are, doors, and perception's objects (an object is never a place, and a geometry reads
+# places, connections and the robot, not objects)
+_KEEP_PLACES = frozenset({ChangeKind.ROBOT_LOCATED, ChangeKind.DOOR_STATE, ChangeKind.OBJECT_ADDED,
+                          ChangeKind.OBJECT_MOVED, ChangeKind.OBJECT_REMOVED, ChangeKind.OBJECT_REIDENTIFIED})
 
 
 def changes_places(event: MapChanged) -> bool:
     """Whether a map change may change the places' kinds or a robot's geometry (areas, widths,
-    elevators, blocked places). Robots reporting where they are and doors opening and closing
-    (most changes of a busy fleet) do not: asking the places and every robot's geometry again
+    elevators, blocked places). Robots reporting where they are, doors opening and closing and
+    perception's objects coming, moving and going (most changes of a busy fleet) do not: asking the places and every robot's geometry again
     after each of them made every submit of a moving fleet pay a SPARQL query and a round trip
     and a geometry per robot (the campus run: 100 robots on the 10x site, about 20 s a submit
     while the simulated robots opened doors). An update without its list of changes (a SPARQL

@@ -1,6 +1,7 @@
 """Which map changes make the dispatcher ask the site's places and the robots' geometries again:
-a robot reporting where it is and a door opening or closing do not change them (checked on the
-real knowledge core), every other change, or one without its list of changes, may."""
+a robot reporting where it is, a door opening or closing and objects coming, moving and going do
+not change them (checked on the real knowledge core), every other change, or one without its list
+of changes, may."""
 
 from __future__ import annotations
 
@@ -42,6 +43,23 @@ def test_doors_opening_and_closing_leave_places_and_geometries_as_they_were() ->
         assert not changes_places(event)
         after = (place_kinds(kc.query(PLACES_QUERY).body), {r: _whole(geometry_of(kc.ondemand(r))) for r in robots})
         assert after == before
+
+
+def test_objects_coming_moving_and_going_leave_places_and_geometries_as_they_were() -> None:
+    """Perception's stream (a box, and a door taken away and its record's neighbours with it)."""
+    kc = KnowledgeCore(resolve_site("paper").turtle, site_name="paper")
+    robots = kc.robots()
+    before = (place_kinds(kc.query(PLACES_QUERY).body), {r: _whole(geometry_of(kc.ondemand(r))) for r in robots})
+    for ch in (MapChange(kind=ChangeKind.OBJECT_ADDED, subject="crate1", object_class="Box", place="corridor11",
+                         x=1.0, y=1.0),
+               MapChange(kind=ChangeKind.OBJECT_MOVED, subject="crate1", place="corridor12", x=2.0, y=1.0),
+               MapChange(kind=ChangeKind.OBJECT_REIDENTIFIED, subject="crate1", new_name="crate2"),
+               MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="crate2"),
+               MapChange(kind=ChangeKind.OBJECT_REMOVED, subject="automaticdoor121")):
+        event = _apply(kc, ch)
+        assert not changes_places(event), ch.kind
+        after = (place_kinds(kc.query(PLACES_QUERY).body), {r: _whole(geometry_of(kc.ondemand(r))) for r in robots})
+        assert after == before, ch.kind
 
 
 def test_any_other_change_or_an_unlisted_one_makes_them_stale() -> None:
