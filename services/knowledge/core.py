@@ -147,7 +147,7 @@ class KnowledgeCore:
         else:
             built = Reasoner([*tbox_triples, *asserted], closure=closure)
             # the same collector policy: the first update's support counts (a million entries at the
-            # 100x site) frozen as they are built, not walked by the next collections (140 ms)
+            # 100x site) frozen as they are built, not walked by the next collections (110-144 ms)
             self._engine = LazyReasoner(self._lock, built=built, freeze=self._freeze)
             inferred = closure if closure is not None else built.inferred()
         if fresh:

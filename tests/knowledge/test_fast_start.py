@@ -213,12 +213,19 @@ def test_an_update_before_prepare_builds_the_support_counts_out_of_the_collector
     try:
         again = KnowledgeCore(lambda: pytest.fail("no site text"), site_name="paper", store_path=tmp_path / "s",
                               freeze=True)
-        again.apply(DOOR)
-        support = again.reasoner._support  # noqa: SLF001
-        assert support is not None
-        assert not any(o is support for o in gc.get_objects())  # in no generation: frozen
+        _assert_first_update_frozen(again)
     finally:
         gc.unfreeze()
+
+
+def _assert_first_update_frozen(core: KnowledgeCore) -> None:
+    """The first update builds the support counts, and they sit in no generation: frozen."""
+    import gc
+
+    core.apply(DOOR)
+    support = core.reasoner._support  # noqa: SLF001
+    assert support is not None
+    assert not any(o is support for o in gc.get_objects())
 
 
 @pytest.mark.parametrize("start", ["from_turtle", "store_without_facts_file"])
@@ -237,9 +244,6 @@ def test_a_reasoner_built_at_the_start_freezes_the_first_updates_support_counts_
     try:
         core = KnowledgeCore(SITE, site_name="paper", store_path=store, freeze=True)
         assert core.reasoner_built  # built at the start: not the deferred path
-        core.apply(DOOR)
-        support = core.reasoner._support  # noqa: SLF001
-        assert support is not None
-        assert not any(o is support for o in gc.get_objects())  # in no generation: frozen
+        _assert_first_update_frozen(core)
     finally:
         gc.unfreeze()
