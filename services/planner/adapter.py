@@ -11,8 +11,10 @@ so the ones already live are seen at once). Ownership is rendezvous hashing over
 (services/planner/ownership.py): when a replica joins or its token goes (a clean stop, or a
 killed one within the liveliness lease) every replica recomputes it, and each re-declares only
 the robots that moved. The robots are those the map knows (asked once the knowledge service
-answers, then every `refresh` seconds; a name a request makes up adds no queryable). Each
-replica keeps only its own robots' models and databases.
+answers, then every `refresh` seconds; a name a request makes up adds no queryable). A joining
+replica declares its token only after the robots it will own are declared, so the replicas that
+hold them now drop them when their new owner already answers: a robot's key has a queryable all
+through a join. Each replica keeps only its own robots' models and databases.
 
 A request on the shared `plan` for a robot owned elsewhere is sent to `plan/<robot>` once (one
 hop, `forward_timeout`); when no replica answers there (the owner is gone or not declared yet,
@@ -69,6 +71,7 @@ class PlannerReplica:
         # owned requests never forward, so this pool always makes progress (forwarders wait on it)
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="plan-owned")
         self._token: Any = None
+        self._asked = robots is None  # the map's robots asked once (the token waits for it: `_join`)
         self._sub: Any = None
         self._thread = threading.Thread(target=self._rebalance_loop, name="planner-rebalance", daemon=True)
 
@@ -87,7 +90,8 @@ class PlannerReplica:
 
         self._sub = self.session.liveliness().declare_subscriber(self.keys.planner_replica("*"), on_token,
                                                                  history=True)
-        self._token = self.session.liveliness().declare_token(self.keys.planner_replica(self.instance))
+        if self.robots_source is None:  # robots given later (tests, tools): a member from the start
+            self._token = self.session.liveliness().declare_token(self.keys.planner_replica(self.instance))
         self._thread.start()
         self._dirty.set()
         return self
@@ -96,7 +100,9 @@ class PlannerReplica:
         """Withdraw the token first (the others take our robots), then our queryables."""
         self._stop.set()
         self._dirty.set()
-        for h in (self._token, self._sub):
+        with self._lock:
+            token, self._token = self._token, None
+        for h in (token, self._sub):
             if h is not None:
                 h.undeclare()
         self._thread.join(timeout=2.0)
@@ -184,7 +190,8 @@ class PlannerReplica:
         with self._lock:
             new = {n for n in names if valid_chunk(n)} - self._robots
             self._robots |= new
-        if new:
+            first, self._asked = not self._asked, True
+        if new or first:
             self._dirty.set()
         return True
 
@@ -208,6 +215,22 @@ class PlannerReplica:
             log.info("re-balanced", extra=kv(instance=self.instance, replicas=members, owned=len(want),
                                              gained=len(added), lost=len(drop)))
         self.on_owned(frozenset(want))
+        self._join()
+
+    def _join(self) -> None:
+        """Declare the token once the robots this replica will own are declared (the map's robots
+        asked, the first re-balance done): the replicas that own them now drop them only when they
+        see the token, so a robot's `plan/<robot>` is never without a queryable while one joins."""
+        with self._lock:
+            if self._token is not None or self._stop.is_set() or not self._asked:
+                return
+        # declared without the lock: our own token's sample takes it (`on_token`)
+        token = self.session.liveliness().declare_token(self.keys.planner_replica(self.instance))
+        with self._lock:
+            if not self._stop.is_set():
+                self._token, token = token, None
+        if token is not None:  # stopped meanwhile: never a member
+            token.undeclare()
 
 
 def _unavailable(payload: bytes) -> bool:
