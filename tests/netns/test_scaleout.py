@@ -216,7 +216,9 @@ def test_3_planner_replica_kill_9_robots_move_and_come_back(site: Site, tmp_path
     planners = {n: p for n, p in site.procs.items() if n.startswith("planner-")}
     assert len(planners) == 2, sorted(planners)
     ids = {n: (_instance(p), _zid(p)) for n, p in planners.items()}
-    victim = sorted(planners)[0]
+    # the replica owning the most robots (instance ids hold pids: 1 run in 8 one of two owns none of 4)
+    live = {ids[n][0]: n for n in planners}
+    victim = max(sorted(planners), key=lambda n: len(_owned(ids[n][0], live)))
     (survivor,) = (n for n in planners if n != victim)
     s_inst, s_zid = ids[survivor]
     v_inst, v_zid = ids[victim]
