@@ -7,6 +7,7 @@ version that does not match is an error, never a guess.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import functools
@@ -19,7 +20,7 @@ import msgpack
 from .base import REGISTRY, Message
 from .collector import COLLECTOR_PAUSE
 from .errors import DecodeError, ErrorCode
-from .tables import RowCache, packed_encoder, row_encoder, table_decoder
+from .tables import PackedRows, RowCache, packed_encoder, row_encoder, table_decoder
 
 __all__ = ["encode", "decode", "to_wire", "from_wire", "pack", "unpack", "MAX_PAYLOAD", "MSGPACK", "RowCache"]
 
@@ -145,13 +146,67 @@ def encode(msg: Message, rows: RowCache | None = None) -> bytes:
 
 def decode(data: bytes, cls: type[M]) -> M:
     """Decode bytes into a message of `cls`; any defect raises DecodeError with the reason."""
-    if len(data) < _PAUSE_ABOVE:
+    scan = len(data) >= _SCAN_ABOVE and bool(cls.TABLES)
+    if len(data) < _PAUSE_ABOVE and not scan:
         return from_wire(cls, unpack(data))
-    with _PAUSE:
+    with _PAUSE if len(data) >= _PAUSE_ABOVE else contextlib.nullcontext():
+        body = _scan(data, cls.TABLES) if scan else None
+        if body is not None:
+            try:
+                return from_wire(cls, body)
+            except DecodeError:
+                pass  # decoded again below: its error names the defect's place among all the rows
         return from_wire(cls, unpack(data))
 
 
 _PAUSE_ABOVE = 1 << 20  # bytes: a payload this large holds tens of thousands of records
+_SCAN_ABOVE = 1 << 17  # bytes: a message with tables this large is scanned for its rows' bytes
+
+
+def _stream(data: bytes) -> list[Any]:
+    """The msgpack values packed one after another in `data`."""
+    u = msgpack.Unpacker(raw=False, strict_map_key=True, max_buffer_size=max(len(data), 1))
+    u.feed(data)
+    return list(u)
+
+
+_SCAN_ERRORS = (msgpack.UnpackException, msgpack.OutOfData, ValueError, TypeError, OverflowError)
+
+
+def _scan(data: bytes, tables: frozenset[str]) -> dict[str, Any] | None:
+    """The payload's map with each table's rows left as the packed bytes of each (`PackedRows`), so
+    that rows decoded before are looked up by those bytes (tables.RowMemo); None when it is not a
+    well-formed map of that layout (the plain decode then says what is wrong)."""
+    if len(data) > MAX_PAYLOAD:
+        return None
+    u = msgpack.Unpacker(raw=False, strict_map_key=True, max_buffer_size=len(data))
+    u.feed(data)
+    try:
+        body: dict[str, Any] = {}
+        for _ in range(u.read_map_header()):
+            key = u.unpack()
+            if type(key) is not str or key not in tables:
+                body[key] = u.unpack()
+                continue
+            table: dict[str, Any] = {}
+            for _ in range(u.read_map_header()):
+                name = u.unpack()
+                if name != "rows":
+                    table[name] = u.unpack()
+                    continue
+                count = u.read_array_header()
+                ends = [u.tell()]
+                skip, tell, add = u.skip, u.tell, ends.append
+                for _ in range(count):
+                    skip()
+                    add(tell())
+                table[name] = PackedRows(list(map(data.__getitem__, map(slice, ends[:-1], ends[1:]))))
+            body[key] = table
+        if u.tell() != len(data):
+            return None  # bytes after the map: the plain decode refuses them
+    except _SCAN_ERRORS:
+        return None
+    return body
 
 
 # The cyclic collector off while a large payload decodes (as msgpack's own guide advises): what is
@@ -162,10 +217,30 @@ _PAUSE = COLLECTOR_PAUSE
 
 def decode_any(data: bytes) -> Message:
     """Decode a tagged message of any registered type."""
+    if len(data) >= _SCAN_ABOVE:
+        cls = _tagged_first(data)
+        if cls is not None and cls.TABLES:
+            return decode(data, cls)
     if len(data) < _PAUSE_ABOVE:
         return _decode_any(data)
     with _PAUSE:
         return _decode_any(data)
+
+
+def _tagged_first(data: bytes) -> type[Message] | None:
+    """The registered type a payload's first entry names when that entry is its `_type` tag (as
+    `encode` writes it), else None."""
+    if len(data) > MAX_PAYLOAD:
+        return None
+    u = msgpack.Unpacker(raw=False, strict_map_key=True, max_buffer_size=len(data))
+    u.feed(data)
+    try:
+        if u.read_map_header() < 1 or u.unpack() != "_type":
+            return None
+        tag = u.unpack()
+    except _SCAN_ERRORS:
+        return None
+    return REGISTRY.get(tag) if type(tag) is str else None
 
 
 def _decode_any(data: bytes) -> Message:
@@ -361,7 +436,7 @@ def _record_decoder(cls: type) -> Any:
     def dec_record(body: Any, path: str) -> Any:
         nonlocal resolved
         if not resolved:  # records may refer to types defined later: resolve on first use
-            fields_plan.extend((name, table_decoder(_table_record(cls, name), _decoder), None, False) if name in tables
+            fields_plan.extend((name, table_decoder(_table_record(cls, name), _decoder, _stream), None, False) if name in tables
                                else (name, _decoder(lazy.tp), *_fast_check(lazy.tp)) for name, lazy in plan)
             resolved = True
         if type(body) is not dict:

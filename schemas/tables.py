@@ -31,7 +31,8 @@ from typing import Any
 
 from .errors import DecodeError, ErrorCode
 
-__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "is_flat_pairs"]
+__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "RowMemo", "PackedRows", "row_memo",
+           "is_flat_pairs"]
 
 _NONE = type(None)
 _PRIM = (str, int, bool, bytes)
@@ -162,9 +163,11 @@ def _dict_maker(names: Sequence[str]) -> Callable[..., dict[str, Any]]:
     return scope["make"]
 
 
-def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any, str], tuple[Any, ...]]:
+def table_decoder(cls: type, decoder_of: Callable[[Any], Any],
+                  stream: Callable[[bytes], list[Any]]) -> Callable[[Any, str], tuple[Any, ...]]:
     """A decoder of the table form of a `tuple[cls, ...]` field; `decoder_of(tp)` is the codec's
-    decoder of one value of type `tp` (for a column no fast check takes, and for its error)."""
+    decoder of one value of type `tp` (for a column no fast check takes, and for its error);
+    `stream` unpacks packed rows one after another (for `PackedRows`)."""
     hints = typing.get_type_hints(cls)
     fields = dataclasses.fields(cls)
     names = [f.name for f in fields]
@@ -173,6 +176,7 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any,
     fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
     new, put = object.__new__, object.__setattr__
     make = _dict_maker(names)
+    memo = _memo(cls, stream)
 
     def dec_table(value: Any, path: str) -> tuple[Any, ...]:
         if type(value) is not dict:
@@ -185,8 +189,13 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any,
             raise DecodeError(f"{path}.fields: expected the {cls.__name__} fields {names}, got {value['fields']!r}",
                               ErrorCode.BAD_REQUEST)
         rows = value["rows"]
+        if type(rows) is PackedRows:
+            return memo.records(rows.rows, made, path)
         if type(rows) is not list:
             raise DecodeError(f"{path}.rows: expected a list, got {type(rows).__name__}", ErrorCode.BAD_REQUEST)
+        return made(rows, path)
+
+    def made(rows: list[Any], path: str) -> tuple[Any, ...]:
         if not rows:
             return ()
         if not (_types(rows) <= {list, tuple} and set(map(len, rows)) == {width}):
@@ -212,6 +221,67 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any]) -> Callable[[Any,
         return tuple(objs)
 
     return dec_table
+
+
+class PackedRows:
+    """A table's rows as the packed bytes of each (the codec's scan of a large payload), so that a
+    row decoded before is found by its bytes (`RowMemo`) instead of being unpacked and made again."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self, rows: list[bytes]) -> None:
+        self.rows = rows
+
+
+class RowMemo:
+    """The records of one type decoded from the packed rows seen before, by those bytes.
+
+    An asker that holds many robots' databases (a planner) gets the same place and object records
+    in each: the service packs each record once (`RowCache`), so equal records arrive as equal
+    bytes. A row seen before is then a dict look-up, and the record is shared with the databases
+    that hold it already (records are frozen). Rows not seen are unpacked together and made by the
+    table's column path. Past `max_rows` it keeps only the rows of the table it decodes then."""
+
+    def __init__(self, stream: Callable[[bytes], list[Any]], max_rows: int = 200_000) -> None:
+        self.max_rows = max_rows
+        self._stream = stream
+        self._seen: dict[bytes, Any] = {}
+
+    def __len__(self) -> int:
+        return len(self._seen)
+
+    def records(self, rows: list[bytes], made: Callable[[list[Any], str], tuple[Any, ...]], path: str,
+                ) -> tuple[Any, ...]:
+        seen = self._seen
+        got = list(map(seen.get, rows))
+        missing = list(itertools.compress(range(len(rows)), map(operator.is_, got, itertools.repeat(None))))
+        if missing:
+            fresh = list(map(rows.__getitem__, missing))
+            # a defect here is named by its place among these rows only: the codec then decodes the
+            # payload again the plain way, which names its place among all of them
+            recs = made(self._stream(b"".join(fresh)), path)
+            for i, r in zip(missing, recs, strict=True):
+                got[i] = r
+            seen.update(zip(fresh, recs, strict=True))
+            if len(seen) > self.max_rows:
+                self._seen = dict(zip(rows, got, strict=True))
+        return tuple(got)
+
+
+_MEMOS: dict[type, RowMemo] = {}
+
+
+def _memo(cls: type, stream: Callable[[bytes], list[Any]]) -> RowMemo:
+    """The one memo of `cls`'s rows in this process (shared by every message with a table of them)."""
+    memo = _MEMOS.get(cls)
+    if memo is None:
+        memo = _MEMOS.setdefault(cls, RowMemo(stream))
+    return memo
+
+
+def row_memo(cls: type) -> RowMemo | None:
+    """The memo of `cls`'s packed rows, once a payload with a table of them was decoded."""
+    return _MEMOS.get(cls)
 
 
 def _native(tp: Any) -> bool:

@@ -78,11 +78,15 @@ def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
     asserted = {p for p in facts.asserted_objects(r, v.CAN_WORKING_AT) if isinstance(p, str)}
     all_places = facts.instances(v.PLACE)
     # the unions first, one intersection after (a campus robot works at 4,620 places)
-    area = asserted | (facts.subjects_of_any(v.IS_INSIDE_OF, asserted) & all_places)
+    inside = facts.subjects_of_any(v.IS_INSIDE_OF, asserted)
+    area = asserted | (inside & all_places)
     doorways = leaves & facts.instances(v.DOORWAY)
     places = area | (all_places & set().union(*map(facts.objects, doorways, itertools.repeat(v.IS_CONNECTED_TO))))
-    objects = facts.subjects_of_any(v.IS_INSIDE_OF, area)
-    objects &= facts.instances(v.OBJECT)
+    if not facts.has_type(v.IS_INSIDE_OF, v.OWL_TRANSITIVE):
+        inside = facts.subjects_of_any(v.IS_INSIDE_OF, area)
+    # else what is inside a place of the area is inside an asserted place: the closure says so, and
+    # the union over the 11k places of a campus robot's area is not made again (10 ms)
+    objects = inside & facts.instances(v.OBJECT)
     return leaves, places, objects, asserted, area
 
 
@@ -166,6 +170,7 @@ class InfoCache:
         self.recheck: dict[str, set[str]] = {}  # robot -> objects its kept scope must check again
         self._leaves: set[str] | None = None  # the map's leaf places, kept across robots
         self._leaves_dirty: set[str] = set()  # subjects touched since: read again at the next use
+        self._site_names: dict[str, _Names] = {}  # class -> its instances' names (`names_of`)
 
     def shared(self) -> InfoCache:
         """A cache holding this one's per-individual records and leaf places, and no robot's scope
@@ -173,6 +178,7 @@ class InfoCache:
         out = InfoCache()
         out.places, out.objects, out.edges = dict(self.places), dict(self.objects), dict(self.edges)
         out.links, out.specific = dict(self.links), dict(self.specific)
+        out._site_names = dict(self._site_names)
         if self._leaves is not None:
             out._leaves, out._leaves_dirty = set(self._leaves), set(self._leaves_dirty)
         return out
@@ -188,6 +194,20 @@ class InfoCache:
             self._leaves |= facts.where_true(self._leaves_dirty, v.IS_LEAF_PLACE)
             self._leaves_dirty.clear()
         return self._leaves
+
+    def names_of(self, facts: FactIndex, cls: str, xs: set[str]) -> _Names:
+        """`_Names.of(xs)` for instances `xs` of `cls`: the names of all the map's instances, sorted
+        once and kept, less those not in `xs` (a new robot of a campus sorts none of its 27k members).
+        Exact whatever was kept: when the kept names miss one of `xs`, `xs` is sorted."""
+        site = self._site_names.get(cls)
+        if site is None:
+            site = self._site_names[cls] = _Names.of(set(facts.instances(cls)))
+        if not site.plain or 8 * len(xs) < len(site.names):
+            return _Names.of(xs)  # a few of many: sorting them is quicker
+        names = list(filter(xs.__contains__, site.names))
+        if len(names) != len(xs):  # one of them is not among the kept names
+            return _Names.of(xs)
+        return _Names(names, True)
 
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
@@ -206,6 +226,7 @@ class InfoCache:
         one of them, whose relationships inside a scope change with the objects' membership."""
         for view in self.views.values():
             view.dirty |= pointing
+        self._site_names.pop(v.OBJECT, None)
         for robot in list(self.scopes):
             pending = self.recheck.setdefault(robot, set())
             pending |= objects
@@ -214,6 +235,7 @@ class InfoCache:
                 self.views.pop(robot, None)
 
     def drop_scopes(self) -> None:
+        self._site_names.clear()
         self.scopes.clear()
         self.views.clear()
         self.recheck.clear()
@@ -313,8 +335,17 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
     rel = _inside_counts(members, known_edges)
     return _View(places=place_infos, place_names=places_by_name, objects=object_infos, object_names=objects_by_name,
                  connections=tuple(sorted(connections)),
-                 can_working_at=_local_names(leaves), asserted_work=asserted_work,
+                 can_working_at=_working_names(leaves, places, places_by_name), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))
+
+
+def _working_names(leaves: set[str], places: set[str], places_by_name: _Names) -> tuple[str, ...]:
+    """`_local_names(leaves)`: the working leaves are places of the database (inside the area), so
+    in plain order they are the places' names, in order, that are working leaves (no sort)."""
+    if not (places_by_name.plain and leaves <= places):
+        return _local_names(leaves)
+    n = len(v.NS)
+    return tuple([x[n:] for x in filter(leaves.__contains__, places_by_name.names)])
 
 
 def _inside_counts(members: set[str], edges: dict[str, tuple[str, ...]]) -> dict[str, int]:
@@ -405,7 +436,8 @@ def build_ondemand(facts: FactIndex, robot: str, revision: int, cache: InfoCache
     recheck = cache.recheck.pop(robot, None)
     if scope is None:
         lv, pl, ob, work, area = _scope(facts, r, cache.leaf_places(facts))
-        scope = cache.scopes[robot] = (lv, pl, ob, _Names.of(pl), _Names.of(ob), _local_names(work), area)
+        scope = cache.scopes[robot] = (lv, pl, ob, cache.names_of(facts, v.PLACE, pl), cache.names_of(facts, v.OBJECT, ob),
+                                       _local_names(work), area)
     elif recheck:
         scope = cache.scopes[robot] = _recheck_objects(facts, r, scope, recheck, cache.views.get(robot), cache)
     leaves, places, objects = scope[0], scope[1], scope[2]

@@ -21,6 +21,7 @@ SWRLB: Final = "http://www.w3.org/2003/11/swrlb#"
 RDF_TYPE: Final = RDF + "type"
 RDFS_SUBCLASSOF: Final = RDFS + "subClassOf"
 RDFS_SUBPROPERTYOF: Final = RDFS + "subPropertyOf"
+OWL_TRANSITIVE: Final = OWL + "TransitiveProperty"
 
 # Named graphs of the store: what was asserted, what the rules inferred, and the T-box.
 G_TBOX: Final = "urn:tosmnav:graph:tbox"

@@ -182,3 +182,89 @@ def test_the_record_maker_takes_field_names_only() -> None:
     assert make("a", 1.0, None) == {"name": "a", "x": 1.0, "_0": None}
     with pytest.raises(ValueError, match="not field names"):
         _dict_maker(["name", "x): pass\nimport os\ndef f(y"])
+
+
+def _big(n: int = 2000, first: int = 0) -> OnDemandDatabase:
+    """A database whose payload the codec scans for its rows' bytes (over 128 KiB)."""
+    db = _db(first + n)
+    return dataclasses.replace(db, places=db.places[first:], objects=db.objects[first:])
+
+
+def test_rows_decoded_before_are_shared_by_the_next_database_and_the_rest_made() -> None:
+    one, two = _big(2000), _big(2000, first=1000)  # the second's first 1,000 records are the first's last
+    w1, w2 = encode(one), encode(two)
+    assert len(w1) > 1 << 17
+    a, b = decode(w1, OnDemandDatabase), decode(w2, OnDemandDatabase)
+    assert a == one and b == two and b == from_plain(w2)
+    assert all(x is y for x, y in zip(a.places[1000:], b.places[:1000], strict=True))  # one record, not two
+    assert all(x is y for x, y in zip(a.objects[1000:], b.objects[:1000], strict=True))
+    assert b.places[1000] == two.places[1000] and not any(b.places[1000] is p for p in a.places)
+    again = decode(w2, OnDemandDatabase)
+    assert again == two and all(x is y for x, y in zip(again.places, b.places, strict=True))
+
+
+def from_plain(wire: bytes) -> OnDemandDatabase:
+    from schemas.codec import from_wire
+
+    return from_wire(OnDemandDatabase, unpack(wire))
+
+
+def test_a_bad_row_among_rows_seen_before_is_named_by_its_place_among_all() -> None:
+    db = _big(2000)
+    decode(encode(db), OnDemandDatabase)  # every row seen: the bad one is the only one made below
+    raw = to_wire(db)
+    raw["places"]["rows"][1500][0] = 3
+    with pytest.raises(DecodeError) as exc:
+        decode(pack(raw), OnDemandDatabase)
+    assert "places.rows[1500].name: expected a string" in exc.value.message, exc.value.message
+    raw = to_wire(db)
+    raw["objects"]["rows"][1999] = raw["objects"]["rows"][1999][:-1]
+    with pytest.raises(DecodeError) as exc:
+        decode(pack(raw), OnDemandDatabase)
+    assert "objects.rows[1999]: expected a list of 9 values, got 8 values" in exc.value.message, exc.value.message
+
+
+@pytest.mark.parametrize(("cut", "said"), [
+    (lambda w: w + b"\x00", "not a msgpack value"),  # bytes after the map
+    (lambda w: w[:-3], "not a msgpack value"),  # cut short
+    (lambda w: b"\x93" + w, "not a msgpack value"),  # an array head before the map
+])
+def test_a_malformed_large_payload_is_refused_as_the_plain_decode_refuses_it(cut: Any, said: str) -> None:
+    wire = cut(encode(_big(2000)))
+    with pytest.raises(DecodeError) as plain:
+        from_plain(wire)
+    with pytest.raises(DecodeError) as exc:
+        decode(wire, OnDemandDatabase)
+    assert said in exc.value.message and exc.value.message == plain.value.message
+
+
+def test_a_full_row_memo_keeps_the_rows_of_the_table_it_decodes_and_no_more() -> None:
+    from schemas.codec import _stream
+    from schemas.tables import RowMemo
+
+    memo = RowMemo(_stream, max_rows=3)
+    rows = [pack(r) for r in to_wire(_db(5))["places"]["rows"]]
+    made: list[int] = []
+
+    def make(plain: list[Any], path: str) -> tuple[Any, ...]:
+        made.append(len(plain))
+        return tuple(tuple(map(str, r)) for r in plain)
+
+    first = memo.records(rows[:2], make, "t")
+    assert len(memo) == 2 and made == [2]
+    second = memo.records(rows[1:], make, "t")  # 4 rows, 1 seen: over the bound, only these 4 kept
+    assert made == [2, 3] and len(memo) == 4 and second[0] is first[1]
+    assert memo.records(rows[1:], make, "t") == second and made == [2, 3]
+
+
+def test_a_large_tagged_payload_of_any_type_shares_the_rows_seen_before() -> None:
+    db = _big(2000)
+    wire = encode(db)
+    first = decode_any(wire)
+    again = decode_any(wire)
+    assert first == again == db and isinstance(again, OnDemandDatabase)
+    assert all(x is y for x, y in zip(first.places, again.places, strict=True))  # the asker's (decode_any) path too
+    raw = to_wire(db)
+    raw["_type"] = "tosm.NoSuchThing"
+    with pytest.raises(DecodeError, match="unknown message type"):
+        decode_any(pack(raw))

@@ -336,3 +336,40 @@ def test_a_scope_not_asked_for_many_object_changes_is_dropped_then_built_anew(mo
     assert all(r not in core._infos.scopes and r not in core._infos.recheck for r in robots[1:])
     for r in robots:
         assert core.ondemand(r) == ref.build_ondemand(core.facts, r, core.revision, ref.InfoCache(), core.rule_of)
+
+
+def test_kept_names_of_the_maps_instances_give_a_sorts_order_even_after_the_map_changed() -> None:
+    """`InfoCache.names_of`: the map's places sorted once, less those not asked for; exact when the
+    kept names are stale (a place added since and not told) and outside the TOSM namespace."""
+    from services.knowledge.ondemand import _Names
+
+    places = [v.iri(f"p{i:03d}") for i in range(40)]
+    facts = FactIndex([(p, v.RDF_TYPE, v.PLACE) for p in places])
+    cache = InfoCache()
+    some = set(places[3:30])
+    assert cache.names_of(facts, v.PLACE, some) == _Names.of(some)
+    assert len(cache._site_names[v.PLACE].names) == 40  # kept: the next robot filters them
+    assert cache.names_of(facts, v.PLACE, {places[5], places[1]}) == _Names.of({places[1], places[5]})
+    late = v.iri("p0205")
+    facts.add((late, v.RDF_TYPE, v.PLACE), asserted=True)  # not told to the cache
+    with_late = set(places[:35]) | {late}
+    assert cache.names_of(facts, v.PLACE, with_late) == _Names.of(with_late)
+    cache.drop_scopes()
+    assert cache.names_of(facts, v.PLACE, with_late).names == sorted(with_late)
+    odd = "http://example.org/annex"
+    facts.add((odd, v.RDF_TYPE, v.PLACE), asserted=True)
+    cache.drop_scopes()
+    mixed = set(places) | {odd}
+    got = cache.names_of(facts, v.PLACE, mixed)
+    assert got == _Names.of(mixed) and not got.plain and got.names[0] == odd  # local-name order: "annex" first
+
+
+def test_working_names_are_the_working_leaves_in_the_order_of_a_sort() -> None:
+    from services.knowledge.ondemand import _local_names, _Names, _working_names
+
+    places = {v.iri(f"p{i:03d}") for i in range(30)}
+    leaves = {v.iri(f"p{i:03d}") for i in range(0, 30, 3)}
+    names = _Names.of(places)
+    assert _working_names(leaves, places, names) == _local_names(leaves) == tuple(f"p{i:03d}" for i in range(0, 30, 3))
+    outside = leaves | {v.iri("q1")}  # a leaf that is not a place of the database: sorted as before
+    assert _working_names(outside, places, names) == _local_names(outside)
