@@ -31,7 +31,8 @@ Per site size (the paper's map, generated 10x and 100x maps):
 - `over_zenoh`: map updates and on-demand fetches through a knowledge service process started
   from its store (x10 in quick mode, x100 in full), with the bus floor of the same run and the
   service's collector pauses, against issue 18's targets (p99 < 50 ms, no pause > 20 ms;
-  `knowledge_bus.py`);
+  `knowledge_bus.py`); the first update after the start (it builds the reasoner) is reported on
+  its own, outside the stream's percentiles;
 against the paper's 122–348 ms per on-demand query (section 5.3) on its 1x map, one ratio per
 scope of ours (from nothing, after an update with warm caches, the SPARQL bundle). All in one
 process, no bus.

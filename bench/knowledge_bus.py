@@ -5,6 +5,8 @@ its store (issue 18's target on x100: p99 of each < 50 ms, no collector pause > 
 
 A first process builds the store (or `--store-from` copies one built before) and stops; a second
 is started on it and measured by one client session over loopback TCP:
+- the first update after the start, on its own: it builds the reasoner (or waits for the build the
+  service begins once idle), which the service started from its store has not needed for reads;
 - `floor`: the info queryable (a trivial query: no lock, no map), alone, the bus's own cost;
 - `sequential`: rounds of a typed map update (a door's state; every fifth a leaf place blocked or
   cleared, and every fifth another a box added, moved or removed, as perception does) then a
@@ -212,6 +214,11 @@ def measure_bus(site: str, rounds: int, *, store_from: Path | None = None, log_t
         try:
             _spawn(group, session, keys, site, store, endpoint)
             load = _Load(session, keys)
+            # the first update after the start builds the reasoner (or waits for the build the service
+            # began once idle): a start's cost, reported on its own, not one of the stream's updates
+            first: list[float] = []
+            _timed(lambda: load.client.update(load.next_update()), first)
+            out["first_update_ms"] = round(first[0], 2)
             idle: list[float] = []
             for _ in range(max(50, rounds // 2)):
                 _timed(load.info, idle)
@@ -262,7 +269,9 @@ def report(row: dict[str, Any]) -> str:
     lines = [f"{row['site']} over Zenoh (one knowledge process started from its store, one client session on loopback "
              f"TCP; {row['rounds']} updates per leg; {row['robots']} robots; load average {row['loadavg_before']} -> "
              f"{row['loadavg_after']}):",
-             "    " + leg("bus floor (info key, idle)", row["floor_idle"])]
+             "    " + leg("bus floor (info key, idle)", row["floor_idle"]),
+             f"    the first update after the start: {row['first_update_ms']} ms (it builds the reasoner, or waits for the "
+             "build the service began once idle: a start's cost, not in the legs below)"]
     for name in ("sequential", "concurrent"):
         x = row[name]
         lines.append(f"    {name}: " + "; ".join((leg("map update", x["update"]), leg("on-demand fetch (since)", x["ondemand"]),
