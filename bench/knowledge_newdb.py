@@ -7,9 +7,10 @@ A knowledge service process is started from its store (`--store-from` copies one
 without it a first process builds it and stops), and one client session asks every robot's whole
 database (`OnDemandRequest` without `since`: what a planner that holds nothing asks) in turn:
 - `cold`: the robot's first database in this process (the service never built one for it). The
-  first robot asked after the start also reads the records file (recordcache.py) and waits for
-  what the service prepares after it is live; the robots after it are new robots that find the
-  place and object records the databases before theirs made, as in a running service;
+  first robot asked after the start also reads the records file (recordcache.py); then the bench
+  waits until the service's processes are idle (its SPARQL readers started, the reasoner the first
+  update needs built: `settled_s`), and the robots after it are new robots of a running service
+  that find the place and object records the databases before theirs made;
 - `warm`: the same robot asked again (its database is built: no build, its rows packed before).
 Each with `ask_ms` (ask to the reply's bytes), `decode_ms` and `decode_cpu_ms` (the bytes into an
 `OnDemandDatabase`, schemas.codec), `total_ms` (ask to decoded database: the target), the service's
@@ -32,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.knowledge_bus import _log_records
-from bench.procmem import cpu_seconds
+from bench.procmem import cpu_seconds, wait_idle
 from schemas import Keys, OnDemandDatabase, OnDemandRequest, decode, encode
 from services.common.bus import msgpack_encoding
 from services.common.client import request_bytes
@@ -109,7 +110,11 @@ def measure_newdb(site: str, *, store_from: Path | None = None) -> dict[str, Any
         try:
             pid = _spawn(group, session, keys, site, store, endpoint)
             robots = _robots(session, keys)
-            cold = [_ask(session, keys, pid, r) for r in robots]
+            cold = [_ask(session, keys, pid, robots[0])]
+            # what the service does after its start (its SPARQL readers, the reasoner for the first
+            # update) done: the robots after the first are new robots of a service that runs
+            out["settled_s"] = wait_idle(pid)
+            cold += [_ask(session, keys, pid, r) for r in robots[1:]]
             warm = [_ask(session, keys, pid, r) for r in robots]
         finally:
             group.stop(timeout=120.0)
@@ -133,7 +138,9 @@ def report(res: dict[str, Any]) -> str:
     lines = [f"{res['site']}: each robot's whole on-demand database over Zenoh, ask to decoded database in the "
              f"asker (one knowledge process started from its store, one client session on loopback TCP; load "
              f"average {res['loadavg_before']} -> {res['loadavg_after']})"]
-    lines += ["    cold (first database of the robot in the process; the first also pays for the start): " + row(x)
+    settled = res.get("settled_s")
+    lines += [f"    cold (first database of the robot in the process; the first pays for the start, the others are "
+              f"asked once the service is idle, {settled if settled is not None else 'not'} s after it): " + row(x)
               for x in res["cold"]]
     lines += ["    warm (asked again: built, rows packed before): " + row(x) for x in res["warm"]]
     w = res["new_robot"]

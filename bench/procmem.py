@@ -4,15 +4,39 @@
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
-__all__ = ["status_kb", "descendants", "tree_memory", "cpu_seconds"]
+__all__ = ["status_kb", "descendants", "tree_memory", "cpu_seconds", "tree_cpu_seconds", "wait_idle"]
 
 
 def cpu_seconds(pid: int) -> float:
     """User + system CPU seconds of a process so far: its work, whatever else loads the machine."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
+
+
+def tree_cpu_seconds(pid: int) -> float:
+    """`cpu_seconds` of a process and of every live process it started (gone ones count 0)."""
+    total = 0.0
+    for p in (pid, *descendants(pid)):
+        try:
+            total += cpu_seconds(p)
+        except (OSError, IndexError, ValueError):
+            continue
+    return total
+
+
+def wait_idle(pid: int, *, window_s: float = 0.5, share: float = 0.05, timeout_s: float = 60.0) -> float | None:
+    """Until a process and those it started use less than `share` of a core over `window_s` (what
+    a service does after its start, done); the seconds waited, or None at `timeout_s`."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        c0, w0 = tree_cpu_seconds(pid), time.monotonic()
+        time.sleep(window_s)
+        if tree_cpu_seconds(pid) - c0 < share * (time.monotonic() - w0):
+            return round(time.monotonic() - t0, 2)
+    return None
 
 
 def status_kb(pid: int, field: str) -> int:

@@ -205,6 +205,24 @@ class FactIndex:
                 add(x)
         return out
 
+    def objects_of_any(self, subjects: Iterable[str], p: str) -> set[str | Lit]:
+        """The union of `objects(s, p)` over `subjects` (the far sides of a robot's doorways)."""
+        spo, missing = self._spo, _MISSING
+        out: set[str | Lit] = set()
+        add, update = out.add, out.update
+        for s in subjects:
+            d = spo.get(s)
+            if d is None:
+                continue
+            x = d.get(p, missing)
+            if x is missing:
+                continue
+            if x.__class__ is set:
+                update(x)
+            else:
+                add(x)
+        return out
+
     def subjects_pointing_to(self, objects: AbstractSet[str], skip: str) -> set[str]:
         """Every subject with a fact under a predicate but `skip` whose object is one of `objects`
         (the reverse of `iri_objects`): one look-up per predicate and object."""

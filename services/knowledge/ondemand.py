@@ -81,7 +81,7 @@ def _scope(facts: FactIndex, r: str, leaf_places: AbstractSet[str] | None,
     inside = facts.subjects_of_any(v.IS_INSIDE_OF, asserted)
     area = asserted | (inside & all_places)
     doorways = leaves & facts.instances(v.DOORWAY)
-    places = area | (all_places & set().union(*map(facts.objects, doorways, itertools.repeat(v.IS_CONNECTED_TO))))
+    places = area | (all_places & facts.objects_of_any(doorways, v.IS_CONNECTED_TO))
     if not facts.has_type(v.IS_INSIDE_OF, v.OWL_TRANSITIVE):
         inside = facts.subjects_of_any(v.IS_INSIDE_OF, area)
     # else what is inside a place of the area is inside an asserted place: the closure says so, and
@@ -171,6 +171,7 @@ class InfoCache:
         self._leaves: set[str] | None = None  # the map's leaf places, kept across robots
         self._leaves_dirty: set[str] = set()  # subjects touched since: read again at the next use
         self._site_names: dict[str, _Names] = {}  # class -> its instances' names (`names_of`)
+        self._pairs: tuple[tuple[str, str], ...] = ()  # the most connections a database had, sorted
 
     def shared(self) -> InfoCache:
         """A cache holding this one's per-individual records and leaf places, and no robot's scope
@@ -178,7 +179,7 @@ class InfoCache:
         out = InfoCache()
         out.places, out.objects, out.edges = dict(self.places), dict(self.objects), dict(self.edges)
         out.links, out.specific = dict(self.links), dict(self.specific)
-        out._site_names = dict(self._site_names)
+        out._site_names, out._pairs = dict(self._site_names), self._pairs
         if self._leaves is not None:
             out._leaves, out._leaves_dirty = set(self._leaves), set(self._leaves_dirty)
         return out
@@ -209,6 +210,20 @@ class InfoCache:
             return _Names.of(xs)
         return _Names(names, True)
 
+    def sorted_pairs(self, pairs: set[tuple[str, str]]) -> tuple[tuple[str, str], ...]:
+        """`tuple(sorted(pairs))`: the most connections a database built before had, sorted then
+        and kept, less those not in `pairs` (a campus robot's 11k pairs are not sorted again). Exact
+        whatever was kept: when the kept pairs miss one of `pairs`, `pairs` is sorted."""
+        kept = self._pairs
+        if pairs and 8 * len(pairs) >= len(kept):
+            out = tuple(filter(pairs.__contains__, kept))
+            if len(out) == len(pairs):
+                return out
+        out = tuple(sorted(pairs))
+        if len(out) > len(kept):
+            self._pairs = out
+        return out
+
     def invalidate(self, subjects: set[str]) -> None:
         for s in subjects:
             self.places.pop(s, None)
@@ -236,6 +251,7 @@ class InfoCache:
 
     def drop_scopes(self) -> None:
         self._site_names.clear()
+        self._pairs = ()
         self.scopes.clear()
         self.views.clear()
         self.recheck.clear()
@@ -334,7 +350,7 @@ def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
         known_edges[s] = iri_objects(s, v.RDF_TYPE)
     rel = _inside_counts(members, known_edges)
     return _View(places=place_infos, place_names=places_by_name, objects=object_infos, object_names=objects_by_name,
-                 connections=tuple(sorted(connections)),
+                 connections=cache.sorted_pairs(connections),
                  can_working_at=_working_names(leaves, places, places_by_name), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))
 

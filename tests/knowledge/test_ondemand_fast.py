@@ -373,3 +373,23 @@ def test_working_names_are_the_working_leaves_in_the_order_of_a_sort() -> None:
     assert _working_names(leaves, places, names) == _local_names(leaves) == tuple(f"p{i:03d}" for i in range(0, 30, 3))
     outside = leaves | {v.iri("q1")}  # a leaf that is not a place of the database: sorted as before
     assert _working_names(outside, places, names) == _local_names(outside)
+
+
+def test_kept_sorted_connections_give_a_sorts_order_whatever_was_kept() -> None:
+    cache = InfoCache()
+    many = {(f"p{i:03d}", f"p{j:03d}") for i in range(30) for j in range(i + 1, min(30, i + 4))}
+    assert cache.sorted_pairs(many) == tuple(sorted(many))  # sorted, and kept: the most so far
+    some = {p for p in many if p[0] < "p020"}
+    assert cache.sorted_pairs(some) == tuple(sorted(some))  # from the kept ones
+    other = some | {("p001", "zz9")}  # one the kept ones miss: sorted anew
+    assert cache.sorted_pairs(other) == tuple(sorted(other))
+    cache.drop_scopes()
+    assert cache.sorted_pairs({("b", "c"), ("a", "d")}) == (("a", "d"), ("b", "c"))
+    assert cache.sorted_pairs(set()) == ()
+
+
+def test_objects_of_any_is_the_union_of_each_subjects_objects() -> None:
+    facts = _odd_index()
+    subjects = [v.iri("room"), v.iri("dw"), v.iri("nothing"), v.iri("hall")]
+    want: set[Any] = set().union(*(facts.objects(s, v.IS_CONNECTED_TO) for s in subjects))
+    assert facts.objects_of_any(subjects, v.IS_CONNECTED_TO) == want and len(want) == 3
