@@ -268,3 +268,16 @@ def test_a_large_tagged_payload_of_any_type_shares_the_rows_seen_before() -> Non
     raw["_type"] = "tosm.NoSuchThing"
     with pytest.raises(DecodeError, match="unknown message type"):
         decode_any(pack(raw))
+
+
+def test_threads_decoding_databases_that_share_rows_each_get_their_own_records() -> None:
+    """A planner's worker threads decode robots' databases at once: each gets the records of its
+    own payload, shared where the rows are the same bytes, whatever the memo holds meanwhile."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    dbs = [_big(1500, first=k * 500) for k in range(4)]  # each shares 1,000 rows with the next
+    wires = [encode(db) for db in dbs]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        for _round in range(5):
+            got = list(pool.map(lambda w: decode(w, OnDemandDatabase), wires * 3))
+            assert got == dbs * 3
