@@ -164,10 +164,14 @@ _SCAN_ABOVE = 1 << 17  # bytes: a message with tables this large is scanned for 
 
 
 def _stream(data: bytes) -> list[Any]:
-    """The msgpack values packed one after another in `data`."""
+    """The msgpack values packed one after another in `data` (rows the scan skipped over, which
+    does not check what `unpack` refuses, such as a map key that is not a string)."""
     u = msgpack.Unpacker(raw=False, strict_map_key=True, max_buffer_size=max(len(data), 1))
     u.feed(data)
-    return list(u)
+    try:
+        return list(u)
+    except _SCAN_ERRORS as exc:
+        raise DecodeError(f"not a msgpack value: {type(exc).__name__}: {exc}") from None
 
 
 _SCAN_ERRORS = (msgpack.UnpackException, msgpack.OutOfData, ValueError, TypeError, OverflowError)

@@ -281,3 +281,16 @@ def test_threads_decoding_databases_that_share_rows_each_get_their_own_records()
         for _round in range(5):
             got = list(pool.map(lambda w: decode(w, OnDemandDatabase), wires * 3))
             assert got == dbs * 3
+
+
+def test_a_row_that_only_unpacking_refuses_is_refused_as_the_plain_decode_refuses_it() -> None:
+    """The scan skips over rows without checking them: a map with an integer key inside a row (a
+    key `unpack` refuses) is found when the row is unpacked, and refused with the plain error."""
+    raw = to_wire(_big(2000))
+    raw["places"]["rows"][7][1] = {1: "Room"}  # classes: a map with an integer key
+    wire = pack(raw)
+    with pytest.raises(DecodeError) as plain:
+        from_plain(wire)
+    with pytest.raises(DecodeError) as exc:
+        decode(wire, OnDemandDatabase)
+    assert exc.value.message == plain.value.message and "not a msgpack value" in exc.value.message
