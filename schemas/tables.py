@@ -31,8 +31,7 @@ from typing import Any
 
 from .errors import DecodeError, ErrorCode
 
-__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "RowMemo", "PackedRows", "row_memo",
-           "is_flat_pairs"]
+__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "RowMemo", "PackedRows", "is_flat_pairs"]
 
 _NONE = type(None)
 _PRIM = (str, int, bool, bytes)
@@ -277,11 +276,6 @@ def _memo(cls: type, stream: Callable[[bytes], list[Any]]) -> RowMemo:
     if memo is None:
         memo = _MEMOS.setdefault(cls, RowMemo(stream))
     return memo
-
-
-def row_memo(cls: type) -> RowMemo | None:
-    """The memo of `cls`'s packed rows, once a payload with a table of them was decoded."""
-    return _MEMOS.get(cls)
 
 
 def _native(tp: Any) -> bool:

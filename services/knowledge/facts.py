@@ -63,6 +63,20 @@ def value_of(x: Any) -> object | None:
         return vals[0]
 
 
+def _union(stored: Iterable[Any]) -> set[Any]:
+    """The terms of the index's stored forms (one term, a set of two or more, or None: none)."""
+    out: set[Any] = set()
+    add, update = out.add, out.update
+    for x in stored:
+        if x is None:
+            continue
+        if x.__class__ is set:
+            update(x)
+        else:
+            add(x)
+    return out
+
+
 class FactIndex:
     """By subject and predicate (`_spo`) and by predicate and object (`_pos`). A key with one value
     holds the term itself, a set only from the second value on: most (subject, predicate) and
@@ -191,37 +205,12 @@ class FactIndex:
     def subjects_of_any(self, p: str, objects: Iterable[str | Lit]) -> set[str]:
         """The union of `subjects(p, o)` over `objects` (what is inside any place of an area)."""
         d = self._pos.get(p)
-        out: set[str] = set()
-        if d is None:
-            return out
-        get, add, update = d.get, out.add, out.update
-        for o in objects:
-            x = get(o)
-            if x is None:
-                continue
-            if x.__class__ is set:
-                update(x)
-            else:
-                add(x)
-        return out
+        return set() if d is None else _union(map(d.get, objects))
 
     def objects_of_any(self, subjects: Iterable[str], p: str) -> set[str | Lit]:
         """The union of `objects(s, p)` over `subjects` (the far sides of a robot's doorways)."""
-        spo, missing = self._spo, _MISSING
-        out: set[str | Lit] = set()
-        add, update = out.add, out.update
-        for s in subjects:
-            d = spo.get(s)
-            if d is None:
-                continue
-            x = d.get(p, missing)
-            if x is missing:
-                continue
-            if x.__class__ is set:
-                update(x)
-            else:
-                add(x)
-        return out
+        get = self._spo.get
+        return _union(d.get(p) if (d := get(s)) is not None else None for s in subjects)
 
     def subjects_pointing_to(self, objects: AbstractSet[str], skip: str) -> set[str]:
         """Every subject with a fact under a predicate but `skip` whose object is one of `objects`
