@@ -79,6 +79,7 @@ class _Load:
         self.spots = sorted(at.items())[:16]
         self._box: str | None = None
         self._boxes = 0
+        self._run = f"{os.getpid()}_{int(time.time())}"
         self._door_state: dict[str, DoorState] = {}
         self._blocked: set[str] = set()
         self._i = 0
@@ -105,7 +106,7 @@ class _Load:
         name, (x, y) = self.spots[k % len(self.spots)]
         if self._box is None:
             self._boxes += 1
-            self._box = f"benchbox_{self._boxes}"
+            self._box = f"benchbox_{self._run}_{self._boxes}"  # a store used by an earlier run may hold its boxes
             return MapChange(kind=ChangeKind.OBJECT_ADDED, subject=self._box, object_class="Box", place=name, x=x, y=y)
         box = self._box
         if k % 3 == 1:

@@ -9,6 +9,7 @@ import bisect
 import dataclasses
 import itertools
 import operator
+import threading
 from typing import Any, Protocol, TypeVar
 
 from .errors import ErrorCode, TosmError
@@ -83,13 +84,12 @@ def records_named(records: tuple[R, ...], names: set[str]) -> tuple[R, ...]:
     name (a database's always are), else by a look at each."""
     if not names or not records:
         return ()
-    keys = list(map(_NAME, records))
-    if not all(map(operator.lt, keys, itertools.islice(keys, 1, None))):
+    if not _BY_NAME.holds(records):
         return tuple(r for r in records if r.name in names)
     out = []
     for n in sorted(names):
-        i = bisect.bisect_left(keys, n)
-        if i < len(keys) and keys[i] == n:
+        i = bisect.bisect_left(records, n, key=_NAME)
+        if i < len(records) and records[i].name == n:
             out.append(records[i])
     return tuple(out)
 
@@ -132,30 +132,63 @@ def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:
 _NAME = operator.attrgetter("name")
 
 
+class _SortedByName:
+    """Record sequences known to be sorted by name, each checked once and then known by identity:
+    a planner patching a campus robot's 27k records after each update (its databases the ones the
+    last patch made) checks none of them again. The last `size` are held (a sequence held here is
+    not freed, so its id names it alone)."""
+
+    def __init__(self, size: int = 32) -> None:
+        self._held: dict[int, tuple[Any, ...]] = {}
+        self._size = size
+        self._lock = threading.Lock()
+
+    def holds(self, records: tuple[Any, ...]) -> bool:
+        """Whether `records` are sorted by name, each name once."""
+        with self._lock:
+            if self._held.get(id(records)) is records:
+                return True
+        names = map(_NAME, records)
+        if not all(map(operator.lt, names, map(_NAME, itertools.islice(records, 1, None)))):
+            return False
+        self.add(records)
+        return True
+
+    def add(self, records: tuple[Any, ...]) -> None:
+        """`records`, sorted by name (made so: `_apply`), remembered as such."""
+        with self._lock:
+            self._held.pop(id(records), None)
+            self._held[id(records)] = records
+            while len(self._held) > self._size:
+                del self._held[next(iter(self._held))]
+
+
+_BY_NAME = _SortedByName()
+
+
 def _apply(old: tuple[R, ...], changed: tuple[R, ...], removed: tuple[str, ...]) -> tuple[R, ...]:
     """`old` with `changed` records put in by name and `removed` names taken out, sorted by name."""
     if not changed and not removed:
         return old
-    names = list(map(_NAME, old))
-    if all(map(operator.lt, names, itertools.islice(names, 1, None))):
+    if _BY_NAME.holds(old):
         # sorted by name (as the service sends them): each record goes in or out in its place, so
         # an object added to a campus robot's 16k does not sort them all again
         out = list(old)
         for n in removed:
-            i = bisect.bisect_left(names, n)
-            if i < len(names) and names[i] == n:
-                del names[i], out[i]
+            i = bisect.bisect_left(out, n, key=_NAME)
+            if i < len(out) and out[i].name == n:
+                del out[i]
         for r in changed:
-            i = bisect.bisect_left(names, r.name)
-            if i < len(names) and names[i] == r.name:
+            i = bisect.bisect_left(out, r.name, key=_NAME)
+            if i < len(out) and out[i].name == r.name:
                 out[i] = r
             else:
-                names.insert(i, r.name)
                 out.insert(i, r)
-        return tuple(out)
+        made = tuple(out)
+        _BY_NAME.add(made)  # sorted as `old` was: the next patch need not look
+        return made
     upd = {r.name: r for r in changed}
     gone = set(removed)
     merged = {r.name: r for r in old if r.name not in gone}
     merged.update(upd)
     return tuple(merged[k] for k in sorted(merged))
-

@@ -122,3 +122,53 @@ def test_records_named_and_changed_records_either_side(base: list[str], data: st
     assert {r.name for r in came} == {n for n, r in after.items() if before.get(n) != r}
     assert {r.name for r in went} == {n for n, r in before.items() if after.get(n) != r}
     assert all(before[r.name] is r for r in went)
+
+
+class _Counted:
+    """A record whose name reads are counted: whether a sequence was looked through again."""
+
+    reads = 0
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+
+    @property
+    def name(self) -> str:
+        _Counted.reads += 1
+        return self._name
+
+
+def test_a_sorted_sequence_is_looked_through_once_then_known_by_identity() -> None:
+    from schemas.ondemand import _SortedByName
+
+    memo = _SortedByName(size=2)
+    a = tuple(_Counted(n) for n in ("a", "b", "c"))
+    _Counted.reads = 0
+    assert memo.holds(a) and _Counted.reads > 0
+    _Counted.reads = 0
+    assert memo.holds(a) and _Counted.reads == 0  # known: no name read
+    unsorted = tuple(_Counted(n) for n in ("b", "a"))
+    twice = tuple(_Counted(n) for n in ("a", "a"))
+    assert not memo.holds(unsorted) and not memo.holds(twice)
+    _Counted.reads = 0
+    assert not memo.holds(unsorted) and _Counted.reads > 0  # an unsorted one is never taken as known
+    # the bound: the oldest is let go, then looked through again when asked
+    b, c = (tuple(_Counted(n) for n in ("x", f"y{i}")) for i in range(2))
+    memo.holds(b)
+    memo.holds(c)
+    _Counted.reads = 0
+    assert memo.holds(a) and _Counted.reads > 0
+
+
+def test_a_patched_database_is_patched_again_without_a_look_through_its_records() -> None:
+    """What `patch` makes is known sorted: the next delta on it puts records in by bisection
+    (a campus robot's 27k records: 10-15 ms a patch when each was looked through again)."""
+    from schemas.ondemand import _apply
+
+    old = tuple(_Counted(f"p{i:03d}") for i in range(200))
+    once = _apply(old, (_Counted("p050x"),), ("p100",))  # type: ignore[arg-type]
+    assert [r.name for r in once] == sorted(r.name for r in once) and len(once) == 200
+    _Counted.reads = 0
+    twice = _apply(once, (_Counted("p150x"),), ("p007",))  # type: ignore[arg-type]
+    assert _Counted.reads < 60  # bisection: about log2(200) reads a change, not 400
+    assert [r.name for r in twice] == sorted({*(r.name for r in once), "p150x"} - {"p007"})
