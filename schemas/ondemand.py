@@ -61,8 +61,8 @@ def _records(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tup
         moved = list(itertools.compress(itertools.count(), map(operator.is_not, old, new)))
         if all(old[i].name == new[i].name for i in moved):  # the same names in the same order (usual)
             return tuple(new[i] for i in moved if old[i] != new[i]), ()
-    if abs(len(old) - len(new)) == 1 and (one := _one_apart(old, new)) is not None:
-        return one
+    if (few := _apart(old, new)) is not None:
+        return few
     # records added or removed: the records of one that are not those of the other are found by
     # identity at C speed, then compared by name (a name is one record of a database)
     old_ids, new_ids = set(map(id, old)), set(map(id, new))
@@ -94,21 +94,46 @@ def records_named(records: tuple[R, ...], names: set[str]) -> tuple[R, ...]:
     return tuple(out)
 
 
-def _one_apart(old: tuple[R, ...], new: tuple[R, ...]) -> tuple[tuple[R, ...], tuple[str, ...]] | None:
-    """`_records` when `new` is `old` with one record put in or taken out (an object added to or
-    removed from a campus robot's 16k) and others changed in place: the two compared at C speed,
-    shifted by one after the first position where they differ; None when they are not so."""
-    longer, shorter = (new, old) if len(new) > len(old) else (old, new)
-    first = next(itertools.compress(itertools.count(), map(operator.is_not, shorter, longer)), len(shorter))
-    after = itertools.islice(longer, first + 1, None)
-    tail = list(itertools.compress(itertools.count(first), map(operator.is_not, itertools.islice(shorter, first, None), after)))
-    if any(shorter[k].name != longer[k + 1].name for k in tail):
-        return None  # more than one put in or taken out, or not in the same order
-    edited = [k for k in tail if shorter[k] != longer[k + 1]]
-    odd = longer[first]
-    if longer is new:
-        return (odd, *(new[k + 1] for k in edited)), ()
-    return tuple(new[k] for k in edited), (odd.name,)
+def _apart(old: tuple[R, ...], new: tuple[R, ...], limit: int = 32) -> tuple[tuple[R, ...], tuple[str, ...]] | None:
+    """`_records` when `new` is `old` with a few records put in or taken out (an object added to
+    a campus robot's 16k, another removed) and others changed in place: the runs of records kept
+    (the same objects) skipped at C speed, each place where the two differ looked at once and the
+    two put in step again by identity. None after `limit` such places, or when a place is not one
+    record put in, taken out or edited (then every record is compared by name). In a database's
+    order (by name) the result is the comparison by name's; in another, a kept record moved
+    elsewhere may be sent as changed (a patch with it still makes `new`)."""
+    changed: list[R] = []
+    removed: list[str] = []
+    i = j = 0
+    for _ in range(limit):
+        # the next place where the two differ, from old[i] and new[j] on (C speed)
+        k = next(itertools.compress(itertools.count(), map(operator.is_not, itertools.islice(old, i, None),
+                                                           itertools.islice(new, j, None))),
+                 min(len(old) - i, len(new) - j))
+        i, j = i + k, j + k
+        if i == len(old) or j == len(new):
+            if len(old) - i + len(new) - j > limit:
+                return None
+            changed += new[j:]
+            removed += (r.name for r in old[i:])
+            break
+        a, b = old[i], new[j]
+        if a.name == b.name:  # edited in place
+            if a != b:
+                changed.append(b)
+            i, j = i + 1, j + 1
+        elif j + 1 < len(new) and new[j + 1] is a:  # b put in before a
+            changed.append(b)
+            j += 1
+        elif i + 1 < len(old) and old[i + 1] is b:  # a taken out
+            removed.append(a.name)
+            i += 1
+        else:
+            return None
+    else:
+        return None
+    came = {r.name for r in changed}
+    return tuple(changed), tuple(sorted(n for n in removed if n not in came))
 
 
 def patch(old: OnDemandDatabase, delta: OnDemandDelta) -> OnDemandDatabase:

@@ -84,26 +84,52 @@ def test_apply_puts_records_in_their_place_as_a_merge_and_sort_would(base: list[
         assert got == tuple(want[k] for k in sorted(want))
 
 
-@given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, min_size=1, max_size=20), st.data())
-def test_records_one_apart_equal_a_comparison_by_name(base: list[str], data: st.DataObject) -> None:
-    """One record put in or taken out, others edited in place or kept (the same objects): the
-    shifted comparison gives what a comparison of every record by name gives."""
+@given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, min_size=1, max_size=40), st.data())
+def test_records_a_few_apart_equal_a_comparison_by_name(base: list[str], data: st.DataObject) -> None:
+    """Records put in and taken out anywhere (up to more than the step-by-step comparison's limit,
+    so it gives up too), others edited in place or kept (the same objects): in a database's order
+    the comparison that skips the kept runs gives what a comparison of every record by name gives;
+    in another, what it gives still makes the new records of the old ones."""
     from schemas.ondemand import _records
 
-    old = tuple(PlaceInfo(name=n, classes=("Corridor",), is_leaf=True) for n in sorted(base))
+    ordered = data.draw(st.booleans(), label="sorted")
+    old = tuple(PlaceInfo(name=n, classes=("Corridor",), is_leaf=True) for n in (sorted(base) if ordered else base))
     new_list = [dataclasses.replace(p, blocked=True) if data.draw(st.booleans(), label=f"edit {p.name}") else p
-                for p in old]
-    if data.draw(st.booleans(), label="put one in") or len(new_list) == 1:
-        name = data.draw(st.text(alphabet="ghij", min_size=1, max_size=3), label="new name")
-        new_list.append(PlaceInfo(name=name, classes=("Room",), is_leaf=True))
+                for p in old if not data.draw(st.integers(0, 3), label=f"take out {p.name}") == 0]
+    extra = data.draw(st.lists(st.text(alphabet="abcdefghij", min_size=1, max_size=3), unique=True, max_size=40),
+                      label="put in")
+    have = {p.name for p in new_list}
+    for n in extra:
+        if n not in have:
+            new_list.insert(data.draw(st.integers(0, len(new_list)), label=f"at {n}"),
+                            PlaceInfo(name=n, classes=("Room",), is_leaf=True))
+    if ordered:
         new_list.sort(key=lambda p: p.name)
-    else:
-        del new_list[data.draw(st.integers(0, len(new_list) - 1), label="taken out")]
     new = tuple(new_list)
     before = {p.name: p for p in old}
     want_changed = tuple(p for p in new if (q := before.get(p.name)) is not p and q != p)
     want_removed = tuple(sorted(before.keys() - {p.name for p in new}))
-    assert _records(old, new) == (want_changed, want_removed)
+    changed, removed = _records(old, new)
+    if ordered:
+        assert (changed, removed) == (want_changed, want_removed)
+    else:  # another order than a database's: a kept record may be sent again, the patch is still right
+        got = {p.name: p for p in old if p.name not in set(removed)}
+        got.update({p.name: p for p in changed})
+        assert got == {p.name: p for p in new} and set(want_changed) <= set(changed)
+
+
+def test_records_a_few_apart_are_found_without_a_look_at_each() -> None:
+    """One record taken out near the start and one put in near the end of many: the kept runs are
+    skipped by identity, not read by name (a campus robot's 16k objects, two boxes apart: 4-12 ms
+    when every record was compared by name)."""
+    from schemas.ondemand import _records
+
+    old = tuple(_Counted(f"o{i:04d}") for i in range(2000))
+    new = (*old[:10], *old[11:1990], _Counted("o1990a"), *old[1990:])
+    _Counted.reads = 0
+    changed, removed = _records(old, new)  # type: ignore[type-var]
+    assert [r.name for r in changed] == ["o1990a"] and removed == ("o0010",)
+    assert _Counted.reads < 20
 
 
 @given(st.lists(st.text(alphabet="abcdef", min_size=1, max_size=3), unique=True, max_size=20), st.data())
