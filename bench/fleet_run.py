@@ -122,6 +122,7 @@ class FleetRun:
     unexplained_waits: int = 0
     timeouts: int = 0  # reservations that waited past their timeout (the robot re-planned)
     refusals: int = 0  # moves the simulator refused (a second robot in a shared place)
+    refusal_reasons: tuple[str, ...] = ()  # the simulator's words for each: who was in which place when
     violations: int = 0  # counting mode: times a second robot was let into a shared place
     still_held: int = 0  # reservations held or waiting when the run ended
     moved: int = 0  # tasks re-assigned from the killed robot
@@ -305,12 +306,13 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
             out.refused = len(replies) - len(feasible)
             if kill and token_b is not None:
                 follow.wait(lambda: kill in follow.executing, timeout)  # killed mid-task
+                # the dead robot is taken out of the building first: when its token goes, the
+                # dispatcher gives its places to others, who must not find it still inside
+                world.remove(kill)
                 token_b.undeclare()
                 for h in reversed(b_handles):
                     h.undeclare()
                 b_handles = []
-                for p in world.site.shared:  # the dead robot is taken out of the building
-                    world.leave(kill, p)
             follow.wait(lambda: feasible <= set(follow.final), timeout)
         finally:
             for h in reversed(b_handles + handles):
@@ -360,6 +362,7 @@ def run_fleet(site: str = "paper", *, robots: int = 12, tasks: int = 60, seed: i
                 out.waits.setdefault(r, []).append(e.waited)
     out.timeouts = sum(1 for e in follow.reservations if e.status is ReserveStatus.TIMED_OUT)
     out.refusals = len(follow.refusals)
+    out.refusal_reasons = tuple(f"{e.robot}: {e.reason}" for e in follow.refusals)
     out.violations = len(world.violations)
     granted = sum(1 for e in follow.reservations if e.status is ReserveStatus.GRANTED and not e.released)
     released = sum(1 for e in follow.reservations if e.released)

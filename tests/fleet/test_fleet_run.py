@@ -12,7 +12,7 @@ def test_twelve_robots_sixty_tasks_and_a_robot_killed_mid_run() -> None:
     assert r.unfinished == 0, r  # a deadlock (or a lost task) would leave tasks without an end
     assert not r.failed, r.failed
     assert r.succeeded + r.refused == 60 and r.succeeded >= 50, r
-    assert r.refusals == 0 and r.violations == 0  # the simulator never had two robots in one shared place
+    assert r.refusals == 0 and r.violations == 0, r.refusal_reasons  # never two robots in one shared place
     assert r.unexplained_waits == 0 and r.still_held == 0
     assert sum(len(v) for v in r.waits.values()) > 0  # the robots did reserve shared places
     assert r.moved >= 1  # the killed robot's tasks went to others, and (above) finished

@@ -49,6 +49,21 @@ def test_the_simulator_refuses_a_second_robot_in_a_car_a_narrow_doorway_and_a_si
     assert site.fleet.world.violations == []
 
 
+def test_a_robot_taken_out_of_the_building_leaves_its_place_and_occupies_none_after() -> None:
+    """A dead robot carried away (the fleet run's killed robot): its doorway is free at once for
+    another, and its driver, still running until it is stopped, enters nothing any more."""
+    site = paper_site(exclusive=Exclusive.REFUSE, placements={"kirobot1": "corridor12", "nrlab02_1": "corridor12"})
+    world = site.fleet.world
+    assert _go(site, "kirobot1", "doorway101").status is ActionStatus.SUCCESS
+    assert world.occupants("doorway101") == ("kirobot1",)
+    world.remove("kirobot1")
+    assert world.occupants("doorway101") == ()
+    assert _go(site, "kirobot1", "elevator1", name="enter_elevator").status is ActionStatus.SUCCESS
+    assert world.occupants("elevator1") == ()  # its late move occupies nothing
+    assert _go(site, "nrlab02_1", "doorway101").status is ActionStatus.SUCCESS
+    assert world.occupants("doorway101") == ("nrlab02_1",)
+
+
 def test_counting_mode_lets_robots_in_and_counts_each_violation() -> None:
     site = paper_site(exclusive=Exclusive.COUNT, placements={"kirobot1": "corridor12", "nrlab02_1": "corridor12"})
     assert _go(site, "kirobot1", "doorway101").status is ActionStatus.SUCCESS

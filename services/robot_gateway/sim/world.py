@@ -155,6 +155,7 @@ class World:
     _seq: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _occupants: dict[str, set[str]] = field(default_factory=dict, repr=False)  # shared place -> robots in it
+    _removed: set[str] = field(default_factory=set, repr=False)  # robots taken out of the building
 
     # ----------------------------------------------------------------- one robot at a time
     def enter(self, robot: str, place: str, t: float) -> str:
@@ -162,6 +163,8 @@ class World:
         if place not in self.site.shared or self.exclusive is Exclusive.OFF:
             return ""
         with self._lock:
+            if robot in self._removed:
+                return ""  # taken out of the building: it occupies nothing any more
             inside = self._occupants.setdefault(place, set())
             others = sorted(inside - {robot})
             if others and self.exclusive is Exclusive.REFUSE:
@@ -175,6 +178,14 @@ class World:
     def leave(self, robot: str, place: str) -> None:
         with self._lock:
             self._occupants.get(place, set()).discard(robot)
+
+    def remove(self, robot: str) -> None:
+        """The robot is taken out of the building (a dead robot carried away): out of every shared
+        place now, and in none it would still enter (its driver may run on until it is stopped)."""
+        with self._lock:
+            self._removed.add(robot)
+            for inside in self._occupants.values():
+                inside.discard(robot)
 
     def occupants(self, place: str) -> tuple[str, ...]:
         with self._lock:
