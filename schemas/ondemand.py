@@ -96,12 +96,12 @@ def records_named(records: tuple[R, ...], names: set[str]) -> tuple[R, ...]:
 
 def _apart(old: tuple[R, ...], new: tuple[R, ...], limit: int = 32) -> tuple[tuple[R, ...], tuple[str, ...]] | None:
     """`_records` when `new` is `old` with a few records put in or taken out (an object added to
-    a campus robot's 16k, another removed) and others changed in place: the runs of records kept
-    (the same objects) skipped at C speed, each place where the two differ looked at once and the
-    two put in step again by identity. None after `limit` such places, or when a place is not one
-    record put in, taken out or edited (then every record is compared by name). In a database's
-    order (by name) the result is the comparison by name's; in another, a kept record moved
-    elsewhere may be sent as changed (a patch with it still makes `new`)."""
+    a campus robot's 16k, another removed) and others changed in place: a merge by name that skips
+    the runs of records kept (the same objects) at C speed and looks at each place where the two
+    differ once. None after `limit` such places (then every record is compared by name). In a
+    database's order (by name) the result is the comparison by name's; in another order it is
+    still a change that makes `new` of `old` (a record met out of order is sent, or its name
+    taken out and the record sent again)."""
     changed: list[R] = []
     removed: list[str] = []
     i = j = 0
@@ -122,14 +122,12 @@ def _apart(old: tuple[R, ...], new: tuple[R, ...], limit: int = 32) -> tuple[tup
             if a != b:
                 changed.append(b)
             i, j = i + 1, j + 1
-        elif j + 1 < len(new) and new[j + 1] is a:  # b put in before a
-            changed.append(b)
-            j += 1
-        elif i + 1 < len(old) and old[i + 1] is b:  # a taken out
+        elif a.name < b.name:  # a taken out
             removed.append(a.name)
             i += 1
-        else:
-            return None
+        else:  # b put in before a
+            changed.append(b)
+            j += 1
     else:
         return None
     came = {r.name for r in changed}

@@ -125,10 +125,10 @@ def test_records_a_few_apart_are_found_without_a_look_at_each() -> None:
     from schemas.ondemand import _records
 
     old = tuple(_Counted(f"o{i:04d}") for i in range(2000))
-    new = (*old[:10], *old[11:1990], _Counted("o1990a"), *old[1990:])
+    new = (*old[:10], *old[11:1990], _Counted("o1989a"), *old[1990:])
     _Counted.reads = 0
     changed, removed = _records(old, new)  # type: ignore[type-var]
-    assert [r.name for r in changed] == ["o1990a"] and removed == ("o0010",)
+    assert [r.name for r in changed] == ["o1989a"] and removed == ("o0010",)
     assert _Counted.reads < 20
 
 
