@@ -10,7 +10,9 @@ compares every row with the reader that uses them one property at a time.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import itertools
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
@@ -22,7 +24,8 @@ from .facts import FactIndex, value_of
 from .terms import NUMERIC_TYPES as _NUMERIC
 from .terms import Lit, lit
 
-__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record"]
+__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record",
+           "records_of_dicts"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -51,6 +54,16 @@ def make_record(cls: type[R]) -> Callable[..., R]:
 
     make.fields = names  # type: ignore[attr-defined]  # what the equivalence test checks against
     return make
+
+
+def records_of_dicts(cls: type[R], dicts: list[dict[str, Any]]) -> list[R]:
+    """`cls` records from dicts of every field: each dict set whole as a record's `__dict__` (as the
+    codec's decoder does, every loop in C); a record with invariants or slots by its constructor."""
+    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__") or not dataclasses.is_dataclass(cls):
+        return [cls(**d) for d in dicts]
+    objs: list[R] = list(map(object.__new__, itertools.repeat(cls, len(dicts))))
+    collections.deque(map(object.__setattr__, objs, itertools.repeat("__dict__"), dicts), maxlen=0)
+    return objs
 
 
 _new_place = make_record(PlaceInfo)

@@ -13,7 +13,9 @@ fields, so a contract change makes old files unused, never misread.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import marshal
+import operator
 import os
 from typing import Any, BinaryIO
 
@@ -21,7 +23,7 @@ from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
 
 from .facts import FactIndex
 from .ondemand import InfoCache, links_of
-from .ondemand_records import make_record, object_info, place_info
+from .ondemand_records import object_info, place_info, records_of_dicts
 from .store import TripleStore
 from .vocab import OBJECT, PLACE, RDF_TYPE
 
@@ -44,6 +46,22 @@ def _object_row(o: ObjectInfo) -> tuple[Any, ...]:
     row["sensing"] = o.sensing.value if o.sensing is not None else None
     row["state"] = o.state.value if o.state is not None else None
     return tuple(row[f] for f in _OBJECT_FIELDS)
+
+
+def _pairs(pairs: Any) -> bool:
+    """Whether `pairs` is a list of 2-tuples (each checked in C)."""
+    return type(pairs) is list and set(map(type, pairs)) <= {tuple} and set(map(len, pairs)) <= {2}
+
+
+def _rows(pairs: Any, fields: tuple[str, ...]) -> tuple[list[str], list[dict[str, Any]]] | None:
+    """(IRIs, field dicts in the fields' order) of a file's (IRI, row) pairs, made in C; None when
+    a row is not a tuple of one value per field (a file this code did not write)."""
+    if not _pairs(pairs):
+        return None
+    iris, rows = list(map(operator.itemgetter(0), pairs)), list(map(operator.itemgetter(1), pairs))
+    if not (set(map(type, rows)) <= {tuple} and set(map(len, rows)) <= {len(fields)}):
+        return None
+    return iris, list(map(dict, map(zip, itertools.repeat(fields), rows)))
 
 
 def _head(f: BinaryIO) -> dict[str, Any] | None:
@@ -110,18 +128,33 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
             data = marshal.loads(f.read())
     except (OSError, EOFError, ValueError, TypeError):
         return 0
-    new_place, new_object = make_record(PlaceInfo), make_record(ObjectInfo)
-    for p, row in data["places"]:
-        if p not in infos.places:
-            infos.places[p] = new_place(**dict(zip(_PLACE_FIELDS, row, strict=True)))
-    for o, row in data["objects"]:
-        if o not in infos.objects:
-            fields = dict(zip(_OBJECT_FIELDS, row, strict=True))
-            fields["sensing"] = _SENSORS[fields["sensing"]] if fields["sensing"] is not None else None
-            fields["state"] = _DOORS[fields["state"]] if fields["state"] is not None else None
-            infos.objects[o] = new_object(**fields)
-    for k, e in data["edges"]:
-        infos.edges.setdefault(k, e)
-    for k, links in data["links"]:
-        infos.links.setdefault(k, links)
-    return len(data["places"]) + len(data["objects"])
+    if type(data) is not dict:
+        return 0
+    try:
+        places, objects = _rows(data["places"], _PLACE_FIELDS), _rows(data["objects"], _OBJECT_FIELDS)
+        if places is None or objects is None:
+            return 0
+        for row in objects[1]:
+            if row["sensing"] is not None:
+                row["sensing"] = _SENSORS[row["sensing"]]
+            if row["state"] is not None:
+                row["state"] = _DOORS[row["state"]]
+    except (TypeError, KeyError, IndexError):  # not a file this code wrote (a value its enums do not know)
+        return 0
+    for (iris, rows), cls, kept in ((places, PlaceInfo, infos.places), (objects, ObjectInfo, infos.objects)):
+        made = records_of_dicts(cls, rows)  # type: ignore[arg-type]
+        if not kept:  # the usual: nothing made yet
+            kept.update(zip(iris, made, strict=True))  # type: ignore[arg-type]
+            continue
+        for s, rec in zip(iris, made, strict=True):
+            kept.setdefault(s, rec)  # type: ignore[arg-type]
+    for name, kept_ in (("edges", infos.edges), ("links", infos.links)):
+        pairs = data.get(name)
+        if not _pairs(pairs):
+            continue  # not a file this code wrote: made when needed
+        if not kept_:
+            kept_.update(pairs)  # in C
+            continue
+        for k, e in pairs:
+            kept_.setdefault(k, e)
+    return len(places[0]) + len(objects[0])

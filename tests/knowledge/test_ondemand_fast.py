@@ -158,7 +158,8 @@ def test_the_records_file_is_not_read_after_a_change(tmp_path: Path) -> None:
         assert again.ondemand(robot) == want, robot
 
 
-@pytest.mark.parametrize("damage", ["empty", "garbage", "another token", "another format"])
+@pytest.mark.parametrize("damage", ["empty", "garbage", "another token", "another format", "a short row",
+                                    "a row not a tuple", "an unknown door state", "no objects", "not a dict"])
 def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: str) -> None:
     store = _stopped_store(tmp_path, ())
     path = store / recordcache.FILE
@@ -170,6 +171,19 @@ def test_a_damaged_or_foreign_records_file_is_ignored(tmp_path: Path, damage: st
     if damage == "another format":
         head["format"] = (1, ("name",), ("name",))
     new_head = marshal.dumps(head)
+    rows = marshal.loads(body)
+    if damage == "a short row":
+        rows["places"][3] = (rows["places"][3][0], rows["places"][3][1][:-1])
+    if damage == "a row not a tuple":
+        rows["objects"][0] = (rows["objects"][0][0], list(rows["objects"][0][1]))
+    if damage == "an unknown door state":
+        i = recordcache._OBJECT_FIELDS.index("state")
+        k = next(k for k, (_o, r) in enumerate(rows["objects"]) if r[i] is not None)
+        o, r = rows["objects"][k]
+        rows["objects"][k] = (o, (*r[:i], "half open", *r[i + 1:]))
+    if damage == "no objects":
+        del rows["objects"]
+    body = marshal.dumps(rows if damage != "not a dict" else [1, 2])
     damaged = {"empty": b"", "garbage": b"\x00not marshal"}
     path.write_bytes(damaged[damage] if damage in damaged else len(new_head).to_bytes(8, "little") + new_head + body)
     again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
