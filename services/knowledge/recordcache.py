@@ -142,14 +142,15 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
     except (TypeError, KeyError, IndexError):  # not a file this code wrote (a value its enums do not know)
         return 0
     for (iris, rows), cls, kept in ((places, PlaceInfo, infos.places), (objects, ObjectInfo, infos.objects)):
-        made = records_of_dicts(cls, rows)  # type: ignore[arg-type]
+        made = records_of_dicts(cls, rows)
         if not kept:  # the usual: nothing made yet
             kept.update(zip(iris, made, strict=True))  # type: ignore[arg-type]
             continue
         for s, rec in zip(iris, made, strict=True):
             kept.setdefault(s, rec)  # type: ignore[arg-type]
-    for name, kept_ in (("edges", infos.edges), ("links", infos.links)):
-        pairs = data.get(name)
+    kept_maps: tuple[tuple[str, dict[str, Any]], ...] = (("edges", infos.edges), ("links", infos.links))
+    for name, kept_ in kept_maps:
+        pairs: Any = data.get(name)
         if not _pairs(pairs):
             continue  # not a file this code wrote: made when needed
         if not kept_:
