@@ -193,10 +193,7 @@ class KnowledgeCore:
         than a revision the asker has seen acknowledged."""
         with self._lock:
             self._check_revision(min_revision)
-            if self._records is not None:
-                (at, token), self._records = self._records, None
-                if at == self.revision:  # no commit since the start: the file's records are this map's
-                    recordcache.preload(self.store, token, self._infos)
+            self._read_records()
             if assigned_at is not None and self.facts.value(v.iri(robot), v.ASSIGNED_TASK_AT) != assigned_at:
                 return self._ondemand_at(robot, assigned_at)
             cached = self._ondemand_cache.get(robot)
@@ -209,6 +206,17 @@ class KnowledgeCore:
             if self._published.revision == self.revision:
                 self._published = self._published.built(robot, db)
             return db
+
+    def _read_records(self) -> None:
+        """The records file of the facts file the service started from (recordcache.py), read once:
+        before the first database, or before the first commit (after it the file no longer
+        mirrors the store; records read before it are dropped for what it touches, as records
+        made then would be), so a database asked after an early update does not make them all."""
+        if self._records is None:
+            return
+        (at, token), self._records = self._records, None
+        if at == self.revision:  # no commit since the start: the file's records are this map's
+            recordcache.preload(self.store, token, self._infos)
 
     def ondemand_read(self, robot: str, since: int | None = None, min_revision: int | None = None,
                       numbered: int | None = None) -> OnDemandDatabase | OnDemandDelta | None:
@@ -346,6 +354,7 @@ class KnowledgeCore:
     def _commit(self, add: list[Triple], remove: list[Triple], update: MapUpdate,
                 digest: str = "", applied: int | None = None) -> tuple[UpdateAck, MapChanged]:
         self._acks.check_id(update.request_id)
+        self._read_records()  # while the store still holds the facts file's token
         delta = self._engine.for_update().apply(add=add, remove=remove)
         if delta.conflicts:
             raise UpdateError("the update would make the map inconsistent: "

@@ -5,8 +5,9 @@ A robot's database is made of per-individual records (PlaceInfo, ObjectInfo) tha
 working there shares; making them is most of a first database's cost (28k records, about a second
 at the 100x site). They are derived from the facts alone, so the file is written for one facts
 file (its token, `factcache.py`) and read only while the store still holds that token and the
-map has not changed since the start: a commit removes the token, and the core reads the file
-before its first database only at the revision it started at. The format names the records'
+map has not changed since the start: a commit removes the token, so the core reads the file
+before its first database or its first commit, whichever comes first (the commit then drops the
+records of what it touched, as it drops records made since the start). The format names the records'
 fields, so a contract change makes old files unused, never misread.
 """
 

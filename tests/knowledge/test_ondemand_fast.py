@@ -147,12 +147,22 @@ def test_a_restart_reads_every_record_of_the_map_and_gives_the_same_rows(tmp_pat
         assert again.ondemand(robot) == want, robot
 
 
-def test_the_records_file_is_not_read_after_a_change(tmp_path: Path) -> None:
-    """A commit before the first database: the file's record of the changed door would be stale."""
+def test_the_records_file_is_read_before_the_first_change_and_the_change_drops_what_it_touched(
+        tmp_path: Path) -> None:
+    """A commit before the first database (a door, a blocked place and a box, as perception sends
+    at a restart): the file is read before it, while it still mirrors the store, and the records
+    of what the commit touched are made again; every database is the one a build from nothing gives."""
     store = _stopped_store(tmp_path, ("kirobot1",))
     again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    places = again.facts.instances(v.PLACE)
     again.apply(MapUpdate(changes=(MapChange(kind=ChangeKind.DOOR_STATE, subject="automaticdoor114",
-                                             state=DoorState.CLOSED),)))
+                                             state=DoorState.CLOSED),
+                                   MapChange(kind=ChangeKind.PLACE_BLOCKED, subject="corridor12"),
+                                   MapChange(kind=ChangeKind.OBJECT_ADDED, subject="box_restart", object_class="Box",
+                                             place="corridor13", x=1.0, y=2.0))))
+    kept = again._infos.places.keys()
+    assert "corridor12" not in kept and "automaticdoor114" not in again._infos.objects  # dropped: touched
+    assert len(kept) >= len(places) - 3  # the rest read from the file, not made
     for robot in again.robots():
         want = ref.build_ondemand(again.facts, robot, again.revision, ref.InfoCache(), again.rule_of)
         assert again.ondemand(robot) == want, robot
