@@ -127,7 +127,7 @@ def test_records_a_few_apart_are_found_without_a_look_at_each() -> None:
     old = tuple(_Counted(f"o{i:04d}") for i in range(2000))
     new = (*old[:10], *old[11:1990], _Counted("o1989a"), *old[1990:])
     _Counted.reads = 0
-    changed, removed = _records(old, new)  # type: ignore[type-var]
+    changed, removed = _records(old, new)
     assert [r.name for r in changed] == ["o1989a"] and removed == ("o0010",)
     assert _Counted.reads < 20
 
@@ -192,9 +192,9 @@ def test_a_patched_database_is_patched_again_without_a_look_through_its_records(
     from schemas.ondemand import _apply
 
     old = tuple(_Counted(f"p{i:03d}") for i in range(200))
-    once = _apply(old, (_Counted("p050x"),), ("p100",))  # type: ignore[arg-type]
+    once = _apply(old, (_Counted("p050x"),), ("p100",))
     assert [r.name for r in once] == sorted(r.name for r in once) and len(once) == 200
     _Counted.reads = 0
-    twice = _apply(once, (_Counted("p150x"),), ("p007",))  # type: ignore[arg-type]
+    twice = _apply(once, (_Counted("p150x"),), ("p007",))
     assert _Counted.reads < 60  # bisection: about log2(200) reads a change, not 400
     assert [r.name for r in twice] == sorted({*(r.name for r in once), "p150x"} - {"p007"})
