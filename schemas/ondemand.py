@@ -159,9 +159,10 @@ class _SortedByName:
     """Record sequences known to be sorted by name, each checked once and then known by identity:
     a planner patching a campus robot's 27k records after each update (its databases the ones the
     last patch made) checks none of them again. The last `size` are held (a sequence held here is
-    not freed, so its id names it alone)."""
+    not freed, so its id names it alone); a patch's output takes its input's place, so what is
+    held is mostly what the askers hold anyway (a planner's robots' current places and objects)."""
 
-    def __init__(self, size: int = 32) -> None:
+    def __init__(self, size: int = 256) -> None:
         self._held: dict[int, tuple[Any, ...]] = {}
         self._size = size
         self._lock = threading.Lock()
@@ -177,9 +178,12 @@ class _SortedByName:
         self.add(records)
         return True
 
-    def add(self, records: tuple[Any, ...]) -> None:
-        """`records`, sorted by name (made so: `_apply`), remembered as such."""
+    def add(self, records: tuple[Any, ...], replacing: tuple[Any, ...] | None = None) -> None:
+        """`records`, sorted by name (made so: `_apply`), remembered as such; `replacing`: the
+        sequence they were made from, forgotten (a patch's input, which its asker lets go)."""
         with self._lock:
+            if replacing is not None and self._held.get(id(replacing)) is replacing:
+                del self._held[id(replacing)]
             self._held.pop(id(records), None)
             self._held[id(records)] = records
             while len(self._held) > self._size:
@@ -208,7 +212,7 @@ def _apply(old: tuple[R, ...], changed: tuple[R, ...], removed: tuple[str, ...])
             else:
                 out.insert(i, r)
         made = tuple(out)
-        _BY_NAME.add(made)  # sorted as `old` was: the next patch need not look
+        _BY_NAME.add(made, replacing=old)  # sorted as `old` was: the next patch need not look
         return made
     upd = {r.name: r for r in changed}
     gone = set(removed)

@@ -198,3 +198,32 @@ def test_a_patched_database_is_patched_again_without_a_look_through_its_records(
     twice = _apply(once, (_Counted("p150x"),), ("p007",))
     assert _Counted.reads < 60  # bisection: about log2(200) reads a change, not 400
     assert [r.name for r in twice] == sorted({*(r.name for r in once), "p150x"} - {"p007"})
+
+
+def test_a_planner_of_a_hundred_robots_patches_each_without_a_look_through_its_records() -> None:
+    """Each robot's places and objects patched in turn: every current sequence stays known."""
+    from schemas.ondemand import _BY_NAME, _apply
+
+    held = [tuple(_Counted(f"s{k}_{i:03d}") for i in range(50)) for k in range(200)]  # 100 robots, 2 tables
+    for rnd in range(3):
+        for k, seq in enumerate(held):
+            held[k] = _apply(seq, (_Counted(f"s{k}_{rnd:03d}x"),), ())
+    _Counted.reads = 0
+    assert all(_BY_NAME.holds(seq) for seq in held) and _Counted.reads == 0
+
+
+def test_a_patch_lets_go_of_the_sequence_it_was_made_from() -> None:
+    """What is held is what the askers hold: the patched-over sequence is not kept alive (a record
+    taken out by the patch is freed once the asker drops the old database)."""
+    import gc
+    import weakref
+
+    from schemas.ondemand import _apply
+
+    gone = _Counted("a001")
+    old = (_Counted("a000"), gone, _Counted("a002"))
+    ref = weakref.ref(gone)
+    new = _apply(old, (), ("a001",))
+    del old, gone
+    gc.collect()
+    assert ref() is None and [r.name for r in new] == ["a000", "a002"]
