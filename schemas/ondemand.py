@@ -84,7 +84,7 @@ def records_named(records: tuple[R, ...], names: set[str]) -> tuple[R, ...]:
     name (a database's always are), else by a look at each."""
     if not names or not records:
         return ()
-    if not _BY_NAME.holds(records):
+    if not _BY_NAME.holds(records, remember=False):  # a planner's old database, let go after this
         return tuple(r for r in records if r.name in names)
     out = []
     for n in sorted(names):
@@ -167,15 +167,17 @@ class _SortedByName:
         self._size = size
         self._lock = threading.Lock()
 
-    def holds(self, records: tuple[Any, ...]) -> bool:
-        """Whether `records` are sorted by name, each name once."""
+    def holds(self, records: tuple[Any, ...], *, remember: bool = True) -> bool:
+        """Whether `records` are sorted by name, each name once; remembered when they are, unless
+        not `remember` (a sequence its asker is about to let go: held here, it would stay alive)."""
         with self._lock:
             if self._held.get(id(records)) is records:
                 return True
         names = map(_NAME, records)
         if not all(map(operator.lt, names, map(_NAME, itertools.islice(records, 1, None)))):
             return False
-        self.add(records)
+        if remember:
+            self.add(records)
         return True
 
     def add(self, records: tuple[Any, ...], replacing: tuple[Any, ...] | None = None) -> None:

@@ -227,3 +227,19 @@ def test_a_patch_lets_go_of_the_sequence_it_was_made_from() -> None:
     del old, gone
     gc.collect()
     assert ref() is None and [r.name for r in new] == ["a000", "a002"]
+
+
+def test_records_named_keeps_no_sequence_alive() -> None:
+    """A planner's model asks for records of its old database, which it lets go right after: the
+    check of its order does not hold on to it (27k records a re-plan at x100, 256 kept)."""
+    import gc
+    import weakref
+
+    from schemas.ondemand import records_named
+
+    rec = _Counted("b001")
+    ref = weakref.ref(rec)
+    assert records_named((_Counted("b000"), rec, _Counted("b002")), {"b001"}) == (rec,)
+    del rec
+    gc.collect()
+    assert ref() is None
