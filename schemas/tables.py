@@ -31,7 +31,8 @@ from typing import Any
 
 from .errors import DecodeError, ErrorCode
 
-__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "RowMemo", "PackedRows", "is_flat_pairs"]
+__all__ = ["table_decoder", "row_encoder", "packed_encoder", "RowCache", "RowMemo", "PackedRows", "is_flat_pairs",
+           "fills_dict", "records_from_dicts"]
 
 _NONE = type(None)
 _PRIM = (str, int, bool, bytes)
@@ -162,6 +163,21 @@ def _dict_maker(names: Sequence[str]) -> Callable[..., dict[str, Any]]:
     return scope["make"]
 
 
+def fills_dict(cls: type) -> bool:
+    """Whether a `cls` record may be made by setting its `__dict__` whole: a dataclass without
+    invariants (`__post_init__`) or slots, whose frozen `__init__` would set each field with its
+    own `object.__setattr__`."""
+    return dataclasses.is_dataclass(cls) and not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
+
+
+def records_from_dicts(cls: type, dicts: Any, n: int) -> list[Any]:
+    """`n` records of `cls` (`fills_dict`) from an iterable of their field dicts, each dict set
+    whole as one record's `__dict__`, every loop in C."""
+    objs: list[Any] = list(map(object.__new__, itertools.repeat(cls, n)))
+    collections.deque(map(object.__setattr__, objs, itertools.repeat("__dict__"), dicts), maxlen=0)
+    return objs
+
+
 def table_decoder(cls: type, decoder_of: Callable[[Any], Any],
                   stream: Callable[[bytes], list[Any]]) -> Callable[[Any, str], tuple[Any, ...]]:
     """A decoder of the table form of a `tuple[cls, ...]` field; `decoder_of(tp)` is the codec's
@@ -172,8 +188,7 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any],
     names = [f.name for f in fields]
     width = len(names)
     plan: list[tuple[str, Check | None, Any]] = [(f.name, _check_for(hints[f.name]), hints[f.name]) for f in fields]
-    fast = not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")
-    new, put = object.__new__, object.__setattr__
+    fast = fills_dict(cls)
     make = _dict_maker(names)
     memo = _memo(cls, stream)
 
@@ -214,10 +229,7 @@ def table_decoder(cls: type, decoder_of: Callable[[Any], Any],
                 return tuple(cls(**d) for d in dicts)
             except (TypeError, ValueError) as exc:
                 raise DecodeError(f"{path}: {exc}", ErrorCode.BAD_REQUEST) from None
-        # frozen records without invariants: each one's __dict__ set whole, every loop in C
-        objs: list[Any] = list(map(new, itertools.repeat(cls, len(rows))))
-        collections.deque(map(put, objs, itertools.repeat("__dict__"), dicts), maxlen=0)
-        return tuple(objs)
+        return tuple(records_from_dicts(cls, dicts, len(rows)))
 
     return dec_table
 

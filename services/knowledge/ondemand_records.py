@@ -10,13 +10,12 @@ compares every row with the reader that uses them one property at a time.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
-import itertools
 from collections.abc import Callable, Mapping
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
+from schemas.tables import fills_dict
 from services.domain.geometry import parse_wkt_polygon
 
 from . import vocab as v
@@ -24,8 +23,7 @@ from .facts import FactIndex, value_of
 from .terms import NUMERIC_TYPES as _NUMERIC
 from .terms import Lit, lit
 
-__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record",
-           "records_of_dicts"]
+__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -42,9 +40,9 @@ def make_record(cls: type[R]) -> Callable[..., R]:
     """A maker of `cls` records from every field by keyword, filling the instance's `__dict__`
     (as the codec's decoder does); a record with invariants (`__post_init__`) or slots is made
     by its constructor."""
-    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__") or not dataclasses.is_dataclass(cls):
+    if not fills_dict(cls):
         return cls
-    names = frozenset(f.name for f in dataclasses.fields(cls))
+    names = frozenset(f.name for f in dataclasses.fields(cast(Any, cls)))  # a dataclass: fills_dict
     new = object.__new__
 
     def make(**fields: Any) -> R:
@@ -54,16 +52,6 @@ def make_record(cls: type[R]) -> Callable[..., R]:
 
     make.fields = names  # type: ignore[attr-defined]  # what the equivalence test checks against
     return make
-
-
-def records_of_dicts(cls: type[R], dicts: list[dict[str, Any]]) -> list[R]:
-    """`cls` records from dicts of every field: each dict set whole as a record's `__dict__` (as the
-    codec's decoder does, every loop in C); a record with invariants or slots by its constructor."""
-    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__") or not dataclasses.is_dataclass(cls):
-        return [cls(**d) for d in dicts]
-    objs: list[R] = list(map(object.__new__, itertools.repeat(cls, len(dicts))))
-    collections.deque(map(object.__setattr__, objs, itertools.repeat("__dict__"), dicts), maxlen=0)
-    return objs
 
 
 _new_place = make_record(PlaceInfo)

@@ -21,10 +21,11 @@ import os
 from typing import Any, BinaryIO
 
 from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
+from schemas.tables import fills_dict, records_from_dicts
 
 from .facts import FactIndex
 from .ondemand import InfoCache, links_of
-from .ondemand_records import object_info, place_info, records_of_dicts
+from .ondemand_records import object_info, place_info
 from .store import TripleStore
 from .vocab import OBJECT, PLACE, RDF_TYPE
 
@@ -143,12 +144,12 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
     except (TypeError, KeyError, IndexError):  # not a file this code wrote (a value its enums do not know)
         return 0
     for (iris, rows), cls, kept in ((places, PlaceInfo, infos.places), (objects, ObjectInfo, infos.objects)):
-        made = records_of_dicts(cls, rows)
+        made = records_from_dicts(cls, rows, len(rows)) if fills_dict(cls) else [cls(**d) for d in rows]
         if not kept:  # the usual: nothing made yet
             kept.update(zip(iris, made, strict=True))  # type: ignore[arg-type]
             continue
         for s, rec in zip(iris, made, strict=True):
-            kept.setdefault(s, rec)  # type: ignore[arg-type]
+            kept.setdefault(s, rec)
     kept_maps: tuple[tuple[str, dict[str, Any]], ...] = (("edges", infos.edges), ("links", infos.links))
     for name, kept_ in kept_maps:
         pairs: Any = data.get(name)
