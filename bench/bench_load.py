@@ -62,16 +62,23 @@ def reply_status(payload: bytes) -> str:
 
 def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
           robot_key: Callable[[str], str] | None = None, robots: Sequence[str] = ROBOTS,
-          requests: Mapping[str, Sequence[PlanRequest]] | None = None) -> dict[str, Any]:
+          requests: Mapping[str, Sequence[PlanRequest]] | None = None, per_robot: bool = False) -> dict[str, Any]:
     """`clients` threads, each asking for plans of `robots` back to back for `seconds` (on
     `plan_key`, or on `robot_key(robot)`: a client that routes by robot itself): guidance to one of
-    GOALS, or one of the robot's `requests`."""
+    GOALS, or one of the robot's `requests`. With `per_robot`, one thread per robot instead, each
+    asking only for its own robot's plans, one at a time (as each robot's driver in the gateway
+    does): a robot waiting for its plan holds up no other robot's request. A request that no
+    queryable on `robot_key(robot)` answers is asked again on `plan_key`, as the system's own
+    clients do (`request_plan`), and counted in `fell_back`: a session that asked a robot's key
+    while its owner changed can keep seeing no queryable there (schemas/README.md)."""
     import zenoh
 
     lat: list[float] = []
     errors: collections.Counter[str] = collections.Counter()
     repliers: collections.Counter[str] = collections.Counter()
     statuses: collections.Counter[str] = collections.Counter()
+    failed: collections.Counter[str] = collections.Counter()  # robot -> its requests with no or two replies
+    fallbacks: collections.Counter[str] = collections.Counter()  # robot -> its requests asked again on plan_key
     lock = threading.Lock()
     stop_at = time.perf_counter() + seconds
     enc = zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE))
@@ -79,17 +86,25 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
     def robot(i: int) -> None:
         rng = random.Random(seed * 1000 + i)
         while time.perf_counter() < stop_at:
-            name = rng.choice(robots)
+            name = robots[i] if per_robot else rng.choice(robots)
             req = (PlanRequest(robot=name, task=TaskKind.GUIDANCE, goal=rng.choice(GOALS), request_id=f"c{i}")
                    if requests is None else rng.choice(requests[name]))
             t0 = time.perf_counter()
             key = plan_key if robot_key is None else robot_key(req.robot)
-            replies = list(session.get(key, payload=encode(req), encoding=enc, timeout=10.0,
+            payload = encode(req)
+            replies = list(session.get(key, payload=payload, encoding=enc, timeout=10.0,
                                        consolidation=zenoh.ConsolidationMode.NONE))
+            fell_back = not replies and key != plan_key
+            if fell_back:  # as services.common.client.request_plan does: no owner seen on plan/<robot>
+                replies = list(session.get(plan_key, payload=payload, encoding=enc, timeout=10.0,
+                                           consolidation=zenoh.ConsolidationMode.NONE))
             dt = time.perf_counter() - t0
             with lock:
+                if fell_back:
+                    fallbacks[name] += 1
                 if len(replies) != 1:
                     errors["no_reply" if not replies else "answered_more_than_once"] += 1
+                    failed[name] += 1
                     continue
                 r = replies[0]
                 if r.ok is None:
@@ -99,6 +114,8 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
                 statuses[reply_status(r.ok.payload.to_bytes())] += 1
                 repliers[str(r.replier_id).split("zid: ")[-1].split(",")[0][:8]] += 1
 
+    if per_robot:
+        clients = len(robots)
     threads = [threading.Thread(target=robot, args=(i,)) for i in range(clients)]
     t0 = time.perf_counter()
     for t in threads:
@@ -112,7 +129,8 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
             "throughput_per_s": round(len(lat) / wall, 1), "p50_ms": q(0.50), "p99_ms": q(0.99),
             "mean_ms": round(statistics.fmean(lat) * 1e3, 2) if lat else None,
             "errors": dict(errors), "error_count": sum(errors.values()), "by_replica": dict(repliers),
-            "statuses": dict(statuses)}
+            "statuses": dict(statuses), "failed_robots": dict(failed),
+            "fell_back": sum(fallbacks.values()), "fell_back_robots": dict(fallbacks)}
 
 
 def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,

@@ -10,10 +10,15 @@ own, many concurrent clients asking:
 - on the paper site, (a) the shared key and (b) `plan/<robot>` for guidance, and (c) `plan/<robot>`
   for solvable mixed tasks. These plans take the planner 0.5-3 ms, about what each request costs the
   clients and the bus beside it, so on two cores the clients, not the replicas, are the limit;
-- on the generated 10x site with four times the robots (a more even split: 32 robots split 20:12 in a
-  run, which caps two replicas at x1.6), (d) `plan/<robot>` for solvable mixed tasks, which cost the planner
-  a few milliseconds each: the planner's heaviest work here (the clients and the knowledge service
-  still share the two cores, so the report gives plans per second of planner CPU beside the ratio);
+- on the generated 10x site with four times the robots, `plan/<robot>` for solvable mixed tasks, which
+  cost the planner a few milliseconds each: the planner's heaviest work here (the clients and the
+  knowledge service still share the two cores, so the report gives plans per second of planner CPU
+  beside the ratio), asked (d) by 16 clients that each ask for any robot, and (d') by each robot
+  for its own plans, one at a time, as the gateway's drivers do: the target figure. A client of (d)
+  waiting for the busier replica sends nothing to the other, so (d) measures the busier replica
+  alone, capped at (robots / its robots) of one, and rendezvous hashing splits 64 robots anywhere
+  from 32:32 to 39:25 between runs (x1.36 to x1.73 in one day's runs); in (d') every replica has its
+  own robots' requests waiting, so the replicas' capacity is measured;
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
   load, which a second replica must leave unchanged within noise.
 The ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
@@ -50,6 +55,9 @@ LEGS = {"shared_key": "paper site, guidance on the shared plan key (forwarded to
         "by_robot_key": "paper site, guidance on plan/<robot> (clients route by robot)",
         "mixed_by_robot_key": "paper site, solvable deliveries, patrols, surveillances and guidances on plan/<robot>",
         "x10_mixed_by_robot_key": "10x site, solvable mixed tasks on plan/<robot> (the planners' heaviest work here)"}
+FLEET_LEG = "x10_fleet_by_robot_key"
+LEGS[FLEET_LEG] = ("10x site, solvable mixed tasks on plan/<robot>, each robot asking its own plans one at a time "
+                   "(as the gateway's drivers do)")
 LOW_LOAD = {"low_load": "paper site, guidance on plan/<robot>, one client",
             "x10_low_load": "10x site, solvable mixed tasks on plan/<robot>, one client"}
 
@@ -135,10 +143,18 @@ def _measure(replicas: int, cores: list[int], clients: int, seconds: float, site
         wall = out[mixed_leg]["seconds"]
         out[f"{mixed_leg}_cpu_share"] = {k: round((after[k] - before[k]) / wall, 2) for k in before}
         if not guidance:
+            progress.step(f"{replicas} replica(s), plan/<robot>, each robot asking its own plans")
+            before = _cpu_seconds(procs)
+            out[FLEET_LEG] = drive(site.session, site.keys.plan, clients=len(robots), seconds=seconds, seed=7,
+                                   robot_key=by_robot, robots=robots, requests=mixed, per_robot=True)
+            after = _cpu_seconds(procs)
+            wall = out[FLEET_LEG]["seconds"]
+            out[f"{FLEET_LEG}_cpu_share"] = {k: round((after[k] - before[k]) / wall, 2) for k in before}
             out["x10_low_load"] = drive(site.session, site.keys.plan, clients=1, seconds=seconds / 2, seed=6,
                                         robot_key=by_robot, robots=robots, requests=mixed)
         out["alive"] = site.check_alive()
-    keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica", "statuses")
+    keep = ("throughput_per_s", "p50_ms", "p99_ms", "answered", "error_count", "errors", "by_replica", "statuses",
+            "fell_back", "fell_back_robots")
     return {k: ({f: v[f] for f in keep} if k in LEGS or k in LOW_LOAD else v) for k, v in out.items()}
 
 
@@ -183,7 +199,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     rounds = rounds or (2 if quick else 3)
     progress.total(6 + 2 * rounds)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
-                           "x10_robots": 4 * robots, "rounds": rounds}
+                           "x10_robots": 4 * robots, "x10_clients": max(clients, 16), "rounds": rounds}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
         paper_file, kc = _site_file(tmp, "paper", robots)
         names = kc.robots()
@@ -204,16 +220,22 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
             if k == 0:
                 one.update(o)
                 two.update(t)
-            a, b = o["x10_mixed_by_robot_key"]["throughput_per_s"], t["x10_mixed_by_robot_key"]["throughput_per_s"]
+            a, b = o[FLEET_LEG]["throughput_per_s"], t[FLEET_LEG]["throughput_per_s"]
+            ca, cb = o["x10_mixed_by_robot_key"]["throughput_per_s"], t["x10_mixed_by_robot_key"]["throughput_per_s"]
             x10_rounds.append({"one_per_s": a, "two_per_s": b, "two_over_one": round(b / a, 2) if a else None,
+                               "any_robot_clients_two_over_one": round(cb / ca, 2) if ca else None,
+                               "any_robot_clients_per_s": [ca, cb],
                                "machine_two_over_one": (m["ratios"] or [None])[0],
-                               "split": t["x10_robots_per_replica"]})
+                               "split": t["x10_robots_per_replica"],
+                               "cpu_share": {"one": o[f"{FLEET_LEG}_cpu_share"], "two": t[f"{FLEET_LEG}_cpu_share"]}})
     out.update(one=one, two=two, load_average=list(os.getloadavg()), x10_rounds=x10_rounds)
     for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
-    ones, twos = sum(r["one_per_s"] for r in x10_rounds), sum(r["two_per_s"] for r in x10_rounds)
+    ones, twos = (sum(r["any_robot_clients_per_s"][i] for r in x10_rounds) for i in (0, 1))
     out["x10_mixed_by_robot_key_two_over_one"] = round(twos / ones, 2) if ones else None  # over every round
+    ones, twos = sum(r["one_per_s"] for r in x10_rounds), sum(r["two_per_s"] for r in x10_rounds)
+    out[f"{FLEET_LEG}_two_over_one"] = round(twos / ones, 2) if ones else None  # over every round
     machines = [r["machine_two_over_one"] for r in x10_rounds if r["machine_two_over_one"] is not None]
     out["machine_two_over_one"] = {"min": min(machines), "max": max(machines)} if machines else None
     for leg in LOW_LOAD:
@@ -221,8 +243,9 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
             a, b = one[leg][q], two[leg][q]
             out[f"{leg}_{q}_two_over_one"] = round(b / a, 2) if a and b else None
     out["target_two_over_one"] = 1.6
-    out["planner_bound_met"] = (out["x10_mixed_by_robot_key_two_over_one"] or 0.0) >= 1.6
+    out["planner_bound_met"] = (out[f"{FLEET_LEG}_two_over_one"] or 0.0) >= 1.6
     out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
+    out["fell_back"] = sum(m[leg]["fell_back"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
     return out
 
 
@@ -257,12 +280,19 @@ def report(res: dict[str, Any]) -> str:
     verdict = "met" if res["planner_bound_met"] else "MISSED"
     rounds = res.get("x10_rounds", [])
     each = "; ".join(f"round {i + 1}: {r['one_per_s']} -> {r['two_per_s']} plans/s, x{r['two_over_one']} (split "
-                     f"{r['split']}; the machine's own two cores just before: x{r['machine_two_over_one']})"
-                     for i, r in enumerate(rounds))
+                     f"{r['split']}; {res['x10_clients']} clients asking for any robot: "
+                     f"x{r['any_robot_clients_two_over_one']}; the machine's own two cores just before: "
+                     f"x{r['machine_two_over_one']})" for i, r in enumerate(rounds))
     over = f", over {len(rounds)} rounds of one replica then two" if rounds else ""
-    lines.append(f"the heaviest leg (10x mixed tasks) two over one{over}: x{res['x10_mixed_by_robot_key_two_over_one']} "
-                 f"(target >= x{res['target_two_over_one']}: {verdict}); {each + '; ' if each else ''}the paper legs "
-                 "are bound by the clients and the bus on the same two cores")
+    lines.append(f"the heaviest leg (10x mixed tasks, {res['x10_robots']} robots each asking its own plans) two over "
+                 f"one{over}: x{res[f'{FLEET_LEG}_two_over_one']} (target >= x{res['target_two_over_one']}: {verdict}; "
+                 f"{res['x10_clients']} clients asking for any robot: x{res['x10_mixed_by_robot_key_two_over_one']}); "
+                 f"{each + '; ' if each else ''}the paper legs are bound by the clients and the bus on the same two cores")
+    lines.append("why each robot asks its own plans in the target leg: a client that asks for any robot and waits "
+                 "for the busier replica's answer sends nothing to the other meanwhile, so those clients measure "
+                 "the busier replica alone (capped at robots / its robots of one, which rendezvous hashing leaves "
+                 "uneven: 64 robots split 32:32 to 39:25 between runs); robots that each wait only for their own "
+                 "plan keep every replica's own robots' requests waiting, so the two replicas' capacity is measured")
     if res.get("machine_two_over_one"):
         m = res["machine_two_over_one"]
         lines.append(f"this machine's two cores on pure Python work (bench/machine.py, one pinned process then two, "
@@ -272,7 +302,7 @@ def report(res: dict[str, Any]) -> str:
         o, t = res["one"][leg], res["two"][leg]
         lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
                      f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']})")
-    for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key"):
+    for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key", FLEET_LEG):
         per_core = []
         for n in ("one", "two"):
             share = res[n][f"{leg}_cpu_share"]
@@ -289,14 +319,18 @@ def report(res: dict[str, Any]) -> str:
     for site, key, n in (("paper", "robots_per_replica", res["robots"]),
                          ("10x", "x10_robots_per_replica", res["x10_robots"])):
         split = res["two"][key]
-        lines.append(f"{site}: robots per replica with 2 replicas {split} of {n} (where the replicas, "
-                     f"not the clients, are the limit, the busier one caps two at x{round(n / max(split), 2)} of one)")
+        lines.append(f"{site}: robots per replica with 2 replicas {split} of {n} (for clients that ask for any "
+                     f"robot, where the replicas are the limit, the busier one caps two at x{round(n / max(split), 2)} "
+                     "of one)")
     lines.append("expected on N replicas, each on a core of its own: N times one replica's rate while robots "
                  "outnumber replicas and the replicas are the limit, capped at (robots / the busiest replica's robots) "
                  "of one; a robot's plans stay on one replica, and the knowledge service answers each replica's "
-                 "revision checks (one in flight per replica, shared by the plans that came before it started), so "
-                 "it is the next limit")
+                 "revision checks (one in flight per replica, shared by the plans that arrived before it started: "
+                 "a busy replica's queued plans find one already answered), so it is the next limit")
     lines.append(f"errors (no reply, two replies, error replies): {res['errors']}")
+    lines.append(f"requests that no queryable on plan/<robot> answered, asked again on the shared key as "
+                 f"request_plan does (a client session's stale route after an ownership change, schemas/README.md): "
+                 f"{res['fell_back']}")
     return "\n".join(lines)
 
 

@@ -60,9 +60,12 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
     ("shared_key / by_robot_key / mixed_by_robot_key _two_over_one", "bench_scaleout",
      "plans per second of 2 planner replicas, each pinned to a core, paper site with 16 robots, the clients in one "
      "process on the same 2 cores (client-bound: plans of 0.5-3 ms)", "1 replica, same clients, requests and site, same run"),
+    ("x10_fleet_by_robot_key_two_over_one", "bench_scaleout",
+     "plans per second of 2 pinned planner replicas, 10x site with 64 robots each asking its own solvable mixed tasks "
+     "on plan/<robot>, one at a time (the planners' heaviest requests here; the clients and the knowledge service "
+     "share the two cores), summed over the rounds", "1 replica, same robots, requests and site, same run"),
     ("x10_mixed_by_robot_key_two_over_one", "bench_scaleout",
-     "plans per second of 2 pinned planner replicas, 10x site with 64 robots, solvable mixed tasks on plan/<robot> "
-     "(the planners' heaviest requests here; the clients and the knowledge service share the two cores)",
+     "the same with 16 clients that each ask for any robot (capped by the busier replica's share of the robots)",
      "1 replica, same clients, requests and site, same run"),
     ("low_load / x10_low_load _p50_ms / _p99_ms _two_over_one", "bench_scaleout",
      "latency of one client alone with 2 replicas", "the same with 1 replica, same run"),

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import threading
+import time
 import traceback
 from collections.abc import Callable
 from concurrent.futures import Executor
@@ -20,6 +21,7 @@ from schemas import ErrorCode, ErrorReply, Keys, QueryTap, ReplyTap, ServiceInfo
 from schemas.codec import MSGPACK
 
 from .logs import get_logger, kv
+from .revision_probe import ARRIVED
 
 __all__ = ["Request", "Reply", "Handler", "Runner", "serve", "serve_info", "call", "error_reply", "msgpack_encoding",
            "Publisher"]
@@ -99,6 +101,7 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
     counter = _QIDS  # one sequence per process: qids are unique across all of its queryables
 
     def on_query(query: Any) -> None:
+        arrived = time.monotonic()
         qid = f"{instance}-{counter.next()}"
         payload = query.payload.to_bytes() if query.payload is not None else b""
         enc = str(query.encoding) if query.encoding is not None else ""
@@ -109,23 +112,27 @@ def serve(session: Any, keys: Keys, key: str, handler: Handler, *, service: str,
         _put(session, keys.tap("query", qkey), encode(QueryTap(qid=qid, key=qkey, parameters=req.parameters, payload=payload,
                                              encoding=enc, service=service)), QueryTap.TYPE)
         if executor is None:
-            answer(query, req, qid, qkey)
+            answer(query, req, qid, qkey, arrived)
         else:
             try:
-                executor.submit(answer, query, req, qid, qkey)
+                executor.submit(answer, query, req, qid, qkey, arrived)
             except RuntimeError:  # shut down: the service is stopping
                 answer_now(query, error_reply(ErrorCode.UNAVAILABLE, f"{service} is stopping", qkey), qid, qkey, 0)
 
-    def answer(query: Any, req: Request, qid: str, qkey: str) -> None:
-        if runner is not None:
-            reply, seq = runner(handler, req)
-        elif lock is None:
-            reply = call(handler, req)
-            seq = 0
-        else:
-            with lock:
+    def answer(query: Any, req: Request, qid: str, qkey: str, arrived: float) -> None:
+        token = ARRIVED.set(arrived)  # a revision check that started after this answers for it
+        try:
+            if runner is not None:
+                reply, seq = runner(handler, req)
+            elif lock is None:
                 reply = call(handler, req)
-                seq = _SEQ.next()
+                seq = 0
+            else:
+                with lock:
+                    reply = call(handler, req)
+                    seq = _SEQ.next()
+        finally:
+            ARRIVED.reset(token)
         answer_now(query, reply, qid, qkey, seq)
 
     def answer_now(query: Any, reply: Reply, qid: str, qkey: str, seq: int) -> None:

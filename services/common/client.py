@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import threading
+import time
 from typing import Any, TypeVar
 
 from schemas import (
@@ -43,7 +44,7 @@ from schemas.ondemand import patch
 
 from .bus import msgpack_encoding
 from .replica_reads import ReplicaReads
-from .revision_probe import Revision, RevisionProbe
+from .revision_probe import ARRIVED, Revision, RevisionProbe
 
 __all__ = ["request", "request_plan", "request_bytes", "raise_error_reply", "service_infos", "KnowledgeClient", "Read", "NoReply",
            "SPARQL_QUERY"]
@@ -138,7 +139,7 @@ class KnowledgeClient:
     may publish could forge a revision.
 
     With databases held for many robots, one `<ns>/knowledge/revision` check in flight answers for
-    every caller that came before it started (`RevisionProbe`): a held database at the service's
+    every caller whose request arrived before it started (`RevisionProbe`): a held database at the service's
     revision now (and of the same service process) is current without asking its robot's key."""
 
     def __init__(self, session: Any, keys: Keys, timeout: float = 5.0, *,
@@ -154,6 +155,7 @@ class KnowledgeClient:
         self._cache: dict[tuple[str, float | None], OnDemandDatabase] = {}
         self._lock = threading.Lock()
         self._floor = 0  # the newest revision this client got in an ack or a database
+        self._acked_at = float("-inf")  # when it last got an ack (time.monotonic, as ARRIVED)
         self._turn = -1  # the replica the last SPARQL query went to, in the sorted live ones
         # (robot, assigned_at) -> the epoch of the service process a held database came from, as the
         # last revision check before its fetch saw it (None: not known; the database is asked again)
@@ -174,15 +176,19 @@ class KnowledgeClient:
         with self._lock:
             held = self._cache.get(line)
             tag = self._epochs.get(line)
+        # a check that started after the request being handled arrived (ARRIVED) holds every update
+        # acknowledged before it was sent, and one after this client's last ack holds its own writes
+        arrived = ARRIVED.get()
+        since = None if arrived is None else max(arrived, self._acked_at)
         if held is not None and self.replicas is None and (min_revision or 0) <= held.revision:
-            now = self.probe.current()
+            now = self.probe.current(since)
             if now is not None and now.epoch == tag and now.revision == held.revision:
                 return Read(db=held, key=self.keys.ondemand(robot))
             epoch = now.epoch if now is not None else None
         else:  # the epoch seen before the fetch (a restart after it only costs the next read a fetch)
             epoch = self.probe.last_epoch()
             if epoch is None and self.replicas is None:
-                now = self.probe.current()  # once: this client's first read
+                now = self.probe.current(since)  # once: this client's first read
                 epoch = now.epoch if now is not None else None
         try:
             got = self._fetch(robot, assigned_at, held, min_revision)
@@ -284,6 +290,7 @@ class KnowledgeClient:
         reads through replicas are never older."""
         with self._lock:
             self._floor = max(self._floor, revision)
+            self._acked_at = time.monotonic()
 
     def describe(self, name: str) -> str | None:
         """What a name is in the whole map ("place", "robot", "object") or None, by SPARQL: the
@@ -305,6 +312,7 @@ class KnowledgeClient:
         ack = request(self.session, self.keys.update, update, UpdateAck, self.timeout)
         with self._lock:
             self._floor = max(self._floor, ack.revision)
+            self._acked_at = time.monotonic()
         return ack
 
     def robots(self) -> tuple[str, ...]:

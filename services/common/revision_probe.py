@@ -6,16 +6,24 @@ revision held does that, at one round trip to the knowledge service per plan. Un
 plans arrive while a check is on its way: a check that started after a caller came answers for it
 as well, so callers join the next check rather than each sending their own. A caller never uses a
 check that started before it came (it could predate an ack the caller's client already had).
+A caller "came" when its request arrived (`ARRIVED`), not when it asks: a plan that waited behind
+others in a busy replica's queue finds a check that started after it arrived already answered.
 """
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import threading
 import time
 from collections.abc import Callable
 
-__all__ = ["Revision", "RevisionProbe"]
+__all__ = ["Revision", "RevisionProbe", "ARRIVED"]
+
+#: When the request being handled on this thread arrived (`time.monotonic()`, set by
+#: services.common.bus.serve around each handler call; None outside one): a check that started
+#: after it holds every update acknowledged before the request was sent.
+ARRIVED: contextvars.ContextVar[float | None] = contextvars.ContextVar("tosmnav_request_arrived", default=None)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -39,6 +47,7 @@ class RevisionProbe:
         self._done = 0  # the number of the last check that finished
         self._running = False
         self._last: Revision | None = None  # the last finished check's answer (None: it failed)
+        self._last_start = float("-inf")  # when the last finished check started (on `clock`)
         self._off_until = float("-inf")
         self.sent = 0  # checks sent (a reader of the bench sees the coalescing)
 
@@ -47,26 +56,33 @@ class RevisionProbe:
         with self._cond:
             return self._last.epoch if self._last is not None else None
 
-    def current(self) -> Revision | None:
+    def current(self, since: float | None = None) -> Revision | None:
+        """The answer of a check that started after `since` (on `clock`; None: now), starting
+        one when none did. A planner passes the moment its request arrived (`arrived_at`): a plan
+        that waited in a queue is answered by a check that started after it came, with no new one."""
         with self._cond:
             if self._clock() < self._off_until:
                 return None
-            need = self._started + 1  # the next check to start: it starts after we came
-            while self._done < need:
-                if not self._running:
-                    self._running = True
-                    self._started += 1
-                    got: Revision | None = None
-                    self._cond.release()
-                    try:
-                        got = self._run()
-                    finally:  # even when interrupted: the waiters must not wait for a check that ended
-                        self._cond.acquire()
-                        self._last, self._done, self._running = got, self._started, False
-                        self._cond.notify_all()
-                else:
+            if since is None:
+                since = self._clock()
+            while True:
+                if self._done and self._last_start > since:  # a finished check started after the caller came
+                    return self._last
+                if self._running:
                     self._cond.wait()
-            return self._last
+                    continue
+                self._running = True
+                self._started += 1
+                start = self._clock()
+                got: Revision | None = None
+                self._cond.release()
+                try:
+                    got = self._run()
+                finally:  # even when interrupted: the waiters must not wait for a check that ended
+                    self._cond.acquire()
+                    self._last, self._last_start, self._done, self._running = got, start, self._started, False
+                    self._cond.notify_all()
+                return got  # it started after the caller came (the caller's own)
 
     def _run(self) -> Revision | None:
         self.sent += 1

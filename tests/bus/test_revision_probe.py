@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 
+from schemas import Keys
 from services.common.revision_probe import Revision, RevisionProbe
 
 
@@ -106,3 +108,61 @@ def test_an_interrupted_check_leaves_no_caller_waiting_for_it() -> None:
     svc.release.release()
     assert probe.current() == Revision(revision=0, epoch="e1")
     assert probe.last_epoch() == "e1"
+
+
+def test_a_caller_that_arrived_before_a_finished_check_started_is_answered_by_it_without_a_new_one() -> None:
+    now = [1.0]
+    clock: Callable[[], float] = lambda: now[0]  # noqa: E731
+    svc = _Service()
+    probe = RevisionProbe(svc.ask, clock=clock)
+    svc.release.release()
+    assert probe.current() == Revision(revision=0, epoch="e1") and svc.asked == 1  # a check started at 1.0
+    now[0] = 2.0
+    # requests that arrived before 1.0 (they waited in a queue) take that check's answer: no new check
+    assert probe.current(since=0.5) == Revision(revision=0, epoch="e1")
+    assert probe.current(since=0.99) == Revision(revision=0, epoch="e1") and svc.asked == 1
+    # one that arrived when it started, or after, may have been sent after an ack it must see
+    svc.revision = 1
+    svc.release.release()
+    assert probe.current(since=1.0) == Revision(revision=1, epoch="e1") and svc.asked == 2  # started at 2.0
+    svc.release.release()
+    assert probe.current() == Revision(revision=1, epoch="e1") and svc.asked == 3  # now: 2.0, not after it
+
+
+def test_serve_gives_each_handler_the_moment_its_request_arrived(server_session: Any, client_session: Any,
+                                                                 keys: Keys) -> None:
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+
+    from services.common.bus import Reply, Request, serve
+    from services.common.client import request_bytes
+    from services.common.revision_probe import ARRIVED
+    from tests.conftest import wait_queryable
+
+    seen: list[tuple[float | None, float]] = []
+    gate = threading.Event()
+
+    def handler(_req: Request) -> Reply:
+        gate.wait(5.0)  # the second request waits in the executor's queue behind the first
+        seen.append((ARRIVED.get(), time.monotonic()))
+        return Reply(ok=True, payload=b"ok", encoding="text/plain")
+
+    pool = ThreadPoolExecutor(max_workers=1)
+    key = keys.namespace + "/probe/arrived"
+    q = serve(server_session, keys, key, handler, service="t", instance="t1", executor=pool)
+    try:
+        wait_queryable(client_session, key)
+        t0 = time.monotonic()
+        asks = [threading.Thread(target=request_bytes, args=(client_session, key, b"", "", 10.0)) for _ in range(2)]
+        for t in asks:
+            t.start()
+        time.sleep(0.3)
+        gate.set()
+        for t in asks:
+            t.join(10.0)
+    finally:
+        q.undeclare()
+        pool.shutdown()
+    assert len(seen) == 2 and ARRIVED.get() is None  # set only around each handler call
+    for arrived, handled in seen:
+        assert arrived is not None and t0 <= arrived < t0 + 0.3 <= handled  # when it came, not when it ran
