@@ -7,8 +7,9 @@ A knowledge service process is started from its store (`--store-from` copies one
 without it a first process builds it and stops), and one client session asks every robot's whole
 database (`OnDemandRequest` without `since`: what a planner that holds nothing asks) in turn:
 - `cold`: the robot's first database in this process (the service never built one for it). The
-  first robot asked after the start also reads the records file (recordcache.py); then the bench
-  waits until the service's processes are idle (its SPARQL readers started, the reasoner the first
+  first robot is asked as soon as the service is live (the service read its records file,
+  recordcache.py, with its store; the asker has decoded no row before); then the bench waits
+  until the service's processes are idle (its SPARQL readers started, the reasoner the first
   update needs built: `settled_s`), and the robots after it are new robots of a running service
   that find the place and object records the databases before theirs made;
 - `warm`: the same robot asked again (its database is built: no build, its rows packed before).

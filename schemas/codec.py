@@ -13,6 +13,7 @@ import enum
 import functools
 import types
 import typing
+from collections.abc import Callable
 from typing import Any, TypeVar, get_type_hints
 
 import msgpack
@@ -20,9 +21,9 @@ import msgpack
 from .base import REGISTRY, Message
 from .collector import COLLECTOR_PAUSE
 from .errors import DecodeError, ErrorCode
-from .tables import PackedRows, RowCache, packed_encoder, row_encoder, table_decoder
+from .tables import PackedRows, RowCache, packed_encoder, row_encoder, table_decoder, table_row_packer
 
-__all__ = ["encode", "decode", "to_wire", "from_wire", "pack", "unpack", "MAX_PAYLOAD", "MSGPACK", "RowCache"]
+__all__ = ["encode", "decode", "to_wire", "from_wire", "pack", "unpack", "MAX_PAYLOAD", "MSGPACK", "RowCache", "row_packer"]
 
 M = TypeVar("M", bound=Message)
 MAX_PAYLOAD = 8 * 1024 * 1024  # bytes; larger payloads are refused before decoding
@@ -134,6 +135,12 @@ def _encoder(cls: type) -> Any:
         return out
 
     return enc
+
+
+def row_packer(cls: type, table: str) -> Callable[[Any], bytes]:
+    """How `encode` packs one record of `cls`'s table field `table` (what a RowCache keeps): a
+    store of packed rows (services/knowledge/recordcache.py) packs them alike."""
+    return table_row_packer(cls, table, pack, _enc_for, _table_record)
 
 
 def encode(msg: Message, rows: RowCache | None = None) -> bytes:

@@ -375,6 +375,14 @@ class RowCache:
     def __len__(self) -> int:
         return len(self._rows)
 
+    def prefill(self, records: Sequence[Any], rows: Sequence[bytes]) -> int:
+        """Keep `rows` as the packed rows of `records` (one each, as the table's row packer packs
+        them: rows packed before and stored, recordcache.py); nothing past `max_rows`. How many kept."""
+        if len(records) != len(rows) or len(self._rows) + len(records) > self.max_rows:
+            return 0
+        self._rows.update(zip(map(id, records), zip(records, rows, strict=True), strict=True))
+        return len(records)
+
     def rows(self, records: Sequence[Any], pack_row: Callable[[Any], bytes]) -> bytes:
         """The packed rows of `records`, one after another (those not kept are packed and kept)."""
         got = list(map(self._rows.get, map(id, records), itertools.repeat(_NOT_KEPT)))
@@ -389,6 +397,16 @@ class RowCache:
 
 
 _NOT_KEPT: tuple[Any, bytes] = (_MISS, b"")
+
+
+@functools.cache
+def table_row_packer(cls: type, name: str, pack: Callable[[Any], bytes], encoder_of: Callable[[Any], Any],
+                     table_record: Callable[[type, str], type]) -> Callable[[Any], bytes]:
+    """The packer of one row of `cls`'s table field `name`: the bytes `packed_encoder` puts in the
+    table for a record (and keeps in a RowCache)."""
+    record = table_record(cls, name)
+    names, row = row_encoder(record, encoder_of)
+    return _row_packer(record, names, row, pack)
 
 
 def packed_encoder(cls: type, pack: Callable[[Any], bytes], encoder_of: Callable[[Any], Any],
@@ -408,9 +426,8 @@ def _packed(cls: type, pack: Callable[[Any], bytes], encoder_of: Callable[[Any],
     for f in fields:
         table = None
         if f.name in cls.TABLES:  # type: ignore[attr-defined]
-            record = table_record(cls, f.name)
-            names, row = row_encoder(record, encoder_of)
-            pack_row = _row_packer(record, names, row, pack)
+            names = [g.name for g in dataclasses.fields(table_record(cls, f.name))]
+            pack_row = table_row_packer(cls, f.name, pack, encoder_of, table_record)
             table = (_map_head(2) + pack("fields") + pack(names) + pack("rows"), pack_row)
         plan.append((f.name, pack(f.name), encoder_of(hints[f.name]), table))
 

@@ -22,6 +22,7 @@ from schemas import (
     TosmError,
     UpdateAck,
 )
+from schemas.codec import RowCache
 from schemas.ondemand import diff
 
 from . import factcache, gcpolicy, recordcache
@@ -168,11 +169,17 @@ class KnowledgeCore:
         self._what_if: dict[tuple[str, int, float], OnDemandDatabase] = {}
         self._what_if_base: dict[tuple[str, float], OnDemandDatabase] = {}
         self._infos = InfoCache()
-        # the records file of this facts file (recordcache.py), read before the first database
+        # each place and object record packed once, whichever robots' databases it is sent in (the
+        # service's encoder keeps them: KnowledgeHandlers.rows); the records file fills it too
+        self.packed_rows = RowCache()
+        # the records file of this facts file (recordcache.py), read with the store at the start
         self._records = (self.revision, self.store.facts_token()) if self.started_from_cache else None
         self._published = Published(revision=self.revision, dbs={}, bases={})
         self.on_commit: Callable[[Commit], None] = lambda _c: None  # readers follow the writer through it
         self._acks = AckMemory(self.store.acks())
+        # read now, with the rest of the store (and frozen with it): a restarted service's first
+        # database, whichever robot's, makes and packs none of the 28k records of the 100x site
+        self._read_records()
 
     # ------------------------------------------------------------------ queries
     def query(self, text: str, accept: str = "", max_result_bytes: int | None = None) -> QueryResult:
@@ -216,7 +223,7 @@ class KnowledgeCore:
             return
         (at, token), self._records = self._records, None
         if at == self.revision:  # no commit since the start: the file's records are this map's
-            recordcache.preload(self.store, token, self._infos)
+            recordcache.preload(self.store, token, self._infos, self.packed_rows)
 
     def ondemand_read(self, robot: str, since: int | None = None, min_revision: int | None = None,
                       numbered: int | None = None) -> OnDemandDatabase | OnDemandDelta | None:

@@ -76,8 +76,9 @@ class KnowledgeHandlers:
             text, accept=accept, max_result_bytes=self.limits.max_result_bytes))
         self.update_changes = update_changes
         # each place and object record packed once, whichever robots' databases it is sent in
-        # (a campus robot's 27k records, most of them in other robots' databases too)
-        self.rows = RowCache()
+        # (a campus robot's 27k records, most of them in other robots' databases too); those of
+        # the store's records file packed before the start (KnowledgeCore.packed_rows)
+        self.rows: RowCache = core.packed_rows
 
     def time_limit(self, req: Request, limit: float) -> float:
         """The site's limit, or less when the asker says it will wait less (`timeout=SECONDS`):

@@ -18,9 +18,11 @@ import itertools
 import marshal
 import operator
 import os
+from collections.abc import Callable
 from typing import Any, BinaryIO
 
-from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
+from schemas import DoorState, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind
+from schemas.codec import RowCache, row_packer
 from schemas.tables import fills_dict, records_from_dicts
 
 from .facts import FactIndex
@@ -34,7 +36,11 @@ __all__ = ["FILE", "write", "preload", "token_of"]
 FILE = "records.marshal"  # inside the store's directory, beside factcache.FILE
 _PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))
 _OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
-_FORMAT = (2, _PLACE_FIELDS, _OBJECT_FIELDS)  # 2: with each member's IRI objects and each place's links
+# 2: with each member's IRI objects and each place's links; 3: and each record's packed row
+_FORMAT = (3, _PLACE_FIELDS, _OBJECT_FIELDS)
+_PACK_PLACE = row_packer(OnDemandDatabase, "places")  # what encode packs for a record (a RowCache keeps)
+_PACK_OBJECT = row_packer(OnDemandDatabase, "objects")
+_CHECKED = 16  # packed rows packed again at a read: a file of another packer's rows is not used
 _SENSORS = {k.value: k for k in SensorKind}
 _DOORS = {d.value: d for d in DoorState}
 
@@ -98,8 +104,10 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
         return True
     places, objects, memo = infos.places, infos.objects, infos.specific
     all_places, all_objects = list(facts.instances(PLACE)), list(facts.instances(OBJECT))
-    prow = [(p, _place_row(places.get(p) or place_info(facts, p, memo))) for p in all_places]
-    orow = [(o, _object_row(objects.get(o) or object_info(facts, o, memo))) for o in all_objects]
+    precs = [places.get(p) or place_info(facts, p, memo) for p in all_places]
+    orecs = [objects.get(o) or object_info(facts, o, memo) for o in all_objects]
+    prow = list(zip(all_places, map(_place_row, precs), strict=True))
+    orow = list(zip(all_objects, map(_object_row, orecs), strict=True))
     # what a first database makes beside the records (0.47 s of its 0.7 s at x100 were the edges)
     edges = [(s, infos.edges.get(s) or facts.iri_objects(s, RDF_TYPE)) for s in (*all_places, *all_objects)]
     links = [(p, infos.links.get(p) or links_of(facts, p)) for p in all_places]
@@ -109,17 +117,20 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
         head = marshal.dumps({"format": _FORMAT, "token": token})
         f.write(len(head).to_bytes(8, "little"))
         f.write(head)
-        f.write(marshal.dumps({"places": prow, "objects": orow, "edges": edges, "links": links}))
+        f.write(marshal.dumps({"places": prow, "objects": orow, "edges": edges, "links": links,
+                               "place_rows": list(map(_PACK_PLACE, precs)),
+                               "object_rows": list(map(_PACK_OBJECT, orecs))}))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, target)
     return True
 
 
-def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
-    """Put the records written for the facts file of `token` into `infos` (beside any it holds);
-    nothing when the file is missing, for another token or format, or the store changed since.
-    The number of records read."""
+def preload(store: TripleStore, token: str | None, infos: InfoCache, rows: RowCache | None = None) -> int:
+    """Put the records written for the facts file of `token` into `infos` (beside any it holds),
+    and their packed rows into `rows` (a first database's encoding then packs none); nothing when
+    the file is missing, for another token or format, or the store changed since. The number of
+    records read."""
     if store.path is None or token is None or store.facts_token() != token:
         return 0
     try:
@@ -143,13 +154,19 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
                 row["state"] = _DOORS[row["state"]]
     except (TypeError, KeyError, IndexError):  # not a file this code wrote (a value its enums do not know)
         return 0
-    for (iris, rows), cls, kept in ((places, PlaceInfo, infos.places), (objects, ObjectInfo, infos.objects)):
-        made = records_from_dicts(cls, rows, len(rows)) if fills_dict(cls) else [cls(**d) for d in rows]
+    tables = ((places, PlaceInfo, infos.places, "place_rows", _PACK_PLACE),
+              (objects, ObjectInfo, infos.objects, "object_rows", _PACK_OBJECT))
+    for (iris, dicts), cls, kept, packed_key, pack_row in tables:
+        made = records_from_dicts(cls, dicts, len(dicts)) if fills_dict(cls) else [cls(**d) for d in dicts]
         if not kept:  # the usual: nothing made yet
             kept.update(zip(iris, made, strict=True))  # type: ignore[arg-type]
-            continue
-        for s, rec in zip(iris, made, strict=True):
-            kept.setdefault(s, rec)
+        else:
+            for s, rec in zip(iris, made, strict=True):
+                kept.setdefault(s, rec)
+            made = [kept[s] for s in iris]  # those kept before are the ones sent
+        packed = _packed_rows(data.get(packed_key), made, pack_row) if rows is not None else None
+        if rows is not None and packed is not None:
+            rows.prefill(made, packed)
     kept_maps: tuple[tuple[str, dict[str, Any]], ...] = (("edges", infos.edges), ("links", infos.links))
     for name, kept_ in kept_maps:
         pairs: Any = data.get(name)
@@ -161,3 +178,17 @@ def preload(store: TripleStore, token: str | None, infos: InfoCache) -> int:
         for k, e in pairs:
             kept_.setdefault(k, e)
     return len(places[0]) + len(objects[0])
+
+
+def _packed_rows(packed: Any, records: list[Any], pack_row: Callable[[Any], bytes]) -> list[bytes] | None:
+    """`packed` when it is one row of bytes per record, as `pack_row` packs them: some, spread over
+    the file, are packed again and compared (a file of another packer, or of records made
+    differently, is not used: its rows are then packed when first sent), else None."""
+    n = len(records)
+    if type(packed) is not list or len(packed) != n or set(map(type, packed)) - {bytes}:
+        return None
+    names = map(str.encode, map(operator.attrgetter("name"), records))
+    if not all(map(bytes.__contains__, packed, names)):  # each row is its own record's (in C)
+        return None
+    step = max(1, n // _CHECKED)
+    return packed if all(pack_row(records[i]) == packed[i] for i in range(0, n, step)) else None

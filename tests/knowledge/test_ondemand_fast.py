@@ -147,6 +147,58 @@ def test_a_restart_reads_every_record_of_the_map_and_gives_the_same_rows(tmp_pat
         assert again.ondemand(robot) == want, robot
 
 
+def test_a_restart_sends_its_first_databases_with_the_rows_packed_before_the_stop(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The records file holds each record's packed row: a restarted service's first databases
+    pack none, and their bytes are those an encoder that packs every row gives."""
+    from schemas import encode
+    from schemas.codec import RowCache
+
+    store = _stopped_store(tmp_path, ())
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    n = len(again.facts.instances(v.PLACE)) + len(again.facts.instances(v.OBJECT))
+    assert len(again.packed_rows) == n  # read at the start, with the records
+    calls = [0]
+    real = again.packed_rows.rows
+
+    def counting(records: Any, pack_row: Any) -> bytes:
+        def pack(r: Any) -> bytes:
+            calls[0] += 1
+            return pack_row(r)
+        return real(records, pack)
+
+    monkeypatch.setattr(again.packed_rows, "rows", counting)
+    for robot in again.robots():
+        db = again.ondemand(robot)
+        assert encode(db, again.packed_rows) == encode(db, RowCache()), robot
+    assert calls[0] == 0  # every row sent was packed before the stop
+
+
+@pytest.mark.parametrize("damage", ["two rows swapped", "a row of another packer", "a row short"])
+def test_packed_rows_that_are_not_the_records_are_not_used(tmp_path: Path, damage: str) -> None:
+    from schemas import encode
+    from schemas.codec import RowCache
+
+    store = _stopped_store(tmp_path, ())
+    path = store / recordcache.FILE
+    data = path.read_bytes()
+    size = int.from_bytes(data[:8], "little")
+    head, body = data[:8 + size], marshal.loads(data[8 + size:])
+    rows = body["place_rows"]
+    if damage == "two rows swapped":
+        rows[1], rows[2] = rows[2], rows[1]
+    if damage == "a row of another packer":  # the same record, its row not as ours packs it
+        rows[0] = rows[0] + b"\xc0"
+    if damage == "a row short":
+        del rows[-1]
+    path.write_bytes(head + marshal.dumps(body))
+    again = KnowledgeCore(lambda: "", site_name="paper", store_path=store)
+    assert len(again.packed_rows) == len(again.facts.instances(v.OBJECT))  # the objects' rows only
+    assert len(again._infos.places) == len(again.facts.instances(v.PLACE))  # the records themselves still read
+    db = again.ondemand("smartcookie1")
+    assert encode(db, again.packed_rows) == encode(db, RowCache())
+
+
 def test_the_records_file_is_read_before_the_first_change_and_the_change_drops_what_it_touched(
         tmp_path: Path) -> None:
     """A commit before the first database (a door, a blocked place and a box, as perception sends
