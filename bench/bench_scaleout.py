@@ -36,6 +36,7 @@ import collections
 import json
 import os
 import random
+import statistics
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -227,7 +228,9 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
                                "any_robot_clients_per_s": [ca, cb],
                                "machine_two_over_one": (m["ratios"] or [None])[0],
                                "split": t["x10_robots_per_replica"],
-                               "cpu_share": {"one": o[f"{FLEET_LEG}_cpu_share"], "two": t[f"{FLEET_LEG}_cpu_share"]}})
+                               "cpu_share": {"one": o[f"{FLEET_LEG}_cpu_share"], "two": t[f"{FLEET_LEG}_cpu_share"]},
+                               "low_load_ms": {n: [m["x10_low_load"]["p50_ms"], m["x10_low_load"]["p99_ms"]]
+                                               for n, m in (("one", o), ("two", t))}})
     out.update(one=one, two=two, load_average=list(os.getloadavg()), x10_rounds=x10_rounds)
     for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
@@ -242,6 +245,11 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
         for q in ("p50_ms", "p99_ms"):
             a, b = one[leg][q], two[leg][q]
             out[f"{leg}_{q}_two_over_one"] = round(b / a, 2) if a and b else None
+    for i, q in enumerate(("p50_ms", "p99_ms")):  # the 10x one-client leg of every round: its median ratio
+        ratios = sorted(r["low_load_ms"]["two"][i] / r["low_load_ms"]["one"][i] for r in x10_rounds
+                        if r["low_load_ms"]["one"][i] and r["low_load_ms"]["two"][i])
+        out[f"x10_low_load_{q}_two_over_one_rounds"] = [round(x, 2) for x in ratios]
+        out[f"x10_low_load_{q}_two_over_one"] = round(statistics.median(ratios), 2) if ratios else None
     out["target_two_over_one"] = 1.6
     out["planner_bound_met"] = (out[f"{FLEET_LEG}_two_over_one"] or 0.0) >= 1.6
     out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
@@ -300,8 +308,12 @@ def report(res: dict[str, Any]) -> str:
                      "with the clients and the knowledge service")
     for leg, what in LOW_LOAD.items():
         o, t = res["one"][leg], res["two"][leg]
+        every = ""
+        if leg == "x10_low_load" and res.get("x10_low_load_p50_ms_two_over_one_rounds"):
+            every = (f"; the median over the {len(rounds)} rounds; each round's p50 ratio "
+                     f"{res['x10_low_load_p50_ms_two_over_one_rounds']}, p99 {res['x10_low_load_p99_ms_two_over_one_rounds']}")
         lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
-                     f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']})")
+                     f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']}{every})")
     for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key", FLEET_LEG):
         per_core = []
         for n in ("one", "two"):
