@@ -18,7 +18,10 @@ own, many concurrent clients asking:
   waiting for the busier replica sends nothing to the other, so (d) measures the busier replica
   alone, capped at (robots / its robots) of one, and rendezvous hashing splits 64 robots anywhere
   from 32:32 to 39:25 between runs (x1.36 to x1.73 in one day's runs); in (d') every replica has its
-  own robots' requests waiting, so the replicas' capacity is measured;
+  own robots' requests waiting, so the replicas' capacity is measured. These legs run in rounds,
+  one replica then two, each round between two checks of the machine's own two cores (pure Python
+  work, bench/machine.py): a round where a check gives less than x1.7 (a neighbour took the second
+  core) is reported but not counted, and measured again (at most two more rounds);
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
   load, which a second replica must leave unchanged within noise.
 The ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
@@ -50,12 +53,14 @@ from schemas import PlanRequest
 from services.knowledge.core import KnowledgeCore
 from services.planner.ownership import assign
 
-__all__ = ["run", "report", "pin", "solvable_mixed"]
+__all__ = ["run", "report", "pin", "solvable_mixed", "had_two_cores", "counted_rounds", "over_rounds"]
 
 LEGS = {"shared_key": "paper site, guidance on the shared plan key (forwarded to the owner)",
         "by_robot_key": "paper site, guidance on plan/<robot> (clients route by robot)",
         "mixed_by_robot_key": "paper site, solvable deliveries, patrols, surveillances and guidances on plan/<robot>",
         "x10_mixed_by_robot_key": "10x site, solvable mixed tasks on plan/<robot> (the planners' heaviest work here)"}
+MACHINE_FLOOR = 1.7  # the machine's own two-over-one below this: a neighbour took the second core
+EXTRA_ROUNDS = 2  # rounds measured again at most, past the rounds asked for
 FLEET_LEG = "x10_fleet_by_robot_key"
 LEGS[FLEET_LEG] = ("10x site, solvable mixed tasks on plan/<robot>, each robot asking its own plans one at a time "
                    "(as the gateway's drivers do)")
@@ -198,7 +203,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
     rounds = rounds or (2 if quick else 3)
-    progress.total(6 + 2 * rounds)
+    progress.total(6 + 3 * rounds)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
                            "x10_robots": 4 * robots, "x10_clients": max(clients, 16), "rounds": rounds}
     with tempfile.TemporaryDirectory(prefix="tosmnav-scaleout-") as tmp:
@@ -211,14 +216,18 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
         names10 = kc10.robots()
         mixed10 = solvable_mixed(kc10, names10, per_robot=8)
         del kc10
-        # the heaviest leg in rounds, one replica then two, each round after the machine's own
-        # two-over-one: the neighbours' load changes a core's speed between legs (bench/machine.py)
-        x10_rounds = []
-        for k in range(rounds):
-            m = machine.two_over_one(cores, seconds=1.0 if quick else 2.0, rounds=1)
+        # the heaviest leg in rounds, one replica then two, each round between two checks of the
+        # machine's own two-over-one: the neighbours' load changes a core's speed between legs
+        # (bench/machine.py); a round where a check found the second core taken is measured again
+        x10_rounds: list[dict[str, Any]] = []
+        check_s = 1.0 if quick else 2.0
+        after = (machine.two_over_one(cores, seconds=check_s, rounds=1)["ratios"] or [None])[0]
+        while sum(r["counted"] for r in x10_rounds) < rounds and len(x10_rounds) < rounds + EXTRA_ROUNDS:
+            before = after
             o = _measure(1, cores, clients, seconds, x10_file, names10, mixed10, guidance=False)
             t = _measure(2, cores, clients, seconds, x10_file, names10, mixed10, guidance=False)
-            if k == 0:
+            after = (machine.two_over_one(cores, seconds=check_s, rounds=1)["ratios"] or [None])[0]
+            if not x10_rounds:
                 one.update(o)
                 two.update(t)
             a, b = o[FLEET_LEG]["throughput_per_s"], t[FLEET_LEG]["throughput_per_s"]
@@ -226,7 +235,8 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
             x10_rounds.append({"one_per_s": a, "two_per_s": b, "two_over_one": round(b / a, 2) if a else None,
                                "any_robot_clients_two_over_one": round(cb / ca, 2) if ca else None,
                                "any_robot_clients_per_s": [ca, cb],
-                               "machine_two_over_one": (m["ratios"] or [None])[0],
+                               "machine_two_over_one": before, "machine_two_over_one_after": after,
+                               "counted": had_two_cores(before, after),
                                "split": t["x10_robots_per_replica"],
                                "cpu_share": {"one": o[f"{FLEET_LEG}_cpu_share"], "two": t[f"{FLEET_LEG}_cpu_share"]},
                                "low_load_ms": {n: [m["x10_low_load"]["p50_ms"], m["x10_low_load"]["p99_ms"]]
@@ -235,18 +245,19 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     for leg in LEGS:
         a, b = one[leg]["throughput_per_s"], two[leg]["throughput_per_s"]
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
-    ones, twos = (sum(r["any_robot_clients_per_s"][i] for r in x10_rounds) for i in (0, 1))
-    out["x10_mixed_by_robot_key_two_over_one"] = round(twos / ones, 2) if ones else None  # over every round
-    ones, twos = sum(r["one_per_s"] for r in x10_rounds), sum(r["two_per_s"] for r in x10_rounds)
-    out[f"{FLEET_LEG}_two_over_one"] = round(twos / ones, 2) if ones else None  # over every round
-    machines = [r["machine_two_over_one"] for r in x10_rounds if r["machine_two_over_one"] is not None]
+    counted = counted_rounds(x10_rounds)
+    out["rounds_counted"] = len([r for r in x10_rounds if r["counted"]])
+    out["x10_mixed_by_robot_key_two_over_one"] = over_rounds(counted, "any_robot_clients_per_s")
+    out[f"{FLEET_LEG}_two_over_one"] = over_rounds(counted)
+    machines = [x for r in x10_rounds for x in (r["machine_two_over_one"], r["machine_two_over_one_after"])
+                if x is not None]
     out["machine_two_over_one"] = {"min": min(machines), "max": max(machines)} if machines else None
     for leg in LOW_LOAD:
         for q in ("p50_ms", "p99_ms"):
             a, b = one[leg][q], two[leg][q]
             out[f"{leg}_{q}_two_over_one"] = round(b / a, 2) if a and b else None
     for i, q in enumerate(("p50_ms", "p99_ms")):  # the 10x one-client leg of every round: its median ratio
-        ratios = sorted(r["low_load_ms"]["two"][i] / r["low_load_ms"]["one"][i] for r in x10_rounds
+        ratios = sorted(r["low_load_ms"]["two"][i] / r["low_load_ms"]["one"][i] for r in counted
                         if r["low_load_ms"]["one"][i] and r["low_load_ms"]["two"][i])
         out[f"x10_low_load_{q}_two_over_one_rounds"] = [round(x, 2) for x in ratios]
         out[f"x10_low_load_{q}_two_over_one"] = round(statistics.median(ratios), 2) if ratios else None
@@ -255,6 +266,25 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     out["errors"] = sum(m[leg]["error_count"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
     out["fell_back"] = sum(m[leg]["fell_back"] for m in (one, two) for leg in (*LEGS, *LOW_LOAD))
     return out
+
+
+def had_two_cores(before: float | None, after: float | None) -> bool:
+    """Whether the machine's own two-over-one checks around a round (None: not measurable) say
+    that it had its two cores: a neighbour that takes the second core gives less than MACHINE_FLOOR."""
+    return all(x is None or x >= MACHINE_FLOOR for x in (before, after))
+
+
+def counted_rounds(rounds: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rounds in which the machine had its two cores, or all of them when none had."""
+    return [r for r in rounds if r["counted"]] or rounds
+
+
+def over_rounds(rounds: list[dict[str, Any]], key: str | None = None) -> float | None:
+    """Two over one over `rounds`: the plans of two replicas summed over the plans of one (each
+    round's [one, two] under `key`, else its `one_per_s` and `two_per_s`)."""
+    pairs = [(r[key][0], r[key][1]) if key else (r["one_per_s"], r["two_per_s"]) for r in rounds]
+    ones, twos = sum(p[0] for p in pairs), sum(p[1] for p in pairs)
+    return round(twos / ones, 2) if ones else None
 
 
 def _ceiling(res: dict[str, Any], leg: str) -> str | None:
@@ -289,9 +319,13 @@ def report(res: dict[str, Any]) -> str:
     rounds = res.get("x10_rounds", [])
     each = "; ".join(f"round {i + 1}: {r['one_per_s']} -> {r['two_per_s']} plans/s, x{r['two_over_one']} (split "
                      f"{r['split']}; {res['x10_clients']} clients asking for any robot: "
-                     f"x{r['any_robot_clients_two_over_one']}; the machine's own two cores just before: "
-                     f"x{r['machine_two_over_one']})" for i, r in enumerate(rounds))
-    over = f", over {len(rounds)} rounds of one replica then two" if rounds else ""
+                     f"x{r['any_robot_clients_two_over_one']}; the machine's own two cores just before and after: "
+                     f"x{r['machine_two_over_one']}, x{r.get('machine_two_over_one_after')}"
+                     f"{'' if r.get('counted', True) else f': not counted, a neighbour took a core (below x{MACHINE_FLOOR})'})"
+                     for i, r in enumerate(rounds))
+    n_counted = res.get("rounds_counted", len(rounds))
+    over = (f", over the {n_counted} of {len(rounds)} rounds of one replica then two in which the machine had its "
+            f"two cores" if rounds else "")
     lines.append(f"the heaviest leg (10x mixed tasks, {res['x10_robots']} robots each asking its own plans) two over "
                  f"one{over}: x{res[f'{FLEET_LEG}_two_over_one']} (target >= x{res['target_two_over_one']}: {verdict}; "
                  f"{res['x10_clients']} clients asking for any robot: x{res['x10_mixed_by_robot_key_two_over_one']}); "
@@ -304,7 +338,7 @@ def report(res: dict[str, Any]) -> str:
     if res.get("machine_two_over_one"):
         m = res["machine_two_over_one"]
         lines.append(f"this machine's two cores on pure Python work (bench/machine.py, one pinned process then two, "
-                     f"right before each round): x{m['min']} to x{m['max']}; the replicas share the same two cores "
+                     f"before and after each round): x{m['min']} to x{m['max']}; the replicas share the same two cores "
                      "with the clients and the knowledge service")
     for leg, what in LOW_LOAD.items():
         o, t = res["one"][leg], res["two"][leg]

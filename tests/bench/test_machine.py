@@ -39,3 +39,18 @@ def test_the_scaleout_ceiling_is_the_cores_left_to_the_replicas_over_one_replica
     assert line is not None
     assert "1.82 of the 2 cores" in line and "0.47" in line and "x1.72" in line  # (2 - 0.47) / 0.89
     assert _ceiling({"cores": [0, 1], "one": {}, "two": {}}, leg) is None
+
+
+def test_a_scaleout_round_where_a_neighbour_took_a_core_is_not_counted() -> None:
+    from bench.bench_scaleout import counted_rounds, had_two_cores, over_rounds
+
+    assert had_two_cores(2.02, 1.95) and had_two_cores(None, None) and had_two_cores(2.9, 1.7)
+    assert not had_two_cores(2.02, 1.24) and not had_two_cores(1.5, 2.0)
+    rounds = [{"one_per_s": 476.0, "two_per_s": 831.1, "any": [500.0, 760.0], "counted": had_two_cores(2.02, 2.0)},
+              {"one_per_s": 468.8, "two_per_s": 430.0, "any": [480.0, 400.0], "counted": had_two_cores(2.0, 1.24)}]
+    assert counted_rounds(rounds) == rounds[:1]
+    assert over_rounds(counted_rounds(rounds)) == 1.75 and over_rounds(rounds) == 1.33  # (831.1 + 430) / (476 + 468.8)
+    assert over_rounds(counted_rounds(rounds), "any") == 1.52
+    none = [dict(r, counted=False) for r in rounds]
+    assert counted_rounds(none) == none  # none counted: every round, as measured
+    assert over_rounds([]) is None
