@@ -43,8 +43,6 @@ class RevisionProbe:
                  backoff: float = 30.0, clock: Callable[[], float] = time.monotonic) -> None:
         self._ask, self._unsupported, self._backoff, self._clock = ask, unsupported, backoff, clock
         self._cond = threading.Condition()
-        self._started = 0  # checks started so far; the one running, if any, is number `_started`
-        self._done = 0  # the number of the last check that finished
         self._running = False
         self._last: Revision | None = None  # the last finished check's answer (None: it failed)
         self._last_start = float("-inf")  # when the last finished check started (on `clock`)
@@ -58,7 +56,7 @@ class RevisionProbe:
 
     def current(self, since: float | None = None) -> Revision | None:
         """The answer of a check that started after `since` (on `clock`; None: now), starting
-        one when none did. A planner passes the moment its request arrived (`arrived_at`): a plan
+        one when none did. A planner passes the moment its request arrived (`ARRIVED`): a plan
         that waited in a queue is answered by a check that started after it came, with no new one."""
         with self._cond:
             if self._clock() < self._off_until:
@@ -66,13 +64,12 @@ class RevisionProbe:
             if since is None:
                 since = self._clock()
             while True:
-                if self._done and self._last_start > since:  # a finished check started after the caller came
+                if self._last_start > since:  # a finished check started after the caller came
                     return self._last
                 if self._running:
                     self._cond.wait()
                     continue
                 self._running = True
-                self._started += 1
                 start = self._clock()
                 got: Revision | None = None
                 self._cond.release()
@@ -80,7 +77,7 @@ class RevisionProbe:
                     got = self._run()
                 finally:  # even when interrupted: the waiters must not wait for a check that ended
                     self._cond.acquire()
-                    self._last, self._last_start, self._done, self._running = got, start, self._started, False
+                    self._last, self._last_start, self._running = got, start, False
                     self._cond.notify_all()
                 return got  # it started after the caller came (the caller's own)
 
