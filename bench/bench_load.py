@@ -7,8 +7,8 @@ Each replica's queryable is declared `complete`, and a `get` with the default ta
 once: the bench asks with `ConsolidationMode.NONE`, which would show a second answer, and counts
 requests with zero or several replies as errors. Reports throughput (all replies, and solved plans
 only: a refusal is cheap), p50/p99 latency, errors and how the requests spread over the replicas
-(by replier zid). The clients are threads of this one process on one Zenoh session, and the tasks
-are guidance only: outside client processes with mixed solvable tasks get fewer plans per second.
+(by replier zid). The clients are chains of requests in this one process on one Zenoh session
+(`drive`), and the tasks are guidance only: outside client processes with mixed solvable tasks get fewer plans per second.
 A client reads each reply's status from the front of its msgpack map (`reply_status`) and does not
 decode the plan: the paper patrol's reply takes 0.9 ms to decode, a third of its warm plan in the
 planner, on the cores the planners are measured on.
@@ -63,14 +63,22 @@ def reply_status(payload: bytes) -> str:
 def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: int = 0,
           robot_key: Callable[[str], str] | None = None, robots: Sequence[str] = ROBOTS,
           requests: Mapping[str, Sequence[PlanRequest]] | None = None, per_robot: bool = False) -> dict[str, Any]:
-    """`clients` threads, each asking for plans of `robots` back to back for `seconds` (on
+    """`clients` clients, each asking for plans of `robots` back to back for `seconds` (on
     `plan_key`, or on `robot_key(robot)`: a client that routes by robot itself): guidance to one of
-    GOALS, or one of the robot's `requests`. With `per_robot`, one thread per robot instead, each
+    GOALS, or one of the robot's `requests`. With `per_robot`, one client per robot instead, each
     asking only for its own robot's plans, one at a time (as each robot's driver in the gateway
     does): a robot waiting for its plan holds up no other robot's request. A request that no
     queryable on `robot_key(robot)` answers is asked again on `plan_key`, as the system's own
     clients do (`request_plan`), and counted in `fell_back`: a session that asked a robot's key
-    while its owner changed can keep seeing no queryable there (schemas/README.md)."""
+    while its owner changed can keep seeing no queryable there (schemas/README.md).
+
+    A client is a chain of requests, not a thread: each reply's end (the query's `drop`) records it
+    and sends the client's next request, on the Zenoh thread that delivered it. 64 threads waking
+    for their replies took 0.24-0.33 ms of CPU per plan, on the cores the replicas are measured on;
+    chains take 0.18-0.2 ms. A reply's end that Zenoh gives inside the `get` that asked (no route
+    at all) is handed to this thread, so that a chain never recurses."""
+    import queue
+
     import zenoh
 
     lat: list[float] = []
@@ -80,57 +88,110 @@ def drive(session: Any, plan_key: str, *, clients: int, seconds: float, seed: in
     failed: collections.Counter[str] = collections.Counter()  # robot -> its requests with no or two replies
     fallbacks: collections.Counter[str] = collections.Counter()  # robot -> its requests asked again on plan_key
     lock = threading.Lock()
-    stop_at = time.perf_counter() + seconds
     enc = zenoh.Encoding(msgpack_encoding(PlanRequest.TYPE))
+    nclients = len(robots) if per_robot else clients
+    keys = {r: plan_key if robot_key is None else robot_key(r) for r in robots}
+    payloads: dict[tuple[str, str, int], bytes] = {}  # a request's bytes, packed once
+    deferred: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+    sending = threading.local()
+    live = [nclients]
+    finished = threading.Event()
 
-    def robot(i: int) -> None:
-        rng = random.Random(seed * 1000 + i)
-        while time.perf_counter() < stop_at:
-            name = robots[i] if per_robot else rng.choice(robots)
-            req = (PlanRequest(robot=name, task=TaskKind.GUIDANCE, goal=rng.choice(GOALS), request_id=f"c{i}")
-                   if requests is None else rng.choice(requests[name]))
-            t0 = time.perf_counter()
-            key = plan_key if robot_key is None else robot_key(req.robot)
-            payload = encode(req)
-            replies = list(session.get(key, payload=payload, encoding=enc, timeout=10.0,
-                                       consolidation=zenoh.ConsolidationMode.NONE))
-            fell_back = not replies and key != plan_key
-            if fell_back:  # as services.common.client.request_plan does: no owner seen on plan/<robot>
-                replies = list(session.get(plan_key, payload=payload, encoding=enc, timeout=10.0,
-                                           consolidation=zenoh.ConsolidationMode.NONE))
-            dt = time.perf_counter() - t0
+    def pick(i: int, rng: random.Random) -> tuple[str, bytes]:
+        name = robots[i] if per_robot else rng.choice(robots)
+        if requests is None:
+            goal = rng.choice(GOALS)
+            ident = (name, goal, i)
+            if ident not in payloads:
+                payloads[ident] = encode(PlanRequest(robot=name, task=TaskKind.GUIDANCE, goal=goal, request_id=f"c{i}"))
+        else:
+            k = rng.randrange(len(requests[name]))
+            ident = (name, "", k)
+            if ident not in payloads:
+                payloads[ident] = encode(requests[name][k])
+        return name, payloads[ident]
+
+    def end(i: int) -> None:
+        with lock:
+            live[0] -= 1
+            if live[0] == 0:
+                finished.set()
+
+    def ask(i: int, rng: random.Random) -> None:
+        if time.perf_counter() >= stop_at:
+            end(i)
+            return
+        name, payload = pick(i, rng)
+        send(i, rng, name, keys[name], payload, time.perf_counter())
+
+    def send(i: int, rng: random.Random, name: str, key: str, payload: bytes, t0: float) -> None:
+        got: list[Any] = []
+
+        def done() -> None:
+            if getattr(sending, "active", False):  # Zenoh ended the query inside our own get
+                deferred.put(done)
+                return
+            try:
+                if not got and key != plan_key:  # as request_plan does: no owner seen on plan/<robot>
+                    with lock:
+                        fallbacks[name] += 1
+                    send(i, rng, name, plan_key, payload, t0)
+                    return
+                record(name, got, time.perf_counter() - t0)
+            except Exception as e:  # a reply the bench cannot read: counted, and the client goes on
+                with lock:
+                    errors[f"client_{type(e).__name__}"] += 1
+            ask(i, rng)
+
+        sending.active = True
+        try:
+            session.get(key, payload=payload, encoding=enc, timeout=10.0,
+                        consolidation=zenoh.ConsolidationMode.NONE,
+                        handler=zenoh.handlers.Callback(got.append, done, indirect=False))
+        except Exception as e:  # the session is closing: this client stops
             with lock:
-                if fell_back:
-                    fallbacks[name] += 1
-                if len(replies) != 1:
-                    errors["no_reply" if not replies else "answered_more_than_once"] += 1
-                    failed[name] += 1
-                    continue
-                r = replies[0]
-                if r.ok is None:
-                    errors["error_reply"] += 1
-                    continue
-                lat.append(dt)
-                statuses[reply_status(r.ok.payload.to_bytes())] += 1
-                repliers[str(r.replier_id).split("zid: ")[-1].split(",")[0][:8]] += 1
+                errors[f"get_{type(e).__name__}"] += 1
+            end(i)
+        finally:
+            sending.active = False
 
-    if per_robot:
-        clients = len(robots)
-    threads = [threading.Thread(target=robot, args=(i,)) for i in range(clients)]
+    def record(name: str, replies: list[Any], dt: float) -> None:
+        with lock:
+            if len(replies) != 1:
+                errors["no_reply" if not replies else "answered_more_than_once"] += 1
+                failed[name] += 1
+                return
+            r = replies[0]
+            if r.ok is None:
+                errors["error_reply"] += 1
+                return
+            status = reply_status(r.ok.payload.to_bytes())
+            lat.append(dt)
+            statuses[status] += 1
+            repliers[str(r.replier_id).split("zid: ")[-1].split(",")[0][:8]] += 1
+
     t0 = time.perf_counter()
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    stop_at = t0 + seconds
+    for i in range(nclients):
+        ask(i, random.Random(seed * 1000 + i))
+    limit = stop_at + 30.0  # a request's timeout is 10 s, twice with its fall-back
+    while not finished.is_set() and time.perf_counter() < limit:
+        try:
+            deferred.get(timeout=0.05)()
+        except queue.Empty:
+            pass
     wall = time.perf_counter() - t0
-    lat.sort()
-    q = (lambda p: round(lat[min(len(lat) - 1, int(p * len(lat)))] * 1e3, 2)) if lat else (lambda _p: None)
-    return {"clients": clients, "seconds": round(wall, 2), "answered": len(lat),
-            "throughput_per_s": round(len(lat) / wall, 1), "p50_ms": q(0.50), "p99_ms": q(0.99),
-            "mean_ms": round(statistics.fmean(lat) * 1e3, 2) if lat else None,
-            "errors": dict(errors), "error_count": sum(errors.values()), "by_replica": dict(repliers),
-            "statuses": dict(statuses), "failed_robots": dict(failed),
-            "fell_back": sum(fallbacks.values()), "fell_back_robots": dict(fallbacks)}
+    with lock:
+        if live[0]:
+            errors["unfinished_clients"] += live[0]
+        lat.sort()
+        q = (lambda p: round(lat[min(len(lat) - 1, int(p * len(lat)))] * 1e3, 2)) if lat else (lambda _p: None)
+        return {"clients": nclients, "seconds": round(wall, 2), "answered": len(lat),
+                "throughput_per_s": round(len(lat) / wall, 1), "p50_ms": q(0.50), "p99_ms": q(0.99),
+                "mean_ms": round(statistics.fmean(lat) * 1e3, 2) if lat else None,
+                "errors": dict(errors), "error_count": sum(errors.values()), "by_replica": dict(repliers),
+                "statuses": dict(statuses), "failed_robots": dict(failed),
+                "fell_back": sum(fallbacks.values()), "fell_back_robots": dict(fallbacks)}
 
 
 def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
@@ -159,7 +220,7 @@ def run(quick: bool = False, *, replicas: int = 3, robots: int | None = None,
     refused = sum(n for st, n in out["statuses"].items() if not st.startswith("solved"))
     out["refused_share"] = round(refused / answered, 3) if answered else None
     out["solved_per_s"] = round((answered - refused) / out["seconds"], 1) if out["seconds"] else None
-    out["scope"] = (f"clients: {out['clients']} threads of one bench process on one Zenoh session; planners: "
+    out["scope"] = (f"clients: {out['clients']} request chains (one request in flight each) of one bench process on one Zenoh session; planners: "
                     f"{replicas} processes; guidance tasks only (random robot/goal pairs, some refused)")
     return out
 

@@ -21,7 +21,8 @@ own, many concurrent clients asking:
   own robots' requests waiting, so the replicas' capacity is measured. These legs run in rounds,
   one replica then two, each round between two checks of the machine's own two cores (pure Python
   work, bench/machine.py): a round where a check gives less than x1.7 (a neighbour took the second
-  core) is reported but not counted, and measured again (at most two more rounds);
+  core) is reported but not counted, and measured again (at most two more rounds). The figure is
+  the median of the counted rounds' ratios (three rounds, quick mode too);
 - (e) one client alone on `plan/<robot>` (paper guidance, and 10x mixed tasks): latency at low
   load, which a second replica must leave unchanged within noise.
 The ratio two/one is the figure; on N replicas the expected scaling is N times one replica's rate
@@ -53,7 +54,8 @@ from schemas import PlanRequest
 from services.knowledge.core import KnowledgeCore
 from services.planner.ownership import assign
 
-__all__ = ["run", "report", "pin", "solvable_mixed", "had_two_cores", "counted_rounds", "over_rounds"]
+__all__ = ["run", "report", "pin", "solvable_mixed", "had_two_cores", "counted_rounds", "over_rounds",
+           "median_over_rounds"]
 
 LEGS = {"shared_key": "paper site, guidance on the shared plan key (forwarded to the owner)",
         "by_robot_key": "paper site, guidance on plan/<robot> (clients route by robot)",
@@ -202,7 +204,7 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
     clients = clients or (8 if quick else 16)
     seconds = seconds or (4.0 if quick else 15.0)
     robots = robots or 16
-    rounds = rounds or (2 if quick else 3)
+    rounds = rounds or 3
     progress.total(6 + 3 * rounds)
     out: dict[str, Any] = {"cores": cores, "clients": clients, "seconds": seconds, "robots": robots,
                            "x10_robots": 4 * robots, "x10_clients": max(clients, 16), "rounds": rounds}
@@ -247,8 +249,10 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
         out[f"{leg}_two_over_one"] = round(b / a, 2) if a else None
     counted = counted_rounds(x10_rounds)
     out["rounds_counted"] = len([r for r in x10_rounds if r["counted"]])
-    out["x10_mixed_by_robot_key_two_over_one"] = over_rounds(counted, "any_robot_clients_per_s")
-    out[f"{FLEET_LEG}_two_over_one"] = over_rounds(counted)
+    out["x10_mixed_by_robot_key_two_over_one"] = median_over_rounds(counted, "any_robot_clients_two_over_one")
+    out["x10_mixed_by_robot_key_two_over_one_summed"] = over_rounds(counted, "any_robot_clients_per_s")
+    out[f"{FLEET_LEG}_two_over_one"] = median_over_rounds(counted)
+    out[f"{FLEET_LEG}_two_over_one_summed"] = over_rounds(counted)
     machines = [x for r in x10_rounds for x in (r["machine_two_over_one"], r["machine_two_over_one_after"])
                 if x is not None]
     out["machine_two_over_one"] = {"min": min(machines), "max": max(machines)} if machines else None
@@ -285,6 +289,15 @@ def over_rounds(rounds: list[dict[str, Any]], key: str | None = None) -> float |
     pairs = [(r[key][0], r[key][1]) if key else (r["one_per_s"], r["two_per_s"]) for r in rounds]
     ones, twos = sum(p[0] for p in pairs), sum(p[1] for p in pairs)
     return round(twos / ones, 2) if ones else None
+
+
+def median_over_rounds(rounds: list[dict[str, Any]], key: str = "two_over_one") -> float | None:
+    """The median of the rounds' own two-over-one ratios (under `key`): the figure. Each round is
+    one replica then two, a minute apart at most; a neighbour that takes a core for part of one
+    round (between its machine checks, which then see nothing) moves that round, and the median of
+    three leaves it out where a sum over the rounds would carry it."""
+    ratios = [r[key] for r in rounds if r.get(key)]
+    return round(statistics.median(ratios), 2) if ratios else None
 
 
 def _ceiling(res: dict[str, Any], leg: str) -> str | None:
@@ -327,8 +340,10 @@ def report(res: dict[str, Any]) -> str:
     over = (f", over the {n_counted} of {len(rounds)} rounds of one replica then two in which the machine had its "
             f"two cores" if rounds else "")
     lines.append(f"the heaviest leg (10x mixed tasks, {res['x10_robots']} robots each asking its own plans) two over "
-                 f"one{over}: x{res[f'{FLEET_LEG}_two_over_one']} (target >= x{res['target_two_over_one']}: {verdict}; "
-                 f"{res['x10_clients']} clients asking for any robot: x{res['x10_mixed_by_robot_key_two_over_one']}); "
+                 f"one, the median of the rounds' ratios{over}: x{res[f'{FLEET_LEG}_two_over_one']} (target >= "
+                 f"x{res['target_two_over_one']}: {verdict}; their plans summed over those rounds: "
+                 f"x{res.get(f'{FLEET_LEG}_two_over_one_summed')}; {res['x10_clients']} clients asking for any robot: "
+                 f"x{res['x10_mixed_by_robot_key_two_over_one']}); "
                  f"{each + '; ' if each else ''}the paper legs are bound by the clients and the bus on the same two cores")
     lines.append("why each robot asks its own plans in the target leg: a client that asks for any robot and waits "
                  "for the busier replica's answer sends nothing to the other meanwhile, so those clients measure "
@@ -386,7 +401,7 @@ def main() -> None:
     ap.add_argument("--clients", type=int, default=None)
     ap.add_argument("--seconds", type=float, default=None)
     ap.add_argument("--robots", type=int, default=None, help="robots on the site, the paper's four copied (16)")
-    ap.add_argument("--rounds", type=int, default=None, help="rounds of the 10x legs, one replica then two (2 quick, 3)")
+    ap.add_argument("--rounds", type=int, default=None, help="rounds of the 10x legs, one replica then two (3)")
     ap.add_argument("--out", type=Path, default=None, help="also write the result as JSON here")
     a = ap.parse_args()
     res = run(a.quick, clients=a.clients, seconds=a.seconds, robots=a.robots, rounds=a.rounds)

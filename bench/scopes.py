@@ -42,8 +42,8 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
     ("paper_over_bus_warm / _after_change", "bench_scenarios",
      "our whole request over Zenoh (client, planner, knowledge), warm / right after a map change",
      "the paper's whole task (Figure 9)"),
-    ("throughput_over_one_robot", "bench_load", "N client threads of one process, guidance only (refusals counted)",
-     "one client thread, same run"),
+    ("throughput_over_one_robot", "bench_load", "N clients (request chains) of one process, guidance only (refusals counted)",
+     "one client, same run"),
     ("kairos_request_over_tosm_after_change", "bench_patrol",
      "our whole plan call in process right after a map change elsewhere (new revision, the tour kept by its costs)",
      "the same patrol with Kairos, in process"),
@@ -63,7 +63,7 @@ RATIO_SCOPES: tuple[tuple[str, str, str, str], ...] = (
     ("x10_fleet_by_robot_key_two_over_one", "bench_scaleout",
      "plans per second of 2 pinned planner replicas, 10x site with 64 robots each asking its own solvable mixed tasks "
      "on plan/<robot>, one at a time (the planners' heaviest requests here; the clients and the knowledge service "
-     "share the two cores), summed over the rounds", "1 replica, same robots, requests and site, same run"),
+     "share the two cores); the median of the rounds' ratios", "1 replica, same robots, requests and site, in the same round"),
     ("x10_mixed_by_robot_key_two_over_one", "bench_scaleout",
      "the same with 16 clients that each ask for any robot (capped by the busier replica's share of the robots)",
      "1 replica, same clients, requests and site, same run"),

@@ -54,3 +54,19 @@ def test_a_scaleout_round_where_a_neighbour_took_a_core_is_not_counted() -> None
     none = [dict(r, counted=False) for r in rounds]
     assert counted_rounds(none) == none  # none counted: every round, as measured
     assert over_rounds([]) is None
+
+
+def test_the_scaleout_figure_is_the_median_of_the_rounds_ratios() -> None:
+    from bench.bench_scaleout import median_over_rounds, over_rounds
+
+    # the failing CI's two rounds and a third: a round that a neighbour slowed between its checks
+    # does not carry the figure with it, as a sum over the rounds does
+    rounds = [{"one_per_s": 560.0, "two_per_s": 935.0, "two_over_one": 1.67, "any": 1.5},
+              {"one_per_s": 570.0, "two_per_s": 838.0, "two_over_one": 1.47, "any": 1.4},
+              {"one_per_s": 550.0, "two_per_s": 951.0, "two_over_one": 1.73, "any": 1.6}]
+    assert median_over_rounds(rounds) == 1.67
+    assert median_over_rounds(rounds, "any") == 1.5
+    assert over_rounds(rounds) == 1.62  # 2724 / 1680
+    assert median_over_rounds(rounds[:2]) == 1.57  # two rounds: their mean
+    assert median_over_rounds([]) is None
+    assert median_over_rounds([{"two_over_one": None}]) is None  # a round with no plans of one replica
