@@ -5,6 +5,7 @@ Pure: no store, no bus. Kept in step with the reasoner by the knowledge core aft
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Mapping
 from collections.abc import Set as AbstractSet
 from types import MappingProxyType
@@ -235,6 +236,10 @@ class FactIndex:
         a builder reading many properties of many subjects looks each subject up once."""
         return self._spo.get(s, _NO_ROW)
 
+    def rows(self, subjects: Iterable[str]) -> list[Mapping[str, Any]]:
+        """`row` of each subject, in C: a builder of many records reads them a column at a time."""
+        return list(map(self._spo.get, subjects, itertools.repeat(_NO_ROW)))
+
     def types(self, s: str) -> set[str]:
         return self.iris(s, RDF_TYPE)
 
@@ -266,6 +271,22 @@ class FactIndex:
             elif x.__class__ is str:
                 out.append(x)
         return tuple(out)
+
+    def iri_objects_of(self, subjects: Iterable[str], skip: str) -> list[tuple[str, ...]]:
+        """`iri_objects(s, skip)` of each subject (a database from nothing reads 27k of them)."""
+        out: list[tuple[str, ...]] = []
+        add = out.append
+        for d in self.rows(subjects):
+            found: list[str] = []
+            for p, x in d.items():
+                c = x.__class__
+                if c is str:
+                    if p != skip:
+                        found.append(x)
+                elif c is set and p != skip:
+                    found += [o for o in x if o.__class__ is str]
+            add(tuple(found))
+        return out
 
     def predicates(self, s: str) -> dict[str, AbstractSet[str | Lit]]:
         """Each predicate of the subject with its objects (a new dict: change the index freely)."""

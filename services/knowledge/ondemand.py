@@ -18,7 +18,15 @@ from schemas import ErrorCode, ObjectInfo, OnDemandDatabase, PlaceInfo, TosmErro
 
 from . import vocab as v
 from .facts import FactIndex
-from .ondemand_records import Specific, most_specific, object_info, place_info, relationships
+from .ondemand_records import (
+    Specific,
+    most_specific,
+    object_info,
+    object_infos,
+    place_info,
+    place_infos,
+    relationships,
+)
 from .terms import Triple
 
 __all__ = ["build_ondemand", "UnknownRobot", "robot_scope", "InfoCache", "objects_only"]
@@ -312,6 +320,27 @@ def links_of(facts: FactIndex, p: str) -> tuple[tuple[str, tuple[str, str]], ...
     return tuple(out)
 
 
+def links_of_all(facts: FactIndex, places: list[str]) -> list[tuple[tuple[str, tuple[str, str]], ...]]:
+    """`links_of` of each place (a database from nothing has 11k), the same links in an order of
+    their own: each place's isConnectedTo read from its row, its name made once."""
+    ns, n = v.NS, len(v.NS)
+    out: list[tuple[tuple[str, tuple[str, str]], ...]] = []
+    add = out.append
+    for p, row in zip(places, facts.rows(places), strict=True):
+        x = row.get(v.IS_CONNECTED_TO)
+        if x is None:
+            add(())
+            continue
+        here = p[n:] if p.startswith(ns) else p
+        found = []
+        for q in (x if x.__class__ is set else (x,)):
+            if q.__class__ is str and q != p:
+                there = q[n:] if q.startswith(ns) else q
+                found.append((q, (here, there) if here <= there else (there, here)))
+        add(tuple(found))
+    return out
+
+
 @dataclasses.dataclass
 class _View:
     """One robot's database as last built, kept with its scope: the next build re-reads only the
@@ -331,25 +360,24 @@ class _View:
 
 def _view(facts: FactIndex, r: str, scope: Scope, cache: InfoCache) -> _View:
     leaves, places, objects, places_by_name, objects_by_name, asserted_work, _area = scope
-    memo, known_places, known_objects, known_links = cache.specific, cache.places, cache.objects, cache.links
-    for p in places - known_places.keys():  # records no other robot's database made
-        known_places[p] = place_info(facts, p, memo)
-    for o in objects - known_objects.keys():
-        known_objects[o] = object_info(facts, o, memo)
-    place_infos = list(map(known_places.__getitem__, places_by_name.names))  # by name, as schemas.ondemand.patch orders them
-    object_infos = list(map(known_objects.__getitem__, objects_by_name.names))
-    for p in places - known_links.keys():
-        known_links[p] = links_of(facts, p)
+    known_places, known_objects, known_links, known_edges = cache.places, cache.objects, cache.links, cache.edges
+    members = places | objects
+    members.add(r)
+    # what no other robot's database made, made a column at a time (a campus database from nothing:
+    # 28k records)
+    new_places, new_objects = list(places - known_places.keys()), list(objects - known_objects.keys())
+    unlinked, new_members = list(places - known_links.keys()), list(members - known_edges.keys())
+    known_places.update(zip(new_places, place_infos(facts, new_places, cache.specific), strict=True))
+    known_objects.update(zip(new_objects, object_infos(facts, new_objects, cache.specific), strict=True))
+    known_links.update(zip(unlinked, links_of_all(facts, unlinked), strict=True))
+    known_edges.update(zip(new_members, facts.iri_objects_of(new_members, v.RDF_TYPE), strict=True))
+    place_records = list(map(known_places.__getitem__, places_by_name.names))  # by name, as schemas.ondemand.patch orders them
+    object_records = list(map(known_objects.__getitem__, objects_by_name.names))
     # every loop over the 27k members of a campus robot's database below runs in C
     links = list(itertools.chain.from_iterable(map(known_links.__getitem__, places)))
     connections = set(itertools.compress(map(_SECOND, links), map(places.__contains__, map(_FIRST, links))))
-    members = places | objects
-    members.add(r)
-    known_edges, iri_objects = cache.edges, facts.iri_objects
-    for s in members - known_edges.keys():
-        known_edges[s] = iri_objects(s, v.RDF_TYPE)
     rel = _inside_counts(members, known_edges)
-    return _View(places=place_infos, place_names=places_by_name, objects=object_infos, object_names=objects_by_name,
+    return _View(places=place_records, place_names=places_by_name, objects=object_records, object_names=objects_by_name,
                  connections=cache.sorted_pairs(connections),
                  can_working_at=_working_names(leaves, places, places_by_name), asserted_work=asserted_work,
                  rel=rel, rel_total=sum(rel.values()))

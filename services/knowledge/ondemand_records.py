@@ -11,11 +11,12 @@ compares every row with the reader that uses them one property at a time.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+import itertools
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar, cast
 
 from schemas import DoorState, ObjectInfo, PlaceInfo, SensorKind
-from schemas.tables import fills_dict
+from schemas.tables import fills_dict, records_from_dicts
 from services.domain.geometry import parse_wkt_polygon
 
 from . import vocab as v
@@ -23,7 +24,8 @@ from .facts import FactIndex, value_of
 from .terms import NUMERIC_TYPES as _NUMERIC
 from .terms import Lit, lit
 
-__all__ = ["place_info", "object_info", "most_specific", "relationships", "Specific", "make_record"]
+__all__ = ["place_info", "object_info", "place_infos", "object_infos", "most_specific", "relationships", "Specific",
+           "make_record"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -151,6 +153,129 @@ def object_info(facts: FactIndex, o: str, memo: Specific, row: Mapping[str, Any]
         sensing=_sensing(value_of(g(v.SENSING)), material),
         state=_door_state(value_of(g(v.DOOR_STATE))),
     )
+
+
+def _columns(rows: list[Mapping[str, Any]], preds: tuple[str, ...]) -> dict[str, Sequence[Any]]:
+    """Each row's stored form under each of `preds` (None: no fact), as one column per predicate:
+    each row is read once for all of them (a campus database's 28k rows do not stay in the cache
+    from one column's pass to the next), then the values are turned into columns in C."""
+    values = [tuple(map(row.get, preds)) for row in rows]
+    return dict(zip(preds, zip(*values, strict=True), strict=True))
+
+
+def _nums(col: Sequence[Any]) -> list[float | None]:
+    """`_num` of each stored form: one numeric literal, the common case, read without a call."""
+    num = _NUMERIC
+    out: list[float | None] = []
+    add = out.append
+    for x in col:
+        if x is None:
+            add(None)
+        elif x.__class__ is Lit and x[1] in num:
+            try:
+                add(float(x[0]))
+            except ValueError:
+                add(None)
+        else:
+            add(_num(x))
+    return out
+
+
+def _values(col: Sequence[Any]) -> list[object | None]:
+    """`value_of` of each stored form (None for no fact, without a call)."""
+    return [None if x is None else value_of(x) for x in col]
+
+
+def _inside(facts: FactIndex, subjects: Sequence[str], col: Sequence[Any]) -> list[list[str]]:
+    """The asserted IRI objects of each subject's isInsideOf (`_asserted_iris`)."""
+    is_asserted, p = facts.is_asserted, v.IS_INSIDE_OF
+    out: list[list[str]] = []
+    add = out.append
+    for s, x in zip(subjects, col, strict=True):
+        if x is None:
+            add([])
+        elif x.__class__ is set:
+            add([o for o in x if o.__class__ is str and is_asserted((s, p, o))])
+        else:
+            add([x] if x.__class__ is str and is_asserted((s, p, x)) else [])
+    return out
+
+
+def _classes(facts: FactIndex, col: Sequence[Any], memo: Specific) -> list[tuple[str, ...]]:
+    return [() if t is None else most_specific(facts, t, memo) for t in col]
+
+
+def _boundary(b: object) -> tuple[tuple[float, float], ...]:
+    if b.__class__ is not str:
+        return ()
+    try:
+        return parse_wkt_polygon(b)
+    except ValueError:
+        return ()
+
+
+_PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))
+_PLACE_PREDICATES = (v.FLOOR_LEVEL, v.CAN_BE_OPENED_BY_ROBOT, v.RDF_TYPE, v.IS_LEAF_PLACE, v.IS_INSIDE_OF, v.POSITION_X,
+                     v.POSITION_Y, v.POSITION_Z, v.BOUNDARY, v.ENTRANCE_SIZE, v.AVAILABLE_START_TIME,
+                     v.AVAILABLE_END_TIME, v.IS_BLOCKED, v.SINGLE_ROBOT)
+_OBJECT_PREDICATES = (v.MATERIAL, v.RDF_TYPE, v.IS_INSIDE_OF, v.POSITION_X, v.POSITION_Y, v.POSITION_Z, v.SENSING,
+                      v.DOOR_STATE)
+_OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
+
+
+def place_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[PlaceInfo]:
+    """`place_info` of each subject, a column at a time: the campus robot's 11,801 places of a
+    database from nothing (each property read for all rows in C, each record's fields set whole)."""
+    if not fills_dict(PlaceInfo):
+        return [place_info(facts, p, memo) for p in subjects]
+    rows = facts.rows(subjects)
+    if not rows:
+        return []
+    col = _columns(rows, _PLACE_PREDICATES).__getitem__
+    floors = _values(col(v.FLOOR_LEVEL))
+    opened = _values(col(v.CAN_BE_OPENED_BY_ROBOT))
+    true = _TRUE
+    columns = (
+        [_local(p) for p in subjects],
+        _classes(facts, col(v.RDF_TYPE), memo),
+        [leaf is not None and (true in leaf if leaf.__class__ is set else leaf == true) for leaf in col(v.IS_LEAF_PLACE)],
+        [tuple(sorted(map(_local, xs))) for xs in _inside(facts, subjects, col(v.IS_INSIDE_OF))],
+        _nums(col(v.POSITION_X)), _nums(col(v.POSITION_Y)), _nums(col(v.POSITION_Z)),
+        [f if f.__class__ is int else None for f in floors],
+        list(map(_boundary, _values(col(v.BOUNDARY)))),
+        _nums(col(v.ENTRANCE_SIZE)), _nums(col(v.AVAILABLE_START_TIME)), _nums(col(v.AVAILABLE_END_TIME)),
+        [o if o.__class__ is bool else None for o in opened],
+        [x is True for x in _values(col(v.IS_BLOCKED))],
+        [x is True for x in _values(col(v.SINGLE_ROBOT))],
+    )
+    return _records(PlaceInfo, _PLACE_FIELDS, columns, len(rows))
+
+
+def object_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[ObjectInfo]:
+    """`object_info` of each subject, a column at a time (see `place_infos`)."""
+    if not fills_dict(ObjectInfo):
+        return [object_info(facts, o, memo) for o in subjects]
+    rows = facts.rows(subjects)
+    if not rows:
+        return []
+    col = _columns(rows, _OBJECT_PREDICATES).__getitem__
+    materials = _values(col(v.MATERIAL))
+    columns = (
+        [_local(o) for o in subjects],
+        _classes(facts, col(v.RDF_TYPE), memo),
+        [_local(min(xs)) if xs else None for xs in _inside(facts, subjects, col(v.IS_INSIDE_OF))],
+        _nums(col(v.POSITION_X)), _nums(col(v.POSITION_Y)), _nums(col(v.POSITION_Z)),
+        [m if isinstance(m, str) else None for m in materials],
+        list(map(_sensing, _values(col(v.SENSING)), materials)),
+        list(map(_door_state, _values(col(v.DOOR_STATE)))),
+    )
+    return _records(ObjectInfo, _OBJECT_FIELDS, columns, len(rows))
+
+
+def _records(cls: type[R], fields: tuple[str, ...], columns: tuple[list[Any], ...], n: int) -> list[R]:
+    """`n` records of `cls` whose fields, in `fields` order, are the `columns`."""
+    assert len(columns) == len(fields)
+    return records_from_dicts(cls, map(dict, map(zip, itertools.repeat(fields), zip(*columns, strict=True))), n)
 
 
 def _sensing(sensing: object, material: object) -> SensorKind | None:

@@ -26,8 +26,8 @@ from schemas.codec import RowCache, row_packer
 from schemas.tables import fills_dict, records_from_dicts
 
 from .facts import FactIndex
-from .ondemand import InfoCache, links_of
-from .ondemand_records import object_info, place_info
+from .ondemand import InfoCache, links_of_all
+from .ondemand_records import object_infos, place_infos
 from .store import TripleStore
 from .vocab import OBJECT, PLACE, RDF_TYPE
 
@@ -104,13 +104,22 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
         return True
     places, objects, memo = infos.places, infos.objects, infos.specific
     all_places, all_objects = list(facts.instances(PLACE)), list(facts.instances(OBJECT))
-    precs = [places.get(p) or place_info(facts, p, memo) for p in all_places]
-    orecs = [objects.get(o) or object_info(facts, o, memo) for o in all_objects]
+    new_places = [p for p in all_places if p not in places]
+    new_objects = [o for o in all_objects if o not in objects]
+    made: dict[str, Any] = dict(zip(new_places, place_infos(facts, new_places, memo), strict=True))
+    made.update(zip(new_objects, object_infos(facts, new_objects, memo), strict=True))
+    precs = [places.get(p) or made[p] for p in all_places]
+    orecs = [objects.get(o) or made[o] for o in all_objects]
     prow = list(zip(all_places, map(_place_row, precs), strict=True))
     orow = list(zip(all_objects, map(_object_row, orecs), strict=True))
     # what a first database makes beside the records (0.47 s of its 0.7 s at x100 were the edges)
-    edges = [(s, infos.edges.get(s) or facts.iri_objects(s, RDF_TYPE)) for s in (*all_places, *all_objects)]
-    links = [(p, infos.links.get(p) or links_of(facts, p)) for p in all_places]
+    subjects, kept = [*all_places, *all_objects], infos.edges
+    unknown = [s for s in subjects if s not in kept]
+    made_edges = dict(zip(unknown, facts.iri_objects_of(unknown, RDF_TYPE), strict=True))
+    edges = [(s, kept[s] if s in kept else made_edges[s]) for s in subjects]
+    unlinked = [p for p in all_places if p not in infos.links]
+    made_links = dict(zip(unlinked, links_of_all(facts, unlinked), strict=True))
+    links = [(p, infos.links[p] if p in infos.links else made_links[p]) for p in all_places]
     target = store.path / FILE
     tmp = target.with_suffix(".tmp")
     with open(tmp, "wb") as f:

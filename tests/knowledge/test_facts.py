@@ -20,6 +20,8 @@ def _check(ix: FactIndex, facts: set[Triple], asserted: set[Triple]) -> None:
         assert ix.exists(s) == any(t[0] == s for t in facts)
         assert sorted(ix.iri_objects(s, RDF_TYPE)) == sorted(
             t[2] for t in facts if t[0] == s and t[1] != RDF_TYPE and isinstance(t[2], str))
+        assert [sorted(e) for e in ix.iri_objects_of([s], RDF_TYPE)] == [sorted(ix.iri_objects(s, RDF_TYPE))]
+        assert ix.rows([s]) == [ix.row(s)]
         preds = ix.predicates(s)
         assert {p: set(os) for p, os in preds.items()} == {
             p: {t[2] for t in facts if t[:2] == (s, p)} for p in PREDICATES if any(t[:2] == (s, p) for t in facts)}
@@ -32,6 +34,8 @@ def _check(ix: FactIndex, facts: set[Triple], asserted: set[Triple]) -> None:
             assert ix.value(s, p) == (lits[0] if lits else None)
         for o in (o for o in OBJECTS if isinstance(o, str)):
             assert ix.has_type(s, o) == ((s, RDF_TYPE, o) in facts)
+    assert [sorted(e) for e in ix.iri_objects_of(SUBJECTS, "urn:p")] == [
+        sorted(ix.iri_objects(s, "urn:p")) for s in SUBJECTS]
     for p in PREDICATES:
         for obj in OBJECTS:
             assert set(ix.subjects(p, obj)) == {t[0] for t in facts if t[1:] == (p, obj)}

@@ -20,8 +20,14 @@ from services.knowledge import recordcache
 from services.knowledge import vocab as v
 from services.knowledge.core import KnowledgeCore
 from services.knowledge.facts import FactIndex
-from services.knowledge.ondemand import InfoCache, build_ondemand
-from services.knowledge.ondemand_records import make_record
+from services.knowledge.ondemand import InfoCache, build_ondemand, links_of, links_of_all
+from services.knowledge.ondemand_records import (
+    make_record,
+    object_info,
+    object_infos,
+    place_info,
+    place_infos,
+)
 from services.knowledge.sites import resolve_site
 from services.knowledge.terms import Lit, Triple, lit
 
@@ -105,6 +111,26 @@ def test_odd_forms_give_the_previous_paths_rows() -> None:
     assert {p.name for p in want.places} >= {"hall", "room", "http://example.org/annex"} and want.objects
     assert build_ondemand(facts, "bot", 3, InfoCache()) == want
     assert [p.name for p in want.places] == sorted(p.name for p in want.places)
+
+
+@pytest.mark.parametrize("site", ["odd", "paper", "x10"])
+def test_records_made_a_column_at_a_time_equal_those_made_one_by_one(site: str) -> None:
+    """`place_infos` / `object_infos` (a database from nothing) give each subject the record
+    `place_info` / `object_info` give, field for field and in the same field order."""
+    facts = _odd_index() if site == "odd" else _core(site).facts
+    for cls, one, many in ((v.PLACE, place_info, place_infos), (v.OBJECT, object_info, object_infos)):
+        subjects = sorted(facts.instances(cls)) + ["urn:x:nothing"]  # a subject with no facts too
+        got = many(facts, subjects, {})
+        want = [one(facts, s, {}) for s in subjects]
+        assert len(want) > 2 and got == want
+        assert [list(vars(g).items()) for g in got] == [list(vars(w).items()) for w in want]
+    assert place_infos(facts, [], {}) == [] and object_infos(facts, [], {}) == []
+    places = sorted(facts.instances(v.PLACE)) + ["urn:x:nothing"]  # each place's links, and its edges
+    links = links_of_all(facts, places)
+    assert any(links) and [sorted(x) for x in links] == [sorted(links_of(facts, p)) for p in places]
+    members = [*places, *sorted(facts.instances(v.OBJECT))]
+    edges = facts.iri_objects_of(members, v.RDF_TYPE)
+    assert any(edges) and edges == [facts.iri_objects(s, v.RDF_TYPE) for s in members]
 
 
 @pytest.mark.parametrize("cls", [PlaceInfo, ObjectInfo])
@@ -469,3 +495,4 @@ def test_objects_of_any_is_the_union_of_each_subjects_objects() -> None:
     subjects = [v.iri("room"), v.iri("dw"), v.iri("nothing"), v.iri("hall")]
     want: set[Any] = set().union(*(facts.objects(s, v.IS_CONNECTED_TO) for s in subjects))
     assert facts.objects_of_any(subjects, v.IS_CONNECTED_TO) == want and len(want) == 3
+
