@@ -226,12 +226,9 @@ _OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
 def place_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[PlaceInfo]:
     """`place_info` of each subject, a column at a time: the campus robot's 11,801 places of a
     database from nothing (each property read for all rows in C, each record's fields set whole)."""
-    if not fills_dict(PlaceInfo):
+    if not fills_dict(PlaceInfo) or not subjects:
         return [place_info(facts, p, memo) for p in subjects]
-    rows = facts.rows(subjects)
-    if not rows:
-        return []
-    col = _columns(rows, _PLACE_PREDICATES).__getitem__
+    col = _columns(facts.rows(subjects), _PLACE_PREDICATES).__getitem__
     floors = _values(col(v.FLOOR_LEVEL))
     opened = _values(col(v.CAN_BE_OPENED_BY_ROBOT))
     true = _TRUE
@@ -248,17 +245,14 @@ def place_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> li
         [x is True for x in _values(col(v.IS_BLOCKED))],
         [x is True for x in _values(col(v.SINGLE_ROBOT))],
     )
-    return _records(PlaceInfo, _PLACE_FIELDS, columns, len(rows))
+    return _records(PlaceInfo, _PLACE_FIELDS, columns, len(subjects))
 
 
 def object_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[ObjectInfo]:
     """`object_info` of each subject, a column at a time (see `place_infos`)."""
-    if not fills_dict(ObjectInfo):
+    if not fills_dict(ObjectInfo) or not subjects:
         return [object_info(facts, o, memo) for o in subjects]
-    rows = facts.rows(subjects)
-    if not rows:
-        return []
-    col = _columns(rows, _OBJECT_PREDICATES).__getitem__
+    col = _columns(facts.rows(subjects), _OBJECT_PREDICATES).__getitem__
     materials = _values(col(v.MATERIAL))
     columns = (
         [_local(o) for o in subjects],
@@ -269,7 +263,7 @@ def object_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> l
         list(map(_sensing, _values(col(v.SENSING)), materials)),
         list(map(_door_state, _values(col(v.DOOR_STATE)))),
     )
-    return _records(ObjectInfo, _OBJECT_FIELDS, columns, len(rows))
+    return _records(ObjectInfo, _OBJECT_FIELDS, columns, len(subjects))
 
 
 def _records(cls: type[R], fields: tuple[str, ...], columns: tuple[list[Any], ...], n: int) -> list[R]:

@@ -9,8 +9,10 @@ drive still ends at its time.
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 import time
+from collections.abc import Iterator
 from typing import Any
 
 from bench.bench_load import drive
@@ -41,25 +43,27 @@ class Server:
                     encoding=zenoh.Encoding(msgpack_encoding(rep.TYPE)))
 
 
-def _declare(session: Any, keys: Keys, server: Server, client: Any) -> list[Any]:
+@contextlib.contextmanager
+def _served(session: Any, keys: Keys, server: Server, client: Any) -> Iterator[None]:
+    """`server` on SERVED's keys and the shared key while the block runs (the client sees them)."""
     qs = [session.declare_queryable(keys.plan_robot(r), server, complete=True) for r in SERVED]
     qs.append(session.declare_queryable(keys.plan, server, complete=True))
-    for r in SERVED:
-        wait_queryable(client, keys.plan_robot(r))
-    wait_queryable(client, keys.plan)
-    return qs
+    try:
+        for r in SERVED:
+            wait_queryable(client, keys.plan_robot(r))
+        wait_queryable(client, keys.plan)
+        yield
+    finally:
+        for q in qs:
+            q.undeclare()
 
 
 def test_each_robot_asks_its_own_plans_and_every_answer_is_counted_once(
         server_session: Any, client_session: Any, keys: Keys) -> None:
     server = Server()
-    qs = _declare(server_session, keys, server, client_session)
-    try:
+    with _served(server_session, keys, server, client_session):
         res = drive(client_session, keys.plan, clients=99, seconds=1.0, robot_key=keys.plan_robot,
                     robots=ROBOTS, per_robot=True)
-    finally:
-        for q in qs:
-            q.undeclare()
     assert res["clients"] == len(ROBOTS)  # one per robot, whatever `clients` says
     assert res["error_count"] == 0, res["errors"]
     assert res["answered"] > 50
@@ -78,12 +82,8 @@ def test_each_robot_asks_its_own_plans_and_every_answer_is_counted_once(
 
 def test_clients_for_any_robot_spread_over_the_robots(server_session: Any, client_session: Any, keys: Keys) -> None:
     server = Server()
-    qs = _declare(server_session, keys, server, client_session)
-    try:
+    with _served(server_session, keys, server, client_session):
         res = drive(client_session, keys.plan, clients=3, seconds=1.0, robot_key=keys.plan_robot, robots=SERVED)
-    finally:
-        for q in qs:
-            q.undeclare()
     assert res["clients"] == 3
     assert res["error_count"] == 0 and res["fell_back"] == 0
     assert sum(server.got.values()) == res["answered"]
@@ -93,12 +93,8 @@ def test_clients_for_any_robot_spread_over_the_robots(server_session: Any, clien
 def test_a_reply_the_bench_cannot_read_is_an_error_and_the_client_goes_on(
         server_session: Any, client_session: Any, keys: Keys) -> None:
     server = Server(reply=b"\x81\xa5_type\xa3Odd")  # a msgpack map that is not a PlanReply
-    qs = _declare(server_session, keys, server, client_session)
-    try:
+    with _served(server_session, keys, server, client_session):
         res = drive(client_session, keys.plan, clients=2, seconds=0.5, robot_key=keys.plan_robot, robots=SERVED)
-    finally:
-        for q in qs:
-            q.undeclare()
     assert res["answered"] == 0
     assert res["errors"]["client_ValueError"] == sum(server.got.values())
     assert res["errors"]["client_ValueError"] > 10  # each client asked again after each unreadable reply
