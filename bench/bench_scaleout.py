@@ -261,8 +261,8 @@ def run(quick: bool = False, *, clients: int | None = None, seconds: float | Non
             a, b = one[leg][q], two[leg][q]
             out[f"{leg}_{q}_two_over_one"] = round(b / a, 2) if a and b else None
     for i, q in enumerate(("p50_ms", "p99_ms")):  # the 10x one-client leg of every round: its median ratio
-        ratios = sorted(r["low_load_ms"]["two"][i] / r["low_load_ms"]["one"][i] for r in counted
-                        if r["low_load_ms"]["one"][i] and r["low_load_ms"]["two"][i])
+        ratios = [r["low_load_ms"]["two"][i] / r["low_load_ms"]["one"][i] for r in counted  # in round order
+                  if r["low_load_ms"]["one"][i] and r["low_load_ms"]["two"][i]]
         out[f"x10_low_load_{q}_two_over_one_rounds"] = [round(x, 2) for x in ratios]
         out[f"x10_low_load_{q}_two_over_one"] = round(statistics.median(ratios), 2) if ratios else None
     out["target_two_over_one"] = 1.6
@@ -358,10 +358,13 @@ def report(res: dict[str, Any]) -> str:
     for leg, what in LOW_LOAD.items():
         o, t = res["one"][leg], res["two"][leg]
         every = ""
+        first = ""
         if leg == "x10_low_load" and res.get("x10_low_load_p50_ms_two_over_one_rounds"):
-            every = (f"; the median over the {len(rounds)} rounds; each round's p50 ratio "
-                     f"{res['x10_low_load_p50_ms_two_over_one_rounds']}, p99 {res['x10_low_load_p99_ms_two_over_one_rounds']}")
-        lines.append(f"{what}: p50/p99 1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
+            per_round = res["x10_low_load_p50_ms_two_over_one_rounds"]
+            first = "round 1: "
+            every = (f"; the ratios are the median over the {len(per_round)} counted rounds; each round's p50 ratio "
+                     f"{per_round}, p99 {res['x10_low_load_p99_ms_two_over_one_rounds']}")
+        lines.append(f"{what}: p50/p99 {first}1 replica {o['p50_ms']}/{o['p99_ms']} ms, 2 replicas {t['p50_ms']}/{t['p99_ms']} ms "
                      f"(x{res[f'{leg}_p50_ms_two_over_one']} / x{res[f'{leg}_p99_ms_two_over_one']}{every})")
     for leg in ("mixed_by_robot_key", "x10_mixed_by_robot_key", FLEET_LEG):
         per_core = []

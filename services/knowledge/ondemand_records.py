@@ -25,7 +25,7 @@ from .terms import NUMERIC_TYPES as _NUMERIC
 from .terms import Lit, lit
 
 __all__ = ["place_info", "object_info", "place_infos", "object_infos", "most_specific", "relationships", "Specific",
-           "make_record"]
+           "make_record", "PLACE_FIELDS", "OBJECT_FIELDS"]
 
 Specific = dict[frozenset[Any], tuple[str, ...]]  # classes (as stored) -> their most specific ones
 R = TypeVar("R")
@@ -214,13 +214,13 @@ def _boundary(b: object) -> tuple[tuple[float, float], ...]:
         return ()
 
 
-_PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))
+PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))  # a record's fields, in order
 _PLACE_PREDICATES = (v.FLOOR_LEVEL, v.CAN_BE_OPENED_BY_ROBOT, v.RDF_TYPE, v.IS_LEAF_PLACE, v.IS_INSIDE_OF, v.POSITION_X,
                      v.POSITION_Y, v.POSITION_Z, v.BOUNDARY, v.ENTRANCE_SIZE, v.AVAILABLE_START_TIME,
                      v.AVAILABLE_END_TIME, v.IS_BLOCKED, v.SINGLE_ROBOT)
 _OBJECT_PREDICATES = (v.MATERIAL, v.RDF_TYPE, v.IS_INSIDE_OF, v.POSITION_X, v.POSITION_Y, v.POSITION_Z, v.SENSING,
                       v.DOOR_STATE)
-_OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
+OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
 
 
 def place_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[PlaceInfo]:
@@ -245,7 +245,7 @@ def place_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> li
         [x is True for x in _values(col(v.IS_BLOCKED))],
         [x is True for x in _values(col(v.SINGLE_ROBOT))],
     )
-    return _records(PlaceInfo, _PLACE_FIELDS, columns, len(subjects))
+    return _records(PlaceInfo, PLACE_FIELDS, columns, len(subjects))
 
 
 def object_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> list[ObjectInfo]:
@@ -263,7 +263,7 @@ def object_infos(facts: FactIndex, subjects: Sequence[str], memo: Specific) -> l
         list(map(_sensing, _values(col(v.SENSING)), materials)),
         list(map(_door_state, _values(col(v.DOOR_STATE)))),
     )
-    return _records(ObjectInfo, _OBJECT_FIELDS, columns, len(subjects))
+    return _records(ObjectInfo, OBJECT_FIELDS, columns, len(subjects))
 
 
 def _records(cls: type[R], fields: tuple[str, ...], columns: tuple[list[Any], ...], n: int) -> list[R]:

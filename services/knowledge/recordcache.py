@@ -13,13 +13,12 @@ fields, so a contract change makes old files unused, never misread.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import marshal
 import operator
 import os
-from collections.abc import Callable
-from typing import Any, BinaryIO
+from collections.abc import Callable, Mapping
+from typing import Any, BinaryIO, TypeVar
 
 from schemas import DoorState, ObjectInfo, OnDemandDatabase, PlaceInfo, SensorKind
 from schemas.codec import RowCache, row_packer
@@ -27,6 +26,8 @@ from schemas.tables import fills_dict, records_from_dicts
 
 from .facts import FactIndex
 from .ondemand import InfoCache, links_of_all
+from .ondemand_records import OBJECT_FIELDS as _OBJECT_FIELDS
+from .ondemand_records import PLACE_FIELDS as _PLACE_FIELDS
 from .ondemand_records import object_infos, place_infos
 from .store import TripleStore
 from .vocab import OBJECT, PLACE, RDF_TYPE
@@ -34,8 +35,7 @@ from .vocab import OBJECT, PLACE, RDF_TYPE
 __all__ = ["FILE", "write", "preload", "token_of"]
 
 FILE = "records.marshal"  # inside the store's directory, beside factcache.FILE
-_PLACE_FIELDS = tuple(f.name for f in dataclasses.fields(PlaceInfo))
-_OBJECT_FIELDS = tuple(f.name for f in dataclasses.fields(ObjectInfo))
+T = TypeVar("T")
 # 2: with each member's IRI objects and each place's links; 3: and each record's packed row
 _FORMAT = (3, _PLACE_FIELDS, _OBJECT_FIELDS)
 _PACK_PLACE = row_packer(OnDemandDatabase, "places")  # what encode packs for a record (a RowCache keeps)
@@ -104,22 +104,15 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
         return True
     places, objects, memo = infos.places, infos.objects, infos.specific
     all_places, all_objects = list(facts.instances(PLACE)), list(facts.instances(OBJECT))
-    new_places = [p for p in all_places if p not in places]
-    new_objects = [o for o in all_objects if o not in objects]
-    made: dict[str, Any] = dict(zip(new_places, place_infos(facts, new_places, memo), strict=True))
-    made.update(zip(new_objects, object_infos(facts, new_objects, memo), strict=True))
-    precs = [places.get(p) or made[p] for p in all_places]
-    orecs = [objects.get(o) or made[o] for o in all_objects]
+    precs = _each(all_places, places, lambda new: place_infos(facts, new, memo))
+    orecs = _each(all_objects, objects, lambda new: object_infos(facts, new, memo))
     prow = list(zip(all_places, map(_place_row, precs), strict=True))
     orow = list(zip(all_objects, map(_object_row, orecs), strict=True))
     # what a first database makes beside the records (0.47 s of its 0.7 s at x100 were the edges)
-    subjects, kept = [*all_places, *all_objects], infos.edges
-    unknown = [s for s in subjects if s not in kept]
-    made_edges = dict(zip(unknown, facts.iri_objects_of(unknown, RDF_TYPE), strict=True))
-    edges = [(s, kept[s] if s in kept else made_edges[s]) for s in subjects]
-    unlinked = [p for p in all_places if p not in infos.links]
-    made_links = dict(zip(unlinked, links_of_all(facts, unlinked), strict=True))
-    links = [(p, infos.links[p] if p in infos.links else made_links[p]) for p in all_places]
+    subjects = [*all_places, *all_objects]
+    edges = list(zip(subjects, _each(subjects, infos.edges, lambda new: facts.iri_objects_of(new, RDF_TYPE)),
+                     strict=True))
+    links = list(zip(all_places, _each(all_places, infos.links, lambda new: links_of_all(facts, new)), strict=True))
     target = store.path / FILE
     tmp = target.with_suffix(".tmp")
     with open(tmp, "wb") as f:
@@ -133,6 +126,14 @@ def write(store: TripleStore, facts: FactIndex, infos: InfoCache) -> bool:
         os.fsync(f.fileno())
     os.replace(tmp, target)
     return True
+
+
+def _each(subjects: list[str], kept: Mapping[str, T], make: Callable[[list[str]], list[T]]) -> list[T]:
+    """`kept[s]` of each subject; those `kept` lacks are made by `make` in one batch (and not added
+    to `kept`: the file is written, the service's caches stay as they were)."""
+    unknown = [s for s in subjects if s not in kept]
+    made = dict(zip(unknown, make(unknown), strict=True))
+    return [kept[s] if s in kept else made[s] for s in subjects]
 
 
 def preload(store: TripleStore, token: str | None, infos: InfoCache, rows: RowCache | None = None) -> int:
